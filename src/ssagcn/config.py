@@ -1,0 +1,229 @@
+"""Typed configuration: dataclasses, YAML layering (``inherit:``) and ``key.sub=value`` overrides."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_DATA_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy"
+CONFIG_DIR = PACKAGE_ROOT / "configs"
+
+
+class ConfigError(ValueError):
+    """A configuration file or override is malformed."""
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    split: str = "zara1"
+    root: str = str(DEFAULT_DATA_ROOT)
+    obs_len: int = 8
+    pred_len: int = 12
+    min_peds: int = 2
+    #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant)
+    augment_rotate: bool = False
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """Adjacency of each observed step (paper Eq. 5-6); see :mod:`ssagcn.graph`."""
+
+    kernel: str = "ssa"  # ssa | stgcnn | plain
+    normalization: str = "public"  # softmax_row | softmax_positive | public | symmetric | laplacian
+    theta: float = 0.10
+    use_speed: bool = True
+    use_direction: bool = True
+    use_distance: bool = True
+    #: distances below this (metres, or pixels) are clamped in the 1/l factor
+    min_distance: float = 0.05
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    obs_len: int = 8
+    pred_len: int = 12
+    node_dim: int = 2
+    scene_dim: int = 0
+    hidden: int = 5
+    tcn_layers: int = 6
+    tcn_kernel: int = 3
+    #: kernel width over the pedestrian axis in the TCN stage; 3 is Social-STGCNN's (order-dependent)
+    tcn_node_kernel: int = 1
+    dropout: float = 0.0
+    #: what the Gaussians describe: per-step displacement (Social-STGCNN) or offset from the last observation
+    target: str = "displacement"
+    sigma_min: float = 1e-3
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    optimizer: str = "adamw"  # sgd | adam | adamw
+    lr: float = 0.01
+    momentum: float = 0.9
+    weight_decay: float = 0.0
+    epochs: int = 150
+    batch_size: int = 64
+    scheduler: str = "cosine"  # none | step | cosine
+    step_size: int = 150
+    gamma: float = 0.2
+    grad_clip: float = 10.0
+    seed: int = 0
+    monitor: str = "val/ade"  # val/loss | val/ade
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    samples: int = 20
+    sampler: str = "independent"  # independent | shared | sobol | halton
+    seeds: tuple[int, ...] = (0, 1, 2)
+
+
+@dataclass(frozen=True)
+class Config:
+    data: DataConfig = field(default_factory=DataConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any]) -> "Config":
+        sections = {f.name: f.type for f in dataclasses.fields(cls)}
+        unknown = set(raw) - set(sections)
+        if unknown:
+            raise ConfigError(f"unknown config section(s): {sorted(unknown)}; expected {sorted(sections)}")
+        built = {}
+        for f in dataclasses.fields(cls):
+            section_cls = f.default_factory().__class__  # type: ignore[misc]
+            built[f.name] = _build_section(section_cls, raw.get(f.name, {}) or {}, f.name)
+        return cls(**built)
+
+
+def _build_section(section_cls: type, values: dict[str, Any], name: str) -> Any:
+    if not isinstance(values, dict):
+        raise ConfigError(f"config section '{name}' must be a mapping, got {type(values).__name__}")
+    known = {f.name: f for f in dataclasses.fields(section_cls)}
+    unknown = set(values) - set(known)
+    if unknown:
+        raise ConfigError(f"unknown key(s) in '{name}': {sorted(unknown)}; expected {sorted(known)}")
+    defaults = section_cls()
+    kwargs = {}
+    for key, value in values.items():
+        default = getattr(defaults, key)
+        kwargs[key] = _coerce(value, default, f"{name}.{key}")
+    return section_cls(**kwargs)
+
+
+def _coerce(value: Any, default: Any, where: str) -> Any:
+    if isinstance(default, bool):
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"{where} must be true/false, got {value!r}")
+    if isinstance(default, tuple):
+        if isinstance(value, (int, float)):
+            value = [value]
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list, got {value!r}")
+        return tuple(int(v) for v in value)
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        return int(value)
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    return value
+
+
+def deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def read_yaml_layers(path: str | Path) -> dict[str, Any]:
+    """Read a YAML config, resolving ``inherit: other.yaml`` (relative to the file) recursively."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML: {err}") from err
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: top level must be a mapping")
+    parent = raw.pop("inherit", None)
+    if parent is not None:
+        raw = deep_merge(read_yaml_layers(path.parent / parent), raw)
+    return raw
+
+
+def parse_override(text: str) -> dict[str, Any]:
+    """``train.lr=0.01`` -> ``{"train": {"lr": 0.01}}`` (the value is parsed as YAML)."""
+    if "=" not in text:
+        raise ConfigError(f"override must look like section.key=value, got {text!r}")
+    key, value = text.split("=", 1)
+    parts = key.strip().split(".")
+    if len(parts) != 2:
+        raise ConfigError(f"override key must be section.key, got {key!r}")
+    return {parts[0]: {parts[1]: yaml.safe_load(value)}}
+
+
+def load_config(
+    path: str | Path | None = None,
+    overrides: list[str] | None = None,
+    split: str | None = None,
+    layers: list[str | Path] | None = None,
+) -> Config:
+    """Config from ``path`` (with its ``inherit:`` chain), then each of ``layers`` (e.g. a preset),
+    then the split, then ``section.key=value`` overrides; validated."""
+    raw: dict[str, Any] = read_yaml_layers(path) if path else {}
+    for layer in layers or []:
+        raw = deep_merge(raw, read_yaml_layers(layer))
+    if split is not None:
+        raw = deep_merge(raw, {"data": {"split": split}})
+    for text in overrides or []:
+        raw = deep_merge(raw, parse_override(text))
+    cfg = Config.from_dict(raw)
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: Config) -> None:
+    if cfg.model.obs_len != cfg.data.obs_len or cfg.model.pred_len != cfg.data.pred_len:
+        raise ConfigError("model.obs_len/pred_len must equal data.obs_len/pred_len")
+    if cfg.data.obs_len < 2 or cfg.data.pred_len < 1:
+        raise ConfigError("need obs_len >= 2 and pred_len >= 1")
+    if cfg.data.min_peds < 1:
+        raise ConfigError("data.min_peds must be >= 1")
+    if cfg.model.target not in ("displacement", "offset"):
+        raise ConfigError(f"model.target must be 'displacement' or 'offset', got {cfg.model.target!r}")
+    if cfg.model.tcn_layers < 2:
+        raise ConfigError("model.tcn_layers must be >= 2 (input and output convolutions)")
+    if cfg.model.tcn_kernel % 2 == 0 or cfg.model.tcn_node_kernel % 2 == 0:
+        raise ConfigError("TCN kernel sizes must be odd")
+    if cfg.graph.min_distance <= 0:
+        raise ConfigError("graph.min_distance must be > 0")
+    if cfg.train.epochs < 1 or cfg.train.batch_size < 1:
+        raise ConfigError("train.epochs and train.batch_size must be >= 1")
+    if cfg.eval.samples < 1:
+        raise ConfigError("eval.samples must be >= 1")

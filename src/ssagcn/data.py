@@ -1,0 +1,353 @@
+"""Trajectory files, 8 + 12 step windows, the on-disk cache, and padded batches.
+
+File format: one observation per line, ``frame pedestrian_id x y`` separated by tabs or spaces.
+
+Frame gaps: windows are cut over the *sorted unique frames* of a file, so a gap in the frame numbers
+(a few ETH/UCY files skip 20-420 frames) is treated as one step, as the published Social-GAN /
+Social-STGCNN / SSAGCN loaders do; this reproduces the standard window counts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import torch
+
+from .config import DataConfig, GraphConfig, SPLITS
+
+
+class DataFormatError(ValueError):
+    """A trajectory file is malformed; the message names the file and line."""
+
+
+class ChecksumError(RuntimeError):
+    """A shipped data file does not match its recorded SHA-256."""
+
+
+def read_tracks(path: str | Path) -> np.ndarray:
+    """Read ``frame ped x y`` rows into an ``(M, 4)`` float64 array, validating every line."""
+    path = Path(path)
+    rows: list[list[float]] = []
+    lines: list[int] = []
+    with open(path, "r", encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, 1):
+            text = line.strip()
+            if not text or text.startswith("#"):
+                continue
+            parts = text.replace(",", " ").split()
+            if len(parts) != 4:
+                raise DataFormatError(
+                    f"{path}:{lineno}: expected 4 columns (frame ped x y), got {len(parts)}: {text!r}"
+                )
+            try:
+                values = [float(p) for p in parts]
+            except ValueError:
+                raise DataFormatError(f"{path}:{lineno}: non-numeric value in {text!r}") from None
+            if not all(np.isfinite(values)):
+                raise DataFormatError(f"{path}:{lineno}: NaN or infinite value in {text!r}")
+            rows.append(values)
+            lines.append(lineno)
+    data = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+    if len(data):
+        key = data[:, :2]
+        order = np.lexsort((key[:, 1], key[:, 0]))
+        sorted_key = key[order]
+        dup = np.nonzero(np.all(sorted_key[1:] == sorted_key[:-1], axis=1))[0]
+        if len(dup):
+            a, b = lines[order[dup[0]]], lines[order[dup[0] + 1]]
+            frame, ped = sorted_key[dup[0]]
+            raise DataFormatError(
+                f"{path}:{b}: pedestrian {ped:g} appears twice in frame {frame:g} (also line {a})"
+            )
+    return data
+
+
+@dataclass
+class WindowSet:
+    """All windows of a set of files, agents stored flat.
+
+    ``traj[offsets[w]:offsets[w+1]]`` are the ``(n_w, obs+pred, 2)`` tracks of window ``w``.
+    ``graphs`` (if built) holds each window's ``(obs, n_w, n_w)`` adjacency flattened, with
+    ``graph_offsets``.
+    """
+
+    traj: np.ndarray  # (M, T, 2) float32
+    offsets: np.ndarray  # (W + 1,) int64
+    ped_ids: np.ndarray  # (M,) float64
+    start_frames: np.ndarray  # (W,) float64
+    file_index: np.ndarray  # (W,) int64
+    files: list[str]
+    graphs: np.ndarray | None = None
+    graph_offsets: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    @property
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.offsets)
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.offsets[-1])
+
+    def tracks(self, w: int) -> np.ndarray:
+        return self.traj[self.offsets[w] : self.offsets[w + 1]]
+
+    def graph(self, w: int, obs_len: int) -> np.ndarray:
+        assert self.graphs is not None and self.graph_offsets is not None
+        n = self.offsets[w + 1] - self.offsets[w]
+        return self.graphs[self.graph_offsets[w] : self.graph_offsets[w + 1]].reshape(obs_len, n, n)
+
+
+def windows_from_tracks(
+    data: np.ndarray, seq_len: int, min_peds: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cut every stride-1 window of ``seq_len`` unique frames; keep pedestrians present in all of
+    them and windows with at least ``min_peds`` such pedestrians. Vectorised over frames x peds."""
+    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
+    if len(data) == 0:
+        return empty
+    frames, f_idx = np.unique(data[:, 0], return_inverse=True)
+    peds, p_idx = np.unique(data[:, 1], return_inverse=True)
+    n_frames = len(frames)
+    if n_frames < seq_len:
+        return empty
+    present = np.zeros((n_frames, len(peds)), dtype=np.int32)
+    present[f_idx, p_idx] = 1
+    pos = np.zeros((n_frames, len(peds), 2), dtype=np.float64)
+    pos[f_idx, p_idx] = data[:, 2:4]
+    csum = np.concatenate([np.zeros((1, len(peds)), np.int32), np.cumsum(present, axis=0)])
+    full = (csum[seq_len:] - csum[:-seq_len]) == seq_len  # (S, P): present in all frames of window s
+    keep = full.sum(axis=1) >= min_peds
+    full &= keep[:, None]
+    s_idx, ped = np.nonzero(full)  # sorted by window start, then pedestrian
+    steps = s_idx[:, None] + np.arange(seq_len)
+    traj = pos[steps, ped[:, None]].astype(np.float32)
+    starts = np.nonzero(keep)[0]
+    counts = full[starts].sum(axis=1)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return traj, offsets, peds[ped], frames[starts]
+
+
+def build_windows(files: Sequence[str | Path], seq_len: int, min_peds: int) -> WindowSet:
+    """Windows of all ``files`` (windows never span two files). Empty or short files give zero
+    windows with a warning."""
+    trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
+    total = 0
+    for i, f in enumerate(files):
+        traj, offsets, ped_ids, start_frames = windows_from_tracks(read_tracks(f), seq_len, min_peds)
+        if len(start_frames) == 0:
+            warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
+        trajs.append(traj)
+        offs.append(offsets[1:] + total)
+        total += int(offsets[-1])
+        ids.append(ped_ids)
+        starts.append(start_frames)
+        fidx.append(np.full(len(start_frames), i, np.int64))
+    return WindowSet(
+        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float32),
+        offsets=np.concatenate(offs),
+        ped_ids=np.concatenate(ids) if ids else np.zeros(0),
+        start_frames=np.concatenate(starts) if starts else np.zeros(0),
+        file_index=np.concatenate(fidx) if fidx else np.zeros(0, np.int64),
+        files=[str(f) for f in files],
+    )
+
+
+# ----------------------------------------------------------------------------- shipped splits
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _read_checksums(root: Path) -> dict[str, str]:
+    sums = root / "SHA256SUMS"
+    if not sums.is_file():
+        return {}
+    out = {}
+    for line in sums.read_text().splitlines():
+        if line.strip():
+            digest, name = line.split(maxsplit=1)
+            out[os.path.normpath(name.strip())] = digest
+    return out
+
+
+def split_files(root: str | Path, split: str, phase: str, verify: bool = True) -> list[Path]:
+    """The ``.txt`` files of ``root/split/phase``; verified against ``root/SHA256SUMS`` when listed."""
+    root = Path(root)
+    if phase not in ("train", "val", "test"):
+        raise ValueError(f"phase must be train, val or test, got {phase!r}")
+    folder = root / split / phase
+    if not folder.is_dir():
+        known = ", ".join(SPLITS)
+        raise FileNotFoundError(f"no data folder {folder} (known ETH/UCY splits: {known})")
+    files = sorted(folder.glob("*.txt"))
+    if not files:
+        raise FileNotFoundError(f"{folder} holds no .txt trajectory files")
+    if verify:
+        sums = _read_checksums(root)
+        for f in files:
+            expected = sums.get(os.path.normpath(str(f.relative_to(root))))
+            if expected is not None and sha256_file(f) != expected:
+                raise ChecksumError(f"{f}: SHA-256 does not match {root / 'SHA256SUMS'}; the file was modified")
+    return files
+
+
+# ----------------------------------------------------------------------------- cache
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("SSAGCN_CACHE", Path.home() / ".cache" / "ssagcn"))
+
+
+def cache_key(files: Iterable[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None) -> str:
+    h = hashlib.sha256()
+    for f in files:
+        h.update(sha256_file(f).encode())
+    settings = {
+        "v": 1,
+        "seq_len": data_cfg.obs_len + data_cfg.pred_len,
+        "obs_len": data_cfg.obs_len,
+        "min_peds": data_cfg.min_peds,
+        "graph": None if graph_cfg is None else graph_cfg.__dict__,
+    }
+    h.update(json.dumps(settings, sort_keys=True).encode())
+    return h.hexdigest()[:24]
+
+
+def _atomic_savez(path: Path, **arrays: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def load_windows(
+    files: Sequence[str | Path],
+    data_cfg: DataConfig,
+    graph_cfg: GraphConfig | None = None,
+    cache_dir: str | Path | None = None,
+    use_cache: bool = True,
+) -> WindowSet:
+    """Windows (and, with ``graph_cfg``, their adjacency) for ``files``, built once and cached on
+    disk under a key of the files' contents and every setting that shapes them."""
+    from .graph import build_graphs  # local import: graph depends on torch only
+
+    path = None
+    if use_cache:
+        path = Path(cache_dir or default_cache_dir()) / f"windows-{cache_key(files, data_cfg, graph_cfg)}.npz"
+        if path.is_file():
+            try:
+                with np.load(path) as z:
+                    ws = WindowSet(
+                        traj=z["traj"], offsets=z["offsets"], ped_ids=z["ped_ids"],
+                        start_frames=z["start_frames"], file_index=z["file_index"],
+                        files=[str(f) for f in files],
+                        graphs=z["graphs"] if "graphs" in z else None,
+                        graph_offsets=z["graph_offsets"] if "graph_offsets" in z else None,
+                    )
+                return ws
+            except Exception:  # truncated / foreign file: rebuild (zipfile, EOF, key and value errors)
+                warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)
+    ws = build_windows(files, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds)
+    if graph_cfg is not None:
+        ws.graphs, ws.graph_offsets = build_graphs(ws, data_cfg.obs_len, graph_cfg)
+    if path is not None:
+        arrays = dict(traj=ws.traj, offsets=ws.offsets, ped_ids=ws.ped_ids,
+                      start_frames=ws.start_frames, file_index=ws.file_index)
+        if ws.graphs is not None:
+            arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
+        _atomic_savez(path, **arrays)
+    return ws
+
+
+def load_split(
+    data_cfg: DataConfig, phase: str, graph_cfg: GraphConfig | None = None, **kwargs
+) -> WindowSet:
+    return load_windows(split_files(data_cfg.root, data_cfg.split, phase), data_cfg, graph_cfg, **kwargs)
+
+
+# ----------------------------------------------------------------------------- batches
+
+
+@dataclass
+class Batch:
+    """Padded scenes: ``traj`` (B, T, N, 2) world positions, ``mask`` (B, N) real agents,
+    ``adj`` (B, obs, N, N) or None, ``index`` the window ids."""
+
+    traj: torch.Tensor
+    mask: torch.Tensor
+    adj: torch.Tensor | None
+    index: torch.Tensor
+
+    def to(self, device: torch.device | str) -> "Batch":
+        return Batch(
+            self.traj.to(device), self.mask.to(device),
+            None if self.adj is None else self.adj.to(device), self.index.to(device),
+        )
+
+
+def collate(ws: WindowSet, indices: Sequence[int], obs_len: int) -> Batch:
+    """Pad the windows ``indices`` to the largest agent count among them."""
+    indices = np.asarray(indices, dtype=np.int64)
+    sizes = ws.offsets[indices + 1] - ws.offsets[indices]
+    n_max = int(sizes.max()) if len(sizes) else 0
+    seq_len = ws.traj.shape[1]
+    traj = np.zeros((len(indices), n_max, seq_len, 2), np.float32)
+    mask = np.arange(n_max)[None, :] < sizes[:, None]
+    agent_rows = np.concatenate([np.arange(ws.offsets[w], ws.offsets[w + 1]) for w in indices]) if len(indices) else np.zeros(0, np.int64)
+    traj[mask] = ws.traj[agent_rows]
+    adj = None
+    if ws.graphs is not None:
+        adj = np.zeros((len(indices), obs_len, n_max, n_max), np.float32)
+        for b, w in enumerate(indices):
+            n = sizes[b]
+            adj[b, :, :n, :n] = ws.graph(int(w), obs_len)
+    return Batch(
+        traj=torch.from_numpy(traj).permute(0, 2, 1, 3).contiguous(),
+        mask=torch.from_numpy(mask),
+        adj=None if adj is None else torch.from_numpy(adj),
+        index=torch.from_numpy(indices),
+    )
+
+
+class WindowDataset(torch.utils.data.Dataset):
+    """Map-style dataset of window indices; batches are padded by :func:`collate`."""
+
+    def __init__(self, ws: WindowSet, obs_len: int):
+        self.ws = ws
+        self.obs_len = obs_len
+
+    def __len__(self) -> int:
+        return len(self.ws)
+
+    def __getitem__(self, i: int) -> int:
+        return i
+
+    def collate(self, indices: list[int]) -> Batch:
+        return collate(self.ws, indices, self.obs_len)
+
+
+def size_sorted_chunks(ws: WindowSet, batch_size: int) -> list[np.ndarray]:
+    """Window indices sorted by agent count and chunked, so that evaluation pads little."""
+    order = np.argsort(ws.sizes, kind="stable")
+    return [order[i : i + batch_size] for i in range(0, len(order), batch_size)]

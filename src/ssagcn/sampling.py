@@ -1,0 +1,105 @@
+"""How the K samples are drawn from the per-step Gaussians (selectable, chosen on val).
+
+Each sampler returns standard-normal noise ``z`` of shape (K, B, P, N, 2); a sample is
+``mu + L z`` with ``L`` the Cholesky factor of each step's covariance.
+
+- ``independent``: a fresh draw for every agent, step and sample (the paper's and Social-STGCNN's way).
+- ``shared``: one draw per agent and sample, reused at all P steps: smooth trajectories whose
+  marginal at each step is still the predicted Gaussian.
+- ``sobol`` / ``halton``: like ``shared``, but the K draws of an agent are a randomly shifted
+  (Cranley-Patterson) quasi-Monte Carlo point set mapped through the normal inverse CDF, which
+  covers the distribution more evenly than K random draws (as NPSN did for this model family).
+- ``scene`` / ``scene_halton``: like ``shared`` / ``halton``, but one draw per window and sample,
+  shared by all its agents, applied in each agent's heading frame (first axis along its predicted
+  final offset): sample k moves every agent to the same quantile along and across its own path
+  ("everyone a little slower and to the left"). Every agent's marginal is still exactly its
+  predicted Gaussian; only the coupling between agents differs, which matters for the joint protocol.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+from scipy.stats import qmc
+
+from .model import Gaussian2D
+
+Shape = tuple[int, int, int, int]  # K, B, P, N
+
+
+def independent_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    return torch.randn(*shape, 2, generator=gen, device=device)
+
+
+def shared_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    return torch.randn(K, B, 1, N, 2, generator=gen, device=device).expand(K, B, P, N, 2)
+
+
+def _qmc_noise(base: torch.Tensor, shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    shift = torch.rand(1, B, 1, N, 2, generator=gen, device=device)
+    u = torch.remainder(base.to(device)[:, None, None, None, :] + shift, 1.0)
+    u = u.clamp(1e-6, 1 - 1e-6)
+    z = torch.special.ndtri(u)
+    return z.expand(K, B, P, N, 2)
+
+
+def sobol_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    base = torch.quasirandom.SobolEngine(2, scramble=False).draw(shape[0])
+    return _qmc_noise(base, shape, gen, device)
+
+
+def halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    base = torch.from_numpy(qmc.Halton(d=2, scramble=False).random(shape[0])).float()
+    return _qmc_noise(base, shape, gen, device)
+
+
+def scene_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    return torch.randn(K, B, 1, 1, 2, generator=gen, device=device).expand(K, B, P, N, 2)
+
+
+def scene_halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    return halton_noise((K, B, P, 1), gen, device).expand(K, B, P, N, 2)
+
+
+SAMPLERS: dict[str, Callable[[Shape, torch.Generator, torch.device], torch.Tensor]] = {
+    "independent": independent_noise,
+    "shared": shared_noise,
+    "sobol": sobol_noise,
+    "halton": halton_noise,
+    "scene": scene_noise,
+    "scene_halton": scene_halton_noise,
+}
+HEADING_FRAME = {"scene", "scene_halton"}
+
+
+def _heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
+    """``M`` (B, P, N, 2, 2) with ``M M^T = Sigma`` and first column along ``heading`` (B, N, 2):
+    ``M = R chol(R^T Sigma R)``."""
+    norm = heading.norm(dim=-1, keepdim=True)
+    e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
+    R = torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
+    L = g.scale_tril()
+    cov = L @ L.transpose(-1, -2)
+    rotated = R.transpose(-1, -2) @ cov @ R
+    return R @ torch.linalg.cholesky(rotated + 1e-12 * torch.eye(2, dtype=cov.dtype))
+
+
+def sample_gaussians(
+    g: Gaussian2D, k: int, sampler: str, gen: torch.Generator, heading: torch.Tensor | None = None
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) in the Gaussians' space. ``heading`` (B, N, 2) orients the
+    heading-frame samplers (default: each agent's mean at the last step)."""
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS)}")
+    B, P, N, _ = g.mu.shape
+    z = SAMPLERS[sampler]((k, B, P, N), gen, g.mu.device).to(g.mu.dtype)
+    if sampler in HEADING_FRAME:
+        L = _heading_scale(g, g.mu[:, -1] if heading is None else heading)
+    else:
+        L = g.scale_tril()
+    return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", L, z)

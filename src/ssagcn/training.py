@@ -1,0 +1,222 @@
+"""Lightning training: a LightningModule for SSAGCN, a DataModule over cached windows, atomic
+checkpoints, CSV + TensorBoard logs, resume after a kill, and export of the val-selected model."""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+from .checkpoints import atomic_torch_save, save_model
+from .config import Config, TrainConfig
+from .data import Batch, WindowDataset, WindowSet, load_split
+from .metrics import displacement_errors, scene_nll
+from .model import SSAGCN, count_parameters
+
+
+def _sgd(params, cfg: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+
+
+def _adam(params, cfg: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+def _adamw(params, cfg: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+OPTIMIZERS: dict[str, Callable[[Any, TrainConfig], torch.optim.Optimizer]] = {"sgd": _sgd, "adam": _adam, "adamw": _adamw}
+
+SCHEDULERS: dict[str, Callable[[torch.optim.Optimizer, TrainConfig], Any]] = {
+    "none": lambda opt, cfg: None,
+    "step": lambda opt, cfg: torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.step_size, gamma=cfg.gamma),
+    "cosine": lambda opt, cfg: torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs),
+}
+
+
+def rotate_scenes(traj: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
+    """Rotate each scene (B, T, N, 2) by its own uniform random angle about the origin. The
+    adjacency is rotation invariant, so cached graphs stay valid."""
+    ang = torch.rand(traj.shape[0], generator=gen, device=traj.device, dtype=traj.dtype) * (2 * math.pi)
+    c, s = torch.cos(ang)[:, None, None], torch.sin(ang)[:, None, None]
+    x, y = traj[..., 0], traj[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y], -1)
+
+
+class SSAGCNModule(L.LightningModule):
+    """Trains :class:`SSAGCN` with the Gaussian NLL (Eq. 13), averaged per scene then over scenes."""
+
+    def __init__(self, config: dict[str, Any]):
+        super().__init__()
+        self.save_hyperparameters({"config": config})
+        self.cfg = Config.from_dict(config)
+        self.model = SSAGCN(self.cfg.model, self.cfg.graph)
+        self._val: dict[str, float] = {}
+
+    def forward(self, batch: Batch):
+        return self.model(batch.traj[:, : self.cfg.data.obs_len], batch.mask, batch.adj)
+
+    def loss(self, batch: Batch) -> torch.Tensor:
+        obs_len = self.cfg.data.obs_len
+        obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
+        g = self.model(obs, batch.mask, batch.adj)
+        return scene_nll(g, self.model.targets(obs, fut), batch.mask).mean()
+
+    def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
+        if self.cfg.data.augment_rotate:
+            batch = Batch(rotate_scenes(batch.traj), batch.mask, batch.adj, batch.index)
+        loss = self.loss(batch)
+        self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
+        return loss
+
+    def on_validation_epoch_start(self) -> None:
+        self._val = {"nll": 0.0, "scenes": 0, "ade": 0.0, "fde": 0.0, "agents": 0}
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        obs_len = self.cfg.data.obs_len
+        obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
+        g = self.model(obs, batch.mask, batch.adj)
+        nll = scene_nll(g, self.model.targets(obs, fut), batch.mask)
+        ade, fde = displacement_errors(self.model.to_positions(obs, g.mu), fut)
+        m = batch.mask.to(ade.dtype)
+        self._val["nll"] += float(nll.sum())
+        self._val["scenes"] += nll.shape[0]
+        self._val["ade"] += float((ade * m).sum())
+        self._val["fde"] += float((fde * m).sum())
+        self._val["agents"] += int(batch.mask.sum())
+
+    def on_validation_epoch_end(self) -> None:
+        v = self._val
+        if not v.get("scenes"):
+            return
+        self.log_dict(
+            {"val/loss": v["nll"] / v["scenes"], "val/ade": v["ade"] / v["agents"], "val/fde": v["fde"] / v["agents"]},
+            prog_bar=True, sync_dist=True,
+        )
+
+    def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
+        return batch.to(device)
+
+    def configure_optimizers(self):
+        tc = self.cfg.train
+        if tc.optimizer not in OPTIMIZERS:
+            raise ValueError(f"unknown optimizer {tc.optimizer!r}; choose from {sorted(OPTIMIZERS)}")
+        if tc.scheduler not in SCHEDULERS:
+            raise ValueError(f"unknown scheduler {tc.scheduler!r}; choose from {sorted(SCHEDULERS)}")
+        opt = OPTIMIZERS[tc.optimizer](self.parameters(), tc)
+        sched = SCHEDULERS[tc.scheduler](opt, tc)
+        return opt if sched is None else {"optimizer": opt, "lr_scheduler": sched}
+
+
+class TrajectoryDataModule(L.LightningDataModule):
+    """Train / val windows of one ETH/UCY split (or any :class:`WindowSet`), with cached graphs."""
+
+    def __init__(self, cfg: Config, train: WindowSet | None = None, val: WindowSet | None = None):
+        super().__init__()
+        self.cfg = cfg
+        self.train_ws, self.val_ws = train, val
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.train_ws is None:
+            self.train_ws = load_split(self.cfg.data, "train", self.cfg.graph)
+        if self.val_ws is None:
+            self.val_ws = load_split(self.cfg.data, "val", self.cfg.graph)
+
+    def _loader(self, ws: WindowSet, shuffle: bool) -> torch.utils.data.DataLoader:
+        ds = WindowDataset(ws, self.cfg.data.obs_len)
+        gen = torch.Generator().manual_seed(self.cfg.train.seed)
+        return torch.utils.data.DataLoader(
+            ds, batch_size=self.cfg.train.batch_size, shuffle=shuffle, collate_fn=ds.collate, generator=gen
+        )
+
+    def train_dataloader(self):
+        return self._loader(self.train_ws, shuffle=True)
+
+    def val_dataloader(self):
+        return self._loader(self.val_ws, shuffle=False)
+
+
+class SaveLast(L.Callback):
+    """Write ``last.ckpt`` after every epoch (validation included), so a killed run resumes from
+    its latest epoch; Lightning's ``save_last`` only writes when the monitored metric improves."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        trainer.save_checkpoint(self.path)
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """Lightning checkpoints written to a temporary file and renamed, so a kill never leaves a
+    truncated ``last.ckpt``."""
+
+    def save_checkpoint(self, checkpoint: dict[str, Any], path, storage_options=None) -> None:
+        atomic_torch_save(checkpoint, path)
+
+
+def train(
+    cfg: Config,
+    out_dir: str | Path,
+    accelerator: str = "cpu",
+    devices: int | str = 1,
+    strategy: str = "auto",
+    resume: bool = True,
+    progress: bool = True,
+    datamodule: TrajectoryDataModule | None = None,
+    export_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Fit on train, select on ``cfg.train.monitor`` over val, and export the selected model.
+
+    Re-running with the same ``out_dir`` resumes from ``out_dir/checkpoints/last.ckpt``."""
+    out_dir = Path(out_dir)
+    L.seed_everything(cfg.train.seed, workers=True, verbose=False)
+    module = SSAGCNModule(cfg.to_dict())
+    dm = datamodule or TrajectoryDataModule(cfg)
+    ckpt_dir = out_dir / "checkpoints"
+    best_cb = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=cfg.train.monitor, mode="min",
+                              enable_version_counter=False)
+    last = ckpt_dir / "last.ckpt"
+    trainer = L.Trainer(
+        max_epochs=cfg.train.epochs,
+        accelerator=accelerator,
+        devices=devices,
+        strategy=strategy,
+        gradient_clip_val=cfg.train.grad_clip or None,
+        logger=[CSVLogger(out_dir, name="logs", version=""), TensorBoardLogger(out_dir, name="tb", version="")],
+        callbacks=[best_cb, SaveLast(last)],
+        plugins=[AtomicCheckpointIO()],
+        enable_progress_bar=progress,
+        enable_model_summary=False,
+        deterministic=True,
+        log_every_n_steps=10,
+    )
+    ckpt_path = str(last) if resume and last.is_file() else None
+    if ckpt_path:
+        start = torch.load(last, map_location="cpu", weights_only=True).get("epoch", 0)
+        print(f"resuming from {last} (epoch {start + 1} of {cfg.train.epochs})", flush=True)
+    trainer.fit(module, datamodule=dm, ckpt_path=ckpt_path, weights_only=True)
+    best = torch.load(best_cb.best_model_path or last, map_location="cpu", weights_only=True)
+    module.load_state_dict(best["state_dict"])
+    score = best_cb.best_model_score
+    meta = {
+        "monitor": cfg.train.monitor,
+        "best_score": None if score is None else float(score),
+        "best_epoch": int(best.get("epoch", -1)),
+        "parameters": count_parameters(module.model),
+        "command": " ".join(shlex.quote(a) for a in sys.argv),
+    }
+    export_path = Path(export_path or out_dir / "model.pt")
+    save_model(module.model, cfg, export_path, meta)
+    (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
+    return {**meta, "model": str(export_path), "trainer": trainer}

@@ -1,0 +1,142 @@
+"""Training: batching equals one scene at a time, Lightning fit + resume after a kill,
+checkpoints (atomic, weights_only, clear errors)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from ssagcn.checkpoints import CheckpointError, load_model, save_model
+from ssagcn.config import Config, DataConfig, TrainConfig, load_config
+from ssagcn.data import collate
+from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
+
+
+def _grads(module):
+    return [p.grad.clone() for p in module.parameters()]
+
+
+def test_batch_equals_one_by_one(tiny_windows):
+    cfg = Config()
+    torch.manual_seed(0)
+    module = SSAGCNModule(cfg.to_dict())
+    idx = list(range(min(6, len(tiny_windows))))
+    sizes = tiny_windows.sizes[idx]
+    assert len(set(sizes.tolist())) > 1, "fixture must give windows of different sizes (padding is exercised)"
+    batch = collate(tiny_windows, idx, 8)
+    module.zero_grad()
+    loss = module.loss(batch)
+    loss.backward()
+    batched = _grads(module)
+    losses, acc = [], None
+    for i in idx:
+        module.zero_grad()
+        li = module.loss(collate(tiny_windows, [i], 8))
+        li.backward()
+        losses.append(li.detach())
+        g = _grads(module)
+        acc = g if acc is None else [a + b for a, b in zip(acc, g)]
+    torch.testing.assert_close(loss.detach(), torch.stack(losses).mean(), atol=1e-5, rtol=1e-5)
+    for a, b in zip(batched, acc):
+        torch.testing.assert_close(a, b / len(idx), atol=1e-5, rtol=1e-4)
+
+
+def test_fit_exports_val_selected_model(tiny_windows, tmp_path):
+    cfg = Config(train=TrainConfig(epochs=2, batch_size=4))
+    dm = TrajectoryDataModule(cfg, tiny_windows, tiny_windows)
+    r = train(cfg, tmp_path / "run", progress=False, datamodule=dm)
+    assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
+    assert (tmp_path / "run" / "logs" / "metrics.csv").is_file()
+    assert any((tmp_path / "run" / "tb").rglob("events.*"))
+    model, cfg2, meta = load_model(r["model"])
+    assert cfg2 == cfg and meta["monitor"] == "val/ade" and meta["best_epoch"] in (0, 1)
+    # the Lightning checkpoint itself loads with weights_only=True too
+    torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=True)
+    load_model(tmp_path / "run" / "checkpoints" / "last.ckpt")
+
+
+RESUME_SCRIPT = r"""
+import sys, torch
+sys.path.insert(0, {tests!r})
+from pathlib import Path
+from conftest import write_tracks
+from ssagcn.config import Config, TrainConfig
+from ssagcn.data import load_windows
+from ssagcn.training import TrajectoryDataModule, train
+torch.set_num_threads(1)
+tmp = Path({tmp!r})
+files = [write_tracks(tmp / f"s{{i}}.txt", n_frames=200, n_peds=10, seed=i) for i in range(2)]
+ws = load_windows(files, Config().data, Config().graph, use_cache=False)
+cfg = Config(train=TrainConfig(epochs={epochs}, batch_size=2))
+train(cfg, tmp / "run", progress=False, datamodule=TrajectoryDataModule(cfg, ws, ws))
+print("DONE")
+"""
+
+
+def test_resume_after_kill(tmp_path):
+    script = tmp_path / "run_train.py"
+    script.write_text(RESUME_SCRIPT.format(tests=str(Path(__file__).parent), tmp=str(tmp_path), epochs=40))
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    proc = subprocess.Popen([sys.executable, str(script)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not last.exists():
+        time.sleep(0.2)
+    assert last.exists(), "no checkpoint written before the deadline"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    at_kill = torch.load(last, weights_only=True)
+    epoch_at_kill = at_kill["epoch"]
+    steps_per_epoch = at_kill["global_step"] // (epoch_at_kill + 1)
+    assert epoch_at_kill < 39, "run finished before it could be killed; raise the epoch count"
+    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"resuming from {last}" in out.stdout
+    assert "DONE" in out.stdout
+    final = torch.load(last, weights_only=True)
+    assert final["epoch"] == 39
+    # the resumed run continued where the kill left it: its step count is that of an uninterrupted run
+    assert final["global_step"] == 40 * steps_per_epoch
+    # no temporary files left behind by the atomic writer
+    assert not [p for p in last.parent.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_checkpoint_errors(tmp_path):
+    cfg = Config()
+    module = SSAGCNModule(cfg.to_dict())
+    good = tmp_path / "m.pt"
+    save_model(module.model, cfg, good, {"note": "x"})
+    model, cfg2, meta = load_model(good)
+    assert meta == {"note": "x"}
+    with pytest.raises(CheckpointError, match="not found"):
+        load_model(tmp_path / "missing.pt")
+    bad = tmp_path / "corrupt.pt"
+    bad.write_bytes(good.read_bytes()[:100])
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_model(bad)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    with pytest.raises(CheckpointError, match="not an ssagcn checkpoint"):
+        load_model(foreign)
+    obj = torch.load(good, weights_only=True)
+    obj["config"]["model"]["hidden"] = 7  # config no longer matches the weights
+    mismatched = tmp_path / "mismatch.pt"
+    torch.save(obj, mismatched)
+    with pytest.raises(CheckpointError, match="do not match"):
+        load_model(mismatched)
+    obj = torch.load(good, weights_only=True)
+    obj["state_dict"]["embed.weight"][0, 0] = float("nan")
+    torch.save(obj, mismatched)
+    with pytest.raises(CheckpointError, match="NaN"):
+        load_model(mismatched)
+    obj = torch.load(good, weights_only=True)
+    obj["config"]["model"]["no_such_key"] = 1
+    torch.save(obj, mismatched)
+    with pytest.raises(CheckpointError, match="config is invalid"):
+        load_model(mismatched)
