@@ -9,7 +9,7 @@ graph:
   normalization: public
   theta: 0.10
 model:
-  target: displacement
+  target: offset
   tcn_layers: 6
   sigma_min: 0.001
 train:
@@ -23,5 +23,5 @@ train:
   monitor: val/ade
 eval:
   samples: 20
-  sampler: independent
+  sampler: scene_halton
   seeds: [0, 1, 2]

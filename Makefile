@@ -1,0 +1,28 @@
+# `make run` evaluates the shipped checkpoints on the five ETH/UCY splits and prints the table;
+# `make test` runs the test suite. Both create .venv and install the package when needed.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export OMP_NUM_THREADS ?= 1
+export PYTHONWARNINGS ?= ignore
+
+.PHONY: install run test bench clean
+
+$(VENV)/.installed: pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[dev]"
+	touch $@
+
+install: $(VENV)/.installed
+
+run: install
+	$(VENV)/bin/ssagcn evaluate --output results/eth_ucy_test.json
+
+test: install
+	$(PY) -m pytest
+
+bench: install
+	$(PY) benchmarks/bench_core.py --json results/bench_core.json
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,125 @@
+"""Evaluation, baselines, predictions file, configs and the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from ssagcn.checkpoints import save_model
+from ssagcn.cli import main as cli_main
+from ssagcn.config import Config, ConfigError, load_config, parse_override
+from ssagcn.data import collate
+from ssagcn.evaluation import evaluate, evaluate_seeds, save_predictions
+from ssagcn.model import SSAGCN
+from ssagcn.predictors import ConstantVelocity, ModelPredictor
+
+
+def test_constant_velocity_is_exact_on_straight_lines(tiny_windows):
+    ws = tiny_windows
+    # replace tracks by exact straight lines: CV must have zero error
+    t = np.arange(20, dtype=np.float32)[None, :, None]
+    rng = np.random.default_rng(0)
+    ws.traj = (rng.normal(size=(ws.num_agents, 1, 2)) + t * rng.normal(size=(ws.num_agents, 1, 2)) * 0.3).astype(np.float32)
+    m, _ = evaluate(ConstantVelocity(12), ws, 8, 1, "independent", 0)
+    assert m["ade"] == pytest.approx(0, abs=1e-5) and m["fde"] == pytest.approx(0, abs=1e-5)
+    m, _ = evaluate(ConstantVelocity(12, heading_std=0.2, speed_std=0.2), ws, 8, 20, "independent", 0)
+    assert m["min_ade"] > 0 and m["min_ade"] <= m["joint_ade"]
+
+
+def test_sampled_cv_spreads_with_noise(tiny_windows):
+    b = collate(tiny_windows, [0, 1], 8)
+    gen = torch.Generator().manual_seed(0)
+    mean, samples = ConstantVelocity(12, heading_std=0.3, speed_std=0.0).predict(b, 8, 20, "independent", gen)
+    assert samples.shape == (20,) + tuple(mean.shape)
+    # heading noise only: every sample keeps the speed of the mean prediction
+    step_mean = (mean[:, 1] - mean[:, 0]).norm(dim=-1)
+    step_samp = (samples[:, :, 1] - samples[:, :, 0]).norm(dim=-1)
+    torch.testing.assert_close(step_samp, step_mean.expand_as(step_samp), atol=1e-5, rtol=1e-5)
+
+
+def _model_file(tmp_path):
+    torch.manual_seed(0)
+    cfg = Config()
+    path = tmp_path / "m.pt"
+    save_model(SSAGCN(cfg.model, cfg.graph), cfg, path, {"k": 1})
+    return path
+
+
+def test_seeds_and_predictions_round_trip(tiny_windows, tmp_path):
+    from ssagcn.checkpoints import load_model
+
+    model, cfg, _ = load_model(_model_file(tmp_path))
+    pred = ModelPredictor(model)
+    a, preds = evaluate(pred, tiny_windows, 8, 20, "scene_halton", 3, batch_size=4, keep_predictions=True)
+    b, _ = evaluate(pred, tiny_windows, 8, 20, "scene_halton", 3, batch_size=16)
+    assert a == pytest.approx(b)  # batching does not change results
+    c, _ = evaluate(pred, tiny_windows, 8, 20, "scene_halton", 4)
+    assert c["min_ade"] != a["min_ade"] and c["ade"] == pytest.approx(a["ade"])
+    out = tmp_path / "p.npz"
+    save_predictions(out, tiny_windows, 8, preds, {"seed": 3})
+    z = np.load(out)
+    assert z["samples"].shape == (tiny_windows.num_agents, 20, 12, 2)
+    err = np.linalg.norm(z["mean"] - z["future"], axis=-1)
+    assert err.mean() == pytest.approx(a["ade"], rel=1e-5)
+    serr = np.linalg.norm(z["samples"] - z["future"][:, None], axis=-1)
+    assert serr.mean(-1).min(-1).mean() == pytest.approx(a["min_ade"], rel=1e-5)
+    np.testing.assert_array_equal(z["window_offsets"], tiny_windows.offsets)
+    assert json.loads(str(z["meta"]))["seed"] == 3
+    s = evaluate_seeds(pred, tiny_windows, 8, 20, "independent", [0, 1, 2])
+    assert len(s["per_seed"]) == 3 and s["std"]["min_ade"] > 0 and s["std"]["ade"] == 0
+
+
+def test_config_errors_and_layers(tmp_path):
+    with pytest.raises(ConfigError, match="unknown key"):
+        load_config(overrides=["train.learning_rate=1"])
+    with pytest.raises(ConfigError, match="unknown config section"):
+        Config.from_dict({"optim": {}})
+    with pytest.raises(ConfigError, match="must be an integer"):
+        load_config(overrides=["train.epochs=1.5"])
+    with pytest.raises(ConfigError, match="section.key=value"):
+        parse_override("lr0.1")
+    base = tmp_path / "base.yaml"
+    base.write_text("train:\n  lr: 0.5\n  epochs: 3\n")
+    child = tmp_path / "child.yaml"
+    child.write_text("inherit: base.yaml\ntrain:\n  epochs: 7\n")
+    cfg = load_config(child, ["graph.theta=0.2"], split="eth")
+    assert (cfg.train.lr, cfg.train.epochs, cfg.graph.theta, cfg.data.split) == (0.5, 7, 0.2, "eth")
+
+
+def test_shipped_presets_load():
+    from ssagcn.config import CONFIG_DIR, SPLITS
+
+    for split in SPLITS:
+        for preset in (None, "paper", "public"):
+            layers = [] if preset is None else [CONFIG_DIR / "presets" / f"{preset}.yaml"]
+            cfg = load_config(CONFIG_DIR / f"{split}.yaml", layers=layers)
+            assert cfg.data.split == split
+    paper = load_config(CONFIG_DIR / "eth.yaml", layers=[CONFIG_DIR / "presets" / "paper.yaml"])
+    assert (paper.train.optimizer, paper.train.lr, paper.train.epochs, paper.graph.theta) == ("sgd", 0.001, 200, 0.10)
+    public = load_config(CONFIG_DIR / "eth.yaml", layers=[CONFIG_DIR / "presets" / "public.yaml"])
+    assert (public.train.lr, public.train.step_size, public.train.epochs, public.graph.theta) == (0.01, 150, 500, 0.15)
+
+
+def test_cli_clear_errors(tmp_path, capsys):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    assert cli_main(["evaluate", "--splits", "zara1", "--checkpoint", str(bad)]) == 2
+    assert "not a readable checkpoint" in capsys.readouterr().err
+    assert cli_main(["params", "--split", "eth"]) == 0
+    assert "2,672" in capsys.readouterr().out
+    assert cli_main(["params", "--split", "eth", "--set", "model.nope=1"]) == 2
+
+
+def test_cli_evaluate_writes_results(tmp_path, capsys):
+    ckpt = _model_file(tmp_path)
+    out = tmp_path / "r.json"
+    npz = tmp_path / "p.npz"
+    code = cli_main(["evaluate", "--splits", "zara1", "--checkpoint", str(ckpt), "--phase", "val", "--seeds", "0",
+                     "--output", str(out), "--save-predictions", str(npz)])
+    assert code == 0
+    r = json.loads(out.read_text())
+    assert r["splits"]["zara1"]["windows"] == 605
+    assert {"ssagcn", "cv"} <= set(r["splits"]["zara1"])
+    assert out.with_suffix(".md").read_text().count("| ssagcn |") == 3
+    assert np.load(npz)["mean"].shape == (r["splits"]["zara1"]["agents"], 12, 2)
