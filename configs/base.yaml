@@ -3,7 +3,7 @@ data:
   obs_len: 8
   pred_len: 12
   min_peds: 2
-  augment_rotate: false
+  augment_rotate: true
 graph:
   kernel: ssa
   normalization: public

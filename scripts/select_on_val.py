@@ -3,25 +3,38 @@
     python scripts/select_on_val.py --split zara1 --epochs 40 --out results/selection/zara1.json \
         --variant base= --variant offset=model.target=offset ...
 
-Each --variant is NAME=override[,override...]. Writes val loss, K=1 and K=20 (per-agent and joint,
-every sampler) per variant. The test split is never loaded.
+Each --variant is NAME=override[,override...]. Writes, per variant, K=1 and K=20 (per-agent and
+joint, every sampler) on val, and the same on "rotated val": every val window rotated by a random
+angle (seeded), which stands in for the unseen camera orientation of a held-out scene. The test
+split is never loaded.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from ssagcn.config import load_config
-from ssagcn.data import load_split
+from ssagcn.data import WindowSet, load_split
 from ssagcn.evaluation import evaluate
 from ssagcn.predictors import ModelPredictor
 from ssagcn.sampling import SAMPLERS
 from ssagcn.training import train
+
+
+def rotate_windows(ws: WindowSet, seed: int = 0) -> WindowSet:
+    """A copy of ``ws`` with each window rotated about the origin by its own random angle."""
+    out = copy.copy(ws)
+    ang = np.repeat(np.random.default_rng(seed).uniform(0, 2 * np.pi, len(ws)), ws.sizes)[:, None]
+    x, y = ws.traj[..., 0], ws.traj[..., 1]
+    out.traj = np.stack([np.cos(ang) * x - np.sin(ang) * y, np.sin(ang) * x + np.cos(ang) * y], -1).astype(np.float32)
+    return out
 
 
 def main() -> None:
@@ -47,9 +60,10 @@ def main() -> None:
         model, cfg, meta = load_model(r["model"])
         val = load_split(cfg.data, "val", cfg.graph)
         pred = ModelPredictor(model)
-        scores = {"k1": evaluate(pred, val, cfg.data.obs_len, 1, "independent", 0)[0]}
-        for s in SAMPLERS:
-            scores[s] = evaluate(pred, val, cfg.data.obs_len, 20, s, 0)[0]
+        scores = {}
+        for tag, ws in (("", val), ("rotated/", rotate_windows(val))):
+            for s in SAMPLERS:
+                scores[tag + s] = evaluate(pred, ws, cfg.data.obs_len, 20, s, 0)[0]
         results[name] = {"overrides": overrides, "best_epoch": meta["best_epoch"], "best_score": meta["best_score"],
                          "seconds": round(time.time() - t0, 1), "val": scores}
         print(name, json.dumps({k: {m: round(v, 3) for m, v in d.items()} for k, d in scores.items()}), flush=True)

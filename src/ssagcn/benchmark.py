@@ -13,6 +13,7 @@ from .config import CONFIG_DIR, PACKAGE_ROOT, SPLITS, Config, load_config
 from .data import WindowSet, load_split
 from .evaluation import evaluate_seeds
 from .predictors import ConstantVelocity, ModelPredictor
+from .scene import scene_bank
 
 CHECKPOINT_DIR = PACKAGE_ROOT / "checkpoints"
 CV_NOISE_FILE = PACKAGE_ROOT / "results" / "cv_noise.json"
@@ -59,7 +60,7 @@ def _average(per_split: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 def evaluate_benchmark(
     splits: Sequence[str] = SPLITS,
-    checkpoint_dir: str | Path = CHECKPOINT_DIR,
+    checkpoint_dir: str | Path | None = None,
     seeds: Sequence[int] = (0, 1, 2),
     phase: str = "test",
     samples: int = 20,
@@ -68,7 +69,7 @@ def evaluate_benchmark(
     models: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``models`` (name -> checkpoint file pattern with ``{split}``) and the CV baselines."""
-    models = models or {"ssagcn": str(Path(checkpoint_dir) / "{split}.pt")}
+    models = models or {"ssagcn": str(Path(checkpoint_dir or CHECKPOINT_DIR) / "{split}.pt")}
     if cv_noise is None and CV_NOISE_FILE.is_file():
         cv_noise = json.loads(CV_NOISE_FILE.read_text())
     out: dict[str, Any] = {"phase": phase, "seeds": list(seeds), "samples": samples, "protocols": PROTOCOLS,
@@ -80,7 +81,8 @@ def evaluate_benchmark(
         for name, pattern in models.items():
             model, mcfg, meta = load_model(pattern.format(split=split))
             use = sampler or mcfg.eval.sampler
-            res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds)
+            scenes = scene_bank(ws.files, mcfg.model, cfg.data.scene_root)
+            res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
             res[name]["sampler"] = use
             out["models"].setdefault(name, {})[split] = {"checkpoint": pattern.format(split=split), **meta}
         res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), ws, cfg.data.obs_len, 1, "independent", [0])

@@ -108,6 +108,87 @@ def _save_predictions(args: argparse.Namespace) -> None:
         print(f"predictions written to {path}")
 
 
+def cmd_predict(args: argparse.Namespace) -> int:
+    from .predict import Predictor
+
+    try:
+        pred = Predictor.from_checkpoint(args.checkpoint) if args.checkpoint else Predictor.from_pretrained(args.pretrained)
+        suffix = Path(args.output).suffix.lower()
+        if suffix not in (".csv", ".json"):
+            raise ValueError(f"--output must end in .csv or .json, got {args.output!r}")
+        fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
+                          frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps)
+    except ValueError as err:  # includes DataFormatError and ConfigError
+        print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
+    print(fc.summary())
+    print(f"written to {args.output}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .checkpoints import load_model
+    from .export import export_model
+
+    model, _, _ = load_model(args.checkpoint)
+    try:
+        path = export_model(model, args.output, args.format, args.adjacency)
+    except ValueError as err:
+        print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    t = model.cfg.obs_len
+    inputs = f"obs (B, {t}, N, 2), mask (B, N)" + (f", adj (B, {t}, N, N)" if args.adjacency == "input" else "")
+    print(f"{args.format} model written to {path}: inputs {inputs}; outputs mu (world positions), sigma, rho")
+    return 0
+
+
+def cmd_plot_predictions(args: argparse.Namespace) -> int:
+    from .plots import plot_predictions
+
+    try:
+        path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography)
+    except ValueError as err:
+        print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    print(f"written to {path}")
+    return 0
+
+
+def cmd_plot_graph(args: argparse.Namespace) -> int:
+    from .plots import load_window, plot_graph
+
+    try:
+        if args.predictions:
+            obs, name = load_window(args.predictions, args.window)["obs"], f"{Path(args.predictions).name} window {args.window}"
+        else:
+            from .data import load_split
+
+            data_cfg = load_config(split=args.split).data
+            ws = load_split(data_cfg, args.phase)
+            if not 0 <= args.window < len(ws):
+                raise ValueError(f"window {args.window} out of range: {args.split}/{args.phase} has windows 0..{len(ws) - 1}")
+            obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{args.split}/{args.phase} window {args.window}"
+        path = plot_graph(obs, args.step, args.output, title=name)
+    except ValueError as err:
+        print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    print(f"written to {path}")
+    return 0
+
+
+def cmd_plot_curves(args: argparse.Namespace) -> int:
+    from .plots import plot_curves
+
+    try:
+        path = plot_curves(args.run, args.output)
+    except ValueError as err:
+        print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    print(f"written to {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ssagcn", description="SSAGCN pedestrian trajectory prediction")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -144,6 +225,50 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("params", help="print the parameter count of a config's model")
     _add_config_args(p)
     p.set_defaults(func=cmd_params)
+
+    p = sub.add_parser("predict", help="forecast every pedestrian of a tracks file at its last frame")
+    p.add_argument("--input", required=True, help="tracks: .txt (frame ped x y) or .csv (frame,ped,x,y; header optional)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkpoint", help="model file")
+    src.add_argument("--pretrained", choices=SPLITS, help="shipped model checkpoints/<NAME>.pt")
+    p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none)")
+    p.add_argument("--output", required=True, help="out.csv (one row per pedestrian and step) or out.json")
+    p.add_argument("--fps", type=float, default=None, help="frame numbers per second (default: one frame step = 0.4 s)")
+    p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
+    p.add_argument("--sampler", default=None, help="default: the model's configured sampler")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fill-gaps", action="store_true", help="interpolate interior gaps of at most 2 steps")
+    p.set_defaults(func=cmd_predict)
+
+    p = sub.add_parser("export", help="export a model to TorchScript or ONNX (mu in world positions)")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--format", required=True, choices=("torchscript", "onnx"))
+    p.add_argument("--output", required=True)
+    p.add_argument("--adjacency", default="inside", choices=("inside", "input"),
+                   help="build the graph inside the exported model, or take it as a third input")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("plot", help="PNG figures: predictions, social graph, training curves")
+    plot_sub = p.add_subparsers(dest="plot_command", required=True)
+    q = plot_sub.add_parser("predictions", help="one window of an `evaluate --save-predictions` file")
+    q.add_argument("--predictions", required=True, help="FILE.npz from ssagcn evaluate --save-predictions")
+    q.add_argument("--window", type=int, default=0)
+    q.add_argument("--scene-image", help="scene image (PNG) to draw on, in pixel coordinates")
+    q.add_argument("--homography", help="H.txt mapping pixel [u, v, 1] to world")
+    q.add_argument("--output", required=True, help="PNG file")
+    q.set_defaults(func=cmd_plot_predictions)
+    q = plot_sub.add_parser("graph", help="adjacency of one observed step: social soft attention vs Social-STGCNN")
+    q.add_argument("--predictions", help="take the window from this predictions .npz (default: a shipped split)")
+    q.add_argument("--split", default="zara1", choices=SPLITS)
+    q.add_argument("--phase", default="test", choices=("train", "val", "test"))
+    q.add_argument("--window", type=int, default=0)
+    q.add_argument("--step", type=int, default=-1, help="observed step, 0-based (default: the last)")
+    q.add_argument("--output", required=True, help="PNG file")
+    q.set_defaults(func=cmd_plot_graph)
+    q = plot_sub.add_parser("curves", help="training curves from RUN/logs/metrics.csv")
+    q.add_argument("--run", required=True, help="run folder (or a metrics.csv)")
+    q.add_argument("--output", required=True, help="PNG file")
+    q.set_defaults(func=cmd_plot_curves)
     return ap
 
 

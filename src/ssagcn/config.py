@@ -13,6 +13,7 @@ import yaml
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy"
+DEFAULT_SCENE_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy_scenes"
 CONFIG_DIR = PACKAGE_ROOT / "configs"
 
 
@@ -27,8 +28,11 @@ class DataConfig:
     obs_len: int = 8
     pred_len: int = 12
     min_peds: int = 2
-    #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant)
+    #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
+    #: the scene branch reads the unrotated positions, see ssagcn.scene)
     augment_rotate: bool = False
+    #: one folder per trajectory file (its name without _train/_val): image and/or mask + H.txt
+    scene_root: str = str(DEFAULT_SCENE_ROOT)
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,26 @@ class ModelConfig:
     obs_len: int = 8
     pred_len: int = 12
     node_dim: int = 2
+    #: scene branch (Sec. III-D, Table 1): none (SSAGCN-w/o-sen) | full (scene attention at every
+    #: observed step) | last (SSAGCN-w/o-seq: the last step's, repeated over the observed steps)
+    scene: str = "none"
+    #: size of the scene attention C_i^t (Eq. 8; the paper: 8); 0 exactly when scene is none
     scene_dim: int = 0
+    #: V_ph = CNN(I_scene) (Eq. 7): mask_cnn | efficientnet_lite0 | vgg19 (see ssagcn.encoders)
+    scene_encoder: str = "mask_cnn"
+    #: what mask_cnn reads: mask | image | mask+image
+    scene_inputs: str = "mask"
+    #: vgg19: local ImageNet weights file in torchvision's state-dict layout
+    scene_weights: str = ""
+    #: the encoder reads the image / mask resized to scene_size x scene_size pixels
+    scene_size: int = 224
+    #: channels of the projected feature map that the attention samples
+    scene_hidden: int = 8
+    #: attention points: a scene_grid x scene_grid grid around the agent, in its heading frame,
+    #: spanning +-scene_radius world units (metres on ETH/UCY)
+    scene_grid: int = 4
+    scene_radius: float = 3.0
+    scene_heads: int = 2
     hidden: int = 5
     tcn_layers: int = 6
     tcn_kernel: int = 3
@@ -221,9 +244,31 @@ def validate(cfg: Config) -> None:
         raise ConfigError("model.tcn_layers must be >= 2 (input and output convolutions)")
     if cfg.model.tcn_kernel % 2 == 0 or cfg.model.tcn_node_kernel % 2 == 0:
         raise ConfigError("TCN kernel sizes must be odd")
+    _validate_scene(cfg.model)
     if cfg.graph.min_distance <= 0:
         raise ConfigError("graph.min_distance must be > 0")
     if cfg.train.epochs < 1 or cfg.train.batch_size < 1:
         raise ConfigError("train.epochs and train.batch_size must be >= 1")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
+
+
+SCENE_VARIANTS = ("none", "full", "last")
+
+
+def _validate_scene(m: ModelConfig) -> None:
+    from .encoders import ENCODERS, MASK_CNN_INPUTS  # local import: torch is only needed here
+
+    if m.scene not in SCENE_VARIANTS:
+        raise ConfigError(f"model.scene must be one of {SCENE_VARIANTS}, got {m.scene!r}")
+    if (m.scene == "none") != (m.scene_dim == 0):
+        raise ConfigError(
+            f"model.scene={m.scene} needs model.scene_dim {'= 0' if m.scene == 'none' else '> 0 (the paper: 8)'}, "
+            f"got {m.scene_dim} (--preset scene sets both)"
+        )
+    if m.scene_encoder not in ENCODERS:
+        raise ConfigError(f"model.scene_encoder must be one of {sorted(ENCODERS)}, got {m.scene_encoder!r}")
+    if m.scene_inputs not in MASK_CNN_INPUTS:
+        raise ConfigError(f"model.scene_inputs must be one of {sorted(MASK_CNN_INPUTS)}, got {m.scene_inputs!r}")
+    if m.scene_size < 32 or m.scene_hidden < 1 or m.scene_grid < 2 or m.scene_heads < 1 or m.scene_radius <= 0:
+        raise ConfigError("need model.scene_size >= 32, scene_hidden >= 1, scene_grid >= 2, scene_heads >= 1, scene_radius > 0")

@@ -16,12 +16,15 @@ import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
 import torch
 
 from .config import DataConfig, GraphConfig, SPLITS
+
+if TYPE_CHECKING:
+    from .scene import SceneBank, SceneInputs
 
 
 class DataFormatError(ValueError):
@@ -219,7 +222,7 @@ def cache_key(files: Iterable[str | Path], data_cfg: DataConfig, graph_cfg: Grap
     for f in files:
         h.update(sha256_file(f).encode())
     settings = {
-        "v": 1,
+        "v": 2,
         "seq_len": data_cfg.obs_len + data_cfg.pred_len,
         "obs_len": data_cfg.obs_len,
         "min_peds": data_cfg.min_peds,
@@ -292,22 +295,27 @@ def load_split(
 @dataclass
 class Batch:
     """Padded scenes: ``traj`` (B, T, N, 2) world positions, ``mask`` (B, N) real agents,
-    ``adj`` (B, obs, N, N) or None, ``index`` the window ids."""
+    ``adj`` (B, obs, N, N) or None, ``index`` the window ids, ``scene`` what the scene branch reads
+    (:class:`~ssagcn.scene.SceneInputs`: each window's scene and its own copy of the observed
+    positions, which augmentation of ``traj`` leaves unchanged) or None."""
 
     traj: torch.Tensor
     mask: torch.Tensor
     adj: torch.Tensor | None
     index: torch.Tensor
+    scene: SceneInputs | None = None
 
     def to(self, device: torch.device | str) -> "Batch":
         return Batch(
             self.traj.to(device), self.mask.to(device),
             None if self.adj is None else self.adj.to(device), self.index.to(device),
+            None if self.scene is None else self.scene.to(device),
         )
 
 
-def collate(ws: WindowSet, indices: Sequence[int], obs_len: int) -> Batch:
-    """Pad the windows ``indices`` to the largest agent count among them."""
+def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBank | None = None) -> Batch:
+    """Pad the windows ``indices`` to the largest agent count among them; with ``scenes`` (built for
+    ``ws.files``) attach each window's scene inputs."""
     indices = np.asarray(indices, dtype=np.int64)
     sizes = ws.offsets[indices + 1] - ws.offsets[indices]
     n_max = int(sizes.max()) if len(sizes) else 0
@@ -322,20 +330,28 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int) -> Batch:
         for b, w in enumerate(indices):
             n = sizes[b]
             adj[b, :, :n, :n] = ws.graph(int(w), obs_len)
+    traj_t = torch.from_numpy(traj).permute(0, 2, 1, 3).contiguous()
+    scene = None
+    if scenes is not None:
+        if scenes.files != ws.files:
+            raise ValueError("the SceneBank was built for other files than this window set's")
+        scene = scenes.inputs(ws.file_index[indices], traj_t[:, :obs_len].clone())
     return Batch(
-        traj=torch.from_numpy(traj).permute(0, 2, 1, 3).contiguous(),
+        traj=traj_t,
         mask=torch.from_numpy(mask),
         adj=None if adj is None else torch.from_numpy(adj),
         index=torch.from_numpy(indices),
+        scene=scene,
     )
 
 
 class WindowDataset(torch.utils.data.Dataset):
     """Map-style dataset of window indices; batches are padded by :func:`collate`."""
 
-    def __init__(self, ws: WindowSet, obs_len: int):
+    def __init__(self, ws: WindowSet, obs_len: int, scenes: SceneBank | None = None):
         self.ws = ws
         self.obs_len = obs_len
+        self.scenes = scenes
 
     def __len__(self) -> int:
         return len(self.ws)
@@ -344,7 +360,7 @@ class WindowDataset(torch.utils.data.Dataset):
         return i
 
     def collate(self, indices: list[int]) -> Batch:
-        return collate(self.ws, indices, self.obs_len)
+        return collate(self.ws, indices, self.obs_len, self.scenes)
 
 
 def size_sorted_chunks(ws: WindowSet, batch_size: int) -> list[np.ndarray]:

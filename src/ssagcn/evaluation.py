@@ -14,6 +14,7 @@ import torch
 from .data import WindowSet, collate, size_sorted_chunks
 from .metrics import MetricAccumulator
 from .predictors import Predictor
+from .scene import SceneBank
 
 
 def evaluate(
@@ -25,14 +26,16 @@ def evaluate(
     seed: int,
     batch_size: int = 128,
     keep_predictions: bool = False,
+    scenes: SceneBank | None = None,
 ) -> tuple[dict[str, float], dict[str, np.ndarray] | None]:
     """Metrics of one seeded run over all windows; with ``keep_predictions`` also every prediction,
-    flat per agent in window order (see :func:`save_predictions`)."""
+    flat per agent in window order (see :func:`save_predictions`). ``scenes``: the window set's
+    scenes, for a model with a scene branch."""
     gen = torch.Generator().manual_seed(seed)
     acc = MetricAccumulator()
     kept: dict[str, list] = {"index": [], "mean": [], "samples": []}
     for chunk in size_sorted_chunks(ws, batch_size):
-        batch = collate(ws, chunk, obs_len)
+        batch = collate(ws, chunk, obs_len, scenes)
         mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
         future = batch.traj[:, obs_len:]
         acc.update(mean, samples, future, batch.mask)
@@ -53,10 +56,11 @@ def evaluate(
 
 
 def evaluate_seeds(
-    predictor: Predictor, ws: WindowSet, obs_len: int, k: int, sampler: str, seeds: Sequence[int]
+    predictor: Predictor, ws: WindowSet, obs_len: int, k: int, sampler: str, seeds: Sequence[int],
+    scenes: SceneBank | None = None,
 ) -> dict[str, Any]:
     """Mean and (population) standard deviation of every metric over ``seeds``."""
-    runs = [evaluate(predictor, ws, obs_len, k, sampler, s)[0] for s in seeds]
+    runs = [evaluate(predictor, ws, obs_len, k, sampler, s, scenes=scenes)[0] for s in seeds]
     keys = runs[0].keys() if runs else []
     return {
         "seeds": list(seeds),

@@ -26,11 +26,22 @@ def velocities(pos: torch.Tensor) -> torch.Tensor:
     return vel
 
 
+def _eye(n: int, device: torch.device) -> torch.Tensor:
+    """Boolean identity built from ``arange`` (exports to ONNX with a dynamic N)."""
+    r = torch.arange(n, device=device)
+    return r[:, None] == r[None, :]
+
+
+def _diag(x: torch.Tensor) -> torch.Tensor:
+    """``diag_embed`` as a product with the identity (``diag_embed`` has no ONNX translation)."""
+    return x.unsqueeze(-1) * _eye(x.shape[-1], x.device).to(x.dtype)
+
+
 def _pair_mask(mask: torch.Tensor, T: int) -> torch.Tensor:
     """(..., N) -> (..., T, N, N) true where both agents are real and i != j."""
     n = mask.shape[-1]
     pm = mask[..., :, None] & mask[..., None, :]
-    pm = pm & ~torch.eye(n, dtype=torch.bool, device=mask.device)
+    pm = pm & ~_eye(n, mask.device)
     return pm.unsqueeze(-3).expand(*mask.shape[:-1], T, n, n)
 
 
@@ -45,6 +56,12 @@ def ssa_weights(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torc
     vel = velocities(pos)
     diff = pos[..., None, :, :] - pos[..., :, None, :]  # (..., T, i, j, 2) = p_j - p_i
     dist = diff.norm(dim=-1)
+    scale = dist.clamp_min(cfg.min_distance) if cfg.use_distance else torch.ones_like(dist)
+    if cfg.use_speed and cfg.use_direction:
+        # |u_i| cos(alpha) + |u_j| cos(beta) = (u_i - u_j) . (p_j - p_i) / l  (0 when l = 0)
+        closing = ((vel[..., :, None, :] - vel[..., None, :, :]) * diff).sum(-1)
+        a = (closing / (dist.clamp_min(_EPS) * scale)).clamp_min(0.0)
+        return torch.where(_pair_mask(mask, pos.shape[-3]), a, torch.zeros_like(a))
     unit = torch.where(dist[..., None] > _EPS, diff / dist.clamp_min(_EPS)[..., None], torch.zeros_like(diff))
     speed = vel.norm(dim=-1)  # (..., T, N)
     if cfg.use_direction:
@@ -57,10 +74,7 @@ def ssa_weights(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torc
         s_i, s_j = speed[..., :, None], speed[..., None, :]
     else:
         s_i = s_j = torch.ones_like(dist)
-    num = s_i * cos_a + s_j * cos_b
-    if cfg.use_distance:
-        num = num / dist.clamp_min(cfg.min_distance)
-    a = num.clamp_min(0.0)
+    a = ((s_i * cos_a + s_j * cos_b) / scale).clamp_min(0.0)
     return torch.where(_pair_mask(mask, pos.shape[-3]), a, torch.zeros_like(a))
 
 
@@ -88,10 +102,6 @@ def _node_mask(mask: torch.Tensor, T: int) -> torch.Tensor:
     return mask.unsqueeze(-2).expand(*mask.shape[:-1], T, mask.shape[-1])
 
 
-def _eye_like(a: torch.Tensor) -> torch.Tensor:
-    return torch.eye(a.shape[-1], dtype=a.dtype, device=a.device)
-
-
 def _sym_normalise(m: torch.Tensor, node: torch.Tensor, deg: torch.Tensor | None = None) -> torch.Tensor:
     """``D^-1/2 m D^-1/2`` with ``D`` the row sums of ``m`` unless given; zero for padded or isolated rows."""
     deg = m.sum(-1) if deg is None else deg
@@ -114,7 +124,7 @@ def softmax_positive(a: torch.Tensor, mask: torch.Tensor, theta: float) -> torch
 def _masked_softmax(a: torch.Tensor, mask: torch.Tensor, theta: float, keep: torch.Tensor | None) -> torch.Tensor:
     T = a.shape[-3]
     node = _node_mask(mask, T)
-    eye = _eye_like(a).bool()
+    eye = _eye(a.shape[-1], a.device)
     valid = _pair_mask(mask, T) if keep is None else (_pair_mask(mask, T) & keep)
     valid = valid | (eye & node[..., :, None])
     logits = torch.where(eye, torch.full_like(a, theta), a)
@@ -130,14 +140,14 @@ def public_normalisation(a: torch.Tensor, mask: torch.Tensor, theta: float) -> t
     node = _node_mask(mask, T).to(a.dtype)
     pos = (a > 0).to(a.dtype)
     diag = node * (theta + (pos * (theta - a)).sum(-1))
-    full = a + torch.diag_embed(diag)
+    full = a + _diag(diag)
     return _sym_normalise(full, node.bool())
 
 
 def symmetric_normalisation(a: torch.Tensor, mask: torch.Tensor, theta: float) -> torch.Tensor:
     """GCN normalisation (Eq. 1-3) with self weight theta: ``D^-1/2 (A + theta I) D^-1/2``."""
     node = _node_mask(mask, a.shape[-3])
-    full = a + torch.diag_embed(node.to(a.dtype) * theta)
+    full = a + _diag(node.to(a.dtype) * theta)
     return _sym_normalise(full, node)
 
 
@@ -145,9 +155,9 @@ def laplacian_normalisation(a: torch.Tensor, mask: torch.Tensor, theta: float) -
     """Social-STGCNN's networkx ``normalized_laplacian_matrix`` of A with self loops of weight theta:
     ``D^-1/2 (D - A) D^-1/2``, D the row sums (self loop included)."""
     node = _node_mask(mask, a.shape[-3])
-    full = a + torch.diag_embed(node.to(a.dtype) * theta)
+    full = a + _diag(node.to(a.dtype) * theta)
     deg = full.sum(-1)
-    lap = torch.diag_embed(deg) - full
+    lap = _diag(deg) - full
     return _sym_normalise(lap, node, deg)
 
 

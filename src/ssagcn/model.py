@@ -14,6 +14,7 @@ from torch import nn
 
 from .config import GraphConfig, ModelConfig
 from .graph import adjacency, velocities
+from .scene import SceneAttention, SceneInputs
 
 
 @dataclass
@@ -96,14 +97,20 @@ class SSAGCN(nn.Module):
             self.proj = nn.Linear(cfg.hidden, 5)
         else:
             self.proj = nn.Identity()
+        #: SceneAtt of Eq. 8 (None for model.scene=none, SSAGCN-w/o-sen)
+        self.scene_att = SceneAttention(cfg) if cfg.scene != "none" else None
 
-    def node_features(self, obs: torch.Tensor, scene: torch.Tensor | None = None) -> torch.Tensor:
-        """Node input: per-step displacement of each agent (B, T, N, 2) [+ scene attention]."""
+    def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
+        """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch
+        followed by the scene attention C_i^t (B, T, N, scene_dim)."""
         feats = velocities(obs)
-        if self.cfg.scene_dim:
+        if self.scene_att is not None:
             if scene is None:
-                raise ValueError("this model was built with a scene branch; pass scene features")
-            feats = torch.cat([feats, scene], -1)
+                raise ValueError(
+                    f"this model has a scene branch (model.scene={self.cfg.scene}); pass the batch's scene "
+                    "inputs (collate(..., scenes=ssagcn.scene.SceneBank.for_files(...)))"
+                )
+            feats = torch.cat([feats, self.scene_att(scene)], -1)
         return feats
 
     def forward(
@@ -111,9 +118,10 @@ class SSAGCN(nn.Module):
         obs: torch.Tensor,
         mask: torch.Tensor,
         adj: torch.Tensor | None = None,
-        scene: torch.Tensor | None = None,
+        scene: SceneInputs | None = None,
     ) -> Gaussian2D:
-        """``obs`` (B, T_obs, N, 2) world positions; ``adj`` (B, T_obs, N, N) or None to build it."""
+        """``obs`` (B, T_obs, N, 2) world positions; ``adj`` (B, T_obs, N, N) or None to build it;
+        ``scene`` the batch's :class:`~ssagcn.scene.SceneInputs` (models with a scene branch only)."""
         if adj is None:
             adj = adjacency(obs, mask, self.graph_cfg)
         node = mask.to(obs.dtype)[:, None, :, None]
@@ -142,3 +150,12 @@ class SSAGCN(nn.Module):
 
 def count_parameters(module: nn.Module) -> int:
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
+
+
+def scene_parameters(model: SSAGCN) -> int:
+    """Trainable parameters of the scene part: the attention of Eq. 8 (with a trainable encoder) and
+    phi's columns for C_i^t (Eq. 9). ``count_parameters(model) - scene_parameters(model)`` is the
+    size of the same model without scene."""
+    if model.scene_att is None:
+        return 0
+    return count_parameters(model.scene_att) + model.embed.weight[:, model.cfg.node_dim :].numel()

@@ -24,7 +24,7 @@ class Predictor(Protocol):
 
 
 class ModelPredictor:
-    """A trained :class:`SSAGCN`; uses the batch's cached adjacency when present."""
+    """A trained :class:`SSAGCN`; uses the batch's cached adjacency and scene inputs when present."""
 
     def __init__(self, model: SSAGCN, name: str = "ssagcn"):
         self.model = model.eval()
@@ -33,7 +33,7 @@ class ModelPredictor:
     @torch.no_grad()
     def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction:
         obs = batch.traj[:, :obs_len]
-        g = self.model(obs, batch.mask, batch.adj)
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
         mean = self.model.to_positions(obs, g.mu)
         samples = None
         if k > 1:

@@ -3,6 +3,7 @@ checkpoints, CSV + TensorBoard logs, resume after a kill, and export of the val-
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shlex
@@ -20,7 +21,8 @@ from .checkpoints import atomic_torch_save, save_model
 from .config import Config, TrainConfig
 from .data import Batch, WindowDataset, WindowSet, load_split
 from .metrics import displacement_errors, scene_nll
-from .model import SSAGCN, count_parameters
+from .model import SSAGCN, count_parameters, scene_parameters
+from .scene import SceneBank, scene_bank
 
 
 def _sgd(params, cfg: TrainConfig) -> torch.optim.Optimizer:
@@ -64,17 +66,18 @@ class SSAGCNModule(L.LightningModule):
         self._val: dict[str, float] = {}
 
     def forward(self, batch: Batch):
-        return self.model(batch.traj[:, : self.cfg.data.obs_len], batch.mask, batch.adj)
+        return self.model(batch.traj[:, : self.cfg.data.obs_len], batch.mask, batch.adj, batch.scene)
 
     def loss(self, batch: Batch) -> torch.Tensor:
         obs_len = self.cfg.data.obs_len
         obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
-        g = self.model(obs, batch.mask, batch.adj)
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
         return scene_nll(g, self.model.targets(obs, fut), batch.mask).mean()
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         if self.cfg.data.augment_rotate:
-            batch = Batch(rotate_scenes(batch.traj), batch.mask, batch.adj, batch.index)
+            # world coordinates only: batch.scene keeps the unrotated positions for the image lookup
+            batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
         loss = self.loss(batch)
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
@@ -85,7 +88,7 @@ class SSAGCNModule(L.LightningModule):
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
         obs_len = self.cfg.data.obs_len
         obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
-        g = self.model(obs, batch.mask, batch.adj)
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
         nll = scene_nll(g, self.model.targets(obs, fut), batch.mask)
         ade, fde = displacement_errors(self.model.to_positions(obs, g.mu), fut)
         m = batch.mask.to(ade.dtype)
@@ -119,21 +122,26 @@ class SSAGCNModule(L.LightningModule):
 
 
 class TrajectoryDataModule(L.LightningDataModule):
-    """Train / val windows of one ETH/UCY split (or any :class:`WindowSet`), with cached graphs."""
+    """Train / val windows of one ETH/UCY split (or any :class:`WindowSet`), with cached graphs and,
+    for a model with a scene branch, the scenes of their files (``data.scene_root``)."""
 
     def __init__(self, cfg: Config, train: WindowSet | None = None, val: WindowSet | None = None):
         super().__init__()
         self.cfg = cfg
         self.train_ws, self.val_ws = train, val
+        self.scenes: dict[int, SceneBank | None] = {}
 
     def setup(self, stage: str | None = None) -> None:
         if self.train_ws is None:
             self.train_ws = load_split(self.cfg.data, "train", self.cfg.graph)
         if self.val_ws is None:
             self.val_ws = load_split(self.cfg.data, "val", self.cfg.graph)
+        for ws in (self.train_ws, self.val_ws):
+            if id(ws) not in self.scenes:
+                self.scenes[id(ws)] = scene_bank(ws.files, self.cfg.model, self.cfg.data.scene_root)
 
     def _loader(self, ws: WindowSet, shuffle: bool) -> torch.utils.data.DataLoader:
-        ds = WindowDataset(ws, self.cfg.data.obs_len)
+        ds = WindowDataset(ws, self.cfg.data.obs_len, self.scenes[id(ws)])
         gen = torch.Generator().manual_seed(self.cfg.train.seed)
         return torch.utils.data.DataLoader(
             ds, batch_size=self.cfg.train.batch_size, shuffle=shuffle, collate_fn=ds.collate, generator=gen
@@ -214,6 +222,7 @@ def train(
         "best_score": None if score is None else float(score),
         "best_epoch": int(best.get("epoch", -1)),
         "parameters": count_parameters(module.model),
+        "scene_parameters": scene_parameters(module.model),
         "command": " ".join(shlex.quote(a) for a in sys.argv),
     }
     export_path = Path(export_path or out_dir / "model.pt")

@@ -1,0 +1,276 @@
+"""PNG figures (matplotlib, Agg canvas, no pyplot state): predictions of one window, the social
+graph of one observed step, and training curves.
+
+Homographies: ``H`` (3x3, e.g. ETH/UCY ``H.txt``) maps pixel ``[u, v, 1]`` to world; world points
+are mapped to pixels with ``inv(H)`` and divided by the third coordinate.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import matplotlib
+import matplotlib.image as mpimg
+import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from matplotlib.patches import FancyArrowPatch
+from scipy.stats import gaussian_kde
+
+from .config import GraphConfig
+from .graph import adjacency, velocities
+
+SSA_GRAPH = GraphConfig()
+STGCNN_GRAPH = GraphConfig(kernel="stgcnn", normalization="laplacian", theta=1.0)
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    fig.savefig(path, format="png", dpi=110)
+    return path
+
+
+# ----------------------------------------------------------------------------- homography
+
+
+def read_homography(path: str | Path) -> np.ndarray:
+    """A 3x3 pixel -> world homography from a whitespace separated text file."""
+    try:
+        H = np.loadtxt(path, dtype=np.float64)
+    except ValueError as err:
+        raise ValueError(f"{path}: not a numeric 3x3 matrix ({err})") from None
+    if H.shape != (3, 3) or not np.isfinite(H).all():
+        raise ValueError(f"{path}: homography must be a finite 3x3 matrix, got shape {H.shape}")
+    return H
+
+
+def world_to_pixel(points: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """Map world points (..., 2) to pixel ``(u, v)`` with ``inv(H)``; ValueError if ``H`` is
+    singular or a point maps to infinity."""
+    H = np.asarray(H, dtype=np.float64)
+    if H.shape != (3, 3) or not np.isfinite(H).all() or np.linalg.cond(H) > 1e12:
+        raise ValueError("homography is singular (or not a finite 3x3 matrix); it cannot map world to pixels")
+    Hinv = np.linalg.inv(H)
+    pts = np.asarray(points, dtype=np.float64)
+    hom = np.concatenate([pts, np.ones(pts.shape[:-1] + (1,))], -1) @ Hinv.T
+    w = hom[..., 2:]
+    if (np.abs(w) < 1e-12).any():
+        raise ValueError("a point maps to infinity under the homography")
+    return hom[..., :2] / w
+
+
+# ----------------------------------------------------------------------------- predictions
+
+
+def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
+    """One window of a predictions file from ``ssagcn evaluate --save-predictions``: obs (n, 8, 2),
+    future (n, 12, 2), mean (n, 12, 2), samples (n, K, 12, 2) when saved, ped_ids, file, meta."""
+    with np.load(npz) as z:
+        offsets = z["window_offsets"]
+        n_windows = len(offsets) - 1
+        if not 0 <= window < n_windows:
+            raise ValueError(f"window {window} out of range: {npz} holds windows 0..{n_windows - 1}")
+        a, b = int(offsets[window]), int(offsets[window + 1])
+        out: dict[str, np.ndarray | str] = {k: z[k][a:b] for k in ("obs", "future", "mean", "ped_ids")}
+        if "samples" in z:
+            out["samples"] = z["samples"][a:b]
+        out["file"] = str(z["files"][int(z["file_index"][window])])
+        out["meta"] = str(z["meta"])
+    return out
+
+
+def _density(ax, agents: np.ndarray, grid: int = 150) -> None:
+    """Gaussian KDE of each agent's sample points (n, S, 2), each scaled to a peak of 1, drawn as
+    filled contours of their maximum; an agent whose samples are degenerate is drawn as dots."""
+    pts = agents.reshape(-1, 2)
+    lo, hi = pts.min(0), pts.max(0)
+    pad = 0.1 * np.maximum(hi - lo, 1e-6)
+    X, Y = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], grid), np.linspace(lo[1] - pad[1], hi[1] + pad[1], grid))
+    dens = np.zeros_like(X)
+    for a in agents:
+        try:
+            d = gaussian_kde(a.T)(np.stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+        except (np.linalg.LinAlgError, ValueError):  # identical points, or fewer than 3
+            ax.scatter(a[:, 0], a[:, 1], s=4, color="orange", zorder=1)
+            continue
+        dens = np.maximum(dens, d / d.max())
+    if dens.max() > 0:
+        ax.contourf(X, Y, np.ma.masked_less(dens, 0.02), levels=np.linspace(0.02, 1, 9), cmap="YlOrRd", alpha=0.6, zorder=1)
+
+
+def plot_predictions(
+    npz: str | Path,
+    window: int,
+    out: str | Path,
+    scene_image: str | Path | None = None,
+    homography: str | Path | np.ndarray | None = None,
+) -> Path:
+    """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green) and the
+    density of the samples of one window; over the scene image in pixel coordinates when
+    ``scene_image`` and ``homography`` are given, else in world coordinates with equal aspect."""
+    if (scene_image is None) != (homography is None):
+        raise ValueError("give both a scene image and its homography, or neither")
+    w = load_window(npz, window)
+    obs, fut, mean = w["obs"], w["future"], w["mean"]
+    samples = w.get("samples")
+    fig = Figure(figsize=(8, 6))
+    ax = fig.add_subplot()
+    project = lambda p: p  # noqa: E731
+    if scene_image is not None:
+        H = read_homography(homography) if isinstance(homography, (str, Path)) else np.asarray(homography)
+        img = mpimg.imread(scene_image)
+        project = lambda p: world_to_pixel(p, H)  # noqa: E731
+        ax.imshow(img, zorder=0)
+        ax.set_xlim(-0.5, img.shape[1] - 0.5)  # imshow's extent: pixel centres at integers
+        ax.set_ylim(img.shape[0] - 0.5, -0.5)
+        ax.set_xlabel("u (pixels)")
+        ax.set_ylabel("v (pixels)")
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+    if samples is not None and samples.size:
+        _density(ax, project(samples.reshape(len(samples), -1, 2)))
+    for i in range(len(obs)):
+        o, f, m = project(obs[i]), project(fut[i]), project(mean[i])
+        last = o[-1:]
+        ax.plot(o[:, 0], o[:, 1], "b--", lw=1.5, zorder=3, label="observed" if i == 0 else None)
+        ax.plot(*np.concatenate([last, f]).T, "r--", lw=1.5, zorder=3, label="ground truth" if i == 0 else None)
+        ax.plot(*np.concatenate([last, m]).T, "-", color="green", lw=2, zorder=4, label="mean" if i == 0 else None)
+        ax.plot(*last.T, "o", color="blue", ms=4, zorder=5)
+    meta = json.loads(str(w["meta"]))
+    k = 0 if samples is None else samples.shape[1]
+    ax.set_title(f"window {window} of {Path(str(w['file'])).name}: {len(obs)} agents, {k} samples"
+                 + (f" ({meta['sampler']})" if "sampler" in meta else ""))
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, out)
+
+
+# ----------------------------------------------------------------------------- graph
+
+
+def _draw_graph(fig: Figure, ax, pos: np.ndarray, vel: np.ndarray, adj: np.ndarray, title: str) -> None:
+    """Nodes at ``pos`` (n, 2) with velocity arrows; an arrow j -> i for each nonzero A[i, j], i != j,
+    coloured by |A[i, j]|."""
+    n = len(pos)
+    weights = np.abs(adj) * (1 - np.eye(n))
+    vmax = weights.max() if weights.max() > 0 else 1.0
+    norm, cmap = Normalize(0, vmax), matplotlib.colormaps["viridis"]
+    ii, jj = np.nonzero(weights)
+    order = np.argsort(weights[ii, jj])  # strongest edges on top
+    for i, j in zip(ii[order], jj[order]):
+        ax.add_patch(FancyArrowPatch(pos[j], pos[i], connectionstyle="arc3,rad=0.15", arrowstyle="-|>",
+                                     mutation_scale=8, lw=1.0 + 2.0 * weights[i, j] / vmax,
+                                     color=cmap(norm(weights[i, j])), zorder=2))
+    ax.scatter(pos[:, 0], pos[:, 1], s=40, c="black", zorder=3)
+    ax.quiver(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1], color="tab:red", angles="xy", scale_units="xy",
+              scale=1.0, width=0.004, zorder=4)
+    for k, p in enumerate(pos):
+        ax.annotate(str(k), p, xytext=(3, 3), textcoords="offset points", fontsize=8)
+    pad = max(np.ptp(pos, axis=0).max() * 0.15, 0.5)
+    ax.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad)
+    ax.set_ylim(pos[:, 1].min() - pad, pos[:, 1].max() + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_title(title, fontsize=9)
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8, label="|A[i, j]|")
+
+
+def graph_weights(obs: np.ndarray, step: int, cfg: GraphConfig) -> np.ndarray:
+    """Normalised adjacency (n, n) at observed ``step`` of one window's ``obs`` (n, T, 2)."""
+    pos = torch.from_numpy(np.asarray(obs, np.float64).transpose(1, 0, 2))[None]
+    return adjacency(pos, torch.ones(1, len(obs), dtype=torch.bool), cfg)[0, step].numpy()
+
+
+def plot_graph(obs: np.ndarray, step: int, out: str | Path, title: str = "") -> Path:
+    """The social graph at observed ``step`` of one window (``obs`` (n, T, 2) world positions) under
+    the social soft attention kernel (default :class:`GraphConfig`) and the Social-STGCNN kernel
+    (normalised Laplacian), side by side. Self edges are not drawn."""
+    obs = np.asarray(obs, np.float64)
+    if obs.ndim != 3 or obs.shape[-1] != 2 or len(obs) == 0:
+        raise ValueError(f"obs must be (n, T, 2) with n >= 1, got shape {obs.shape}")
+    T = obs.shape[1]
+    if not -T <= step < T:
+        raise ValueError(f"step {step} out of range for {T} observed steps")
+    step %= T
+    pos = obs[:, step]
+    vel = velocities(torch.from_numpy(obs.transpose(1, 0, 2)))[step].numpy()
+    fig = Figure(figsize=(13, 6), layout="constrained")
+    panels = (
+        (SSA_GRAPH, f"social soft attention\n({SSA_GRAPH.normalization} normalisation, theta={SSA_GRAPH.theta:g})"),
+        (STGCNN_GRAPH, "Social-STGCNN kernel, normalised Laplacian\n(off-diagonals are negative: coloured by |weight|)"),
+    )
+    for k, (cfg, name) in enumerate(panels):
+        _draw_graph(fig, fig.add_subplot(1, 2, k + 1), pos, vel, graph_weights(obs, step, cfg), name)
+    fig.suptitle((title + ": " if title else "") + f"observed step {step + 1} of {T}; arrow j->i: weight A[i, j]; red: velocity")
+    return _save(fig, out)
+
+
+# ----------------------------------------------------------------------------- curves
+
+CURVE_COLUMNS = ("epoch", "train/loss", "val/loss", "val/ade", "val/fde")
+
+
+def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
+    """Per epoch from a Lightning CSVLogger file: ``epoch``, mean ``train/loss`` and the last logged
+    ``val/loss``, ``val/ade``, ``val/fde`` (NaN where missing). ``path`` is the CSV or a run folder
+    holding ``logs/metrics.csv``."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "logs" / "metrics.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"no metrics file {path}")
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in CURVE_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{path}: missing column(s) {missing}; got {reader.fieldnames}")
+        rows = list(reader)
+    if not rows:
+        raise ValueError(f"{path}: no rows")
+    epoch = np.array([int(float(r["epoch"])) for r in rows])
+    epochs = np.unique(epoch)
+    out = {"epoch": epochs}
+    for col in CURVE_COLUMNS[1:]:
+        values = np.array([float(r[col]) if r.get(col) else np.nan for r in rows])
+        series = np.full(len(epochs), np.nan)
+        for k, e in enumerate(epochs):
+            got = values[(epoch == e) & ~np.isnan(values)]
+            if len(got):
+                series[k] = got.mean() if col == "train/loss" else got[-1]
+        out[col] = series
+    return out
+
+
+def plot_curves(run: str | Path, out: str | Path) -> Path:
+    """Loss (train mean per epoch, val) and val ADE/FDE per epoch, best val ADE marked."""
+    m = read_metrics(run)
+    fig = Figure(figsize=(12, 4.5))
+    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    e = m["epoch"]
+    for col, style in (("train/loss", "-"), ("val/loss", "o-")):
+        ok = ~np.isnan(m[col])
+        ax1.plot(e[ok], m[col][ok], style, ms=3, label=col)
+    ax1.set_xlabel("epoch")
+    ax1.set_ylabel("Gaussian NLL")
+    ax1.set_title("loss")
+    ax1.legend()
+    for col in ("val/ade", "val/fde"):
+        ok = ~np.isnan(m[col])
+        ax2.plot(e[ok], m[col][ok], "o-", ms=3, label=col)
+    ade = m["val/ade"]
+    if (~np.isnan(ade)).any():
+        best = int(np.nanargmin(ade))
+        ax2.axvline(e[best], color="gray", ls=":", label=f"best val/ade {ade[best]:.3f} (epoch {e[best]})")
+    ax2.set_xlabel("epoch")
+    ax2.set_ylabel("metres")
+    ax2.set_title("validation ADE / FDE (K=1)")
+    ax2.legend()
+    fig.suptitle(str(run))
+    return _save(fig, out)

@@ -1,0 +1,381 @@
+"""Python API for forecasting from raw tracks: ``Predictor.from_pretrained("zara1").predict(tracks)``.
+
+Tracks are ``frame ped x y`` rows (an ``(M, 4)`` array, a list of rows, or a ``.txt``/``.csv``
+file). The forecast is made at the last frame of the data for every pedestrian seen in each of the
+8 most recent frame steps; positions, means and samples are in the input's units (the shipped
+models were trained in metres).
+
+Time: the model steps 0.4 s (2.5 fps). The frame step (frame-number increment between two
+observations) is the most common positive difference of the sorted unique frames, or given. With
+``fps`` (frame numbers per second, e.g. 25 for ETH/UCY files that step by 10), the data's time step
+is ``frame_step / fps``; if that is 0.4 s / r for an integer r >= 2, every r-th frame (counted back
+from the last frame) is used; any other time step is rejected. Without ``fps`` one frame step is
+taken to be one model step.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from .checkpoints import CheckpointError, load_model
+from .config import PACKAGE_ROOT, SPLITS, Config
+from .data import DataFormatError, read_tracks
+from .model import SSAGCN, Gaussian2D
+from .sampling import sample_gaussians
+
+CHECKPOINT_DIR = PACKAGE_ROOT / "checkpoints"
+MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
+MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
+
+TrackInput = np.ndarray | str | Path | Sequence[Sequence[float]]
+
+
+# ----------------------------------------------------------------------------- reading tracks
+
+
+def _validate_tracks(data: np.ndarray, source: str) -> np.ndarray:
+    """Check shape, finiteness and that no pedestrian appears twice in one frame."""
+    if data.ndim != 2 or data.shape[1] != 4:
+        raise DataFormatError(f"{source}: tracks must be (M, 4) rows of frame ped x y, got shape {data.shape}")
+    if len(data) == 0:
+        raise DataFormatError(f"{source}: no observations")
+    bad = ~np.isfinite(data).all(axis=1)
+    if bad.any():
+        raise DataFormatError(f"{source}: row {int(np.argmax(bad))} holds NaN or infinite values: {data[bad][0].tolist()}")
+    key = data[:, :2]
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    dup = np.nonzero(np.all(key[order][1:] == key[order][:-1], axis=1))[0]
+    if len(dup):
+        frame, ped = key[order[dup[0]]]
+        raise DataFormatError(f"{source}: pedestrian {ped:g} appears twice in frame {frame:g}")
+    return data
+
+
+def _read_csv(path: Path) -> np.ndarray:
+    """``frame,ped,x,y`` rows; an optional header names the columns (any order, extra ones ignored)."""
+    rows: list[list[float]] = []
+    cols, width = [0, 1, 2, 3], 4
+    with open(path, newline="", encoding="utf-8") as fh:
+        first = True
+        for lineno, row in enumerate(csv.reader(fh), 1):
+            cells = [c.strip() for c in row]
+            if not any(cells) or cells[0].startswith("#"):
+                continue
+            if first:
+                first = False
+                names = [c.lower() for c in cells]
+                if not all(_is_number(c) for c in cells):
+                    missing = [k for k in ("frame", "ped", "x", "y") if k not in names]
+                    if missing:
+                        raise DataFormatError(f"{path}:{lineno}: header {cells} lacks column(s) {missing}")
+                    cols, width = [names.index(k) for k in ("frame", "ped", "x", "y")], len(names)
+                    continue
+            if len(cells) != width:
+                raise DataFormatError(f"{path}:{lineno}: expected {width} columns, got {len(cells)}: {row!r}")
+            try:
+                rows.append([float(cells[c]) for c in cols])
+            except ValueError:
+                raise DataFormatError(f"{path}:{lineno}: non-numeric value in {row!r}") from None
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def load_tracks(tracks: TrackInput) -> np.ndarray:
+    """Validated ``(M, 4)`` float64 ``frame ped x y`` rows from an array, a list of rows, or a file
+    (``.csv``: comma separated, optional header; anything else: :func:`ssagcn.data.read_tracks`)."""
+    if isinstance(tracks, (str, Path)):
+        path = Path(tracks)
+        if not path.is_file():
+            raise FileNotFoundError(f"tracks file not found: {path}")
+        data = _read_csv(path) if path.suffix.lower() == ".csv" else read_tracks(path)
+        return _validate_tracks(data, str(path))
+    try:
+        data = np.asarray(tracks, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise DataFormatError(f"tracks are not numeric (M, 4) rows: {err}") from None
+    return _validate_tracks(data, "tracks")
+
+
+def infer_frame_step(frames: np.ndarray) -> float:
+    """Most common positive difference of the sorted unique frame numbers."""
+    diffs = np.round(np.diff(np.unique(frames)), 9)  # float frame numbers: ignore rounding noise
+    if len(diffs) == 0:
+        raise ValueError("cannot infer the frame step from a single frame; pass frame_step")
+    values, counts = np.unique(diffs, return_counts=True)
+    return float(values[np.argmax(counts)])
+
+
+def model_step_frames(frame_step: float, fps: float | None) -> tuple[int, str | None]:
+    """How many frame steps make one 0.4 s model step (1 unless resampling), and a note if resampled."""
+    if fps is None:
+        return 1, None
+    if not fps > 0:
+        raise ValueError(f"fps must be > 0, got {fps}")
+    dt = frame_step / fps
+    if abs(dt - MODEL_DT) <= 1e-6 * MODEL_DT:
+        return 1, None
+    ratio = MODEL_DT / dt
+    r = round(ratio)
+    if r >= 2 and abs(ratio - r) <= 1e-6 * ratio:
+        return r, (f"input time step {dt:.4g} s ({fps / frame_step:.4g} observations per second): "
+                   f"resampled to 2.5 fps by keeping one frame in {r}, counted back from the last frame")
+    raise ValueError(
+        f"the tracks' time step is {dt:.4g} s (frame step {frame_step:g} at {fps:g} fps) but the model "
+        f"needs {MODEL_DT} s steps (2.5 fps), and {MODEL_DT} s is not an integer multiple of {dt:.4g} s: "
+        "resample your tracks to 2.5 fps"
+    )
+
+
+# ----------------------------------------------------------------------------- forecasting
+
+
+def position_spread(target: str, g: Gaussian2D) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-step ``sigma`` (B, P, N, 2) and ``rho`` (B, P, N) of the predicted *position*. For the
+    offset target these are the model's; for the displacement target the position covariance is the
+    sum of the (independent) per-step displacement covariances up to that step."""
+    if target == "offset":
+        return g.sigma, g.rho
+    L = g.scale_tril()
+    cov = (L @ L.transpose(-1, -2)).cumsum(dim=1)
+    sx, sy = cov[..., 0, 0].sqrt(), cov[..., 1, 1].sqrt()
+    return torch.stack([sx, sy], -1), cov[..., 0, 1] / (sx * sy)
+
+
+@torch.no_grad()
+def forecast_scene(
+    model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Forecast one scene of ``obs`` (n, T_obs, 2) world positions, all agents real.
+
+    Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position and ``samples``
+    draws (n, K, P, 2); the samples use the same heading as :class:`ssagcn.predictors.ModelPredictor`.
+    """
+    n, P = obs.shape[0], model.cfg.pred_len
+    if n == 0:
+        return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
+            np.zeros((0, samples, P, 2), np.float32)
+    x = torch.from_numpy(np.ascontiguousarray(obs.transpose(1, 0, 2), dtype=np.float32))[None]
+    mask = torch.ones(1, n, dtype=torch.bool)
+    g = model(x, mask)
+    mean = model.to_positions(x, g.mu)
+    sigma, rho = position_spread(model.cfg.target, g)
+    if samples > 0:
+        draws = model.to_positions(x, sample_gaussians(g, samples, sampler, gen, mean[:, -1] - x[:, -1]))
+        draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy()
+    else:
+        draws_np = np.zeros((n, 0, P, 2), np.float32)
+    return mean[0].permute(1, 0, 2).numpy(), sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
+
+
+@dataclass
+class Forecast:
+    """Forecast for the pedestrians ``ped_ids`` (sorted) at frame ``last_frame``.
+
+    ``mean``/``sigma`` (n, 12, 2) and ``rho`` (n, 12) describe each future position's Gaussian,
+    ``samples`` (n, K, 12, 2) are K draws (K may be 0), ``observed`` (n, 8, 2) the positions used.
+    Future step s (1..12) is at frame ``last_frame + s * frame_step`` (``frame_step`` is the frame
+    increment of one model step, after any resampling). ``skipped`` maps pedestrians seen in the
+    observation window but not forecast to the reason; ``notes`` says what was done to the input.
+    """
+
+    ped_ids: np.ndarray
+    last_frame: float
+    frame_step: float
+    mean: np.ndarray
+    sigma: np.ndarray
+    rho: np.ndarray
+    samples: np.ndarray
+    observed: np.ndarray
+    skipped: dict[float, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    sampler: str = ""
+    seed: int = 0
+
+    @property
+    def frames(self) -> np.ndarray:
+        """Frame number of each future step (12,)."""
+        return self.last_frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per (pedestrian, step): ped, step, frame, mean_x, mean_y, sigma_x, sigma_y, rho, samples (K x 2)."""
+        out = []
+        for i, ped in enumerate(self.ped_ids):
+            for s, frame in enumerate(self.frames):
+                out.append({
+                    "ped": float(ped), "step": s + 1, "frame": float(frame),
+                    "mean_x": float(self.mean[i, s, 0]), "mean_y": float(self.mean[i, s, 1]),
+                    "sigma_x": float(self.sigma[i, s, 0]), "sigma_y": float(self.sigma[i, s, 1]),
+                    "rho": float(self.rho[i, s]), "samples": self.samples[i, :, s].tolist(),
+                })
+        return out
+
+    def to_csv(self, path: str | Path) -> Path:
+        """One row per (pedestrian, step): ``ped,step,frame,mean_x,mean_y,sigma_x,sigma_y,rho`` then
+        ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        k = self.samples.shape[1]
+        header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
+        header += [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for r in self.rows():
+                flat = [v for xy in r["samples"] for v in xy]
+                w.writerow([repr(r["ped"]), r["step"], repr(r["frame"])] + [repr(r[c]) for c in header[3:8]] + [repr(v) for v in flat])
+        return path
+
+    def to_json(self, path: str | Path) -> Path:
+        """``{"last_frame", "frame_step", "sampler", "seed", "num_samples", "notes", "skipped": [{"ped",
+        "reason"}], "predictions": [row, ...]}`` with rows as in :meth:`rows` (``samples`` a K x 2 list)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        doc = {
+            "last_frame": self.last_frame, "frame_step": self.frame_step, "sampler": self.sampler,
+            "seed": self.seed, "num_samples": int(self.samples.shape[1]), "notes": self.notes,
+            "skipped": [{"ped": float(p), "reason": r} for p, r in sorted(self.skipped.items())],
+            "predictions": self.rows(),
+        }
+        path.write_text(json.dumps(doc, indent=1))
+        return path
+
+    def summary(self) -> str:
+        """A few lines: how many forecast, which skipped and why, and the notes."""
+        lines = [f"forecast {len(self.ped_ids)} pedestrian(s) at frame {self.last_frame:g} "
+                 f"({self.mean.shape[1]} steps of {self.frame_step:g} frames, {self.samples.shape[1]} samples)"]
+        if self.skipped:
+            lines.append(f"skipped {len(self.skipped)}:")
+            lines += [f"  ped {p:g}: {r}" for p, r in sorted(self.skipped.items())]
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _gap_lengths(missing: np.ndarray) -> np.ndarray:
+    """Length of each run of True in a 1-D bool array."""
+    edges = np.diff(np.concatenate([[0], missing.astype(np.int8), [0]]))
+    return np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]
+
+
+def _triage(
+    peds: np.ndarray, present: np.ndarray, pos: np.ndarray, earlier: np.ndarray, fill_gaps: bool
+) -> tuple[np.ndarray, dict[float, str], list[str]]:
+    """Which pedestrians of the window (``present`` (n, T)) to forecast, why the others are
+    skipped, and notes; with ``fill_gaps`` short interior gaps of ``pos`` are interpolated in place."""
+    T = present.shape[1]
+    keep = present.all(axis=1)
+    skipped: dict[float, str] = {}
+    notes: list[str] = []
+    for i in np.nonzero(~keep)[0]:
+        ped, miss = float(peds[i]), ~present[i]
+        if miss[-1]:
+            ago = T - 1 - int(np.nonzero(present[i])[0][-1])
+            skipped[ped] = f"not observed at the last frame (last seen {ago} step{'s' * (ago != 1)} earlier)"
+        elif miss[0] and not earlier[i]:
+            skipped[ped] = f"only {int(present[i].sum())} of {T} observed steps"
+        elif fill_gaps and not miss[0] and _gap_lengths(miss).max() <= MAX_FILL:
+            seen = np.nonzero(present[i])[0]
+            for d in range(2):
+                pos[i, miss, d] = np.interp(np.nonzero(miss)[0], seen, pos[i, seen, d])
+            keep[i] = True
+            notes.append(f"ped {ped:g}: interpolated {int(miss.sum())} missing step(s)")
+        else:
+            why = f"gap in the last {T} steps ({int(miss.sum())} missing"
+            if fill_gaps:
+                why += ", not interior" if miss[0] else f", longest {_gap_lengths(miss).max()} > {MAX_FILL}"
+            skipped[ped] = why + ")"
+    return keep, skipped, notes
+
+
+class Predictor:
+    """A trained :class:`SSAGCN` with its config, forecasting from raw ``frame ped x y`` tracks."""
+
+    def __init__(self, model: SSAGCN, cfg: Config, meta: dict[str, Any] | None = None):
+        if model.cfg.scene_dim:
+            raise CheckpointError("this model needs scene inputs, which the prediction API does not provide yet")
+        self.model = model.eval()
+        self.cfg = cfg
+        self.meta = meta or {}
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path) -> "Predictor":
+        """Load a model file written by ``ssagcn train`` (or a Lightning checkpoint)."""
+        return cls(*load_model(path))
+
+    @classmethod
+    def from_pretrained(cls, name: str) -> "Predictor":
+        """The shipped model of one ETH/UCY split: ``checkpoints/<name>.pt``."""
+        if name not in SPLITS:
+            raise ValueError(f"unknown pretrained model {name!r}; choose from {', '.join(SPLITS)}")
+        path = CHECKPOINT_DIR / f"{name}.pt"
+        if not path.is_file():
+            raise CheckpointError(f"pretrained model {name!r} is missing: no file {path} (train it with "
+                                  f"`ssagcn train --split {name} --export {path}`)")
+        return cls.from_checkpoint(path)
+
+    def predict(
+        self,
+        tracks: TrackInput,
+        samples: int = 20,
+        sampler: str | None = None,
+        seed: int = 0,
+        frame_step: float | None = None,
+        fps: float | None = None,
+        fill_gaps: bool = False,
+    ) -> Forecast:
+        """Forecast every pedestrian observed at each of the 8 most recent frame steps.
+
+        ``samples`` K draws per pedestrian (0: none); ``sampler`` defaults to the model's configured
+        one; ``seed`` fixes the samples. ``frame_step`` and ``fps`` are explained in the module
+        docstring. Pedestrians seen in that window but not forecast go to ``Forecast.skipped``: not
+        at the last frame, fewer than 8 steps since they appeared, or a gap. ``fill_gaps=True``
+        linearly interpolates interior gaps (observed before and after, inside the window) of at
+        most 2 steps. Raises DataFormatError for malformed tracks, ValueError for a time step the
+        model cannot use.
+        """
+        if samples < 0:
+            raise ValueError(f"samples must be >= 0, got {samples}")
+        data = load_tracks(tracks)
+        step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
+        if not step > 0:
+            raise ValueError(f"frame_step must be > 0, got {frame_step}")
+        r, note = model_step_frames(step, fps)
+        notes = [note] if note else []
+        mstep = r * step
+        T = self.model.cfg.obs_len
+        last = float(data[:, 0].max())
+        k = (last - data[:, 0]) / mstep  # model steps before the last frame
+        k_int = np.rint(k)
+        on_grid = (np.abs(k - k_int) <= 1e-6) & (k_int < T)
+        win = data[on_grid]
+        t_idx = (T - 1 - k_int[on_grid]).astype(np.int64)
+        peds, p_idx = np.unique(win[:, 1], return_inverse=True)
+        present = np.zeros((len(peds), T), bool)
+        pos = np.zeros((len(peds), T, 2), np.float64)
+        present[p_idx, t_idx] = True
+        pos[p_idx, t_idx] = win[:, 2:4]
+        window_start = last - (T - 1) * mstep
+        earlier = np.isin(peds, data[data[:, 0] < window_start - 1e-6 * mstep, 1])
+        keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps)
+        notes += fill_notes
+        use = sampler or self.cfg.eval.sampler
+        gen = torch.Generator().manual_seed(seed)
+        obs = pos[keep]
+        mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen)
+        return Forecast(
+            ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
+            samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed,
+        )

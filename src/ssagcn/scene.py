@@ -1,0 +1,466 @@
+"""Scenes and the sequential scene attention (paper Sec. III-D, Eq. 7-9).
+
+A :class:`Scene` is what a user supplies for one recording: an image and/or a walkable mask, and the
+homography ``H`` mapping image pixels ``[u, v, 1]`` (u = column, v = row, integer coordinates at pixel
+centres) to world ``[x, y, w]``. Data already in pixels uses the identity. The shipped ETH/UCY scenes
+live in ``datasets/eth_ucy_scenes/<source file>/``; :func:`scene_for_file` maps a trajectory file to
+its folder (its name without ``_train`` / ``_val``).
+
+:class:`SceneBank` holds, for the files of a window set, what the scene branch reads: the encoder input
+(trainable ``mask_cnn``) or the cached feature map V_ph (frozen pretrained encoders, Eq. 7: computed
+once per scene image and stored on disk), and the world -> feature-grid projection of each scene.
+:func:`ssagcn.data.collate` turns it into a batch's :class:`SceneInputs`.
+
+:class:`SceneAttention` is SceneAtt(V_ph, X_i^t) of Eq. 8. For every agent and observed step it lays
+a ``scene_grid x scene_grid`` grid of points around the agent, ``+-scene_radius`` world units, in the
+agent's heading frame (forward, left) at that step; projects the points exactly through inv(H) into
+the image; reads the projected feature map there (bilinear); and takes ``scene_heads`` soft attentions
+over the points, with logits from the feature, a learned term per point (the point's position relative
+to the agent) and one per point scaled by the agent's speed. Each head returns its attended feature
+and attended offset; a linear map gives C_i^t (``scene_dim``, the paper's 8). phi of Eq. 9 then embeds
+[displacement, C_i^t] into the node feature (:class:`ssagcn.model.SSAGCN`).
+
+Rotation augmentation: ``SSAGCNModule.training_step`` rotates the world coordinates of each training
+scene, but the image does not rotate. :class:`SceneInputs` therefore carries its own copy of the
+observed positions, taken in :func:`ssagcn.data.collate` before any rotation, and the attention reads
+only those: motion features see rotated displacements, the scene lookup the true place in the image.
+Because the glimpse is laid out in the agent's heading frame, C_i^t describes the scene relative to
+the agent's motion, which is what a rotated motion frame can use.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence, TypeVar
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .config import DEFAULT_SCENE_ROOT, ModelConfig
+from .data import _atomic_savez, _read_checksums, default_cache_dir, sha256_file
+from .encoders import ENCODERS, IMAGENET_MEAN, IMAGENET_STD
+from .graph import velocities
+
+IMAGE_NAMES = ("reference.png", "reference.jpg")
+MASK_NAME = "walkable.png"
+HOMOGRAPHY_NAME = "H.txt"
+#: a homography whose condition number exceeds this is treated as singular
+MAX_CONDITION = 1e12
+FEATURE_CACHE_VERSION = 1
+
+Array = TypeVar("Array", np.ndarray, torch.Tensor)
+
+
+class SceneError(ValueError):
+    """A scene's files are missing, unreadable or inconsistent; the message names the file."""
+
+
+# ----------------------------------------------------------------------------- homography
+
+
+def apply_homography(M: Array, points: Array) -> Array:
+    """``points`` (..., 2) -> (..., 2) through the 3x3 projective map ``M`` (numpy or torch)."""
+    x, y = points[..., 0], points[..., 1]
+    w = M[2, 0] * x + M[2, 1] * y + M[2, 2]
+    u = (M[0, 0] * x + M[0, 1] * y + M[0, 2]) / w
+    v = (M[1, 0] * x + M[1, 1] * y + M[1, 2]) / w
+    return np.stack([u, v], -1) if isinstance(points, np.ndarray) else torch.stack([u, v], -1)
+
+
+def _inverse(H: Array) -> Array:
+    return np.linalg.inv(H) if isinstance(H, np.ndarray) else torch.linalg.inv(H.double()).to(H.dtype)
+
+
+def _like(M: np.ndarray, points: Array) -> Array:
+    return M if isinstance(points, np.ndarray) else torch.as_tensor(M, dtype=points.dtype, device=points.device)
+
+
+def pixel_to_world(H: Array, uv: Array) -> Array:
+    """Image pixels ``[u, v]`` (..., 2) -> world ``[x, y]`` with the pixel -> world homography ``H``."""
+    return apply_homography(H, uv)
+
+
+def world_to_pixel(H: Array, xy: Array) -> Array:
+    """World ``[x, y]`` (..., 2) -> image pixels ``[u, v]`` through inv(H)."""
+    return apply_homography(_inverse(H), xy)
+
+
+def check_homography(H: np.ndarray, where: str = "homography") -> np.ndarray:
+    """``H`` as a float64 3x3 array; :class:`SceneError` if it is not 3x3, not finite or singular."""
+    H = np.asarray(H, dtype=np.float64)
+    if H.shape != (3, 3):
+        raise SceneError(f"{where}: a homography is 3x3, got shape {H.shape}")
+    if not np.isfinite(H).all():
+        raise SceneError(f"{where}: homography has NaN or infinite entries")
+    if not np.linalg.cond(H) < MAX_CONDITION:
+        raise SceneError(f"{where}: homography is singular (condition number {np.linalg.cond(H):.3g}); "
+                         "it must map pixels to world one-to-one")
+    return H
+
+
+# ----------------------------------------------------------------------------- scenes
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """One camera view: ``image`` (h, w, 3) uint8 RGB and/or ``mask`` (h, w) bool (True = walkable),
+    and ``homography`` (3, 3) pixel -> world."""
+
+    homography: np.ndarray
+    image: np.ndarray | None = None
+    mask: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "homography", check_homography(self.homography, self.name or "scene"))
+        if self.image is None and self.mask is None:
+            raise SceneError(f"{self.name or 'scene'}: needs an image or a walkable mask (or both)")
+        if self.image is not None and self.mask is not None and self.image.shape[:2] != self.mask.shape:
+            raise SceneError(f"{self.name or 'scene'}: image is {self.image.shape[1]}x{self.image.shape[0]} "
+                             f"but mask is {self.mask.shape[1]}x{self.mask.shape[0]} pixels; they must match")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        h, w = (self.image if self.image is not None else self.mask).shape[:2]
+        return w, h
+
+    def world_to_pixel(self, xy: Array) -> Array:
+        """World (..., 2) -> pixels (..., 2), numpy or torch (inv(H) taken in float64)."""
+        return apply_homography(_like(np.linalg.inv(self.homography), xy), xy)
+
+    def pixel_to_world(self, uv: Array) -> Array:
+        """Pixels (..., 2) -> world (..., 2), numpy or torch."""
+        return apply_homography(_like(self.homography, uv), uv)
+
+    def world_to_grid(self) -> np.ndarray:
+        """3x3 map from world ``[x, y, 1]`` to homogeneous normalised image coordinates in [-1, 1]
+        (``grid_sample`` with ``align_corners=False``: pixel centre u -> (2u + 1) / width - 1)."""
+        w, h = self.size
+        norm = np.array([[2.0 / w, 0.0, 1.0 / w - 1.0], [0.0, 2.0 / h, 1.0 / h - 1.0], [0.0, 0.0, 1.0]])
+        return norm @ np.linalg.inv(self.homography)
+
+    @classmethod
+    def from_files(
+        cls,
+        homography: str | Path | np.ndarray,
+        image: str | Path | None = None,
+        mask: str | Path | None = None,
+        name: str = "",
+    ) -> "Scene":
+        """Load a scene: ``homography`` is a text file of 3 rows of 3 numbers (or the array itself;
+        ``np.eye(3)`` for data in pixels), ``image`` any RGB picture, ``mask`` a single-channel picture
+        with values {0, 1} or {0, 255} (0 = obstacle)."""
+        if isinstance(homography, (str, Path)):
+            H = _read_homography(Path(homography))
+            name = name or Path(homography).parent.name
+        else:
+            H = np.asarray(homography, dtype=np.float64)
+        return cls(H, None if image is None else read_image(image), None if mask is None else read_mask(mask), name)
+
+    @classmethod
+    def from_folder(cls, folder: str | Path) -> "Scene":
+        """``folder/{reference.png, walkable.png, H.txt}``; the image or the mask may be absent."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise SceneError(f"scene folder not found: {folder}")
+        H = folder / HOMOGRAPHY_NAME
+        if not H.is_file():
+            raise SceneError(f"{folder}: missing {HOMOGRAPHY_NAME} (3x3 pixel -> world homography; "
+                             "write the identity for data in pixels)")
+        image = next((folder / n for n in IMAGE_NAMES if (folder / n).is_file()), None)
+        mask = folder / MASK_NAME if (folder / MASK_NAME).is_file() else None
+        if image is None and mask is None:
+            raise SceneError(f"{folder}: needs {IMAGE_NAMES[0]} or {MASK_NAME} (or both)")
+        return cls.from_files(H, image, mask, folder.name)
+
+
+def _read_homography(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise SceneError(f"homography file not found: {path}")
+    try:
+        H = np.loadtxt(path, dtype=np.float64, ndmin=2)
+    except ValueError as err:
+        raise SceneError(f"{path}: not a 3x3 table of numbers ({err})") from None
+    return check_homography(H, str(path))
+
+
+def _open_picture(path: str | Path) -> "object":
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file not found: {path}")
+    try:
+        return Image.open(path)
+    except (UnidentifiedImageError, OSError) as err:
+        raise SceneError(f"{path}: not a readable image ({err})") from None
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """(h, w, 3) uint8 RGB."""
+    with _open_picture(path) as im:
+        return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
+
+
+def read_mask(path: str | Path) -> np.ndarray:
+    """(h, w) bool, True = walkable, from values {0, 1} or {0, 255}."""
+    with _open_picture(path) as im:
+        a = np.asarray(im)
+    if a.ndim == 3:
+        if not (a[..., :3] == a[..., :1]).all():
+            raise SceneError(f"{path}: a walkable mask has one channel (grey values), got colours")
+        a = a[..., 0]
+    values = set(np.unique(a).tolist())
+    if not (values <= {0, 1} or values <= {0, 255}):
+        raise SceneError(f"{path}: walkable mask is not binary (values {sorted(values)[:6]}; "
+                         "expected 0 = obstacle and 1 or 255 = walkable)")
+    return a > 0
+
+
+def scene_name_for_file(path: str | Path) -> str:
+    """``crowds_zara01_train.txt`` -> ``crowds_zara01``; ``students001.txt`` -> ``students001``."""
+    return re.sub(r"_(train|val)$", "", Path(path).stem)
+
+
+@functools.lru_cache(maxsize=32)
+def _load_scene(folder: str) -> Scene:
+    folder_p = Path(folder)
+    sums = _read_checksums(folder_p.parent)
+    for f in sorted(folder_p.iterdir()) if folder_p.is_dir() else []:
+        expected = sums.get(os.path.normpath(str(f.relative_to(folder_p.parent))))
+        if expected is not None and sha256_file(f) != expected:
+            raise SceneError(f"{f}: SHA-256 does not match {folder_p.parent / 'SHA256SUMS'}; the file was modified")
+    return Scene.from_folder(folder_p)
+
+
+def scene_for_file(path: str | Path, root: str | Path = DEFAULT_SCENE_ROOT) -> Scene:
+    """The scene of a trajectory file: ``root/<scene_name_for_file(path)>/`` (checked against
+    ``root/SHA256SUMS`` where it lists the files)."""
+    root = Path(root)
+    folder = root / scene_name_for_file(path)
+    if not folder.is_dir():
+        known = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+        raise SceneError(f"no scene folder {folder} for {Path(path).name} (scenes under {root}: {known or 'none'})")
+    return _load_scene(str(folder.resolve()))
+
+
+# ----------------------------------------------------------------------------- encoder inputs and cached features
+
+
+def encoder_input(scene: Scene, kind: str, size: int, standardise_image: bool) -> torch.Tensor:
+    """(C, size, size) float32: the mask as -1 obstacle / +1 walkable and/or the RGB image in [0, 1]
+    (ImageNet-standardised if ``standardise_image``), resized with area / antialiased bilinear."""
+    parts = []
+    if "mask" in kind:
+        if scene.mask is None:
+            raise SceneError(f"{scene.name}: model.scene_inputs={kind} needs a walkable mask ({MASK_NAME})")
+        m = torch.from_numpy(scene.mask.astype(np.float32))[None, None] * 2 - 1
+        parts.append(F.interpolate(m, size=(size, size), mode="area")[0])
+    if "image" in kind:
+        if scene.image is None:
+            raise SceneError(f"{scene.name}: this scene encoder needs an image ({IMAGE_NAMES[0]})")
+        im = torch.from_numpy(scene.image).permute(2, 0, 1)[None].float() / 255
+        im = F.interpolate(im, size=(size, size), mode="bilinear", antialias=True, align_corners=False)[0].clamp(0, 1)
+        if standardise_image:
+            im = (im - torch.tensor(IMAGENET_MEAN)[:, None, None]) / torch.tensor(IMAGENET_STD)[:, None, None]
+        parts.append(im)
+    return torch.cat(parts)
+
+
+@functools.lru_cache(maxsize=8)
+def _file_digest(path: str, mtime: float, size: int) -> str:
+    return sha256_file(path)
+
+
+@functools.lru_cache(maxsize=2)
+def _frozen_encoder(cfg: ModelConfig) -> nn.Module:
+    return ENCODERS[cfg.scene_encoder].build(cfg)
+
+
+def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None = None, use_cache: bool = True) -> torch.Tensor:
+    """V_ph of a frozen pretrained encoder (Eq. 7), (D, h, w), scaled to unit RMS; computed once and
+    cached on disk under a key of the image pixels, the encoder, its weights file and the input size."""
+    spec = ENCODERS[cfg.scene_encoder]
+    x = encoder_input(scene, spec.inputs(cfg), cfg.scene_size, standardise_image=False)
+    weights = spec.weights(cfg)
+    if not weights.is_file():
+        raise SceneError(f"{cfg.scene_encoder} weights file not found: {weights}")
+    st = weights.stat()
+    h = hashlib.sha256()
+    h.update(f"v{FEATURE_CACHE_VERSION}|{cfg.scene_encoder}|{cfg.scene_size}|".encode())
+    h.update(_file_digest(str(weights), st.st_mtime, st.st_size).encode())
+    h.update(x.numpy().tobytes())
+    path = Path(cache_dir or default_cache_dir()) / f"scene-{cfg.scene_encoder}-{h.hexdigest()[:24]}.npz"
+    if use_cache and path.is_file():
+        try:
+            with np.load(path) as z:
+                return torch.from_numpy(z["features"])
+        except Exception:  # truncated / foreign file: recompute (zipfile, EOF, key and value errors)
+            pass
+    with torch.no_grad():
+        feats = _frozen_encoder(cfg)(x[None])[0]
+    feats = feats / feats.pow(2).mean().sqrt().clamp_min(1e-8)
+    if use_cache:
+        _atomic_savez(path, features=feats.numpy())
+    return feats
+
+
+# ----------------------------------------------------------------------------- batches
+
+
+@dataclass
+class SceneInputs:
+    """What the scene attention reads for a batch of B windows over S scenes: ``maps`` (S, C, h, w)
+    encoder inputs or cached features, ``world_to_grid`` (S, 3, 3) (see :meth:`Scene.world_to_grid`),
+    ``index`` (B,) the scene of each window, ``positions`` (B, T_obs, N, 2) the observed world positions
+    *before* any augmentation."""
+
+    maps: torch.Tensor
+    world_to_grid: torch.Tensor
+    index: torch.Tensor
+    positions: torch.Tensor
+
+    def to(self, device: torch.device | str) -> "SceneInputs":
+        return SceneInputs(self.maps.to(device), self.world_to_grid.to(device), self.index.to(device), self.positions.to(device))
+
+
+@dataclass
+class SceneBank:
+    """The scenes of a window set's ``files``: ``file_scene[f]`` is the scene of file ``f``, ``maps``
+    and ``world_to_grid`` are stacked per scene (see :class:`SceneInputs`)."""
+
+    files: list[str]
+    names: list[str]
+    file_scene: np.ndarray
+    maps: torch.Tensor
+    world_to_grid: torch.Tensor
+
+    @classmethod
+    def from_scenes(
+        cls, files: Sequence[str | Path], scenes: Sequence[Scene], file_scene: Sequence[int], cfg: ModelConfig,
+        cache_dir: str | Path | None = None, use_cache: bool = True,
+    ) -> "SceneBank":
+        spec = ENCODERS[cfg.scene_encoder]
+        if spec.frozen:
+            maps = [scene_features(s, cfg, cache_dir, use_cache) for s in scenes]
+        else:
+            maps = [encoder_input(s, spec.inputs(cfg), cfg.scene_size, standardise_image=True) for s in scenes]
+        return cls(
+            files=[str(f) for f in files], names=[s.name for s in scenes], file_scene=np.asarray(file_scene, np.int64),
+            maps=torch.stack(maps).float(),
+            world_to_grid=torch.from_numpy(np.stack([s.world_to_grid() for s in scenes])).float(),
+        )
+
+    @classmethod
+    def for_files(
+        cls, files: Sequence[str | Path], cfg: ModelConfig, root: str | Path = DEFAULT_SCENE_ROOT,
+        cache_dir: str | Path | None = None, use_cache: bool = True,
+    ) -> "SceneBank":
+        """One scene per distinct :func:`scene_name_for_file` of ``files``, loaded from ``root``."""
+        names: dict[str, int] = {}
+        scenes: list[Scene] = []
+        for f in files:
+            name = scene_name_for_file(f)
+            if name not in names:
+                names[name] = len(scenes)
+                scenes.append(scene_for_file(f, root))
+        return cls.from_scenes(files, scenes, [names[scene_name_for_file(f)] for f in files], cfg, cache_dir, use_cache)
+
+    def inputs(self, file_index: np.ndarray, positions: torch.Tensor) -> SceneInputs:
+        """:class:`SceneInputs` for windows of files ``file_index`` (B,), with only their scenes."""
+        used, index = np.unique(self.file_scene[np.asarray(file_index, np.int64)], return_inverse=True)
+        sel = torch.from_numpy(used)
+        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions)
+
+
+def scene_bank(
+    files: Sequence[str | Path], cfg: ModelConfig, root: str | Path = DEFAULT_SCENE_ROOT,
+    cache_dir: str | Path | None = None,
+) -> SceneBank | None:
+    """The :class:`SceneBank` a model with config ``cfg`` needs for ``files``; None without a scene branch."""
+    return SceneBank.for_files(files, cfg, root, cache_dir) if cfg.scene_dim else None
+
+
+# ----------------------------------------------------------------------------- attention (Eq. 8)
+
+
+class SceneAttention(nn.Module):
+    """SceneAtt(V_ph, X_i^t) (Eq. 8): (B, T_obs, N, scene_dim) scene attention of every agent at every
+    observed step (``scene=full``) or at the last one, repeated (``scene=last``). See the module doc.
+
+    A 1x1 convolution turns V_ph into, per head, an attention-logit and a value channel, plus
+    ``scene_hidden`` feature channels. Per agent and step, the logit and value channels are read at
+    the attention points, the feature channels at the agent's own position; each head returns its
+    attended value and attended offset (forward, left) / scene_radius; a linear map gives C_i^t."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        spec = ENCODERS[cfg.scene_encoder]
+        self.last_only = cfg.scene == "last"
+        self.radius = cfg.scene_radius
+        self.heads = cfg.scene_heads
+        #: the trainable encoder runs once per scene per batch; frozen ones arrive as cached features
+        self.encoder = None if spec.frozen else spec.build(cfg)
+        self.proj = nn.Conv2d(spec.channels(cfg), 2 * cfg.scene_heads + cfg.scene_hidden, 1)
+        g = torch.linspace(-cfg.scene_radius, cfg.scene_radius, cfg.scene_grid)
+        self.register_buffer("steps", g, persistent=False)
+        offsets = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)  # (M, 2): (forward, left)
+        self.register_buffer("offsets", offsets / cfg.scene_radius, persistent=False)
+        self.point_bias = nn.Parameter(torch.zeros(cfg.scene_heads, len(offsets)))
+        self.speed_gain = nn.Parameter(torch.zeros(cfg.scene_heads, len(offsets)))
+        self.out = nn.Linear(cfg.scene_hidden + 3 * cfg.scene_heads, cfg.scene_dim)
+
+    def feature_maps(self, scene: SceneInputs) -> torch.Tensor:
+        """Projected V_ph of each scene of the batch, (S, 2 heads + scene_hidden, h, w)."""
+        maps = scene.maps if self.encoder is None else self.encoder(scene.maps)
+        return self.proj(maps)
+
+    def glimpse(self, scene: SceneInputs) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Normalised image coordinates of the attention points (B, X, M, 2) and of the agents
+        (B, X, 1, 2), and the agents' speed (B, X) in world units per step, where X = T * N (T = 1 for
+        ``scene=last``). The heading at step t is p^t - p^{t-1} (p^1 - p^0 at the first step), from
+        the unaugmented positions. The projection through inv(H) is exact (points beyond the horizon
+        of a perspective H land outside the image)."""
+        pos = scene.positions
+        vel = velocities(pos)
+        vel = torch.cat([vel[:, 1:2], vel[:, 1:]], 1)
+        if self.last_only:
+            pos, vel = pos[:, -1:], vel[:, -1:]
+        B = pos.shape[0]
+        pos, vel = pos.reshape(B, -1, 2), vel.reshape(B, -1, 2)
+        speed = vel.norm(dim=-1)
+        unit = torch.tensor([1.0, 0.0], dtype=pos.dtype, device=pos.device)
+        heading = torch.where(speed[..., None] > 1e-6, vel / speed.clamp_min(1e-6)[..., None], unit)
+        left = torch.stack([-heading[..., 1], heading[..., 0]], -1)
+        G = scene.world_to_grid[scene.index]  # (B, 3, 3)
+        centre = torch.baddbmm(G[:, None, :, 2], pos, G[:, :, :2].transpose(1, 2))  # (B, X, 3) homogeneous
+        fwd = torch.bmm(heading, G[:, :, :2].transpose(1, 2))  # image-space direction of 1 unit forward
+        lat = torch.bmm(left, G[:, :, :2].transpose(1, 2))
+        rows = centre[:, :, None, :] + self.steps[:, None] * fwd[:, :, None, :]  # (B, X, G, 3)
+        q = (rows[:, :, :, None, :] + self.steps[:, None] * lat[:, :, None, None, :]).flatten(2, 3)  # (B, X, M, 3)
+        grid = (q[..., :2] / q[..., 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0)
+        here = (centre[..., :2] / centre[..., 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0)[:, :, None]
+        return grid, here, speed
+
+    def forward(self, scene: SceneInputs) -> torch.Tensor:
+        B, T, N, _ = scene.positions.shape
+        grid, here, speed = self.glimpse(scene)
+        fmap = self.feature_maps(scene)[scene.index]  # (B, 2 heads + hidden, h, w)
+        H = self.heads
+        att = F.grid_sample(fmap[:, : 2 * H], grid, align_corners=False)  # (B, 2H, X, M), zeros outside
+        feat = F.grid_sample(fmap[:, 2 * H :], here, align_corners=False)[..., 0]  # (B, hidden, X)
+        logits = att[:, :H] + self.point_bias[:, None] + speed[:, None, :, None] * self.speed_gain[:, None]
+        alpha = torch.softmax(logits, dim=-1)  # over the M points, per head
+        value = (alpha * att[:, H:]).sum(-1)  # (B, H, X)
+        where = torch.matmul(alpha, self.offsets).transpose(2, 3).flatten(1, 2)  # (B, 2H, X)
+        c = self.out(torch.cat([feat, value, where], 1).transpose(1, 2))  # (B, X, scene_dim)
+        c = c.reshape(B, -1, N, c.shape[-1])
+        return c.expand(B, T, N, c.shape[-1]) if self.last_only else c

@@ -1,0 +1,89 @@
+"""TorchScript and ONNX export (ssagcn.export) against the PyTorch model on real zara1 windows."""
+
+import json
+
+import numpy as np
+import onnx
+import pytest
+import torch
+
+from ssagcn.checkpoints import save_model
+from ssagcn.cli import main as cli_main
+from ssagcn.config import Config, load_config
+from ssagcn.data import collate, load_split
+from ssagcn.export import ExportModule, export_model, onnx_session
+from ssagcn.model import SSAGCN
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.manual_seed(0)
+    cfg = Config()
+    return SSAGCN(cfg.model, cfg.graph).eval()
+
+
+@pytest.fixture(scope="module")
+def batches(model):
+    """Two padded batches of real zara1 test windows of different sizes (and a different B and N
+    from the ones traced with)."""
+    ws = load_split(load_config(split="zara1").data, "test", model.graph_cfg, use_cache=False)
+    sizes = ws.sizes
+    pick = lambda s: int(np.nonzero(sizes == s)[0][0])  # noqa: E731
+    return [collate(ws, [pick(s) for s in (2, 5, 9, int(sizes.max()))], 8), collate(ws, [pick(3)], 8)]
+
+
+def _inputs(batch, mode: str) -> tuple[torch.Tensor, ...]:
+    obs, mask = batch.traj[:, :8], batch.mask.float()
+    return (obs, mask) if mode == "inside" else (obs, mask, batch.adj)
+
+
+@pytest.mark.parametrize("mode", ["inside", "input"])
+def test_exports_match_pytorch_on_real_windows(model, batches, mode, tmp_path):
+    ts = torch.jit.load(str(export_model(model, tmp_path / "m.pt", "torchscript", mode)))
+    sess = onnx_session(export_model(model, tmp_path / "m.onnx", "onnx", mode))
+    assert [i.name for i in sess.get_inputs()] == ["obs", "mask", "adj"][: 2 + (mode == "input")]
+    for batch in batches:
+        args = _inputs(batch, mode)
+        obs, mask = batch.traj[:, :8], batch.mask
+        with torch.no_grad():
+            g = model(obs, mask, batch.adj if mode == "input" else None)
+            ref = (model.to_positions(obs, g.mu), g.sigma, g.rho)
+            np.testing.assert_allclose(ExportModule(model)(*args)[0], ref[0], atol=1e-6)
+            got_ts = ts(*args)
+            got_ts_bool = ts(obs, mask, *args[2:])  # bool mask works in TorchScript
+        got_onnx = sess.run(None, {k: a.numpy() for k, a in zip(["obs", "mask", "adj"], args)})
+        for r, t, tb, o in zip(ref, got_ts, got_ts_bool, got_onnx):
+            np.testing.assert_allclose(t.numpy(), r.numpy(), atol=1e-5, rtol=0)
+            np.testing.assert_allclose(tb.numpy(), r.numpy(), atol=1e-5, rtol=0)
+            np.testing.assert_allclose(o, r.numpy(), atol=1e-5, rtol=0)
+    assert ref[0].shape == (1, 12, 3, 2)
+
+
+def test_inside_adjacency_equals_the_cached_graphs(model, batches, tmp_path):
+    """The ONNX graph built inside (with the export-only eye/diag_embed rewrite) reproduces the
+    float64-built cached adjacency path."""
+    sess = onnx_session(export_model(model, tmp_path / "m.onnx", "onnx", "inside"))
+    b = batches[0]
+    with torch.no_grad():
+        g = model(b.traj[:, :8], b.mask, b.adj)
+    mu = sess.run(["mu"], {"obs": b.traj[:, :8].numpy(), "mask": b.mask.float().numpy()})[0]
+    m = b.mask[:, None, :, None].numpy()
+    np.testing.assert_allclose(mu * m, (model.to_positions(b.traj[:, :8], g.mu).numpy()) * m, atol=1e-4)
+
+
+def test_metadata_and_cli(tmp_path, model, capsys):
+    path = tmp_path / "m.pt"
+    cfg = Config()
+    save_model(model, cfg, path)
+    out = tmp_path / "e.onnx"
+    assert cli_main(["export", "--checkpoint", str(path), "--format", "onnx", "--output", str(out), "--adjacency", "input"]) == 0
+    assert "adj (B, 8, N, N)" in capsys.readouterr().out
+    props = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert props["ssagcn.adjacency"] == "input" and json.loads(props["ssagcn.graph"])["normalization"] == "public"
+    ts_out = tmp_path / "e.ts"
+    assert cli_main(["export", "--checkpoint", str(path), "--format", "torchscript", "--output", str(ts_out)]) == 0
+    extra = {"ssagcn.json": ""}
+    torch.jit.load(str(ts_out), _extra_files=extra)
+    assert json.loads(extra["ssagcn.json"])["ssagcn.target"] == "displacement"
+    with pytest.raises(ValueError, match="adjacency"):
+        export_model(model, tmp_path / "x.onnx", "onnx", "outside")

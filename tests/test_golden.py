@@ -1,0 +1,36 @@
+"""Regression guard: a shipped checkpoint on a shipped split with a fixed seed gives these numbers.
+A change that silently alters data, graphs, model, sampling or metrics fails here. If a change is
+meant to alter results, retrain/re-evaluate, update results/ and these values in the same commit."""
+
+import json
+
+import pytest
+
+from ssagcn.benchmark import CHECKPOINT_DIR
+from ssagcn.checkpoints import load_model
+from ssagcn.data import load_split
+from ssagcn.evaluation import evaluate
+from ssagcn.predictors import ModelPredictor
+
+# zara1 test split, checkpoints/zara1.pt, K=20, its configured sampler (scene_halton), seed 0
+GOLDEN = {"ade": 0.4499, "fde": 1.0045, "min_ade": 0.2070, "min_fde": 0.3893, "joint_ade": 0.3740, "joint_fde": 0.8070}
+
+
+def test_shipped_zara1_checkpoint_golden_values(tmp_path):
+    model, cfg, meta = load_model(CHECKPOINT_DIR / "zara1.pt")
+    assert cfg.eval.sampler == "scene_halton" and meta["monitor"] == "val/ade"
+    ws = load_split(cfg.data, "test", cfg.graph, cache_dir=tmp_path)  # fresh cache: graphs rebuilt
+    assert len(ws) == 602
+    metrics, _ = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, 20, cfg.eval.sampler, 0)
+    for key, value in GOLDEN.items():
+        assert metrics[key] == pytest.approx(value, abs=6e-4), key
+
+
+def test_results_file_matches_shipped_checkpoints():
+    """The committed results table was produced from the committed checkpoints."""
+    from ssagcn.config import PACKAGE_ROOT
+
+    results = json.loads((PACKAGE_ROOT / "results" / "eth_ucy_test.json").read_text())
+    seed0 = results["splits"]["zara1"]["ssagcn"]["per_seed"][0]
+    for key, value in GOLDEN.items():
+        assert seed0[key] == pytest.approx(value, abs=6e-4), key

@@ -1,0 +1,137 @@
+"""PNG figures (ssagcn.plots) and `ssagcn plot`."""
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+import torch
+from matplotlib.figure import Figure
+
+from ssagcn.cli import main as cli_main
+from ssagcn.config import Config
+from ssagcn.evaluation import evaluate, save_predictions
+from ssagcn.model import SSAGCN
+from ssagcn.plots import (
+    STGCNN_GRAPH, graph_weights, load_window, plot_curves, plot_graph, plot_predictions, read_homography,
+    read_metrics, world_to_pixel,
+)
+from ssagcn.predictors import ModelPredictor
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+# pixel [u, v, 1] -> world: about 4 cm per pixel with a slight perspective
+H_SYNTH = np.array([[0.04, 0.002, -3.0], [0.001, 0.05, -4.0], [2e-5, 4e-5, 1.0]])
+IMG_W, IMG_H = 320, 240
+
+
+def assert_png(path, min_px: int = 100):
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC and len(data) > 1000
+    img = mpimg.imread(path)
+    assert img.ndim == 3 and img.shape[0] >= min_px and img.shape[1] >= min_px
+    assert img[..., :3].std() > 0.01  # something was drawn
+
+
+def pixel_to_world(px: np.ndarray) -> np.ndarray:
+    hom = np.concatenate([px, np.ones(px.shape[:-1] + (1,))], -1) @ H_SYNTH.T
+    return hom[..., :2] / hom[..., 2:]
+
+
+@pytest.fixture
+def scene_files(tmp_path):
+    """A synthetic scene image (gradient with a grid) and its H.txt."""
+    fig = Figure(figsize=(IMG_W / 80, IMG_H / 80), dpi=80)
+    ax = fig.add_axes([0, 0, 1, 1])
+    ax.imshow(np.linspace(0, 1, IMG_W)[None, :] * np.ones((IMG_H, 1)), cmap="gray")
+    ax.axis("off")
+    img = tmp_path / "scene.png"
+    fig.savefig(img, dpi=80)
+    h = tmp_path / "H.txt"
+    np.savetxt(h, H_SYNTH)
+    return img, h
+
+
+@pytest.fixture
+def predictions(tmp_path, tiny_windows):
+    """A predictions file as `ssagcn evaluate --save-predictions` writes it, with world tracks that
+    lie inside the synthetic image."""
+    ws = tiny_windows
+    t = np.arange(20)[None, :, None]
+    rng = np.random.default_rng(0)
+    start = rng.uniform([60, 60], [120, 120], (ws.num_agents, 1, 2))
+    ws.traj = pixel_to_world(start + t * rng.uniform(2, 5, (ws.num_agents, 1, 2))).astype(np.float32)
+    torch.manual_seed(0)
+    cfg = Config()
+    model = SSAGCN(cfg.model, cfg.graph)
+    _, preds = evaluate(ModelPredictor(model), ws, 8, 6, "independent", 0, keep_predictions=True)
+    path = tmp_path / "preds.npz"
+    save_predictions(path, ws, 8, preds, {"sampler": "independent"})
+    return path
+
+
+def test_world_to_pixel_lands_in_the_image(scene_files):
+    H = read_homography(scene_files[1])
+    rng = np.random.default_rng(0)
+    px = rng.uniform([0, 0], [IMG_W - 1, IMG_H - 1], (200, 2))
+    back = world_to_pixel(pixel_to_world(px), H)
+    np.testing.assert_allclose(back, px, atol=1e-6)
+    assert ((back >= 0) & (back < [IMG_W, IMG_H])).all()
+    with pytest.raises(ValueError, match="singular"):
+        world_to_pixel(px, np.array([[1.0, 2, 0], [2, 4, 0], [0, 0, 1]]))
+    bad = scene_files[1].parent / "bad.txt"
+    bad.write_text("1 0\n0 1\n")
+    with pytest.raises(ValueError, match="3x3"):
+        read_homography(bad)
+
+
+def test_plot_predictions_world_and_scene(predictions, scene_files, tmp_path):
+    w = load_window(predictions, 1)
+    assert w["samples"].shape[1:] == (6, 12, 2) and w["obs"].shape[1:] == (8, 2)
+    px = world_to_pixel(np.concatenate([w["obs"], w["future"]], 1), read_homography(scene_files[1]))
+    assert ((px >= 0) & (px < [IMG_W, IMG_H])).all()  # the tracks are drawn inside the image
+    assert_png(plot_predictions(predictions, 1, tmp_path / "world.png"))
+    assert_png(plot_predictions(predictions, 1, tmp_path / "scene.png", *scene_files))
+    with pytest.raises(ValueError, match="out of range"):
+        plot_predictions(predictions, 10_000, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="both"):
+        plot_predictions(predictions, 0, tmp_path / "x.png", scene_image=scene_files[0])
+
+
+def test_plot_graph(predictions, tmp_path):
+    obs = load_window(predictions, 0)["obs"]
+    lap = graph_weights(obs, 7, STGCNN_GRAPH)
+    off = lap[~np.eye(len(obs), dtype=bool)]
+    assert (off <= 0).all() and (off < 0).any()  # why the panel is coloured by |weight|
+    assert_png(plot_graph(obs, -1, tmp_path / "g.png"))
+    assert_png(plot_graph(obs[:1], 3, tmp_path / "one.png"))  # one node, no edges
+    with pytest.raises(ValueError, match="out of range"):
+        plot_graph(obs, 8, tmp_path / "x.png")
+
+
+def test_curves_from_a_run_folder(tmp_path):
+    logs = tmp_path / "run" / "logs"
+    logs.mkdir(parents=True)
+    lines = ["epoch,step,train/loss,val/ade,val/fde,val/loss"]
+    for e in range(4):
+        lines += [f"{e},{10 * e + 4},{5 - e},,,", f"{e},{10 * e + 9},{4 - e},,,", f"{e},{10 * e + 9},,{1 - e / 10},{2 - e / 10},{3 - e}"]
+    (logs / "metrics.csv").write_text("\n".join(lines) + "\n")
+    m = read_metrics(tmp_path / "run")
+    np.testing.assert_array_equal(m["epoch"], [0, 1, 2, 3])
+    np.testing.assert_allclose(m["train/loss"], [4.5, 3.5, 2.5, 1.5])
+    np.testing.assert_allclose(m["val/ade"], [1.0, 0.9, 0.8, 0.7])
+    assert_png(plot_curves(tmp_path / "run", tmp_path / "c.png"))
+    assert cli_main(["plot", "curves", "--run", str(tmp_path / "run"), "--output", str(tmp_path / "c2.png")]) == 0
+    (logs / "metrics.csv").write_text("epoch,step,train/loss\n0,1,2\n")
+    assert cli_main(["plot", "curves", "--run", str(tmp_path / "run"), "--output", str(tmp_path / "c3.png")]) == 2
+    assert cli_main(["plot", "curves", "--run", str(tmp_path / "none"), "--output", str(tmp_path / "c3.png")]) == 2
+
+
+def test_cli_plots(predictions, scene_files, tmp_path, monkeypatch):
+    monkeypatch.setenv("SSAGCN_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "p.png"
+    assert cli_main(["plot", "predictions", "--predictions", str(predictions), "--window", "2", "--output", str(out),
+                     "--scene-image", str(scene_files[0]), "--homography", str(scene_files[1])]) == 0
+    assert_png(out)
+    assert cli_main(["plot", "graph", "--predictions", str(predictions), "--window", "2", "--step", "4",
+                     "--output", str(tmp_path / "g.png")]) == 0
+    assert_png(tmp_path / "g.png")
+    assert cli_main(["plot", "graph", "--split", "zara1", "--window", "3", "--output", str(tmp_path / "z.png")]) == 0
+    assert cli_main(["plot", "predictions", "--predictions", str(predictions), "--window", "-1", "--output", str(out)]) == 2

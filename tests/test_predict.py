@@ -1,0 +1,226 @@
+"""The prediction API (ssagcn.predict) and `ssagcn predict`."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from ssagcn import predict as predict_mod
+from ssagcn.checkpoints import CheckpointError, save_model
+from ssagcn.cli import main as cli_main
+from ssagcn.config import CONFIG_DIR, Config, load_config
+from ssagcn.data import DataFormatError, collate, load_split
+from ssagcn.model import SSAGCN
+from ssagcn.predict import Predictor, load_tracks
+from ssagcn.predictors import ModelPredictor
+
+
+@pytest.fixture(scope="module")
+def model_files(tmp_path_factory):
+    """A displacement-target model (Config()) and an offset-target one (the shipped settings)."""
+    root = tmp_path_factory.mktemp("models")
+    torch.manual_seed(0)
+    out = {}
+    for name, cfg in (("displacement", Config()), ("offset", load_config(CONFIG_DIR / "zara1.yaml"))):
+        out[name] = root / f"{name}.pt"
+        save_model(SSAGCN(cfg.model, cfg.graph), cfg, out[name])
+    return out
+
+
+@pytest.fixture(scope="module")
+def predictor(model_files):
+    return Predictor.from_checkpoint(model_files["offset"])
+
+
+def walkers(n_peds: int = 4, n_frames: int = 12, step: float = 10, seed: int = 0, noise: float = 0.02) -> np.ndarray:
+    """``frame ped x y`` rows of pedestrians walking straight (ids 1..n), all present throughout."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in range(n_peds):
+        start, vel = rng.uniform(0, 10, 2), rng.normal(0, 0.5, 2)
+        for f in range(n_frames):
+            xy = start + vel * f + rng.normal(0, noise, 2)
+            rows.append([f * step, p + 1, xy[0], xy[1]])
+    return np.array(rows)
+
+
+def test_file_and_array_inputs_agree(predictor, tmp_path):
+    data = walkers()
+    ref = predictor.predict(data, samples=5)
+    txt = tmp_path / "t.txt"
+    np.savetxt(txt, data, delimiter="\t")
+    plain_csv = tmp_path / "plain.csv"
+    np.savetxt(plain_csv, data, delimiter=",")
+    header_csv = tmp_path / "header.csv"  # reordered columns plus an extra one
+    with open(header_csv, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["x", "y", "frame", "label", "ped"])
+        for f, p, x, y in data:
+            w.writerow([repr(float(x)), repr(float(y)), f, "walker", p])
+    for source in (txt, str(plain_csv), header_csv, data.tolist()):
+        got = predictor.predict(source, samples=5)
+        np.testing.assert_array_equal(got.ped_ids, ref.ped_ids)
+        np.testing.assert_allclose(got.mean, ref.mean, atol=1e-6)
+        np.testing.assert_allclose(got.samples, ref.samples, atol=1e-6)
+
+
+def test_matches_the_model_on_real_windows(predictor):
+    """Rows rebuilt from real zara1 test windows give the evaluation pipeline's mean forecast."""
+    cfg = load_config(split="zara1")
+    ws = load_split(cfg.data, "test", use_cache=False)
+    pred = ModelPredictor(predictor.model)
+    for w in (0, int(np.argmax(ws.sizes)), len(ws) // 2):
+        tracks = ws.tracks(w)[:, :8].astype(np.float64)
+        frames = ws.start_frames[w] + 10 * np.arange(8)
+        rows = [[frames[t], ws.ped_ids[ws.offsets[w] + i], *tracks[i, t]] for i in range(len(tracks)) for t in range(8)]
+        fc = predictor.predict(rows, samples=0)
+        mean, _ = pred.predict(collate(ws, [w], 8), 8, 1, "independent", torch.Generator())
+        np.testing.assert_array_equal(fc.ped_ids, ws.ped_ids[ws.offsets[w] : ws.offsets[w + 1]])
+        np.testing.assert_allclose(fc.mean, mean[0].permute(1, 0, 2).numpy(), atol=1e-5)
+        np.testing.assert_array_equal(fc.frames, frames[-1] + 10 * np.arange(1, 13))
+        assert fc.skipped == {}
+
+
+def test_gaps_short_tracks_and_departures_are_skipped(predictor):
+    data = walkers(n_peds=5, noise=0.0)
+    last = data[:, 0].max()
+    gap = (data[:, 1] == 2) & (data[:, 0] == last - 30)  # ped 2 misses one step inside the window
+    short = (data[:, 1] == 3) & (data[:, 0] < last - 40)  # ped 3 appears 5 steps before the end
+    gone = (data[:, 1] == 4) & (data[:, 0] == last)  # ped 4 left before the last frame
+    fc = predictor.predict(data[~(gap | short | gone)], samples=0)
+    np.testing.assert_array_equal(fc.ped_ids, [1, 5])
+    assert fc.skipped[2.0] == "gap in the last 8 steps (1 missing)"
+    assert fc.skipped[3.0] == "only 5 of 8 observed steps"
+    assert fc.skipped[4.0].startswith("not observed at the last frame")
+
+
+def test_fill_gaps_interpolates_short_interior_gaps(predictor):
+    data = walkers(n_peds=3, noise=0.0)  # straight lines: interpolation restores the removed points
+    last = data[:, 0].max()
+    full = predictor.predict(data, samples=0)
+    two = (data[:, 1] == 2) & np.isin(data[:, 0], [last - 30, last - 40])
+    three = (data[:, 1] == 3) & np.isin(data[:, 0], [last - 20, last - 30, last - 40])
+    fc = predictor.predict(data[~(two | three)], samples=0, fill_gaps=True)
+    np.testing.assert_array_equal(fc.ped_ids, [1, 2])
+    np.testing.assert_allclose(fc.mean, full.mean[:2], atol=1e-5)
+    assert "longest 3 > 2" in fc.skipped[3.0]
+    assert any("ped 2: interpolated 2" in n for n in fc.notes)
+    assert 2.0 in predictor.predict(data[~two], samples=0).skipped  # off by default
+
+
+def test_single_pedestrian(predictor):
+    fc = predictor.predict(walkers(n_peds=1), samples=3)
+    assert fc.mean.shape == (1, 12, 2) and fc.samples.shape == (1, 3, 12, 2)
+    assert np.isfinite(fc.mean).all() and (fc.sigma > 0).all()
+
+
+def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):
+    fast = walkers(n_peds=3, n_frames=21, step=1)  # frames 0..20 at 5 fps
+    slow = fast[(fast[:, 0].max() - fast[:, 0]) % 2 == 0]  # every 2nd frame counted back from the last
+    a = predictor.predict(fast, samples=4, fps=5)
+    b = predictor.predict(slow, samples=4, fps=5)  # frame numbers still count 5 per second
+    np.testing.assert_array_equal(a.frames, b.frames)
+    np.testing.assert_array_equal(a.frames, 20 + 2 * np.arange(1, 13))
+    for k in ("mean", "sigma", "rho", "samples"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    assert any("keeping one frame in 2" in n for n in a.notes) and not b.notes
+    assert predictor.predict(walkers(step=10), samples=0, fps=25).notes == []  # ETH/UCY: 10 frames at 25 fps
+
+
+def test_3fps_is_rejected(predictor):
+    with pytest.raises(ValueError, match="resample your tracks to 2.5 fps"):
+        predictor.predict(walkers(step=1), fps=3)
+    with pytest.raises(ValueError, match="resample"):
+        predictor.predict(walkers(step=1), fps=1)
+
+
+def test_displacement_model_reports_position_spread(model_files):
+    pred = Predictor.from_checkpoint(model_files["displacement"])
+    data = walkers(n_peds=2)
+    fc = pred.predict(data, samples=0)
+    obs = torch.from_numpy(fc.observed.transpose(1, 0, 2)).float()[None]
+    with torch.no_grad():
+        g = pred.model(obs, torch.ones(1, 2, dtype=torch.bool))
+    var = (g.sigma[0] ** 2).cumsum(0).permute(1, 0, 2).numpy()  # (n, P, 2)
+    np.testing.assert_allclose(fc.sigma**2, var, rtol=1e-4)
+    np.testing.assert_allclose(fc.sigma[:, 0], g.sigma[0, 0].numpy(), rtol=1e-5)
+
+
+def test_seed_and_sampler(predictor):
+    data = walkers()
+    a, b = predictor.predict(data, samples=6, seed=1), predictor.predict(data, samples=6, seed=1)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    c = predictor.predict(data, samples=6, seed=2, sampler="independent")
+    assert c.sampler == "independent" and not np.allclose(a.samples, c.samples)
+    assert a.sampler == predictor.cfg.eval.sampler
+    assert predictor.predict(data, samples=0).samples.shape == (4, 0, 12, 2)
+
+
+def test_csv_and_json_round_trip(predictor, tmp_path):
+    data = walkers()
+    data = data[~((data[:, 1] == 2) & (data[:, 0] < 60))]  # ped 2 is too short
+    fc = predictor.predict(data, samples=3)
+    rows = list(csv.DictReader(open(fc.to_csv(tmp_path / "f.csv"))))
+    assert len(rows) == 3 * 12
+    assert list(rows[0])[:8] == ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
+    ped = np.array([float(r["ped"]) for r in rows]).reshape(3, 12)
+    np.testing.assert_array_equal(ped[:, 0], fc.ped_ids)
+    np.testing.assert_array_equal([float(r["frame"]) for r in rows[:12]], fc.frames)
+    mean = np.array([[float(r["mean_x"]), float(r["mean_y"])] for r in rows]).reshape(3, 12, 2)
+    np.testing.assert_array_equal(mean, fc.mean)
+    samples = np.array([[float(r[f"sample_{k}_{c}"]) for k in range(3) for c in "xy"] for r in rows])
+    np.testing.assert_array_equal(samples.reshape(3, 12, 3, 2).transpose(0, 2, 1, 3), fc.samples)
+    doc = json.loads(fc.to_json(tmp_path / "f.json").read_text())
+    assert doc["num_samples"] == 3 and doc["skipped"] == [{"ped": 2.0, "reason": "only 6 of 8 observed steps"}]
+    p = doc["predictions"]
+    np.testing.assert_array_equal(np.array([r["rho"] for r in p]).reshape(3, 12), fc.rho)
+    np.testing.assert_array_equal(np.array([r["sigma_y"] for r in p]).reshape(3, 12), fc.sigma[..., 1])
+    np.testing.assert_array_equal(np.array([r["samples"] for r in p]).reshape(3, 12, 3, 2).transpose(0, 2, 1, 3), fc.samples)
+
+
+def test_bad_tracks(tmp_path):
+    with pytest.raises(DataFormatError, match="twice"):
+        load_tracks([[0, 1, 0, 0], [0, 1, 1, 1]])
+    with pytest.raises(DataFormatError, match="NaN"):
+        load_tracks([[0, 1, np.nan, 0]])
+    with pytest.raises(DataFormatError, match=r"\(M, 4\)"):
+        load_tracks(np.zeros((3, 3)))
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,ped,x,y\n0,1,0.5,0.5\n10,1,abc,0.6\n")
+    with pytest.raises(DataFormatError, match="bad.csv:3"):
+        load_tracks(bad)
+    (tmp_path / "h.csv").write_text("frame,id,x,y\n0,1,0,0\n")
+    with pytest.raises(DataFormatError, match="lacks"):
+        load_tracks(tmp_path / "h.csv")
+
+
+def test_pretrained_names(monkeypatch, tmp_path, model_files):
+    with pytest.raises(ValueError, match="unknown pretrained model 'zara3'"):
+        Predictor.from_pretrained("zara3")
+    monkeypatch.setattr(predict_mod, "CHECKPOINT_DIR", tmp_path)
+    with pytest.raises(CheckpointError, match="missing"):
+        Predictor.from_pretrained("hotel")
+    (tmp_path / "hotel.pt").write_bytes(model_files["offset"].read_bytes())
+    assert Predictor.from_pretrained("hotel").cfg.model.target == "offset"
+
+
+def test_cli_predict(model_files, tmp_path, capsys):
+    data = walkers()
+    data = data[~((data[:, 1] == 4) & (data[:, 0] < 50))]
+    src = tmp_path / "tracks.txt"
+    np.savetxt(src, data)
+    out = tmp_path / "out.json"
+    assert cli_main(["predict", "--input", str(src), "--checkpoint", str(model_files["offset"]),
+                     "--samples", "2", "--output", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "forecast 3 pedestrian(s)" in text and "ped 4: only 7 of 8 observed steps" in text
+    assert len(json.loads(out.read_text())["predictions"]) == 36
+    bad = tmp_path / "bad.txt"
+    bad.write_text("0 1 0.0\n")
+    assert cli_main(["predict", "--input", str(bad), "--checkpoint", str(model_files["offset"]), "--output", str(out)]) == 2
+    assert "expected 4 columns" in capsys.readouterr().err
+    assert cli_main(["predict", "--input", str(src), "--checkpoint", str(model_files["offset"]),
+                     "--output", str(out), "--fps", "3"]) == 2
+    assert "resample" in capsys.readouterr().err

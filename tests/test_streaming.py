@@ -1,0 +1,116 @@
+"""Online forecasting (ssagcn.streaming) against the offline prediction API."""
+
+import numpy as np
+import pytest
+import torch
+
+from ssagcn.checkpoints import save_model
+from ssagcn.config import CONFIG_DIR, load_config
+from ssagcn.model import SSAGCN
+from ssagcn.predict import Predictor
+from ssagcn.streaming import StreamingPredictor
+
+
+@pytest.fixture(scope="module")
+def predictor(tmp_path_factory):
+    torch.manual_seed(1)
+    cfg = load_config(CONFIG_DIR / "zara1.yaml")
+    path = tmp_path_factory.mktemp("m") / "m.pt"
+    save_model(SSAGCN(cfg.model, cfg.graph), cfg, path)
+    return Predictor.from_checkpoint(path)
+
+
+def scene(n_frames: int = 14, seed: int = 0) -> dict[int, np.ndarray]:
+    """frame -> (n, 3) detections ``id, x, y``; ids 1-4 walk throughout, 5 enters at frame 4,
+    6 leaves after frame 9 (ids are listed in a shuffled order)."""
+    rng = np.random.default_rng(seed)
+    start, vel = rng.uniform(0, 10, (7, 2)), rng.normal(0, 0.5, (7, 2))
+    out = {}
+    for f in range(n_frames):
+        ids = [i for i in range(1, 7) if not (i == 5 and f < 4) and not (i == 6 and f > 9)]
+        ids = rng.permutation(ids)
+        out[f] = np.array([[i, *(start[i] + vel[i] * f + rng.normal(0, 0.02, 2))] for i in ids])
+    return out
+
+
+def rows(frames: dict[int, np.ndarray], keep: range) -> np.ndarray:
+    return np.concatenate([np.column_stack([np.full(len(frames[f]), f), frames[f]]) for f in keep])
+
+
+def test_stream_equals_offline_prediction_on_the_last_8_frames(predictor):
+    frames = scene()
+    sp = StreamingPredictor(predictor, capacity=2)  # also exercises growing the buffers
+    for f, det in frames.items():
+        out = sp.update(f, det)
+        if f < 7:
+            assert len(out.ids) == 0
+            continue
+        ref = predictor.predict(rows(frames, range(max(0, f - 7), f + 1)), samples=0)
+        order = np.argsort(out.ids)
+        np.testing.assert_array_equal(out.ids[order], ref.ped_ids)
+        np.testing.assert_allclose(out.mean[order], ref.mean, atol=1e-5)
+        np.testing.assert_allclose(out.sigma[order], ref.sigma, atol=1e-5)
+        np.testing.assert_allclose(out.rho[order], ref.rho, atol=1e-5)
+        assert out.samples is None
+        np.testing.assert_array_equal(out.ids, [i for i in frames[f][:, 0] if i in ref.ped_ids])  # detection order
+    assert 5.0 in out.ids and 6.0 not in sp.active_ids
+
+
+def test_vanished_tracks_are_dropped(predictor):
+    frames = scene()
+    sp = StreamingPredictor(predictor)  # max_missing=0
+    for f in range(9):
+        sp.update(f, frames[f])
+    sp.update(9, frames[9][frames[9][:, 0] != 2])  # track 2 missed once
+    assert 2.0 not in sp.active_ids
+    for f in range(10, 14):
+        out = sp.update(f, frames[f])
+    assert 2.0 in sp.active_ids and 2.0 not in out.ids  # restarted with an empty history
+    assert sp.update(14, np.zeros((0, 3))).ids.size == 0 and sp.active_ids.size == 0
+
+
+def test_missed_updates_are_interpolated_within_max_missing(predictor):
+    frames = scene()
+    frames[9] = frames[9][frames[9][:, 0] != 3]
+    sp = StreamingPredictor(predictor, max_missing=1)
+    for f in range(10):
+        out = sp.update(f, frames[f])
+        if f == 9:
+            assert 3.0 in sp.active_ids and 3.0 not in out.ids
+    out = sp.update(10, frames[10])
+    ref = predictor.predict(rows(frames, range(3, 11)), samples=0, fill_gaps=True)
+    order = np.argsort(out.ids)
+    np.testing.assert_array_equal(out.ids[order], ref.ped_ids)
+    np.testing.assert_allclose(out.mean[order], ref.mean, atol=1e-5)
+    frames[11] = frames[11][frames[11][:, 0] != 1]
+    frames[12] = frames[12][frames[12][:, 0] != 1]
+    sp.update(11, frames[11])
+    sp.update(12, frames[12])
+    assert 1.0 not in sp.active_ids  # missed twice > max_missing
+
+
+def test_samples_and_bare_model(predictor):
+    sp = StreamingPredictor(predictor.model, samples=5, seed=3)
+    assert sp.sampler == "independent"
+    for f, det in scene(9).items():
+        out = sp.update(f, det)
+    assert out.samples.shape == (len(out.ids), 5, 12, 2) and np.isfinite(out.samples).all()
+    sp = StreamingPredictor(predictor, samples=2)
+    assert sp.sampler == predictor.cfg.eval.sampler
+
+
+def test_validation(predictor):
+    sp = StreamingPredictor(predictor)
+    with pytest.raises(ValueError, match="duplicate"):
+        sp.update(0, [(1, 0.0, 0.0), (1, 1.0, 1.0)])
+    with pytest.raises(ValueError, match="NaN"):
+        sp.update(0, [(1, np.nan, 0.0)])
+    with pytest.raises(ValueError, match="NaN"):
+        sp.update(0, [(1, np.inf, 0.0)])
+    with pytest.raises(ValueError, match=r"\(n, 3\)"):
+        sp.update(0, [(1, 0.0)])
+    sp.update(0, [(1, 0.0, 0.0)])
+    with pytest.raises(ValueError, match="increase"):
+        sp.update(0, [(1, 0.0, 0.0)])
+    with pytest.raises(ValueError):
+        StreamingPredictor(predictor, samples=-1)
