@@ -7,7 +7,8 @@
    scaled by the number of (step, pair) entries, which is how its cost grows).
 2. K=20 evaluation of the univ test split (forward, sampling, all metrics) batched, versus the same
    model evaluated one window at a time.
-3. One training epoch (zara1 train) batched (64 scenes per step) versus one scene per step.
+3. One training epoch (zara1 train) batched (64 scenes per step, size-bucketed as in training) versus
+   one scene per step.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import torch
 from ssagcn.benchmark import CHECKPOINT_DIR
 from ssagcn.checkpoints import load_model
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.data import collate, load_split
+from ssagcn.data import SizeBucketSampler, collate, load_split
 from ssagcn.evaluation import evaluate
 from ssagcn.graph import NORMALISATIONS
 from ssagcn.metrics import MetricAccumulator
@@ -101,15 +102,15 @@ def main() -> None:
     module = SSAGCNModule(tcfg.to_dict())
     opt = torch.optim.AdamW(module.parameters(), lr=1e-3)
 
-    def epoch(batch_size: int) -> None:
-        order = np.random.default_rng(0).permutation(len(train_ws))
-        for i in range(0, len(order), batch_size):
+    def epoch(batches) -> None:
+        for idx in batches:
             opt.zero_grad()
-            module.loss(collate(train_ws, order[i : i + batch_size], 8)).backward()
+            module.loss(collate(train_ws, idx, 8)).backward()
             opt.step()
 
-    t_batched = timed(lambda: epoch(64), repeat=1)
-    t_scene = timed(lambda: epoch(1), repeat=1)
+    # the training path: 64 scenes per step, batches of similar size (SizeBucketSampler)
+    t_batched = timed(lambda: epoch(SizeBucketSampler(train_ws.sizes, 64)), repeat=1)
+    t_scene = timed(lambda: epoch([[i] for i in np.random.default_rng(0).permutation(len(train_ws))]), repeat=1)
     rows["train_epoch_zara1"] = {"batched_s": t_batched, "one_scene_per_step_s": t_scene, "ratio": t_scene / t_batched, "target_ratio": 10}
     print(f"training epoch, zara1 train ({len(train_ws)} scenes): batched {t_batched:.2f} s, one scene per step "
           f"{t_scene:.2f} s; ratio {t_scene / t_batched:.1f}x (target >= 10x)")

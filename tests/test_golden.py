@@ -13,7 +13,7 @@ from ssagcn.evaluation import evaluate
 from ssagcn.predictors import ModelPredictor
 
 # zara1 test split, checkpoints/zara1.pt, K=20, its configured sampler (scene_halton), seed 0
-GOLDEN = {"ade": 0.4499, "fde": 1.0045, "min_ade": 0.2070, "min_fde": 0.3893, "joint_ade": 0.3740, "joint_fde": 0.8070}
+GOLDEN = {"ade": 0.4557, "fde": 1.0263, "min_ade": 0.2073, "min_fde": 0.3902, "joint_ade": 0.3775, "joint_fde": 0.8157}
 
 
 def test_shipped_zara1_checkpoint_golden_values(tmp_path):

@@ -8,12 +8,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from ssagcn.checkpoints import CheckpointError, load_model, save_model
-from ssagcn.config import Config, DataConfig, TrainConfig, load_config
+from ssagcn.config import Config, DataConfig, ModelConfig, TrainConfig, load_config
 from ssagcn.data import collate
+from ssagcn.scene import scene_bank
 from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
 
 
@@ -21,14 +23,19 @@ def _grads(module):
     return [p.grad.clone() for p in module.parameters()]
 
 
-def test_batch_equals_one_by_one(tiny_windows):
-    cfg = Config()
+@pytest.mark.parametrize("scene", ["none", "full", "last"])
+def test_batch_equals_one_by_one(tiny_windows, tiny_scenes, scene):
+    model = ModelConfig() if scene == "none" else ModelConfig(scene=scene, scene_dim=8, scene_size=64)
+    cfg = Config(model=model)
     torch.manual_seed(0)
     module = SSAGCNModule(cfg.to_dict())
-    idx = list(range(min(6, len(tiny_windows))))
+    # the scene path: each window's scene features gathered by its scene id (two scenes here)
+    scenes = scene_bank(tiny_windows.files, cfg.model, tiny_scenes)
+    idx = [0, 1, 2, len(tiny_windows) - 3, len(tiny_windows) - 2, len(tiny_windows) - 1]
     sizes = tiny_windows.sizes[idx]
     assert len(set(sizes.tolist())) > 1, "fixture must give windows of different sizes (padding is exercised)"
-    batch = collate(tiny_windows, idx, 8)
+    assert len(set(tiny_windows.file_index[idx].tolist())) == 2, "windows of both scenes"
+    batch = collate(tiny_windows, idx, 8, scenes)
     module.zero_grad()
     loss = module.loss(batch)
     loss.backward()
@@ -36,7 +43,7 @@ def test_batch_equals_one_by_one(tiny_windows):
     losses, acc = [], None
     for i in idx:
         module.zero_grad()
-        li = module.loss(collate(tiny_windows, [i], 8))
+        li = module.loss(collate(tiny_windows, [i], 8, scenes))
         li.backward()
         losses.append(li.detach())
         g = _grads(module)
@@ -107,6 +114,27 @@ def test_resume_after_kill(tmp_path):
     assert not [p for p in last.parent.iterdir() if p.name.endswith(".tmp")]
 
 
+def test_checkpoints_without_scene_keys_load_unchanged(tiny_windows, tmp_path):
+    """Model files written before the scene branch (no model.scene* / data.scene_root keys) load into
+    the same network and give the same outputs."""
+    cfg = Config()
+    torch.manual_seed(0)
+    module = SSAGCNModule(cfg.to_dict())
+    path = tmp_path / "old.pt"
+    save_model(module.model, cfg, path)
+    obj = torch.load(path, weights_only=True)
+    for key in [k for k in obj["config"]["model"] if k.startswith("scene") and k != "scene_dim"]:
+        del obj["config"]["model"][key]
+    del obj["config"]["data"]["scene_root"]
+    torch.save(obj, path)
+    model, cfg2, _ = load_model(path)
+    assert cfg2 == cfg and model.scene_att is None and set(model.state_dict()) == set(module.model.state_dict())
+    batch = collate(tiny_windows, [0, 1, 2], 8)
+    with torch.no_grad():
+        torch.testing.assert_close(model(batch.traj[:, :8], batch.mask, batch.adj).mu,
+                                   module.model.eval()(batch.traj[:, :8], batch.mask, batch.adj).mu, atol=0, rtol=0)
+
+
 def test_checkpoint_errors(tmp_path):
     cfg = Config()
     module = SSAGCNModule(cfg.to_dict())
@@ -140,3 +168,23 @@ def test_checkpoint_errors(tmp_path):
     torch.save(obj, mismatched)
     with pytest.raises(CheckpointError, match="config is invalid"):
         load_model(mismatched)
+
+
+def test_size_bucket_sampler_covers_each_window_once_and_buckets_sizes():
+    from ssagcn.data import SizeBucketSampler
+
+    rng = np.random.default_rng(0)
+    sizes = rng.integers(2, 60, size=1000)
+    s = SizeBucketSampler(sizes, 32, seed=1, pool=10)
+    batches = list(s)
+    assert len(batches) == len(s) == 32
+    flat = np.concatenate(batches)
+    assert sorted(flat.tolist()) == list(range(1000))
+    # within a batch sizes are close: far less padding than random batches
+    pad_bucket = np.mean([sizes[b].max() - sizes[b].mean() for b in batches])
+    perm = rng.permutation(1000)
+    pad_random = np.mean([sizes[perm[i:i + 32]].max() - sizes[perm[i:i + 32]].mean() for i in range(0, 1000, 32)])
+    assert pad_bucket < pad_random / 3
+    assert [b.tolist() if hasattr(b, "tolist") else b for b in SizeBucketSampler(sizes, 32, seed=1, pool=10)] == batches
+    s.set_epoch(1)
+    assert list(s) != batches

@@ -1,4 +1,4 @@
-"""Command line: ``ssagcn train | evaluate | select-cv-noise | params``."""
+"""Command line: ``ssagcn train | evaluate | select-cv-noise | params | predict | export | plot``."""
 
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ def _config_from_args(args: argparse.Namespace):
 def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", default="zara1", choices=SPLITS, help="leave-one-out split")
     p.add_argument("--config", help="YAML config (default: configs/<split>.yaml)")
-    p.add_argument("--preset", action="append", default=[], help="overlay configs/presets/NAME.yaml (paper, public, ablation)")
+    p.add_argument("--preset", action="append", default=[],
+                   help="overlay configs/presets/NAME.yaml (paper, public, ablation, scene, scene_last)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one setting")
 
 
@@ -38,11 +39,20 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from .model import SSAGCN, count_parameters
+    from .encoders import ENCODERS
+    from .model import SSAGCN, count_parameters, scene_parameters
 
     cfg = _config_from_args(args)
-    n = count_parameters(SSAGCN(cfg.model, cfg.graph))
+    model = SSAGCN(cfg.model, cfg.graph)
+    n, n_scene = count_parameters(model), scene_parameters(model)
     print(f"SSAGCN parameters: {n:,} (scene_dim={cfg.model.scene_dim}, tcn_node_kernel={cfg.model.tcn_node_kernel})")
+    if model.scene_att is not None:
+        spec = ENCODERS[cfg.model.scene_encoder]
+        print(f"  without the scene part: {n - n_scene:,}; scene part ({cfg.model.scene}, {cfg.model.scene_encoder}): "
+              f"{n_scene:,} (attention Eq. 8 {count_parameters(model.scene_att):,}, phi's scene columns {n_scene - count_parameters(model.scene_att):,})")
+        if spec.frozen:
+            backbone = sum(p.numel() for p in spec.network(cfg.model).parameters())
+            print(f"  frozen {cfg.model.scene_encoder} backbone, not trained (features cached per scene): {backbone:,}")
     print("paper: 7,578 without scene; Social-STGCNN: 7,563")
     return 0
 
@@ -94,13 +104,16 @@ def _save_predictions(args: argparse.Namespace) -> None:
     from .data import load_split
     from .evaluation import evaluate, save_predictions
     from .predictors import ModelPredictor
+    from .scene import scene_bank
 
     for split in args.splits:
         ckpt = (args.checkpoint or str(Path(args.checkpoint_dir or CHECKPOINT_DIR) / "{split}.pt")).format(split=split)
         model, cfg, _ = load_model(ckpt)
         ws = load_split(cfg.data, args.phase)
         sampler = args.sampler or cfg.eval.sampler
-        metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, args.samples, sampler, args.seeds[0], keep_predictions=True)
+        scenes = scene_bank(ws.files, cfg.model, cfg.data.scene_root)
+        metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, args.samples, sampler, args.seeds[0],
+                                  keep_predictions=True, scenes=scenes)
         path = args.save_predictions if len(args.splits) == 1 else args.save_predictions.replace(".npz", f"_{split}.npz")
         meta = {"split": split, "phase": args.phase, "checkpoint": ckpt, "sampler": sampler, "seed": args.seeds[0],
                 "samples": args.samples, "metrics": metrics}
@@ -280,10 +293,12 @@ def main(argv: list[str] | None = None) -> int:
         torch.set_num_threads(1)
     from .checkpoints import CheckpointError
     from .data import ChecksumError, DataFormatError
+    from .encoders import EncoderError
+    from .scene import SceneError
 
     try:
         return args.func(args)
-    except (ConfigError, CheckpointError, DataFormatError, ChecksumError, FileNotFoundError) as err:
+    except (ConfigError, CheckpointError, DataFormatError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
         print(f"ssagcn: error: {err}", file=sys.stderr)
         return 2
 

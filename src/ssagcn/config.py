@@ -30,7 +30,7 @@ class DataConfig:
     min_peds: int = 2
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
     #: the scene branch reads the unrotated positions, see ssagcn.scene)
-    augment_rotate: bool = False
+    augment_rotate: bool = True
     #: one folder per trajectory file (its name without _train/_val): image and/or mask + H.txt
     scene_root: str = str(DEFAULT_SCENE_ROOT)
 
@@ -71,8 +71,8 @@ class ModelConfig:
     scene_hidden: int = 8
     #: attention points: a scene_grid x scene_grid grid around the agent, in its heading frame,
     #: spanning +-scene_radius world units (metres on ETH/UCY)
-    scene_grid: int = 4
-    scene_radius: float = 3.0
+    scene_grid: int = 3
+    scene_radius: float = 2.0
     scene_heads: int = 2
     hidden: int = 5
     tcn_layers: int = 6
@@ -81,7 +81,7 @@ class ModelConfig:
     tcn_node_kernel: int = 1
     dropout: float = 0.0
     #: what the Gaussians describe: per-step displacement (Social-STGCNN) or offset from the last observation
-    target: str = "displacement"
+    target: str = "offset"
     sigma_min: float = 1e-3
 
 
@@ -104,7 +104,7 @@ class TrainConfig:
 @dataclass(frozen=True)
 class EvalConfig:
     samples: int = 20
-    sampler: str = "independent"  # independent | shared | sobol | halton
+    sampler: str = "scene_halton"  # see ssagcn.sampling.SAMPLERS
     seeds: tuple[int, ...] = (0, 1, 2)
 
 

@@ -10,6 +10,7 @@ Social-STGCNN / SSAGCN loaders do; this reproduces the standard window counts.
 from __future__ import annotations
 
 import hashlib
+import math
 import json
 import os
 import tempfile
@@ -59,18 +60,22 @@ def read_tracks(path: str | Path) -> np.ndarray:
             rows.append(values)
             lines.append(lineno)
     data = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
-    if len(data):
-        key = data[:, :2]
-        order = np.lexsort((key[:, 1], key[:, 0]))
-        sorted_key = key[order]
-        dup = np.nonzero(np.all(sorted_key[1:] == sorted_key[:-1], axis=1))[0]
-        if len(dup):
-            a, b = lines[order[dup[0]]], lines[order[dup[0] + 1]]
-            frame, ped = sorted_key[dup[0]]
-            raise DataFormatError(
-                f"{path}:{b}: pedestrian {ped:g} appears twice in frame {frame:g} (also line {a})"
-            )
+    dup = find_duplicate(data)
+    if dup is not None:
+        a, b = sorted((lines[dup[0]], lines[dup[1]]))
+        frame, ped = data[dup[0], :2]
+        raise DataFormatError(f"{path}:{b}: pedestrian {ped:g} appears twice in frame {frame:g} (also line {a})")
     return data
+
+
+def find_duplicate(data: np.ndarray) -> tuple[int, int] | None:
+    """Row indices of the first (frame, pedestrian) pair that occurs twice in ``frame ped x y`` rows."""
+    if len(data) < 2:
+        return None
+    key = data[:, :2]
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    dup = np.nonzero(np.all(key[order][1:] == key[order][:-1], axis=1))[0]
+    return None if not len(dup) else (int(order[dup[0]]), int(order[dup[0] + 1]))
 
 
 @dataclass
@@ -367,3 +372,51 @@ def size_sorted_chunks(ws: WindowSet, batch_size: int) -> list[np.ndarray]:
     """Window indices sorted by agent count and chunked, so that evaluation pads little."""
     order = np.argsort(ws.sizes, kind="stable")
     return [order[i : i + batch_size] for i in range(0, len(order), batch_size)]
+
+
+class SizeBucketSampler(torch.utils.data.Sampler):
+    """Training batches of windows with similar agent counts, so padding stays small.
+
+    Each epoch: shuffle, cut into pools of ``pool`` batches, sort each pool by agent count, cut it
+    into batches, shuffle the batch order. Seeded by ``seed`` and the epoch (Lightning calls
+    :meth:`set_epoch`), so a resumed run sees the same batches. Under ``torch.distributed`` each rank
+    takes every ``world_size``-th batch (the remainder is dropped so ranks stay in step)."""
+
+    def __init__(self, sizes: np.ndarray, batch_size: int, seed: int = 0, pool: int = 50):
+        self.sizes = np.asarray(sizes)
+        self.batch_size = batch_size
+        self.seed = seed
+        self.pool = pool
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def _world(self) -> tuple[int, int]:
+        dist = torch.distributed
+        if dist.is_available() and dist.is_initialized():
+            return dist.get_rank(), dist.get_world_size()
+        return 0, 1
+
+    def _batches(self) -> list[np.ndarray]:
+        rng = np.random.default_rng([self.seed, self.epoch])
+        order = rng.permutation(len(self.sizes))
+        span = self.batch_size * self.pool
+        batches = []
+        for start in range(0, len(order), span):
+            chunk = order[start : start + span]
+            chunk = chunk[np.argsort(self.sizes[chunk], kind="stable")]
+            batches += [chunk[i : i + self.batch_size] for i in range(0, len(chunk), self.batch_size)]
+        return [batches[i] for i in rng.permutation(len(batches))]
+
+    def __iter__(self):
+        rank, world = self._world()
+        batches = self._batches()
+        usable = len(batches) // world * world if world > 1 else len(batches)
+        for b in batches[rank:usable:world]:
+            yield b.tolist()
+
+    def __len__(self) -> int:
+        n = math.ceil(len(self.sizes) / self.batch_size)
+        rank, world = self._world()
+        return n // world if world > 1 else n

@@ -195,17 +195,17 @@ MASK_CNN_INPUTS = {"mask": 1, "image": 3, "mask+image": 4}
 
 
 class MaskCNN(nn.Module):
-    """Three 3x3 convolutions (two of stride 2) over the walkable mask (as -1 obstacle / +1 walkable)
-    and/or the ImageNet-normalised image; ``scene_hidden`` channels at 1/4 of the input size."""
+    """A 4x4 stride-4 patch convolution, a 3x3 stride-2 and a 3x3 convolution over the walkable mask
+    (as -1 obstacle / +1 walkable) and/or the ImageNet-standardised image: ``scene_hidden`` channels
+    at 1/8 of the input size, receptive field 28 input pixels."""
 
     def __init__(self, c_in: int, width: int):
         super().__init__()
         self.net = nn.Sequential(
-            nn.Conv2d(c_in, width, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(c_in, width, 4, stride=4), nn.ReLU(),
             nn.Conv2d(width, width, 3, stride=2, padding=1), nn.ReLU(),
             nn.Conv2d(width, width, 3, padding=1),
         )
-        self.out_channels = width
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)

@@ -26,7 +26,7 @@ import torch
 
 from .checkpoints import CheckpointError, load_model
 from .config import PACKAGE_ROOT, SPLITS, Config
-from .data import DataFormatError, read_tracks
+from .data import DataFormatError, find_duplicate, read_tracks
 from .model import SSAGCN, Gaussian2D
 from .sampling import sample_gaussians
 
@@ -49,12 +49,10 @@ def _validate_tracks(data: np.ndarray, source: str) -> np.ndarray:
     bad = ~np.isfinite(data).all(axis=1)
     if bad.any():
         raise DataFormatError(f"{source}: row {int(np.argmax(bad))} holds NaN or infinite values: {data[bad][0].tolist()}")
-    key = data[:, :2]
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    dup = np.nonzero(np.all(key[order][1:] == key[order][:-1], axis=1))[0]
-    if len(dup):
-        frame, ped = key[order[dup[0]]]
-        raise DataFormatError(f"{source}: pedestrian {ped:g} appears twice in frame {frame:g}")
+    dup = find_duplicate(data)
+    if dup is not None:
+        frame, ped = data[dup[0], :2]
+        raise DataFormatError(f"{source}: pedestrian {ped:g} appears twice in frame {frame:g} (rows {dup[0]} and {dup[1]})")
     return data
 
 

@@ -41,11 +41,12 @@ from typing import Sequence, TypeVar
 import numpy as np
 import torch
 import torch.nn.functional as F
+from PIL import Image, UnidentifiedImageError
 from torch import nn
 
 from .config import DEFAULT_SCENE_ROOT, ModelConfig
 from .data import _atomic_savez, _read_checksums, default_cache_dir, sha256_file
-from .encoders import ENCODERS, IMAGENET_MEAN, IMAGENET_STD
+from .encoders import ENCODERS, IMAGENET_MEAN, IMAGENET_STD, EncoderError
 from .graph import velocities
 
 IMAGE_NAMES = ("reference.png", "reference.jpg")
@@ -140,6 +141,13 @@ class Scene:
         """Pixels (..., 2) -> world (..., 2), numpy or torch."""
         return apply_homography(_like(self.homography, uv), uv)
 
+    def content_key(self) -> str:
+        """SHA-256 of the homography, image and mask."""
+        h = hashlib.sha256(self.homography.tobytes())
+        for a in (self.image, self.mask):
+            h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes() + str(a.shape).encode())
+        return h.hexdigest()
+
     def world_to_grid(self) -> np.ndarray:
         """3x3 map from world ``[x, y, 1]`` to homogeneous normalised image coordinates in [-1, 1]
         (``grid_sample`` with ``align_corners=False``: pixel centre u -> (2u + 1) / width - 1)."""
@@ -192,9 +200,7 @@ def _read_homography(path: Path) -> np.ndarray:
     return check_homography(H, str(path))
 
 
-def _open_picture(path: str | Path) -> "object":
-    from PIL import Image, UnidentifiedImageError
-
+def _open_picture(path: str | Path) -> Image.Image:
     path = Path(path)
     if not path.is_file():
         raise SceneError(f"scene file not found: {path}")
@@ -281,8 +287,8 @@ def _file_digest(path: str, mtime: float, size: int) -> str:
 
 
 @functools.lru_cache(maxsize=2)
-def _frozen_encoder(cfg: ModelConfig) -> nn.Module:
-    return ENCODERS[cfg.scene_encoder].build(cfg)
+def _frozen_encoder(name: str, weights: str) -> nn.Module:
+    return ENCODERS[name].build(ModelConfig(scene_encoder=name, scene_weights=weights))
 
 
 def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None = None, use_cache: bool = True) -> torch.Tensor:
@@ -292,7 +298,7 @@ def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None 
     x = encoder_input(scene, spec.inputs(cfg), cfg.scene_size, standardise_image=False)
     weights = spec.weights(cfg)
     if not weights.is_file():
-        raise SceneError(f"{cfg.scene_encoder} weights file not found: {weights}")
+        raise EncoderError(f"{cfg.scene_encoder} weights file not found: {weights}")
     st = weights.stat()
     h = hashlib.sha256()
     h.update(f"v{FEATURE_CACHE_VERSION}|{cfg.scene_encoder}|{cfg.scene_size}|".encode())
@@ -306,7 +312,7 @@ def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None 
         except Exception:  # truncated / foreign file: recompute (zipfile, EOF, key and value errors)
             pass
     with torch.no_grad():
-        feats = _frozen_encoder(cfg)(x[None])[0]
+        feats = _frozen_encoder(cfg.scene_encoder, cfg.scene_weights)(x[None])[0]
     feats = feats / feats.pow(2).mean().sqrt().clamp_min(1e-8)
     if use_cache:
         _atomic_savez(path, features=feats.numpy())
@@ -364,15 +370,19 @@ class SceneBank:
         cls, files: Sequence[str | Path], cfg: ModelConfig, root: str | Path = DEFAULT_SCENE_ROOT,
         cache_dir: str | Path | None = None, use_cache: bool = True,
     ) -> "SceneBank":
-        """One scene per distinct :func:`scene_name_for_file` of ``files``, loaded from ``root``."""
-        names: dict[str, int] = {}
+        """The scene of each of ``files`` (:func:`scene_for_file` under ``root``); folders with the same
+        image, mask and homography (a shared camera, e.g. students001 and students003) are one scene."""
+        ids: dict[str, int] = {}
         scenes: list[Scene] = []
+        file_scene = []
         for f in files:
-            name = scene_name_for_file(f)
-            if name not in names:
-                names[name] = len(scenes)
-                scenes.append(scene_for_file(f, root))
-        return cls.from_scenes(files, scenes, [names[scene_name_for_file(f)] for f in files], cfg, cache_dir, use_cache)
+            scene = scene_for_file(f, root)
+            key = scene.content_key()
+            if key not in ids:
+                ids[key] = len(scenes)
+                scenes.append(scene)
+            file_scene.append(ids[key])
+        return cls.from_scenes(files, scenes, file_scene, cfg, cache_dir, use_cache)
 
     def inputs(self, file_index: np.ndarray, positions: torch.Tensor) -> SceneInputs:
         """:class:`SceneInputs` for windows of files ``file_index`` (B,), with only their scenes."""
@@ -405,17 +415,17 @@ class SceneAttention(nn.Module):
         super().__init__()
         spec = ENCODERS[cfg.scene_encoder]
         self.last_only = cfg.scene == "last"
-        self.radius = cfg.scene_radius
         self.heads = cfg.scene_heads
         #: the trainable encoder runs once per scene per batch; frozen ones arrive as cached features
         self.encoder = None if spec.frozen else spec.build(cfg)
         self.proj = nn.Conv2d(spec.channels(cfg), 2 * cfg.scene_heads + cfg.scene_hidden, 1)
-        g = torch.linspace(-cfg.scene_radius, cfg.scene_radius, cfg.scene_grid)
-        self.register_buffer("steps", g, persistent=False)
-        offsets = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)  # (M, 2): (forward, left)
-        self.register_buffer("offsets", offsets / cfg.scene_radius, persistent=False)
-        self.point_bias = nn.Parameter(torch.zeros(cfg.scene_heads, len(offsets)))
-        self.speed_gain = nn.Parameter(torch.zeros(cfg.scene_heads, len(offsets)))
+        g = torch.linspace(-1.0, 1.0, cfg.scene_grid)
+        fwd, lat = (a.reshape(-1) for a in torch.meshgrid(g, g, indexing="ij"))
+        #: attention points (forward, left) in units of scene_radius, and [1, forward, left] per point
+        self.register_buffer("offsets", torch.stack([fwd, lat], -1), persistent=False)
+        self.register_buffer("basis", torch.stack([torch.ones_like(fwd), fwd * cfg.scene_radius, lat * cfg.scene_radius]), persistent=False)
+        self.point_bias = nn.Parameter(torch.zeros(cfg.scene_heads, len(fwd), 1, 1))
+        self.speed_gain = nn.Parameter(torch.zeros(cfg.scene_heads, len(fwd), 1, 1))
         self.out = nn.Linear(cfg.scene_hidden + 3 * cfg.scene_heads, cfg.scene_dim)
 
     def feature_maps(self, scene: SceneInputs) -> torch.Tensor:
@@ -424,11 +434,12 @@ class SceneAttention(nn.Module):
         return self.proj(maps)
 
     def glimpse(self, scene: SceneInputs) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Normalised image coordinates of the attention points (B, X, M, 2) and of the agents
-        (B, X, 1, 2), and the agents' speed (B, X) in world units per step, where X = T * N (T = 1 for
+        """Normalised image coordinates of the attention points (M, B, X, 2) and of the agents
+        (1, B, X, 2), and the agents' speed (B, X) in world units per step, where X = T * N (T = 1 for
         ``scene=last``). The heading at step t is p^t - p^{t-1} (p^1 - p^0 at the first step), from
         the unaugmented positions. The projection through inv(H) is exact (points beyond the horizon
-        of a perspective H land outside the image)."""
+        of a perspective H land outside the image). Points come first: reductions over them are then
+        elementwise over contiguous (B, X) planes, which is much faster on CPU."""
         pos = scene.positions
         vel = velocities(pos)
         vel = torch.cat([vel[:, 1:2], vel[:, 1:]], 1)
@@ -441,26 +452,39 @@ class SceneAttention(nn.Module):
         heading = torch.where(speed[..., None] > 1e-6, vel / speed.clamp_min(1e-6)[..., None], unit)
         left = torch.stack([-heading[..., 1], heading[..., 0]], -1)
         G = scene.world_to_grid[scene.index]  # (B, 3, 3)
-        centre = torch.baddbmm(G[:, None, :, 2], pos, G[:, :, :2].transpose(1, 2))  # (B, X, 3) homogeneous
-        fwd = torch.bmm(heading, G[:, :, :2].transpose(1, 2))  # image-space direction of 1 unit forward
-        lat = torch.bmm(left, G[:, :, :2].transpose(1, 2))
-        rows = centre[:, :, None, :] + self.steps[:, None] * fwd[:, :, None, :]  # (B, X, G, 3)
-        q = (rows[:, :, :, None, :] + self.steps[:, None] * lat[:, :, None, None, :]).flatten(2, 3)  # (B, X, M, 3)
-        grid = (q[..., :2] / q[..., 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0)
-        here = (centre[..., :2] / centre[..., 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0)[:, :, None]
+        # image-space position of the agent and directions of 1 unit forward / left (homogeneous)
+        frame = torch.matmul(torch.stack([pos, heading, left], 1), G[:, None, :, :2].transpose(-1, -2))  # (B, 3, X, 3)
+        frame[:, 0] += G[:, None, :, 2]
+        frame = frame.permute(1, 3, 0, 2).contiguous()  # (3: centre / forward / left, 3: u v w, B, X)
+        q = torch.mm(self.basis.t(), frame.view(3, -1)).view(-1, 3, B, pos.shape[1])  # (M, 3, B, X)
+        grid = (q[:, :2] / q[:, 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0).permute(0, 2, 3, 1)
+        here = (frame[0, :2] / frame[0, 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0).permute(1, 2, 0)[None]
         return grid, here, speed
+
+    def sample(self, fmap: torch.Tensor, index: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+        """Bilinear read of scene ``index[b]``'s map ``fmap`` (S, C, h, w) at ``grid`` (M, B, X, 2),
+        zero outside the image -> (C, M, B, X); one ``grid_sample`` per scene of the batch."""
+        M, B, X, _ = grid.shape
+        if fmap.shape[0] == 1:
+            return F.grid_sample(fmap, grid.reshape(1, M, B * X, 2), align_corners=False).view(-1, M, B, X)
+        out = grid.new_empty(fmap.shape[1], M, B, X)
+        for s in range(fmap.shape[0]):
+            rows = (index == s).nonzero()[:, 0]
+            part = F.grid_sample(fmap[s : s + 1], grid[:, rows].reshape(1, M, -1, 2), align_corners=False)
+            out[:, :, rows] = part.view(-1, M, len(rows), X)
+        return out
 
     def forward(self, scene: SceneInputs) -> torch.Tensor:
         B, T, N, _ = scene.positions.shape
         grid, here, speed = self.glimpse(scene)
-        fmap = self.feature_maps(scene)[scene.index]  # (B, 2 heads + hidden, h, w)
+        fmap = self.feature_maps(scene)
         H = self.heads
-        att = F.grid_sample(fmap[:, : 2 * H], grid, align_corners=False)  # (B, 2H, X, M), zeros outside
-        feat = F.grid_sample(fmap[:, 2 * H :], here, align_corners=False)[..., 0]  # (B, hidden, X)
-        logits = att[:, :H] + self.point_bias[:, None] + speed[:, None, :, None] * self.speed_gain[:, None]
-        alpha = torch.softmax(logits, dim=-1)  # over the M points, per head
-        value = (alpha * att[:, H:]).sum(-1)  # (B, H, X)
-        where = torch.matmul(alpha, self.offsets).transpose(2, 3).flatten(1, 2)  # (B, 2H, X)
-        c = self.out(torch.cat([feat, value, where], 1).transpose(1, 2))  # (B, X, scene_dim)
+        att = self.sample(fmap[:, : 2 * H].contiguous(), scene.index, grid)  # (2H, M, B, X)
+        feat = self.sample(fmap[:, 2 * H :].contiguous(), scene.index, here)[:, 0]  # (hidden, B, X)
+        logits = (att[:H] + self.point_bias).addcmul_(self.speed_gain, speed)  # (H, M, B, X)
+        alpha = torch.softmax(logits, dim=1)  # over the M points, per head
+        value = (alpha * att[H:]).sum(1)  # (H, B, X)
+        where = torch.matmul(self.offsets.t(), alpha.flatten(2)).view(2 * H, B, -1)  # (2H, B, X)
+        c = self.out(torch.cat([feat, value, where]).permute(1, 2, 0))  # (B, X, scene_dim)
         c = c.reshape(B, -1, N, c.shape[-1])
         return c.expand(B, T, N, c.shape[-1]) if self.last_only else c

@@ -19,7 +19,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from .checkpoints import atomic_torch_save, save_model
 from .config import Config, TrainConfig
-from .data import Batch, WindowDataset, WindowSet, load_split
+from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_split
 from .metrics import displacement_errors, scene_nll
 from .model import SSAGCN, count_parameters, scene_parameters
 from .scene import SceneBank, scene_bank
@@ -140,18 +140,14 @@ class TrajectoryDataModule(L.LightningDataModule):
             if id(ws) not in self.scenes:
                 self.scenes[id(ws)] = scene_bank(ws.files, self.cfg.model, self.cfg.data.scene_root)
 
-    def _loader(self, ws: WindowSet, shuffle: bool) -> torch.utils.data.DataLoader:
-        ds = WindowDataset(ws, self.cfg.data.obs_len, self.scenes[id(ws)])
-        gen = torch.Generator().manual_seed(self.cfg.train.seed)
-        return torch.utils.data.DataLoader(
-            ds, batch_size=self.cfg.train.batch_size, shuffle=shuffle, collate_fn=ds.collate, generator=gen
-        )
-
     def train_dataloader(self):
-        return self._loader(self.train_ws, shuffle=True)
+        ds = WindowDataset(self.train_ws, self.cfg.data.obs_len, self.scenes[id(self.train_ws)])
+        sampler = SizeBucketSampler(self.train_ws.sizes, self.cfg.train.batch_size, self.cfg.train.seed)
+        return torch.utils.data.DataLoader(ds, batch_sampler=sampler, collate_fn=ds.collate)
 
     def val_dataloader(self):
-        return self._loader(self.val_ws, shuffle=False)
+        ds = WindowDataset(self.val_ws, self.cfg.data.obs_len, self.scenes[id(self.val_ws)])
+        return torch.utils.data.DataLoader(ds, batch_size=self.cfg.train.batch_size, collate_fn=ds.collate)
 
 
 class SaveLast(L.Callback):
@@ -207,6 +203,7 @@ def train(
         enable_progress_bar=progress,
         enable_model_summary=False,
         deterministic=True,
+        use_distributed_sampler=False,  # SizeBucketSampler shards batches across ranks itself
         log_every_n_steps=10,
     )
     ckpt_path = str(last) if resume and last.is_file() else None

@@ -1,0 +1,410 @@
+"""Stanford Drone Dataset (SDD), TrajNet split, in pixels: files, windows, scenes, training and
+evaluation (GitHub issue #5). See ``datasets/sdd/README.md`` for provenance, license and layout.
+
+Layout (``data.root``, default ``datasets/sdd``)::
+
+    train/<video>.txt  val/<video>.txt  test/<video>.txt     space-separated ``frame agent x y``
+    masks/<video>_mask.png              semantic classes 1-5 (see MASK_CLASSES)
+    reference/<video>_reference.jpg     a frame of the video
+    H_SDD.txt  LICENSE-SDD.txt  SHA256SUMS  README.md
+
+``<video>`` is ``<scene>_<n>`` (``gates_3``). Coordinates are image pixels (x = column, y = row);
+no homography is applied anywhere (the scene of a video uses the identity), so every metric is in
+pixels, as in the benchmark's Table 3.
+
+Windows. In this split every agent id is exactly one trajectory of 20 frames (8 observed + 12
+predicted) with frame step 12 (0.4 s). The neighbours of a target agent are the other agents of the
+same video present in all 20 of its frames; since every trajectory is exactly 20 frames on the same
+frame grid, those are exactly the agents with the same start frame. So "the window of target a"
+is the same set for every member of a (video, start frame) group, and the window set holds one
+window per group, in which *every* agent is a target. Each trajectory therefore appears in exactly
+one window, and the standard metrics (:class:`ssagcn.metrics.MetricAccumulator`, which averages
+over all real agents of all windows) count each of the 2,829 test trajectories exactly once; no
+per-agent "evaluate this agent" flag is needed. The joint protocol picks one sample index per group.
+Agents whose trajectories only partly overlap the target's in time are not neighbours (they are not
+present in all 20 frames); about a third of agents share no window with anyone (window size 1).
+
+Validation: the TrajNet release has no val split. ``val/`` holds 5 of the 30 train videos, moved
+out of ``train/`` (one per train scene except coupa, which has a single train video), 1,578 of
+8,494 train trajectories (18.6 %): :data:`VAL_VIDEOS`. The test split is never used for selection.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .config import CONFIG_DIR, PACKAGE_ROOT, Config, DataConfig, GraphConfig, ModelConfig
+from .data import (
+    ChecksumError, DataFormatError, WindowSet, _atomic_savez, _read_checksums, cache_key,
+    default_cache_dir, read_tracks, sha256_file,
+)
+
+DEFAULT_SDD_ROOT = PACKAGE_ROOT / "datasets" / "sdd"
+SDD_CONFIG = CONFIG_DIR / "sdd.yaml"
+SDD_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
+SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
+PHASES = ("train", "val", "test")
+#: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
+FRAME_STEP = 12
+#: the train videos moved to ``val/`` (the fixed, documented carve-out)
+VAL_VIDEOS = ("bookstore_2", "deathCircle_3", "gates_3", "hyang_6", "nexus_4")
+#: semantic classes of ``masks/*_mask.png`` (names as commonly given for these masks)
+MASK_CLASSES = {1: "pavement", 2: "road", 3: "structure", 4: "terrain", 5: "tree"}
+#: classes counted as walkable when a binary walkable map is made (62 % of trajectory points lie on
+#: class 1, 21 % on class 2). Provisional: the scene model is to choose this on val.
+DEFAULT_WALKABLE = (1, 2)
+#: bumped when the window construction changes, so stale caches are not reused
+CACHE_VERSION = 1
+
+#: paper Table 3 (SDD, pixels, K=20 best-of-20 per agent): ADE / FDE
+PAPER_TABLE3 = {
+    "SGAN": (27.25, 41.44),
+    "PECNet": (9.96, 15.88),
+    "Y-Net": (7.85, 11.85),
+    "SSAGCN (paper)": (10.36, 11.80),
+}
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def sdd_root(data_cfg: DataConfig | str | Path | None = None) -> Path:
+    """The SDD folder: ``data.root`` (a relative path is taken relative to the package root, so
+    ``datasets/sdd`` works from any working directory), or the shipped ``datasets/sdd``."""
+    root = data_cfg.root if isinstance(data_cfg, DataConfig) else data_cfg
+    if root is None:
+        return DEFAULT_SDD_ROOT
+    root = Path(root)
+    return root if root.is_absolute() else PACKAGE_ROOT / root
+
+
+def video_name(path: str | Path) -> str:
+    """``.../test/gates_2.txt`` -> ``gates_2``."""
+    return Path(path).stem
+
+
+def scene_of_video(video: str) -> str:
+    """``deathCircle_3`` -> ``deathCircle``."""
+    return video.rsplit("_", 1)[0]
+
+
+def sdd_files(root: str | Path, phase: str, verify: bool = True) -> list[Path]:
+    """The trajectory files of ``root/phase`` (train | val | test), checked against
+    ``root/SHA256SUMS`` where it lists them."""
+    root = Path(root)
+    if phase not in PHASES:
+        raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
+    folder = root / phase
+    if not folder.is_dir():
+        raise FileNotFoundError(f"no SDD folder {folder} (expected {root}/{{train,val,test}}/<video>.txt; "
+                                "see datasets/sdd/README.md)")
+    files = sorted(folder.glob("*.txt"))
+    if not files:
+        raise FileNotFoundError(f"{folder} holds no .txt trajectory files")
+    if verify:
+        sums = _read_checksums(root)
+        for f in files:
+            expected = sums.get(os.path.normpath(str(f.relative_to(root))))
+            if expected is not None and sha256_file(f) != expected:
+                raise ChecksumError(f"{f}: SHA-256 does not match {root / 'SHA256SUMS'}; the file was modified")
+    return files
+
+
+def scene_paths(root: str | Path, video: str) -> dict[str, Path]:
+    """Where a video's scene lives: ``mask`` (semantic, classes 1-5) and ``reference`` (RGB frame)."""
+    root = Path(root)
+    return {"mask": root / "masks" / f"{video}_mask.png", "reference": root / "reference" / f"{video}_reference.jpg"}
+
+
+# ----------------------------------------------------------------------------- windows
+
+
+def windows_from_sdd_tracks(
+    data: np.ndarray, seq_len: int, frame_step: int = FRAME_STEP, where: str = "", min_peds: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``frame agent x y`` rows of one video -> one window per start frame (see the module doc):
+    ``traj`` (M, seq_len, 2) float32 grouped by window (start frame, then agent id), ``offsets``
+    (W + 1,), agent ids (M,), start frames (W,). Every agent must have exactly ``seq_len`` rows on
+    consecutive frames ``frame_step`` apart (:class:`DataFormatError` otherwise). Windows with
+    fewer than ``min_peds`` agents are dropped (SDD uses 1: every trajectory is a target)."""
+    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
+    if len(data) == 0:
+        return empty
+    order = np.lexsort((data[:, 0], data[:, 1]))  # by agent, then frame
+    data = data[order]
+    ids, first, counts = np.unique(data[:, 1], return_index=True, return_counts=True)
+    bad = np.nonzero(counts != seq_len)[0]
+    if len(bad):
+        a = bad[0]
+        raise DataFormatError(f"{where}: agent {ids[a]:g} has {counts[a]} rows; every SDD (TrajNet) agent "
+                              f"is one trajectory of exactly {seq_len} frames")
+    frames = data[:, 0].reshape(len(ids), seq_len)
+    steps = np.diff(frames, axis=1)
+    gap = np.nonzero((steps != frame_step).any(axis=1))[0]
+    if len(gap):
+        a = gap[0]
+        raise DataFormatError(f"{where}: agent {ids[a]:g} has frames {frames[a].astype(int).tolist()}; expected "
+                              f"{seq_len} consecutive frames {frame_step} apart")
+    pos = data[:, 2:4].reshape(len(ids), seq_len, 2)
+    start = frames[:, 0]
+    grp = np.lexsort((ids, start))  # windows by start frame, agents by id inside
+    starts, sizes = np.unique(start[grp], return_counts=True)
+    keep = sizes >= min_peds
+    agent_keep = np.repeat(keep, sizes)
+    grp = grp[agent_keep]
+    offsets = np.concatenate([[0], np.cumsum(sizes[keep])]).astype(np.int64)
+    return pos[grp].astype(np.float32), offsets, ids[grp], starts[keep]
+
+
+def build_sdd_windows(files: Sequence[str | Path], seq_len: int, min_peds: int = 1,
+                      frame_step: int = FRAME_STEP) -> WindowSet:
+    """The :class:`WindowSet` of SDD video files (windows never span two videos)."""
+    trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
+    total = 0
+    for i, f in enumerate(files):
+        traj, offsets, agent_ids, start_frames = windows_from_sdd_tracks(
+            read_tracks(f), seq_len, frame_step, str(f), min_peds)
+        if len(start_frames) == 0:
+            warnings.warn(f"{f}: no SDD window", stacklevel=2)
+        trajs.append(traj)
+        offs.append(offsets[1:] + total)
+        total += int(offsets[-1])
+        ids.append(agent_ids)
+        starts.append(start_frames)
+        fidx.append(np.full(len(start_frames), i, np.int64))
+    return WindowSet(
+        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float32),
+        offsets=np.concatenate(offs),
+        ped_ids=np.concatenate(ids) if ids else np.zeros(0),
+        start_frames=np.concatenate(starts) if starts else np.zeros(0),
+        file_index=np.concatenate(fidx) if fidx else np.zeros(0, np.int64),
+        files=[str(f) for f in files],
+    )
+
+
+def _sdd_cache_key(files: Sequence[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None) -> str:
+    base = cache_key(files, data_cfg, graph_cfg)
+    extra = json.dumps({"sdd": CACHE_VERSION, "frame_step": FRAME_STEP})
+    return hashlib.sha256((base + extra).encode()).hexdigest()[:24]
+
+
+def load_sdd_windows(
+    files: Sequence[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None = None,
+    cache_dir: str | Path | None = None, use_cache: bool = True,
+) -> WindowSet:
+    """SDD windows (and, with ``graph_cfg``, their adjacency) of ``files``, cached on disk under a key
+    of the files' contents and every setting that shapes them (as :func:`ssagcn.data.load_windows`)."""
+    from .graph import build_graphs
+
+    path = None
+    if use_cache:
+        path = Path(cache_dir or default_cache_dir()) / f"sdd-windows-{_sdd_cache_key(files, data_cfg, graph_cfg)}.npz"
+        if path.is_file():
+            try:
+                with np.load(path) as z:
+                    return WindowSet(
+                        traj=z["traj"], offsets=z["offsets"], ped_ids=z["ped_ids"], start_frames=z["start_frames"],
+                        file_index=z["file_index"], files=[str(f) for f in files],
+                        graphs=z["graphs"] if "graphs" in z else None,
+                        graph_offsets=z["graph_offsets"] if "graph_offsets" in z else None,
+                    )
+            except Exception:  # truncated / foreign file: rebuild
+                warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)
+    ws = build_sdd_windows(files, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds)
+    if graph_cfg is not None:
+        ws.graphs, ws.graph_offsets = build_graphs(ws, data_cfg.obs_len, graph_cfg)
+    if path is not None:
+        arrays = dict(traj=ws.traj, offsets=ws.offsets, ped_ids=ws.ped_ids,
+                      start_frames=ws.start_frames, file_index=ws.file_index)
+        if ws.graphs is not None:
+            arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
+        _atomic_savez(path, **arrays)
+    return ws
+
+
+def load_sdd(cfg: Config, phase: str, graphs: bool = True, **kwargs) -> WindowSet:
+    """Windows of one SDD phase (train | val | test) under ``cfg.data.root``, with cached graphs."""
+    files = sdd_files(sdd_root(cfg.data), phase)
+    return load_sdd_windows(files, cfg.data, cfg.graph if graphs else None, **kwargs)
+
+
+def window_videos(ws: WindowSet) -> list[str]:
+    """The video of every window of an SDD window set."""
+    names = [video_name(f) for f in ws.files]
+    return [names[i] for i in ws.file_index]
+
+
+# ----------------------------------------------------------------------------- scenes
+
+
+def read_semantic_mask(path: str | Path) -> np.ndarray:
+    """(h, w) uint8 class map with values in MASK_CLASSES."""
+    from .scene import SceneError, _open_picture
+
+    with _open_picture(path) as im:
+        a = np.asarray(im)
+    if a.ndim != 2:
+        raise SceneError(f"{path}: a semantic mask has one channel, got shape {a.shape}")
+    bad = set(np.unique(a).tolist()) - set(MASK_CLASSES)
+    if bad:
+        raise SceneError(f"{path}: unknown mask classes {sorted(bad)[:6]} (expected {sorted(MASK_CLASSES)})")
+    return a.astype(np.uint8)
+
+
+def walkable_map(classes: np.ndarray, walkable: Sequence[int] = DEFAULT_WALKABLE) -> np.ndarray:
+    """Binary walkable map (True = walkable) from a semantic class map."""
+    unknown = set(walkable) - set(MASK_CLASSES)
+    if unknown:
+        raise ValueError(f"walkable classes {sorted(unknown)} are not SDD mask classes {MASK_CLASSES}")
+    return np.isin(classes, np.asarray(list(walkable)))
+
+
+def sdd_scene(root: str | Path, video: str, walkable: Sequence[int] = DEFAULT_WALKABLE,
+              image: bool = True, mask: bool = True):
+    """A :class:`ssagcn.scene.Scene` of one video: identity homography (the data are pixels), the
+    reference frame and/or the binary walkable map of the ``walkable`` mask classes."""
+    from .scene import Scene, read_image
+
+    p = scene_paths(root, video)
+    img = read_image(p["reference"]) if image else None
+    m = walkable_map(read_semantic_mask(p["mask"]), walkable) if mask else None
+    return Scene(np.eye(3), img, m, name=video)
+
+
+def sdd_scene_bank(files: Sequence[str | Path], model_cfg: ModelConfig, root: str | Path,
+                   walkable: Sequence[int] = DEFAULT_WALKABLE, cache_dir: str | Path | None = None):
+    """The :class:`ssagcn.scene.SceneBank` of SDD video files for a model with a scene branch (None
+    without one): one scene per video, read from ``root/masks`` and ``root/reference``."""
+    if not model_cfg.scene_dim:
+        return None
+    from .scene import SceneBank
+
+    scenes = [sdd_scene(root, video_name(f), walkable) for f in files]
+    return SceneBank.from_scenes(files, scenes, list(range(len(files))), model_cfg, cache_dir)
+
+
+# ----------------------------------------------------------------------------- training
+
+
+def sdd_datamodule(cfg: Config, walkable: Sequence[int] = DEFAULT_WALKABLE):
+    """A :class:`ssagcn.training.TrajectoryDataModule` over the SDD train and val windows (and the
+    SDD scenes, for a model with a scene branch)."""
+    from .training import TrajectoryDataModule
+
+    train_ws, val_ws = load_sdd(cfg, "train"), load_sdd(cfg, "val")
+    dm = TrajectoryDataModule(cfg, train_ws, val_ws)
+    root = sdd_root(cfg.data)
+    for ws in (train_ws, val_ws):  # setup() keeps these instead of looking under data.scene_root
+        dm.scenes[id(ws)] = sdd_scene_bank(ws.files, cfg.model, root, walkable)
+    return dm
+
+
+def train_sdd(cfg: Config, out_dir: str | Path, export_path: str | Path | None = None, **kwargs) -> dict[str, Any]:
+    """:func:`ssagcn.training.train` on SDD train, selecting on SDD val."""
+    from .training import train
+
+    return train(cfg, out_dir, datamodule=sdd_datamodule(cfg), export_path=export_path, **kwargs)
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+
+def select_sdd_cv_noise(cfg: Config, output: str | Path | None = SDD_CV_NOISE_FILE) -> dict[str, Any]:
+    """Sampled constant-velocity noise chosen on SDD val (:func:`ssagcn.benchmark.select_cv_noise`)."""
+    from .benchmark import select_cv_noise
+
+    r = select_cv_noise(load_sdd(cfg, "val", graphs=False), cfg.data.obs_len, cfg.data.pred_len)
+    if output is not None:
+        Path(output).parent.mkdir(parents=True, exist_ok=True)
+        Path(output).write_text(json.dumps({"sdd": r}, indent=1))
+    return r
+
+
+def evaluate_sdd(
+    checkpoint: str | Path | None = SDD_CHECKPOINT,
+    phase: str = "test",
+    seeds: Sequence[int] = (0, 1, 2),
+    samples: int = 20,
+    sampler: str | None = None,
+    cv_noise: dict[str, Any] | None = None,
+    models: dict[str, str | Path] | None = None,
+    config: str | Path = SDD_CONFIG,
+) -> dict[str, Any]:
+    """Shipped SDD model(s) and the CV baselines on one SDD phase, in pixels, over ``seeds``. The
+    result has the layout of :func:`ssagcn.benchmark.evaluate_benchmark` with one split ``sdd``
+    (so :func:`ssagcn.benchmark.markdown_table` prints it)."""
+    from .benchmark import PROTOCOLS, _merge_protocols
+    from .checkpoints import load_model
+    from .config import load_config
+    from .evaluation import evaluate_seeds
+    from .predictors import ConstantVelocity, ModelPredictor
+
+    if models is None:
+        models = {"ssagcn": checkpoint} if checkpoint is not None and Path(checkpoint).is_file() else {}
+    if cv_noise is None and SDD_CV_NOISE_FILE.is_file():
+        cv_noise = json.loads(SDD_CV_NOISE_FILE.read_text()).get("sdd")
+    cfg = load_config(config)
+    base = load_sdd(cfg, phase, graphs=False)
+    res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "videos": len(base.files)}
+    out: dict[str, Any] = {"dataset": "sdd", "units": "pixels", "phase": phase, "seeds": list(seeds),
+                           "samples": samples, "protocols": PROTOCOLS, "splits": {"sdd": res}, "models": {},
+                           "average": {}, "paper_table3_k20": PAPER_TABLE3}
+    for name, path in models.items():
+        model, mcfg, meta = load_model(path)
+        ws = load_sdd(mcfg, phase)  # the model's own data and graph settings
+        if ws.num_agents != base.num_agents:
+            raise ValueError(f"{path}: its data settings give {ws.num_agents} {phase} trajectories, not {base.num_agents}")
+        use = sampler or mcfg.eval.sampler
+        scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data))
+        res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
+        res[name]["sampler"] = use
+        out["models"][name] = {"checkpoint": str(path), **meta}
+    res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), base, cfg.data.obs_len, 1, "independent", [0])
+    if cv_noise is not None:
+        pa = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **cv_noise["per_agent"]), base, cfg.data.obs_len,
+                            samples, "independent", seeds)
+        jt = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **cv_noise["joint"]), base, cfg.data.obs_len,
+                            samples, "independent", seeds)
+        res["cv_sampled"] = _merge_protocols(pa, jt)
+        res["cv_sampled"]["noise"] = {"per_agent": cv_noise["per_agent"], "joint": cv_noise["joint"]}
+    return out
+
+
+def sdd_markdown(results: dict[str, Any]) -> str:
+    """The result table with the paper's Table 3 beside it (K=20 per-agent)."""
+    from .benchmark import markdown_table
+
+    res = results["splits"]["sdd"]
+    lines = [
+        f"SDD (TrajNet split) {results['phase']}: {res['agents']:,} trajectories in {res['windows']:,} windows "
+        f"({res['videos']} videos), pixels, seeds {results['seeds']}; ± is the std over seeds.",
+        "",
+        markdown_table(results).replace("| sdd |", "| SDD (px) |"),
+        "",
+        "Paper Table 3 (K=20, best-of-20 per agent, pixels; each paper's own numbers):",
+        "",
+        "| model | ADE / FDE |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {a:.2f} / {f:.2f} |" for k, (a, f) in PAPER_TABLE3.items()]
+    for name in results["models"]:
+        if name in res and "min_ade" in res[name]["mean"]:
+            m = res[name]["mean"]
+            lines.append(f"| {name} (this repository, per-agent) | {m['min_ade']:.2f} / {m['min_fde']:.2f} |")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "DEFAULT_SDD_ROOT", "FRAME_STEP", "VAL_VIDEOS", "MASK_CLASSES", "DEFAULT_WALKABLE", "PAPER_TABLE3",
+    "sdd_root", "sdd_files", "scene_paths", "video_name", "scene_of_video", "windows_from_sdd_tracks",
+    "build_sdd_windows", "load_sdd_windows", "load_sdd", "window_videos", "read_semantic_mask",
+    "walkable_map", "sdd_scene", "sdd_scene_bank", "sdd_datamodule", "train_sdd", "select_sdd_cv_noise",
+    "evaluate_sdd", "sdd_markdown",
+]
