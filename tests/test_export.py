@@ -84,6 +84,6 @@ def test_metadata_and_cli(tmp_path, model, capsys):
     assert cli_main(["export", "--checkpoint", str(path), "--format", "torchscript", "--output", str(ts_out)]) == 0
     extra = {"ssagcn.json": ""}
     torch.jit.load(str(ts_out), _extra_files=extra)
-    assert json.loads(extra["ssagcn.json"])["ssagcn.target"] == "displacement"
+    assert json.loads(extra["ssagcn.json"])["ssagcn.target"] == cfg.model.target == "offset"
     with pytest.raises(ValueError, match="adjacency"):
         export_model(model, tmp_path / "x.onnx", "onnx", "outside")

@@ -19,11 +19,11 @@ from ssagcn.predictors import ModelPredictor
 
 @pytest.fixture(scope="module")
 def model_files(tmp_path_factory):
-    """A displacement-target model (Config()) and an offset-target one (the shipped settings)."""
+    """A displacement-target model and an offset-target one (the shipped settings)."""
     root = tmp_path_factory.mktemp("models")
     torch.manual_seed(0)
     out = {}
-    for name, cfg in (("displacement", Config()), ("offset", load_config(CONFIG_DIR / "zara1.yaml"))):
+    for name, cfg in (("displacement", Config.from_dict({"model": {"target": "displacement"}})), ("offset", load_config(CONFIG_DIR / "zara1.yaml"))):
         out[name] = root / f"{name}.pt"
         save_model(SSAGCN(cfg.model, cfg.graph), cfg, out[name])
     return out

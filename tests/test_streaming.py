@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from ssagcn.checkpoints import save_model
-from ssagcn.config import CONFIG_DIR, load_config
+from ssagcn.config import CONFIG_DIR, EvalConfig, load_config
 from ssagcn.model import SSAGCN
 from ssagcn.predict import Predictor
 from ssagcn.streaming import StreamingPredictor
@@ -91,7 +91,7 @@ def test_missed_updates_are_interpolated_within_max_missing(predictor):
 
 def test_samples_and_bare_model(predictor):
     sp = StreamingPredictor(predictor.model, samples=5, seed=3)
-    assert sp.sampler == "independent"
+    assert sp.sampler == EvalConfig().sampler == "scene_halton"
     for f, det in scene(9).items():
         out = sp.update(f, det)
     assert out.samples.shape == (len(out.ids), 5, 12, 2) and np.isfinite(out.samples).all()

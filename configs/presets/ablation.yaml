@@ -1,3 +1,3 @@
 # Shorter schedule for ablation runs (the README says where it is used).
 train:
-  epochs: 60
+  epochs: 40

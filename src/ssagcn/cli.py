@@ -1,4 +1,4 @@
-"""Command line: ``ssagcn train | evaluate | select-cv-noise | params | predict | export | plot``."""
+"""Command line: ``ssagcn train | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
 
 from __future__ import annotations
 
@@ -27,6 +27,10 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    if args.dataset == "sdd":  # Stanford Drone Dataset (issue #5)
+        from .sdd import cli_train
+
+        return cli_train(args)
     from .training import train
 
     cfg = _config_from_args(args)
@@ -58,6 +62,10 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def cmd_select_cv_noise(args: argparse.Namespace) -> int:
+    if args.dataset == "sdd":  # Stanford Drone Dataset (issue #5)
+        from .sdd import cli_select_cv_noise
+
+        return cli_select_cv_noise(args)
     from .benchmark import CV_NOISE_FILE, select_cv_noise
     from .data import load_split
 
@@ -74,6 +82,10 @@ def cmd_select_cv_noise(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    if args.dataset == "sdd":  # Stanford Drone Dataset (issue #5)
+        from .sdd import cli_evaluate
+
+        return cli_evaluate(args)
     from .benchmark import evaluate_benchmark, markdown_table
 
     models = None
@@ -202,6 +214,21 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import TABLES, plan, reproduce, retrain
+
+    tables = args.only or list(TABLES)
+    if args.retrain:
+        names = args.variants or sorted({n for t in tables for n in TABLES[t]})
+        todo = plan(names, args.splits, force=args.force)
+        if todo:
+            retrain(todo, Path(args.run_dir), progress=not args.no_progress)
+        else:
+            print("all checkpoints present; nothing to retrain (--force retrains)")
+    reproduce(Path(args.output), args.splits, args.seeds, tables)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ssagcn", description="SSAGCN pedestrian trajectory prediction")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -215,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if last.ckpt exists")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds")
@@ -228,12 +256,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--output", help="results JSON (a .md table is written beside it)")
     p.add_argument("--save-predictions", help="FILE.npz with every observed track, future, mean and sample")
+    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("select-cv-noise", help="choose the sampled constant-velocity noise on val")
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
     p.add_argument("--output", help="default results/cv_noise.json")
+    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_select_cv_noise)
+
+    p = sub.add_parser("reproduce", help="the paper's Tables 1, 4, 5, 6, 7 and Fig. 5 from the shipped checkpoints")
+    p.add_argument("--retrain", action="store_true", help="train missing checkpoints first (resumable)")
+    p.add_argument("--force", action="store_true", help="with --retrain: retrain even if checkpoints exist")
+    p.add_argument("--variants", nargs="+", help="with --retrain: only these variants (see ssagcn.reproduce.VARIANTS)")
+    p.add_argument("--only", nargs="+", choices=["table1", "table4", "table5", "table6", "fig5", "table7"])
+    p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--output", default="results/reproduce")
+    p.add_argument("--run-dir", default="runs/reproduce")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("params", help="print the parameter count of a config's model")
     _add_config_args(p)

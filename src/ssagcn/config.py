@@ -83,6 +83,11 @@ class ModelConfig:
     #: what the Gaussians describe: per-step displacement (Social-STGCNN) or offset from the last observation
     target: str = "offset"
     sigma_min: float = 1e-3
+    # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
+    #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
+    #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
+    #: displacements of order one whatever the data's unit (1 for metres; SDD pixels: 25 ~ 1 m)
+    input_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -245,6 +250,8 @@ def validate(cfg: Config) -> None:
     if cfg.model.tcn_kernel % 2 == 0 or cfg.model.tcn_node_kernel % 2 == 0:
         raise ConfigError("TCN kernel sizes must be odd")
     _validate_scene(cfg.model)
+    if not cfg.model.input_scale > 0:  # input scale hook (issue #5)
+        raise ConfigError(f"model.input_scale must be > 0, got {cfg.model.input_scale}")
     if cfg.graph.min_distance <= 0:
         raise ConfigError("graph.min_distance must be > 0")
     if cfg.train.epochs < 1 or cfg.train.batch_size < 1:

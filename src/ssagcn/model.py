@@ -125,11 +125,15 @@ class SSAGCN(nn.Module):
         if adj is None:
             adj = adjacency(obs, mask, self.graph_cfg)
         node = mask.to(obs.dtype)[:, None, :, None]
-        v = self.embed(self.node_features(obs, scene)) * node
+        scale = self.cfg.input_scale  # input scale hook (issue #5): data units per network unit
+        v = self.embed(self.node_features(obs if scale == 1.0 else obs / scale, scene)) * node
         v = self.gcn(v, adj) * node
         raw = self.proj(self.head(v, mask))
         mu = raw[..., 0:2]
-        sigma = torch.exp(raw[..., 2:4].clamp(max=15.0)) + self.cfg.sigma_min
+        sigma = torch.exp(raw[..., 2:4].clamp(max=15.0))
+        if scale != 1.0:  # input scale hook (issue #5)
+            mu, sigma = mu * scale, sigma * scale
+        sigma = sigma + self.cfg.sigma_min
         rho = 0.999 * torch.tanh(raw[..., 4])
         return Gaussian2D(mu, sigma, rho)
 

@@ -40,7 +40,7 @@ class StreamingPredictor:
     """Keeps the last 8 positions of each live track and forecasts on every update.
 
     ``model`` is a :class:`~ssagcn.predict.Predictor` (its configured sampler is the default) or a
-    bare :class:`SSAGCN` (default sampler ``independent``). ``samples`` > 0 also draws K samples per
+    bare :class:`SSAGCN` (default sampler: ``EvalConfig().sampler``). ``samples`` > 0 also draws K samples per
     track, from one generator seeded with ``seed`` at construction. ``capacity`` is the initial
     number of track slots; it doubles when needed.
     """
