@@ -23,6 +23,7 @@ test: install
 
 bench: install
 	$(PY) benchmarks/bench_core.py --json results/bench_core.json
+	$(PY) benchmarks/bench_scene.py --json results/bench_scene.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -14,5 +14,16 @@ graph:
   # over distance) is scale free, so no other graph setting depends on the unit.
   min_distance: 1.0
 model:
-  # floor on the predicted sigma in input units: 0.025 px ~ 1 mm at ~0.04 m/px, the 1 mm of ETH/UCY
+  # the network works in units of 25 px (about 1 m at SDD's median 0.040 m/px): positions are divided
+  # by 25 on the way in, mu and sigma multiplied by 25 on the way out, inside the model (so the
+  # checkpoint takes and returns pixels). In raw pixels (input_scale 1) training does not get off the
+  # ground (val ADE 64 px after 20 epochs, worse than constant velocity's 30); 10 and 50 were worse
+  # than 25 on val (results/selection/sdd_val.md).
+  input_scale: 25.0
+  # per-step displacements, not offsets from the last observation: with offsets, a few val tracks with
+  # annotation jumps of 200-900 px between steps get sigma ~ 1e7 px and wreck best-of-20 on val
+  target: displacement
+  # floor on the predicted sigma, in data units (pixels): 0.025 px ~ 1 mm at ~0.04 m/px, the 1 mm of
+  # ETH/UCY (0.5 px gave the same val numbers)
   sigma_min: 0.025
+  # a scene model on SDD must give scene_radius in pixels (e.g. 75 px ~ 3 m)

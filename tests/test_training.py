@@ -25,7 +25,7 @@ def _grads(module):
 
 @pytest.mark.parametrize("scene", ["none", "full", "last"])
 def test_batch_equals_one_by_one(tiny_windows, tiny_scenes, scene):
-    model = ModelConfig() if scene == "none" else ModelConfig(scene=scene, scene_dim=8, scene_size=64)
+    model = ModelConfig() if scene == "none" else ModelConfig(scene=scene, scene_dim=8, scene_encoder="mask_cnn", scene_size=64)
     cfg = Config(model=model)
     torch.manual_seed(0)
     module = SSAGCNModule(cfg.to_dict())

@@ -4,4 +4,4 @@
 model:
   scene: full
   scene_dim: 8
-  scene_encoder: mask_cnn
+  scene_encoder: efficientnet_lite0

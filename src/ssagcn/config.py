@@ -60,7 +60,7 @@ class ModelConfig:
     #: size of the scene attention C_i^t (Eq. 8; the paper: 8); 0 exactly when scene is none
     scene_dim: int = 0
     #: V_ph = CNN(I_scene) (Eq. 7): mask_cnn | efficientnet_lite0 | vgg19 (see ssagcn.encoders)
-    scene_encoder: str = "mask_cnn"
+    scene_encoder: str = "efficientnet_lite0"
     #: what mask_cnn reads: mask | image | mask+image
     scene_inputs: str = "mask"
     #: vgg19: local ImageNet weights file in torchvision's state-dict layout

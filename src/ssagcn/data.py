@@ -336,14 +336,15 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
             n = sizes[b]
             adj[b, :, :n, :n] = ws.graph(int(w), obs_len)
     traj_t = torch.from_numpy(traj).permute(0, 2, 1, 3).contiguous()
+    mask_t = torch.from_numpy(mask)
     scene = None
     if scenes is not None:
         if scenes.files != ws.files:
             raise ValueError("the SceneBank was built for other files than this window set's")
-        scene = scenes.inputs(ws.file_index[indices], traj_t[:, :obs_len].clone())
+        scene = scenes.inputs(ws.file_index[indices], traj_t[:, :obs_len].clone(), mask_t)
     return Batch(
         traj=traj_t,
-        mask=torch.from_numpy(mask),
+        mask=mask_t,
         adj=None if adj is None else torch.from_numpy(adj),
         index=torch.from_numpy(indices),
         scene=scene,

@@ -14,11 +14,13 @@ once per scene image and stored on disk), and the world -> feature-grid projecti
 :class:`SceneAttention` is SceneAtt(V_ph, X_i^t) of Eq. 8. For every agent and observed step it lays
 a ``scene_grid x scene_grid`` grid of points around the agent, ``+-scene_radius`` world units, in the
 agent's heading frame (forward, left) at that step; projects the points exactly through inv(H) into
-the image; reads the projected feature map there (bilinear); and takes ``scene_heads`` soft attentions
-over the points, with logits from the feature, a learned term per point (the point's position relative
-to the agent) and one per point scaled by the agent's speed. Each head returns its attended feature
-and attended offset; a linear map gives C_i^t (``scene_dim``, the paper's 8). phi of Eq. 9 then embeds
-[displacement, C_i^t] into the node feature (:class:`ssagcn.model.SSAGCN`).
+the image (so it knows where the agent stands, unlike the released code); reads the projected feature
+map there (bilinear); and takes ``scene_heads`` soft attentions over the points, with logits from the
+feature, a learned term per point (its position relative to the agent) and one per point scaled by
+the agent's speed. Each head returns its attended value and attended offset; with the feature at the
+agent's own position a linear map gives C_i^t (``scene_dim``, the paper's 8). phi of Eq. 9 then
+embeds [displacement, C_i^t] into the node feature (:class:`ssagcn.model.SSAGCN`), and the graph
+convolution shares it with the neighbours (Eq. 10).
 
 Rotation augmentation: ``SSAGCNModule.training_step`` rotates the world coordinates of each training
 scene, but the image does not rotate. :class:`SceneInputs` therefore carries its own copy of the
@@ -327,15 +329,17 @@ class SceneInputs:
     """What the scene attention reads for a batch of B windows over S scenes: ``maps`` (S, C, h, w)
     encoder inputs or cached features, ``world_to_grid`` (S, 3, 3) (see :meth:`Scene.world_to_grid`),
     ``index`` (B,) the scene of each window, ``positions`` (B, T_obs, N, 2) the observed world positions
-    *before* any augmentation."""
+    *before* any augmentation, ``mask`` (B, N) the real agents."""
 
     maps: torch.Tensor
     world_to_grid: torch.Tensor
     index: torch.Tensor
     positions: torch.Tensor
+    mask: torch.Tensor
 
     def to(self, device: torch.device | str) -> "SceneInputs":
-        return SceneInputs(self.maps.to(device), self.world_to_grid.to(device), self.index.to(device), self.positions.to(device))
+        return SceneInputs(self.maps.to(device), self.world_to_grid.to(device), self.index.to(device),
+                           self.positions.to(device), self.mask.to(device))
 
 
 @dataclass
@@ -354,6 +358,8 @@ class SceneBank:
         cls, files: Sequence[str | Path], scenes: Sequence[Scene], file_scene: Sequence[int], cfg: ModelConfig,
         cache_dir: str | Path | None = None, use_cache: bool = True,
     ) -> "SceneBank":
+        """A bank of ``scenes`` for ``files`` (``file_scene[f]``: the scene of file ``f``): cached
+        V_ph for a frozen encoder, the resized mask / image for a trainable one."""
         spec = ENCODERS[cfg.scene_encoder]
         if spec.frozen:
             maps = [scene_features(s, cfg, cache_dir, use_cache) for s in scenes]
@@ -384,11 +390,11 @@ class SceneBank:
             file_scene.append(ids[key])
         return cls.from_scenes(files, scenes, file_scene, cfg, cache_dir, use_cache)
 
-    def inputs(self, file_index: np.ndarray, positions: torch.Tensor) -> SceneInputs:
+    def inputs(self, file_index: np.ndarray, positions: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
         """:class:`SceneInputs` for windows of files ``file_index`` (B,), with only their scenes."""
         used, index = np.unique(self.file_scene[np.asarray(file_index, np.int64)], return_inverse=True)
         sel = torch.from_numpy(used)
-        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions)
+        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions, mask)
 
 
 def scene_bank(
@@ -421,9 +427,10 @@ class SceneAttention(nn.Module):
         self.proj = nn.Conv2d(spec.channels(cfg), 2 * cfg.scene_heads + cfg.scene_hidden, 1)
         g = torch.linspace(-1.0, 1.0, cfg.scene_grid)
         fwd, lat = (a.reshape(-1) for a in torch.meshgrid(g, g, indexing="ij"))
-        #: attention points (forward, left) in units of scene_radius, and [1, forward, left] per point
+        #: attention points (forward, left) in units of scene_radius, and in world units (M, 1, 1, 1)
         self.register_buffer("offsets", torch.stack([fwd, lat], -1), persistent=False)
-        self.register_buffer("basis", torch.stack([torch.ones_like(fwd), fwd * cfg.scene_radius, lat * cfg.scene_radius]), persistent=False)
+        self.register_buffer("fwd_steps", (fwd * cfg.scene_radius).view(-1, 1, 1, 1), persistent=False)
+        self.register_buffer("lat_steps", (lat * cfg.scene_radius).view(-1, 1, 1, 1), persistent=False)
         self.point_bias = nn.Parameter(torch.zeros(cfg.scene_heads, len(fwd), 1, 1))
         self.speed_gain = nn.Parameter(torch.zeros(cfg.scene_heads, len(fwd), 1, 1))
         self.out = nn.Linear(cfg.scene_hidden + 3 * cfg.scene_heads, cfg.scene_dim)
@@ -433,58 +440,67 @@ class SceneAttention(nn.Module):
         maps = scene.maps if self.encoder is None else self.encoder(scene.maps)
         return self.proj(maps)
 
-    def glimpse(self, scene: SceneInputs) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Normalised image coordinates of the attention points (M, B, X, 2) and of the agents
-        (1, B, X, 2), and the agents' speed (B, X) in world units per step, where X = T * N (T = 1 for
-        ``scene=last``). The heading at step t is p^t - p^{t-1} (p^1 - p^0 at the first step), from
-        the unaugmented positions. The projection through inv(H) is exact (points beyond the horizon
-        of a perspective H land outside the image). Points come first: reductions over them are then
-        elementwise over contiguous (B, X) planes, which is much faster on CPU."""
-        pos = scene.positions
-        vel = velocities(pos)
+    def glimpse(self, pos: torch.Tensor, G: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """For P agents of one scene, positions ``pos`` (P, T, 2), world -> grid map ``G`` (3, 3):
+        normalised image coordinates of the attention points (M, P, T', 2) and of the agents
+        (1, P, T', 2), and the speed (P, T') in world units per step; T' is 1 for ``scene=last``.
+        The heading at step t is p^t - p^{t-1} (p^1 - p^0 at the first step). The projection
+        through inv(H) is exact (points beyond the horizon of a perspective H land outside the
+        image; for an affine H the homogeneous coordinate is 1 and is not computed). Points come
+        first: reductions over them are then elementwise over contiguous planes (fast on CPU)."""
+        vel = velocities(pos[:, :, None])[:, :, 0]
         vel = torch.cat([vel[:, 1:2], vel[:, 1:]], 1)
         if self.last_only:
             pos, vel = pos[:, -1:], vel[:, -1:]
-        B = pos.shape[0]
-        pos, vel = pos.reshape(B, -1, 2), vel.reshape(B, -1, 2)
         speed = vel.norm(dim=-1)
         unit = torch.tensor([1.0, 0.0], dtype=pos.dtype, device=pos.device)
         heading = torch.where(speed[..., None] > 1e-6, vel / speed.clamp_min(1e-6)[..., None], unit)
         left = torch.stack([-heading[..., 1], heading[..., 0]], -1)
-        G = scene.world_to_grid[scene.index]  # (B, 3, 3)
-        # image-space position of the agent and directions of 1 unit forward / left (homogeneous)
-        frame = torch.matmul(torch.stack([pos, heading, left], 1), G[:, None, :, :2].transpose(-1, -2))  # (B, 3, X, 3)
-        frame[:, 0] += G[:, None, :, 2]
-        frame = frame.permute(1, 3, 0, 2).contiguous()  # (3: centre / forward / left, 3: u v w, B, X)
-        q = torch.mm(self.basis.t(), frame.view(3, -1)).view(-1, 3, B, pos.shape[1])  # (M, 3, B, X)
-        grid = (q[:, :2] / q[:, 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0).permute(0, 2, 3, 1)
-        here = (frame[0, :2] / frame[0, 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0).permute(1, 2, 0)[None]
+        rows = 2 if bool((G[2, :2].abs().max() < 1e-12) & ((G[2, 2] - 1).abs() < 1e-12)) else 3
+        # image-space position of the agent and directions of 1 world unit forward / left (homogeneous)
+        frame = torch.matmul(torch.stack([pos, heading, left]), G[:rows, :2].t())  # (3, P, T', rows)
+        frame[0] += G[:rows, 2]
+        q = torch.addcmul(frame[0], self.fwd_steps, frame[1]).addcmul_(self.lat_steps, frame[2])  # (M, P, T', rows)
+        if rows == 2:
+            return q.clamp_(-2.0, 2.0), frame[0].clamp(-2.0, 2.0)[None], speed
+        grid = (q[..., :2] / q[..., 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0)
+        here = (frame[0, ..., :2] / frame[0, ..., 2:].clamp_min(1e-9)).clamp_(-2.0, 2.0)[None]
         return grid, here, speed
 
-    def sample(self, fmap: torch.Tensor, index: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
-        """Bilinear read of scene ``index[b]``'s map ``fmap`` (S, C, h, w) at ``grid`` (M, B, X, 2),
-        zero outside the image -> (C, M, B, X); one ``grid_sample`` per scene of the batch."""
-        M, B, X, _ = grid.shape
-        if fmap.shape[0] == 1:
-            return F.grid_sample(fmap, grid.reshape(1, M, B * X, 2), align_corners=False).view(-1, M, B, X)
-        out = grid.new_empty(fmap.shape[1], M, B, X)
-        for s in range(fmap.shape[0]):
-            rows = (index == s).nonzero()[:, 0]
-            part = F.grid_sample(fmap[s : s + 1], grid[:, rows].reshape(1, M, -1, 2), align_corners=False)
-            out[:, :, rows] = part.view(-1, M, len(rows), X)
-        return out
+    def read(self, fmap: torch.Tensor, pos: torch.Tensor, G: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One scene's projected map ``fmap`` (1, 2 heads + hidden, h, w) read bilinearly (zero outside
+        the image) for agents ``pos`` (P, T, 2): logit and value channels at the attention points
+        (2 heads, M, P, T'), feature channels at the agents (hidden, P, T'), and the speed (P, T')."""
+        grid, here, speed = self.glimpse(pos, G)
+        M, P, T, _ = grid.shape
+        H = self.heads
+        att = F.grid_sample(fmap[:, : 2 * H], grid.reshape(1, M, P * T, 2), align_corners=False)
+        feat = F.grid_sample(fmap[:, 2 * H :], here.reshape(1, 1, P * T, 2), align_corners=False)
+        return att.view(2 * H, M, P, T), feat.view(-1, P, T), speed
 
     def forward(self, scene: SceneInputs) -> torch.Tensor:
+        """(B, T_obs, N, scene_dim); zero for padded agents, which are not computed."""
         B, T, N, _ = scene.positions.shape
-        grid, here, speed = self.glimpse(scene)
+        win, agent = scene.mask.nonzero().unbind(1)  # the real agents
+        pos = scene.positions[win, :, agent]  # (P, T, 2)
+        flat = win * N + agent
         fmap = self.feature_maps(scene)
+        if fmap.shape[0] == 1:
+            att, feat, speed = self.read(fmap, pos, scene.world_to_grid[0])
+        else:  # one read per scene of the batch, agents regrouped by scene
+            index = scene.index[win]
+            groups = [(index == s).nonzero()[:, 0] for s in range(fmap.shape[0])]
+            parts = [self.read(fmap[s : s + 1], pos[rows], scene.world_to_grid[s]) for s, rows in enumerate(groups)]
+            att, feat, speed = (torch.cat(x, dim=d) for x, d in zip(zip(*parts), (2, 1, 0)))
+            flat = flat[torch.cat(groups)]
         H = self.heads
-        att = self.sample(fmap[:, : 2 * H].contiguous(), scene.index, grid)  # (2H, M, B, X)
-        feat = self.sample(fmap[:, 2 * H :].contiguous(), scene.index, here)[:, 0]  # (hidden, B, X)
-        logits = (att[:H] + self.point_bias).addcmul_(self.speed_gain, speed)  # (H, M, B, X)
+        logits = (att[:H] + self.point_bias).addcmul_(self.speed_gain, speed)  # (H, M, P, T')
         alpha = torch.softmax(logits, dim=1)  # over the M points, per head
-        value = (alpha * att[H:]).sum(1)  # (H, B, X)
-        where = torch.matmul(self.offsets.t(), alpha.flatten(2)).view(2 * H, B, -1)  # (2H, B, X)
-        c = self.out(torch.cat([feat, value, where]).permute(1, 2, 0))  # (B, X, scene_dim)
-        c = c.reshape(B, -1, N, c.shape[-1])
-        return c.expand(B, T, N, c.shape[-1]) if self.last_only else c
+        value = (alpha * att[H:]).sum(1)  # (H, P, T')
+        where = torch.matmul(self.offsets.t(), alpha.flatten(2)).view(2 * H, *speed.shape)  # (2H, P, T')
+        # the output layer, channels first: (scene_dim, P, T')
+        c = torch.addmm(self.out.bias[:, None], self.out.weight, torch.cat([feat, value, where]).flatten(1))
+        D = c.shape[0]
+        out = c.new_zeros(D, B * N, speed.shape[1]).index_copy_(1, flat, c.view(D, *speed.shape))
+        out = out.view(D, B, N, -1).permute(1, 3, 2, 0)  # (B, T', N, scene_dim)
+        return out.expand(B, T, N, D) if self.last_only else out

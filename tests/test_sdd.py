@@ -1,0 +1,174 @@
+"""Stanford Drone Dataset (issue #5): shipped split, windows, pixel units, CV baseline, the input
+scale hook, and the shipped checkpoint's golden values."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from ssagcn.config import PACKAGE_ROOT, ModelConfig, load_config
+from ssagcn.data import ChecksumError, DataFormatError, read_tracks
+from ssagcn.evaluation import evaluate
+from ssagcn.model import SSAGCN
+from ssagcn.predictors import ConstantVelocity, ModelPredictor
+from ssagcn import sdd
+
+ROOT = sdd.DEFAULT_SDD_ROOT
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(sdd.SDD_CONFIG)
+
+
+@pytest.fixture(scope="module")
+def test_ws(cfg, tmp_path_factory):
+    return sdd.load_sdd(cfg, "test", graphs=False, cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+def test_config_points_at_the_shipped_folder(cfg):
+    assert sdd.sdd_root(cfg.data) == ROOT and cfg.data.min_peds == 1
+    assert cfg.graph.min_distance == 1.0  # pixels
+    assert (ROOT / "LICENSE-SDD.txt").is_file() and "NonCommercial-ShareAlike 3.0" in (ROOT / "LICENSE-SDD.txt").read_text()
+
+
+def test_2829_test_trajectories_each_evaluated_once(test_ws):
+    assert len(test_ws.files) == 17 and test_ws.num_agents == 2829
+    keys = {(int(f), float(p)) for f, p in zip(np.repeat(test_ws.file_index, test_ws.sizes), test_ws.ped_ids)}
+    assert len(keys) == 2829  # no trajectory in two windows
+    # through the evaluation path: one mean prediction per evaluated trajectory
+    metrics, preds = evaluate(ConstantVelocity(12), test_ws, 8, 1, "independent", 0, keep_predictions=True)
+    assert preds["mean"].shape == (2829, 12, 2)
+    assert all(np.isfinite(v) for v in metrics.values())
+    # CV K=1 on the test set, pixels
+    assert metrics["ade"] == pytest.approx(19.74, abs=0.01) and metrics["fde"] == pytest.approx(40.05, abs=0.01)
+
+
+def test_train_val_disjoint_by_video(cfg):
+    names = {ph: {sdd.video_name(f) for f in sdd.sdd_files(ROOT, ph)} for ph in sdd.PHASES}
+    assert names["val"] == set(sdd.VAL_VIDEOS)
+    assert not names["train"] & names["val"] and not names["train"] & names["test"] and not names["val"] & names["test"]
+    assert len(names["train"] | names["val"]) == 30 and len(names["test"]) == 17
+    n = {ph: sdd.load_sdd(cfg, ph, graphs=False, use_cache=False).num_agents for ph in ("train", "val")}
+    assert n["train"] + n["val"] == 8494 and 0.15 <= n["val"] / 8494 <= 0.20
+    assert len({sdd.scene_of_video(v) for v in sdd.VAL_VIDEOS}) == 5
+
+
+def test_windows_are_whole_trajectories_and_neighbours_complete(test_ws):
+    """Every agent of a window is present in all 20 of its frames, every agent of the video that is
+    present in all of them is in the window, and positions are the file's pixels unchanged."""
+    for f, path in enumerate(test_ws.files):
+        raw = read_tracks(path)
+        table = {(r[0], r[1]): r[2:] for r in raw}
+        starts = {a: raw[raw[:, 1] == a, 0].min() for a in np.unique(raw[:, 1])}
+        for w in np.nonzero(test_ws.file_index == f)[0]:
+            frames = test_ws.start_frames[w] + sdd.FRAME_STEP * np.arange(20)
+            ids = test_ws.ped_ids[test_ws.offsets[w] : test_ws.offsets[w + 1]]
+            expected = {float(a) for a, s in starts.items() if all((fr, a) in table for fr in frames)}
+            assert set(ids.tolist()) == expected
+            got = test_ws.tracks(w)
+            want = np.array([[table[(fr, a)] for fr in frames] for a in ids], np.float32)
+            np.testing.assert_array_equal(got, want)  # identity: pixels, no homography, no scaling
+
+
+def test_scene_files_per_video_identity_homography(test_ws):
+    video = sdd.window_videos(test_ws)[0]
+    scene = sdd.sdd_scene(ROOT, video)
+    np.testing.assert_array_equal(scene.homography, np.eye(3))
+    assert scene.mask.shape == scene.image.shape[:2]
+    classes = sdd.read_semantic_mask(sdd.scene_paths(ROOT, video)["mask"])
+    assert set(np.unique(classes).tolist()) <= set(sdd.MASK_CLASSES)
+    np.testing.assert_array_equal(scene.mask, np.isin(classes, sdd.DEFAULT_WALKABLE))
+    # every video has its mask and reference frame, and every test point lies inside the image
+    from PIL import Image
+
+    for f, path in enumerate(test_ws.files):
+        p = sdd.scene_paths(ROOT, sdd.video_name(path))
+        with Image.open(p["reference"]) as im, Image.open(p["mask"]) as m:
+            assert im.size == m.size
+            w, h = im.size
+        pts = test_ws.traj[np.repeat(test_ws.file_index == f, test_ws.sizes)]
+        assert (pts[..., 0] >= 0).all() and (pts[..., 0] < w).all() and (pts[..., 1] >= 0).all() and (pts[..., 1] < h).all()
+
+
+def test_sdd_scene_bank_only_for_scene_models(test_ws):
+    assert sdd.sdd_scene_bank(test_ws.files, ModelConfig(), ROOT) is None
+
+
+def test_bad_files_give_clear_errors(tmp_path):
+    rows = [f"{12 * i} 7 {i}.0 0.0" for i in range(19)]
+    (tmp_path / "short.txt").write_text("\n".join(rows) + "\n")
+    with pytest.raises(DataFormatError, match=r"short.txt: agent 7 has 19 rows"):
+        sdd.build_sdd_windows([tmp_path / "short.txt"], 20)
+    rows = [f"{12 * i + (12 if i > 9 else 0)} 3 {i}.0 0.0" for i in range(20)]
+    (tmp_path / "gap.txt").write_text("\n".join(rows) + "\n")
+    with pytest.raises(DataFormatError, match=r"gap.txt: agent 3 has frames"):
+        sdd.build_sdd_windows([tmp_path / "gap.txt"], 20)
+
+
+def test_checksums_are_verified(tmp_path):
+    root = tmp_path / "sdd"
+    (root / "test").mkdir(parents=True)
+    shutil.copy(ROOT / "SHA256SUMS", root / "SHA256SUMS")
+    shutil.copy(ROOT / "test" / "quad_0.txt", root / "test" / "quad_0.txt")
+    assert len(sdd.sdd_files(root, "test")) == 1
+    with open(root / "test" / "quad_0.txt", "a") as fh:
+        fh.write("999 1 0 0\n")
+    with pytest.raises(ChecksumError):
+        sdd.sdd_files(root, "test")
+
+
+def test_cache_round_trip(cfg, tmp_path):
+    files = [ROOT / "test" / "quad_1.txt", ROOT / "test" / "hyang_3.txt"]
+    a = sdd.load_sdd_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("sdd-windows-*.npz"))) == 1
+    b = sdd.load_sdd_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
+    for k in ("traj", "offsets", "ped_ids", "start_frames", "file_index", "graphs", "graph_offsets"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+
+
+def test_input_scale_hook_is_exact_unit_change():
+    """A model with input_scale s on data in units u*s predicts exactly s times what the same
+    weights predict with input_scale 1 on data in units u (sigma_min aside)."""
+    torch.manual_seed(0)
+    base = SSAGCN(ModelConfig(target="displacement", sigma_min=0.0))
+    scaled = SSAGCN(ModelConfig(target="displacement", sigma_min=0.0, input_scale=25.0))
+    scaled.load_state_dict(base.state_dict())
+    obs = torch.randn(2, 8, 3, 2).cumsum(1)
+    mask = torch.ones(2, 3, dtype=torch.bool)
+    g1, g2 = base(obs, mask), scaled(obs * 25.0, mask)
+    torch.testing.assert_close(g2.mu, g1.mu * 25.0, rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(g2.sigma, g1.sigma * 25.0, rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(g2.rho, g1.rho)
+
+
+# ----------------------------------------------------------------------------- shipped checkpoint
+
+CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
+GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
+# checkpoints/sdd.pt on the test videos GOLDEN_VIDEOS, K=20, its configured sampler, seed 0 (pixels)
+GOLDEN: dict[str, float] = {}
+
+
+@pytest.mark.skipif(not CHECKPOINT.is_file(), reason="checkpoints/sdd.pt not shipped yet")
+def test_shipped_sdd_checkpoint_golden_values(tmp_path):
+    from ssagcn.checkpoints import load_model
+
+    model, mcfg, meta = load_model(CHECKPOINT)
+    assert meta["monitor"] == "val/ade" and mcfg.data.split == "sdd"
+    files = [f for f in sdd.sdd_files(ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
+    ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
+    metrics, _ = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, 20, mcfg.eval.sampler, 0)
+    assert GOLDEN, f"fill in GOLDEN: {json.dumps({k: round(v, 4) for k, v in metrics.items()})}"
+    for key, value in GOLDEN.items():
+        assert metrics[key] == pytest.approx(value, abs=2e-3), key
+
+
+@pytest.mark.skipif(not (PACKAGE_ROOT / "results" / "sdd_test.json").is_file(), reason="no results/sdd_test.json")
+def test_results_file_counts_every_test_trajectory():
+    results = json.loads((PACKAGE_ROOT / "results" / "sdd_test.json").read_text())
+    res = results["splits"]["sdd"]
+    assert res["agents"] == 2829 and results["units"] == "pixels" and results["phase"] == "test"
+    assert res["ssagcn"]["agents"] == 2829 and res["ssagcn"]["seeds"] == [0, 1, 2]
