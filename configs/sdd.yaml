@@ -21,9 +21,13 @@ model:
   # than 25 on val (results/selection/sdd_val.md).
   input_scale: 25.0
   # per-step displacements, not offsets from the last observation: with offsets, a few val tracks with
-  # annotation jumps of 200-900 px between steps get sigma ~ 1e7 px and wreck best-of-20 on val
+  # annotation jumps of 170-880 px between observed steps get sigma of 1e5-1e7 px and wreck best-of-20 on val
   target: displacement
   # floor on the predicted sigma, in data units (pixels): 0.025 px ~ 1 mm at ~0.04 m/px, the 1 mm of
   # ETH/UCY (0.5 px gave the same val numbers)
   sigma_min: 0.025
   # a scene model on SDD must give scene_radius in pixels (e.g. 75 px ~ 3 m)
+train:
+  # 0.003 edged out base's 0.01 on val (K=20 per-agent 13.53 / 22.63 vs 13.65 / 22.87 px; within
+  # run-to-run noise); 0.03 diverged
+  lr: 0.003

@@ -149,7 +149,7 @@ def test_input_scale_hook_is_exact_unit_change():
 CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd.pt on the test videos GOLDEN_VIDEOS, K=20, its configured sampler, seed 0 (pixels)
-GOLDEN: dict[str, float] = {}
+GOLDEN = {"ade": 15.1468, "fde": 31.1498, "min_ade": 7.9926, "min_fde": 14.743, "joint_ade": 9.1367, "joint_fde": 18.2255}
 
 
 @pytest.mark.skipif(not CHECKPOINT.is_file(), reason="checkpoints/sdd.pt not shipped yet")
@@ -161,7 +161,7 @@ def test_shipped_sdd_checkpoint_golden_values(tmp_path):
     files = [f for f in sdd.sdd_files(ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
     ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
     metrics, _ = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, 20, mcfg.eval.sampler, 0)
-    assert GOLDEN, f"fill in GOLDEN: {json.dumps({k: round(v, 4) for k, v in metrics.items()})}"
+    assert ws.num_agents == 481
     for key, value in GOLDEN.items():
         assert metrics[key] == pytest.approx(value, abs=2e-3), key
 
@@ -172,3 +172,25 @@ def test_results_file_counts_every_test_trajectory():
     res = results["splits"]["sdd"]
     assert res["agents"] == 2829 and results["units"] == "pixels" and results["phase"] == "test"
     assert res["ssagcn"]["agents"] == 2829 and res["ssagcn"]["seeds"] == [0, 1, 2]
+
+
+@pytest.mark.skipif(not CHECKPOINT.is_file(), reason="checkpoints/sdd.pt not shipped yet")
+def test_shipped_checkpoint_works_in_pixels():
+    """The shipped model takes and returns pixels (its config carries the input scale)."""
+    from ssagcn.checkpoints import load_model
+
+    model, mcfg, _ = load_model(CHECKPOINT)
+    assert mcfg.model.input_scale == 25.0 and mcfg.model.scene == "none"
+    assert sdd.sdd_root(mcfg.data) == ROOT
+
+
+def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
+    if not CHECKPOINT.is_file():
+        pytest.skip("checkpoints/sdd.pt not shipped yet")
+    from ssagcn.cli import main
+
+    out = tmp_path / "sdd_val.json"
+    assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seeds", "0", "--output", str(out)]) == 0
+    res = json.loads(out.read_text())["splits"]["sdd"]
+    assert res["agents"] == 1578 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
+    assert "Paper Table 3" in out.with_suffix(".md").read_text()

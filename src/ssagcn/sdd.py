@@ -22,7 +22,13 @@ one window, and the standard metrics (:class:`ssagcn.metrics.MetricAccumulator`,
 over all real agents of all windows) count each of the 2,829 test trajectories exactly once; no
 per-agent "evaluate this agent" flag is needed. The joint protocol picks one sample index per group.
 Agents whose trajectories only partly overlap the target's in time are not neighbours (they are not
-present in all 20 frames); about a third of agents share no window with anyone (window size 1).
+present in all 20 frames); about half of all agents are alone in their window (42 % of train, 52 % of
+test trajectories).
+
+Units: everything stays in pixels (files, windows, graphs, metrics, checkpoints). The network
+itself works in units of ``model.input_scale`` = 25 px (about 1 m), divided and multiplied back
+inside :class:`ssagcn.model.SSAGCN`, so a checkpoint takes and returns pixels; ``graph.min_distance``
+(1 px) and ``model.sigma_min`` (0.025 px) are in pixels (``configs/sdd.yaml``).
 
 Validation: the TrajNet release has no val split. ``val/`` holds 5 of the 30 train videos, moved
 out of ``train/`` (one per train scene except coupa, which has a single train video), 1,578 of
@@ -386,7 +392,9 @@ def evaluate_sdd(
         scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data))
         res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
-        out["models"][name] = {"checkpoint": str(path), **meta}
+        out["models"][name] = {"checkpoint": _display_path(path), **meta,
+                               "config": {"scene": mcfg.model.scene, "input_scale": mcfg.model.input_scale,
+                                          "target": mcfg.model.target}}
     res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), base, cfg.data.obs_len, 1, "independent", [0])
     if cv_noise is not None:
         pa = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **cv_noise["per_agent"]), base, cfg.data.obs_len,
@@ -398,16 +406,33 @@ def evaluate_sdd(
     return out
 
 
+def _display_path(path: str | Path) -> str:
+    p = Path(path).resolve()
+    return str(p.relative_to(PACKAGE_ROOT)) if p.is_relative_to(PACKAGE_ROOT) else str(p)
+
+
 def sdd_markdown(results: dict[str, Any]) -> str:
-    """The result table with the paper's Table 3 beside it (K=20 per-agent)."""
+    """The result table, what each row is, and the paper's Table 3 beside it."""
     from .benchmark import markdown_table
 
     res = results["splits"]["sdd"]
     lines = [
         f"SDD (TrajNet split) {results['phase']}: {res['agents']:,} trajectories in {res['windows']:,} windows "
-        f"({res['videos']} videos), pixels, seeds {results['seeds']}; ± is the std over seeds.",
+        f"({res['videos']} videos), ADE / FDE in pixels, seeds {results['seeds']}; ± is the largest std over seeds.",
         "",
         markdown_table(results).replace("| sdd |", "| SDD (px) |"),
+        "",
+    ]
+    for name, info in results["models"].items():
+        cfg = info.get("config", {})
+        lines.append(f"- `{name}`: `{info['checkpoint']}`, model.scene={cfg.get('scene', '?')}, "
+                     f"{info.get('parameters', '?')} parameters, selected on val at epoch {info.get('best_epoch', '?')}; "
+                     f"sampler `{res[name]['sampler']}`.")
+    lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K=20 samples of a rotated "
+                 "and rescaled last velocity, noise chosen on val per protocol"
+                 + (f" ({res['cv_sampled']['noise']})." if "cv_sampled" in res else "."))
+    lines += [f"- {v}" for v in results["protocols"].values()]
+    lines += [
         "",
         "Paper Table 3 (K=20, best-of-20 per agent, pixels; each paper's own numbers):",
         "",
@@ -418,17 +443,24 @@ def sdd_markdown(results: dict[str, Any]) -> str:
     for name in results["models"]:
         if name in res and "min_ade" in res[name]["mean"]:
             m = res[name]["mean"]
-            lines.append(f"| {name} (this repository, per-agent) | {m['min_ade']:.2f} / {m['min_fde']:.2f} |")
+            lines.append(f"| {name} (this repository, {results['phase']}, per-agent) | {m['min_ade']:.2f} / {m['min_fde']:.2f} |")
+    if results["phase"] == "test":
+        pa, pf = PAPER_TABLE3["SSAGCN (paper)"]
+        for name in results["models"]:
+            if name in res and "min_ade" in res[name]["mean"]:
+                m = res[name]["mean"]
+                verdict = lambda ours, paper: "beats" if ours < paper else "does not beat"  # noqa: E731
+                lines += ["", f"Against the paper's SSAGCN (K=20 per-agent): `{name}` {verdict(m['min_ade'], pa)} its ADE "
+                          f"({m['min_ade']:.2f} vs {pa:.2f} px) and {verdict(m['min_fde'], pf)} its FDE "
+                          f"({m['min_fde']:.2f} vs {pf:.2f} px)."]
     return "\n".join(lines)
 
 
-__all__ = [
-    "DEFAULT_SDD_ROOT", "FRAME_STEP", "VAL_VIDEOS", "MASK_CLASSES", "DEFAULT_WALKABLE", "PAPER_TABLE3",
-    "sdd_root", "sdd_files", "scene_paths", "video_name", "scene_of_video", "windows_from_sdd_tracks",
-    "build_sdd_windows", "load_sdd_windows", "load_sdd", "window_videos", "read_semantic_mask",
-    "walkable_map", "sdd_scene", "sdd_scene_bank", "sdd_datamodule", "train_sdd", "select_sdd_cv_noise",
-    "evaluate_sdd", "sdd_markdown",
-]
+def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
+    """Paper Table 3 (SDD) for ``ssagcn reproduce``: the shipped ``checkpoints/sdd.pt`` and the CV
+    baselines on SDD test, as (markdown, results); the hook for :mod:`ssagcn.reproduce`."""
+    results = evaluate_sdd(SDD_CHECKPOINT, "test", seeds)
+    return sdd_markdown(results), results
 
 
 # ----------------------------------------------------------------------------- command line

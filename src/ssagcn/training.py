@@ -158,7 +158,7 @@ class SaveLast(L.Callback):
         self.path = path
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        trainer.save_checkpoint(self.path)
+        trainer.save_checkpoint(self.path, weights_only=False)  # full state, for resuming
 
 
 class AtomicCheckpointIO(TorchCheckpointIO):
