@@ -123,8 +123,13 @@ def test_checksums_are_verified(tmp_path):
 def test_cache_round_trip(cfg, tmp_path):
     files = [ROOT / "test" / "quad_1.txt", ROOT / "test" / "hyang_3.txt"]
     a = sdd.load_sdd_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
-    assert len(list(tmp_path.glob("sdd-windows-*.npz"))) == 1
+    assert len(list(tmp_path.glob("windows-*.npz"))) == 1
     b = sdd.load_sdd_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
+    # the SDD window rule is part of the key: the generic rule on the same files caches separately
+    from ssagcn.data import load_windows
+
+    load_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("windows-*.npz"))) == 2
     for k in ("traj", "offsets", "ped_ids", "start_frames", "file_index", "graphs", "graph_offsets"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
 

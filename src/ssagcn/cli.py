@@ -215,9 +215,11 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import TABLES, plan, reproduce, retrain
+    from .reproduce import TABLES, plan, reproduce, retrain, retrain_sdd
 
     tables = args.only or list(TABLES)
+    if args.retrain and "table3" in tables:
+        retrain_sdd(Path(args.run_dir), progress=not args.no_progress)
     if args.retrain:
         names = args.variants or sorted({n for t in tables for n in TABLES[t]})
         todo = plan(names, args.splits, force=args.force)
@@ -265,11 +267,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_select_cv_noise)
 
-    p = sub.add_parser("reproduce", help="the paper's Tables 1, 4, 5, 6, 7 and Fig. 5 from the shipped checkpoints")
+    p = sub.add_parser("reproduce", help="the paper's Tables 1, 3 (SDD), 4, 5, 6, 7 and Fig. 5 from the shipped checkpoints")
     p.add_argument("--retrain", action="store_true", help="train missing checkpoints first (resumable)")
     p.add_argument("--force", action="store_true", help="with --retrain: retrain even if checkpoints exist")
     p.add_argument("--variants", nargs="+", help="with --retrain: only these variants (see ssagcn.reproduce.VARIANTS)")
-    p.add_argument("--only", nargs="+", choices=["table1", "table4", "table5", "table6", "fig5", "table7"])
+    p.add_argument("--only", nargs="+", choices=["table1", "table3", "table4", "table5", "table6", "fig5", "table7"])
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--output", default="results/reproduce")

@@ -17,7 +17,7 @@ import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 
 import numpy as np
 import torch
@@ -146,13 +146,20 @@ def windows_from_tracks(
     return traj, offsets, peds[ped], frames[starts]
 
 
-def build_windows(files: Sequence[str | Path], seq_len: int, min_peds: int) -> WindowSet:
+WindowCutter = Callable[[np.ndarray, str], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def build_windows(
+    files: Sequence[str | Path], seq_len: int, min_peds: int, cut: WindowCutter | None = None
+) -> WindowSet:
     """Windows of all ``files`` (windows never span two files). Empty or short files give zero
-    windows with a warning."""
+    windows with a warning. ``cut(rows, file)`` replaces :func:`windows_from_tracks` for datasets
+    with another window rule (e.g. :mod:`ssagcn.sdd`)."""
+    cut = cut or (lambda rows, source: windows_from_tracks(rows, seq_len, min_peds))
     trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
     total = 0
     for i, f in enumerate(files):
-        traj, offsets, ped_ids, start_frames = windows_from_tracks(read_tracks(f), seq_len, min_peds)
+        traj, offsets, ped_ids, start_frames = cut(read_tracks(f), str(f))
         if len(start_frames) == 0:
             warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
         trajs.append(traj)
@@ -207,12 +214,17 @@ def split_files(root: str | Path, split: str, phase: str, verify: bool = True) -
     if not files:
         raise FileNotFoundError(f"{folder} holds no .txt trajectory files")
     if verify:
-        sums = _read_checksums(root)
-        for f in files:
-            expected = sums.get(os.path.normpath(str(f.relative_to(root))))
-            if expected is not None and sha256_file(f) != expected:
-                raise ChecksumError(f"{f}: SHA-256 does not match {root / 'SHA256SUMS'}; the file was modified")
+        verify_checksums(root, files)
     return files
+
+
+def verify_checksums(root: Path, files: Iterable[Path]) -> None:
+    """Check each file listed in ``root/SHA256SUMS`` against its recorded digest."""
+    sums = _read_checksums(root)
+    for f in files:
+        expected = sums.get(os.path.normpath(str(f.relative_to(root))))
+        if expected is not None and sha256_file(f) != expected:
+            raise ChecksumError(f"{f}: SHA-256 does not match {root / 'SHA256SUMS'}; the file was modified")
 
 
 # ----------------------------------------------------------------------------- cache
@@ -222,7 +234,10 @@ def default_cache_dir() -> Path:
     return Path(os.environ.get("SSAGCN_CACHE", Path.home() / ".cache" / "ssagcn"))
 
 
-def cache_key(files: Iterable[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None) -> str:
+def cache_key(
+    files: Iterable[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None, rule: dict | None = None
+) -> str:
+    """Key of the files' contents, the window and graph settings, and any dataset ``rule``."""
     h = hashlib.sha256()
     for f in files:
         h.update(sha256_file(f).encode())
@@ -232,6 +247,7 @@ def cache_key(files: Iterable[str | Path], data_cfg: DataConfig, graph_cfg: Grap
         "obs_len": data_cfg.obs_len,
         "min_peds": data_cfg.min_peds,
         "graph": None if graph_cfg is None else graph_cfg.__dict__,
+        **({"rule": rule} if rule else {}),
     }
     h.update(json.dumps(settings, sort_keys=True).encode())
     return h.hexdigest()[:24]
@@ -255,14 +271,18 @@ def load_windows(
     graph_cfg: GraphConfig | None = None,
     cache_dir: str | Path | None = None,
     use_cache: bool = True,
+    cut: WindowCutter | None = None,
+    rule: dict | None = None,
 ) -> WindowSet:
     """Windows (and, with ``graph_cfg``, their adjacency) for ``files``, built once and cached on
-    disk under a key of the files' contents and every setting that shapes them."""
+    disk under a key of the files' contents and every setting that shapes them. ``cut`` and
+    ``rule`` (its settings, part of the key) give another dataset's window rule (see
+    :func:`build_windows`)."""
     from .graph import build_graphs  # local import: graph depends on torch only
 
     path = None
     if use_cache:
-        path = Path(cache_dir or default_cache_dir()) / f"windows-{cache_key(files, data_cfg, graph_cfg)}.npz"
+        path = Path(cache_dir or default_cache_dir()) / f"windows-{cache_key(files, data_cfg, graph_cfg, rule)}.npz"
         if path.is_file():
             try:
                 with np.load(path) as z:
@@ -276,7 +296,7 @@ def load_windows(
                 return ws
             except Exception:  # truncated / foreign file: rebuild (zipfile, EOF, key and value errors)
                 warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)
-    ws = build_windows(files, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds)
+    ws = build_windows(files, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds, cut)
     if graph_cfg is not None:
         ws.graphs, ws.graph_offsets = build_graphs(ws, data_cfg.obs_len, graph_cfg)
     if path is not None:

@@ -1,4 +1,4 @@
-"""``ssagcn reproduce``: the paper's Tables 1, 4, 5, 6, 7 and Fig. 5 from shipped checkpoints
+"""``ssagcn reproduce``: the paper's Tables 1, 3 (SDD), 4, 5, 6, 7 and Fig. 5 from shipped checkpoints
 (``--retrain`` trains the missing ones first, resumably), written as Markdown and JSON.
 
 Every model is one :class:`Variant`: config presets + overrides and a schedule. Headline models use
@@ -99,6 +99,7 @@ TABLES: dict[str, list[str]] = {
     "table6": [f"fssa_{a}{b}{c}" for a in "01" for b in "01" for c in "01"],
     "fig5": [f"theta_{t:.2f}" for t in THETAS],
     "table7": ["wo_sen", "stgcnn_kernel"],
+    "table3": [],  # SDD: checkpoints/sdd.pt, trained by ssagcn.sdd (see retrain_sdd)
 }
 
 
@@ -140,6 +141,17 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
         cfg = load_config(CONFIG_DIR / f"{split}.yaml", list(v.overrides), layers=v.layers())
         print(f"[{i}/{len(todo)}] {v.name} on {split} ({cfg.train.epochs} epochs)", flush=True)
         train(cfg, run_dir / v.name / split, progress=progress, export_path=v.checkpoint(split))
+
+
+def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
+    """Train the SDD checkpoint (Table 3) if it is missing, resuming from ``run_dir/sdd``."""
+    from .sdd import SDD_CHECKPOINT, SDD_CONFIG, train_sdd
+
+    if SDD_CHECKPOINT.is_file():
+        return
+    cfg = load_config(SDD_CONFIG)
+    print(f"[sdd] training {cfg.train.epochs} epochs on SDD train", flush=True)
+    train_sdd(cfg, run_dir / "sdd", export_path=SDD_CHECKPOINT, progress=progress)
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -320,6 +332,14 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         res = {"splits": per_split, "average": avg, "threshold_m": COLLISION_DISTANCE}
         results["table4"] = res
         _write(out_dir, "table4", "\n".join(md), res)
+
+    if "table3" in wanted:
+        from .sdd import SDD_CHECKPOINT, sdd_table3
+
+        if SDD_CHECKPOINT.is_file():
+            md, res = sdd_table3(seeds)
+            results["table3"] = res
+            _write(out_dir, "table3", md, res)
 
     if "table7" in wanted:
         rows = {}

@@ -37,10 +37,7 @@ out of ``train/`` (one per train scene except coupa, which has a single train vi
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
-import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -48,8 +45,7 @@ import numpy as np
 
 from .config import CONFIG_DIR, PACKAGE_ROOT, Config, DataConfig, GraphConfig, ModelConfig
 from .data import (
-    ChecksumError, DataFormatError, WindowSet, _atomic_savez, _read_checksums, cache_key,
-    default_cache_dir, read_tracks, sha256_file,
+    DataFormatError, WindowSet, build_windows, load_windows, verify_checksums,
 )
 
 DEFAULT_SDD_ROOT = PACKAGE_ROOT / "datasets" / "sdd"
@@ -115,11 +111,7 @@ def sdd_files(root: str | Path, phase: str, verify: bool = True) -> list[Path]:
     if not files:
         raise FileNotFoundError(f"{folder} holds no .txt trajectory files")
     if verify:
-        sums = _read_checksums(root)
-        for f in files:
-            expected = sums.get(os.path.normpath(str(f.relative_to(root))))
-            if expected is not None and sha256_file(f) != expected:
-                raise ChecksumError(f"{f}: SHA-256 does not match {root / 'SHA256SUMS'}; the file was modified")
+        verify_checksums(root, files)
     return files
 
 
@@ -169,70 +161,26 @@ def windows_from_sdd_tracks(
     return pos[grp].astype(np.float32), offsets, ids[grp], starts[keep]
 
 
+def _cutter(seq_len: int, min_peds: int, frame_step: int):
+    return lambda rows, source: windows_from_sdd_tracks(rows, seq_len, frame_step, source, min_peds)
+
+
 def build_sdd_windows(files: Sequence[str | Path], seq_len: int, min_peds: int = 1,
                       frame_step: int = FRAME_STEP) -> WindowSet:
     """The :class:`WindowSet` of SDD video files (windows never span two videos)."""
-    trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
-    total = 0
-    for i, f in enumerate(files):
-        traj, offsets, agent_ids, start_frames = windows_from_sdd_tracks(
-            read_tracks(f), seq_len, frame_step, str(f), min_peds)
-        if len(start_frames) == 0:
-            warnings.warn(f"{f}: no SDD window", stacklevel=2)
-        trajs.append(traj)
-        offs.append(offsets[1:] + total)
-        total += int(offsets[-1])
-        ids.append(agent_ids)
-        starts.append(start_frames)
-        fidx.append(np.full(len(start_frames), i, np.int64))
-    return WindowSet(
-        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float32),
-        offsets=np.concatenate(offs),
-        ped_ids=np.concatenate(ids) if ids else np.zeros(0),
-        start_frames=np.concatenate(starts) if starts else np.zeros(0),
-        file_index=np.concatenate(fidx) if fidx else np.zeros(0, np.int64),
-        files=[str(f) for f in files],
-    )
-
-
-def _sdd_cache_key(files: Sequence[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None) -> str:
-    base = cache_key(files, data_cfg, graph_cfg)
-    extra = json.dumps({"sdd": CACHE_VERSION, "frame_step": FRAME_STEP})
-    return hashlib.sha256((base + extra).encode()).hexdigest()[:24]
+    return build_windows(files, seq_len, min_peds, cut=_cutter(seq_len, min_peds, frame_step))
 
 
 def load_sdd_windows(
     files: Sequence[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None = None,
     cache_dir: str | Path | None = None, use_cache: bool = True,
 ) -> WindowSet:
-    """SDD windows (and, with ``graph_cfg``, their adjacency) of ``files``, cached on disk under a key
-    of the files' contents and every setting that shapes them (as :func:`ssagcn.data.load_windows`)."""
-    from .graph import build_graphs
-
-    path = None
-    if use_cache:
-        path = Path(cache_dir or default_cache_dir()) / f"sdd-windows-{_sdd_cache_key(files, data_cfg, graph_cfg)}.npz"
-        if path.is_file():
-            try:
-                with np.load(path) as z:
-                    return WindowSet(
-                        traj=z["traj"], offsets=z["offsets"], ped_ids=z["ped_ids"], start_frames=z["start_frames"],
-                        file_index=z["file_index"], files=[str(f) for f in files],
-                        graphs=z["graphs"] if "graphs" in z else None,
-                        graph_offsets=z["graph_offsets"] if "graph_offsets" in z else None,
-                    )
-            except Exception:  # truncated / foreign file: rebuild
-                warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)
-    ws = build_sdd_windows(files, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds)
-    if graph_cfg is not None:
-        ws.graphs, ws.graph_offsets = build_graphs(ws, data_cfg.obs_len, graph_cfg)
-    if path is not None:
-        arrays = dict(traj=ws.traj, offsets=ws.offsets, ped_ids=ws.ped_ids,
-                      start_frames=ws.start_frames, file_index=ws.file_index)
-        if ws.graphs is not None:
-            arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
-        _atomic_savez(path, **arrays)
-    return ws
+    """SDD windows (and, with ``graph_cfg``, their adjacency) of ``files``, cached on disk by
+    :func:`ssagcn.data.load_windows` with the SDD window rule in the key."""
+    seq_len = data_cfg.obs_len + data_cfg.pred_len
+    return load_windows(files, data_cfg, graph_cfg, cache_dir, use_cache,
+                        cut=_cutter(seq_len, data_cfg.min_peds, FRAME_STEP),
+                        rule={"sdd": CACHE_VERSION, "frame_step": FRAME_STEP})
 
 
 def load_sdd(cfg: Config, phase: str, graphs: bool = True, **kwargs) -> WindowSet:

@@ -1,0 +1,59 @@
+"""`ssagcn reproduce`: the collision rule, the variant registry and the retraining plan."""
+
+import pytest
+import torch
+
+from ssagcn.config import CONFIG_DIR, load_config
+from ssagcn.reproduce import TABLES, THETAS, VARIANTS, collision_rate, plan
+
+
+def test_collision_rate_hand_computed():
+    # 3 agents, 2 steps: agents 0 and 1 are 0.05 m apart at step 1 only; agent 2 is far away
+    traj = torch.tensor([[[[0.0, 0.0], [1.0, 0.0], [5.0, 5.0]],
+                          [[0.0, 0.0], [0.05, 0.0], [5.0, 5.0]]]])
+    mask = torch.ones(1, 3, dtype=torch.bool)
+    assert collision_rate(traj, mask) == (2, 3)
+    # a padded agent on top of agent 2 does not count
+    traj = torch.cat([traj, traj[:, :, 2:3]], dim=2)
+    mask = torch.tensor([[True, True, True, False]])
+    assert collision_rate(traj, mask) == (2, 3)
+    # exactly at the threshold is not a collision (strictly closer than 0.1 m)
+    traj2 = torch.tensor([[[[0.0, 0.0], [0.1, 0.0]]]])
+    assert collision_rate(traj2, torch.ones(1, 2, dtype=torch.bool)) == (0, 2)
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_every_variant_has_a_valid_config(name):
+    v = VARIANTS[name]
+    cfg = load_config(CONFIG_DIR / "eth.yaml", list(v.overrides), layers=v.layers())
+    if name.startswith("fssa_"):
+        flags = tuple(c == "1" for c in name.split("_")[1])
+        assert (cfg.graph.use_speed, cfg.graph.use_direction, cfg.graph.use_distance) == flags
+    if name.startswith("theta_"):
+        assert cfg.graph.theta == pytest.approx(float(name.split("_")[1]))
+    # ablation-only variants share one (shorter) schedule; Table 1 rows use the full one
+    expected = 150 if not v.ablation_schedule else load_config(layers=[CONFIG_DIR / "presets" / "ablation.yaml"]).train.epochs
+    assert cfg.train.epochs == expected
+
+
+def test_tables_compare_like_with_like():
+    for table in ("table5", "table6", "fig5"):
+        assert all(VARIANTS[n].ablation_schedule for n in TABLES[table])
+    assert not any(VARIANTS[n].ablation_schedule for n in TABLES["table1"])
+    assert len(TABLES["table6"]) == 8 and len(TABLES["fig5"]) == len(THETAS) == 7
+    # theta 0.10 in Fig. 5 is the all-factors row of Table 6: trained once
+    assert VARIANTS["theta_0.10"].checkpoint("eth") == VARIANTS["fssa_111"].checkpoint("eth")
+
+
+def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
+    import ssagcn.reproduce as rp
+
+    monkeypatch.setattr(rp, "ABLATION_DIR", tmp_path)
+    monkeypatch.setitem(rp.VARIANTS, "fssa_111", rp.Variant("fssa_111", "x"))
+    monkeypatch.setitem(rp.VARIANTS, "theta_0.10", rp.VARIANTS["fssa_111"])
+    todo = plan(["fssa_111", "theta_0.10"], ["eth", "hotel"])
+    assert [(v.name, s) for v, s in todo] == [("fssa_111", "eth"), ("fssa_111", "hotel")]
+    (tmp_path / "fssa_111").mkdir()
+    (tmp_path / "fssa_111" / "eth.pt").write_bytes(b"x")
+    assert [(v.name, s) for v, s in plan(["fssa_111"], ["eth", "hotel"])] == [("fssa_111", "hotel")]
+    assert len(plan(["fssa_111"], ["eth", "hotel"], force=True)) == 2
