@@ -165,3 +165,22 @@ def test_joint_never_better_than_per_agent():
     m = acc.compute()
     assert m["min_ade"] <= m["joint_ade"] and m["min_fde"] <= m["joint_fde"]
     assert m["ade"] == 0.0
+
+
+def test_heading_frame_factor_is_exact_for_extreme_correlation():
+    from ssagcn.sampling import _heading_scale
+
+    gen = torch.Generator().manual_seed(5)
+    mu = torch.randn(4, 12, 6, 2, generator=gen)
+    sigma = torch.rand(4, 12, 6, 2, generator=gen) * 2 + 1e-3
+    rho = torch.full((4, 12, 6), 0.999)
+    rho[:, :, ::2] = -0.999
+    g = Gaussian2D(mu, sigma, rho)
+    heading = torch.randn(4, 6, 2, generator=gen)
+    M = _heading_scale(g, heading)
+    L = g.scale_tril()
+    torch.testing.assert_close(M @ M.transpose(-1, -2), L @ L.transpose(-1, -2), atol=1e-4, rtol=1e-4)
+    # the second noise coordinate moves the agent only across its heading
+    e1 = heading / heading.norm(dim=-1, keepdim=True)
+    along = M[..., 0, 1] * e1[:, None, :, 0] + M[..., 1, 1] * e1[:, None, :, 1]
+    assert along.abs().max() < 1e-5

@@ -136,16 +136,12 @@ def _save_predictions(args: argparse.Namespace) -> None:
 def cmd_predict(args: argparse.Namespace) -> int:
     from .predict import Predictor
 
-    try:
-        pred = Predictor.from_checkpoint(args.checkpoint) if args.checkpoint else Predictor.from_pretrained(args.pretrained)
-        suffix = Path(args.output).suffix.lower()
-        if suffix not in (".csv", ".json"):
-            raise ValueError(f"--output must end in .csv or .json, got {args.output!r}")
-        fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
-                          frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps)
-    except ValueError as err:  # includes DataFormatError and ConfigError
-        print(f"ssagcn: error: {err}", file=sys.stderr)
-        return 2
+    pred = Predictor.from_checkpoint(args.checkpoint) if args.checkpoint else Predictor.from_pretrained(args.pretrained)
+    suffix = Path(args.output).suffix.lower()
+    if suffix not in (".csv", ".json"):
+        raise ValueError(f"--output must end in .csv or .json, got {args.output!r}")
+    fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
+                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps)
     (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
     print(fc.summary())
     print(f"written to {args.output}")
@@ -157,11 +153,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .export import export_model
 
     model, _, _ = load_model(args.checkpoint)
-    try:
-        path = export_model(model, args.output, args.format, args.adjacency)
-    except ValueError as err:
-        print(f"ssagcn: error: {err}", file=sys.stderr)
-        return 2
+    path = export_model(model, args.output, args.format, args.adjacency)
     t = model.cfg.obs_len
     inputs = f"obs (B, {t}, N, 2), mask (B, N)" + (f", adj (B, {t}, N, N)" if args.adjacency == "input" else "")
     print(f"{args.format} model written to {path}: inputs {inputs}; outputs mu (world positions), sigma, rho")
@@ -171,11 +163,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_plot_predictions(args: argparse.Namespace) -> int:
     from .plots import plot_predictions
 
-    try:
-        path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography)
-    except ValueError as err:
-        print(f"ssagcn: error: {err}", file=sys.stderr)
-        return 2
+    path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography)
     print(f"written to {path}")
     return 0
 
@@ -183,21 +171,17 @@ def cmd_plot_predictions(args: argparse.Namespace) -> int:
 def cmd_plot_graph(args: argparse.Namespace) -> int:
     from .plots import load_window, plot_graph
 
-    try:
-        if args.predictions:
-            obs, name = load_window(args.predictions, args.window)["obs"], f"{Path(args.predictions).name} window {args.window}"
-        else:
-            from .data import load_split
+    if args.predictions:
+        obs, name = load_window(args.predictions, args.window)["obs"], f"{Path(args.predictions).name} window {args.window}"
+    else:
+        from .data import load_split
 
-            data_cfg = load_config(split=args.split).data
-            ws = load_split(data_cfg, args.phase)
-            if not 0 <= args.window < len(ws):
-                raise ValueError(f"window {args.window} out of range: {args.split}/{args.phase} has windows 0..{len(ws) - 1}")
-            obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{args.split}/{args.phase} window {args.window}"
-        path = plot_graph(obs, args.step, args.output, title=name)
-    except ValueError as err:
-        print(f"ssagcn: error: {err}", file=sys.stderr)
-        return 2
+        data_cfg = load_config(split=args.split).data
+        ws = load_split(data_cfg, args.phase)
+        if not 0 <= args.window < len(ws):
+            raise ValueError(f"window {args.window} out of range: {args.split}/{args.phase} has windows 0..{len(ws) - 1}")
+        obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{args.split}/{args.phase} window {args.window}"
+    path = plot_graph(obs, args.step, args.output, title=name)
     print(f"written to {path}")
     return 0
 
@@ -205,11 +189,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
 def cmd_plot_curves(args: argparse.Namespace) -> int:
     from .plots import plot_curves
 
-    try:
-        path = plot_curves(args.run, args.output)
-    except ValueError as err:
-        print(f"ssagcn: error: {err}", file=sys.stderr)
-        return 2
+    path = plot_curves(args.run, args.output)
     print(f"written to {path}")
     return 0
 
@@ -336,13 +316,17 @@ def main(argv: list[str] | None = None) -> int:
 
         torch.set_num_threads(1)
     from .checkpoints import CheckpointError
-    from .data import ChecksumError, DataFormatError
+    from .data import ChecksumError
     from .encoders import EncoderError
     from .scene import SceneError
 
     try:
         return args.func(args)
-    except (ConfigError, CheckpointError, DataFormatError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
+    except (ValueError, CheckpointError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
+        # bad input (ValueError covers ConfigError and DataFormatError): a message, not a traceback;
+        # SSAGCN_DEBUG=1 shows the traceback
+        if os.environ.get("SSAGCN_DEBUG"):
+            raise
         print(f"ssagcn: error: {err}", file=sys.stderr)
         return 2
 

@@ -248,15 +248,21 @@ def _evaluate_variants(names: Sequence[str], splits: Sequence[str], seeds: Seque
     return res
 
 
+def _label(name: str) -> str:
+    if name.startswith("theta_"):
+        return f"θ = {name.split('_')[1]}"
+    return VARIANTS[name].label if name in VARIANTS else name
+
+
 def table_rows(res: dict, names: Sequence[str], splits: Sequence[str], paper: dict[str, str] | None,
                proto: tuple[str, str], label: str) -> list[str]:
     a, f = proto
     lines = [f"| model | {label} | " + " | ".join(splits) + " | avg |", "|---|---|" + "---|" * (len(splits) + 1)]
     for n in names:
         cells = [_fmt(res["splits"].get(s, {}).get(n), a, f) for s in splits] + [_fmt(res.get("average", {}).get(n), a, f)]
-        lines.append(f"| {VARIANTS[n].label if n in VARIANTS else n} | ours | " + " | ".join(cells) + " |")
+        lines.append(f"| {_label(n)} | ours | " + " | ".join(cells) + " |")
         if paper and n in paper:
-            lines.append(f"| {VARIANTS[n].label if n in VARIANTS else n} | paper | " + " | ".join(_paper_cells(paper[n])) + " |")
+            lines.append(f"| {_label(n)} | paper | " + " | ".join(_paper_cells(paper[n])) + " |")
     return lines
 
 

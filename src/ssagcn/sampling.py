@@ -78,15 +78,21 @@ HEADING_FRAME = {"scene", "scene_halton"}
 
 
 def _heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
-    """``M`` (B, P, N, 2, 2) with ``M M^T = Sigma`` and first column along ``heading`` (B, N, 2):
-    ``M = R chol(R^T Sigma R)``."""
+    """``M`` (B, P, N, 2, 2) with ``M M^T = Sigma`` whose second column is perpendicular to ``heading``
+    (B, N, 2): the second noise coordinate moves an agent only across its path.
+
+    ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
+    computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
+    which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
     norm = heading.norm(dim=-1, keepdim=True)
     e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
     R = torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
-    L = g.scale_tril()
-    cov = L @ L.transpose(-1, -2)
-    rotated = R.transpose(-1, -2) @ cov @ R
-    return R @ torch.linalg.cholesky(rotated + 1e-12 * torch.eye(2, dtype=cov.dtype))
+    A = R.transpose(-1, -2) @ g.scale_tril()
+    a, b, c, d = A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1]
+    r = torch.sqrt(a**2 + b**2)  # > 0: sigma >= sigma_min
+    C = torch.stack([torch.stack([r, torch.zeros_like(r)], -1),
+                     torch.stack([(c * a + d * b) / r, (a * d - b * c).abs() / r], -1)], -2)
+    return R @ C
 
 
 def sample_gaussians(
