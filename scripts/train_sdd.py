@@ -4,6 +4,9 @@ checkpoint on datasets/sdd/val only, export the selected model.
 
     OMP_NUM_THREADS=1 python scripts/train_sdd.py --out runs/sdd --export checkpoints/sdd.pt
     python scripts/train_sdd.py --set train.epochs=5 --out runs/sdd_quick
+    # the scene model (scene attention over each video's reference frame, radius 75 px):
+    OMP_NUM_THREADS=1 python scripts/train_sdd.py --config configs/sdd_scene.yaml --out runs/sdd_scene \
+        --export checkpoints/sdd_scene.pt
 
 Same as ``ssagcn train --dataset sdd``. Re-running with the same --out resumes.
 """

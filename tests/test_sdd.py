@@ -199,3 +199,33 @@ def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
     res = json.loads(out.read_text())["splits"]["sdd"]
     assert res["agents"] == 1578 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
     assert "Paper Table 3" in out.with_suffix(".md").read_text()
+
+
+def test_scene_model_forward_on_real_test_window(tmp_path):
+    """configs/sdd_scene.yaml builds a scene model that runs on a real SDD test window with its
+    video's scene (reference frame through the frozen encoder, radius in pixels)."""
+    from ssagcn.data import collate
+
+    scfg = load_config(sdd.SDD_SCENE_CONFIG)
+    assert scfg.model.scene == "full" and scfg.model.scene_dim == 8 and scfg.model.scene_radius == 75.0
+    assert scfg.model.input_scale == 25.0 and scfg.graph.min_distance == 1.0  # the pixel settings of sdd.yaml
+    f = sdd.sdd_files(ROOT, "test")[0]
+    ws = sdd.load_sdd_windows([f], scfg.data, None, cache_dir=tmp_path)
+    w = int(np.argmax(ws.sizes))
+    assert ws.sizes[w] > 1
+    bank = sdd.sdd_scene_bank(ws.files, scfg.model, ROOT, cache_dir=tmp_path)
+    assert bank is not None and bank.names == [sdd.video_name(f)]
+    batch = collate(ws, [w], scfg.data.obs_len, bank)
+    torch.manual_seed(0)
+    model = SSAGCN(scfg.model, scfg.graph).eval()
+    obs = batch.traj[:, : scfg.data.obs_len]
+    with torch.no_grad():
+        c = model.scene_att(batch.scene)
+        g = model(obs, batch.mask, None, batch.scene)
+        mean = model.to_positions(obs, g.mu)
+    n = int(ws.sizes[w])
+    assert c.shape == (1, scfg.data.obs_len, n, 8) and torch.isfinite(c).all() and c.abs().sum() > 0
+    assert mean.shape == (1, scfg.data.pred_len, n, 2) and torch.isfinite(mean).all()
+    assert torch.isfinite(g.sigma).all()
+    with pytest.raises(ValueError):
+        model(obs, batch.mask, None, None)  # a scene model needs its scene

@@ -51,6 +51,9 @@ from .data import (
 DEFAULT_SDD_ROOT = PACKAGE_ROOT / "datasets" / "sdd"
 SDD_CONFIG = CONFIG_DIR / "sdd.yaml"
 SDD_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
+#: the scene model (configs/sdd_scene.yaml: scene attention over the reference frame, radius in px)
+SDD_SCENE_CONFIG = CONFIG_DIR / "sdd_scene.yaml"
+SDD_SCENE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_scene.pt"
 SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
@@ -437,14 +440,24 @@ def cli_select_cv_noise(args) -> int:
 
 
 def cli_evaluate(args) -> int:
-    """``ssagcn evaluate --dataset sdd [--checkpoint FILE] [--phase test] [--seeds 0 1 2] [--output FILE]``."""
+    """``ssagcn evaluate --dataset sdd [--checkpoint FILE] [--phase test] [--seeds 0 1 2] [--output FILE]``.
+
+    Several models in one table: comma-separated ``--checkpoint`` and ``--name`` lists of the same
+    length, e.g. ``--checkpoint checkpoints/sdd.pt,checkpoints/sdd_scene.pt --name ssagcn,ssagcn_scene``
+    (a scene model reads its video's scene from ``data.root``)."""
     import sys
 
-    checkpoint = args.checkpoint or SDD_CHECKPOINT
-    if not Path(checkpoint).is_file():
-        raise FileNotFoundError(f"no SDD model {checkpoint} (train one: ssagcn train --dataset sdd)")
+    checkpoints = str(args.checkpoint or SDD_CHECKPOINT).split(",")
+    names = str(args.name).split(",")
+    if len(names) != len(checkpoints):
+        if len(checkpoints) > 1:
+            raise ValueError(f"--name gives {len(names)} names for {len(checkpoints)} --checkpoint files")
+        names = names[:1]
+    for checkpoint in checkpoints:
+        if not Path(checkpoint).is_file():
+            raise FileNotFoundError(f"no SDD model {checkpoint} (train one: ssagcn train --dataset sdd)")
     results = evaluate_sdd(phase=args.phase, seeds=args.seeds, samples=args.samples, sampler=args.sampler,
-                           models={args.name: checkpoint})
+                           models=dict(zip(names, checkpoints)))
     results["command"] = "ssagcn " + " ".join(sys.argv[1:])
     table = sdd_markdown(results)
     print(table)
