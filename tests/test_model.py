@@ -1,13 +1,10 @@
 """Model, loss, sampling and metrics: shapes, constraints, invariances, hand-checked values."""
 
-import math
 
-import numpy as np
 import pytest
 import torch
 
 from ssagcn.config import GraphConfig, ModelConfig
-from ssagcn.data import Batch
 from ssagcn.metrics import MetricAccumulator, gaussian_nll, scene_nll
 from ssagcn.model import SSAGCN, Gaussian2D, count_parameters
 from ssagcn.sampling import SAMPLERS, sample_gaussians

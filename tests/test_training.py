@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from ssagcn.checkpoints import CheckpointError, load_model, save_model
-from ssagcn.config import Config, DataConfig, ModelConfig, TrainConfig, load_config
+from ssagcn.config import Config, ModelConfig, TrainConfig
 from ssagcn.data import collate
 from ssagcn.scene import scene_bank
 from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train

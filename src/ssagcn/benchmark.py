@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .checkpoints import load_model
-from .config import CONFIG_DIR, PACKAGE_ROOT, SPLITS, Config, load_config
+from .config import CONFIG_DIR, PACKAGE_ROOT, SPLITS, load_config
 from .data import WindowSet, load_split
 from .evaluation import evaluate_seeds
 from .predictors import ConstantVelocity, ModelPredictor

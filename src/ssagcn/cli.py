@@ -6,7 +6,6 @@ import argparse
 import json
 import os
 import sys
-import warnings
 from pathlib import Path
 
 from .config import CONFIG_DIR, SPLITS, ConfigError, load_config
