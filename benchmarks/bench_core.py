@@ -16,10 +16,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 
 import numpy as np
 import torch
+
+from timing import best_of
 
 from ssagcn.benchmark import CHECKPOINT_DIR
 from ssagcn.checkpoints import load_model
@@ -30,15 +31,6 @@ from ssagcn.graph import NORMALISATIONS
 from ssagcn.metrics import MetricAccumulator
 from ssagcn.predictors import ModelPredictor
 from ssagcn.training import SSAGCNModule
-
-
-def timed(fn, repeat: int = 3) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def loop_adjacency(traj: np.ndarray, obs_len: int, theta: float) -> np.ndarray:
@@ -70,10 +62,10 @@ def main() -> None:
     rows = {}
 
     cfg = load_config(CONFIG_DIR / "univ.yaml")
-    t_ours = timed(lambda: load_split(cfg.data, "test", cfg.graph, use_cache=False))
+    t_ours = best_of(lambda: load_split(cfg.data, "test", cfg.graph, use_cache=False))
     ws = load_split(cfg.data, "test", cfg.graph, use_cache=False)
     subset = np.arange(0, len(ws), 20)
-    t_sub = timed(lambda: [loop_adjacency(ws.tracks(w), cfg.data.obs_len, cfg.graph.theta) for w in subset], repeat=1)
+    t_sub = best_of(lambda: [loop_adjacency(ws.tracks(w), cfg.data.obs_len, cfg.graph.theta) for w in subset], repeat=1)
     cost = lambda ids: float((ws.sizes[ids].astype(float) ** 2).sum())  # noqa: E731
     t_loop = t_sub * cost(np.arange(len(ws))) / cost(subset)
     rows["build_univ_test"] = {"ours_s": t_ours, "loop_reference_s": t_loop, "ratio": t_loop / t_ours, "target_s": 1.0}
@@ -82,7 +74,7 @@ def main() -> None:
 
     model, mcfg, _ = load_model(CHECKPOINT_DIR / "univ.pt")
     pred = ModelPredictor(model)
-    t_eval = timed(lambda: evaluate(pred, ws, 8, 20, mcfg.eval.sampler, 0))
+    t_eval = best_of(lambda: evaluate(pred, ws, 8, 20, mcfg.eval.sampler, 0))
 
     def one_by_one() -> None:
         gen = torch.Generator().manual_seed(0)
@@ -92,7 +84,7 @@ def main() -> None:
             mean, samples = pred.predict(b, 8, 20, mcfg.eval.sampler, gen)
             acc.update(mean, samples, b.traj[:, 8:], b.mask)
 
-    t_single = timed(one_by_one, repeat=1)
+    t_single = best_of(one_by_one, repeat=1)
     rows["eval_univ_k20"] = {"ours_s": t_eval, "one_window_at_a_time_s": t_single, "ratio": t_single / t_eval, "target_s": 2.0}
     print(f"K=20 evaluation, univ test: {t_eval:.3f} s (target <= 2 s); one window at a time {t_single:.2f} s; "
           f"ratio {t_single / t_eval:.1f}x")
@@ -109,8 +101,8 @@ def main() -> None:
             opt.step()
 
     # the training path: 64 scenes per step, batches of similar size (SizeBucketSampler)
-    t_batched = timed(lambda: epoch(SizeBucketSampler(train_ws.sizes, 64)), repeat=1)
-    t_scene = timed(lambda: epoch([[i] for i in np.random.default_rng(0).permutation(len(train_ws))]), repeat=1)
+    t_batched = best_of(lambda: epoch(SizeBucketSampler(train_ws.sizes, 64)), repeat=1)
+    t_scene = best_of(lambda: epoch([[i] for i in np.random.default_rng(0).permutation(len(train_ws))]), repeat=1)
     rows["train_epoch_zara1"] = {"batched_s": t_batched, "one_scene_per_step_s": t_scene, "ratio": t_scene / t_batched, "target_ratio": 10}
     print(f"training epoch, zara1 train ({len(train_ws)} scenes): batched {t_batched:.2f} s, one scene per step "
           f"{t_scene:.2f} s; ratio {t_scene / t_batched:.1f}x (target >= 10x)")

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import tempfile
 import time
 from pathlib import Path
@@ -25,16 +24,9 @@ import torch
 from ssagcn.benchmark import CHECKPOINT_DIR
 from ssagcn.checkpoints import load_model
 from ssagcn.data import collate, load_split, size_sorted_chunks
+from timing import best_of
+
 from ssagcn.export import ExportModule, export_model, onnx_session
-
-
-def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def p50(fn: Callable[[], object], calls: int = 200, warmup: int = 20) -> float:

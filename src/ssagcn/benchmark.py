@@ -131,3 +131,11 @@ def markdown_table(results: dict[str, Any], names: Sequence[str] | None = None) 
                 continue
             lines.append(f"| {name} | {proto} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def write_results(output: str | Path, results: dict[str, Any], table: str, heading: str) -> None:
+    """``output`` (JSON, every metric and seed) and a Markdown file beside it: ``heading``, then ``table``."""
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(results, indent=1))
+    output.with_suffix(".md").write_text(f"{heading}\n\n{table}\n")

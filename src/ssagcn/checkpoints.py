@@ -3,14 +3,13 @@ with ``torch.load(weights_only=True)`` (plain tensors and builtins only, no pick
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from .config import Config, ConfigError
+from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
 
 FORMAT = "ssagcn-model-v1"
@@ -20,35 +19,13 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, corrupt, or does not match the model it is loaded into."""
 
 
-def atomic_torch_save(obj: Any, path: str | Path) -> None:
-    """Write to a temporary file in the same folder, fsync, then rename over ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(obj, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
 def save_model(model: SSAGCN, cfg: Config, path: str | Path, meta: dict[str, Any] | None = None) -> None:
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     atomic_torch_save({"format": FORMAT, "config": cfg.to_dict(), "state_dict": state, "meta": meta or {}}, path)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint not found: {path}")
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for truncated / foreign files
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from None
+    obj = safe_torch_load(path, CheckpointError, "checkpoint not found", "not a readable checkpoint")
     if not isinstance(obj, dict):
         raise CheckpointError(f"{path}: unexpected checkpoint content ({type(obj).__name__})")
     return obj

@@ -210,6 +210,11 @@ def split_files(root: str | Path, split: str, phase: str, verify: bool = True) -
     if not folder.is_dir():
         known = ", ".join(SPLITS)
         raise FileNotFoundError(f"no data folder {folder} (known ETH/UCY splits: {known})")
+    return trajectory_files(folder, root, verify)
+
+
+def trajectory_files(folder: Path, root: Path, verify: bool = True) -> list[Path]:
+    """The sorted ``.txt`` files of ``folder``, checked against ``root/SHA256SUMS`` with ``verify``."""
     files = sorted(folder.glob("*.txt"))
     if not files:
         raise FileNotFoundError(f"{folder} holds no .txt trajectory files")

@@ -25,6 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .config import ModelConfig
+from .torchio import safe_torch_load
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -38,13 +39,7 @@ class EncoderError(RuntimeError):
 
 
 def load_state(path: str | Path, what: str) -> dict[str, torch.Tensor]:
-    path = Path(path)
-    if not path.is_file():
-        raise EncoderError(f"{what} weights file not found: {path}")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for truncated / foreign files
-        raise EncoderError(f"{path}: not a readable weights file ({type(err).__name__}: {err})") from None
+    state = safe_torch_load(path, EncoderError, f"{what} weights file not found", "not a readable weights file")
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise EncoderError(f"{path}: expected a state dict of tensors, got {type(state).__name__}")
     return state

@@ -17,7 +17,8 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from .checkpoints import atomic_torch_save, save_model
+from .checkpoints import save_model
+from .torchio import atomic_torch_save
 from .config import Config, TrainConfig
 from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_split
 from .metrics import displacement_errors, scene_nll
