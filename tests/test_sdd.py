@@ -229,3 +229,18 @@ def test_scene_model_forward_on_real_test_window(tmp_path):
     assert torch.isfinite(g.sigma).all()
     with pytest.raises(ValueError):
         model(obs, batch.mask, None, None)  # a scene model needs its scene
+
+
+def test_walkable_classes_shape_the_scene_mask():
+    """``data.walkable_classes`` picks the semantic classes of the binary map the mask encoder sees."""
+    video = "quad_0"
+    both = sdd.sdd_scene(ROOT, video, walkable=(1, 2)).mask
+    pavement = sdd.sdd_scene(ROOT, video, walkable=(1,)).mask
+    classes = sdd.read_semantic_mask(ROOT / "masks" / f"{video}_mask.png")
+    np.testing.assert_array_equal(pavement, classes == 1)
+    np.testing.assert_array_equal(both, (classes == 1) | (classes == 2))
+    assert pavement.sum() < both.sum()
+    with pytest.raises(ValueError, match="not SDD mask classes"):
+        sdd.walkable_map(classes, (1, 7))
+    cfg = load_config(PACKAGE_ROOT / "configs" / "sdd_scene_mask.yaml")
+    assert cfg.data.walkable_classes == sdd.DEFAULT_WALKABLE == (1, 2) and cfg.model.scene_encoder == "mask_cnn"

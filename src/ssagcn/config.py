@@ -31,6 +31,9 @@ class DataConfig:
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
     #: the scene branch reads the unrotated positions, see ssagcn.scene)
     augment_rotate: bool = True
+    #: semantic-mask classes counted as walkable when a binary map is made (SDD masks, classes 1-5;
+    #: binary walkable.png masks ignore it)
+    walkable_classes: tuple[int, ...] = (1, 2)
     #: one folder per trajectory file (its name without _train/_val): image and/or mask + H.txt
     scene_root: str = str(DEFAULT_SCENE_ROOT)
 

@@ -63,8 +63,9 @@ VAL_VIDEOS = ("bookstore_2", "deathCircle_3", "gates_3", "hyang_6", "nexus_4")
 #: semantic classes of ``masks/*_mask.png`` (names as commonly given for these masks)
 MASK_CLASSES = {1: "pavement", 2: "road", 3: "structure", 4: "terrain", 5: "tree"}
 #: classes counted as walkable when a binary walkable map is made (62 % of trajectory points lie on
-#: class 1, 21 % on class 2). Provisional: the scene model is to choose this on val.
-DEFAULT_WALKABLE = (1, 2)
+#: class 1, 21 % on class 2); configurable as ``data.walkable_classes``, compared on val in
+#: results/selection/sdd_walkable_val.md
+DEFAULT_WALKABLE = DataConfig().walkable_classes
 #: bumped when the window construction changes, so stale caches are not reused
 CACHE_VERSION = 1
 
@@ -245,16 +246,16 @@ def sdd_scene_bank(files: Sequence[str | Path], model_cfg: ModelConfig, root: st
 # ----------------------------------------------------------------------------- training
 
 
-def sdd_datamodule(cfg: Config, walkable: Sequence[int] = DEFAULT_WALKABLE):
+def sdd_datamodule(cfg: Config):
     """A :class:`ssagcn.training.TrajectoryDataModule` over the SDD train and val windows (and the
-    SDD scenes, for a model with a scene branch)."""
+    SDD scenes, with ``data.walkable_classes``, for a model with a scene branch)."""
     from .training import TrajectoryDataModule
 
     train_ws, val_ws = load_sdd(cfg, "train"), load_sdd(cfg, "val")
     dm = TrajectoryDataModule(cfg, train_ws, val_ws)
     root = sdd_root(cfg.data)
     for ws in (train_ws, val_ws):  # setup() keeps these instead of looking under data.scene_root
-        dm.scenes[id(ws)] = sdd_scene_bank(ws.files, cfg.model, root, walkable)
+        dm.scenes[id(ws)] = sdd_scene_bank(ws.files, cfg.model, root, cfg.data.walkable_classes)
     return dm
 
 
@@ -335,7 +336,7 @@ def evaluate_sdd(
         if ws.num_agents != base.num_agents:
             raise ValueError(f"{path}: its data settings give {ws.num_agents} {phase} trajectories, not {base.num_agents}")
         use = sampler or mcfg.eval.sampler
-        scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data))
+        scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data), mcfg.data.walkable_classes)
         res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
         out["models"][name] = {"checkpoint": _display_path(path), **meta,
