@@ -24,6 +24,7 @@ from scipy.stats import gaussian_kde
 
 from .config import GraphConfig
 from .graph import adjacency, velocities
+from .scene import check_homography, read_homography
 
 SSA_GRAPH = GraphConfig()
 STGCNN_GRAPH = GraphConfig(kernel="stgcnn", normalization="laplacian", theta=1.0)
@@ -40,24 +41,10 @@ def _save(fig: Figure, path: str | Path) -> Path:
 # ----------------------------------------------------------------------------- homography
 
 
-def read_homography(path: str | Path) -> np.ndarray:
-    """A 3x3 pixel -> world homography from a whitespace separated text file."""
-    try:
-        H = np.loadtxt(path, dtype=np.float64)
-    except ValueError as err:
-        raise ValueError(f"{path}: not a numeric 3x3 matrix ({err})") from None
-    if H.shape != (3, 3) or not np.isfinite(H).all():
-        raise ValueError(f"{path}: homography must be a finite 3x3 matrix, got shape {H.shape}")
-    return H
-
-
 def world_to_pixel(points: np.ndarray, H: np.ndarray) -> np.ndarray:
     """Map world points (..., 2) to pixel ``(u, v)`` with ``inv(H)``; ValueError if ``H`` is
-    singular or a point maps to infinity."""
-    H = np.asarray(H, dtype=np.float64)
-    if H.shape != (3, 3) or not np.isfinite(H).all() or np.linalg.cond(H) > 1e12:
-        raise ValueError("homography is singular (or not a finite 3x3 matrix); it cannot map world to pixels")
-    Hinv = np.linalg.inv(H)
+    singular (:func:`ssagcn.scene.check_homography`) or a point maps to infinity."""
+    Hinv = np.linalg.inv(check_homography(H))
     pts = np.asarray(points, dtype=np.float64)
     hom = np.concatenate([pts, np.ones(pts.shape[:-1] + (1,))], -1) @ Hinv.T
     w = hom[..., 2:]

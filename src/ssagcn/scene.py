@@ -169,7 +169,7 @@ class Scene:
         ``np.eye(3)`` for data in pixels), ``image`` any RGB picture, ``mask`` a single-channel picture
         with values {0, 1} or {0, 255} (0 = obstacle)."""
         if isinstance(homography, (str, Path)):
-            H = _read_homography(Path(homography))
+            H = read_homography(homography)
             name = name or Path(homography).parent.name
         else:
             H = np.asarray(homography, dtype=np.float64)
@@ -192,7 +192,9 @@ class Scene:
         return cls.from_files(H, image, mask, folder.name)
 
 
-def _read_homography(path: Path) -> np.ndarray:
+def read_homography(path: str | Path) -> np.ndarray:
+    """A 3x3 pixel -> world homography from a text file, checked by :func:`check_homography`."""
+    path = Path(path)
     if not path.is_file():
         raise SceneError(f"homography file not found: {path}")
     try:
