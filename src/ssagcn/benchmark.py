@@ -31,12 +31,15 @@ HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4)
 SPEED_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
 
 
-def select_cv_noise(val: WindowSet, obs_len: int, pred_len: int, k: int = 20, seed: int = 0) -> dict[str, Any]:
+def select_cv_noise(
+    val: WindowSet, obs_len: int, pred_len: int, k: int = 20, seed: int = 0,
+    heading_grid: Sequence[float] = HEADING_GRID, speed_grid: Sequence[float] = SPEED_GRID,
+) -> dict[str, Any]:
     """Grid-search the sampled constant-velocity noise on a val split, separately for the per-agent
     and the joint protocol (lowest ADE, then FDE)."""
     grid = []
-    for h in HEADING_GRID:
-        for s in SPEED_GRID:
+    for h in heading_grid:
+        for s in speed_grid:
             if h == s == 0:
                 continue
             m = evaluate_seeds(ConstantVelocity(pred_len, h, s), val, obs_len, k, "independent", [seed])["mean"]

@@ -280,21 +280,11 @@ def select_sdd_cv_noise(cfg: Config, output: str | Path | None = SDD_CV_NOISE_FI
     """Sampled constant-velocity noise chosen on SDD val, separately for the per-agent and the joint
     protocol (lowest ADE, then FDE), as :func:`ssagcn.benchmark.select_cv_noise` over the wider
     :data:`SDD_HEADING_GRID` x :data:`SDD_SPEED_GRID`. Never looks at test."""
-    from .evaluation import evaluate_seeds
-    from .predictors import ConstantVelocity
+    from .benchmark import select_cv_noise
 
     val = load_sdd(cfg, "val", graphs=False)
-    grid = []
-    for h in SDD_HEADING_GRID:
-        for sp in SDD_SPEED_GRID:
-            if h == sp == 0:
-                continue
-            m = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, h, sp), val, cfg.data.obs_len, k, "independent", [seed])
-            grid.append({"heading_std": h, "speed_std": sp, **m["mean"]})
-    pick = lambda r: {"heading_std": r["heading_std"], "speed_std": r["speed_std"]}  # noqa: E731
-    r = {"per_agent": pick(min(grid, key=lambda r: (r["min_ade"], r["min_fde"]))),
-         "joint": pick(min(grid, key=lambda r: (r["joint_ade"], r["joint_fde"]))),
-         "phase": "val", "samples": k, "seed": seed, "grid": grid}
+    r = select_cv_noise(val, cfg.data.obs_len, cfg.data.pred_len, k, seed, SDD_HEADING_GRID, SDD_SPEED_GRID)
+    r = {"per_agent": r["per_agent"], "joint": r["joint"], "phase": "val", "samples": k, "seed": seed, "grid": r["grid"]}
     if output is not None:
         Path(output).parent.mkdir(parents=True, exist_ok=True)
         Path(output).write_text(json.dumps({"sdd": r}, indent=1))
