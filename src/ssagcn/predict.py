@@ -28,7 +28,7 @@ from .checkpoints import CheckpointError, load_model
 from .config import PACKAGE_ROOT, SPLITS, Config
 from .data import DataFormatError, find_duplicate, read_tracks
 from .model import SSAGCN, Gaussian2D
-from .sampling import sample_gaussians
+from .predictors import sample_positions
 
 CHECKPOINT_DIR = PACKAGE_ROOT / "checkpoints"
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
@@ -160,7 +160,7 @@ def forecast_scene(
     """Forecast one scene of ``obs`` (n, T_obs, 2) world positions, all agents real.
 
     Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position and ``samples``
-    draws (n, K, P, 2); the samples use the same heading as :class:`ssagcn.predictors.ModelPredictor`.
+    draws (n, K, P, 2), drawn as :class:`ssagcn.predictors.ModelPredictor` draws them.
     """
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
@@ -172,7 +172,7 @@ def forecast_scene(
     mean = model.to_positions(x, g.mu)
     sigma, rho = position_spread(model.cfg.target, g)
     if samples > 0:
-        draws = model.to_positions(x, sample_gaussians(g, samples, sampler, gen, mean[:, -1] - x[:, -1]))
+        draws = sample_positions(model, x, g, mean, samples, sampler, gen)
         draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy()
     else:
         draws_np = np.zeros((n, 0, P, 2), np.float32)

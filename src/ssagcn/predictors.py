@@ -11,7 +11,7 @@ from typing import Protocol
 import torch
 
 from .data import Batch
-from .model import SSAGCN
+from .model import SSAGCN, Gaussian2D
 from .sampling import sample_gaussians
 
 Prediction = tuple[torch.Tensor, torch.Tensor | None]
@@ -21,6 +21,14 @@ class Predictor(Protocol):
     name: str
 
     def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction: ...
+
+
+def sample_positions(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, gen: torch.Generator
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) in world positions; heading-frame samplers orient each agent along
+    its predicted final offset ``mean[:, -1] - obs[:, -1]``."""
+    return model.to_positions(obs, sample_gaussians(g, k, sampler, gen, mean[:, -1] - obs[:, -1]))
 
 
 class ModelPredictor:
@@ -35,10 +43,7 @@ class ModelPredictor:
         obs = batch.traj[:, :obs_len]
         g = self.model(obs, batch.mask, batch.adj, batch.scene)
         mean = self.model.to_positions(obs, g.mu)
-        samples = None
-        if k > 1:
-            heading = mean[:, -1] - obs[:, -1]
-            samples = self.model.to_positions(obs, sample_gaussians(g, k, sampler, gen, heading))
+        samples = sample_positions(self.model, obs, g, mean, k, sampler, gen) if k > 1 else None
         return mean, samples
 
 
