@@ -165,7 +165,7 @@ def test_joint_never_better_than_per_agent():
 
 
 def test_heading_frame_factor_is_exact_for_extreme_correlation():
-    from ssagcn.sampling import _heading_scale
+    from ssagcn.sampling import heading_scale
 
     gen = torch.Generator().manual_seed(5)
     mu = torch.randn(4, 12, 6, 2, generator=gen)
@@ -174,10 +174,25 @@ def test_heading_frame_factor_is_exact_for_extreme_correlation():
     rho[:, :, ::2] = -0.999
     g = Gaussian2D(mu, sigma, rho)
     heading = torch.randn(4, 6, 2, generator=gen)
-    M = _heading_scale(g, heading)
+    M = heading_scale(g, heading)
     L = g.scale_tril()
     torch.testing.assert_close(M @ M.transpose(-1, -2), L @ L.transpose(-1, -2), atol=1e-4, rtol=1e-4)
     # the second noise coordinate moves the agent only across its heading
     e1 = heading / heading.norm(dim=-1, keepdim=True)
     along = M[..., 0, 1] * e1[:, None, :, 0] + M[..., 1, 1] * e1[:, None, :, 1]
     assert along.abs().max() < 1e-5
+
+
+def test_sigma_max_caps_sigma_for_inputs_far_outside_training():
+    """model.sigma_max (data units) bounds sigma, e.g. for SDD annotation jumps of hundreds of pixels."""
+    torch.manual_seed(0)
+    obs = torch.cumsum(torch.randn(1, 8, 3, 2), 1)
+    obs[:, 4:] += 1e4  # a jump far beyond any training displacement
+    mask = torch.ones(1, 3, dtype=torch.bool)
+    free = SSAGCN(ModelConfig(sigma_min=0.01))
+    capped = SSAGCN(ModelConfig(sigma_min=0.01, sigma_max=2.0))
+    capped.load_state_dict(free.state_dict())
+    s_free, s_cap = free(obs, mask).sigma, capped(obs, mask).sigma
+    assert s_free.max() > 2.01
+    assert s_cap.max() <= 2.0 + 0.01 + 1e-6
+    torch.testing.assert_close(s_cap, torch.minimum(s_free - 0.01, torch.tensor(2.0)) + 0.01)

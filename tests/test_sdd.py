@@ -171,6 +171,29 @@ def test_shipped_sdd_checkpoint_golden_values(tmp_path):
         assert metrics[key] == pytest.approx(value, abs=2e-3), key
 
 
+# checkpoints/sdd_purposive.pt (sdd.pt + its learned sampler) on GOLDEN_VIDEOS, K=20 (deterministic)
+GOLDEN_PURPOSIVE = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.3912, "min_fde": 10.7831, "joint_ade": 7.651,
+                    "joint_fde": 14.9441}
+
+
+def test_shipped_purposive_checkpoint_golden_values_and_frozen_base(tmp_path):
+    from ssagcn.checkpoints import load_model
+
+    model, mcfg, meta = load_model(sdd.SDD_PURPOSIVE_CHECKPOINT)
+    base, _, _ = load_model(CHECKPOINT)
+    assert mcfg.eval.sampler == "purposive" and meta["monitor"] == "val/min_fde"
+    assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
+    for k, v in base.state_dict().items():  # the sampler stage did not touch the SSAGCN
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    files = [f for f in sdd.sdd_files(ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
+    ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
+    metrics, _ = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, 20, mcfg.eval.sampler, 0)
+    for key, value in GOLDEN_PURPOSIVE.items():
+        assert metrics[key] == pytest.approx(value, abs=2e-3), key
+    # K=1 is the same model's mean: identical to sdd.pt's golden K=1 values
+    assert metrics["ade"] == pytest.approx(GOLDEN["ade"], abs=2e-3)
+
+
 @pytest.mark.skipif(not (PACKAGE_ROOT / "results" / "sdd_test.json").is_file(), reason="no results/sdd_test.json")
 def test_results_file_counts_every_test_trajectory():
     results = json.loads((PACKAGE_ROOT / "results" / "sdd_test.json").read_text())

@@ -1,4 +1,4 @@
-"""Command line: ``ssagcn train | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
+"""Command line: ``ssagcn train | train-sampler | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
 
 from __future__ import annotations
 
@@ -38,6 +38,26 @@ def cmd_train(args: argparse.Namespace) -> int:
     r = train(cfg, out, accelerator=args.accelerator, devices=devices, strategy=args.strategy,
               resume=not args.no_resume, progress=not args.no_progress, export_path=args.export)
     print(json.dumps({k: v for k, v in r.items() if k != "trainer"}, indent=2))
+    return 0
+
+
+def cmd_train_sampler(args: argparse.Namespace) -> int:
+    from .checkpoints import load_model
+    from .purposive import stage_config, train_purposive
+
+    _, base_cfg, _ = load_model(args.checkpoint)
+    cfg = stage_config(base_cfg, args.samples, args.set)
+    if args.dataset == "sdd":
+        from .sdd import sdd_datamodule
+
+        dm = sdd_datamodule(cfg)
+    else:
+        from .training import TrajectoryDataModule
+
+        dm = TrajectoryDataModule(cfg)
+    out = Path(args.out or f"runs/purposive_{cfg.data.split}")
+    r = train_purposive(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress)
+    print(json.dumps(r, indent=2))
     return 0
 
 
@@ -221,6 +241,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("train-sampler", help="train a purposive (NPSN-style) sampler for a trained model (frozen)")
+    p.add_argument("--checkpoint", required=True, help="the trained model (its config gives data and model settings)")
+    p.add_argument("--samples", type=int, default=20, help="K, the number of points the sampler learns")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one setting of the stage (configs/presets/purposive.yaml: lr, epochs ...)")
+    p.add_argument("--out", help="run folder (default runs/purposive_<split>)")
+    p.add_argument("--export", help="where to write the model with its sampler (default OUT/model.pt)")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset")
+    p.set_defaults(func=cmd_train_sampler)
 
     p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds")
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)

@@ -86,6 +86,13 @@ class ModelConfig:
     #: what the Gaussians describe: per-step displacement (Social-STGCNN) or offset from the last observation
     target: str = "offset"
     sigma_min: float = 1e-3
+    #: cap on the predicted sigma in data units (0: none); keeps inputs far outside the training
+    #: distribution (SDD annotation jumps of hundreds of pixels) from producing sigma of 1e5+ px
+    sigma_max: float = 0.0
+    #: learned purposive sampler (NPSN-style, :mod:`ssagcn.purposive`): its number of points K per
+    #: agent (0: none; trained in a second stage on a frozen model) and hidden width
+    purposive_samples: int = 0
+    purposive_hidden: int = 64
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees

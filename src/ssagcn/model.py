@@ -82,6 +82,29 @@ class TemporalHead(nn.Module):
         return (self.out(h) * m).transpose(2, 3)  # (B, P, N, C)
 
 
+class PurposiveSampler(nn.Module):
+    """K sample points ``u`` per agent in the unit square (NPSN-style, see :mod:`ssagcn.purposive`),
+    from per-agent features (B, N, 2 * (obs_len - 1) + 4) built by :func:`ssagcn.sampling.purposive_features`."""
+
+    #: NPSN keeps the points inside [0.01, 0.99]^2, i.e. |ndtri(u)| <= 2.33
+    U_MIN, U_MAX = 0.01, 0.99
+
+    def __init__(self, obs_len: int, samples: int, hidden: int):
+        super().__init__()
+        self.samples = samples
+        self.net = nn.Sequential(
+            nn.Linear(2 * (obs_len - 1) + 4, hidden), nn.ReLU(),
+            nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(hidden, 2 * samples),
+        )
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        """``features`` (B, N, F) -> points ``u`` (K, B, N, 2) in [U_MIN, U_MAX]."""
+        B, N, _ = features.shape
+        u = torch.sigmoid(self.net(features)).clamp(self.U_MIN, self.U_MAX)
+        return u.reshape(B, N, self.samples, 2).permute(2, 0, 1, 3)
+
+
 class SSAGCN(nn.Module):
     """Social soft attention GCN. ``forward`` maps observed node features to Gaussian parameters in
     the target space (per-step displacement or offset from the last observation)."""
@@ -99,6 +122,9 @@ class SSAGCN(nn.Module):
             self.proj = nn.Identity()
         #: SceneAtt of Eq. 8 (None for model.scene=none, SSAGCN-w/o-sen)
         self.scene_att = SceneAttention(cfg) if cfg.scene != "none" else None
+        #: optional learned sampler (not in the paper; model.purposive_samples > 0)
+        self.purposive = (PurposiveSampler(cfg.obs_len, cfg.purposive_samples, cfg.purposive_hidden)
+                          if cfg.purposive_samples > 0 else None)
 
     def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
         """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch
@@ -133,6 +159,8 @@ class SSAGCN(nn.Module):
         sigma = torch.exp(raw[..., 2:4].clamp(max=15.0))
         if scale != 1.0:  # input scale hook (issue #5)
             mu, sigma = mu * scale, sigma * scale
+        if self.cfg.sigma_max > 0:
+            sigma = sigma.clamp(max=self.cfg.sigma_max)
         sigma = sigma + self.cfg.sigma_min
         rho = 0.999 * torch.tanh(raw[..., 4])
         return Gaussian2D(mu, sigma, rho)

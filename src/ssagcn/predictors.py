@@ -12,7 +12,7 @@ import torch
 
 from .data import Batch
 from .model import SSAGCN, Gaussian2D
-from .sampling import sample_gaussians
+from .sampling import PURPOSIVE, purposive_gaussians, sample_gaussians
 
 Prediction = tuple[torch.Tensor, torch.Tensor | None]
 
@@ -26,9 +26,12 @@ class Predictor(Protocol):
 def sample_positions(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, gen: torch.Generator
 ) -> torch.Tensor:
-    """K samples (K, B, P, N, 2) in world positions; heading-frame samplers orient each agent along
-    its predicted final offset ``mean[:, -1] - obs[:, -1]``."""
-    return model.to_positions(obs, sample_gaussians(g, k, sampler, gen, mean[:, -1] - obs[:, -1]))
+    """K samples (K, B, P, N, 2) in world positions; heading-frame samplers (and ``purposive``) orient
+    each agent along its predicted final offset ``mean[:, -1] - obs[:, -1]``."""
+    heading = mean[:, -1] - obs[:, -1]
+    if sampler == PURPOSIVE:
+        return model.to_positions(obs, purposive_gaussians(model, obs, g, k, heading)[0])
+    return model.to_positions(obs, sample_gaussians(g, k, sampler, gen, heading))
 
 
 class ModelPredictor:

@@ -14,6 +14,8 @@ Each sampler returns standard-normal noise ``z`` of shape (K, B, P, N, 2); a sam
   final offset): sample k moves every agent to the same quantile along and across its own path
   ("everyone a little slower and to the left"). Every agent's marginal is still exactly its
   predicted Gaussian; only the coupling between agents differs, which matters for the joint protocol.
+- ``purposive``: K points per agent chosen by a learned network (NPSN-style, :mod:`ssagcn.purposive`;
+  only for a model trained with one), applied like ``shared`` in the agent's heading frame.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from typing import Callable
 import torch
 from scipy.stats import qmc
 
-from .model import Gaussian2D
+from .graph import velocities
+from .model import SSAGCN, Gaussian2D
 
 Shape = tuple[int, int, int, int]  # K, B, P, N
 
@@ -75,18 +78,18 @@ SAMPLERS: dict[str, Callable[[Shape, torch.Generator, torch.device], torch.Tenso
     "scene_halton": scene_halton_noise,
 }
 HEADING_FRAME = {"scene", "scene_halton"}
+#: the learned sampler's name (needs a model with ``model.purposive``)
+PURPOSIVE = "purposive"
 
 
-def _heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
+def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
     """``M`` (B, P, N, 2, 2) with ``M M^T = Sigma`` whose second column is perpendicular to ``heading``
     (B, N, 2): the second noise coordinate moves an agent only across its path.
 
     ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
     computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
     which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
-    norm = heading.norm(dim=-1, keepdim=True)
-    e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
-    R = torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
+    R = _heading_frame(heading)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
     A = R.transpose(-1, -2) @ g.scale_tril()
     a, b, c, d = A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1]
     r = torch.sqrt(a**2 + b**2)  # > 0: sigma >= sigma_min
@@ -101,11 +104,57 @@ def sample_gaussians(
     """K samples (K, B, P, N, 2) in the Gaussians' space. ``heading`` (B, N, 2) orients the
     heading-frame samplers (default: each agent's mean at the last step)."""
     if sampler not in SAMPLERS:
-        raise ValueError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS)}")
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS) + [PURPOSIVE]}")
     B, P, N, _ = g.mu.shape
     z = SAMPLERS[sampler]((k, B, P, N), gen, g.mu.device).to(g.mu.dtype)
     if sampler in HEADING_FRAME:
-        L = _heading_scale(g, g.mu[:, -1] if heading is None else heading)
+        L = heading_scale(g, g.mu[:, -1] if heading is None else heading)
     else:
         L = g.scale_tril()
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", L, z)
+
+
+def _heading_frame(heading: torch.Tensor) -> torch.Tensor:
+    """Rotation (..., 2, 2) with columns e1 (along ``heading`` (..., 2); the x axis where it is
+    zero) and e2 (e1 turned by +90 degrees)."""
+    norm = heading.norm(dim=-1, keepdim=True)
+    e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
+    return torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)
+
+
+def purposive_features(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, M: torch.Tensor, heading: torch.Tensor
+) -> torch.Tensor:
+    """Input of :class:`~ssagcn.model.PurposiveSampler` (B, N, 2 * (obs_len - 1) + 4), in network
+    units (over ``model.input_scale``) and in each agent's heading frame, so rotation invariant: the
+    observed displacements, the predicted final offset along the heading, and the three entries of
+    the lower-triangular heading-frame factor of the final position under a shared draw (``M``
+    (B, P, N, 2, 2) from :func:`heading_scale`, summed over steps for displacement targets), each
+    through ``asinh``."""
+    frame = _heading_frame(heading)  # (B, N, 2, 2)
+    total = M.sum(1) if model.cfg.target == "displacement" else M[:, -1]
+    local = torch.einsum("bnij,btni->bntj", frame, velocities(obs)[:, 1:])
+    final = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    along = (frame[..., :, 0] * final).sum(-1, keepdim=True)
+    C = frame.transpose(-1, -2) @ total
+    B, N = obs.shape[0], obs.shape[2]
+    feats = [local.reshape(B, N, -1), along, C[..., 0, 0, None], C[..., 1, 0, None], C[..., 1, 1, None]]
+    # asinh: linear for ordinary motion, logarithmic for annotation jumps of hundreds of pixels,
+    # which would otherwise saturate the sampler's outputs
+    return torch.asinh(torch.cat(feats, -1) / model.cfg.input_scale)
+
+
+def purposive_gaussians(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's learned sampler, and its
+    points ``u`` (K, B, N, 2); sample k of an agent is the same heading-frame quantile at every step."""
+    if model.purposive is None:
+        raise ValueError(f"sampler {PURPOSIVE!r} needs a model trained with a purposive sampler "
+                         "(ssagcn train-sampler); this one has none")
+    if k != model.purposive.samples:
+        raise ValueError(f"this model's purposive sampler draws {model.purposive.samples} samples, not {k}")
+    M = heading_scale(g, heading)
+    u = model.purposive(purposive_features(model, obs, g, M, heading))
+    z = torch.special.ndtri(u)[:, :, None]  # (K, B, 1, N, 2): shared by all steps
+    return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z), u

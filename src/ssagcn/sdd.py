@@ -54,6 +54,8 @@ SDD_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
 #: the scene model (configs/sdd_scene.yaml: scene attention over the reference frame, radius in px)
 SDD_SCENE_CONFIG = CONFIG_DIR / "sdd_scene.yaml"
 SDD_SCENE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_scene.pt"
+#: checkpoints/sdd.pt with a learned purposive sampler (NPSN-style; ``ssagcn train-sampler``, not in the paper)
+SDD_PURPOSIVE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_purposive.pt"
 SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
@@ -362,9 +364,14 @@ def sdd_markdown(results: dict[str, Any]) -> str:
     ]
     for name, info in results["models"].items():
         cfg = info.get("config", {})
-        lines.append(f"- `{name}`: `{info['checkpoint']}`, model.scene={cfg.get('scene', '?')}, "
-                     f"{info.get('parameters', '?')} parameters, selected on val at epoch {info.get('best_epoch', '?')}; "
-                     f"sampler `{res[name]['sampler']}`.")
+        line = (f"- `{name}`: `{info['checkpoint']}`, model.scene={cfg.get('scene', '?')}, "
+                f"{info.get('parameters', '?')} parameters, selected on val at epoch {info.get('best_epoch', '?')}; "
+                f"sampler `{res[name]['sampler']}`")
+        if res[name]["sampler"] == "purposive":
+            line += (f" (a learned sampler of {info.get('sampler_parameters', '?')} parameters on top of the frozen "
+                     f"`{info.get('base_checkpoint', '?')}`, trained on train, epoch chosen on val best-of-20 FDE; "
+                     "not in the paper; deterministic, so the same for every seed)")
+        lines.append(line + ".")
     lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K=20 samples of a rotated "
                  "and rescaled last velocity, noise chosen on val per protocol"
                  + (f" ({res['cv_sampled']['noise']})." if "cv_sampled" in res else "."))
@@ -394,9 +401,13 @@ def sdd_markdown(results: dict[str, Any]) -> str:
 
 
 def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
-    """Paper Table 3 (SDD) for ``ssagcn reproduce``: the shipped ``checkpoints/sdd.pt`` and the CV
+    """Paper Table 3 (SDD) for ``ssagcn reproduce``: the shipped ``checkpoints/sdd.pt`` (the paper's
+    random sampling), the same model with its learned purposive sampler when shipped, and the CV
     baselines on SDD test, as (markdown, results); the hook for :mod:`ssagcn.reproduce`."""
-    results = evaluate_sdd(SDD_CHECKPOINT, "test", seeds)
+    models = {"ssagcn": SDD_CHECKPOINT}
+    if SDD_PURPOSIVE_CHECKPOINT.is_file():
+        models["ssagcn_purposive"] = SDD_PURPOSIVE_CHECKPOINT
+    results = evaluate_sdd(phase="test", seeds=seeds, models=models)
     return sdd_markdown(results), results
 
 

@@ -1,0 +1,10 @@
+# Train settings of the purposive-sampler stage (`ssagcn train-sampler`, ssagcn.purposive): the
+# SSAGCN is frozen, only the small sampler network learns; the epoch is chosen on val best-of-K FDE.
+# Chosen on SDD val (results/selection/sdd_purposive_val.md).
+model:
+  purposive_hidden: 128
+train:
+  lr: 0.003
+  epochs: 100
+  batch_size: 256
+  weight_decay: 0.0

@@ -1,0 +1,182 @@
+"""Learned purposive sampling for a trained SSAGCN (NPSN: Bae, Park and Jeon, "Non-Probability
+Sampling Network for Stochastic Human Trajectory Prediction", CVPR 2022). Not part of the SSAGCN
+paper: an optional second training stage, reported beside the paper's random sampling.
+
+The Gaussians stay those of the frozen model. A small network maps each agent's observed motion and
+its predicted final Gaussian to K points ``u`` in the unit square; ``z = ndtri(u)`` replaces the
+random standard-normal draws of :mod:`ssagcn.sampling` and is applied, like the ``scene`` samplers,
+in the agent's heading frame and shared by all predicted steps (sample k of an agent is the same
+quantile of every step's Gaussian). It is trained on the train split with NPSN's loss: the
+best-of-K distance (here ADE + FDE of the closest of the K trajectories, per agent) plus 0.01 times
+a discrepancy term (minus the log of each point's distance to its nearest other point) that keeps
+the K points apart; the epoch is chosen on val best-of-K FDE.
+
+Differences from NPSN: the points depend on each agent alone (NPSN adds a graph attention over the
+scene's agents) and on the model's predicted final Gaussian, in a rotation-invariant heading frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shlex
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger
+
+from .checkpoints import load_model, save_model
+from .config import CONFIG_DIR, Config, ConfigError, deep_merge, parse_override, read_yaml_layers, validate
+from .data import Batch
+from .model import SSAGCN
+from .sampling import PURPOSIVE, purposive_gaussians
+
+#: weight of the discrepancy term (NPSN's)
+DISCREPANCY_WEIGHT = 0.01
+
+
+def discrepancy(u: torch.Tensor) -> torch.Tensor:
+    """NPSN's discrepancy term per agent (B, N): minus the mean log distance of each of the K points
+    ``u`` (K, B, N, 2) to its nearest other point."""
+    K = u.shape[0]
+    d = (u[:, None] - u[None]).norm(dim=-1)  # (K, K, B, N)
+    d = d + torch.eye(K, dtype=u.dtype, device=u.device)[:, :, None, None] * 1e6
+    return -d.min(dim=1).values.clamp_min(1e-6).log().mean(0)
+
+
+class PurposiveModule(L.LightningModule):
+    """Trains the :class:`~ssagcn.model.PurposiveSampler` of ``model`` (``model.purposive``); the rest
+    of the SSAGCN is frozen (loaded from the base checkpoint by :func:`train_purposive`)."""
+
+    def __init__(self, config: dict[str, Any]):
+        super().__init__()
+        self.save_hyperparameters({"config": config})
+        self.cfg = Config.from_dict(config)
+        self.model = SSAGCN(self.cfg.model, self.cfg.graph)
+        for name, p in self.model.named_parameters():  # only the sampler learns
+            p.requires_grad_(name.startswith("purposive."))
+        self._val: dict[str, float] = {}
+
+    def on_fit_start(self) -> None:
+        self.model.eval()
+
+    def on_train_epoch_start(self) -> None:
+        self.model.eval()  # frozen: no dropout
+
+    def errors(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+        """Distances (K, B, P, N) of the K purposive samples to the future, and the points u."""
+        obs_len = self.cfg.data.obs_len
+        obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
+        with torch.no_grad():
+            g = self.model(obs, batch.mask, batch.adj, batch.scene)
+            heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+        samples, u = purposive_gaussians(self.model, obs, g, self.cfg.model.purposive_samples, heading)
+        return (self.model.to_positions(obs, samples) - fut[None]).norm(dim=-1), u
+
+    def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
+        if self.cfg.data.augment_rotate:
+            from .training import rotate_scenes
+
+            batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
+        err, u = self.errors(batch)
+        dist = (err.mean(2) + err[:, :, -1]).min(0).values / self.cfg.model.input_scale  # (B, N)
+        m = batch.mask.to(dist.dtype)
+        loss = ((dist + DISCREPANCY_WEIGHT * discrepancy(u)) * m).sum() / m.sum()
+        self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
+        return loss
+
+    def on_validation_epoch_start(self) -> None:
+        self._val = {"ade": 0.0, "fde": 0.0, "agents": 0}
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        err, _ = self.errors(batch)
+        ade, fde = err.mean(2).min(0).values, err[:, :, -1].min(0).values
+        m = batch.mask.to(ade.dtype)
+        self._val["ade"] += float((ade * m).sum())
+        self._val["fde"] += float((fde * m).sum())
+        self._val["agents"] += int(batch.mask.sum())
+
+    def on_validation_epoch_end(self) -> None:
+        v = self._val
+        if v.get("agents"):
+            self.log_dict({"val/min_ade": v["ade"] / v["agents"], "val/min_fde": v["fde"] / v["agents"]},
+                          prog_bar=True, sync_dist=True)
+
+    def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
+        return batch.to(device)
+
+    def configure_optimizers(self):
+        tc = self.cfg.train
+        opt = torch.optim.AdamW(self.model.purposive.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+        return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=tc.epochs)}
+
+
+#: train settings of the sampler stage (chosen on SDD val; overridable with --set)
+PRESET = CONFIG_DIR / "presets" / "purposive.yaml"
+
+
+def stage_config(base: Config, samples: int = 20, overrides: Sequence[str] = ()) -> Config:
+    """Config of the sampler stage: the base model's settings, the train settings of
+    ``configs/presets/purposive.yaml`` and ``overrides`` (``section.key=value``), with a sampler of
+    ``samples`` points that becomes the default (``eval.sampler: purposive``)."""
+    if samples < 2:
+        raise ConfigError(f"a purposive sampler needs at least 2 samples, got {samples}")
+    raw = deep_merge(base.to_dict(), read_yaml_layers(PRESET))
+    for text in overrides:
+        raw = deep_merge(raw, parse_override(text))
+    raw = deep_merge(raw, {"model": {"purposive_samples": samples},
+                           "eval": {"sampler": PURPOSIVE, "samples": samples}})
+    cfg = Config.from_dict(raw)
+    validate(cfg)
+    return cfg
+
+
+def train_purposive(
+    base_checkpoint: str | Path,
+    datamodule: L.LightningDataModule,
+    cfg: Config,
+    out_dir: str | Path,
+    export_path: str | Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train a purposive sampler for the model in ``base_checkpoint`` (frozen) and export the model
+    with its sampler (the epoch with the lowest val best-of-K FDE) to ``export_path``."""
+    out_dir = Path(out_dir)
+    base, base_cfg, base_meta = load_model(base_checkpoint)
+    same = dataclasses.replace(cfg.model, purposive_samples=0, purposive_hidden=base_cfg.model.purposive_hidden)
+    if base_cfg.model.purposive_samples or dataclasses.asdict(base_cfg.model) != dataclasses.asdict(same):
+        raise ValueError(f"{base_checkpoint}: its model settings differ from the sampler stage's config")
+    L.seed_everything(cfg.train.seed, workers=True, verbose=False)
+    module = PurposiveModule(cfg.to_dict())
+    missing, unexpected = module.model.load_state_dict(base.state_dict(), strict=False)
+    if unexpected or any(not k.startswith("purposive.") for k in missing):
+        raise ValueError(f"{base_checkpoint}: weights do not fit the sampler stage's model")
+    best_cb = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor="val/min_fde", mode="min",
+                              enable_version_counter=False)
+    trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator="cpu", devices=1,
+                        gradient_clip_val=cfg.train.grad_clip or None,
+                        logger=CSVLogger(out_dir, name="logs", version=""), callbacks=[best_cb],
+                        enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
+                        use_distributed_sampler=False, log_every_n_steps=10)
+    trainer.fit(module, datamodule=datamodule)
+    best = torch.load(best_cb.best_model_path, map_location="cpu", weights_only=True)
+    module.load_state_dict(best["state_dict"])
+    meta = {
+        **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
+        "base_checkpoint": str(base_checkpoint),
+        "monitor": "val/min_fde",
+        "best_score": float(best_cb.best_model_score),
+        "best_epoch": int(best.get("epoch", -1)),
+        "parameters": sum(p.numel() for p in base.parameters()),
+        "sampler_parameters": sum(p.numel() for p in module.model.purposive.parameters()),
+        "command": " ".join(shlex.quote(a) for a in sys.argv),
+    }
+    module.model.requires_grad_(True)
+    export_path = Path(export_path or out_dir / "model.pt")
+    save_model(module.model, cfg, export_path, meta)
+    (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
+    return {**meta, "model": str(export_path)}
