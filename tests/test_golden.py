@@ -34,3 +34,20 @@ def test_results_file_matches_shipped_checkpoints():
     seed0 = results["splits"]["zara1"]["ssagcn"]["per_seed"][0]
     for key, value in GOLDEN.items():
         assert seed0[key] == pytest.approx(value, abs=6e-4), key
+
+
+def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
+    """checkpoints/purposive/zara1.pt (zara1.pt + its learned sampler): K=1 equals zara1.pt's golden
+    values (the SSAGCN is untouched) and K=20 reproduces results/eth_ucy_purposive_test.json."""
+    from ssagcn.config import PACKAGE_ROOT
+
+    model, cfg, meta = load_model(CHECKPOINT_DIR / "purposive" / "zara1.pt")
+    assert cfg.eval.sampler == "purposive" and meta["monitor"] == "val/min_fde"
+    ws = load_split(cfg.data, "test", cfg.graph, cache_dir=tmp_path)
+    metrics, _ = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, 20, cfg.eval.sampler, 0)
+    assert metrics["ade"] == pytest.approx(GOLDEN["ade"], abs=6e-4)
+    assert metrics["min_fde"] < GOLDEN["min_fde"] - 0.03  # the learned points beat scene_halton here
+    results = json.loads((PACKAGE_ROOT / "results" / "eth_ucy_purposive_test.json").read_text())
+    seed0 = results["splits"]["zara1"]["ssagcn_purposive"]["per_seed"][0]
+    for key, value in seed0.items():
+        assert metrics[key] == pytest.approx(value, abs=6e-4), key

@@ -149,3 +149,40 @@ def test_stage_refuses_a_base_with_other_model_settings(tiny_windows, tmp_path):
     with pytest.raises(ValueError, match="model settings differ"):
         train_purposive(tmp_path / "base.pt", TrajectoryDataModule(other, tiny_windows, tiny_windows), other,
                         tmp_path / "run", progress=False)
+
+
+def test_cli_train_sampler_on_a_split(tmp_path, capsys):
+    """`ssagcn train-sampler` reads the data settings from the base checkpoint's config."""
+    from ssagcn.cli import main
+    from ssagcn.config import CONFIG_DIR, load_config
+
+    cfg = load_config(CONFIG_DIR / "zara1.yaml")
+    torch.manual_seed(0)
+    save_model(SSAGCN(cfg.model, cfg.graph), cfg, tmp_path / "base.pt")
+    out = tmp_path / "with_sampler.pt"
+    assert main(["train-sampler", "--checkpoint", str(tmp_path / "base.pt"), "--samples", "6", "--set", "train.epochs=1",
+                 "--out", str(tmp_path / "run"), "--export", str(out), "--no-progress"]) == 0
+    model, mcfg, meta = load_model(out)
+    assert model.purposive.samples == 6 and mcfg.data.split == "zara1" and meta["best_epoch"] == 0
+    assert "val/min_fde" in capsys.readouterr().out
+    assert main(["train-sampler", "--checkpoint", str(out), "--set", "train.epochs=1",
+                 "--out", str(tmp_path / "run2"), "--no-progress"]) == 2  # already has a sampler: clear error
+
+
+def test_predict_api_uses_the_shipped_sdd_sampler():
+    """Predictor on checkpoints/sdd_purposive.pt: its configured sampler is the learned one (the
+    same samples for every seed); a K other than the sampler's is a clear error."""
+    import numpy as np
+
+    from ssagcn.predict import Predictor
+    from ssagcn.sdd import SDD_PURPOSIVE_CHECKPOINT
+
+    rows = [[12 * f, p, 100.0 + 10 * f + 30 * p, 200.0 + 3 * f * p] for p in (1, 2) for f in range(8)]
+    predictor = Predictor.from_checkpoint(SDD_PURPOSIVE_CHECKPOINT)
+    a = predictor.predict(np.array(rows), samples=20, seed=0)
+    b = predictor.predict(np.array(rows), samples=20, seed=1)
+    assert a.sampler == "purposive" and a.samples.shape[:2] == (2, 20)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    assert np.isfinite(a.samples).all()
+    with pytest.raises(ValueError, match="draws 20 samples, not 5"):
+        predictor.predict(np.array(rows), samples=5)

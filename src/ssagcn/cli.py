@@ -56,7 +56,9 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
 
         dm = TrajectoryDataModule(cfg)
     out = Path(args.out or f"runs/purposive_{cfg.data.split}")
-    r = train_purposive(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress)
+    devices: int | str = int(args.devices) if str(args.devices).isdigit() else args.devices
+    r = train_purposive(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress,
+                        accelerator=args.accelerator, devices=devices)
     print(json.dumps(r, indent=2))
     return 0
 
@@ -249,6 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override one setting of the stage (configs/presets/purposive.yaml: lr, epochs ...)")
     p.add_argument("--out", help="run folder (default runs/purposive_<split>)")
     p.add_argument("--export", help="where to write the model with its sampler (default OUT/model.pt)")
+    p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu, gpu, auto ...")
+    p.add_argument("--devices", default="1", help="Lightning devices (a count or 'auto')")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset")
     p.set_defaults(func=cmd_train_sampler)

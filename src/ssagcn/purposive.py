@@ -142,6 +142,8 @@ def train_purposive(
     out_dir: str | Path,
     export_path: str | Path | None = None,
     progress: bool = True,
+    accelerator: str = "cpu",
+    devices: int | str = 1,
 ) -> dict[str, Any]:
     """Train a purposive sampler for the model in ``base_checkpoint`` (frozen) and export the model
     with its sampler (the epoch with the lowest val best-of-K FDE) to ``export_path``."""
@@ -157,7 +159,7 @@ def train_purposive(
         raise ValueError(f"{base_checkpoint}: weights do not fit the sampler stage's model")
     best_cb = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor="val/min_fde", mode="min",
                               enable_version_counter=False)
-    trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator="cpu", devices=1,
+    trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator=accelerator, devices=devices,
                         gradient_clip_val=cfg.train.grad_clip or None,
                         logger=CSVLogger(out_dir, name="logs", version=""), callbacks=[best_cb],
                         enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
