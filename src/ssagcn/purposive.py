@@ -32,6 +32,7 @@ from lightning.pytorch.loggers import CSVLogger
 from .checkpoints import load_model, save_model
 from .config import CONFIG_DIR, Config, ConfigError, deep_merge, parse_override, read_yaml_layers, validate
 from .data import Batch
+from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
 from .sampling import PURPOSIVE, purposive_gaussians
 
@@ -59,7 +60,7 @@ class PurposiveModule(L.LightningModule):
         self.model = SSAGCN(self.cfg.model, self.cfg.graph)
         for name, p in self.model.named_parameters():  # only the sampler learns
             p.requires_grad_(name.startswith("purposive."))
-        self._val: dict[str, float] = {}
+        self._val = MetricAccumulator()
 
     def on_fit_start(self) -> None:
         self.model.eval()
@@ -67,44 +68,39 @@ class PurposiveModule(L.LightningModule):
     def on_train_epoch_start(self) -> None:
         self.model.eval()  # frozen: no dropout
 
-    def errors(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
-        """Distances (K, B, P, N) of the K purposive samples to the future, and the points u."""
-        obs_len = self.cfg.data.obs_len
-        obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
+    def sample(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+        """The K purposive samples (K, B, P, N, 2) in world positions, and the points u (K, B, N, 2)."""
+        obs = batch.traj[:, : self.cfg.data.obs_len]
         with torch.no_grad():
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
             heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
         samples, u = purposive_gaussians(self.model, obs, g, self.cfg.model.purposive_samples, heading)
-        return (self.model.to_positions(obs, samples) - fut[None]).norm(dim=-1), u
+        return self.model.to_positions(obs, samples), u
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         if self.cfg.data.augment_rotate:
             from .training import rotate_scenes
 
             batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
-        err, u = self.errors(batch)
-        dist = (err.mean(2) + err[:, :, -1]).min(0).values / self.cfg.model.input_scale  # (B, N)
+        pos, u = self.sample(batch)
+        ade, fde = displacement_errors(pos, batch.traj[None, :, self.cfg.data.obs_len :])  # (K, B, N)
+        dist = (ade + fde).min(0).values / self.cfg.model.input_scale  # best of K, per agent
         m = batch.mask.to(dist.dtype)
         loss = ((dist + DISCREPANCY_WEIGHT * discrepancy(u)) * m).sum() / m.sum()
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 
     def on_validation_epoch_start(self) -> None:
-        self._val = {"ade": 0.0, "fde": 0.0, "agents": 0}
+        self._val = MetricAccumulator()
 
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
-        err, _ = self.errors(batch)
-        ade, fde = err.mean(2).min(0).values, err[:, :, -1].min(0).values
-        m = batch.mask.to(ade.dtype)
-        self._val["ade"] += float((ade * m).sum())
-        self._val["fde"] += float((fde * m).sum())
-        self._val["agents"] += int(batch.mask.sum())
+        pos, _ = self.sample(batch)
+        self._val.update(None, pos, batch.traj[:, self.cfg.data.obs_len :], batch.mask)
 
     def on_validation_epoch_end(self) -> None:
-        v = self._val
-        if v.get("agents"):
-            self.log_dict({"val/min_ade": v["ade"] / v["agents"], "val/min_fde": v["fde"] / v["agents"]},
-                          prog_bar=True, sync_dist=True)
+        r = self._val.compute()
+        if r:
+            self.log_dict({"val/min_ade": r["min_ade"], "val/min_fde": r["min_fde"]}, prog_bar=True, sync_dist=True)
 
     def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
         return batch.to(device)
