@@ -31,7 +31,8 @@ from ssagcn.checkpoints import load_model
 from ssagcn.data import collate, size_sorted_chunks
 from ssagcn.purposive import discrepancy
 from ssagcn.sampling import heading_scale, purposive_features, sample_gaussians
-from ssagcn.sdd import SDD_CHECKPOINT, _display_path, load_sdd, sdd_root, sdd_scene, video_name
+from ssagcn.config import display_path
+from ssagcn.sdd import SDD_CHECKPOINT, load_sdd, sdd_root, sdd_scene, video_name
 
 
 def chunks(model, cfg, phase: str, with_masks: bool = False, grid: torch.Tensor | None = None):
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     model, cfg, _ = load_model(args.checkpoint)
-    res: dict = {"checkpoint": _display_path(args.checkpoint), "phase": "val", "k": 20}
+    res: dict = {"checkpoint": display_path(args.checkpoint), "phase": "val", "k": 20}
     grid = torch.stack(torch.meshgrid(torch.linspace(-2.0, 2.0, 5), torch.linspace(-2.0, 2.0, 5), indexing="ij"),
                        -1).reshape(-1, 2)
     val = chunks(model, cfg, "val", with_masks=True, grid=grid)

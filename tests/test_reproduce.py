@@ -57,3 +57,21 @@ def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
     (tmp_path / "fssa_111" / "eth.pt").write_bytes(b"x")
     assert [(v.name, s) for v, s in plan(["fssa_111"], ["eth", "hotel"])] == [("fssa_111", "hotel")]
     assert len(plan(["fssa_111"], ["eth", "hotel"], force=True)) == 2
+
+
+def test_retrain_sdd_trains_only_the_missing_sampler(tmp_path, monkeypatch):
+    """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the purposive sampler
+    stage runs, on the frozen sdd.pt, with the preset's settings, exported where Table 3 reads it."""
+    from ssagcn import purposive, reproduce, sdd
+
+    calls = []
+    monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
+    monkeypatch.setattr(sdd, "train_sdd", lambda *a, **k: calls.append(("base", a, k)))
+    monkeypatch.setattr(sdd, "sdd_datamodule", lambda cfg: "datamodule")
+    monkeypatch.setattr(purposive, "train_purposive", lambda *a, **k: calls.append(("sampler", a, k)))
+    reproduce.retrain_sdd(tmp_path / "runs", progress=False)
+    assert [c[0] for c in calls] == ["sampler"]
+    (_, (base, dm, cfg, out), kw) = calls[0]
+    assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
+    assert kw["export_path"] == tmp_path / "sdd_purposive.pt"
+    assert cfg.model.purposive_samples == 20 and cfg.model.purposive_hidden == 128 and cfg.eval.sampler == "purposive"

@@ -17,6 +17,12 @@ DEFAULT_SCENE_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy_scenes"
 CONFIG_DIR = PACKAGE_ROOT / "configs"
 
 
+def display_path(path: str | Path) -> str:
+    """``path`` relative to the package root when inside it (as results files name checkpoints)."""
+    p = Path(path).resolve()
+    return str(p.relative_to(PACKAGE_ROOT)) if p.is_relative_to(PACKAGE_ROOT) else str(p)
+
+
 class ConfigError(ValueError):
     """A configuration file or override is malformed."""
 

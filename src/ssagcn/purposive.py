@@ -30,7 +30,8 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
 from .checkpoints import load_model, save_model
-from .config import CONFIG_DIR, Config, ConfigError, deep_merge, parse_override, read_yaml_layers, validate
+from .config import (CONFIG_DIR, Config, ConfigError, deep_merge, display_path, parse_override, read_yaml_layers,
+                     validate)
 from .data import Batch
 from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
@@ -165,7 +166,7 @@ def train_purposive(
     module.load_state_dict(best["state_dict"])
     meta = {
         **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
-        "base_checkpoint": str(base_checkpoint),
+        "base_checkpoint": display_path(base_checkpoint),
         "monitor": "val/min_fde",
         "best_score": float(best_cb.best_model_score),
         "best_epoch": int(best.get("epoch", -1)),

@@ -99,7 +99,7 @@ TABLES: dict[str, list[str]] = {
     "table6": [f"fssa_{a}{b}{c}" for a in "01" for b in "01" for c in "01"],
     "fig5": [f"theta_{t:.2f}" for t in THETAS],
     "table7": ["wo_sen", "stgcnn_kernel"],
-    "table3": [],  # SDD: checkpoints/sdd.pt, trained by ssagcn.sdd (see retrain_sdd)
+    "table3": [],  # SDD: checkpoints/sdd.pt and sdd_purposive.pt, trained by ssagcn.sdd (see retrain_sdd)
 }
 
 
@@ -144,14 +144,21 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
 
 
 def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
-    """Train the SDD checkpoint (Table 3) if it is missing, resuming from ``run_dir/sdd``."""
-    from .sdd import SDD_CHECKPOINT, SDD_CONFIG, train_sdd
+    """Train the SDD checkpoints of Table 3 that are missing: ``checkpoints/sdd.pt`` (resuming from
+    ``run_dir/sdd``), then its learned sampler ``checkpoints/sdd_purposive.pt`` (``run_dir/sdd_purposive``)."""
+    from .checkpoints import load_model
+    from .purposive import stage_config, train_purposive
+    from .sdd import SDD_CHECKPOINT, SDD_CONFIG, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd
 
-    if SDD_CHECKPOINT.is_file():
-        return
-    cfg = load_config(SDD_CONFIG)
-    print(f"[sdd] training {cfg.train.epochs} epochs on SDD train", flush=True)
-    train_sdd(cfg, run_dir / "sdd", export_path=SDD_CHECKPOINT, progress=progress)
+    if not SDD_CHECKPOINT.is_file():
+        cfg = load_config(SDD_CONFIG)
+        print(f"[sdd] training {cfg.train.epochs} epochs on SDD train", flush=True)
+        train_sdd(cfg, run_dir / "sdd", export_path=SDD_CHECKPOINT, progress=progress)
+    if not SDD_PURPOSIVE_CHECKPOINT.is_file():
+        cfg = stage_config(load_model(SDD_CHECKPOINT)[1])
+        print(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs", flush=True)
+        train_purposive(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_purposive",
+                        export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
 
 
 # ----------------------------------------------------------------------------- metrics

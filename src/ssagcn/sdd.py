@@ -43,7 +43,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .config import CONFIG_DIR, PACKAGE_ROOT, Config, DataConfig, GraphConfig, ModelConfig
+from .config import CONFIG_DIR, PACKAGE_ROOT, Config, DataConfig, GraphConfig, ModelConfig, display_path
 from .data import (
     DataFormatError, WindowSet, build_windows, load_windows, trajectory_files,
 )
@@ -331,7 +331,7 @@ def evaluate_sdd(
         scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data), mcfg.data.walkable_classes)
         res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
-        out["models"][name] = {"checkpoint": _display_path(path), **meta,
+        out["models"][name] = {"checkpoint": display_path(path), **meta,
                                "config": {"scene": mcfg.model.scene, "input_scale": mcfg.model.input_scale,
                                           "target": mcfg.model.target}}
     res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), base, cfg.data.obs_len, 1, "independent", [0])
@@ -343,11 +343,6 @@ def evaluate_sdd(
         res["cv_sampled"] = _merge_protocols(pa, jt)
         res["cv_sampled"]["noise"] = {"per_agent": cv_noise["per_agent"], "joint": cv_noise["joint"]}
     return out
-
-
-def _display_path(path: str | Path) -> str:
-    p = Path(path).resolve()
-    return str(p.relative_to(PACKAGE_ROOT)) if p.is_relative_to(PACKAGE_ROOT) else str(p)
 
 
 def sdd_markdown(results: dict[str, Any]) -> str:
