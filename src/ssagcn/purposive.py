@@ -36,6 +36,7 @@ from .data import Batch
 from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
 from .sampling import PURPOSIVE, purposive_gaussians
+from .training import AtomicCheckpointIO, rotate_scenes
 
 #: weight of the discrepancy term (NPSN's)
 DISCREPANCY_WEIGHT = 0.01
@@ -80,8 +81,6 @@ class PurposiveModule(L.LightningModule):
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         if self.cfg.data.augment_rotate:
-            from .training import rotate_scenes
-
             batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
         pos, u = self.sample(batch)
         ade, fde = displacement_errors(pos, batch.traj[None, :, self.cfg.data.obs_len :])  # (K, B, N)
@@ -146,8 +145,10 @@ def train_purposive(
     with its sampler (the epoch with the lowest val best-of-K FDE) to ``export_path``."""
     out_dir = Path(out_dir)
     base, base_cfg, base_meta = load_model(base_checkpoint)
+    if base_cfg.model.purposive_samples:
+        raise ValueError(f"{base_checkpoint}: already has a purposive sampler; train one on the model without it")
     same = dataclasses.replace(cfg.model, purposive_samples=0, purposive_hidden=base_cfg.model.purposive_hidden)
-    if base_cfg.model.purposive_samples or dataclasses.asdict(base_cfg.model) != dataclasses.asdict(same):
+    if dataclasses.asdict(base_cfg.model) != dataclasses.asdict(same):
         raise ValueError(f"{base_checkpoint}: its model settings differ from the sampler stage's config")
     L.seed_everything(cfg.train.seed, workers=True, verbose=False)
     module = PurposiveModule(cfg.to_dict())
@@ -159,6 +160,7 @@ def train_purposive(
     trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator=accelerator, devices=devices,
                         gradient_clip_val=cfg.train.grad_clip or None,
                         logger=CSVLogger(out_dir, name="logs", version=""), callbacks=[best_cb],
+                        plugins=[AtomicCheckpointIO()],
                         enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
                         use_distributed_sampler=False, log_every_n_steps=10)
     trainer.fit(module, datamodule=datamodule)
@@ -174,7 +176,6 @@ def train_purposive(
         "sampler_parameters": sum(p.numel() for p in module.model.purposive.parameters()),
         "command": " ".join(shlex.quote(a) for a in sys.argv),
     }
-    module.model.requires_grad_(True)
     export_path = Path(export_path or out_dir / "model.pt")
     save_model(module.model, cfg, export_path, meta)
     (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
