@@ -29,6 +29,7 @@ from torch import nn
 
 from ssagcn.checkpoints import load_model
 from ssagcn.data import collate, size_sorted_chunks
+from ssagcn.metrics import MetricAccumulator
 from ssagcn.purposive import discrepancy
 from ssagcn.sampling import heading_scale, purposive_features, sample_gaussians
 from ssagcn.config import display_path
@@ -72,16 +73,13 @@ def chunks(model, cfg, phase: str, with_masks: bool = False, grid: torch.Tensor 
     return out
 
 
-def best_of_k(model, items, draw) -> tuple[float, float]:
-    ade = fde = n = 0.0
+def best_of_k(items, draw) -> tuple[float, float]:
+    """K=20 per-agent ADE / FDE of ``draw(item)`` (K, B, P, N, 2) over all chunks."""
+    acc = MetricAccumulator()
     for it in items:
-        pos = draw(it)
-        err = (pos - it["fut"][None]).norm(dim=-1)
-        m = it["mask"].float()
-        ade += float((err.mean(2).min(0).values * m).sum())
-        fde += float((err[:, :, -1].min(0).values * m).sum())
-        n += float(m.sum())
-    return ade / n, fde / n
+        acc.update(None, draw(it), it["fut"], it["mask"])
+    r = acc.compute()
+    return r["min_ade"], r["min_fde"]
 
 
 def kmeans_trajectories(pos: torch.Tensor, k: int, iters: int = 20) -> torch.Tensor:
@@ -127,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
             return model.to_positions(it["obs"], g.mu[None] + f * (s - g.mu[None]))
         return draw
 
-    res["spread"] = {str(f): best_of_k(model, val, spread(f)) for f in (0.5, 0.75, 0.9, 1.0, 1.25, 1.5, 2.0, 3.0)}
+    res["spread"] = {str(f): best_of_k(val, spread(f)) for f in (0.5, 0.75, 0.9, 1.0, 1.25, 1.5, 2.0, 3.0)}
     gen = torch.Generator().manual_seed(0)
 
     def kmeans(it):
@@ -136,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         traj = kmeans_trajectories(pos.permute(0, 1, 3, 2, 4).reshape(M, B * N, P, 2), 20)
         return traj.reshape(20, B, N, P, 2).permute(0, 1, 3, 2, 4)
 
-    res["kmeans_1000_shared"] = best_of_k(model, val, kmeans)
+    res["kmeans_1000_shared"] = best_of_k(val, kmeans)
     oracle, n = {b: 0.0 for b in (1.0, 2.0, 2.33, 3.09)}, 0.0
     for it in val:
         total = it["M"].sum(1) if model.cfg.target == "displacement" else it["M"][:, -1]
@@ -188,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
                 opt.step()
             sched.step()
             with torch.no_grad():
-                curve.append(best_of_k(model, val7, lambda it: draw(it)[0]))
+                curve.append(best_of_k(val7, lambda it: draw(it)[0]))
         res["plain_loop_sampler"]["with_walkable_mask" if use_mask else "without_mask"] = {
             "best_val_fde": min(c[1] for c in curve), "last": curve[-1]}
 
