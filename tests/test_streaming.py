@@ -114,3 +114,21 @@ def test_validation(predictor):
         sp.update(0, [(1, 0.0, 0.0)])
     with pytest.raises(ValueError):
         StreamingPredictor(predictor, samples=-1)
+    with pytest.raises(ValueError, match=r"rows of id, x, y numbers, got dict"):
+        sp.update(1, {1: (0.0, 0.0)})
+    with pytest.raises(ValueError, match="this model has none"):  # a learned sampler needs a model with one
+        StreamingPredictor(predictor, samples=20, sampler="purposive")
+
+
+def test_learned_sampler_checkpoint_streams():
+    """checkpoints/sdd_purposive.pt: its configured sampler is the learned one (K fixed at 20)."""
+    from ssagcn.predict import Predictor
+    from ssagcn.sdd import SDD_PURPOSIVE_CHECKPOINT
+
+    predictor = Predictor.from_checkpoint(SDD_PURPOSIVE_CHECKPOINT)
+    with pytest.raises(ValueError, match="one of 20 samples"):
+        StreamingPredictor(predictor, samples=5)
+    sp = StreamingPredictor(predictor, samples=20)
+    for f in range(9):
+        out = sp.update(12 * f, [(1, 100.0 + 10 * f, 200.0), (2, 300.0, 100.0 + 8 * f)])
+    assert sp.sampler == "purposive" and out.samples.shape == (2, 20, 12, 2) and np.isfinite(out.samples).all()

@@ -21,6 +21,7 @@ import torch
 from .config import EvalConfig
 from .model import SSAGCN
 from .predict import Predictor, forecast_scene
+from .sampling import PURPOSIVE
 
 
 @dataclass
@@ -63,6 +64,11 @@ class StreamingPredictor:
             raise ValueError("samples and max_missing must be >= 0 and capacity >= 1")
         self.samples = samples
         self.sampler = sampler or EvalConfig().sampler
+        if self.sampler == PURPOSIVE and samples:
+            purposive = self.model.purposive
+            if purposive is None or purposive.samples != samples:
+                have = "none" if purposive is None else f"one of {purposive.samples} samples"
+                raise ValueError(f"sampler {PURPOSIVE!r} with samples={samples}: this model has {have}")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
@@ -135,7 +141,10 @@ class StreamingPredictor:
         """Record one frame's detections ``(n, 3)`` rows of ``id, x, y`` and forecast the tracks
         detected now that have a full history. Raises ValueError on duplicate ids, NaN/inf, a bad
         shape or a frame that does not increase."""
-        det = np.asarray(detections, dtype=np.float64)
+        try:
+            det = np.asarray(detections, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"detections must be (n, 3) rows of id, x, y numbers, got {type(detections).__name__}") from None
         if det.size == 0:
             det = det.reshape(0, 3)
         if det.ndim != 2 or det.shape[1] != 3:
