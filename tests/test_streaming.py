@@ -116,7 +116,7 @@ def test_validation(predictor):
         StreamingPredictor(predictor, samples=-1)
     with pytest.raises(ValueError, match=r"rows of id, x, y numbers, got dict"):
         sp.update(1, {1: (0.0, 0.0)})
-    with pytest.raises(ValueError, match="this model has none"):  # a learned sampler needs a model with one
+    with pytest.raises(ValueError, match="this one has none"):  # a learned sampler needs a model with one
         StreamingPredictor(predictor, samples=20, sampler="purposive")
 
 
@@ -126,7 +126,7 @@ def test_learned_sampler_checkpoint_streams():
     from ssagcn.sdd import SDD_PURPOSIVE_CHECKPOINT
 
     predictor = Predictor.from_checkpoint(SDD_PURPOSIVE_CHECKPOINT)
-    with pytest.raises(ValueError, match="one of 20 samples"):
+    with pytest.raises(ValueError, match="draws 20 samples, not 5"):
         StreamingPredictor(predictor, samples=5)
     sp = StreamingPredictor(predictor, samples=20)
     for f in range(9):

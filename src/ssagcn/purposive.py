@@ -64,9 +64,6 @@ class PurposiveModule(L.LightningModule):
             p.requires_grad_(name.startswith("purposive."))
         self._val = MetricAccumulator()
 
-    def on_fit_start(self) -> None:
-        self.model.eval()
-
     def on_train_epoch_start(self) -> None:
         self.model.eval()  # frozen: no dropout
 

@@ -127,15 +127,15 @@ def purposive_features(
 ) -> torch.Tensor:
     """Input of :class:`~ssagcn.model.PurposiveSampler` (B, N, 2 * (obs_len - 1) + 4), in network
     units (over ``model.input_scale``) and in each agent's heading frame, so rotation invariant: the
-    observed displacements, the predicted final offset along the heading, and the three entries of
-    the lower-triangular heading-frame factor of the final position under a shared draw (``M``
+    observed displacements, the length of ``heading`` (the predicted final offset, as
+    :func:`ssagcn.predictors.sample_positions` passes it), and the three entries of the
+    lower-triangular heading-frame factor of the final position under a shared draw (``M``
     (B, P, N, 2, 2) from :func:`heading_scale`, summed over steps for displacement targets), each
     through ``asinh``."""
     frame = _heading_frame(heading)  # (B, N, 2, 2)
     total = M.sum(1) if model.cfg.target == "displacement" else M[:, -1]
     local = torch.einsum("bnij,btni->bntj", frame, velocities(obs)[:, 1:])
-    final = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
-    along = (frame[..., :, 0] * final).sum(-1, keepdim=True)
+    along = (frame[..., :, 0] * heading).sum(-1, keepdim=True)
     C = frame.transpose(-1, -2) @ total
     B, N = obs.shape[0], obs.shape[2]
     feats = [local.reshape(B, N, -1), along, C[..., 0, 0, None], C[..., 1, 0, None], C[..., 1, 1, None]]
@@ -144,16 +144,22 @@ def purposive_features(
     return torch.asinh(torch.cat(feats, -1) / model.cfg.input_scale)
 
 
-def purposive_gaussians(
-    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's learned sampler, and its
-    points ``u`` (K, B, N, 2); sample k of an agent is the same heading-frame quantile at every step."""
+def check_purposive(model: SSAGCN, k: int) -> None:
+    """ValueError unless ``model`` has a learned sampler of ``k`` points."""
     if model.purposive is None:
         raise ValueError(f"sampler {PURPOSIVE!r} needs a model trained with a purposive sampler "
                          "(ssagcn train-sampler); this one has none")
     if k != model.purposive.samples:
         raise ValueError(f"this model's purposive sampler draws {model.purposive.samples} samples, not {k}")
+
+
+def purposive_gaussians(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's learned sampler, and its
+    points ``u`` (K, B, N, 2); sample k of an agent is the same heading-frame quantile at every step.
+    ``heading`` (B, N, 2): the predicted final offset."""
+    check_purposive(model, k)
     M = heading_scale(g, heading)
     u = model.purposive(purposive_features(model, obs, g, M, heading))
     z = torch.special.ndtri(u)[:, :, None]  # (K, B, 1, N, 2): shared by all steps

@@ -21,7 +21,7 @@ import torch
 from .config import EvalConfig
 from .model import SSAGCN
 from .predict import Predictor, forecast_scene
-from .sampling import PURPOSIVE
+from .sampling import PURPOSIVE, check_purposive
 
 
 @dataclass
@@ -65,10 +65,7 @@ class StreamingPredictor:
         self.samples = samples
         self.sampler = sampler or EvalConfig().sampler
         if self.sampler == PURPOSIVE and samples:
-            purposive = self.model.purposive
-            if purposive is None or purposive.samples != samples:
-                have = "none" if purposive is None else f"one of {purposive.samples} samples"
-                raise ValueError(f"sampler {PURPOSIVE!r} with samples={samples}: this model has {have}")
+            check_purposive(self.model, samples)  # fail here, not at the first full history
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
