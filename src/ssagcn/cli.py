@@ -17,6 +17,11 @@ def _config_from_args(args: argparse.Namespace):
     return load_config(path, args.set, split=args.split if args.config else None, layers=layers)
 
 
+def lightning_devices(value: str) -> int | str:
+    """``--devices``: a count ("4") or a Lightning keyword ("auto")."""
+    return int(value) if str(value).isdigit() else value
+
+
 def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", default="zara1", choices=SPLITS, help="leave-one-out split")
     p.add_argument("--config", help="YAML config (default: configs/<split>.yaml)")
@@ -34,8 +39,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     cfg = _config_from_args(args)
     out = Path(args.out or f"runs/{cfg.data.split}")
-    devices: int | str = int(args.devices) if str(args.devices).isdigit() else args.devices
-    r = train(cfg, out, accelerator=args.accelerator, devices=devices, strategy=args.strategy,
+    r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
               resume=not args.no_resume, progress=not args.no_progress, export_path=args.export)
     print(json.dumps({k: v for k, v in r.items() if k != "trainer"}, indent=2))
     return 0
@@ -56,9 +60,8 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
 
         dm = TrajectoryDataModule(cfg)
     out = Path(args.out or f"runs/purposive_{cfg.data.split}")
-    devices: int | str = int(args.devices) if str(args.devices).isdigit() else args.devices
     r = train_purposive(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress,
-                        accelerator=args.accelerator, devices=devices)
+                        accelerator=args.accelerator, devices=lightning_devices(args.devices))
     print(json.dumps(r, indent=2))
     return 0
 

@@ -411,13 +411,14 @@ def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
 
 def cli_train(args) -> int:
     """``ssagcn train --dataset sdd [--config ...] [--preset ...] [--set ...] [--out ...] [--export ...]``."""
+    from .cli import lightning_devices
     from .config import load_config
 
     layers = [CONFIG_DIR / "presets" / f"{p}.yaml" for p in args.preset]
     cfg = load_config(args.config or SDD_CONFIG, args.set, layers=layers)
-    devices: int | str = int(args.devices) if str(args.devices).isdigit() else args.devices
     r = train_sdd(cfg, args.out or "runs/sdd", export_path=args.export, accelerator=args.accelerator,
-                  devices=devices, strategy=args.strategy, resume=not args.no_resume, progress=not args.no_progress)
+                  devices=lightning_devices(args.devices), strategy=args.strategy, resume=not args.no_resume,
+                  progress=not args.no_progress)
     print(json.dumps({k: v for k, v in r.items() if k != "trainer"}, indent=2))
     return 0
 
