@@ -36,6 +36,13 @@ from ssagcn.config import display_path
 from ssagcn.sdd import SDD_CHECKPOINT, load_sdd, sdd_root, sdd_scene, video_name
 
 
+def walkable_at(mask: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """Bilinear value of a walkable ``mask`` (H, W) at pixel ``points`` (..., 2); 0 outside the image."""
+    H, W = mask.shape
+    uv = torch.stack([(2 * points[..., 0] + 1) / W - 1, (2 * points[..., 1] + 1) / H - 1], -1)
+    return F.grid_sample(mask[None, None], uv.reshape(1, -1, 1, 2), align_corners=False).reshape(points.shape[:-1])
+
+
 def chunks(model, cfg, phase: str, with_masks: bool = False, grid: torch.Tensor | None = None):
     """Per chunk of windows: obs, future, mask, Gaussians, mean, heading-frame factors and, with
     ``with_masks``, the walkable-mask value at each ``grid`` point of the final-position Gaussian."""
@@ -54,21 +61,9 @@ def chunks(model, cfg, phase: str, with_masks: bool = False, grid: torch.Tensor 
             item = {"obs": obs, "fut": fut, "mask": b.mask, "g": g, "mean": mean, "heading": heading, "M": M}
             if with_masks:
                 ends = mean[:, -1][None] + torch.einsum("bnij,kj->kbni", M.sum(1), grid)  # (Q, B, N, 2)
-                vals = torch.zeros(grid.shape[0], *ends.shape[1:3])
-                for bi, w in enumerate(chunk):
-                    mk = masks[ws.file_index[w]]
-                    H, W = mk.shape
-                    p = ends[:, bi]
-                    uv = torch.stack([(2 * p[..., 0] + 1) / W - 1, (2 * p[..., 1] + 1) / H - 1], -1)
-                    vals[:, bi] = F.grid_sample(mk[None, None], uv.reshape(1, -1, 1, 2), align_corners=False).reshape(
-                        grid.shape[0], -1)
-                item["walk"] = vals.permute(1, 2, 0)  # (B, N, Q)
-                item["walk_gt"] = torch.stack([
-                    F.grid_sample(masks[ws.file_index[w]][None, None],
-                                  torch.stack([(2 * fut[bi, -1, :, 0] + 1) / masks[ws.file_index[w]].shape[1] - 1,
-                                               (2 * fut[bi, -1, :, 1] + 1) / masks[ws.file_index[w]].shape[0] - 1],
-                                              -1).reshape(1, -1, 1, 2), align_corners=False).reshape(-1)
-                    for bi, w in enumerate(chunk)])
+                scene = [masks[ws.file_index[w]] for w in chunk]
+                item["walk"] = torch.stack([walkable_at(mk, ends[:, bi]) for bi, mk in enumerate(scene)]).permute(0, 2, 1)
+                item["walk_gt"] = torch.stack([walkable_at(mk, fut[bi, -1]) for bi, mk in enumerate(scene)])
             out.append(item)
     return out
 
