@@ -89,7 +89,7 @@ def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
     ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
     computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
     which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
-    R = _heading_frame(heading)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
+    R = heading_frame(heading)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
     A = R.transpose(-1, -2) @ g.scale_tril()
     a, b, c, d = A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1]
     r = torch.sqrt(a**2 + b**2)  # > 0: sigma >= sigma_min
@@ -114,7 +114,7 @@ def sample_gaussians(
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", L, z)
 
 
-def _heading_frame(heading: torch.Tensor) -> torch.Tensor:
+def heading_frame(heading: torch.Tensor) -> torch.Tensor:
     """Rotation (..., 2, 2) with columns e1 (along ``heading`` (..., 2); the x axis where it is
     zero) and e2 (e1 turned by +90 degrees)."""
     norm = heading.norm(dim=-1, keepdim=True)
@@ -132,7 +132,7 @@ def purposive_features(
     lower-triangular heading-frame factor of the final position under a shared draw (``M``
     (B, P, N, 2, 2) from :func:`heading_scale`, summed over steps for displacement targets), each
     through ``asinh``."""
-    frame = _heading_frame(heading)  # (B, N, 2, 2)
+    frame = heading_frame(heading)  # (B, N, 2, 2)
     total = M.sum(1) if model.cfg.target == "displacement" else M[:, -1]
     local = torch.einsum("bnij,btni->bntj", frame, velocities(obs)[:, 1:])
     along = (frame[..., :, 0] * heading).sum(-1, keepdim=True)
