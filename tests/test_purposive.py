@@ -167,7 +167,7 @@ def test_cli_train_sampler_on_a_split(tmp_path, capsys):
     assert "val/min_fde" in capsys.readouterr().out
     assert main(["train-sampler", "--checkpoint", str(out), "--set", "train.epochs=1",
                  "--out", str(tmp_path / "run2"), "--no-progress"]) == 2
-    assert "already has a purposive sampler" in capsys.readouterr().err
+    assert "already has a learned sampler" in capsys.readouterr().err
 
 
 def test_predict_api_uses_the_shipped_sdd_sampler():

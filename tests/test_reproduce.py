@@ -59,18 +59,23 @@ def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
     assert len(plan(["fssa_111"], ["eth", "hotel"], force=True)) == 2
 
 
-def test_retrain_sdd_trains_only_the_missing_sampler(tmp_path, monkeypatch):
-    """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the purposive sampler
-    stage runs, on the frozen sdd.pt, with the preset's settings, exported where Table 3 reads it."""
-    from ssagcn import purposive, reproduce, sdd
+def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
+    """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the two sampler stages
+    run, on the frozen sdd.pt, with their presets' settings, exported where Table 3 reads them."""
+    from ssagcn import goal, purposive, reproduce, sdd
 
     calls = []
     monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
+    monkeypatch.setattr(sdd, "SDD_GOAL_CHECKPOINT", tmp_path / "sdd_goal.pt")
     monkeypatch.setattr(sdd, "train_sdd", lambda *a, **k: calls.append(("base", a, k)))
     monkeypatch.setattr(sdd, "sdd_datamodule", lambda cfg: "datamodule")
     monkeypatch.setattr(purposive, "train_purposive", lambda *a, **k: calls.append(("sampler", a, k)))
+    monkeypatch.setattr(goal, "train_goal", lambda *a, **k: calls.append(("goal", a, k)))
     reproduce.retrain_sdd(tmp_path / "runs", progress=False)
-    assert [c[0] for c in calls] == ["sampler"]
+    assert [c[0] for c in calls] == ["sampler", "goal"]
+    (_, (base, dm, gcfg, out), kw) = calls[1]
+    assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal"
+    assert kw["export_path"] == tmp_path / "sdd_goal.pt" and gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24
     (_, (base, dm, cfg, out), kw) = calls[0]
     assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
     assert kw["export_path"] == tmp_path / "sdd_purposive.pt"

@@ -47,10 +47,11 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_train_sampler(args: argparse.Namespace) -> int:
     from .checkpoints import load_model
+    from .goal import train_goal
     from .purposive import stage_config, train_purposive
 
     _, base_cfg, _ = load_model(args.checkpoint)
-    cfg = stage_config(base_cfg, args.samples, args.set)
+    cfg = stage_config(base_cfg, args.samples, args.set, kind=args.kind)
     if args.dataset == "sdd":
         from .sdd import sdd_datamodule
 
@@ -59,9 +60,10 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
         from .training import TrajectoryDataModule
 
         dm = TrajectoryDataModule(cfg)
-    out = Path(args.out or f"runs/purposive_{cfg.data.split}")
-    r = train_purposive(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress,
-                        accelerator=args.accelerator, devices=lightning_devices(args.devices))
+    out = Path(args.out or f"runs/{args.kind}_{cfg.data.split}")
+    stage = train_goal if args.kind == "goal" else train_purposive
+    r = stage(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress,
+              accelerator=args.accelerator, devices=lightning_devices(args.devices))
     print(json.dumps(r, indent=2))
     return 0
 
@@ -157,11 +159,16 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from .predict import Predictor
 
     pred = Predictor.from_checkpoint(args.checkpoint) if args.checkpoint else Predictor.from_pretrained(args.pretrained)
+    scene = None
+    if args.scene:
+        from .scene import Scene
+
+        scene = Scene.from_folder(args.scene)
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".csv", ".json"):
         raise ValueError(f"--output must end in .csv or .json, got {args.output!r}")
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
-                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps)
+                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene)
     (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
     print(fc.summary())
     print(f"written to {args.output}")
@@ -247,12 +254,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_train)
 
-    p = sub.add_parser("train-sampler", help="train a purposive (NPSN-style) sampler for a trained model (frozen)")
+    p = sub.add_parser("train-sampler", help="train a learned sampler (purposive: NPSN-style; goal: scene-aware "
+                                             "heatmap) for a trained model (frozen)")
     p.add_argument("--checkpoint", required=True, help="the trained model (its config gives data and model settings)")
-    p.add_argument("--samples", type=int, default=20, help="K, the number of points the sampler learns")
+    p.add_argument("--kind", default="purposive", choices=("purposive", "goal"),
+                   help="purposive: K points from observed motion (ssagcn.purposive); goal: a heatmap read with "
+                        "the walkable mask, reduced to K by k-means (ssagcn.goal)")
+    p.add_argument("--samples", type=int, default=20,
+                   help="K: the points a purposive sampler learns; a goal sampler's default K")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override one setting of the stage (configs/presets/purposive.yaml: lr, epochs ...)")
-    p.add_argument("--out", help="run folder (default runs/purposive_<split>)")
+                   help="override one setting of the stage (configs/presets/<kind>.yaml: lr, epochs ...)")
+    p.add_argument("--out", help="run folder (default runs/<kind>_<split>)")
     p.add_argument("--export", help="where to write the model with its sampler (default OUT/model.pt)")
     p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu, gpu, auto ...")
     p.add_argument("--devices", default="1", help="Lightning devices (a count or 'auto')")
@@ -308,6 +320,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sampler", default=None, help="default: the model's configured sampler")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fill-gaps", action="store_true", help="interpolate interior gaps of at most 2 steps")
+    p.add_argument("--scene", default=None,
+                   help="scene folder (walkable mask, homography; see ssagcn.scene.Scene.from_folder), read by the "
+                        "goal sampler")
     p.set_defaults(func=cmd_predict)
 
     p = sub.add_parser("export", help="export a model to TorchScript or ONNX (mu in world positions)")

@@ -99,6 +99,16 @@ class ModelConfig:
     #: agent (0: none; trained in a second stage on a frozen model) and hidden width
     purposive_samples: int = 0
     purposive_hidden: int = 64
+    #: scene-aware goal sampler (not in the paper, :mod:`ssagcn.goal`): a heatmap over a goal_grid x
+    #: goal_grid grid of the final Gaussian's heading-frame noise z in [-goal_box, goal_box]^2, read
+    #: with the walkable mask at those points (0: none; trained in a second stage on a frozen model);
+    #: K goals per agent by weighted k-means on the heatmap (sharpened by goal_temperature)
+    goal_grid: int = 0
+    goal_box: float = 2.6
+    goal_hidden: int = 32
+    goal_temperature: float = 1.0
+    #: the walkable mask is area-averaged to at most goal_map_size pixels a side for the lookups
+    goal_map_size: int = 512
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
@@ -274,6 +284,13 @@ def validate(cfg: Config) -> None:
         raise ConfigError("train.epochs and train.batch_size must be >= 1")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
+    m = cfg.model
+    if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and (m.goal_box <= 0 or m.goal_hidden < 1
+                                                                or m.goal_temperature <= 0 or m.goal_map_size < 8)):
+        raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
+                          "goal_temperature > 0 and goal_map_size >= 8 (goal_grid 0: none)")
+    if m.goal_grid and m.purposive_samples:
+        raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 
 
 SCENE_VARIANTS = ("none", "full", "last")

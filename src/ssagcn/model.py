@@ -105,6 +105,45 @@ class PurposiveSampler(nn.Module):
         return u.reshape(B, N, self.samples, 2).permute(2, 0, 1, 3)
 
 
+class GoalHeatmap(nn.Module):
+    """Logits (B, N, G * G) of an agent's endpoint over a G x G grid of the heading-frame noise z of
+    its final Gaussian (z in [-box, box]^2; see :mod:`ssagcn.goal`). Per cell the input is its z,
+    the standard-normal log density there (also added to the output, so the network learns the
+    departure from the Gaussian) and the walkable-mask channels at that cell's world point; the
+    agent's purposive features (:func:`ssagcn.sampling.purposive_features`) scale and shift the
+    first layer. Convolutions over the grid share what the mask means across cells and scenes."""
+
+    #: channels of the mask lookups: walkable fraction, inside the image
+    MAP_CHANNELS = 2
+
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int):
+        super().__init__()
+        self.grid, self.box, self.hidden = grid, box, hidden
+        t = torch.linspace(-box, box, grid)
+        z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)  # cell q = i * G + j
+        prior = -0.5 * (z**2).sum(-1)
+        self.register_buffer("z", z, persistent=False)
+        self.register_buffer("prior", prior, persistent=False)
+        self.register_buffer("coords", torch.cat([z / box, prior[:, None] / box**2], -1).T.reshape(3, grid, grid),
+                             persistent=False)
+        self.film = nn.Sequential(nn.Linear(2 * (obs_len - 1) + 4, 2 * hidden), nn.ReLU(),
+                                  nn.Linear(2 * hidden, 2 * hidden))
+        self.conv1 = nn.Conv2d(3 + self.MAP_CHANNELS, hidden, 3, padding=1)
+        self.conv2 = nn.Conv2d(hidden, hidden, 3, padding=1)
+        self.conv3 = nn.Conv2d(hidden, hidden, 3, padding=2, dilation=2)
+        self.out = nn.Conv2d(hidden, 1, 1)
+
+    def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """``features`` (B, N, F), ``maps`` (B, N, MAP_CHANNELS, G * G) -> logits (B, N, G * G)."""
+        B, N, _ = features.shape
+        G = self.grid
+        x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
+        scale, shift = self.film(features).reshape(B * N, 2 * self.hidden, 1, 1).chunk(2, 1)
+        h = torch.relu(self.conv1(x) * (1 + scale) + shift)
+        h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
+        return self.out(h).reshape(B, N, G * G) + self.prior
+
+
 class SSAGCN(nn.Module):
     """Social soft attention GCN. ``forward`` maps observed node features to Gaussian parameters in
     the target space (per-step displacement or offset from the last observation)."""
@@ -125,6 +164,8 @@ class SSAGCN(nn.Module):
         #: optional learned sampler (not in the paper; model.purposive_samples > 0)
         self.purposive = (PurposiveSampler(cfg.obs_len, cfg.purposive_samples, cfg.purposive_hidden)
                           if cfg.purposive_samples > 0 else None)
+        #: optional scene-aware goal sampler (not in the paper; model.goal_grid > 0)
+        self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden) if cfg.goal_grid else None
 
     def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
         """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch

@@ -29,6 +29,8 @@ from .config import PACKAGE_ROOT, SPLITS, Config
 from .data import DataFormatError, find_duplicate, read_tracks
 from .model import SSAGCN, Gaussian2D
 from .predictors import sample_positions
+from .sampling import GOAL
+from .scene import Scene, SceneBank
 
 CHECKPOINT_DIR = PACKAGE_ROOT / "checkpoints"
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
@@ -153,15 +155,29 @@ def position_spread(target: str, g: Gaussian2D) -> tuple[torch.Tensor, torch.Ten
     return torch.stack([sx, sy], -1), cov[..., 0, 1] / (sx * sy)
 
 
+def goal_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
+    """The walkable maps of ``scene`` for a model with a goal sampler (None for other models or no
+    scene), built once and reused by :func:`forecast_scene`."""
+    if scene is None or model.goal is None:
+        return None
+    return SceneBank.from_scenes([scene.name or "scene"], [scene], [0], model.cfg)
+
+
 @torch.no_grad()
 def forecast_scene(
-    model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator
+    model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator,
+    scene: SceneBank | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Forecast one scene of ``obs`` (n, T_obs, 2) world positions, all agents real.
 
     Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position and ``samples``
-    draws (n, K, P, 2), drawn as :class:`ssagcn.predictors.ModelPredictor` draws them.
+    draws (n, K, P, 2), drawn as :class:`ssagcn.predictors.ModelPredictor` draws them. The ``goal``
+    sampler reads the walkable maps of ``scene`` (:func:`goal_scene_bank`).
     """
+    if sampler == GOAL and samples > 0 and scene is None:
+        raise ValueError(f"sampler {GOAL!r} reads the scene's walkable mask: pass the scene (a ssagcn.scene.Scene "
+                         "with a mask and homography, e.g. Scene.from_folder(...); --scene on the command line) "
+                         "or choose another sampler")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
         return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
@@ -172,7 +188,8 @@ def forecast_scene(
     mean = model.to_positions(x, g.mu)
     sigma, rho = position_spread(model.cfg.target, g)
     if samples > 0:
-        draws = sample_positions(model, x, g, mean, samples, sampler, gen)
+        inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
+        draws = sample_positions(model, x, g, mean, samples, sampler, gen, inputs, mask)
         draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy()
     else:
         draws_np = np.zeros((n, 0, P, 2), np.float32)
@@ -333,6 +350,7 @@ class Predictor:
         frame_step: float | None = None,
         fps: float | None = None,
         fill_gaps: bool = False,
+        scene: Scene | None = None,
     ) -> Forecast:
         """Forecast every pedestrian observed at each of the 8 most recent frame steps.
 
@@ -341,8 +359,9 @@ class Predictor:
         docstring. Pedestrians seen in that window but not forecast go to ``Forecast.skipped``: not
         at the last frame, fewer than 8 steps since they appeared, or a gap. ``fill_gaps=True``
         linearly interpolates interior gaps (observed before and after, inside the window) of at
-        most 2 steps. Raises DataFormatError for malformed tracks, ValueError for a time step the
-        model cannot use.
+        most 2 steps. ``scene`` (walkable mask and homography of the tracks' camera) is what the
+        ``goal`` sampler reads. Raises DataFormatError for malformed tracks, ValueError for a time
+        step the model cannot use.
         """
         if samples < 0:
             raise ValueError(f"samples must be >= 0, got {samples}")
@@ -372,7 +391,8 @@ class Predictor:
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
         obs = pos[keep]
-        mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen)
+        bank = goal_scene_bank(self.model, scene) if use == GOAL and samples > 0 else None
+        mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen, bank)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
             samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed,

@@ -6,13 +6,16 @@ for ``k > 1``, K samples (K, B, P, N, 2), both in world coordinates.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import torch
 
 from .data import Batch
 from .model import SSAGCN, Gaussian2D
-from .sampling import PURPOSIVE, purposive_gaussians, sample_gaussians
+from .sampling import GOAL, PURPOSIVE, goal_gaussians, purposive_gaussians, sample_gaussians
+
+if TYPE_CHECKING:
+    from .scene import SceneInputs
 
 Prediction = tuple[torch.Tensor, torch.Tensor | None]
 
@@ -24,13 +27,18 @@ class Predictor(Protocol):
 
 
 def sample_positions(
-    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, gen: torch.Generator
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, gen: torch.Generator,
+    scene: "SceneInputs | None" = None, mask: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """K samples (K, B, P, N, 2) in world positions; heading-frame samplers (and ``purposive``) orient
-    each agent along its predicted final offset ``mean[:, -1] - obs[:, -1]``."""
+    """K samples (K, B, P, N, 2) in world positions; heading-frame samplers (and the learned ones)
+    orient each agent along its predicted final offset ``mean[:, -1] - obs[:, -1]``. ``goal`` reads
+    the batch's ``scene`` inputs and computes only the real agents of ``mask`` (B, N; default all)."""
     heading = mean[:, -1] - obs[:, -1]
     if sampler == PURPOSIVE:
         return model.to_positions(obs, purposive_gaussians(model, obs, g, k, heading)[0])
+    if sampler == GOAL:
+        real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
+        return model.to_positions(obs, goal_gaussians(model, obs, g, k, heading, scene, real))
     return model.to_positions(obs, sample_gaussians(g, k, sampler, gen, heading))
 
 
@@ -46,7 +54,8 @@ class ModelPredictor:
         obs = batch.traj[:, :obs_len]
         g = self.model(obs, batch.mask, batch.adj, batch.scene)
         mean = self.model.to_positions(obs, g.mu)
-        samples = sample_positions(self.model, obs, g, mean, k, sampler, gen) if k > 1 else None
+        samples = (sample_positions(self.model, obs, g, mean, k, sampler, gen, batch.scene, batch.mask)
+                   if k > 1 else None)
         return mean, samples
 
 

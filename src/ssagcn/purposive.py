@@ -22,7 +22,7 @@ import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import lightning as L
 import torch
@@ -35,7 +35,7 @@ from .config import (CONFIG_DIR, Config, ConfigError, deep_merge, display_path, 
 from .data import Batch
 from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
-from .sampling import PURPOSIVE, purposive_gaussians
+from .sampling import GOAL, PURPOSIVE, purposive_gaussians
 from .training import AtomicCheckpointIO, rotate_scenes
 
 #: weight of the discrepancy term (NPSN's)
@@ -62,6 +62,8 @@ class PurposiveModule(L.LightningModule):
         self.model = SSAGCN(self.cfg.model, self.cfg.graph)
         for name, p in self.model.named_parameters():  # only the sampler learns
             p.requires_grad_(name.startswith("purposive."))
+        if self.model.purposive is None:
+            raise ConfigError("the purposive stage needs model.purposive_samples > 0 (see stage_config)")
         self._val = MetricAccumulator()
 
     def on_train_epoch_start(self) -> None:
@@ -108,24 +110,90 @@ class PurposiveModule(L.LightningModule):
         return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=tc.epochs)}
 
 
-#: train settings of the sampler stage (chosen on SDD val; overridable with --set)
-PRESET = CONFIG_DIR / "presets" / "purposive.yaml"
+#: train settings of each sampler stage (chosen on SDD val; overridable with --set)
+PRESETS = {PURPOSIVE: CONFIG_DIR / "presets" / "purposive.yaml", GOAL: CONFIG_DIR / "presets" / "goal.yaml"}
 
 
-def stage_config(base: Config, samples: int = 20, overrides: Sequence[str] = ()) -> Config:
-    """Config of the sampler stage: the base model's settings, the train settings of
-    ``configs/presets/purposive.yaml`` and ``overrides`` (``section.key=value``), with a sampler of
-    ``samples`` points that becomes the default (``eval.sampler: purposive``)."""
+def stage_config(base: Config, samples: int = 20, overrides: Sequence[str] = (), kind: str = PURPOSIVE) -> Config:
+    """Config of a sampler stage (``kind``: purposive | goal): the base model's settings, the
+    settings of ``configs/presets/<kind>.yaml`` and ``overrides`` (``section.key=value``), with the
+    learned sampler as the default (``eval.sampler``) for ``samples`` points (a purposive sampler
+    learns exactly that many; a goal sampler gives any K, ``samples`` is only the default)."""
+    if kind not in PRESETS:
+        raise ConfigError(f"unknown sampler stage {kind!r}; choose from {sorted(PRESETS)}")
     if samples < 2:
-        raise ConfigError(f"a purposive sampler needs at least 2 samples, got {samples}")
-    raw = deep_merge(base.to_dict(), read_yaml_layers(PRESET))
+        raise ConfigError(f"a learned sampler needs at least 2 samples, got {samples}")
+    raw = deep_merge(base.to_dict(), read_yaml_layers(PRESETS[kind]))
     for text in overrides:
         raw = deep_merge(raw, parse_override(text))
-    raw = deep_merge(raw, {"model": {"purposive_samples": samples},
-                           "eval": {"sampler": PURPOSIVE, "samples": samples}})
+    if kind == PURPOSIVE:
+        raw = deep_merge(raw, {"model": {"purposive_samples": samples}})
+    raw = deep_merge(raw, {"eval": {"sampler": kind, "samples": samples}})
     cfg = Config.from_dict(raw)
     validate(cfg)
+    if kind == GOAL and not cfg.model.goal_grid:
+        raise ConfigError("the goal stage needs model.goal_grid > 0 (configs/presets/goal.yaml sets it)")
     return cfg
+
+
+def fit_sampler_stage(
+    module_type: Callable[[dict[str, Any]], L.LightningModule],
+    base_checkpoint: str | Path,
+    datamodule: L.LightningDataModule,
+    cfg: Config,
+    out_dir: str | Path,
+    export_path: str | Path | None = None,
+    progress: bool = True,
+    accelerator: str = "cpu",
+    devices: int | str = 1,
+) -> dict[str, Any]:
+    """Train a learned sampler (``module_type``: :class:`PurposiveModule` or
+    :class:`ssagcn.goal.GoalModule`, built from ``cfg``) on the frozen model of ``base_checkpoint``
+    and export the model with its sampler (the epoch with the lowest val best-of-K FDE) to
+    ``export_path``."""
+    out_dir = Path(out_dir)
+    base, base_cfg, base_meta = load_model(base_checkpoint)
+    if base_cfg.model.purposive_samples or base_cfg.model.goal_grid:
+        raise ValueError(f"{base_checkpoint}: already has a learned sampler; train one on the model without it")
+    same = dataclasses.replace(cfg.model, **{f.name: getattr(base_cfg.model, f.name)
+                                             for f in dataclasses.fields(cfg.model) if f.name.startswith(SAMPLER_KEYS)})
+    if dataclasses.asdict(base_cfg.model) != dataclasses.asdict(same):
+        raise ValueError(f"{base_checkpoint}: its model settings differ from the sampler stage's config")
+    L.seed_everything(cfg.train.seed, workers=True, verbose=False)
+    module = module_type(cfg.to_dict())
+    missing, unexpected = module.model.load_state_dict(base.state_dict(), strict=False)
+    if unexpected or any(not k.startswith(SAMPLER_KEYS) for k in missing):
+        raise ValueError(f"{base_checkpoint}: weights do not fit the sampler stage's model")
+    best_cb = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor="val/min_fde", mode="min",
+                              enable_version_counter=False)
+    trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator=accelerator, devices=devices,
+                        gradient_clip_val=cfg.train.grad_clip or None,
+                        logger=CSVLogger(out_dir, name="logs", version=""), callbacks=[best_cb],
+                        plugins=[AtomicCheckpointIO()],
+                        enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
+                        use_distributed_sampler=False, log_every_n_steps=10)
+    trainer.fit(module, datamodule=datamodule)
+    best = torch.load(best_cb.best_model_path, map_location="cpu", weights_only=True)
+    module.load_state_dict(best["state_dict"])
+    sampler = module.model.purposive if module.model.purposive is not None else module.model.goal
+    meta = {
+        **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
+        "base_checkpoint": display_path(base_checkpoint),
+        "monitor": "val/min_fde",
+        "best_score": float(best_cb.best_model_score),
+        "best_epoch": int(best.get("epoch", -1)),
+        "parameters": sum(p.numel() for p in base.parameters()),
+        "sampler_parameters": sum(p.numel() for p in sampler.parameters()),
+        "command": " ".join(shlex.quote(a) for a in sys.argv),
+    }
+    export_path = Path(export_path or out_dir / "model.pt")
+    save_model(module.model, cfg, export_path, meta)
+    (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
+    return {**meta, "model": str(export_path)}
+
+
+#: state-dict prefixes and config-key prefixes of the learned samplers (all that a stage trains)
+SAMPLER_KEYS = ("purposive", "goal")
 
 
 def train_purposive(
@@ -140,40 +208,5 @@ def train_purposive(
 ) -> dict[str, Any]:
     """Train a purposive sampler for the model in ``base_checkpoint`` (frozen) and export the model
     with its sampler (the epoch with the lowest val best-of-K FDE) to ``export_path``."""
-    out_dir = Path(out_dir)
-    base, base_cfg, base_meta = load_model(base_checkpoint)
-    if base_cfg.model.purposive_samples:
-        raise ValueError(f"{base_checkpoint}: already has a purposive sampler; train one on the model without it")
-    same = dataclasses.replace(cfg.model, purposive_samples=0, purposive_hidden=base_cfg.model.purposive_hidden)
-    if dataclasses.asdict(base_cfg.model) != dataclasses.asdict(same):
-        raise ValueError(f"{base_checkpoint}: its model settings differ from the sampler stage's config")
-    L.seed_everything(cfg.train.seed, workers=True, verbose=False)
-    module = PurposiveModule(cfg.to_dict())
-    missing, unexpected = module.model.load_state_dict(base.state_dict(), strict=False)
-    if unexpected or any(not k.startswith("purposive.") for k in missing):
-        raise ValueError(f"{base_checkpoint}: weights do not fit the sampler stage's model")
-    best_cb = ModelCheckpoint(dirpath=out_dir / "checkpoints", filename="best", monitor="val/min_fde", mode="min",
-                              enable_version_counter=False)
-    trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator=accelerator, devices=devices,
-                        gradient_clip_val=cfg.train.grad_clip or None,
-                        logger=CSVLogger(out_dir, name="logs", version=""), callbacks=[best_cb],
-                        plugins=[AtomicCheckpointIO()],
-                        enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
-                        use_distributed_sampler=False, log_every_n_steps=10)
-    trainer.fit(module, datamodule=datamodule)
-    best = torch.load(best_cb.best_model_path, map_location="cpu", weights_only=True)
-    module.load_state_dict(best["state_dict"])
-    meta = {
-        **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
-        "base_checkpoint": display_path(base_checkpoint),
-        "monitor": "val/min_fde",
-        "best_score": float(best_cb.best_model_score),
-        "best_epoch": int(best.get("epoch", -1)),
-        "parameters": sum(p.numel() for p in base.parameters()),
-        "sampler_parameters": sum(p.numel() for p in module.model.purposive.parameters()),
-        "command": " ".join(shlex.quote(a) for a in sys.argv),
-    }
-    export_path = Path(export_path or out_dir / "model.pt")
-    save_model(module.model, cfg, export_path, meta)
-    (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
-    return {**meta, "model": str(export_path)}
+    return fit_sampler_stage(PurposiveModule, base_checkpoint, datamodule, cfg, out_dir, export_path,
+                             progress, accelerator, devices)

@@ -99,7 +99,7 @@ TABLES: dict[str, list[str]] = {
     "table6": [f"fssa_{a}{b}{c}" for a in "01" for b in "01" for c in "01"],
     "fig5": [f"theta_{t:.2f}" for t in THETAS],
     "table7": ["wo_sen", "stgcnn_kernel"],
-    "table3": [],  # SDD: checkpoints/sdd.pt and sdd_purposive.pt, trained by ssagcn.sdd (see retrain_sdd)
+    "table3": [],  # SDD: checkpoints/sdd.pt, sdd_purposive.pt and sdd_goal.pt (see retrain_sdd)
 }
 
 
@@ -145,10 +145,12 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
 
 def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     """Train the SDD checkpoints of Table 3 that are missing: ``checkpoints/sdd.pt`` (resuming from
-    ``run_dir/sdd``), then its learned sampler ``checkpoints/sdd_purposive.pt`` (``run_dir/sdd_purposive``)."""
+    ``run_dir/sdd``), then its learned samplers ``checkpoints/sdd_purposive.pt`` and
+    ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``, ``run_dir/sdd_goal``)."""
     from .checkpoints import load_model
+    from .goal import train_goal
     from .purposive import stage_config, train_purposive
-    from .sdd import SDD_CHECKPOINT, SDD_CONFIG, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd
+    from .sdd import SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
@@ -159,6 +161,11 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
         print(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs", flush=True)
         train_purposive(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_purposive",
                         export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
+    if not SDD_GOAL_CHECKPOINT.is_file():
+        cfg = stage_config(load_model(SDD_CHECKPOINT)[1], kind="goal")
+        print(f"[sdd] training the goal sampler, {cfg.train.epochs} epochs", flush=True)
+        train_goal(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_goal", export_path=SDD_GOAL_CHECKPOINT,
+                   progress=progress)
 
 
 # ----------------------------------------------------------------------------- metrics

@@ -16,17 +16,23 @@ Each sampler returns standard-normal noise ``z`` of shape (K, B, P, N, 2); a sam
   predicted Gaussian; only the coupling between agents differs, which matters for the joint protocol.
 - ``purposive``: K points per agent chosen by a learned network (NPSN-style, :mod:`ssagcn.purposive`;
   only for a model trained with one), applied like ``shared`` in the agent's heading frame.
+- ``goal``: K points per agent from a learned, scene-aware heatmap over its final Gaussian, reduced
+  to K by weighted k-means (:mod:`ssagcn.goal`; only for a model trained with one, and it needs the
+  scene's walkable mask), applied like ``purposive``.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import torch
 from scipy.stats import qmc
 
 from .graph import velocities
 from .model import SSAGCN, Gaussian2D
+
+if TYPE_CHECKING:
+    from .scene import SceneInputs
 
 Shape = tuple[int, int, int, int]  # K, B, P, N
 
@@ -80,6 +86,8 @@ SAMPLERS: dict[str, Callable[[Shape, torch.Generator, torch.device], torch.Tenso
 HEADING_FRAME = {"scene", "scene_halton"}
 #: the learned sampler's name (needs a model with ``model.purposive``)
 PURPOSIVE = "purposive"
+#: the goal sampler's name (needs a model with ``model.goal`` and the batch's walkable maps)
+GOAL = "goal"
 
 
 def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
@@ -104,7 +112,7 @@ def sample_gaussians(
     """K samples (K, B, P, N, 2) in the Gaussians' space. ``heading`` (B, N, 2) orients the
     heading-frame samplers (default: each agent's mean at the last step)."""
     if sampler not in SAMPLERS:
-        raise ValueError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS) + [PURPOSIVE]}")
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS) + [PURPOSIVE, GOAL]}")
     B, P, N, _ = g.mu.shape
     z = SAMPLERS[sampler]((k, B, P, N), gen, g.mu.device).to(g.mu.dtype)
     if sampler in HEADING_FRAME:
@@ -164,3 +172,78 @@ def purposive_gaussians(
     u = model.purposive(purposive_features(model, obs, g, M, heading))
     z = torch.special.ndtri(u)[:, :, None]  # (K, B, 1, N, 2): shared by all steps
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z), u
+
+
+def final_factor(model: SSAGCN, M: torch.Tensor) -> torch.Tensor:
+    """(B, N, 2, 2): the final position's offset from its mean under a shared draw z is ``F z``
+    (``M`` summed over steps for displacement targets, its last step for offsets)."""
+    return M.sum(1) if model.cfg.target == "displacement" else M[:, -1]
+
+
+def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
+    """ValueError unless ``model`` has a goal sampler and ``scene`` carries its walkable maps."""
+    if model.goal is None:
+        raise ValueError(f"sampler {GOAL!r} needs a model trained with a goal sampler "
+                         "(ssagcn train-sampler --kind goal); this one has none")
+    if scene is None or scene.walkable is None:
+        raise ValueError(f"sampler {GOAL!r} reads the scene's walkable mask; pass the batch's scene inputs "
+                         "(built from the model's config, e.g. ssagcn.scene.scene_bank or ssagcn.sdd.sdd_scene_bank)")
+
+
+def goal_logits(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs"
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The goal heatmap's logits (B, N, Q) over the cells z_q of ``model.goal.z`` (Q, 2), the
+    heading-frame factors ``M`` (B, P, N, 2, 2) and the cells' world points (B, N, Q, 2): cell q is
+    the final position ``obs[:, -1] + heading + F z_q`` (``heading`` the predicted final offset,
+    ``F`` from :func:`final_factor`), whose walkable-mask values the heatmap reads."""
+    M = heading_scale(g, heading)
+    points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), model.goal.z)
+    return model.goal(purposive_features(model, obs, g, M, heading), scene.walkable_at(points)), M, points
+
+
+def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15) -> torch.Tensor:
+    """K centres per agent, as noise z (A, K, 2), of the cells ``z`` (Q, 2) weighted by ``p`` (A, Q),
+    clustered by the distance of their world ``points`` (A, Q, 2): farthest-first initialisation
+    from the most likely cell (deterministic), then Lloyd iterations; the centres are sorted by
+    their probability mass, largest first. Since ``points`` are an affine map of ``z`` per agent, a
+    centre's mean cell maps to its mean world point."""
+    A, Q = p.shape
+    rows = torch.arange(A, device=p.device)
+    first = p.argmax(1)
+    chosen = [first]
+    d = ((points - points[rows, first][:, None]) ** 2).sum(-1)
+    for _ in range(1, k):
+        j = (p * d).argmax(1)
+        chosen.append(j)
+        d = torch.minimum(d, ((points - points[rows, j][:, None]) ** 2).sum(-1))
+    cw = torch.stack([points[rows, j] for j in chosen], 1)  # (A, K, 2) world centres
+    cz = torch.stack([z[j] for j in chosen], 1)  # (A, K, 2)
+    mass = torch.zeros(A, k, dtype=p.dtype, device=p.device)
+    for _ in range(iters):
+        assign = torch.cdist(points, cw).argmin(-1)  # (A, Q)
+        w = torch.nn.functional.one_hot(assign, k).to(p.dtype) * p[..., None]  # (A, Q, K)
+        mass = w.sum(1)
+        keep = mass[..., None] > 1e-12
+        safe = mass[..., None].clamp_min(1e-12)
+        cw = torch.where(keep, torch.einsum("aqk,aqd->akd", w, points) / safe, cw)
+        cz = torch.where(keep, torch.einsum("aqk,qd->akd", w, z) / safe, cz)
+    order = mass.argsort(1, descending=True)
+    return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
+
+
+def goal_gaussians(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor, scene: "SceneInputs | None",
+    mask: torch.Tensor,
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
+    weighted k-means centres (:func:`weighted_kmeans`) of its heatmap, sharpened by
+    ``model.cfg.goal_temperature``, each the same heading-frame quantile at every step; sample k is
+    an agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
+    check_goal(model, scene)
+    logits, M, points = goal_logits(model, obs, g, heading, scene)
+    B, N, _ = logits.shape
+    p = torch.softmax(logits[mask] / model.cfg.goal_temperature, -1)  # (A, Q), real agents only
+    z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
+    z[mask] = weighted_kmeans(p, points[mask], model.goal.z, k)
+    return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])

@@ -326,22 +326,54 @@ def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None 
 # ----------------------------------------------------------------------------- batches
 
 
+def walkable_input(scene: Scene, size: int) -> torch.Tensor:
+    """(2, size, size) float32 maps of the goal sampler (:mod:`ssagcn.goal`): the walkable fraction
+    (the mask, area-averaged) and a channel of ones, which reads 0 outside the image."""
+    if scene.mask is None:
+        raise SceneError(f"{scene.name}: the goal sampler needs a walkable mask ({MASK_NAME})")
+    m = F.interpolate(torch.from_numpy(scene.mask.astype(np.float32))[None, None], size=(size, size), mode="area")[0]
+    return torch.cat([m, torch.ones_like(m)])
+
+
 @dataclass
 class SceneInputs:
     """What the scene attention reads for a batch of B windows over S scenes: ``maps`` (S, C, h, w)
     encoder inputs or cached features, ``world_to_grid`` (S, 3, 3) (see :meth:`Scene.world_to_grid`),
     ``index`` (B,) the scene of each window, ``positions`` (B, T_obs, N, 2) the observed world positions
-    *before* any augmentation, ``mask`` (B, N) the real agents."""
+    *before* any augmentation, ``mask`` (B, N) the real agents; ``walkable`` (S, 2, h', w') the maps
+    of :func:`walkable_input` for a goal sampler (None without one)."""
 
     maps: torch.Tensor
     world_to_grid: torch.Tensor
     index: torch.Tensor
     positions: torch.Tensor
     mask: torch.Tensor
+    walkable: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> "SceneInputs":
         return SceneInputs(self.maps.to(device), self.world_to_grid.to(device), self.index.to(device),
-                           self.positions.to(device), self.mask.to(device))
+                           self.positions.to(device), self.mask.to(device),
+                           None if self.walkable is None else self.walkable.to(device))
+
+    def walkable_at(self, points: torch.Tensor) -> torch.Tensor:
+        """The ``walkable`` channels (B, N, 2, Q) at world ``points`` (B, N, Q, 2) of each window's
+        scene, bilinear; 0 outside the image (and behind the horizon of a perspective homography)."""
+        if self.walkable is None:
+            raise ValueError("these scene inputs carry no walkable maps; build them for a model with a goal sampler")
+        B, N, Q, _ = points.shape
+        C = self.walkable.shape[1]
+        out = points.new_zeros(B, N, C, Q)
+        for s in self.index.unique().tolist():
+            rows = (self.index == s).nonzero()[:, 0]
+            p = points[rows]
+            G = self.world_to_grid[s]
+            w = G[2, 0] * p[..., 0] + G[2, 1] * p[..., 1] + G[2, 2]
+            uv = torch.stack([(G[0, 0] * p[..., 0] + G[0, 1] * p[..., 1] + G[0, 2]),
+                              (G[1, 0] * p[..., 0] + G[1, 1] * p[..., 1] + G[1, 2])], -1)
+            uv = torch.where(w[..., None] > 1e-9, uv / w.clamp_min(1e-9)[..., None], torch.full_like(uv, 2.0))
+            v = F.grid_sample(self.walkable[s : s + 1], uv.clamp(-2.0, 2.0).reshape(1, -1, 1, 2), align_corners=False)
+            out[rows] = v.reshape(C, len(rows), N, Q).permute(1, 2, 0, 3)
+        return out
 
 
 @dataclass
@@ -354,6 +386,7 @@ class SceneBank:
     file_scene: np.ndarray
     maps: torch.Tensor
     world_to_grid: torch.Tensor
+    walkable: torch.Tensor | None = None
 
     @classmethod
     def from_scenes(
@@ -361,16 +394,22 @@ class SceneBank:
         cache_dir: str | Path | None = None, use_cache: bool = True,
     ) -> "SceneBank":
         """A bank of ``scenes`` for ``files`` (``file_scene[f]``: the scene of file ``f``): cached
-        V_ph for a frozen encoder, the resized mask / image for a trainable one."""
-        spec = ENCODERS[cfg.scene_encoder]
-        if spec.frozen:
-            maps = [scene_features(s, cfg, cache_dir, use_cache) for s in scenes]
+        V_ph for a frozen encoder, the resized mask / image for a trainable one (an empty map
+        without a scene branch), and the maps of :func:`walkable_input` for a goal sampler."""
+        if cfg.scene_dim:
+            spec = ENCODERS[cfg.scene_encoder]
+            if spec.frozen:
+                maps = [scene_features(s, cfg, cache_dir, use_cache) for s in scenes]
+            else:
+                maps = [encoder_input(s, spec.inputs(cfg), cfg.scene_size, standardise_image=True) for s in scenes]
         else:
-            maps = [encoder_input(s, spec.inputs(cfg), cfg.scene_size, standardise_image=True) for s in scenes]
+            maps = [torch.zeros(0, 1, 1) for _ in scenes]
+        walkable = torch.stack([walkable_input(s, cfg.goal_map_size) for s in scenes]) if cfg.goal_grid else None
         return cls(
             files=[str(f) for f in files], names=[s.name for s in scenes], file_scene=np.asarray(file_scene, np.int64),
             maps=torch.stack(maps).float(),
             world_to_grid=torch.from_numpy(np.stack([s.world_to_grid() for s in scenes])).float(),
+            walkable=walkable,
         )
 
     @classmethod
@@ -396,15 +435,17 @@ class SceneBank:
         """:class:`SceneInputs` for windows of files ``file_index`` (B,), with only their scenes."""
         used, index = np.unique(self.file_scene[np.asarray(file_index, np.int64)], return_inverse=True)
         sel = torch.from_numpy(used)
-        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions, mask)
+        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions, mask,
+                           None if self.walkable is None else self.walkable[sel])
 
 
 def scene_bank(
     files: Sequence[str | Path], cfg: ModelConfig, root: str | Path = DEFAULT_SCENE_ROOT,
     cache_dir: str | Path | None = None,
 ) -> SceneBank | None:
-    """The :class:`SceneBank` a model with config ``cfg`` needs for ``files``; None without a scene branch."""
-    return SceneBank.for_files(files, cfg, root, cache_dir) if cfg.scene_dim else None
+    """The :class:`SceneBank` a model with config ``cfg`` needs for ``files``; None without a scene
+    branch or a goal sampler."""
+    return SceneBank.for_files(files, cfg, root, cache_dir) if cfg.scene_dim or cfg.goal_grid else None
 
 
 # ----------------------------------------------------------------------------- attention (Eq. 8)

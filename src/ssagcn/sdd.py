@@ -56,6 +56,8 @@ SDD_SCENE_CONFIG = CONFIG_DIR / "sdd_scene.yaml"
 SDD_SCENE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_scene.pt"
 #: checkpoints/sdd.pt with a learned purposive sampler (NPSN-style; ``ssagcn train-sampler``, not in the paper)
 SDD_PURPOSIVE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_purposive.pt"
+#: checkpoints/sdd.pt with a scene-aware goal sampler (``ssagcn train-sampler --kind goal``, not in the paper)
+SDD_GOAL_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_goal.pt"
 SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
@@ -235,13 +237,14 @@ def sdd_scene(root: str | Path, video: str, walkable: Sequence[int] = DEFAULT_WA
 
 def sdd_scene_bank(files: Sequence[str | Path], model_cfg: ModelConfig, root: str | Path,
                    walkable: Sequence[int] = DEFAULT_WALKABLE, cache_dir: str | Path | None = None):
-    """The :class:`ssagcn.scene.SceneBank` of SDD video files for a model with a scene branch (None
-    without one): one scene per video, read from ``root/masks`` and ``root/reference``."""
-    if not model_cfg.scene_dim:
+    """The :class:`ssagcn.scene.SceneBank` of SDD video files for a model with a scene branch or a
+    goal sampler (None without either): one scene per video, read from ``root/masks`` and
+    ``root/reference`` (the mask only for a goal sampler on a model without a scene branch)."""
+    if not (model_cfg.scene_dim or model_cfg.goal_grid):
         return None
     from .scene import SceneBank
 
-    scenes = [sdd_scene(root, video_name(f), walkable) for f in files]
+    scenes = [sdd_scene(root, video_name(f), walkable, image=bool(model_cfg.scene_dim)) for f in files]
     return SceneBank.from_scenes(files, scenes, list(range(len(files))), model_cfg, cache_dir)
 
 
@@ -362,8 +365,10 @@ def sdd_markdown(results: dict[str, Any]) -> str:
         line = (f"- `{name}`: `{info['checkpoint']}`, model.scene={cfg.get('scene', '?')}, "
                 f"{info.get('parameters', '?')} parameters, selected on val at epoch {info.get('best_epoch', '?')}; "
                 f"sampler `{res[name]['sampler']}`")
-        if res[name]["sampler"] == "purposive":
-            line += (f" (a learned sampler of {info.get('sampler_parameters', '?')} parameters on top of the frozen "
+        if res[name]["sampler"] in ("purposive", "goal"):
+            what = ("a learned sampler" if res[name]["sampler"] == "purposive"
+                    else "a scene-aware goal heatmap read with the walkable mask, reduced to K goals by k-means")
+            line += (f" ({what} of {info.get('sampler_parameters', '?')} parameters on top of the frozen "
                      f"`{info.get('base_checkpoint', '?')}`, trained on train, epoch chosen on val best-of-20 FDE; "
                      "not in the paper; deterministic, so the same for every seed)")
         lines.append(line + ".")
@@ -397,11 +402,13 @@ def sdd_markdown(results: dict[str, Any]) -> str:
 
 def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
     """Paper Table 3 (SDD) for ``ssagcn reproduce``: the shipped ``checkpoints/sdd.pt`` (the paper's
-    random sampling), the same model with its learned purposive sampler when shipped, and the CV
-    baselines on SDD test, as (markdown, results); the hook for :mod:`ssagcn.reproduce`."""
+    random sampling), the same model with its learned purposive and goal samplers when shipped, and
+    the CV baselines on SDD test, as (markdown, results); the hook for :mod:`ssagcn.reproduce`."""
     models = {"ssagcn": SDD_CHECKPOINT}
     if SDD_PURPOSIVE_CHECKPOINT.is_file():
         models["ssagcn_purposive"] = SDD_PURPOSIVE_CHECKPOINT
+    if SDD_GOAL_CHECKPOINT.is_file():
+        models["ssagcn_goal"] = SDD_GOAL_CHECKPOINT
     results = evaluate_sdd(phase="test", seeds=seeds, models=models)
     return sdd_markdown(results), results
 

@@ -20,8 +20,9 @@ import torch
 
 from .config import EvalConfig
 from .model import SSAGCN
-from .predict import Predictor, forecast_scene
-from .sampling import PURPOSIVE, check_purposive
+from .predict import Predictor, forecast_scene, goal_scene_bank
+from .sampling import GOAL, PURPOSIVE, check_purposive
+from .scene import Scene
 
 
 @dataclass
@@ -43,7 +44,8 @@ class StreamingPredictor:
     ``model`` is a :class:`~ssagcn.predict.Predictor` (its configured sampler is the default) or a
     bare :class:`SSAGCN` (default sampler: ``EvalConfig().sampler``). ``samples`` > 0 also draws K samples per
     track, from one generator seeded with ``seed`` at construction. ``capacity`` is the initial
-    number of track slots; it doubles when needed.
+    number of track slots; it doubles when needed. ``scene`` (walkable mask and homography) is what
+    the ``goal`` sampler reads.
     """
 
     def __init__(
@@ -54,6 +56,7 @@ class StreamingPredictor:
         seed: int = 0,
         max_missing: int = 0,
         capacity: int = 64,
+        scene: Scene | None = None,
     ):
         if isinstance(model, Predictor):
             self.model = model.model
@@ -66,6 +69,10 @@ class StreamingPredictor:
         self.sampler = sampler or EvalConfig().sampler
         if self.sampler == PURPOSIVE and samples:
             check_purposive(self.model, samples)  # fail here, not at the first full history
+        self._scene = goal_scene_bank(self.model, scene) if self.sampler == GOAL and samples else None
+        if self.sampler == GOAL and samples and self._scene is None:  # fail here too
+            raise ValueError(f"sampler {GOAL!r} needs a model trained with a goal sampler and its scene "
+                             "(scene=ssagcn.scene.Scene with a walkable mask and homography)")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
@@ -166,5 +173,5 @@ class StreamingPredictor:
         self._active &= (self._tick - self._last_seen) <= self.max_missing
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
-        mean, sigma, rho, draws = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen)
+        mean, sigma, rho, draws = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen, self._scene)
         return StreamForecast(self._frame, self._ids[ready].copy(), mean, sigma, rho, draws if self.samples else None)

@@ -1,0 +1,14 @@
+# Settings of the goal-sampler stage (`ssagcn train-sampler --kind goal`, ssagcn.goal): the SSAGCN
+# is frozen, only the small heatmap network learns; the epoch is chosen on val best-of-K FDE.
+# The stage always uses AdamW with a cosine schedule over train.epochs and does not rotate batches.
+# Chosen on SDD val (results/selection/sdd_goal_val.md).
+model:
+  goal_grid: 24
+  goal_box: 2.6
+  goal_hidden: 32
+  goal_temperature: 1.0
+train:
+  lr: 0.003
+  epochs: 20
+  batch_size: 256
+  weight_decay: 0.0

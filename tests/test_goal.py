@@ -1,0 +1,222 @@
+"""Scene-aware goal sampler (ssagcn.goal): weighted k-means and grid cells by hand, the mask lookup
+through the homography, the untrained heatmap's centre, errors, a tiny end-to-end stage (base
+weights frozen, deterministic evaluation equal to the val score), and the prediction API and
+streaming with a scene."""
+
+import numpy as np
+import pytest
+import torch
+
+from ssagcn.checkpoints import load_model, save_model
+from ssagcn.config import Config, ConfigError, DataConfig, ModelConfig, TrainConfig, validate
+from ssagcn.data import collate
+from ssagcn.evaluation import evaluate
+from ssagcn.goal import goal_cell, train_goal
+from ssagcn.model import SSAGCN, Gaussian2D
+from ssagcn.predictors import ModelPredictor
+from ssagcn.purposive import stage_config
+from ssagcn.sampling import goal_gaussians, weighted_kmeans
+from ssagcn.scene import Scene, SceneBank, SceneInputs, scene_bank
+from ssagcn.training import TrajectoryDataModule
+from tests.conftest import write_scene
+
+
+def test_weighted_kmeans_by_hand():
+    """Cells z on a line, world points 10 z, masses .1 .1 .2 .4 .2: farthest-first from the most
+    likely cell (z = 11) picks z = 0; Lloyd then gives {0, 1} (mass .2, mean .5) and {10, 11, 12}
+    (mass .8, mean (2 + 4.4 + 2.4) / .8 = 11), returned largest mass first. K=1 is the weighted mean."""
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [10.0, 0.0], [11.0, 0.0], [12.0, 0.0]])
+    p = torch.tensor([[0.1, 0.1, 0.2, 0.4, 0.2]])
+    torch.testing.assert_close(weighted_kmeans(p, 10 * z[None], z, 2), torch.tensor([[[11.0, 0.0], [0.5, 0.0]]]))
+    torch.testing.assert_close(weighted_kmeans(p, 10 * z[None], z, 1), (p[0, :, None] * z).sum(0)[None, None])
+
+
+def test_weighted_kmeans_clusters_by_world_distance():
+    """World points (z_x, 100 z_y): (0, 0) is 3 from (3, 0) but 100 from (0, 1) in the world, although
+    1 from (0, 1) in z; the clusters are {(0, 0), (3, 0)} (mass 2/3, mean z (1.5, 0)) and {(0, 1)}."""
+    z = torch.tensor([[0.0, 0.0], [0.0, 1.0], [3.0, 0.0]])
+    world = z * torch.tensor([1.0, 100.0])
+    c = weighted_kmeans(torch.full((1, 3), 1 / 3), world[None], z, 2)
+    torch.testing.assert_close(c, torch.tensor([[[1.5, 0.0], [0.0, 1.0]]]))
+
+
+def test_goal_cell_by_hand():
+    """Grid of 5 x 5 cells over [-2, 2]^2 (z = -2, -1, 0, 1, 2 per axis), F = identity: the endpoint
+    offset (1, -2) is cell (3, 0) = 15; (5, 0.4) is clamped to (2, 0.4), cell (4, 2) = 22."""
+    model = SSAGCN(ModelConfig(target="offset", goal_grid=5, goal_box=2.0))
+    M = torch.eye(2).expand(1, 12, 2, 2, 2).clone()
+    obs = torch.zeros(1, 8, 2, 2)
+    future = torch.zeros(1, 12, 2, 2)
+    future[0, -1] = torch.tensor([[1.0, -2.0], [5.0, 0.4]])
+    assert goal_cell(model, M, obs, torch.zeros(1, 2, 2), future).tolist() == [[15, 22]]
+
+
+def test_walkable_lookup_goes_through_the_homography(tmp_path):
+    """write_scene: 64 x 48 px, obstacle columns 40-47, world = (0.5 u - 16, 0.5 v - 12). Pixel
+    (20, 10) is walkable, (44, 20) is not, and a point off the image reads 0 in both channels."""
+    scene = Scene.from_folder(write_scene(tmp_path / "s"))
+    bank = SceneBank.from_scenes(["f.txt"], [scene], [0], ModelConfig(goal_grid=4, goal_map_size=64))
+    assert bank.walkable.shape == (1, 2, 64, 64)
+    pix = torch.tensor([[20.0, 10.0], [44.0, 20.0]])
+    world = torch.cat([0.5 * pix - torch.tensor([16.0, 12.0]), torch.tensor([[100.0, 100.0]])])
+    inputs = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 8, 1, 2), torch.ones(1, 1, dtype=torch.bool))
+    v = inputs.walkable_at(world[None, None])  # (1, 1, 2, 3)
+    torch.testing.assert_close(v[0, 0], torch.tensor([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
+
+
+def _flat_scene(obs: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
+    """Scene inputs whose walkable maps are 1 everywhere."""
+    return SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(obs.shape[0], dtype=torch.long),
+                       obs, mask, torch.ones(1, 2, 8, 8))
+
+
+def test_untrained_heatmap_centre_is_the_mean():
+    """With the network's output zeroed the logits are the standard-normal log density, symmetric
+    on the grid: the single K=1 goal is z = 0, i.e. the sample is the predicted mean at every step."""
+    torch.manual_seed(0)
+    model = SSAGCN(ModelConfig(target="displacement", goal_grid=9, goal_hidden=4))
+    with torch.no_grad():
+        model.goal.out.weight.zero_()
+        model.goal.out.bias.zero_()
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.cumsum(torch.randn(2, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
+    g = Gaussian2D(torch.randn(2, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(2, 12, 3, 2, generator=gen) + 0.1,
+                   torch.rand(2, 12, 3, generator=gen) - 0.5)
+    mask = torch.tensor([[True, True, False], [True, True, True]])
+    heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    one = goal_gaussians(model, obs, g, 1, heading, _flat_scene(obs, mask), mask)
+    torch.testing.assert_close(one[0], g.mu, atol=1e-5, rtol=0)
+    many = goal_gaussians(model, obs, g, 6, heading, _flat_scene(obs, mask), mask)
+    assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
+
+
+def test_clear_errors(tmp_path):
+    obs = torch.zeros(1, 8, 1, 2)
+    g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
+    mask = torch.ones(1, 1, dtype=torch.bool)
+    with pytest.raises(ValueError, match="trained with a goal sampler"):
+        goal_gaussians(SSAGCN(ModelConfig()), obs, g, 20, obs[:, -1], _flat_scene(obs, mask), mask)
+    with pytest.raises(ValueError, match="walkable mask"):
+        goal_gaussians(SSAGCN(ModelConfig(goal_grid=4)), obs, g, 20, obs[:, -1], None, mask)
+    no_maps = SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(1, dtype=torch.long), obs, mask)
+    with pytest.raises(ValueError, match="no walkable maps"):
+        no_maps.walkable_at(torch.zeros(1, 1, 4, 2))
+    for bad in ({"goal_grid": 1}, {"goal_grid": 4, "goal_temperature": 0.0},
+                {"goal_grid": 4, "purposive_samples": 20}):
+        with pytest.raises(ConfigError):
+            validate(Config(model=ModelConfig(**bad)))
+    with pytest.raises(ConfigError, match="unknown sampler stage"):
+        stage_config(Config(), 20, kind="nope")
+    cfg = stage_config(Config(), 20, ["train.epochs=3"], kind="goal")
+    assert cfg.eval.sampler == "goal" and cfg.model.goal_grid == 24 and cfg.train.epochs == 3
+    assert cfg.model.purposive_samples == 0
+    no_mask = tmp_path / "no_mask"
+    write_scene(no_mask)
+    (no_mask / "walkable.png").unlink()
+    with pytest.raises(ValueError, match="needs a walkable mask"):
+        SceneBank.from_scenes(["f"], [Scene.from_folder(no_mask)], [0], ModelConfig(goal_grid=4))
+
+
+def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path):
+    torch.manual_seed(0)
+    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
+    base = SSAGCN(base_cfg.model, base_cfg.graph)
+    save_model(base, base_cfg, tmp_path / "base.pt")
+    cfg = stage_config(base_cfg, 5, ["train.epochs=2", "train.batch_size=4", "model.goal_grid=8"], kind="goal")
+    r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
+                   progress=False)
+    assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)
+    model, mcfg, meta = load_model(r["model"])
+    assert mcfg.eval.sampler == "goal" and model.goal is not None and model.goal.grid == 8
+    for k, v in base.state_dict().items():  # the SSAGCN weights are the base model's
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    scenes = scene_bank(tiny_windows.files, mcfg.model, tiny_scenes)
+    m1, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=0, scenes=scenes)
+    m2, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=1, scenes=scenes)
+    assert m1 == m2  # no random draws
+    assert m1["min_fde"] == pytest.approx(meta["best_score"], rel=1e-4)
+    batch = collate(tiny_windows, [0, 1], 8, scenes)
+    _, samples = ModelPredictor(model).predict(batch, 8, 3, "goal", torch.Generator())  # any K
+    assert samples.shape[0] == 3 and torch.isfinite(samples).all()
+    with pytest.raises(ValueError, match="walkable mask"):
+        ModelPredictor(model).predict(collate(tiny_windows, [0, 1], 8), 8, 5, "goal", torch.Generator())
+    # a model that already has a learned sampler is refused as a base
+    with pytest.raises(ValueError, match="already has a learned sampler"):
+        train_goal(r["model"], TrajectoryDataModule(mcfg, tiny_windows, tiny_windows), mcfg, tmp_path / "run2",
+                   progress=False)
+
+
+# ----------------------------------------------------------------------------- shipped SDD goal sampler
+
+from ssagcn import sdd  # noqa: E402
+
+GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
+# checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
+GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": None, "min_fde": None, "joint_ade": None, "joint_fde": None}
+
+
+def _sdd_rows() -> np.ndarray:
+    """Two tracks of 8 steps (frame step 12) inside coupa_1's image, in pixels."""
+    return np.array([[12 * f, p, 300.0 + 8 * f + 40 * p, 400.0 + 2 * f * p] for p in (1, 2) for f in range(8)])
+
+
+@pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
+def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
+    model, mcfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
+    base, _, _ = load_model(sdd.SDD_CHECKPOINT)
+    assert mcfg.eval.sampler == "goal" and meta["monitor"] == "val/min_fde"
+    assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
+    for k, v in base.state_dict().items():  # the sampler stage did not touch the SSAGCN
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
+    ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
+    scenes = sdd.sdd_scene_bank(ws.files, mcfg.model, sdd.DEFAULT_SDD_ROOT, mcfg.data.walkable_classes)
+    metrics, _ = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, 20, "goal", 0, scenes=scenes)
+    for key, value in GOLDEN_GOAL.items():
+        assert metrics[key] == pytest.approx(value, abs=2e-3), key
+
+
+@pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
+def test_predict_api_and_streaming_read_the_scene():
+    """Predictor and StreamingPredictor on checkpoints/sdd_goal.pt with coupa_1's scene: the same
+    goals from both and for every seed; without a scene the goal sampler is a clear error, and
+    another sampler needs none."""
+    from ssagcn.predict import Predictor
+    from ssagcn.streaming import StreamingPredictor
+
+    scene = sdd.sdd_scene(sdd.DEFAULT_SDD_ROOT, "coupa_1", image=False)
+    predictor = Predictor.from_checkpoint(sdd.SDD_GOAL_CHECKPOINT)
+    rows = _sdd_rows()
+    a = predictor.predict(rows, samples=20, seed=0, scene=scene)
+    b = predictor.predict(rows, samples=7, seed=1, scene=scene)
+    assert a.sampler == "goal" and a.samples.shape[:2] == (2, 20) and np.isfinite(a.samples).all()
+    assert b.samples.shape[:2] == (2, 7)
+    with pytest.raises(ValueError, match="walkable mask"):
+        predictor.predict(rows, samples=20)
+    assert predictor.predict(rows, samples=20, sampler="scene_halton").samples.shape[:2] == (2, 20)
+    stream = StreamingPredictor(predictor, samples=20, scene=scene)
+    for f in range(8):
+        out = stream.update(12 * f, rows[rows[:, 0] == 12 * f][:, 1:])
+    np.testing.assert_allclose(out.samples, a.samples, atol=1e-4)
+    with pytest.raises(ValueError, match="goal sampler and its scene"):
+        StreamingPredictor(predictor, samples=20)
+
+
+@pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
+def test_cli_predict_with_a_scene_folder(tmp_path, capsys):
+    from PIL import Image
+
+    from ssagcn.cli import main
+
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    mask = np.ones((600, 800), np.uint8)
+    mask[:, 500:] = 0
+    Image.fromarray(mask).save(folder / "walkable.png")
+    np.savetxt(folder / "H.txt", np.eye(3))  # the tracks are in pixels
+    tracks = tmp_path / "tracks.txt"
+    np.savetxt(tracks, _sdd_rows())
+    out = tmp_path / "out.json"
+    assert main(["predict", "--input", str(tracks), "--checkpoint", str(sdd.SDD_GOAL_CHECKPOINT), "--scene", str(folder),
+                 "--output", str(out)]) == 0
+    assert out.is_file() and "written to" in capsys.readouterr().out
