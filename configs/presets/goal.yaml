@@ -5,7 +5,7 @@
 model:
   goal_grid: 24
   goal_box: 2.6
-  goal_hidden: 32
+  goal_hidden: 64
   goal_temperature: 1.0
 train:
   lr: 0.003

@@ -105,7 +105,7 @@ class ModelConfig:
     #: K goals per agent by weighted k-means on the heatmap (sharpened by goal_temperature)
     goal_grid: int = 0
     goal_box: float = 2.6
-    goal_hidden: int = 32
+    goal_hidden: int = 64
     goal_temperature: float = 1.0
     #: the walkable mask is area-averaged to at most goal_map_size pixels a side for the lookups
     goal_map_size: int = 512

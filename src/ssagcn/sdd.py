@@ -366,9 +366,9 @@ def sdd_markdown(results: dict[str, Any]) -> str:
                 f"{info.get('parameters', '?')} parameters, selected on val at epoch {info.get('best_epoch', '?')}; "
                 f"sampler `{res[name]['sampler']}`")
         if res[name]["sampler"] in ("purposive", "goal"):
-            what = ("a learned sampler" if res[name]["sampler"] == "purposive"
+            what = ("an NPSN-style learned sampler" if res[name]["sampler"] == "purposive"
                     else "a scene-aware goal heatmap read with the walkable mask, reduced to K goals by k-means")
-            line += (f" ({what} of {info.get('sampler_parameters', '?')} parameters on top of the frozen "
+            line += (f" ({what}, {info.get('sampler_parameters', '?')} parameters, on top of the frozen "
                      f"`{info.get('base_checkpoint', '?')}`, trained on train, epoch chosen on val best-of-20 FDE; "
                      "not in the paper; deterministic, so the same for every seed)")
         lines.append(line + ".")
