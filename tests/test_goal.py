@@ -90,6 +90,25 @@ def test_untrained_heatmap_centre_is_the_mean():
     assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
 
 
+def test_ensemble_is_the_mean_probability_of_its_members():
+    """GoalEnsemble: log of the members' mean softmax; with identical members, the member's own
+    log-softmax (so K goals do not change); members start from different weights."""
+    from ssagcn.model import GoalEnsemble
+
+    torch.manual_seed(0)
+    ens = GoalEnsemble(8, 6, 2.0, 4, members=3)
+    feats, maps = torch.randn(2, 3, 18), torch.rand(2, 3, 2, 36)
+    each = ens.member_logits(feats, maps)
+    assert each.shape == (3, 2, 3, 36) and not torch.allclose(each[0], each[1])
+    expected = torch.log(torch.softmax(each, -1).mean(0))
+    torch.testing.assert_close(ens(feats, maps), expected, atol=1e-5, rtol=0)
+    for m in ens.members[1:]:
+        m.load_state_dict(ens.members[0].state_dict())
+    torch.testing.assert_close(ens(feats, maps), torch.log_softmax(ens.members[0](feats, maps), -1), atol=1e-5, rtol=0)
+    model = SSAGCN(ModelConfig(goal_grid=6, goal_members=2))
+    assert isinstance(model.goal, GoalEnsemble) and len(model.goal.members) == 2
+
+
 def test_clear_errors(tmp_path):
     obs = torch.zeros(1, 8, 1, 2)
     g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
@@ -101,7 +120,7 @@ def test_clear_errors(tmp_path):
     no_maps = SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(1, dtype=torch.long), obs, mask)
     with pytest.raises(ValueError, match="no walkable maps"):
         no_maps.walkable_at(torch.zeros(1, 1, 4, 2))
-    for bad in ({"goal_grid": 1}, {"goal_grid": 4, "goal_temperature": 0.0},
+    for bad in ({"goal_grid": 1}, {"goal_grid": 4, "goal_temperature": 0.0}, {"goal_grid": 4, "goal_members": 0},
                 {"goal_grid": 4, "purposive_samples": 20}):
         with pytest.raises(ConfigError):
             validate(Config(model=ModelConfig(**bad)))
@@ -122,7 +141,8 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
     base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
     base = SSAGCN(base_cfg.model, base_cfg.graph)
     save_model(base, base_cfg, tmp_path / "base.pt")
-    cfg = stage_config(base_cfg, 5, ["train.epochs=2", "train.batch_size=4", "model.goal_grid=8"], kind="goal")
+    cfg = stage_config(base_cfg, 5, ["train.epochs=2", "train.batch_size=4", "model.goal_grid=8",
+                                     "model.goal_members=2"], kind="goal")
     r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
                    progress=False)
     assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)

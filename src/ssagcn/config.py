@@ -107,6 +107,8 @@ class ModelConfig:
     goal_box: float = 2.6
     goal_hidden: int = 64
     goal_temperature: float = 1.0
+    #: heatmap networks averaged (a deep ensemble, each member trained on its own loss); 1: one
+    goal_members: int = 1
     #: the walkable mask is area-averaged to at most goal_map_size pixels a side for the lookups
     goal_map_size: int = 512
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
@@ -286,9 +288,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError("eval.samples must be >= 1")
     m = cfg.model
     if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and (m.goal_box <= 0 or m.goal_hidden < 1
-                                                                or m.goal_temperature <= 0 or m.goal_map_size < 8)):
+                                                                or m.goal_temperature <= 0 or m.goal_map_size < 8
+                                                                or m.goal_members < 1)):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0 and goal_map_size >= 8 (goal_grid 0: none)")
+                          "goal_temperature > 0, goal_map_size >= 8 and goal_members >= 1 (goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 

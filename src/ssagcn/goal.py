@@ -11,7 +11,8 @@ goal heatmaps are (Mangalam et al., ICCV 2021). At test time the heatmap, sharpe
 ``goal_temperature`` (chosen on val), is reduced to K goals by weighted k-means
 (:func:`ssagcn.sampling.weighted_kmeans`, deterministic), the counterpart of Y-Net's test-time
 sampling trick; sample k is then the same heading-frame quantile z_k of every step's Gaussian.
-The epoch is chosen on val best-of-K FDE.
+The epoch is chosen on val best-of-K FDE. With ``model.goal_members`` > 1 several heatmaps are
+trained side by side, each on its own cross-entropy, and averaged (a deep ensemble).
 
 The stage does not rotate its batches: the mask is read at the true, unrotated positions.
 """
@@ -68,9 +69,9 @@ class GoalModule(L.LightningModule):
         with torch.no_grad():
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
             heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
-        logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene)
-        target = goal_cell(self.model, M, obs, heading, future)
-        loss = F.cross_entropy(logits[batch.mask], target[batch.mask])
+        logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True)  # (E, B, N, Q)
+        target = goal_cell(self.model, M, obs, heading, future)[batch.mask]
+        loss = torch.stack([F.cross_entropy(member[batch.mask], target) for member in logits]).mean()
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 

@@ -7,6 +7,8 @@ Tensors are ``(B, T, N, C)``: batch, time, agents, channels; ``mask`` is ``(B, N
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import torch
@@ -143,6 +145,29 @@ class GoalHeatmap(nn.Module):
         h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
         return self.out(h).reshape(B, N, G * G) + self.prior
 
+    def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """(1, B, N, G * G): the logits as one member (see :class:`GoalEnsemble`)."""
+        return self(features, maps)[None]
+
+
+class GoalEnsemble(nn.Module):
+    """``model.goal_members`` > 1 :class:`GoalHeatmap` members, each trained on its own loss (a deep
+    ensemble); the heatmap is their mean probability, returned as log-probabilities (B, N, G * G)."""
+
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int):
+        super().__init__()
+        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden) for _ in range(members)])
+        self.grid, self.box = grid, box
+        self.register_buffer("z", self.members[0].z.clone(), persistent=False)
+
+    def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """(E, B, N, G * G) logits of the E members."""
+        return torch.stack([m(features, maps) for m in self.members])
+
+    def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        logp = torch.log_softmax(self.member_logits(features, maps), -1)
+        return torch.logsumexp(logp, 0) - math.log(len(self.members))
+
 
 class SSAGCN(nn.Module):
     """Social soft attention GCN. ``forward`` maps observed node features to Gaussian parameters in
@@ -165,7 +190,11 @@ class SSAGCN(nn.Module):
         self.purposive = (PurposiveSampler(cfg.obs_len, cfg.purposive_samples, cfg.purposive_hidden)
                           if cfg.purposive_samples > 0 else None)
         #: optional scene-aware goal sampler (not in the paper; model.goal_grid > 0)
-        self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden) if cfg.goal_grid else None
+        self.goal: GoalHeatmap | GoalEnsemble | None = None
+        if cfg.goal_grid and cfg.goal_members > 1:
+            self.goal = GoalEnsemble(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, cfg.goal_members)
+        elif cfg.goal_grid:
+            self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden)
 
     def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
         """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch

@@ -191,15 +191,18 @@ def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
 
 
 def goal_logits(
-    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs"
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs",
+    per_member: bool = False,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """The goal heatmap's logits (B, N, Q) over the cells z_q of ``model.goal.z`` (Q, 2), the
-    heading-frame factors ``M`` (B, P, N, 2, 2) and the cells' world points (B, N, Q, 2): cell q is
-    the final position ``obs[:, -1] + heading + F z_q`` (``heading`` the predicted final offset,
-    ``F`` from :func:`final_factor`), whose walkable-mask values the heatmap reads."""
+    """The goal heatmap's logits (B, N, Q) over the cells z_q of ``model.goal.z`` (Q, 2) (with
+    ``per_member``: each ensemble member's, (E, B, N, Q)), the heading-frame factors ``M``
+    (B, P, N, 2, 2) and the cells' world points (B, N, Q, 2): cell q is the final position
+    ``obs[:, -1] + heading + F z_q`` (``heading`` the predicted final offset, ``F`` from
+    :func:`final_factor`), whose walkable-mask values the heatmap reads."""
     M = heading_scale(g, heading)
     points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), model.goal.z)
-    return model.goal(purposive_features(model, obs, g, M, heading), scene.walkable_at(points)), M, points
+    inputs = (purposive_features(model, obs, g, M, heading), scene.walkable_at(points))
+    return (model.goal.member_logits(*inputs) if per_member else model.goal(*inputs)), M, points
 
 
 def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15) -> torch.Tensor:
