@@ -172,8 +172,8 @@ from ssagcn import sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
-GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.4259, "min_fde": 10.7682, "joint_ade": 7.4438,
-               "joint_fde": 14.4145}
+GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2524, "min_fde": 10.5079, "joint_ade": 7.3202,
+               "joint_fde": 14.3803}
 
 
 def _sdd_rows() -> np.ndarray:

@@ -7,6 +7,8 @@ model:
   goal_box: 2.6
   goal_hidden: 64
   goal_temperature: 1.0
+  # two heatmaps trained side by side and averaged (a deep ensemble; val FDE in sdd_goal_val.md)
+  goal_members: 2
 train:
   lr: 0.003
   epochs: 20
