@@ -26,12 +26,11 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
-from .config import Config, ConfigError
+from .config import Config
 from .data import Batch
-from .metrics import MetricAccumulator
 from .model import SSAGCN
 from .predictors import sample_positions
-from .purposive import fit_sampler_stage
+from .purposive import SamplerStageModule, fit_sampler_stage
 from .sampling import GOAL, final_factor, goal_logits
 
 
@@ -45,23 +44,12 @@ def goal_cell(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.
     return ij[..., 0] * G + ij[..., 1]
 
 
-class GoalModule(L.LightningModule):
-    """Trains the :class:`~ssagcn.model.GoalHeatmap` of ``model`` (``model.goal``); the rest of the
-    SSAGCN is frozen (loaded from the base checkpoint by :func:`train_goal`)."""
+class GoalModule(SamplerStageModule):
+    """Trains the :class:`~ssagcn.model.GoalHeatmap` (or :class:`~ssagcn.model.GoalEnsemble`) of
+    ``model`` (``model.goal``); the rest of the SSAGCN is frozen (loaded from the base checkpoint by
+    :func:`train_goal`)."""
 
-    def __init__(self, config: dict[str, Any]):
-        super().__init__()
-        self.save_hyperparameters({"config": config})
-        self.cfg = Config.from_dict(config)
-        self.model = SSAGCN(self.cfg.model, self.cfg.graph)
-        if self.model.goal is None:
-            raise ConfigError("the goal stage needs model.goal_grid > 0 (see ssagcn.purposive.stage_config)")
-        for name, p in self.model.named_parameters():  # only the goal heatmap learns
-            p.requires_grad_(name.startswith("goal."))
-        self._val = MetricAccumulator()
-
-    def on_train_epoch_start(self) -> None:
-        self.model.eval()  # frozen: no dropout
+    SAMPLER = GOAL
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         T = self.cfg.data.obs_len
@@ -75,30 +63,12 @@ class GoalModule(L.LightningModule):
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 
-    def on_validation_epoch_start(self) -> None:
-        self._val = MetricAccumulator()
-
-    def validation_step(self, batch: Batch, batch_idx: int) -> None:
-        T = self.cfg.data.obs_len
-        obs = batch.traj[:, :T]
+    def val_samples(self, batch: Batch) -> torch.Tensor:
+        obs = batch.traj[:, : self.cfg.data.obs_len]
         g = self.model(obs, batch.mask, batch.adj, batch.scene)
         mean = self.model.to_positions(obs, g.mu)
-        pos = sample_positions(self.model, obs, g, mean, self.cfg.eval.samples, GOAL, torch.Generator(),
-                               batch.scene, batch.mask)
-        self._val.update(None, pos, batch.traj[:, T:], batch.mask)
-
-    def on_validation_epoch_end(self) -> None:
-        r = self._val.compute()
-        if r:
-            self.log_dict({"val/min_ade": r["min_ade"], "val/min_fde": r["min_fde"]}, prog_bar=True, sync_dist=True)
-
-    def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
-        return batch.to(device)
-
-    def configure_optimizers(self):
-        tc = self.cfg.train
-        opt = torch.optim.AdamW(self.model.goal.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-        return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=tc.epochs)}
+        return sample_positions(self.model, obs, g, mean, self.cfg.eval.samples, GOAL, torch.Generator(),
+                                batch.scene, batch.mask)
 
 
 def train_goal(

@@ -51,23 +51,57 @@ def discrepancy(u: torch.Tensor) -> torch.Tensor:
     return -d.min(dim=1).values.clamp_min(1e-6).log().mean(0)
 
 
-class PurposiveModule(L.LightningModule):
-    """Trains the :class:`~ssagcn.model.PurposiveSampler` of ``model`` (``model.purposive``); the rest
-    of the SSAGCN is frozen (loaded from the base checkpoint by :func:`train_purposive`)."""
+class SamplerStageModule(L.LightningModule):
+    """What the learned-sampler stages share: the SSAGCN of ``config`` with only its sampler
+    (the model attribute named ``SAMPLER``) trainable, val best-of-K ADE / FDE of
+    :meth:`val_samples`, and AdamW with a cosine schedule over ``train.epochs``."""
+
+    SAMPLER = ""
 
     def __init__(self, config: dict[str, Any]):
         super().__init__()
         self.save_hyperparameters({"config": config})
         self.cfg = Config.from_dict(config)
         self.model = SSAGCN(self.cfg.model, self.cfg.graph)
+        if getattr(self.model, self.SAMPLER) is None:
+            raise ConfigError(f"the {self.SAMPLER} stage needs a model with a {self.SAMPLER} sampler (see stage_config)")
         for name, p in self.model.named_parameters():  # only the sampler learns
-            p.requires_grad_(name.startswith("purposive."))
-        if self.model.purposive is None:
-            raise ConfigError("the purposive stage needs model.purposive_samples > 0 (see stage_config)")
+            p.requires_grad_(name.startswith(self.SAMPLER + "."))
         self._val = MetricAccumulator()
 
     def on_train_epoch_start(self) -> None:
         self.model.eval()  # frozen: no dropout
+
+    def val_samples(self, batch: Batch) -> torch.Tensor:
+        """The K samples (K, B, P, N, 2) in world positions that val scores."""
+        raise NotImplementedError
+
+    def on_validation_epoch_start(self) -> None:
+        self._val = MetricAccumulator()
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        self._val.update(None, self.val_samples(batch), batch.traj[:, self.cfg.data.obs_len :], batch.mask)
+
+    def on_validation_epoch_end(self) -> None:
+        r = self._val.compute()
+        if r:
+            self.log_dict({"val/min_ade": r["min_ade"], "val/min_fde": r["min_fde"]}, prog_bar=True, sync_dist=True)
+
+    def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
+        return batch.to(device)
+
+    def configure_optimizers(self):
+        tc = self.cfg.train
+        params = getattr(self.model, self.SAMPLER).parameters()
+        opt = torch.optim.AdamW(params, lr=tc.lr, weight_decay=tc.weight_decay)
+        return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=tc.epochs)}
+
+
+class PurposiveModule(SamplerStageModule):
+    """Trains the :class:`~ssagcn.model.PurposiveSampler` of ``model`` (``model.purposive``); the rest
+    of the SSAGCN is frozen (loaded from the base checkpoint by :func:`train_purposive`)."""
+
+    SAMPLER = PURPOSIVE
 
     def sample(self, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
         """The K purposive samples (K, B, P, N, 2) in world positions, and the points u (K, B, N, 2)."""
@@ -89,25 +123,8 @@ class PurposiveModule(L.LightningModule):
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 
-    def on_validation_epoch_start(self) -> None:
-        self._val = MetricAccumulator()
-
-    def validation_step(self, batch: Batch, batch_idx: int) -> None:
-        pos, _ = self.sample(batch)
-        self._val.update(None, pos, batch.traj[:, self.cfg.data.obs_len :], batch.mask)
-
-    def on_validation_epoch_end(self) -> None:
-        r = self._val.compute()
-        if r:
-            self.log_dict({"val/min_ade": r["min_ade"], "val/min_fde": r["min_fde"]}, prog_bar=True, sync_dist=True)
-
-    def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
-        return batch.to(device)
-
-    def configure_optimizers(self):
-        tc = self.cfg.train
-        opt = torch.optim.AdamW(self.model.purposive.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-        return {"optimizer": opt, "lr_scheduler": torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=tc.epochs)}
+    def val_samples(self, batch: Batch) -> torch.Tensor:
+        return self.sample(batch)[0]
 
 
 #: train settings of each sampler stage (chosen on SDD val; overridable with --set)
