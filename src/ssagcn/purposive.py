@@ -22,7 +22,7 @@ import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import lightning as L
 import torch
@@ -154,7 +154,7 @@ def stage_config(base: Config, samples: int = 20, overrides: Sequence[str] = (),
 
 
 def fit_sampler_stage(
-    module_type: Callable[[dict[str, Any]], L.LightningModule],
+    module_type: type[SamplerStageModule],
     base_checkpoint: str | Path,
     datamodule: L.LightningDataModule,
     cfg: Config,
@@ -192,7 +192,7 @@ def fit_sampler_stage(
     trainer.fit(module, datamodule=datamodule)
     best = torch.load(best_cb.best_model_path, map_location="cpu", weights_only=True)
     module.load_state_dict(best["state_dict"])
-    sampler = module.model.purposive if module.model.purposive is not None else module.model.goal
+    sampler = getattr(module.model, module.SAMPLER)
     meta = {
         **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
         "base_checkpoint": display_path(base_checkpoint),
@@ -209,8 +209,9 @@ def fit_sampler_stage(
     return {**meta, "model": str(export_path)}
 
 
-#: state-dict prefixes and config-key prefixes of the learned samplers (all that a stage trains)
-SAMPLER_KEYS = ("purposive", "goal")
+#: state-dict prefixes and config-key prefixes of the learned samplers (all that a stage trains):
+#: their SSAGCN attribute names
+SAMPLER_KEYS = (PURPOSIVE, GOAL)
 
 
 def train_purposive(
