@@ -166,6 +166,61 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
                    progress=False)
 
 
+
+def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:
+    """Write a goal-sampler model file: ``base``'s SSAGCN weights and a fresh heatmap of ``members``."""
+    cfg = Config.from_dict({**cfg.to_dict(), "model": {**cfg.to_dict()["model"], "goal_members": members},
+                            "train": {**cfg.to_dict()["train"], "seed": seed}})
+    torch.manual_seed(seed)
+    model = SSAGCN(cfg.model, cfg.graph)
+    model.load_state_dict({k: v for k, v in base.state_dict().items() if not k.startswith("goal.")}, strict=False)
+    save_model(model, cfg, path, {"best_epoch": seed, "best_score": float(seed), "base_checkpoint": "b.pt"})
+    return model
+
+
+def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
+    """merge_goal_models / `ssagcn merge-goal`: the merged heatmap is the mean probability of every
+    member of every run (a 2-member run counts twice), the SSAGCN is unchanged, the sources are
+    recorded; runs with other weights, settings or the same seed are refused by name."""
+    from ssagcn.cli import main
+    from ssagcn.goal import merge_goal_models
+
+    cfg = Config(model=ModelConfig(goal_grid=6, goal_box=2.0, goal_hidden=4))
+    base = SSAGCN(cfg.model, cfg.graph)
+    runs = [_goal_run(tmp_path / "a.pt", base, cfg, 2, 0), _goal_run(tmp_path / "b.pt", base, cfg, 1, 1)]
+    merged, mcfg, meta = merge_goal_models([tmp_path / "a.pt", tmp_path / "b.pt"])
+    assert mcfg.model.goal_members == 3 and len(merged.goal.members) == 3
+    assert [s["members"] for s in meta["merged_from"]] == [2, 1] and meta["best_epoch"] == "0, 1"
+    feats, maps = torch.randn(2, 3, 18), torch.rand(2, 3, 2, 36)
+    probs = torch.cat([torch.softmax(r.goal.member_logits(feats, maps), -1) for r in runs])  # (3, B, N, Q)
+    torch.testing.assert_close(merged.goal(feats, maps).exp(), probs.mean(0), atol=1e-6, rtol=0)
+    for k, v in base.state_dict().items():
+        if not k.startswith("goal."):
+            torch.testing.assert_close(merged.state_dict()[k], v, atol=0, rtol=0)
+    assert main(["merge-goal", "--checkpoint", f"{tmp_path / 'a.pt'},{tmp_path / 'b.pt'}",
+                 "--export", str(tmp_path / "m.pt")]) == 0
+    loaded, lcfg, lmeta = load_model(tmp_path / "m.pt")
+    torch.testing.assert_close(loaded.goal(feats, maps), merged.goal(feats, maps), atol=0, rtol=0)
+    assert "merge-goal" in lmeta["command"] and '"goal_members": 3' in capsys.readouterr().out
+
+    _goal_run(tmp_path / "same_seed.pt", base, cfg, 1, 0)
+    with pytest.raises(ValueError, match="share a training seed"):
+        merge_goal_models([tmp_path / "a.pt", tmp_path / "same_seed.pt"])
+    other = SSAGCN(cfg.model, cfg.graph)  # other SSAGCN weights
+    _goal_run(tmp_path / "other.pt", other, cfg, 1, 2)
+    with pytest.raises(ValueError, match="other.pt: its SSAGCN weights differ"):
+        merge_goal_models([tmp_path / "a.pt", tmp_path / "other.pt"])
+    wide = Config(model=ModelConfig(goal_grid=6, goal_box=3.0, goal_hidden=4))
+    _goal_run(tmp_path / "wide.pt", base, wide, 1, 3)
+    with pytest.raises(ValueError, match=r"wide.pt: its settings differ .*model.goal_box"):
+        merge_goal_models([tmp_path / "a.pt", tmp_path / "wide.pt"])
+    save_model(SSAGCN(ModelConfig()), Config(), tmp_path / "plain.pt")
+    with pytest.raises(ValueError, match="plain.pt: has no goal sampler"):
+        merge_goal_models([tmp_path / "a.pt", tmp_path / "plain.pt"])
+    with pytest.raises(ValueError, match="at least two"):
+        merge_goal_models([tmp_path / "a.pt"])
+    assert main(["merge-goal", "--checkpoint", str(tmp_path / "a.pt"), "--export", str(tmp_path / "x.pt")]) == 2
+
 # ----------------------------------------------------------------------------- shipped SDD goal sampler
 
 from ssagcn import sdd  # noqa: E402

@@ -1,4 +1,4 @@
-"""Command line: ``ssagcn train | train-sampler | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
+"""Command line: ``ssagcn train | train-sampler | merge-goal | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
 
 from __future__ import annotations
 
@@ -65,6 +65,20 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
     r = stage(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress,
               accelerator=args.accelerator, devices=lightning_devices(args.devices))
     print(json.dumps(r, indent=2))
+    return 0
+
+
+def cmd_merge_goal(args: argparse.Namespace) -> int:
+    import shlex
+
+    from .checkpoints import save_model
+    from .goal import merge_goal_models
+
+    model, cfg, meta = merge_goal_models([p for p in args.checkpoint.split(",") if p])
+    meta["command"] = f"ssagcn merge-goal --checkpoint {shlex.quote(args.checkpoint)} --export {shlex.quote(args.export)}"
+    save_model(model, cfg, args.export, meta)
+    print(json.dumps({"model": args.export, "goal_members": cfg.model.goal_members,
+                      "merged_from": meta["merged_from"]}, indent=2))
     return 0
 
 
@@ -271,6 +285,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset")
     p.set_defaults(func=cmd_train_sampler)
+
+    p = sub.add_parser("merge-goal", help="join the goal heatmaps of several runs on one model into one ensemble")
+    p.add_argument("--checkpoint", required=True,
+                   help="comma-separated goal-sampler models trained on the same base checkpoint")
+    p.add_argument("--export", required=True, help="where to write the merged model")
+    p.set_defaults(func=cmd_merge_goal)
 
     p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds")
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)

@@ -15,6 +15,8 @@ The epoch is chosen on val best-of-K FDE. With ``model.goal_members`` > 1 severa
 trained side by side, each on its own cross-entropy, and averaged (a deep ensemble).
 
 The stage does not rotate its batches: the mask is read at the true, unrotated positions.
+:func:`merge_goal_models` joins the heatmaps of several such runs on one SSAGCN into one larger
+ensemble (``ssagcn merge-goal``).
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
-from .config import Config
+from .checkpoints import load_model
+from .config import Config, display_path
 from .data import Batch
-from .model import SSAGCN
+from .model import SSAGCN, GoalEnsemble, GoalHeatmap
 from .predictors import sample_positions
 from .purposive import SamplerStageModule, fit_sampler_stage
 from .sampling import GOAL, final_factor, goal_logits
@@ -85,3 +88,65 @@ def train_goal(
     its sampler (the epoch with the lowest val best-of-K FDE) to ``export_path``."""
     return fit_sampler_stage(GoalModule, base_checkpoint, datamodule, cfg, out_dir, export_path,
                              progress, accelerator, devices)
+
+
+def goal_members(model: SSAGCN) -> list[GoalHeatmap]:
+    """The heatmap networks of ``model``'s goal sampler (one, or the members of an ensemble)."""
+    if model.goal is None:
+        raise ValueError("the model has no goal sampler (model.goal_grid = 0)")
+    return list(model.goal.members) if isinstance(model.goal, GoalEnsemble) else [model.goal]
+
+
+def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str, Any]]:
+    """One model whose goal sampler is the ensemble of every heatmap in ``paths`` (mean probability,
+    as :class:`~ssagcn.model.GoalEnsemble`). The files must be goal-sampler runs on the same SSAGCN
+    (equal weights) with equal settings apart from ``goal_members`` and the stage's training seed,
+    which must differ between runs (the first member of two runs with one seed is a near copy); the
+    first file gives the config. Raises ValueError naming the file that does not fit."""
+    if len(paths) < 2:
+        raise ValueError("merge-goal needs at least two goal-sampler checkpoints")
+    loaded = [load_model(p) for p in paths]
+    base_model, base_cfg, base_meta = loaded[0]
+
+    def settings(cfg: Config) -> dict[str, Any]:
+        d = cfg.to_dict()
+        d["model"].pop("goal_members")
+        d["train"].pop("seed")
+        return d
+
+    def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
+        return {k: v for k, v in model.state_dict().items() if not k.startswith(GOAL + ".")}
+
+    base_state = ssagcn_state(base_model)
+    members: list[GoalHeatmap] = []
+    sources = []
+    for path, (model, cfg, meta) in zip(paths, loaded):
+        if model.goal is None:
+            raise ValueError(f"{path}: has no goal sampler (train one with `ssagcn train-sampler --kind goal`)")
+        if settings(cfg) != settings(base_cfg):
+            diff = sorted(f"{sec}.{k}" for sec, d in settings(cfg).items() for k, v in d.items()
+                          if settings(base_cfg)[sec].get(k) != v)
+            raise ValueError(f"{path}: its settings differ from {paths[0]}'s ({', '.join(diff[:5])})")
+        state = ssagcn_state(model)
+        if any(not torch.equal(state[k], base_state[k]) for k in base_state):
+            raise ValueError(f"{path}: its SSAGCN weights differ from {paths[0]}'s; merge heatmaps trained on "
+                             "the same base model only")
+        members += goal_members(model)
+        sources.append({"checkpoint": display_path(path), "members": len(goal_members(model)),
+                        "seed": cfg.train.seed, "best_epoch": meta.get("best_epoch"),
+                        "best_score": meta.get("best_score")})
+    seeds = [cfg.train.seed for _, cfg, _ in loaded]
+    if len(set(seeds)) < len(seeds):
+        raise ValueError(f"the runs share a training seed ({seeds}): their first heatmaps start from the same "
+                         "weights and see the same batches, so they are near copies; merge runs of different seeds")
+    cfg = Config.from_dict({**base_cfg.to_dict(),
+                            "model": {**base_cfg.to_dict()["model"], "goal_members": len(members)}})
+    merged = SSAGCN(cfg.model, cfg.graph)
+    merged.load_state_dict(base_state, strict=False)
+    for dst, src in zip(goal_members(merged), members):
+        dst.load_state_dict(src.state_dict())
+    meta = {k: v for k, v in base_meta.items() if k.startswith("base_")}
+    meta.update({"merged_from": sources, "best_epoch": ", ".join(str(s["best_epoch"]) for s in sources),
+                 "parameters": sum(p.numel() for n, p in merged.named_parameters() if not n.startswith(GOAL + ".")),
+                 "sampler_parameters": sum(p.numel() for p in merged.goal.parameters())})
+    return merged.eval(), cfg, meta
