@@ -126,6 +126,8 @@ def test_checkpoints_without_scene_keys_load_unchanged(tiny_windows, tmp_path):
     for key in [k for k in obj["config"]["model"] if k.startswith("scene") and k != "scene_dim"]:
         del obj["config"]["model"][key]
     del obj["config"]["data"]["scene_root"]
+    del obj["package_paths"]  # nor the package-relative data folders: the absolute root as written then
+    obj["config"]["data"]["root"] = cfg.data.root
     torch.save(obj, path)
     model, cfg2, _ = load_model(path)
     assert cfg2 == cfg and model.scene_att is None and set(model.state_dict()) == set(module.model.state_dict())
@@ -168,6 +170,35 @@ def test_checkpoint_errors(tmp_path):
     torch.save(obj, mismatched)
     with pytest.raises(CheckpointError, match="config is invalid"):
         load_model(mismatched)
+
+    obj = torch.load(good, weights_only=True)
+    obj["package_paths"] = ["split"]
+    torch.save(obj, mismatched)
+    with pytest.raises(CheckpointError, match="unexpected package path 'split'"):
+        load_model(mismatched)
+
+
+def test_data_folders_inside_the_package_travel_with_it(tmp_path, monkeypatch):
+    """save_model stores data folders inside the package relative to it, and load_model puts them
+    under the package root it runs from (a clone elsewhere); folders outside stay as given; no
+    shipped model file names an absolute data folder."""
+    import glob
+
+    from ssagcn import checkpoints
+    from ssagcn.config import DataConfig, PACKAGE_ROOT
+
+    own = tmp_path / "my_scenes"
+    cfg = Config(data=DataConfig(root=str(PACKAGE_ROOT / "datasets" / "eth_ucy"), scene_root=str(own)))
+    save_model(SSAGCNModule(cfg.to_dict()).model, cfg, tmp_path / "m.pt")
+    raw = torch.load(tmp_path / "m.pt", weights_only=True)
+    assert raw["config"]["data"]["root"] == "datasets/eth_ucy" and raw["package_paths"] == ["root"]
+    assert load_model(tmp_path / "m.pt")[1].data.root == str(PACKAGE_ROOT / "datasets" / "eth_ucy")
+    monkeypatch.setattr(checkpoints, "PACKAGE_ROOT", tmp_path / "clone")
+    _, moved, _ = load_model(tmp_path / "m.pt")
+    assert moved.data.root == str(tmp_path / "clone" / "datasets" / "eth_ucy") and moved.data.scene_root == str(own)
+    for f in glob.glob(str(PACKAGE_ROOT / "checkpoints" / "**" / "*.pt"), recursive=True):
+        data = torch.load(f, weights_only=True)["config"]["data"]
+        assert not any(Path(data.get(k, "")).is_absolute() for k in ("root", "scene_root")), f
 
 
 def test_size_bucket_sampler_covers_each_window_once_and_buckets_sizes():

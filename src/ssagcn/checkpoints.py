@@ -1,5 +1,7 @@
-"""Shipped model files: ``{"format", "config", "state_dict", "meta"}`` saved atomically and loaded
-with ``torch.load(weights_only=True)`` (plain tensors and builtins only, no pickled objects)."""
+"""Shipped model files: ``{"format", "config", "state_dict", "meta", "package_paths"}`` saved
+atomically and loaded with ``torch.load(weights_only=True)`` (plain tensors and builtins only, no
+pickled objects). Data folders inside the package (``data.root``, ``data.scene_root``) are stored
+relative to it and listed in ``package_paths``, so a model file works from any clone or install."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from typing import Any
 
 import torch
 
-from .config import Config, ConfigError
+from .config import PACKAGE_ROOT, Config, ConfigError
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
 
@@ -19,9 +21,31 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, corrupt, or does not match the model it is loaded into."""
 
 
+#: the data-config keys holding folders, stored relative to the package root when inside it
+DATA_PATH_KEYS = ("root", "scene_root")
+
+
 def save_model(model: SSAGCN, cfg: Config, path: str | Path, meta: dict[str, Any] | None = None) -> None:
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
-    atomic_torch_save({"format": FORMAT, "config": cfg.to_dict(), "state_dict": state, "meta": meta or {}}, path)
+    config, package_paths = cfg.to_dict(), []
+    for key in DATA_PATH_KEYS:
+        folder = Path(config["data"][key])
+        if folder.is_absolute() and folder.is_relative_to(PACKAGE_ROOT):
+            config["data"][key] = folder.relative_to(PACKAGE_ROOT).as_posix()
+            package_paths.append(key)
+    atomic_torch_save({"format": FORMAT, "config": config, "state_dict": state, "meta": meta or {},
+                       "package_paths": package_paths}, path)
+
+
+def _with_package_paths(config: dict[str, Any], keys: list[str]) -> dict[str, Any]:
+    """``config`` with the data folders saved relative to the package (``keys``) made absolute under
+    this package root."""
+    data = dict(config.get("data", {}))
+    for key in keys:
+        if key not in DATA_PATH_KEYS or not isinstance(data.get(key), str):
+            raise CheckpointError(f"unexpected package path {key!r} in the checkpoint")
+        data[key] = str(PACKAGE_ROOT / data[key])
+    return {**config, "data": data}
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -45,13 +69,16 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
     obj = read_checkpoint(path)
     try:
         if obj.get("format") == FORMAT:
-            cfg, state, meta = Config.from_dict(obj["config"]), obj["state_dict"], obj.get("meta", {})
+            config = _with_package_paths(obj["config"], list(obj.get("package_paths", [])))
+            cfg, state, meta = Config.from_dict(config), obj["state_dict"], obj.get("meta", {})
         elif "state_dict" in obj and "hyper_parameters" in obj:
             cfg, state, meta = _from_lightning(obj, path)
         else:
             raise CheckpointError(f"{path}: not an ssagcn checkpoint (no '{FORMAT}' format tag)")
-    except (ConfigError, TypeError, KeyError) as err:
+    except (ConfigError, TypeError, KeyError, AttributeError) as err:
         raise CheckpointError(f"{path}: checkpoint config is invalid: {err}") from None
+    except CheckpointError as err:
+        raise CheckpointError(f"{path}: {err}") from None
     model = SSAGCN(cfg.model, cfg.graph)
     expected = model.state_dict()
     missing = sorted(set(expected) - set(state))
