@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from ssagcn.checkpoints import load_model, save_model
-from ssagcn.config import Config, ConfigError, DataConfig, ModelConfig, TrainConfig, validate
+from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, ModelConfig, TrainConfig, validate
 from ssagcn.data import collate
 from ssagcn.evaluation import evaluate
 from ssagcn.goal import goal_cell, train_goal
@@ -136,13 +136,38 @@ def test_clear_errors(tmp_path):
         SceneBank.from_scenes(["f"], [Scene.from_folder(no_mask)], [0], ModelConfig(goal_grid=4))
 
 
+def test_mirror_batch_reads_the_mask_at_the_true_points(tiny_windows):
+    """mirror_batch: trajectories reflected (y -> -y), the cached adjacency still that of the
+    reflected positions, and the mask read at reflected points equal to the unreflected lookup
+    (on a map that is not symmetric); twice is the identity."""
+    from ssagcn.goal import mirror_batch
+    from ssagcn.graph import adjacency
+
+    batch = collate(tiny_windows, [0, 1, 2], 8)
+    torch.manual_seed(0)
+    to_grid = torch.tensor([[[0.05, 0.01, 0.1], [0.0, 0.06, -0.2], [0.0, 0.0, 1.0]]])
+    batch.scene = SceneInputs(torch.zeros(1, 0, 1, 1), to_grid, torch.zeros(3, dtype=torch.long),
+                              batch.traj[:, :8].clone(), batch.mask, walkable=torch.rand(1, 2, 16, 16))
+    flipped = mirror_batch(batch)
+    torch.testing.assert_close(flipped.traj[..., 1], -batch.traj[..., 1], atol=0, rtol=0)
+    torch.testing.assert_close(flipped.scene.positions[..., 1], -batch.scene.positions[..., 1], atol=0, rtol=0)
+    torch.testing.assert_close(adjacency(flipped.traj[:, :8], batch.mask, GraphConfig()), batch.adj, atol=1e-5, rtol=0)
+    points = batch.traj[:, 7, :, None] + torch.randn(3, batch.traj.shape[2], 5, 2)
+    reflected = points * torch.tensor([1.0, -1.0])
+    torch.testing.assert_close(flipped.scene.walkable_at(reflected), batch.scene.walkable_at(points), atol=1e-6, rtol=0)
+    assert not torch.allclose(batch.scene.walkable_at(reflected), batch.scene.walkable_at(points), atol=1e-3)
+    twice = mirror_batch(flipped)
+    torch.testing.assert_close(twice.traj, batch.traj, atol=0, rtol=0)
+    torch.testing.assert_close(twice.scene.world_to_grid, batch.scene.world_to_grid, atol=0, rtol=0)
+
+
 def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path):
     torch.manual_seed(0)
     base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
     base = SSAGCN(base_cfg.model, base_cfg.graph)
     save_model(base, base_cfg, tmp_path / "base.pt")
     cfg = stage_config(base_cfg, 5, ["train.epochs=2", "train.batch_size=4", "model.goal_grid=8",
-                                     "model.goal_members=2"], kind="goal")
+                                     "model.goal_members=2", "data.augment_mirror=true"], kind="goal")
     r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
                    progress=False)
     assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)

@@ -37,6 +37,9 @@ class DataConfig:
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
     #: the scene branch reads the unrotated positions, see ssagcn.scene)
     augment_rotate: bool = True
+    #: goal-sampler stage only: reflect each training batch in the x axis with probability 1/2, the
+    #: scene read at the unreflected points (ssagcn.goal.mirror_batch)
+    augment_mirror: bool = False
     #: semantic-mask classes counted as walkable when a binary map is made (SDD masks, classes 1-5;
     #: binary walkable.png masks ignore it)
     walkable_classes: tuple[int, ...] = (1, 2)

@@ -14,13 +14,16 @@ sampling trick; sample k is then the same heading-frame quantile z_k of every st
 The epoch is chosen on val best-of-K FDE. With ``model.goal_members`` > 1 several heatmaps are
 trained side by side, each on its own cross-entropy, and averaged (a deep ensemble).
 
-The stage does not rotate its batches: the mask is read at the true, unrotated positions.
+The stage does not rotate its batches (the heatmap's inputs are in the heading frame, so a rotation
+would change nothing); with ``data.augment_mirror`` it reflects half of them, a new chirality of
+the same scene, with the mask still read at the true points (:func:`mirror_batch`).
 :func:`merge_goal_models` joins the heatmaps of several such runs on one SSAGCN into one larger
 ensemble (``ssagcn merge-goal``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +50,20 @@ def goal_cell(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.
     return ij[..., 0] * G + ij[..., 1]
 
 
+def mirror_batch(batch: Batch) -> Batch:
+    """``batch`` reflected in the world x axis (y -> -y), with its scenes' world-to-grid maps
+    composed with the same reflection, so that the walkable mask is read where the unreflected point
+    lies. The social soft attention adjacency only uses distances and dot products, which the
+    reflection keeps, so the cached graphs stay valid."""
+    flip = batch.traj.new_tensor([1.0, -1.0])
+    scene = batch.scene
+    if scene is not None:
+        reflect = torch.diag(scene.world_to_grid.new_tensor([1.0, -1.0, 1.0]))
+        scene = dataclasses.replace(scene, world_to_grid=scene.world_to_grid @ reflect,
+                                    positions=scene.positions * flip)
+    return dataclasses.replace(batch, traj=batch.traj * flip, scene=scene)
+
+
 class GoalModule(SamplerStageModule):
     """Trains the :class:`~ssagcn.model.GoalHeatmap` (or :class:`~ssagcn.model.GoalEnsemble`) of
     ``model`` (``model.goal``); the rest of the SSAGCN is frozen (loaded from the base checkpoint by
@@ -56,6 +73,8 @@ class GoalModule(SamplerStageModule):
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         T = self.cfg.data.obs_len
+        if self.cfg.data.augment_mirror and torch.rand(()) < 0.5:
+            batch = mirror_batch(batch)
         obs, future = batch.traj[:, :T], batch.traj[:, T:]
         with torch.no_grad():
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
