@@ -371,6 +371,9 @@ def sdd_markdown(results: dict[str, Any]) -> str:
             line += (f" ({what}, {info.get('sampler_parameters', '?')} parameters, on top of the frozen "
                      f"`{info.get('base_checkpoint', '?')}`, trained on train, epoch chosen on val best-of-20 FDE; "
                      "not in the paper; deterministic, so the same for every seed)")
+        if info.get("merged_from"):
+            line += ("; its heatmaps merged (`ssagcn merge-goal`) from "
+                     + ", ".join(f"`{m['checkpoint']}` ({m['members']})" for m in info["merged_from"]))
         lines.append(line + ".")
     lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K=20 samples of a rotated "
                  "and rescaled last velocity, noise chosen on val per protocol"
