@@ -43,7 +43,7 @@ def _with_package_paths(config: dict[str, Any], keys: list[str]) -> dict[str, An
     data = dict(config.get("data", {}))
     for key in keys:
         if key not in DATA_PATH_KEYS or not isinstance(data.get(key), str):
-            raise CheckpointError(f"unexpected package path {key!r} in the checkpoint")
+            raise ConfigError(f"unexpected package path {key!r}")
         data[key] = str(PACKAGE_ROOT / data[key])
     return {**config, "data": data}
 
@@ -77,8 +77,6 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
             raise CheckpointError(f"{path}: not an ssagcn checkpoint (no '{FORMAT}' format tag)")
     except (ConfigError, TypeError, KeyError, AttributeError) as err:
         raise CheckpointError(f"{path}: checkpoint config is invalid: {err}") from None
-    except CheckpointError as err:
-        raise CheckpointError(f"{path}: {err}") from None
     model = SSAGCN(cfg.model, cfg.graph)
     expected = model.state_dict()
     missing = sorted(set(expected) - set(state))
