@@ -25,6 +25,7 @@ from ssagcn.checkpoints import load_model
 from ssagcn.config import display_path
 from ssagcn.data import WindowSet, collate, size_sorted_chunks
 from ssagcn.evaluation import evaluate
+from ssagcn.goal import endpoint_noise
 from ssagcn.model import SSAGCN
 from ssagcn.predictors import ModelPredictor
 from ssagcn.sampling import final_factor, heading_scale
@@ -45,8 +46,8 @@ def box_coverage(model: SSAGCN, ws: WindowSet, obs_len: int) -> dict[str, dict[s
         obs, future = b.traj[:, :obs_len], b.traj[:, obs_len:]
         g = model(obs, b.mask, b.adj)
         heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
-        F = final_factor(model, heading_scale(g, heading))
-        z = torch.linalg.solve(F, (future[:, -1] - obs[:, -1] - heading).unsqueeze(-1)).squeeze(-1)
+        M = heading_scale(g, heading)
+        F, z = final_factor(model, M), endpoint_noise(model, M, obs, heading, future)
         for box in BOXES:
             outside[box] += float((z.abs().amax(-1) > box)[b.mask].sum())
             floor[box] += float(torch.einsum("bnij,bnj->bni", F, z - z.clamp(-box, box)).norm(dim=-1)[b.mask].sum())

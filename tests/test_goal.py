@@ -3,6 +3,8 @@ through the homography, the untrained heatmap's centre, errors, a tiny end-to-en
 weights frozen, deterministic evaluation equal to the val score), and the prediction API and
 streaming with a scene."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -194,8 +196,8 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
 
 def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:
     """Write a goal-sampler model file: ``base``'s SSAGCN weights and a fresh heatmap of ``members``."""
-    cfg = Config.from_dict({**cfg.to_dict(), "model": {**cfg.to_dict()["model"], "goal_members": members},
-                            "train": {**cfg.to_dict()["train"], "seed": seed}})
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, goal_members=members),
+                              train=dataclasses.replace(cfg.train, seed=seed))
     torch.manual_seed(seed)
     model = SSAGCN(cfg.model, cfg.graph)
     model.load_state_dict({k: v for k, v in base.state_dict().items() if not k.startswith("goal.")}, strict=False)

@@ -40,11 +40,18 @@ from .purposive import SamplerStageModule, fit_sampler_stage
 from .sampling import GOAL, final_factor, goal_logits
 
 
+def endpoint_noise(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
+                   future: torch.Tensor) -> torch.Tensor:
+    """The heading-frame noise z (B, N, 2) of the true endpoint under the final Gaussian:
+    ``z = F^-1 (future[:, -1] - obs[:, -1] - heading)``."""
+    return torch.linalg.solve(final_factor(model, M), (future[:, -1] - obs[:, -1] - heading).unsqueeze(-1)).squeeze(-1)
+
+
 def goal_cell(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
               future: torch.Tensor) -> torch.Tensor:
-    """The grid cell (B, N) of ``model.goal`` nearest to the true endpoint's noise z, which is
-    clamped to the box: ``z = F^-1 (future[:, -1] - obs[:, -1] - heading)``."""
-    z = torch.linalg.solve(final_factor(model, M), (future[:, -1] - obs[:, -1] - heading).unsqueeze(-1)).squeeze(-1)
+    """The grid cell (B, N) of ``model.goal`` nearest to the true endpoint's noise z
+    (:func:`endpoint_noise`), which is clamped to the box."""
+    z = endpoint_noise(model, M, obs, heading, future)
     G, box = model.goal.grid, model.goal.box
     ij = ((z.clamp(-box, box) + box) / (2 * box) * (G - 1)).round().long()
     return ij[..., 0] * G + ij[..., 1]
@@ -136,15 +143,15 @@ def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str
     def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
         return {k: v for k, v in model.state_dict().items() if not k.startswith(GOAL + ".")}
 
-    base_state = ssagcn_state(base_model)
+    base_settings, base_state = settings(base_cfg), ssagcn_state(base_model)
     members: list[GoalHeatmap] = []
     sources = []
     for path, (model, cfg, meta) in zip(paths, loaded):
         if model.goal is None:
             raise ValueError(f"{path}: has no goal sampler (train one with `ssagcn train-sampler --kind goal`)")
-        if settings(cfg) != settings(base_cfg):
-            diff = sorted(f"{sec}.{k}" for sec, d in settings(cfg).items() for k, v in d.items()
-                          if settings(base_cfg)[sec].get(k) != v)
+        own = settings(cfg)
+        if own != base_settings:
+            diff = sorted(f"{sec}.{k}" for sec, d in own.items() for k, v in d.items() if base_settings[sec].get(k) != v)
             raise ValueError(f"{path}: its settings differ from {paths[0]}'s ({', '.join(diff[:5])})")
         state = ssagcn_state(model)
         if any(not torch.equal(state[k], base_state[k]) for k in base_state):
@@ -154,12 +161,11 @@ def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str
         sources.append({"checkpoint": display_path(path), "members": len(goal_members(model)),
                         "seed": cfg.train.seed, "best_epoch": meta.get("best_epoch"),
                         "best_score": meta.get("best_score")})
-    seeds = [cfg.train.seed for _, cfg, _ in loaded]
+    seeds = [s["seed"] for s in sources]
     if len(set(seeds)) < len(seeds):
         raise ValueError(f"the runs share a training seed ({seeds}): their first heatmaps start from the same "
                          "weights and see the same batches, so they are near copies; merge runs of different seeds")
-    cfg = Config.from_dict({**base_cfg.to_dict(),
-                            "model": {**base_cfg.to_dict()["model"], "goal_members": len(members)}})
+    cfg = dataclasses.replace(base_cfg, model=dataclasses.replace(base_cfg.model, goal_members=len(members)))
     merged = SSAGCN(cfg.model, cfg.graph)
     merged.load_state_dict(base_state, strict=False)
     for dst, src in zip(goal_members(merged), members):
