@@ -66,6 +66,65 @@ def test_walkable_lookup_goes_through_the_homography(tmp_path):
     torch.testing.assert_close(v[0, 0], torch.tensor([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
 
 
+def test_class_channels_are_area_fractions_read_through_the_homography(tmp_path):
+    """A 4 x 4 px class map (identity homography), labels by quadrant: top-left 1, top-right 2,
+    bottom-left 1 and 3 in a checkerboard, bottom-right 0; with goal_classes (3, 1) and 2 x 2 maps the
+    channels are [walkable, inside, class 3, class 1] area fractions per quadrant. Read at the centre
+    of each quadrant (world = pixels), they are those fractions; the walkable mask is the class map's
+    {1, 2}."""
+    from PIL import Image
+
+    from ssagcn.scene import read_class_map
+
+    labels = np.array([[1, 1, 2, 2], [1, 1, 2, 2], [1, 3, 0, 0], [3, 1, 0, 0]], np.uint8)
+    folder = tmp_path / "s"
+    folder.mkdir()
+    Image.fromarray(np.isin(labels, (1, 2)).astype(np.uint8)).save(folder / "walkable.png")
+    Image.fromarray(labels).save(folder / "classes.png")
+    np.savetxt(folder / "H.txt", np.eye(3))
+    scene = Scene.from_folder(folder)
+    np.testing.assert_array_equal(scene.classes, labels)
+    np.testing.assert_array_equal(read_class_map(folder / "classes.png"), labels)
+    bank = SceneBank.from_scenes(["f.txt"], [scene], [0], ModelConfig(goal_grid=4, goal_map_size=2, goal_classes=(3, 1)))
+    assert bank.walkable.shape == (1, 4, 2, 2)
+    inputs = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 8, 1, 2), torch.ones(1, 1, dtype=torch.bool))
+    centres = torch.tensor([[0.5, 0.5], [2.5, 0.5], [0.5, 2.5], [2.5, 2.5]])  # (u, v): TL, TR, BL, BR
+    v = inputs.walkable_at(centres[None, None])[0, 0]  # (4 channels, 4 points)
+    expected = torch.tensor([[1.0, 1.0, 0.5, 0.0], [1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.5, 0.0], [1.0, 0.0, 0.5, 0.0]])
+    torch.testing.assert_close(v, expected)
+    model = SSAGCN(ModelConfig(goal_grid=4, goal_hidden=4, goal_classes=(3, 1)))
+    assert model.goal.conv1.in_channels == 3 + 4
+    # a scene without a class map, or inputs built for another model, are clear errors
+    (folder / "classes.png").unlink()
+    with pytest.raises(ValueError, match="no class map"):
+        SceneBank.from_scenes(["f"], [Scene.from_folder(folder)], [0], ModelConfig(goal_grid=4, goal_classes=(1,)))
+    obs = torch.zeros(1, 8, 1, 2)
+    g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
+    with pytest.raises(ValueError, match="carry 2 map channels but the model reads 4"):
+        goal_gaussians(model, obs, g, 20, obs[:, -1], _flat_scene(obs, torch.ones(1, 1, dtype=torch.bool)),
+                       torch.ones(1, 1, dtype=torch.bool))
+
+
+def test_class_map_errors(tmp_path):
+    from PIL import Image
+
+    from ssagcn.scene import SceneError, read_class_map
+
+    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(tmp_path / "rgb.png")
+    with pytest.raises(SceneError, match="one channel of integer labels"):
+        read_class_map(tmp_path / "rgb.png")
+    mask = np.ones((4, 4), bool)
+    with pytest.raises(SceneError, match="class map has shape"):
+        Scene(np.eye(3), mask=mask, classes=np.zeros((4, 5), np.uint8))
+    with pytest.raises(SceneError, match="integer class labels"):
+        Scene(np.eye(3), mask=mask, classes=np.zeros((4, 4), np.float32))
+    plain = Scene(np.eye(3), mask=mask)
+    assert Scene(np.eye(3), mask=mask, classes=np.ones((4, 4), np.uint8)).content_key() != plain.content_key()
+    for bad in ((1, 1), (-1,)):
+        with pytest.raises(ConfigError, match="goal_classes"):
+            validate(Config(model=ModelConfig(goal_grid=4, goal_classes=bad)))
+
+
 def _flat_scene(obs: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
     """Scene inputs whose walkable maps are 1 everywhere."""
     return SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(obs.shape[0], dtype=torch.long),

@@ -263,6 +263,7 @@ def test_walkable_classes_shape_the_scene_mask():
     np.testing.assert_array_equal(pavement, classes == 1)
     np.testing.assert_array_equal(both, (classes == 1) | (classes == 2))
     assert pavement.sum() < both.sum()
+    np.testing.assert_array_equal(sdd.sdd_scene(ROOT, video, image=False).classes, classes)  # for goal_classes
     with pytest.raises(ValueError, match="not SDD mask classes"):
         sdd.walkable_map(classes, (1, 7))
     cfg = load_config(PACKAGE_ROOT / "configs" / "sdd_scene_mask.yaml")

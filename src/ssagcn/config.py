@@ -114,6 +114,9 @@ class ModelConfig:
     goal_members: int = 1
     #: the walkable mask is area-averaged to at most goal_map_size pixels a side for the lookups
     goal_map_size: int = 512
+    #: semantic classes whose area fraction the heatmap also reads at each cell (a scene's class map,
+    #: e.g. the SDD mask classes 1-5; Scene.classes); empty: the binary walkable mask only
+    goal_classes: tuple[int, ...] = ()
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
@@ -292,9 +295,12 @@ def validate(cfg: Config) -> None:
     m = cfg.model
     if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and (m.goal_box <= 0 or m.goal_hidden < 1
                                                                 or m.goal_temperature <= 0 or m.goal_map_size < 8
-                                                                or m.goal_members < 1)):
+                                                                or m.goal_members < 1
+                                                                or len(set(m.goal_classes)) < len(m.goal_classes)
+                                                                or min(m.goal_classes, default=0) < 0)):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0, goal_map_size >= 8 and goal_members >= 1 (goal_grid 0: none)")
+                          "goal_temperature > 0, goal_map_size >= 8, goal_members >= 1 and distinct goal_classes >= 0 "
+                          "(goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 

@@ -111,16 +111,15 @@ class GoalHeatmap(nn.Module):
     """Logits (B, N, G * G) of an agent's endpoint over a G x G grid of the heading-frame noise z of
     its final Gaussian (z in [-box, box]^2; see :mod:`ssagcn.goal`). Per cell the input is its z,
     the standard-normal log density there (also added to the output, so the network learns the
-    departure from the Gaussian) and the walkable-mask channels at that cell's world point; the
-    agent's purposive features (:func:`ssagcn.sampling.purposive_features`) scale and shift the
-    first layer. Convolutions over the grid share what the mask means across cells and scenes."""
+    departure from the Gaussian) and the ``map_channels`` scene channels at that cell's world point
+    (:func:`ssagcn.scene.walkable_input`: walkable fraction, inside the image, and the fraction of
+    each of ``model.goal_classes``); the agent's purposive features
+    (:func:`ssagcn.sampling.purposive_features`) scale and shift the first layer. Convolutions over
+    the grid share what the mask means across cells and scenes."""
 
-    #: channels of the mask lookups: walkable fraction, inside the image
-    MAP_CHANNELS = 2
-
-    def __init__(self, obs_len: int, grid: int, box: float, hidden: int):
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2):
         super().__init__()
-        self.grid, self.box, self.hidden = grid, box, hidden
+        self.grid, self.box, self.hidden, self.map_channels = grid, box, hidden, map_channels
         t = torch.linspace(-box, box, grid)
         z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)  # cell q = i * G + j
         prior = -0.5 * (z**2).sum(-1)
@@ -130,13 +129,13 @@ class GoalHeatmap(nn.Module):
                              persistent=False)
         self.film = nn.Sequential(nn.Linear(2 * (obs_len - 1) + 4, 2 * hidden), nn.ReLU(),
                                   nn.Linear(2 * hidden, 2 * hidden))
-        self.conv1 = nn.Conv2d(3 + self.MAP_CHANNELS, hidden, 3, padding=1)
+        self.conv1 = nn.Conv2d(3 + map_channels, hidden, 3, padding=1)
         self.conv2 = nn.Conv2d(hidden, hidden, 3, padding=1)
         self.conv3 = nn.Conv2d(hidden, hidden, 3, padding=2, dilation=2)
         self.out = nn.Conv2d(hidden, 1, 1)
 
     def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
-        """``features`` (B, N, F), ``maps`` (B, N, MAP_CHANNELS, G * G) -> logits (B, N, G * G)."""
+        """``features`` (B, N, F), ``maps`` (B, N, map_channels, G * G) -> logits (B, N, G * G)."""
         B, N, _ = features.shape
         G = self.grid
         x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
@@ -154,9 +153,9 @@ class GoalEnsemble(nn.Module):
     """``model.goal_members`` > 1 :class:`GoalHeatmap` members, each trained on its own loss (a deep
     ensemble); the heatmap is their mean probability, returned as log-probabilities (B, N, G * G)."""
 
-    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int):
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int, map_channels: int = 2):
         super().__init__()
-        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden) for _ in range(members)])
+        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels) for _ in range(members)])
         self.grid, self.box = grid, box
         self.register_buffer("z", self.members[0].z.clone(), persistent=False)
 
@@ -191,10 +190,12 @@ class SSAGCN(nn.Module):
                           if cfg.purposive_samples > 0 else None)
         #: optional scene-aware goal sampler (not in the paper; model.goal_grid > 0)
         self.goal: GoalHeatmap | GoalEnsemble | None = None
+        channels = 2 + len(cfg.goal_classes)
         if cfg.goal_grid and cfg.goal_members > 1:
-            self.goal = GoalEnsemble(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, cfg.goal_members)
+            self.goal = GoalEnsemble(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, cfg.goal_members,
+                                     channels)
         elif cfg.goal_grid:
-            self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden)
+            self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, channels)
 
     def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
         """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch

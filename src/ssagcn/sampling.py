@@ -188,6 +188,11 @@ def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
     if scene is None or scene.walkable is None:
         raise ValueError(f"sampler {GOAL!r} reads the scene's walkable mask; pass the batch's scene inputs "
                          "(built from the model's config, e.g. ssagcn.scene.scene_bank or ssagcn.sdd.sdd_scene_bank)")
+    want = 2 + len(model.cfg.goal_classes)
+    if scene.walkable.shape[1] != want:
+        raise ValueError(f"sampler {GOAL!r}: the scene inputs carry {scene.walkable.shape[1]} map channels but the "
+                         f"model reads {want} (model.goal_classes={list(model.cfg.goal_classes)}); build them from "
+                         "this model's config")
 
 
 def goal_logits(

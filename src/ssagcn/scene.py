@@ -53,6 +53,7 @@ from .graph import velocities
 
 IMAGE_NAMES = ("reference.png", "reference.jpg")
 MASK_NAME = "walkable.png"
+CLASSES_NAME = "classes.png"
 HOMOGRAPHY_NAME = "H.txt"
 #: a homography whose condition number exceeds this is treated as singular
 MAX_CONDITION = 1e12
@@ -114,12 +115,14 @@ def check_homography(H: np.ndarray, where: str = "homography") -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class Scene:
     """One camera view: ``image`` (h, w, 3) uint8 RGB and/or ``mask`` (h, w) bool (True = walkable),
-    and ``homography`` (3, 3) pixel -> world."""
+    and ``homography`` (3, 3) pixel -> world; optionally ``classes`` (h, w) integer semantic labels
+    (e.g. the SDD mask classes), which a goal sampler with ``model.goal_classes`` reads beside the mask."""
 
     homography: np.ndarray
     image: np.ndarray | None = None
     mask: np.ndarray | None = None
     name: str = ""
+    classes: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "homography", check_homography(self.homography, self.name or "scene"))
@@ -128,6 +131,14 @@ class Scene:
         if self.image is not None and self.mask is not None and self.image.shape[:2] != self.mask.shape:
             raise SceneError(f"{self.name or 'scene'}: image is {self.image.shape[1]}x{self.image.shape[0]} "
                              f"but mask is {self.mask.shape[1]}x{self.mask.shape[0]} pixels; they must match")
+        if self.classes is not None:
+            w, h = self.size
+            if self.classes.ndim != 2 or self.classes.shape != (h, w):
+                raise SceneError(f"{self.name or 'scene'}: the class map has shape {self.classes.shape} but the "
+                                 f"scene is {w}x{h} pixels; they must match")
+            if not np.issubdtype(self.classes.dtype, np.integer):
+                raise SceneError(f"{self.name or 'scene'}: the class map holds {self.classes.dtype} values; "
+                                 "it must hold integer class labels")
 
     @property
     def size(self) -> tuple[int, int]:
@@ -144,10 +155,12 @@ class Scene:
         return apply_homography(_like(self.homography, uv), uv)
 
     def content_key(self) -> str:
-        """SHA-256 of the homography, image and mask."""
+        """SHA-256 of the homography, image, mask and class map."""
         h = hashlib.sha256(self.homography.tobytes())
         for a in (self.image, self.mask):
             h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes() + str(a.shape).encode())
+        if self.classes is not None:  # (scenes without one keep the keys of the feature cache)
+            h.update(b"classes" + np.ascontiguousarray(self.classes).tobytes())
         return h.hexdigest()
 
     def world_to_grid(self) -> np.ndarray:
@@ -164,20 +177,24 @@ class Scene:
         image: str | Path | None = None,
         mask: str | Path | None = None,
         name: str = "",
+        classes: str | Path | None = None,
     ) -> "Scene":
         """Load a scene: ``homography`` is a text file of 3 rows of 3 numbers (or the array itself;
         ``np.eye(3)`` for data in pixels), ``image`` any RGB picture, ``mask`` a single-channel picture
-        with values {0, 1} or {0, 255} (0 = obstacle)."""
+        with values {0, 1} or {0, 255} (0 = obstacle), ``classes`` a single-channel picture of
+        integer semantic labels (:func:`read_class_map`)."""
         if isinstance(homography, (str, Path)):
             H = read_homography(homography)
             name = name or Path(homography).parent.name
         else:
             H = np.asarray(homography, dtype=np.float64)
-        return cls(H, None if image is None else read_image(image), None if mask is None else read_mask(mask), name)
+        return cls(H, None if image is None else read_image(image), None if mask is None else read_mask(mask), name,
+                   None if classes is None else read_class_map(classes))
 
     @classmethod
     def from_folder(cls, folder: str | Path) -> "Scene":
-        """``folder/{reference.png, walkable.png, H.txt}``; the image or the mask may be absent."""
+        """``folder/{reference.png, walkable.png, H.txt}`` and an optional ``classes.png``; the image or
+        the mask may be absent."""
         folder = Path(folder)
         if not folder.is_dir():
             raise SceneError(f"scene folder not found: {folder}")
@@ -189,7 +206,8 @@ class Scene:
         mask = folder / MASK_NAME if (folder / MASK_NAME).is_file() else None
         if image is None and mask is None:
             raise SceneError(f"{folder}: needs {IMAGE_NAMES[0]} or {MASK_NAME} (or both)")
-        return cls.from_files(H, image, mask, folder.name)
+        classes = folder / CLASSES_NAME if (folder / CLASSES_NAME).is_file() else None
+        return cls.from_files(H, image, mask, folder.name, classes)
 
 
 def read_homography(path: str | Path) -> np.ndarray:
@@ -233,6 +251,17 @@ def read_mask(path: str | Path) -> np.ndarray:
         raise SceneError(f"{path}: walkable mask is not binary (values {sorted(values)[:6]}; "
                          "expected 0 = obstacle and 1 or 255 = walkable)")
     return a > 0
+
+
+def read_class_map(path: str | Path) -> np.ndarray:
+    """(h, w) uint8 semantic labels from a single-channel picture (values 0-255, one per class)."""
+    with _open_picture(path) as im:
+        if im.mode not in ("L", "P", "I", "I;16"):
+            raise SceneError(f"{path}: a class map has one channel of integer labels, got mode {im.mode}")
+        a = np.asarray(im)
+    if a.min() < 0 or a.max() > 255:
+        raise SceneError(f"{path}: class labels must lie in 0-255, got {a.min()}-{a.max()}")
+    return a.astype(np.uint8)
 
 
 def scene_name_for_file(path: str | Path) -> str:
@@ -326,13 +355,19 @@ def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None 
 # ----------------------------------------------------------------------------- batches
 
 
-def walkable_input(scene: Scene, size: int) -> torch.Tensor:
-    """(2, size, size) float32 maps of the goal sampler (:mod:`ssagcn.goal`): the walkable fraction
-    (the mask, area-averaged) and a channel of ones, which reads 0 outside the image."""
+def walkable_input(scene: Scene, size: int, classes: Sequence[int] = ()) -> torch.Tensor:
+    """(2 + len(classes), size, size) float32 maps of the goal sampler (:mod:`ssagcn.goal`): the
+    walkable fraction (the mask, area-averaged), a channel of ones, which reads 0 outside the image,
+    and the area fraction of each of ``classes`` in the scene's class map."""
     if scene.mask is None:
         raise SceneError(f"{scene.name}: the goal sampler needs a walkable mask ({MASK_NAME})")
-    m = F.interpolate(torch.from_numpy(scene.mask.astype(np.float32))[None, None], size=(size, size), mode="area")[0]
-    return torch.cat([m, torch.ones_like(m)])
+    if classes and scene.classes is None:
+        raise SceneError(f"{scene.name}: this goal sampler reads semantic classes {list(classes)} but the scene has "
+                         f"no class map ({CLASSES_NAME})")
+    planes = [scene.mask] + [scene.classes == c for c in classes]
+    m = torch.from_numpy(np.stack(planes).astype(np.float32))[None]
+    m = F.interpolate(m, size=(size, size), mode="area")[0]
+    return torch.cat([m[:1], torch.ones_like(m[:1]), m[1:]])
 
 
 @dataclass
@@ -340,7 +375,7 @@ class SceneInputs:
     """What the scene attention reads for a batch of B windows over S scenes: ``maps`` (S, C, h, w)
     encoder inputs or cached features, ``world_to_grid`` (S, 3, 3) (see :meth:`Scene.world_to_grid`),
     ``index`` (B,) the scene of each window, ``positions`` (B, T_obs, N, 2) the observed world positions
-    *before* any augmentation, ``mask`` (B, N) the real agents; ``walkable`` (S, 2, h', w') the maps
+    *before* any augmentation, ``mask`` (B, N) the real agents; ``walkable`` (S, C, h', w') the maps
     of :func:`walkable_input` for a goal sampler (None without one)."""
 
     maps: torch.Tensor
@@ -356,7 +391,7 @@ class SceneInputs:
                            None if self.walkable is None else self.walkable.to(device))
 
     def walkable_at(self, points: torch.Tensor) -> torch.Tensor:
-        """The ``walkable`` channels (B, N, 2, Q) at world ``points`` (B, N, Q, 2) of each window's
+        """The ``walkable`` channels (B, N, C, Q) at world ``points`` (B, N, Q, 2) of each window's
         scene, bilinear; 0 outside the image (and behind the horizon of a perspective homography)."""
         if self.walkable is None:
             raise ValueError("these scene inputs carry no walkable maps; build them for a model with a goal sampler")
@@ -404,7 +439,8 @@ class SceneBank:
                 maps = [encoder_input(s, spec.inputs(cfg), cfg.scene_size, standardise_image=True) for s in scenes]
         else:
             maps = [torch.zeros(0, 1, 1) for _ in scenes]
-        walkable = torch.stack([walkable_input(s, cfg.goal_map_size) for s in scenes]) if cfg.goal_grid else None
+        walkable = (torch.stack([walkable_input(s, cfg.goal_map_size, cfg.goal_classes) for s in scenes])
+                    if cfg.goal_grid else None)
         return cls(
             files=[str(f) for f in files], names=[s.name for s in scenes], file_scene=np.asarray(file_scene, np.int64),
             maps=torch.stack(maps).float(),

@@ -226,13 +226,15 @@ def walkable_map(classes: np.ndarray, walkable: Sequence[int] = DEFAULT_WALKABLE
 def sdd_scene(root: str | Path, video: str, walkable: Sequence[int] = DEFAULT_WALKABLE,
               image: bool = True, mask: bool = True):
     """A :class:`ssagcn.scene.Scene` of one video: identity homography (the data are pixels), the
-    reference frame and/or the binary walkable map of the ``walkable`` mask classes."""
+    reference frame and/or the binary walkable map of the ``walkable`` mask classes, with the
+    semantic class map itself as ``Scene.classes``."""
     from .scene import Scene, read_image
 
     p = scene_paths(root, video)
     img = read_image(p["reference"]) if image else None
-    m = walkable_map(read_semantic_mask(p["mask"]), walkable) if mask else None
-    return Scene(np.eye(3), img, m, name=video)
+    classes = read_semantic_mask(p["mask"]) if mask else None
+    m = walkable_map(classes, walkable) if mask else None
+    return Scene(np.eye(3), img, m, name=video, classes=classes)
 
 
 def sdd_scene_bank(files: Sequence[str | Path], model_cfg: ModelConfig, root: str | Path,
