@@ -125,6 +125,31 @@ def test_class_map_errors(tmp_path):
             validate(Config(model=ModelConfig(goal_grid=4, goal_classes=bad)))
 
 
+def test_refine_heatmap_by_hand():
+    """A 2 x 2 heatmap (cells z = +-1, world points 10 z + 5) refined twice: a 3 x 3 grid whose corner
+    logits stay, edge cells take the mean of their two corners, the centre the mean of all four;
+    the points are the same affine map of the refined z, and the probabilities sum to one. Factor 1
+    is the softmax of the cells themselves."""
+    from ssagcn.sampling import refine_heatmap
+
+    z = torch.tensor([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]])  # cell q = i * G + j
+    logits = torch.tensor([[0.0, 2.0, 4.0, 6.0]])
+    points = (10 * z + 5)[None]
+    p, pts, fz = refine_heatmap(logits, points, z, 2)
+    expected = torch.tensor([0.0, 1.0, 2.0, 2.0, 3.0, 4.0, 4.0, 5.0, 6.0])
+    torch.testing.assert_close(p, torch.softmax(expected, 0)[None])
+    t = torch.tensor([-1.0, 0.0, 1.0])
+    torch.testing.assert_close(fz, torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2))
+    torch.testing.assert_close(pts, (10 * fz + 5)[None])
+    p1, pts1, z1 = refine_heatmap(logits, points, z, 1)
+    torch.testing.assert_close(p1, torch.softmax(logits, -1))
+    assert pts1 is points and z1 is z
+    with pytest.raises(ValueError, match="not a square grid"):
+        refine_heatmap(torch.zeros(1, 5), torch.zeros(1, 5, 2), torch.zeros(5, 2), 2)
+    with pytest.raises(ConfigError, match="goal_refine"):
+        validate(Config(model=ModelConfig(goal_grid=4, goal_refine=0)))
+
+
 def _flat_scene(obs: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
     """Scene inputs whose walkable maps are 1 everywhere."""
     return SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(obs.shape[0], dtype=torch.long),
@@ -306,6 +331,36 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
     with pytest.raises(ValueError, match="at least two"):
         merge_goal_models([tmp_path / "a.pt"])
     assert main(["merge-goal", "--checkpoint", str(tmp_path / "a.pt"), "--export", str(tmp_path / "x.pt")]) == 2
+
+
+def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
+    """`ssagcn set-sampler`: the written model has the new goal_refine / goal_temperature, the same
+    weights and meta plus what changed (from -> to); a setting that is not test-time, an invalid
+    value or no --set at all is refused."""
+    from ssagcn.checkpoints import with_sampler_settings
+    from ssagcn.cli import main
+
+    cfg = Config(model=ModelConfig(goal_grid=6, goal_box=2.0, goal_hidden=4))
+    base = SSAGCN(cfg.model, cfg.graph)
+    _goal_run(tmp_path / "a.pt", base, cfg, 1, 0)
+    assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "model.goal_refine=3",
+                 "--set", "model.goal_temperature=0.8", "--export", str(tmp_path / "b.pt")]) == 0
+    (a, acfg, ameta), (b, bcfg, bmeta) = load_model(tmp_path / "a.pt"), load_model(tmp_path / "b.pt")
+    assert (bcfg.model.goal_refine, bcfg.model.goal_temperature) == (3, 0.8) and acfg.model.goal_refine == 1
+    assert dataclasses.replace(bcfg.model, goal_refine=1, goal_temperature=1.0) == acfg.model
+    for k, v in a.state_dict().items():
+        torch.testing.assert_close(b.state_dict()[k], v, atol=0, rtol=0)
+    assert bmeta["sampler_settings"]["set"]["model.goal_refine"] == {"from": 1, "to": 3}
+    assert bmeta["best_epoch"] == ameta["best_epoch"] and "set-sampler" in bmeta["command"]
+    assert '"model.goal_refine"' in capsys.readouterr().out
+    with pytest.raises(ConfigError, match="not a test-time setting"):
+        with_sampler_settings(tmp_path / "a.pt", ["model.goal_box=3.0"])
+    with pytest.raises(ConfigError, match="goal_refine >= 1"):
+        with_sampler_settings(tmp_path / "a.pt", ["model.goal_refine=0"])
+    with pytest.raises(ConfigError, match="at least one"):
+        with_sampler_settings(tmp_path / "a.pt", [])
+    assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "train.lr=1",
+                 "--export", str(tmp_path / "c.pt")]) == 2 and not (tmp_path / "c.pt").exists()
 
 # ----------------------------------------------------------------------------- shipped SDD goal sampler
 

@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from .config import PACKAGE_ROOT, Config, ConfigError
+from .config import PACKAGE_ROOT, Config, ConfigError, deep_merge, display_path, parse_override, validate
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
 
@@ -92,3 +92,33 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
         raise CheckpointError(f"{path}: weights contain NaN/inf ({bad[:5]})")
     model.load_state_dict(state)
     return model.eval(), cfg, meta
+
+
+#: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
+TEST_TIME_KEYS = ("model.goal_temperature", "model.goal_refine", "eval.sampler", "eval.samples")
+
+
+def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:
+    """The model of ``path`` with test-time settings changed (``section.key=value`` of
+    :data:`TEST_TIME_KEYS`), its weights untouched; the meta records the source, the new and the
+    previous values (the meta's val score was measured with the previous ones)."""
+    if not overrides:
+        raise ConfigError("set-sampler needs at least one --set SECTION.KEY=VALUE")
+    model, cfg, meta = load_model(path)
+    raw, changed = cfg.to_dict(), {}
+    for text in overrides:
+        override = parse_override(text)
+        (section, values), = override.items()
+        (key, value), = values.items()
+        name = f"{section}.{key}"
+        if name not in TEST_TIME_KEYS:
+            raise ConfigError(f"{name} is not a test-time setting; set-sampler changes only {', '.join(TEST_TIME_KEYS)} "
+                              "(retrain for anything else)")
+        changed[name] = {"from": raw[section][key], "to": value}
+        raw = deep_merge(raw, override)
+    new = Config.from_dict(raw)
+    validate(new)
+    meta = {**meta, "sampler_settings": {"from": display_path(path), "set": changed, "earlier": meta.get("sampler_settings")}}
+    meta["sampler_settings"] = {k: v for k, v in meta["sampler_settings"].items() if v is not None}
+    model.cfg = new.model
+    return model, new, meta

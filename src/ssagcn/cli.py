@@ -1,4 +1,4 @@
-"""Command line: ``ssagcn train | train-sampler | merge-goal | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
+"""Command line: ``ssagcn train | train-sampler | merge-goal | set-sampler | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
 
 from __future__ import annotations
 
@@ -79,6 +79,19 @@ def cmd_merge_goal(args: argparse.Namespace) -> int:
     save_model(model, cfg, args.export, meta)
     print(json.dumps({"model": args.export, "goal_members": cfg.model.goal_members,
                       "merged_from": meta["merged_from"]}, indent=2))
+    return 0
+
+
+def cmd_set_sampler(args: argparse.Namespace) -> int:
+    import shlex
+
+    from .checkpoints import save_model, with_sampler_settings
+
+    model, cfg, meta = with_sampler_settings(args.checkpoint, args.set)
+    sets = " ".join(f"--set {shlex.quote(s)}" for s in args.set)
+    meta["command"] = f"ssagcn set-sampler --checkpoint {shlex.quote(args.checkpoint)} {sets} --export {shlex.quote(args.export)}"
+    save_model(model, cfg, args.export, meta)
+    print(json.dumps({"model": args.export, "set": meta["sampler_settings"]["set"]}, indent=2))
     return 0
 
 
@@ -291,6 +304,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated goal-sampler models trained on the same base checkpoint")
     p.add_argument("--export", required=True, help="where to write the merged model")
     p.set_defaults(func=cmd_merge_goal)
+
+    p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (weights unchanged)")
+    p.add_argument("--checkpoint", required=True, help="the model file")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="one of model.goal_temperature, model.goal_refine, eval.sampler, eval.samples (repeatable)")
+    p.add_argument("--export", required=True, help="where to write the model (may be the same file)")
+    p.set_defaults(func=cmd_set_sampler)
 
     p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds")
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)

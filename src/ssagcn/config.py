@@ -110,6 +110,9 @@ class ModelConfig:
     goal_box: float = 2.6
     goal_hidden: int = 64
     goal_temperature: float = 1.0
+    #: test-time only: the heatmap is interpolated onto a grid goal_refine times finer before the
+    #: k-means (ssagcn.sampling.refine_heatmap; 1: the G x G cells themselves)
+    goal_refine: int = 1
     #: heatmap networks averaged (a deep ensemble, each member trained on its own loss); 1: one
     goal_members: int = 1
     #: the walkable mask is area-averaged to at most goal_map_size pixels a side for the lookups
@@ -293,14 +296,13 @@ def validate(cfg: Config) -> None:
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
     m = cfg.model
-    if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and (m.goal_box <= 0 or m.goal_hidden < 1
-                                                                or m.goal_temperature <= 0 or m.goal_map_size < 8
-                                                                or m.goal_members < 1
-                                                                or len(set(m.goal_classes)) < len(m.goal_classes)
-                                                                or min(m.goal_classes, default=0) < 0)):
+    goal_ok = (m.goal_box > 0 and m.goal_hidden >= 1 and m.goal_temperature > 0 and m.goal_refine >= 1
+               and m.goal_map_size >= 8 and m.goal_members >= 1
+               and len(set(m.goal_classes)) == len(m.goal_classes) and min(m.goal_classes, default=0) >= 0)
+    if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and not goal_ok):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0, goal_map_size >= 8, goal_members >= 1 and distinct goal_classes >= 0 "
-                          "(goal_grid 0: none)")
+                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1 and "
+                          "distinct goal_classes >= 0 (goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 

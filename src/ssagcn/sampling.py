@@ -26,6 +26,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Callable
 
 import torch
+import torch.nn.functional as F
 from scipy.stats import qmc
 
 from .graph import velocities
@@ -240,18 +241,46 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
 
 
+def refine_heatmap(logits: torch.Tensor, points: torch.Tensor, z: torch.Tensor, factor: int
+                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The heatmap on a grid ``factor`` times finer: the log-probabilities (``logits`` (A, G * G) up
+    to a constant) of the cells ``z`` (G * G, 2) with world ``points`` (A, G * G, 2) interpolated
+    bilinearly between cell centres onto (factor (G - 1) + 1)^2 cells (the corner cells stay) and
+    normalised; returns the probabilities (A, Q'), world points (A, Q', 2) and cells (Q', 2). The points and z are affine in
+    each other, so their interpolation is exact; k-means on the result approximates the k-means of
+    the continuous heatmap density instead of its G * G point masses."""
+    A, Q = logits.shape
+    G = round(Q**0.5)
+    if G * G != Q:
+        raise ValueError(f"the heatmap has {Q} cells, not a square grid")
+    if factor == 1:
+        return torch.softmax(logits, -1), points, z
+    size = (factor * (G - 1) + 1,) * 2
+
+    def fine(x: torch.Tensor) -> torch.Tensor:  # (A, Q, C) -> (A, Q', C)
+        C = x.shape[-1]
+        y = F.interpolate(x.permute(0, 2, 1).reshape(x.shape[0], C, G, G), size=size, mode="bilinear",
+                          align_corners=True)
+        return y.reshape(x.shape[0], C, -1).permute(0, 2, 1)
+
+    p = torch.softmax(fine(logits[..., None])[..., 0], -1)
+    return p, fine(points), fine(z[None])[0]
+
+
 def goal_gaussians(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor, scene: "SceneInputs | None",
     mask: torch.Tensor,
 ) -> torch.Tensor:
     """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
     weighted k-means centres (:func:`weighted_kmeans`) of its heatmap, sharpened by
-    ``model.cfg.goal_temperature``, each the same heading-frame quantile at every step; sample k is
-    an agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
+    ``model.cfg.goal_temperature`` and refined ``model.cfg.goal_refine`` times
+    (:func:`refine_heatmap`), each the same heading-frame quantile at every step; sample k is an
+    agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
     check_goal(model, scene)
     logits, M, points = goal_logits(model, obs, g, heading, scene)
     B, N, _ = logits.shape
-    p = torch.softmax(logits[mask] / model.cfg.goal_temperature, -1)  # (A, Q), real agents only
+    tempered = logits[mask] / model.cfg.goal_temperature  # (A, Q), real agents only
+    p, cells, cz = refine_heatmap(tempered, points[mask], model.goal.z, model.cfg.goal_refine)
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
-    z[mask] = weighted_kmeans(p, points[mask], model.goal.z, k)
+    z[mask] = weighted_kmeans(p, cells, cz, k)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
