@@ -285,7 +285,8 @@ def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGC
     torch.manual_seed(seed)
     model = SSAGCN(cfg.model, cfg.graph)
     model.load_state_dict({k: v for k, v in base.state_dict().items() if not k.startswith("goal.")}, strict=False)
-    save_model(model, cfg, path, {"best_epoch": seed, "best_score": float(seed), "base_checkpoint": "b.pt"})
+    save_model(model, cfg, path, {"best_epoch": seed, "best_score": float(seed), "base_checkpoint": "b.pt",
+                                  "command": f"train-sampler seed {seed}"})
     return model
 
 
@@ -352,6 +353,7 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
         torch.testing.assert_close(b.state_dict()[k], v, atol=0, rtol=0)
     assert bmeta["sampler_settings"]["set"]["model.goal_refine"] == {"from": 1, "to": 3}
     assert bmeta["best_epoch"] == ameta["best_epoch"] and "set-sampler" in bmeta["command"]
+    assert bmeta["sampler_settings"]["source_command"] == ameta.get("command")
     assert '"model.goal_refine"' in capsys.readouterr().out
     with pytest.raises(ConfigError, match="not a test-time setting"):
         with_sampler_settings(tmp_path / "a.pt", ["model.goal_box=3.0"])
@@ -368,8 +370,8 @@ from ssagcn import sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
-GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2524, "min_fde": 10.5079, "joint_ade": 7.3202,
-               "joint_fde": 14.3803}
+GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.4105, "min_fde": 10.7213, "joint_ade": 7.5627,
+               "joint_fde": 14.6901}
 
 
 def _sdd_rows() -> np.ndarray:

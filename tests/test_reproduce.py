@@ -61,8 +61,15 @@ def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
 
 def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the two sampler stages
-    run, on the frozen sdd.pt, with their presets' settings, exported where Table 3 reads them."""
+    run, on the frozen sdd.pt, with their presets' settings, exported where Table 3 reads them; the
+    goal sampler with the test-time settings chosen on val (sdd.SDD_GOAL_SAMPLER_SETTINGS)."""
     from ssagcn import goal, purposive, reproduce, sdd
+    from ssagcn.checkpoints import load_model, save_model
+    from ssagcn.model import SSAGCN
+
+    def fake_goal(base, dm, cfg, out, export_path, progress):
+        calls.append(("goal", (base, dm, cfg, out), {"export_path": export_path}))
+        save_model(SSAGCN(cfg.model, cfg.graph), cfg, export_path, {"command": "train-sampler"})
 
     calls = []
     monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
@@ -70,12 +77,18 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     monkeypatch.setattr(sdd, "train_sdd", lambda *a, **k: calls.append(("base", a, k)))
     monkeypatch.setattr(sdd, "sdd_datamodule", lambda cfg: "datamodule")
     monkeypatch.setattr(purposive, "train_purposive", lambda *a, **k: calls.append(("sampler", a, k)))
-    monkeypatch.setattr(goal, "train_goal", lambda *a, **k: calls.append(("goal", a, k)))
+    monkeypatch.setattr(goal, "train_goal", fake_goal)
     reproduce.retrain_sdd(tmp_path / "runs", progress=False)
     assert [c[0] for c in calls] == ["sampler", "goal"]
     (_, (base, dm, gcfg, out), kw) = calls[1]
     assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal"
-    assert kw["export_path"] == tmp_path / "sdd_goal.pt" and gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24
+    assert gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24 and gcfg.model.goal_refine == 1
+    trained, _, _ = load_model(kw["export_path"])
+    shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")
+    assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("model.goal_refine=3",) and scfg.model.goal_refine == 3
+    assert smeta["sampler_settings"]["source_command"] == "train-sampler"
+    for k, v in trained.state_dict().items():
+        torch.testing.assert_close(shipped.state_dict()[k], v, atol=0, rtol=0)
     (_, (base, dm, cfg, out), kw) = calls[0]
     assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
     assert kw["export_path"] == tmp_path / "sdd_purposive.pt"

@@ -268,3 +268,10 @@ def test_walkable_classes_shape_the_scene_mask():
         sdd.walkable_map(classes, (1, 7))
     cfg = load_config(PACKAGE_ROOT / "configs" / "sdd_scene_mask.yaml")
     assert cfg.data.walkable_classes == sdd.DEFAULT_WALKABLE == (1, 2) and cfg.model.scene_encoder == "mask_cnn"
+
+
+def test_paper_verdict_compares_at_the_papers_two_decimals():
+    """11.7955 and 11.80 are equal at the paper's precision: a tie, not a win; 11.79 beats it."""
+    assert sdd.paper_verdict("FDE", 11.7955, 11.80) == "ties its FDE (11.7955 vs 11.80 px: equal at the paper's two decimals)"
+    assert sdd.paper_verdict("FDE", 11.79, 11.80) == "beats its FDE (11.79 vs 11.80 px)"
+    assert sdd.paper_verdict("FDE", 11.94, 11.80) == "does not beat its FDE (11.94 vs 11.80 px)"

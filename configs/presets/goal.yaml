@@ -1,7 +1,9 @@
 # Settings of the goal-sampler stage (`ssagcn train-sampler --kind goal`, ssagcn.goal): the SSAGCN
 # is frozen, only the small heatmap network learns; the epoch is chosen on val best-of-K FDE.
 # The stage always uses AdamW with a cosine schedule over train.epochs and does not rotate batches.
-# Chosen on SDD val (results/selection/sdd_goal_val.md).
+# Chosen on SDD val (results/selection/sdd_goal_val.md). model.goal_refine is a test-time setting,
+# given to the trained file with `ssagcn set-sampler` (3 on SDD: results/selection/sdd_goal_refine.md);
+# the epoch is chosen with the default (1).
 model:
   goal_grid: 24
   goal_box: 2.6

@@ -100,8 +100,8 @@ TEST_TIME_KEYS = ("model.goal_temperature", "model.goal_refine", "eval.sampler",
 
 def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:
     """The model of ``path`` with test-time settings changed (``section.key=value`` of
-    :data:`TEST_TIME_KEYS`), its weights untouched; the meta records the source, the new and the
-    previous values (the meta's val score was measured with the previous ones)."""
+    :data:`TEST_TIME_KEYS`), its weights untouched; the meta records the source file and its command,
+    the new and the previous values (the meta's val score was measured with the previous ones)."""
     if not overrides:
         raise ConfigError("set-sampler needs at least one --set SECTION.KEY=VALUE")
     model, cfg, meta = load_model(path)
@@ -118,7 +118,8 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
         raw = deep_merge(raw, override)
     new = Config.from_dict(raw)
     validate(new)
-    meta = {**meta, "sampler_settings": {"from": display_path(path), "set": changed, "earlier": meta.get("sampler_settings")}}
-    meta["sampler_settings"] = {k: v for k, v in meta["sampler_settings"].items() if v is not None}
+    record = {"from": display_path(path), "set": changed, "source_command": meta.get("command"),
+              "earlier": meta.get("sampler_settings")}
+    meta = {**meta, "sampler_settings": {k: v for k, v in record.items() if v is not None}}
     model.cfg = new.model
     return model, new, meta

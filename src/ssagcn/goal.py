@@ -4,11 +4,13 @@ training stage (like :mod:`ssagcn.purposive`), reported beside the paper's rando
 The Gaussians stay those of the frozen model. Per agent, a G x G grid of cells covers the
 heading-frame noise z of its final Gaussian in [-goal_box, goal_box]^2; cell q stands for the final
 position ``mean_end + F z_q``. A small network (:class:`ssagcn.model.GoalHeatmap`) gives a logit per
-cell from the cell's z, the walkable mask at its world point (read through the scene's homography)
-and the agent's observed motion and Gaussian (:func:`ssagcn.sampling.purposive_features`); it is
-trained with the cross-entropy of the cell of the true endpoint (z clamped to the box), as Y-Net's
-goal heatmaps are (Mangalam et al., ICCV 2021). At test time the heatmap, sharpened by
-``goal_temperature`` (chosen on val), is reduced to K goals by weighted k-means
+cell from the cell's z, the walkable mask at its world point (read through the scene's homography;
+with ``model.goal_classes`` also those semantic classes' fractions, ``Scene.classes``) and the
+agent's observed motion and Gaussian (:func:`ssagcn.sampling.purposive_features`); it is trained
+with the cross-entropy of the cell of the true endpoint (z clamped to the box), as Y-Net's goal
+heatmaps are (Mangalam et al., ICCV 2021). At test time the heatmap, sharpened by
+``goal_temperature`` and interpolated ``goal_refine`` times finer (both chosen on val, set on a
+trained file with ``ssagcn set-sampler``), is reduced to K goals by weighted k-means
 (:func:`ssagcn.sampling.weighted_kmeans`, deterministic), the counterpart of Y-Net's test-time
 sampling trick; sample k is then the same heading-frame quantile z_k of every step's Gaussian.
 The epoch is chosen on val best-of-K FDE. With ``model.goal_members`` > 1 several heatmaps are

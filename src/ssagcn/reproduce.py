@@ -146,11 +146,13 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
 def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     """Train the SDD checkpoints of Table 3 that are missing: ``checkpoints/sdd.pt`` (resuming from
     ``run_dir/sdd``), then its learned samplers ``checkpoints/sdd_purposive.pt`` and
-    ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``, ``run_dir/sdd_goal``)."""
-    from .checkpoints import load_model
+    ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``, ``run_dir/sdd_goal``; the goal sampler
+    then gets the test-time settings ``sdd.SDD_GOAL_SAMPLER_SETTINGS``, as ``ssagcn set-sampler``)."""
+    from .checkpoints import load_model, save_model, with_sampler_settings
     from .goal import train_goal
     from .purposive import stage_config, train_purposive
-    from .sdd import SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd
+    from .sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
+                      SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd)
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
@@ -164,8 +166,10 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     if not SDD_GOAL_CHECKPOINT.is_file():
         cfg = stage_config(load_model(SDD_CHECKPOINT)[1], kind="goal")
         print(f"[sdd] training the goal sampler, {cfg.train.epochs} epochs", flush=True)
-        train_goal(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_goal", export_path=SDD_GOAL_CHECKPOINT,
-                   progress=progress)
+        trained = run_dir / "sdd_goal" / "model.pt"
+        train_goal(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_goal", export_path=trained, progress=progress)
+        model, cfg, meta = with_sampler_settings(trained, list(SDD_GOAL_SAMPLER_SETTINGS))
+        save_model(model, cfg, SDD_GOAL_CHECKPOINT, meta)
 
 
 # ----------------------------------------------------------------------------- metrics

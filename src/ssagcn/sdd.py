@@ -58,6 +58,9 @@ SDD_SCENE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_scene.pt"
 SDD_PURPOSIVE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_purposive.pt"
 #: checkpoints/sdd.pt with a scene-aware goal sampler (``ssagcn train-sampler --kind goal``, not in the paper)
 SDD_GOAL_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_goal.pt"
+#: test-time settings given to the trained goal sampler (``ssagcn set-sampler``), chosen on SDD val
+#: over five runs (results/selection/sdd_goal_refine.md)
+SDD_GOAL_SAMPLER_SETTINGS = ("model.goal_refine=3",)
 SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
@@ -350,6 +353,14 @@ def evaluate_sdd(
     return out
 
 
+def paper_verdict(what: str, ours: float, paper: float) -> str:
+    """How our error ``what`` compares with a paper's, at the paper's two decimals: "beats",
+    "does not beat", or "ties" (with our value to four decimals) where both round to the same number."""
+    if round(ours, 2) == round(paper, 2):
+        return f"ties its {what} ({ours:.4f} vs {paper:.2f} px: equal at the paper's two decimals)"
+    return f"{'beats' if ours < paper else 'does not beat'} its {what} ({ours:.2f} vs {paper:.2f} px)"
+
+
 def sdd_markdown(results: dict[str, Any]) -> str:
     """The result table, what each row is, and the paper's Table 3 beside it."""
     from .benchmark import markdown_table
@@ -373,6 +384,10 @@ def sdd_markdown(results: dict[str, Any]) -> str:
             line += (f" ({what}, {info.get('sampler_parameters', '?')} parameters, on top of the frozen "
                      f"`{info.get('base_checkpoint', '?')}`, trained on train, epoch chosen on val best-of-20 FDE; "
                      "not in the paper; deterministic, so the same for every seed)")
+        if info.get("sampler_settings"):
+            line += ("; test-time settings changed with `ssagcn set-sampler` from `"
+                     + info["sampler_settings"]["from"] + "`: "
+                     + ", ".join(f"{k} {v['from']} -> {v['to']}" for k, v in info["sampler_settings"]["set"].items()))
         if info.get("merged_from"):
             line += ("; its heatmaps merged (`ssagcn merge-goal`) from "
                      + ", ".join(f"`{m['checkpoint']}` ({m['members']})" for m in info["merged_from"]))
@@ -398,10 +413,8 @@ def sdd_markdown(results: dict[str, Any]) -> str:
         for name in results["models"]:
             if name in res and "min_ade" in res[name]["mean"]:
                 m = res[name]["mean"]
-                verdict = lambda ours, paper: "beats" if ours < paper else "does not beat"  # noqa: E731
-                lines += ["", f"Against the paper's SSAGCN (K=20 per-agent): `{name}` {verdict(m['min_ade'], pa)} its ADE "
-                          f"({m['min_ade']:.2f} vs {pa:.2f} px) and {verdict(m['min_fde'], pf)} its FDE "
-                          f"({m['min_fde']:.2f} vs {pf:.2f} px)."]
+                lines += ["", f"Against the paper's SSAGCN (K=20 per-agent): `{name}` {paper_verdict('ADE', m['min_ade'], pa)} "
+                          f"and {paper_verdict('FDE', m['min_fde'], pf)}."]
     return "\n".join(lines)
 
 
