@@ -24,6 +24,7 @@ test: install
 bench: install
 	$(PY) benchmarks/bench_core.py --json results/bench_core.json
 	$(PY) benchmarks/bench_scene.py --json results/bench_scene.json
+	$(PY) benchmarks/bench_goal.py --json results/bench_goal.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
