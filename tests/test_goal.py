@@ -361,6 +361,15 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
         with_sampler_settings(tmp_path / "a.pt", ["model.goal_refine=0"])
     with pytest.raises(ConfigError, match="at least one"):
         with_sampler_settings(tmp_path / "a.pt", [])
+    save_model(SSAGCN(ModelConfig()), Config(), tmp_path / "plain.pt")
+    with pytest.raises(ConfigError, match="needs a model with a goal sampler"):
+        with_sampler_settings(tmp_path / "plain.pt", ["model.goal_refine=3"])
+    assert load_model(tmp_path / "plain.pt")[1].eval.sampler != "halton"
+    _, pcfg, _ = with_sampler_settings(tmp_path / "plain.pt", ["eval.sampler=halton"])
+    assert pcfg.eval.sampler == "halton"
+    for bad, message in (("eval.sampler=nope", "unknown sampler"), ("eval.sampler=goal", "trained with that sampler")):
+        with pytest.raises(ConfigError, match=message):
+            with_sampler_settings(tmp_path / "plain.pt", [bad])
     assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "train.lr=1",
                  "--export", str(tmp_path / "c.pt")]) == 2 and not (tmp_path / "c.pt").exists()
 

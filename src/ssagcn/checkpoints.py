@@ -13,6 +13,7 @@ import torch
 from .config import PACKAGE_ROOT, Config, ConfigError, deep_merge, display_path, parse_override, validate
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
+from .sampling import GOAL, PURPOSIVE, SAMPLERS
 
 FORMAT = "ssagcn-model-v1"
 
@@ -114,10 +115,17 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
         if name not in TEST_TIME_KEYS:
             raise ConfigError(f"{name} is not a test-time setting; set-sampler changes only {', '.join(TEST_TIME_KEYS)} "
                               "(retrain for anything else)")
+        if name.startswith("model.goal_") and not cfg.model.goal_grid:
+            raise ConfigError(f"{path}: {name} needs a model with a goal sampler; this one has none")
         changed[name] = {"from": raw[section][key], "to": value}
         raw = deep_merge(raw, override)
     new = Config.from_dict(raw)
     validate(new)
+    sampler = new.eval.sampler
+    if sampler not in SAMPLERS and sampler not in (PURPOSIVE, GOAL):
+        raise ConfigError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS) + [PURPOSIVE, GOAL]}")
+    if sampler in (PURPOSIVE, GOAL) and getattr(model, sampler) is None:
+        raise ConfigError(f"{path}: eval.sampler={sampler} needs a model trained with that sampler; this one has none")
     record = {"from": display_path(path), "set": changed, "source_command": meta.get("command"),
               "earlier": meta.get("sampler_settings")}
     meta = {**meta, "sampler_settings": {k: v for k, v in record.items() if v is not None}}
