@@ -156,7 +156,7 @@ class GoalEnsemble(nn.Module):
     def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int, map_channels: int = 2):
         super().__init__()
         self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels) for _ in range(members)])
-        self.grid, self.box = grid, box
+        self.grid, self.box, self.map_channels = grid, box, map_channels
         self.register_buffer("z", self.members[0].z.clone(), persistent=False)
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:

@@ -189,7 +189,7 @@ def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
     if scene is None or scene.walkable is None:
         raise ValueError(f"sampler {GOAL!r} reads the scene's walkable mask; pass the batch's scene inputs "
                          "(built from the model's config, e.g. ssagcn.scene.scene_bank or ssagcn.sdd.sdd_scene_bank)")
-    want = 2 + len(model.cfg.goal_classes)
+    want = model.goal.map_channels
     if scene.walkable.shape[1] != want:
         raise ValueError(f"sampler {GOAL!r}: the scene inputs carry {scene.walkable.shape[1]} map channels but the "
                          f"model reads {want} (model.goal_classes={list(model.cfg.goal_classes)}); build them from "
@@ -246,9 +246,9 @@ def refine_heatmap(logits: torch.Tensor, points: torch.Tensor, z: torch.Tensor, 
     """The heatmap on a grid ``factor`` times finer: the log-probabilities (``logits`` (A, G * G) up
     to a constant) of the cells ``z`` (G * G, 2) with world ``points`` (A, G * G, 2) interpolated
     bilinearly between cell centres onto (factor (G - 1) + 1)^2 cells (the corner cells stay) and
-    normalised; returns the probabilities (A, Q'), world points (A, Q', 2) and cells (Q', 2). The points and z are affine in
-    each other, so their interpolation is exact; k-means on the result approximates the k-means of
-    the continuous heatmap density instead of its G * G point masses."""
+    normalised; returns the probabilities (A, Q'), world points (A, Q', 2) and cells (Q', 2). The
+    points and z are affine in each other, so their interpolation is exact; k-means on the result
+    approximates the k-means of the continuous heatmap density instead of its G * G point masses."""
     A, Q = logits.shape
     G = round(Q**0.5)
     if G * G != Q:
