@@ -9,8 +9,8 @@ For each checkpoint, factor r and temperature T, K=20 per-agent and joint ADE / 
 the heatmap sharpened by T and interpolated onto a grid r times finer before the k-means
 (:func:`ssagcn.sampling.refine_heatmap`; r = 1: the cells themselves). The sampler is
 deterministic, so one evaluation per setting. A setting is chosen on the mean over the checkpoints,
-not on one run: a single run's best-of-K FDE
-moves by 0.1-0.4 px between neighbouring settings because the k-means lands in another local optimum.
+not on one run: a single run's best-of-K FDE moves by 0.1-0.4 px between neighbouring settings
+because the k-means lands in another local optimum.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     res: dict[str, dict[str, dict[str, float]]] = {}
-    ws = scenes = None
+    ws = None
     for path in args.checkpoint:
         model, cfg, _ = load_model(path)
         if ws is None:

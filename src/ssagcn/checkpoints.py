@@ -13,7 +13,7 @@ import torch
 from .config import PACKAGE_ROOT, Config, ConfigError, deep_merge, display_path, parse_override, validate
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
-from .sampling import GOAL, PURPOSIVE, SAMPLERS
+from .sampling import LEARNED, SAMPLER_NAMES
 
 FORMAT = "ssagcn-model-v1"
 
@@ -122,9 +122,9 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
     new = Config.from_dict(raw)
     validate(new)
     sampler = new.eval.sampler
-    if sampler not in SAMPLERS and sampler not in (PURPOSIVE, GOAL):
-        raise ConfigError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS) + [PURPOSIVE, GOAL]}")
-    if sampler in (PURPOSIVE, GOAL) and getattr(model, sampler) is None:
+    if sampler not in SAMPLER_NAMES:
+        raise ConfigError(f"unknown sampler {sampler!r}; choose from {SAMPLER_NAMES}")
+    if sampler in LEARNED and getattr(model, sampler) is None:
         raise ConfigError(f"{path}: eval.sampler={sampler} needs a model trained with that sampler; this one has none")
     record = {"from": display_path(path), "set": changed, "source_command": meta.get("command"),
               "earlier": meta.get("sampler_settings")}

@@ -35,7 +35,7 @@ from .config import (CONFIG_DIR, Config, ConfigError, deep_merge, display_path, 
 from .data import Batch
 from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
-from .sampling import GOAL, PURPOSIVE, purposive_gaussians
+from .sampling import GOAL, LEARNED, PURPOSIVE, purposive_gaussians
 from .training import AtomicCheckpointIO, rotate_scenes
 
 #: weight of the discrepancy term (NPSN's)
@@ -211,7 +211,7 @@ def fit_sampler_stage(
 
 #: state-dict prefixes and config-key prefixes of the learned samplers (all that a stage trains):
 #: their SSAGCN attribute names
-SAMPLER_KEYS = (PURPOSIVE, GOAL)
+SAMPLER_KEYS = LEARNED
 
 
 def train_purposive(

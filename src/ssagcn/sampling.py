@@ -89,6 +89,10 @@ HEADING_FRAME = {"scene", "scene_halton"}
 PURPOSIVE = "purposive"
 #: the goal sampler's name (needs a model with ``model.goal`` and the batch's walkable maps)
 GOAL = "goal"
+#: the learned samplers, each named after the SSAGCN attribute that holds it
+LEARNED = (PURPOSIVE, GOAL)
+#: every sampler name, for messages and checks
+SAMPLER_NAMES = sorted(SAMPLERS) + list(LEARNED)
 
 
 def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
@@ -113,7 +117,7 @@ def sample_gaussians(
     """K samples (K, B, P, N, 2) in the Gaussians' space. ``heading`` (B, N, 2) orients the
     heading-frame samplers (default: each agent's mean at the last step)."""
     if sampler not in SAMPLERS:
-        raise ValueError(f"unknown sampler {sampler!r}; choose from {sorted(SAMPLERS) + [PURPOSIVE, GOAL]}")
+        raise ValueError(f"unknown sampler {sampler!r}; choose from {SAMPLER_NAMES}")
     B, P, N, _ = g.mu.shape
     z = SAMPLERS[sampler]((k, B, P, N), gen, g.mu.device).to(g.mu.dtype)
     if sampler in HEADING_FRAME:
