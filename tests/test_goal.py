@@ -13,7 +13,7 @@ from ssagcn.checkpoints import load_model, save_model
 from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, ModelConfig, TrainConfig, validate
 from ssagcn.data import collate
 from ssagcn.evaluation import evaluate
-from ssagcn.goal import goal_cell, train_goal
+from ssagcn.goal import goal_cell, goal_target, train_goal
 from ssagcn.model import SSAGCN, Gaussian2D
 from ssagcn.predictors import ModelPredictor
 from ssagcn.purposive import stage_config
@@ -51,6 +51,28 @@ def test_goal_cell_by_hand():
     future = torch.zeros(1, 12, 2, 2)
     future[0, -1] = torch.tensor([[1.0, -2.0], [5.0, 0.4]])
     assert goal_cell(model, M, obs, torch.zeros(1, 2, 2), future).tolist() == [[15, 22]]
+
+
+def test_goal_soft_label_by_hand():
+    """The same 5 x 5 grid (spacing 1), sigma 1 cell: the endpoint (1, -2) sits on cell (3, 0), so
+    its label there is 1 / Z with Z = sum over cells of exp(-d^2 / 2) = (sum_i exp(-(i - 3)^2 / 2))
+    (sum_j exp(-j^2 / 2)); (0.5, 0) lies halfway between cells (2, 2) and (3, 2), which get equal
+    weight. The label sums to one; sigma -> 0 puts it all on goal_cell's cell."""
+    model = SSAGCN(ModelConfig(target="offset", goal_grid=5, goal_box=2.0, goal_label_sigma=1.0))
+    M = torch.eye(2).expand(1, 12, 2, 2, 2).clone()
+    obs = torch.zeros(1, 8, 2, 2)
+    future = torch.zeros(1, 12, 2, 2)
+    future[0, -1] = torch.tensor([[1.0, -2.0], [0.5, 0.0]])
+    label = goal_target(model, M, obs, torch.zeros(1, 2, 2), future)
+    g = torch.exp(-torch.arange(5.0) ** 2 / 2)
+    z_norm = (g[[3, 2, 1, 0, 1]].sum() * g.sum()).item()
+    assert label[0, 0, 15].item() == pytest.approx(1 / z_norm)
+    assert label[0, 1, 12].item() == pytest.approx(label[0, 1, 17].item())
+    assert label[0, 1, 12].item() > label[0, 1, 7].item()
+    torch.testing.assert_close(label.sum(-1), torch.ones(1, 2))
+    sharp = SSAGCN(ModelConfig(target="offset", goal_grid=5, goal_box=2.0, goal_label_sigma=1e-3))
+    cells = goal_cell(model, M, obs, torch.zeros(1, 2, 2), future)
+    assert goal_target(sharp, M, obs, torch.zeros(1, 2, 2), future)[0, 0].argmax().item() == cells[0, 0].item() == 15
 
 
 def test_walkable_lookup_goes_through_the_homography(tmp_path):

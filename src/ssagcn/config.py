@@ -120,6 +120,9 @@ class ModelConfig:
     #: semantic classes whose area fraction the heatmap also reads at each cell (a scene's class map,
     #: e.g. the SDD mask classes 1-5; Scene.classes); empty: the binary walkable mask only
     goal_classes: tuple[int, ...] = ()
+    #: training only: the heatmap's target is the true endpoint's cell (0) or, with sigma > 0 (in
+    #: cells), a Gaussian around its exact z over the cells, a soft label (ssagcn.goal.goal_target)
+    goal_label_sigma: float = 0.0
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
@@ -297,11 +300,11 @@ def validate(cfg: Config) -> None:
         raise ConfigError("eval.samples must be >= 1")
     m = cfg.model
     goal_ok = (m.goal_box > 0 and m.goal_hidden >= 1 and m.goal_temperature > 0 and m.goal_refine >= 1
-               and m.goal_map_size >= 8 and m.goal_members >= 1
+               and m.goal_map_size >= 8 and m.goal_members >= 1 and m.goal_label_sigma >= 0
                and len(set(m.goal_classes)) == len(m.goal_classes) and min(m.goal_classes, default=0) >= 0)
     if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and not goal_ok):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1 and "
+                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, goal_label_sigma >= 0 and "
                           "distinct goal_classes >= 0 (goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")

@@ -8,7 +8,8 @@ cell from the cell's z, the walkable mask at its world point (read through the s
 with ``model.goal_classes`` also those semantic classes' fractions, ``Scene.classes``) and the
 agent's observed motion and Gaussian (:func:`ssagcn.sampling.purposive_features`); it is trained
 with the cross-entropy of the cell of the true endpoint (z clamped to the box), as Y-Net's goal
-heatmaps are (Mangalam et al., ICCV 2021). At test time the heatmap, sharpened by
+heatmaps are (Mangalam et al., ICCV 2021), or with ``model.goal_label_sigma`` > 0 of a Gaussian
+soft label around it (:func:`goal_target`). At test time the heatmap, sharpened by
 ``goal_temperature`` and interpolated ``goal_refine`` times finer (both chosen on val, set on a
 trained file with ``ssagcn set-sampler``), is reduced to K goals by weighted k-means
 (:func:`ssagcn.sampling.weighted_kmeans`, deterministic), the counterpart of Y-Net's test-time
@@ -59,6 +60,17 @@ def goal_cell(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.
     return ij[..., 0] * G + ij[..., 1]
 
 
+def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
+                future: torch.Tensor) -> torch.Tensor:
+    """The heatmap's soft label (B, N, Q) for ``model.cfg.goal_label_sigma`` = s > 0: a Gaussian of
+    s cells' width around the true endpoint's noise z (clamped to the box) evaluated at the cells
+    and normalised, ``p_q ~ exp(-|z - z_q|^2 / (2 (s h)^2))`` with h the cell spacing."""
+    z = endpoint_noise(model, M, obs, heading, future).clamp(-model.goal.box, model.goal.box)
+    h = 2 * model.goal.box / (model.goal.grid - 1)
+    d2 = ((z[..., None, :] - model.goal.z) ** 2).sum(-1)  # (B, N, Q)
+    return torch.softmax(-d2 / (2 * (model.cfg.goal_label_sigma * h) ** 2), -1)
+
+
 def mirror_batch(batch: Batch) -> Batch:
     """``batch`` reflected in the world x axis (y -> -y), with its scenes' world-to-grid maps
     composed with the same reflection, so that the walkable mask is read where the unreflected point
@@ -89,7 +101,8 @@ class GoalModule(SamplerStageModule):
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
             heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
         logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True)  # (E, B, N, Q)
-        target = goal_cell(self.model, M, obs, heading, future)[batch.mask]
+        label = goal_target if self.cfg.model.goal_label_sigma > 0 else goal_cell
+        target = label(self.model, M, obs, heading, future)[batch.mask]
         loss = torch.stack([F.cross_entropy(member[batch.mask], target) for member in logits]).mean()
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
