@@ -217,6 +217,26 @@ def test_ensemble_is_the_mean_probability_of_its_members():
     assert isinstance(model.goal, GoalEnsemble) and len(model.goal.members) == 2
 
 
+def test_context_layers_widen_the_heatmaps_view():
+    """Three layers (dilations 1, 1, 2) see 4 cells to each side: a mask change at cell (0, 0) moves
+    the logit of (0, 4) but not of (0, 5) or (0, 12). goal_context=2 adds dilations 4 and 8 (16 cells
+    to each side), so (0, 12) moves too; goal_context=0 keeps the old parameter names."""
+    from ssagcn.model import GoalHeatmap
+
+    def moved(context: int) -> list[bool]:
+        torch.manual_seed(0)
+        net = GoalHeatmap(8, 24, 2.6, 8, context=context)
+        feats, maps = torch.randn(1, 1, 18), torch.rand(1, 1, 2, 576)
+        changed = maps.clone()
+        changed[..., 0, 0] += 1.0
+        diff = (net(feats, changed) - net(feats, maps)).abs()[0, 0]
+        return [bool(diff[j] > 1e-7) for j in (4, 5, 12)]
+
+    assert moved(0) == [True, False, False]
+    assert moved(2) == [True, True, True]
+    assert not any("context" in k for k in GoalHeatmap(8, 6, 2.0, 4).state_dict())
+
+
 def test_clear_errors(tmp_path):
     obs = torch.zeros(1, 8, 1, 2)
     g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))

@@ -123,6 +123,9 @@ class ModelConfig:
     #: training only: the heatmap's target is the true endpoint's cell (0) or, with sigma > 0 (in
     #: cells), a Gaussian around its exact z over the cells, a soft label (ssagcn.goal.goal_target)
     goal_label_sigma: float = 0.0
+    #: extra dilated, residual convolutions of the heatmap (dilation 4, 8, ...), widening its view
+    #: over the grid (ssagcn.model.GoalHeatmap); 0: three layers, 9 cells across
+    goal_context: int = 0
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
@@ -301,10 +304,11 @@ def validate(cfg: Config) -> None:
     m = cfg.model
     goal_ok = (m.goal_box > 0 and m.goal_hidden >= 1 and m.goal_temperature > 0 and m.goal_refine >= 1
                and m.goal_map_size >= 8 and m.goal_members >= 1 and m.goal_label_sigma >= 0
+               and m.goal_context >= 0
                and len(set(m.goal_classes)) == len(m.goal_classes) and min(m.goal_classes, default=0) >= 0)
     if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and not goal_ok):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, goal_label_sigma >= 0 and "
+                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, goal_label_sigma >= 0, goal_context >= 0 and "
                           "distinct goal_classes >= 0 (goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")

@@ -115,9 +115,10 @@ class GoalHeatmap(nn.Module):
     (:func:`ssagcn.scene.walkable_input`: walkable fraction, inside the image, and the fraction of
     each of ``model.goal_classes``); the agent's purposive features
     (:func:`ssagcn.sampling.purposive_features`) scale and shift the first layer. Convolutions over
-    the grid share what the mask means across cells and scenes."""
+    the grid share what the mask means across cells and scenes; ``context`` more dilated layers
+    (dilation 4, 8, ...) widen their receptive field from 9 cells to 9 + 8 + 16 + ... cells."""
 
-    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2):
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2, context: int = 0):
         super().__init__()
         self.grid, self.box, self.hidden, self.map_channels = grid, box, hidden, map_channels
         t = torch.linspace(-box, box, grid)
@@ -132,6 +133,8 @@ class GoalHeatmap(nn.Module):
         self.conv1 = nn.Conv2d(3 + map_channels, hidden, 3, padding=1)
         self.conv2 = nn.Conv2d(hidden, hidden, 3, padding=1)
         self.conv3 = nn.Conv2d(hidden, hidden, 3, padding=2, dilation=2)
+        self.context = nn.ModuleList([nn.Conv2d(hidden, hidden, 3, padding=2 ** (i + 2), dilation=2 ** (i + 2))
+                                      for i in range(context)])
         self.out = nn.Conv2d(hidden, 1, 1)
 
     def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
@@ -142,6 +145,8 @@ class GoalHeatmap(nn.Module):
         scale, shift = self.film(features).reshape(B * N, 2 * self.hidden, 1, 1).chunk(2, 1)
         h = torch.relu(self.conv1(x) * (1 + scale) + shift)
         h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
+        for conv in self.context:
+            h = h + torch.relu(conv(h))
         return self.out(h).reshape(B, N, G * G) + self.prior
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
@@ -153,9 +158,11 @@ class GoalEnsemble(nn.Module):
     """``model.goal_members`` > 1 :class:`GoalHeatmap` members, each trained on its own loss (a deep
     ensemble); the heatmap is their mean probability, returned as log-probabilities (B, N, G * G)."""
 
-    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int, map_channels: int = 2):
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int, map_channels: int = 2,
+                 context: int = 0):
         super().__init__()
-        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels) for _ in range(members)])
+        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels, context)
+                                      for _ in range(members)])
         self.grid, self.box, self.map_channels = grid, box, map_channels
         self.register_buffer("z", self.members[0].z.clone(), persistent=False)
 
@@ -193,9 +200,10 @@ class SSAGCN(nn.Module):
         channels = 2 + len(cfg.goal_classes)
         if cfg.goal_grid and cfg.goal_members > 1:
             self.goal = GoalEnsemble(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, cfg.goal_members,
-                                     channels)
+                                     channels, cfg.goal_context)
         elif cfg.goal_grid:
-            self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, channels)
+            self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, channels,
+                                    cfg.goal_context)
 
     def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
         """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch
