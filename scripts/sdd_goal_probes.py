@@ -3,7 +3,8 @@
 
     OMP_NUM_THREADS=1 python scripts/sdd_goal_probes.py --out results/selection/sdd_goal_probes
 
-For a model with a goal sampler (default ``checkpoints/sdd_goal.pt``):
+For a model with a goal sampler (default ``checkpoints/selection/sdd_goal/h64_e2_seed0.pt``, the
+shipped two-member run before the merged one replaced it):
 
 - box coverage: for boxes |z| <= b of the heading-frame noise of the SSAGCN's final Gaussian, the
   share of true endpoints outside the box and the floor they put under the best-of-K FDE (the mean
@@ -29,7 +30,7 @@ from ssagcn.goal import endpoint_noise
 from ssagcn.model import SSAGCN
 from ssagcn.predictors import ModelPredictor
 from ssagcn.sampling import final_factor, heading_scale
-from ssagcn.sdd import SDD_GOAL_CHECKPOINT, load_sdd, sdd_root, sdd_scene_bank
+from ssagcn.sdd import load_sdd, sdd_root, sdd_scene_bank
 
 TEMPERATURES = (0.6, 0.8, 1.0, 1.25, 1.5, 2.0)
 BOXES = (2.0, 2.6, 3.0, 3.5, 4.0, 5.0)
@@ -57,7 +58,8 @@ def box_coverage(model: SSAGCN, ws: WindowSet, obs_len: int) -> dict[str, dict[s
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--checkpoint", default=str(SDD_GOAL_CHECKPOINT))
+    # the two-member run that was checkpoints/sdd_goal.pt (at refinement 1) when the probes were made
+    ap.add_argument("--checkpoint", default="checkpoints/selection/sdd_goal/h64_e2_seed0.pt")
     ap.add_argument("--out", default="results/selection/sdd_goal_probes")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)

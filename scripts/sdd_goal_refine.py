@@ -26,11 +26,11 @@ from ssagcn.checkpoints import load_model
 from ssagcn.config import display_path
 from ssagcn.evaluation import evaluate
 from ssagcn.predictors import ModelPredictor
-from ssagcn.sdd import SDD_GOAL_CHECKPOINT, load_sdd, sdd_root, sdd_scene_bank
+from ssagcn.sdd import load_sdd, sdd_root, sdd_scene_bank
 
 SELECTION = Path("checkpoints/selection/sdd_goal")
-DEFAULT = [str(SDD_GOAL_CHECKPOINT)] + [str(SELECTION / f"{n}.pt") for n in
-                                        ("h64_e2_seed1", "h64_e2_seed2", "h64_seed0", "h64_seed1")]
+#: the five runs the factor was chosen over (h64_e2_seed0 was checkpoints/sdd_goal.pt at refinement 1)
+DEFAULT = [str(SELECTION / f"{n}.pt") for n in ("h64_e2_seed0", "h64_e2_seed1", "h64_e2_seed2", "h64_seed0", "h64_seed1")]
 FACTORS = (1, 2, 3, 4)
 KEYS = ("min_ade", "min_fde", "joint_ade", "joint_fde")
 

@@ -421,8 +421,8 @@ from ssagcn import sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
-GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.4105, "min_fde": 10.7213, "joint_ade": 7.5627,
-               "joint_fde": 14.6901}
+GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2900, "min_fde": 10.3878, "joint_ade": 7.2922,
+               "joint_fde": 14.2700}
 
 
 def _sdd_rows() -> np.ndarray:
@@ -434,8 +434,9 @@ def _sdd_rows() -> np.ndarray:
 def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     model, mcfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
     base, _, _ = load_model(sdd.SDD_CHECKPOINT)
-    assert mcfg.eval.sampler == "goal" and meta["monitor"] == "val/min_fde"
+    assert mcfg.eval.sampler == "goal" and mcfg.model.goal_refine == 3
     assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
+    assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [0, 1]  # one run per seed
     for k, v in base.state_dict().items():  # the sampler stage did not touch the SSAGCN
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
     files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]

@@ -62,14 +62,21 @@ def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
 def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the two sampler stages
     run, on the frozen sdd.pt, with their presets' settings, exported where Table 3 reads them; the
-    goal sampler with the test-time settings chosen on val (sdd.SDD_GOAL_SAMPLER_SETTINGS)."""
+    goal sampler as one run per seed of sdd.SDD_GOAL_SEEDS, merged into one ensemble (each run's
+    heatmap a member, the SSAGCN unchanged) with the test-time settings chosen on val
+    (sdd.SDD_GOAL_SAMPLER_SETTINGS). A seed whose run is already there is not trained again."""
     from ssagcn import goal, purposive, reproduce, sdd
     from ssagcn.checkpoints import load_model, save_model
     from ssagcn.model import SSAGCN
 
     def fake_goal(base, dm, cfg, out, export_path, progress):
         calls.append(("goal", (base, dm, cfg, out), {"export_path": export_path}))
-        save_model(SSAGCN(cfg.model, cfg.graph), cfg, export_path, {"command": "train-sampler"})
+        torch.manual_seed(0)  # the same SSAGCN weights in every run, as on the frozen sdd.pt
+        model = SSAGCN(cfg.model, cfg.graph)
+        torch.manual_seed(100 + cfg.train.seed)
+        for p in model.goal.parameters():
+            p.data.normal_()
+        save_model(model, cfg, export_path, {"command": f"train-sampler seed {cfg.train.seed}"})
 
     calls = []
     monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
@@ -78,17 +85,30 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     monkeypatch.setattr(sdd, "sdd_datamodule", lambda cfg: "datamodule")
     monkeypatch.setattr(purposive, "train_purposive", lambda *a, **k: calls.append(("sampler", a, k)))
     monkeypatch.setattr(goal, "train_goal", fake_goal)
+    seeds = sdd.SDD_GOAL_SEEDS
+    assert len(seeds) >= 2 and len(set(seeds)) == len(seeds)
+    first = tmp_path / "runs" / "sdd_goal" / f"seed{seeds[0]}" / "model.pt"
+    fake_goal(sdd.SDD_CHECKPOINT, None, purposive.stage_config(load_model(sdd.SDD_CHECKPOINT)[1],
+              overrides=[f"train.seed={seeds[0]}"], kind="goal"), first.parent, first, False)
+    calls.clear()
     reproduce.retrain_sdd(tmp_path / "runs", progress=False)
-    assert [c[0] for c in calls] == ["sampler", "goal"]
-    (_, (base, dm, gcfg, out), kw) = calls[1]
-    assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal"
-    assert gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24 and gcfg.model.goal_refine == 1
-    trained, _, _ = load_model(kw["export_path"])
+    assert [c[0] for c in calls] == ["sampler"] + ["goal"] * (len(seeds) - 1)
+    runs = [first]
+    for seed, (_, (base, dm, gcfg, out), kw) in zip(seeds[1:], calls[1:]):
+        assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal" / f"seed{seed}"
+        assert gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24 and gcfg.model.goal_refine == 1
+        assert gcfg.train.seed == seed and gcfg.model.goal_members == 1
+        runs.append(kw["export_path"])
     shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")
     assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("model.goal_refine=3",) and scfg.model.goal_refine == 3
-    assert smeta["sampler_settings"]["source_command"] == "train-sampler"
+    assert scfg.model.goal_members == len(seeds) and "merge-goal" in smeta["sampler_settings"]["source_command"]
+    for member, path in zip(shipped.goal.members, runs):
+        trained = load_model(path)[0]
+        for k, v in trained.goal.state_dict().items():
+            torch.testing.assert_close(member.state_dict()[k], v, atol=0, rtol=0)
     for k, v in trained.state_dict().items():
-        torch.testing.assert_close(shipped.state_dict()[k], v, atol=0, rtol=0)
+        if not k.startswith("goal."):
+            torch.testing.assert_close(shipped.state_dict()[k], v, atol=0, rtol=0)
     (_, (base, dm, cfg, out), kw) = calls[0]
     assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
     assert kw["export_path"] == tmp_path / "sdd_purposive.pt"

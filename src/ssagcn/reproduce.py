@@ -146,13 +146,15 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
 def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     """Train the SDD checkpoints of Table 3 that are missing: ``checkpoints/sdd.pt`` (resuming from
     ``run_dir/sdd``), then its learned samplers ``checkpoints/sdd_purposive.pt`` and
-    ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``, ``run_dir/sdd_goal``; the goal sampler
-    then gets the test-time settings ``sdd.SDD_GOAL_SAMPLER_SETTINGS``, as ``ssagcn set-sampler``)."""
+    ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``; the goal sampler is one run per seed of
+    ``sdd.SDD_GOAL_SEEDS`` under ``run_dir/sdd_goal/seed<s>``, merged into one ensemble as
+    ``ssagcn merge-goal`` does, then given the test-time settings ``sdd.SDD_GOAL_SAMPLER_SETTINGS``,
+    as ``ssagcn set-sampler``)."""
     from .checkpoints import load_model, save_model, with_sampler_settings
-    from .goal import train_goal
+    from .goal import merge_goal_models, train_goal
     from .purposive import stage_config, train_purposive
     from .sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
-                      SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd)
+                      SDD_GOAL_SEEDS, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd)
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
@@ -164,11 +166,22 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
         train_purposive(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_purposive",
                         export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
     if not SDD_GOAL_CHECKPOINT.is_file():
-        cfg = stage_config(load_model(SDD_CHECKPOINT)[1], kind="goal")
-        print(f"[sdd] training the goal sampler, {cfg.train.epochs} epochs", flush=True)
-        trained = run_dir / "sdd_goal" / "model.pt"
-        train_goal(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_goal", export_path=trained, progress=progress)
-        model, cfg, meta = with_sampler_settings(trained, list(SDD_GOAL_SAMPLER_SETTINGS))
+        runs = []
+        for seed in SDD_GOAL_SEEDS:
+            cfg = stage_config(load_model(SDD_CHECKPOINT)[1], overrides=[f"train.seed={seed}"], kind="goal")
+            trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
+            if not trained.is_file():
+                print(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs", flush=True)
+                train_goal(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, trained.parent, export_path=trained,
+                           progress=progress)
+            runs.append(trained)
+        source = runs[0]
+        if len(runs) > 1:
+            source = run_dir / "sdd_goal" / "merged.pt"
+            model, cfg, meta = merge_goal_models(runs)
+            save_model(model, cfg, source, {**meta, "command": "ssagcn merge-goal --checkpoint "
+                                            + ",".join(str(r) for r in runs) + f" --export {source}"})
+        model, cfg, meta = with_sampler_settings(source, list(SDD_GOAL_SAMPLER_SETTINGS))
         save_model(model, cfg, SDD_GOAL_CHECKPOINT, meta)
 
 

@@ -61,6 +61,9 @@ SDD_GOAL_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_goal.pt"
 #: test-time settings given to the trained goal sampler (``ssagcn set-sampler``), chosen on SDD val
 #: over five runs (results/selection/sdd_goal_refine.md)
 SDD_GOAL_SAMPLER_SETTINGS = ("model.goal_refine=3",)
+#: the goal sampler of checkpoints/sdd_goal.pt merges one run of configs/presets/goal.yaml per seed
+#: (``ssagcn merge-goal``), chosen on SDD val (results/selection/sdd_goal_merged_seeds.md)
+SDD_GOAL_SEEDS = (0, 1)
 SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
