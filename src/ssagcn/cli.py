@@ -69,13 +69,12 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
 
 
 def cmd_merge_goal(args: argparse.Namespace) -> int:
-    import shlex
-
     from .checkpoints import save_model
-    from .goal import merge_goal_models
+    from .goal import merge_command, merge_goal_models
 
-    model, cfg, meta = merge_goal_models([p for p in args.checkpoint.split(",") if p])
-    meta["command"] = f"ssagcn merge-goal --checkpoint {shlex.quote(args.checkpoint)} --export {shlex.quote(args.export)}"
+    paths = [p for p in args.checkpoint.split(",") if p]
+    model, cfg, meta = merge_goal_models(paths)
+    meta["command"] = merge_command(paths, args.export)
     save_model(model, cfg, args.export, meta)
     print(json.dumps({"model": args.export, "goal_members": cfg.model.goal_members,
                       "merged_from": meta["merged_from"]}, indent=2))

@@ -308,8 +308,8 @@ def validate(cfg: Config) -> None:
                and len(set(m.goal_classes)) == len(m.goal_classes) and min(m.goal_classes, default=0) >= 0)
     if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and not goal_ok):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, goal_label_sigma >= 0, goal_context >= 0 and "
-                          "distinct goal_classes >= 0 (goal_grid 0: none)")
+                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, "
+                          "goal_label_sigma >= 0, goal_context >= 0 and distinct goal_classes >= 0 (goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 

@@ -27,6 +27,7 @@ ensemble (``ssagcn merge-goal``).
 from __future__ import annotations
 
 import dataclasses
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -136,6 +137,12 @@ def goal_members(model: SSAGCN) -> list[GoalHeatmap]:
     if model.goal is None:
         raise ValueError("the model has no goal sampler (model.goal_grid = 0)")
     return list(model.goal.members) if isinstance(model.goal, GoalEnsemble) else [model.goal]
+
+
+def merge_command(paths: list[str | Path], export: str | Path) -> str:
+    """The ``ssagcn merge-goal`` command line that joins ``paths`` into ``export`` (for the meta)."""
+    joined = ",".join(str(p) for p in paths)
+    return f"ssagcn merge-goal --checkpoint {shlex.quote(joined)} --export {shlex.quote(str(export))}"
 
 
 def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str, Any]]:

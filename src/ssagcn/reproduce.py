@@ -151,7 +151,7 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     ``ssagcn merge-goal`` does, then given the test-time settings ``sdd.SDD_GOAL_SAMPLER_SETTINGS``,
     as ``ssagcn set-sampler``)."""
     from .checkpoints import load_model, save_model, with_sampler_settings
-    from .goal import merge_goal_models, train_goal
+    from .goal import merge_command, merge_goal_models, train_goal
     from .purposive import stage_config, train_purposive
     from .sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
                       SDD_GOAL_SEEDS, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd)
@@ -179,8 +179,7 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
         if len(runs) > 1:
             source = run_dir / "sdd_goal" / "merged.pt"
             model, cfg, meta = merge_goal_models(runs)
-            save_model(model, cfg, source, {**meta, "command": "ssagcn merge-goal --checkpoint "
-                                            + ",".join(str(r) for r in runs) + f" --export {source}"})
+            save_model(model, cfg, source, {**meta, "command": merge_command(runs, source)})
         model, cfg, meta = with_sampler_settings(source, list(SDD_GOAL_SAMPLER_SETTINGS))
         save_model(model, cfg, SDD_GOAL_CHECKPOINT, meta)
 
