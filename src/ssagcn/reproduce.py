@@ -166,9 +166,9 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
         train_purposive(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_purposive",
                         export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
     if not SDD_GOAL_CHECKPOINT.is_file():
-        runs = []
+        runs, base_cfg = [], load_model(SDD_CHECKPOINT)[1]
         for seed in SDD_GOAL_SEEDS:
-            cfg = stage_config(load_model(SDD_CHECKPOINT)[1], overrides=[f"train.seed={seed}"], kind="goal")
+            cfg = stage_config(base_cfg, overrides=[f"train.seed={seed}"], kind="goal")
             trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
             if not trained.is_file():
                 print(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs", flush=True)
