@@ -237,6 +237,40 @@ def test_context_layers_widen_the_heatmaps_view():
     assert not any("context" in k for k in GoalHeatmap(8, 6, 2.0, 4).state_dict())
 
 
+def test_path_points_feed_the_mask_on_the_way_to_each_cell(monkeypatch):
+    """model.goal_path = 2: besides the scene channels at each cell's point p, the heatmap reads them
+    at last + (p - last) / 3 and last + 2 (p - last) / 3 (last: the last observed position), in
+    that order, 2 * 3 map inputs in all; goal_path = 0 keeps the old first layer."""
+    from ssagcn.model import GoalHeatmap
+    from ssagcn.sampling import goal_logits
+
+    torch.manual_seed(0)
+    model = SSAGCN(ModelConfig(target="displacement", goal_grid=5, goal_hidden=4, goal_path=2))
+    assert model.goal.conv1.in_channels == 3 + 2 * 3
+    assert GoalHeatmap(8, 5, 2.6, 4).conv1.in_channels == 3 + 2
+    obs = torch.cumsum(torch.randn(1, 8, 2, 2) * 0.3 + 0.4, 1)
+    g = Gaussian2D(torch.randn(1, 12, 2, 2) * 0.1 + 0.4, torch.rand(1, 12, 2, 2) + 0.1, torch.rand(1, 12, 2) - 0.5)
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    scene = SceneInputs(torch.zeros(1, 0, 1, 1), torch.diag(torch.tensor([1 / 8, 1 / 8, 1.0]))[None],
+                        torch.zeros(1, dtype=torch.long), obs, mask, torch.rand(1, 2, 16, 16))
+    seen = {}
+    forward = GoalHeatmap.forward
+
+    def recording(net, features, maps):
+        seen["maps"] = maps
+        return forward(net, features, maps)
+
+    monkeypatch.setattr(GoalHeatmap, "forward", recording)
+    heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    _, _, points = goal_logits(model, obs, g, heading, scene)
+    last = obs[:, -1][:, :, None]
+    expected = torch.cat([scene.walkable_at(points), scene.walkable_at(last + (points - last) / 3),
+                          scene.walkable_at(last + 2 * (points - last) / 3)], 2)
+    assert seen["maps"].shape == (1, 2, 6, 25)
+    torch.testing.assert_close(seen["maps"], expected, atol=1e-5, rtol=0)
+    assert not torch.allclose(seen["maps"][:, :, :2], seen["maps"][:, :, 2:4], atol=1e-3)
+
+
 def test_clear_errors(tmp_path):
     obs = torch.zeros(1, 8, 1, 2)
     g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
@@ -318,6 +352,29 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
         train_goal(r["model"], TrajectoryDataModule(mcfg, tiny_windows, tiny_windows), mcfg, tmp_path / "run2",
                    progress=False)
 
+
+
+def test_stage_with_weight_averaging_keeps_the_ssagcn_and_exports_the_average(tiny_windows, tiny_scenes, tmp_path):
+    """train.ema_decay in the goal stage: the frozen SSAGCN weights come out bit for bit (merge-goal
+    needs them equal) and the exported heatmap is the moving average, not the last weights."""
+    torch.manual_seed(0)
+    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
+    base = SSAGCN(base_cfg.model, base_cfg.graph)
+    save_model(base, base_cfg, tmp_path / "base.pt")
+    cfg = stage_config(base_cfg, 5, ["train.epochs=1", "train.batch_size=4", "model.goal_grid=8",
+                                     "train.ema_decay=0.9", "train.lr=0.05"], kind="goal")
+    r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
+                   progress=False)
+    model = load_model(r["model"])[0]
+    for k, v in base.state_dict().items():
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    best = torch.load(tmp_path / "run" / "checkpoints" / "best.ckpt", weights_only=True)
+    average = {k: v for k, v in best["state_dict"].items() if k.startswith("model.goal.")}
+    current = best["current_model_state"]
+    assert average
+    for k, v in average.items():
+        torch.testing.assert_close(model.state_dict()[k[len("model."):]], v, atol=0, rtol=0)
+    assert max((v - current[k]).abs().max().item() for k, v in average.items()) > 1e-3
 
 
 def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:

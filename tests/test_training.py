@@ -1,5 +1,5 @@
-"""Training: batching equals one scene at a time, Lightning fit + resume after a kill,
-checkpoints (atomic, weights_only, clear errors)."""
+"""Training: batching equals one scene at a time, Lightning fit + resume after a kill, weight
+averaging (train.ema_decay), checkpoints (atomic, weights_only, clear errors)."""
 
 import os
 import signal
@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from ssagcn.checkpoints import CheckpointError, load_model, save_model
-from ssagcn.config import Config, ModelConfig, TrainConfig
+from ssagcn.config import Config, ConfigError, ModelConfig, TrainConfig, validate
 from ssagcn.data import collate
 from ssagcn.scene import scene_bank
 from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
@@ -65,6 +65,32 @@ def test_fit_exports_val_selected_model(tiny_windows, tmp_path):
     # the Lightning checkpoint itself loads with weights_only=True too
     torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=True)
     load_model(tmp_path / "run" / "checkpoints" / "last.ckpt")
+
+
+def _model_weights(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {k[len("model."):]: v for k, v in state.items() if k.startswith("model.")}
+
+
+@pytest.mark.parametrize("decay", [0.9, 1e-9])
+def test_ema_weights_are_validated_and_exported(tiny_windows, tmp_path, decay):
+    """With train.ema_decay the selection checkpoint holds the moving average ("state_dict") beside
+    the weights themselves ("current_model_state"), and the exported model is the average: apart
+    from the weights for decay 0.9, equal to them for a decay near 0 (the average is the last step)."""
+    cfg = Config(train=TrainConfig(epochs=1, batch_size=4, lr=0.05, ema_decay=decay))
+    r = train(cfg, tmp_path / "run", progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    best = torch.load(tmp_path / "run" / "checkpoints" / "best.ckpt", weights_only=True)
+    average, current = _model_weights(best["state_dict"]), _model_weights(best["current_model_state"])
+    exported = load_model(r["model"])[0].state_dict()
+    for k, v in average.items():
+        torch.testing.assert_close(exported[k], v, atol=0, rtol=0)
+    gap = max((average[k] - current[k]).abs().max().item() for k in average)
+    assert (gap > 1e-3) if decay == 0.9 else (gap < 1e-6)
+
+
+def test_ema_decay_must_be_below_one():
+    for bad in (1.0, -0.1):
+        with pytest.raises(ConfigError, match="ema_decay"):
+            validate(Config(train=TrainConfig(ema_decay=bad)))
 
 
 RESUME_SCRIPT = r"""

@@ -126,6 +126,10 @@ class ModelConfig:
     #: extra dilated, residual convolutions of the heatmap (dilation 4, 8, ...), widening its view
     #: over the grid (ssagcn.model.GoalHeatmap); 0: three layers, 9 cells across
     goal_context: int = 0
+    #: the heatmap also reads the scene channels at goal_path points evenly spaced on the straight
+    #: way from the last observed position to each cell's point (fractions 1/(n+1) .. n/(n+1)), so it
+    #: sees an obstacle between the agent and a goal; 0: at the cell's point only
+    goal_path: int = 0
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
@@ -147,6 +151,9 @@ class TrainConfig:
     grad_clip: float = 10.0
     seed: int = 0
     monitor: str = "val/ade"  # val/loss | val/ade
+    #: > 0: validate, select and export an exponential moving average of the weights, updated after
+    #: every optimizer step with this decay (Lightning's EMAWeightAveraging); 0: the weights themselves
+    ema_decay: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -299,17 +306,20 @@ def validate(cfg: Config) -> None:
         raise ConfigError("graph.min_distance must be > 0")
     if cfg.train.epochs < 1 or cfg.train.batch_size < 1:
         raise ConfigError("train.epochs and train.batch_size must be >= 1")
+    if not 0 <= cfg.train.ema_decay < 1:
+        raise ConfigError(f"train.ema_decay must be in [0, 1) (0: no weight averaging), got {cfg.train.ema_decay}")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
     m = cfg.model
     goal_ok = (m.goal_box > 0 and m.goal_hidden >= 1 and m.goal_temperature > 0 and m.goal_refine >= 1
                and m.goal_map_size >= 8 and m.goal_members >= 1 and m.goal_label_sigma >= 0
-               and m.goal_context >= 0
+               and m.goal_context >= 0 and m.goal_path >= 0
                and len(set(m.goal_classes)) == len(m.goal_classes) and min(m.goal_classes, default=0) >= 0)
     if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and not goal_ok):
         raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
                           "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, "
-                          "goal_label_sigma >= 0, goal_context >= 0 and distinct goal_classes >= 0 (goal_grid 0: none)")
+                          "goal_label_sigma >= 0, goal_context >= 0, goal_path >= 0 and distinct goal_classes >= 0 "
+                          "(goal_grid 0: none)")
     if m.goal_grid and m.purposive_samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 

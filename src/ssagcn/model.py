@@ -116,11 +116,14 @@ class GoalHeatmap(nn.Module):
     each of ``model.goal_classes``); the agent's purposive features
     (:func:`ssagcn.sampling.purposive_features`) scale and shift the first layer. Convolutions over
     the grid share what the mask means across cells and scenes; ``context`` more dilated layers
-    (dilation 4, 8, ...) widen their receptive field from 9 cells to 9 + 8 + 16 + ... cells."""
+    (dilation 4, 8, ...) widen their receptive field from 9 cells to 9 + 8 + 16 + ... cells. With
+    ``path`` > 0 each cell also gets the scene channels at ``path`` points on the way to it
+    (:func:`ssagcn.sampling.goal_logits`), ``map_channels * (1 + path)`` map inputs in all."""
 
-    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2, context: int = 0):
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2, context: int = 0,
+                 path: int = 0):
         super().__init__()
-        self.grid, self.box, self.hidden, self.map_channels = grid, box, hidden, map_channels
+        self.grid, self.box, self.hidden, self.map_channels, self.path = grid, box, hidden, map_channels, path
         t = torch.linspace(-box, box, grid)
         z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)  # cell q = i * G + j
         prior = -0.5 * (z**2).sum(-1)
@@ -130,7 +133,7 @@ class GoalHeatmap(nn.Module):
                              persistent=False)
         self.film = nn.Sequential(nn.Linear(2 * (obs_len - 1) + 4, 2 * hidden), nn.ReLU(),
                                   nn.Linear(2 * hidden, 2 * hidden))
-        self.conv1 = nn.Conv2d(3 + map_channels, hidden, 3, padding=1)
+        self.conv1 = nn.Conv2d(3 + map_channels * (1 + path), hidden, 3, padding=1)
         self.conv2 = nn.Conv2d(hidden, hidden, 3, padding=1)
         self.conv3 = nn.Conv2d(hidden, hidden, 3, padding=2, dilation=2)
         self.context = nn.ModuleList([nn.Conv2d(hidden, hidden, 3, padding=2 ** (i + 2), dilation=2 ** (i + 2))
@@ -138,7 +141,7 @@ class GoalHeatmap(nn.Module):
         self.out = nn.Conv2d(hidden, 1, 1)
 
     def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
-        """``features`` (B, N, F), ``maps`` (B, N, map_channels, G * G) -> logits (B, N, G * G)."""
+        """``features`` (B, N, F), ``maps`` (B, N, map_channels * (1 + path), G * G) -> logits (B, N, G * G)."""
         B, N, _ = features.shape
         G = self.grid
         x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
@@ -159,11 +162,11 @@ class GoalEnsemble(nn.Module):
     ensemble); the heatmap is their mean probability, returned as log-probabilities (B, N, G * G)."""
 
     def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int, map_channels: int = 2,
-                 context: int = 0):
+                 context: int = 0, path: int = 0):
         super().__init__()
-        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels, context)
+        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels, context, path)
                                       for _ in range(members)])
-        self.grid, self.box, self.map_channels = grid, box, map_channels
+        self.grid, self.box, self.map_channels, self.path = grid, box, map_channels, path
         self.register_buffer("z", self.members[0].z.clone(), persistent=False)
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
@@ -200,10 +203,10 @@ class SSAGCN(nn.Module):
         channels = 2 + len(cfg.goal_classes)
         if cfg.goal_grid and cfg.goal_members > 1:
             self.goal = GoalEnsemble(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, cfg.goal_members,
-                                     channels, cfg.goal_context)
+                                     channels, cfg.goal_context, cfg.goal_path)
         elif cfg.goal_grid:
             self.goal = GoalHeatmap(cfg.obs_len, cfg.goal_grid, cfg.goal_box, cfg.goal_hidden, channels,
-                                    cfg.goal_context)
+                                    cfg.goal_context, cfg.goal_path)
 
     def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
         """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch

@@ -208,10 +208,15 @@ def goal_logits(
     ``per_member``: each ensemble member's, (E, B, N, Q)), the heading-frame factors ``M``
     (B, P, N, 2, 2) and the cells' world points (B, N, Q, 2): cell q is the final position
     ``obs[:, -1] + heading + F z_q`` (``heading`` the predicted final offset, ``F`` from
-    :func:`final_factor`), whose walkable-mask values the heatmap reads."""
+    :func:`final_factor`), whose walkable-mask values the heatmap reads (with ``model.goal.path``
+    = n > 0 also at the points ``obs[:, -1] + i / (n + 1) (point - obs[:, -1])``, i = 1 .. n)."""
     M = heading_scale(g, heading)
     points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), model.goal.z)
-    inputs = (purposive_features(model, obs, g, M, heading), scene.walkable_at(points))
+    n = model.goal.path
+    last = obs[:, -1][:, :, None]
+    maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
+                                                    for i in range(1, n + 1)], 2)
+    inputs = (purposive_features(model, obs, g, M, heading), maps)
     return (model.goal.member_logits(*inputs) if per_member else model.goal(*inputs)), M, points
 
 

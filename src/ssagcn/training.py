@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import ModelCheckpoint, WeightAveraging
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
@@ -162,6 +162,17 @@ class SaveLast(L.Callback):
         trainer.save_checkpoint(self.path, weights_only=False)  # full state, for resuming
 
 
+def weight_averaging(cfg: TrainConfig) -> list[L.Callback]:
+    """The weight-averaging callback of ``cfg.ema_decay`` (none for 0): after every optimizer step
+    ``average <- lerp(average, weights, 1 - decay)``; validation, checkpoints and the end of training
+    see the average. The lerp leaves a weight that does not change (a frozen SSAGCN under a sampler
+    stage) bit for bit as it is, where ``decay * a + (1 - decay) * a`` would round it."""
+    if cfg.ema_decay == 0:
+        return []
+    step = 1 - cfg.ema_decay
+    return [WeightAveraging(avg_fn=lambda average, weights, _n: torch.lerp(average, weights, step))]
+
+
 class AtomicCheckpointIO(TorchCheckpointIO):
     """Lightning checkpoints written to a temporary file and renamed, so a kill never leaves a
     truncated ``last.ckpt``."""
@@ -199,7 +210,7 @@ def train(
         strategy=strategy,
         gradient_clip_val=cfg.train.grad_clip or None,
         logger=[CSVLogger(out_dir, name="logs", version=""), TensorBoardLogger(out_dir, name="tb", version="")],
-        callbacks=[best_cb, SaveLast(last)],
+        callbacks=[best_cb, SaveLast(last), *weight_averaging(cfg.train)],
         plugins=[AtomicCheckpointIO()],
         enable_progress_bar=progress,
         enable_model_summary=False,
