@@ -377,6 +377,23 @@ def test_stage_with_weight_averaging_keeps_the_ssagcn_and_exports_the_average(ti
     assert max((v - current[k]).abs().max().item() for k, v in average.items()) > 1e-3
 
 
+def test_stage_select_last_exports_the_last_epoch(tiny_windows, tiny_scenes, tmp_path):
+    """train.select=last in the goal stage: the last epoch is exported, and its val score (the meta's)
+    is that of the exported file."""
+    torch.manual_seed(0)
+    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
+    save_model(SSAGCN(base_cfg.model, base_cfg.graph), base_cfg, tmp_path / "base.pt")
+    cfg = stage_config(base_cfg, 5, ["train.epochs=3", "train.batch_size=4", "model.goal_grid=8",
+                                     "train.select=last", "train.lr=0.05"], kind="goal")
+    r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
+                   progress=False)
+    model, mcfg, meta = load_model(r["model"])
+    assert meta["best_epoch"] == 2 and meta["select"] == "last" and meta["fit"] == "train"
+    m, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=0,
+                    scenes=scene_bank(tiny_windows.files, mcfg.model, tiny_scenes))
+    assert m["min_fde"] == pytest.approx(meta["best_score"], rel=1e-4)
+
+
 def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:
     """Write a goal-sampler model file: ``base``'s SSAGCN weights and a fresh heatmap of ``members``."""
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, goal_members=members),
@@ -385,7 +402,7 @@ def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGC
     model = SSAGCN(cfg.model, cfg.graph)
     model.load_state_dict({k: v for k, v in base.state_dict().items() if not k.startswith("goal.")}, strict=False)
     save_model(model, cfg, path, {"best_epoch": seed, "best_score": float(seed), "base_checkpoint": "b.pt",
-                                  "command": f"train-sampler seed {seed}"})
+                                  "command": f"train-sampler seed {seed}", "fit": "train", "select": "best"})
     return model
 
 
@@ -402,6 +419,7 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
     merged, mcfg, meta = merge_goal_models([tmp_path / "a.pt", tmp_path / "b.pt"])
     assert mcfg.model.goal_members == 3 and len(merged.goal.members) == 3
     assert [s["members"] for s in meta["merged_from"]] == [2, 1] and meta["best_epoch"] == "0, 1"
+    assert meta["fit"] == "train" and meta["select"] == "best"  # equal in all runs (their configs are)
     feats, maps = torch.randn(2, 3, 18), torch.rand(2, 3, 2, 36)
     probs = torch.cat([torch.softmax(r.goal.member_logits(feats, maps), -1) for r in runs])  # (3, B, N, Q)
     torch.testing.assert_close(merged.goal(feats, maps).exp(), probs.mean(0), atol=1e-6, rtol=0)

@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from ssagcn.checkpoints import CheckpointError, load_model, save_model
-from ssagcn.config import Config, ConfigError, ModelConfig, TrainConfig, validate
+from ssagcn.config import Config, ConfigError, DataConfig, ModelConfig, TrainConfig, validate
 from ssagcn.data import collate
 from ssagcn.scene import scene_bank
 from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
@@ -91,6 +91,40 @@ def test_ema_decay_must_be_below_one():
     for bad in (1.0, -0.1):
         with pytest.raises(ConfigError, match="ema_decay"):
             validate(Config(train=TrainConfig(ema_decay=bad)))
+
+
+def test_select_last_exports_the_end_of_the_schedule(tiny_windows, tmp_path):
+    cfg = Config(train=TrainConfig(epochs=3, batch_size=4, select="last"))
+    r = train(cfg, tmp_path / "run", progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    model, _, meta = load_model(r["model"])
+    assert meta["best_epoch"] == 2 and meta["select"] == "last" and meta["fit"] == "train"
+    last = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=True)
+    for k, v in _model_weights(last["state_dict"]).items():
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    with pytest.raises(ConfigError, match="train.select"):
+        validate(Config(train=TrainConfig(select="median")))
+
+
+def test_fit_val_fits_on_the_val_files_too(tmp_path):
+    """data.fit_val: the training windows are those of the train and val files together; it refuses
+    to pick the epoch on val (train.select must be last)."""
+    from tests.conftest import write_tracks
+
+    for phase, seeds in (("train", (0, 1)), ("val", (2,))):
+        (tmp_path / "data" / "toy" / phase).mkdir(parents=True)
+        for s in seeds:
+            write_tracks(tmp_path / "data" / "toy" / phase / f"{phase}{s}.txt", seed=s)
+    data = dict(root=str(tmp_path / "data"), split="toy")
+    plain = Config(data=DataConfig(**data))
+    refit = Config(data=DataConfig(**data, fit_val=True), train=TrainConfig(select="last"))
+    validate(refit)
+    dm_plain, dm_refit = TrajectoryDataModule(plain), TrajectoryDataModule(refit)
+    dm_plain.setup(), dm_refit.setup()
+    assert [Path(f).name for f in dm_plain.train_ws.files] == ["train0.txt", "train1.txt"]
+    assert [Path(f).name for f in dm_refit.train_ws.files] == ["train0.txt", "train1.txt", "val2.txt"]
+    assert dm_refit.train_ws.num_agents == dm_plain.train_ws.num_agents + dm_refit.val_ws.num_agents
+    with pytest.raises(ConfigError, match="fit_val"):
+        validate(Config(data=DataConfig(fit_val=True)))
 
 
 RESUME_SCRIPT = r"""

@@ -45,6 +45,9 @@ class DataConfig:
     walkable_classes: tuple[int, ...] = (1, 2)
     #: one folder per trajectory file (its name without _train/_val): image and/or mask + H.txt
     scene_root: str = str(DEFAULT_SCENE_ROOT)
+    #: fit on the train and val windows together: a final refit once the recipe was chosen on val
+    #: (needs train.select = "last"; val is then only logged, it no longer measures anything)
+    fit_val: bool = False
 
 
 @dataclass(frozen=True)
@@ -154,6 +157,9 @@ class TrainConfig:
     #: > 0: validate, select and export an exponential moving average of the weights, updated after
     #: every optimizer step with this decay (Lightning's EMAWeightAveraging); 0: the weights themselves
     ema_decay: float = 0.0
+    #: the exported weights: "best", the epoch with the lowest train.monitor on val (for a sampler
+    #: stage val/min_fde), or "last", the end of a fixed schedule (the only choice with data.fit_val)
+    select: str = "best"
 
 
 @dataclass(frozen=True)
@@ -308,6 +314,11 @@ def validate(cfg: Config) -> None:
         raise ConfigError("train.epochs and train.batch_size must be >= 1")
     if not 0 <= cfg.train.ema_decay < 1:
         raise ConfigError(f"train.ema_decay must be in [0, 1) (0: no weight averaging), got {cfg.train.ema_decay}")
+    if cfg.train.select not in SELECT:
+        raise ConfigError(f"train.select must be one of {SELECT}, got {cfg.train.select!r}")
+    if cfg.data.fit_val and cfg.train.select != "last":
+        raise ConfigError("data.fit_val fits on the val windows too, so val can no longer choose the epoch; "
+                          "set train.select=last (a fixed schedule chosen on val beforehand)")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
     m = cfg.model
@@ -325,6 +336,8 @@ def validate(cfg: Config) -> None:
 
 
 SCENE_VARIANTS = ("none", "full", "last")
+#: train.select: the val-best epoch or the last one
+SELECT = ("best", "last")
 
 
 def _validate_scene(m: ModelConfig) -> None:

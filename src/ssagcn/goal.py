@@ -192,7 +192,7 @@ def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str
     merged.load_state_dict(base_state, strict=False)
     for dst, src in zip(goal_members(merged), members):
         dst.load_state_dict(src.state_dict())
-    meta = {k: v for k, v in base_meta.items() if k.startswith("base_")}
+    meta = {k: v for k, v in base_meta.items() if k.startswith("base_") or k in ("fit", "select")}
     meta.update({"merged_from": sources, "best_epoch": ", ".join(str(s["best_epoch"]) for s in sources),
                  "parameters": sum(p.numel() for n, p in merged.named_parameters() if not n.startswith(GOAL + ".")),
                  "sampler_parameters": sum(p.numel() for p in merged.goal.parameters())})

@@ -36,7 +36,7 @@ from .data import Batch
 from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
 from .sampling import GOAL, LEARNED, PURPOSIVE, purposive_gaussians
-from .training import AtomicCheckpointIO, rotate_scenes, weight_averaging
+from .training import AtomicCheckpointIO, fit_meta, rotate_scenes, weight_averaging
 
 #: weight of the discrepancy term (NPSN's)
 DISCREPANCY_WEIGHT = 0.01
@@ -191,15 +191,20 @@ def fit_sampler_stage(
                         enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
                         use_distributed_sampler=False, log_every_n_steps=10)
     trainer.fit(module, datamodule=datamodule)
-    best = torch.load(best_cb.best_model_path, map_location="cpu", weights_only=True)
-    module.load_state_dict(best["state_dict"])
+    if cfg.train.select == "last":  # the module holds the last weights (their average, with weight averaging)
+        epoch, score = trainer.current_epoch - 1, float(trainer.callback_metrics["val/min_fde"])
+    else:
+        best = torch.load(best_cb.best_model_path, map_location="cpu", weights_only=True)
+        module.load_state_dict(best["state_dict"])
+        epoch, score = int(best.get("epoch", -1)), float(best_cb.best_model_score)
     sampler = getattr(module.model, module.SAMPLER)
     meta = {
         **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
         "base_checkpoint": display_path(base_checkpoint),
         "monitor": "val/min_fde",
-        "best_score": float(best_cb.best_model_score),
-        "best_epoch": int(best.get("epoch", -1)),
+        **fit_meta(cfg),
+        "best_score": score,
+        "best_epoch": epoch,
         "parameters": sum(p.numel() for p in base.parameters()),
         "sampler_parameters": sum(p.numel() for p in sampler.parameters()),
         "command": " ".join(shlex.quote(a) for a in sys.argv),

@@ -261,12 +261,14 @@ def sdd_scene_bank(files: Sequence[str | Path], model_cfg: ModelConfig, root: st
 
 def sdd_datamodule(cfg: Config):
     """A :class:`ssagcn.training.TrajectoryDataModule` over the SDD train and val windows (and the
-    SDD scenes, with ``data.walkable_classes``, for a model with a scene branch)."""
-    from .training import TrajectoryDataModule
+    SDD scenes, with ``data.walkable_classes``, for a model with a scene branch); with
+    ``data.fit_val`` it fits on the train and val videos together."""
+    from .training import TrajectoryDataModule, fit_phases
 
-    train_ws, val_ws = load_sdd(cfg, "train"), load_sdd(cfg, "val")
-    dm = TrajectoryDataModule(cfg, train_ws, val_ws)
     root = sdd_root(cfg.data)
+    fit_files = [f for phase in fit_phases(cfg) for f in sdd_files(root, phase)]
+    train_ws, val_ws = load_sdd_windows(fit_files, cfg.data, cfg.graph), load_sdd(cfg, "val")
+    dm = TrajectoryDataModule(cfg, train_ws, val_ws)
     for ws in (train_ws, val_ws):  # setup() keeps these instead of looking under data.scene_root
         dm.scenes[id(ws)] = sdd_scene_bank(ws.files, cfg.model, root, cfg.data.walkable_classes)
     return dm
@@ -378,15 +380,18 @@ def sdd_markdown(results: dict[str, Any]) -> str:
     ]
     for name, info in results["models"].items():
         cfg = info.get("config", {})
+        last = info.get("select") == "last"
+        epoch = (f"the last epoch ({info.get('best_epoch', '?')}) of a fixed schedule" if last
+                 else f"selected on val at epoch {info.get('best_epoch', '?')}")
         line = (f"- `{name}`: `{info['checkpoint']}`, model.scene={cfg.get('scene', '?')}, "
-                f"{info.get('parameters', '?')} parameters, selected on val at epoch {info.get('best_epoch', '?')}; "
-                f"sampler `{res[name]['sampler']}`")
+                f"{info.get('parameters', '?')} parameters, {epoch}; sampler `{res[name]['sampler']}`")
         if res[name]["sampler"] in ("purposive", "goal"):
             what = ("an NPSN-style learned sampler" if res[name]["sampler"] == "purposive"
                     else "a scene-aware goal heatmap read with the walkable mask, reduced to K goals by k-means")
             line += (f" ({what}, {info.get('sampler_parameters', '?')} parameters, on top of the frozen "
-                     f"`{info.get('base_checkpoint', '?')}`, trained on train, epoch chosen on val best-of-20 FDE; "
-                     "not in the paper; deterministic, so the same for every seed)")
+                     f"`{info.get('base_checkpoint', '?')}`, trained on {info.get('fit', 'train')}, "
+                     + ("its schedule chosen on val beforehand; " if last else "epoch chosen on val best-of-20 FDE; ")
+                     + "not in the paper; deterministic, so the same for every seed)")
         if info.get("sampler_settings"):
             line += ("; test-time settings changed with `ssagcn set-sampler` from `"
                      + info["sampler_settings"]["from"] + "`: "

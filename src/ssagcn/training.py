@@ -20,7 +20,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from .checkpoints import save_model
 from .torchio import atomic_torch_save
 from .config import Config, TrainConfig
-from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_split
+from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_split, load_windows, split_files
 from .metrics import displacement_errors, scene_nll
 from .model import SSAGCN, count_parameters, scene_parameters
 from .scene import SceneBank, scene_bank
@@ -134,7 +134,7 @@ class TrajectoryDataModule(L.LightningDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         if self.train_ws is None:
-            self.train_ws = load_split(self.cfg.data, "train", self.cfg.graph)
+            self.train_ws = fit_windows(self.cfg)
         if self.val_ws is None:
             self.val_ws = load_split(self.cfg.data, "val", self.cfg.graph)
         for ws in (self.train_ws, self.val_ws):
@@ -160,6 +160,23 @@ class SaveLast(L.Callback):
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         trainer.save_checkpoint(self.path, weights_only=False)  # full state, for resuming
+
+
+def fit_meta(cfg: Config) -> dict[str, str]:
+    """What a trained file was fitted on and how its epoch was chosen, for its meta: ``fit``
+    ("train" or "train+val", data.fit_val) and ``select`` (train.select)."""
+    return {"fit": "train+val" if cfg.data.fit_val else "train", "select": cfg.train.select}
+
+
+def fit_phases(cfg: Config) -> tuple[str, ...]:
+    """The phases a model is fitted on: train, with data.fit_val also val."""
+    return ("train", "val") if cfg.data.fit_val else ("train",)
+
+
+def fit_windows(cfg: Config) -> WindowSet:
+    """The training windows of ``cfg.data.split``: the files of its :func:`fit_phases`."""
+    files = [f for phase in fit_phases(cfg) for f in split_files(cfg.data.root, cfg.data.split, phase)]
+    return load_windows(files, cfg.data, cfg.graph)
 
 
 def weight_averaging(cfg: TrainConfig) -> list[L.Callback]:
@@ -223,11 +240,13 @@ def train(
         start = torch.load(last, map_location="cpu", weights_only=True).get("epoch", 0)
         print(f"resuming from {last} (epoch {start + 1} of {cfg.train.epochs})", flush=True)
     trainer.fit(module, datamodule=dm, ckpt_path=ckpt_path, weights_only=True)
-    best = torch.load(best_cb.best_model_path or last, map_location="cpu", weights_only=True)
+    last_epoch = cfg.train.select == "last"
+    best = torch.load(last if last_epoch else best_cb.best_model_path or last, map_location="cpu", weights_only=True)
     module.load_state_dict(best["state_dict"])
-    score = best_cb.best_model_score
+    score = trainer.callback_metrics.get(cfg.train.monitor) if last_epoch else best_cb.best_model_score
     meta = {
         "monitor": cfg.train.monitor,
+        **fit_meta(cfg),
         "best_score": None if score is None else float(score),
         "best_epoch": int(best.get("epoch", -1)),
         "parameters": count_parameters(module.model),
