@@ -155,7 +155,8 @@ class TrainConfig:
     seed: int = 0
     monitor: str = "val/ade"  # val/loss | val/ade
     #: > 0: validate, select and export an exponential moving average of the weights, updated after
-    #: every optimizer step with this decay (Lightning's EMAWeightAveraging); 0: the weights themselves
+    #: every optimizer step with this decay (Lightning's WeightAveraging, ssagcn.training.weight_averaging);
+    #: 0: the weights themselves
     ema_decay: float = 0.0
     #: the exported weights: "best", the epoch with the lowest train.monitor on val (for a sampler
     #: stage val/min_fde), or "last", the end of a fixed schedule (the only choice with data.fit_val)
