@@ -323,15 +323,22 @@ def test_mirror_batch_reads_the_mask_at_the_true_points(tiny_windows):
     torch.testing.assert_close(twice.scene.world_to_grid, batch.scene.world_to_grid, atol=0, rtol=0)
 
 
-def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path):
+def _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path, overrides: list[str]) -> tuple[SSAGCN, dict]:
+    """A random base SSAGCN saved as ``tmp_path/base.pt`` and a goal stage on it with ``overrides``
+    (a stage config of 5 samples, batches of 4, run folder ``tmp_path/run``): the base and the result."""
     torch.manual_seed(0)
     base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
     base = SSAGCN(base_cfg.model, base_cfg.graph)
     save_model(base, base_cfg, tmp_path / "base.pt")
-    cfg = stage_config(base_cfg, 5, ["train.epochs=2", "train.batch_size=4", "model.goal_grid=8",
-                                     "model.goal_members=2", "data.augment_mirror=true"], kind="goal")
+    cfg = stage_config(base_cfg, 5, ["train.batch_size=4", "model.goal_grid=8", *overrides], kind="goal")
     r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
                    progress=False)
+    return base, r
+
+
+def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path):
+    base, r = _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path,
+                               ["train.epochs=2", "model.goal_members=2", "data.augment_mirror=true"])
     assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)
     model, mcfg, meta = load_model(r["model"])
     assert mcfg.eval.sampler == "goal" and model.goal is not None and model.goal.grid == 8
@@ -353,18 +360,11 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
                    progress=False)
 
 
-
 def test_stage_with_weight_averaging_keeps_the_ssagcn_and_exports_the_average(tiny_windows, tiny_scenes, tmp_path):
     """train.ema_decay in the goal stage: the frozen SSAGCN weights come out bit for bit (merge-goal
     needs them equal) and the exported heatmap is the moving average, not the last weights."""
-    torch.manual_seed(0)
-    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
-    base = SSAGCN(base_cfg.model, base_cfg.graph)
-    save_model(base, base_cfg, tmp_path / "base.pt")
-    cfg = stage_config(base_cfg, 5, ["train.epochs=1", "train.batch_size=4", "model.goal_grid=8",
-                                     "train.ema_decay=0.9", "train.lr=0.05"], kind="goal")
-    r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
-                   progress=False)
+    base, r = _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path,
+                               ["train.epochs=1", "train.ema_decay=0.9", "train.lr=0.05"])
     model = load_model(r["model"])[0]
     for k, v in base.state_dict().items():
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
@@ -380,13 +380,7 @@ def test_stage_with_weight_averaging_keeps_the_ssagcn_and_exports_the_average(ti
 def test_stage_select_last_exports_the_last_epoch(tiny_windows, tiny_scenes, tmp_path):
     """train.select=last in the goal stage: the last epoch is exported, and its val score (the meta's)
     is that of the exported file."""
-    torch.manual_seed(0)
-    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
-    save_model(SSAGCN(base_cfg.model, base_cfg.graph), base_cfg, tmp_path / "base.pt")
-    cfg = stage_config(base_cfg, 5, ["train.epochs=3", "train.batch_size=4", "model.goal_grid=8",
-                                     "train.select=last", "train.lr=0.05"], kind="goal")
-    r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
-                   progress=False)
+    _, r = _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path, ["train.epochs=3", "train.select=last", "train.lr=0.05"])
     model, mcfg, meta = load_model(r["model"])
     assert meta["best_epoch"] == 2 and meta["select"] == "last" and meta["fit"] == "train"
     m, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=0,
