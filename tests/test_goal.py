@@ -13,6 +13,7 @@ from ssagcn.checkpoints import load_model, save_model
 from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, ModelConfig, TrainConfig, validate
 from ssagcn.data import collate
 from ssagcn.evaluation import evaluate
+from ssagcn.graph import build_graphs
 from ssagcn.goal import goal_cell, goal_target, train_goal
 from ssagcn.model import SSAGCN, Gaussian2D
 from ssagcn.predictors import ModelPredictor
@@ -323,6 +324,31 @@ def test_mirror_batch_reads_the_mask_at_the_true_points(tiny_windows):
     torch.testing.assert_close(twice.scene.world_to_grid, batch.scene.world_to_grid, atol=0, rtol=0)
 
 
+def test_reverse_batch_plays_the_windows_backwards(tiny_windows):
+    """reverse_batch: every agent's steps in reverse order, the adjacency that of the reversed
+    observed steps (equal to the cached graph of a window set whose tracks are stored reversed), the
+    scene inputs' positions the reversed observed ones; twice is the identity."""
+    from ssagcn.goal import reverse_batch
+
+    batch = collate(tiny_windows, [0, 1, 2], 8)
+    batch.scene = SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(3, dtype=torch.long),
+                              batch.traj[:, :8].clone(), batch.mask, walkable=torch.rand(1, 2, 16, 16))
+    back = reverse_batch(batch, 8, GraphConfig())
+    n = int(batch.mask[0].sum())
+    torch.testing.assert_close(back.traj[0, :, :n], batch.traj[0, :, :n].flip(0), atol=0, rtol=0)
+    torch.testing.assert_close(back.traj[0, -1, :n], batch.traj[0, 0, :n], atol=0, rtol=0)
+    torch.testing.assert_close(back.scene.positions, back.traj[:, :8], atol=0, rtol=0)
+    assert torch.equal(back.mask, batch.mask)
+    stored = dataclasses.replace(tiny_windows, traj=tiny_windows.traj[:, ::-1].copy())
+    graphs, offsets = build_graphs(stored, 8, GraphConfig())
+    stored = dataclasses.replace(stored, graphs=graphs, graph_offsets=offsets)
+    torch.testing.assert_close(back.adj, collate(stored, [0, 1, 2], 8).adj, atol=1e-6, rtol=0)
+    assert not torch.allclose(back.adj, batch.adj, atol=1e-3)
+    twice = reverse_batch(back, 8, GraphConfig())
+    torch.testing.assert_close(twice.traj, batch.traj, atol=0, rtol=0)
+    torch.testing.assert_close(twice.adj, batch.adj, atol=1e-6, rtol=0)
+
+
 def _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path, overrides: list[str]) -> tuple[SSAGCN, dict]:
     """A random base SSAGCN saved as ``tmp_path/base.pt`` and a goal stage on it with ``overrides``
     (a stage config of 5 samples, batches of 4, run folder ``tmp_path/run``): the base and the result."""
@@ -338,7 +364,8 @@ def _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path, overrides: list[str]) 
 
 def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path):
     base, r = _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path,
-                               ["train.epochs=2", "model.goal_members=2", "data.augment_mirror=true"])
+                               ["train.epochs=2", "model.goal_members=2", "data.augment_mirror=true",
+                                "data.augment_reverse=true"])
     assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)
     model, mcfg, meta = load_model(r["model"])
     assert mcfg.eval.sampler == "goal" and model.goal is not None and model.goal.grid == 8

@@ -40,6 +40,9 @@ class DataConfig:
     #: goal-sampler stage only: reflect each training batch in the x axis with probability 1/2, the
     #: scene read at the unreflected points (ssagcn.goal.mirror_batch)
     augment_mirror: bool = False
+    #: goal-sampler stage only: play each training batch backwards in time with probability 1/2
+    #: (ssagcn.goal.reverse_batch), the adjacency recomputed from the reversed observed steps
+    augment_reverse: bool = False
     #: semantic-mask classes counted as walkable when a binary map is made (SDD masks, classes 1-5;
     #: binary walkable.png masks ignore it)
     walkable_classes: tuple[int, ...] = (1, 2)

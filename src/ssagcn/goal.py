@@ -19,7 +19,9 @@ trained side by side, each on its own cross-entropy, and averaged (a deep ensemb
 
 The stage does not rotate its batches (the heatmap's inputs are in the heading frame, so a rotation
 would change nothing); with ``data.augment_mirror`` it reflects half of them, a new chirality of
-the same scene, with the mask still read at the true points (:func:`mirror_batch`).
+the same scene, with the mask still read at the true points (:func:`mirror_batch`); with
+``data.augment_reverse`` it plays half of them backwards in time (:func:`reverse_batch`), new
+start-goal pairs on the same paths.
 :func:`merge_goal_models` joins the heatmaps of several such runs on one SSAGCN into one larger
 ensemble (``ssagcn merge-goal``).
 """
@@ -36,8 +38,9 @@ import torch
 import torch.nn.functional as F
 
 from .checkpoints import load_model
-from .config import Config, display_path
+from .config import Config, GraphConfig, display_path
 from .data import Batch
+from .graph import adjacency
 from .model import SSAGCN, GoalEnsemble, GoalHeatmap
 from .predictors import sample_positions
 from .purposive import SamplerStageModule, fit_sampler_stage
@@ -72,6 +75,20 @@ def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torc
     return torch.softmax(-d2 / (2 * (model.cfg.goal_label_sigma * h) ** 2), -1)
 
 
+def reverse_batch(batch: Batch, obs_len: int, graph_cfg: GraphConfig) -> Batch:
+    """``batch`` played backwards in time: every window's agents walk their 20 steps from the last
+    to the first, so the first ``obs_len`` steps observed are the original last ones and the
+    endpoint is the original start. Every agent of a window is present at all of its steps, so
+    the reversed windows are valid windows of the same scene; their adjacency is recomputed from
+    the reversed observed steps (:func:`ssagcn.graph.adjacency`) and the scene inputs carry the
+    reversed observed positions."""
+    traj = batch.traj.flip(1)
+    obs = traj[:, :obs_len]
+    adj = None if batch.adj is None else adjacency(obs.double(), batch.mask, graph_cfg).to(batch.adj.dtype)
+    scene = None if batch.scene is None else dataclasses.replace(batch.scene, positions=obs.clone())
+    return dataclasses.replace(batch, traj=traj, adj=adj, scene=scene)
+
+
 def mirror_batch(batch: Batch) -> Batch:
     """``batch`` reflected in the world x axis (y -> -y), with its scenes' world-to-grid maps
     composed with the same reflection, so that the walkable mask is read where the unreflected point
@@ -97,6 +114,8 @@ class GoalModule(SamplerStageModule):
         T = self.cfg.data.obs_len
         if self.cfg.data.augment_mirror and torch.rand(()) < 0.5:
             batch = mirror_batch(batch)
+        if self.cfg.data.augment_reverse and torch.rand(()) < 0.5:
+            batch = reverse_batch(batch, T, self.cfg.graph)
         obs, future = batch.traj[:, :T], batch.traj[:, T:]
         with torch.no_grad():
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
