@@ -76,7 +76,7 @@ def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torc
 
 
 def reverse_batch(batch: Batch, obs_len: int, graph_cfg: GraphConfig) -> Batch:
-    """``batch`` played backwards in time: every window's agents walk their 20 steps from the last
+    """``batch`` played backwards in time: every window's agents walk their steps from the last
     to the first, so the first ``obs_len`` steps observed are the original last ones and the
     endpoint is the original start. Every agent of a window is present at all of its steps, so
     the reversed windows are valid windows of the same scene; their adjacency is recomputed from
