@@ -275,3 +275,71 @@ def test_paper_verdict_compares_at_the_papers_two_decimals():
     assert sdd.paper_verdict("FDE", 11.7955, 11.80) == "ties its FDE (11.7955 vs 11.80 px: equal at the paper's two decimals)"
     assert sdd.paper_verdict("FDE", 11.79, 11.80) == "beats its FDE (11.79 vs 11.80 px)"
     assert sdd.paper_verdict("FDE", 11.94, 11.80) == "does not beat its FDE (11.94 vs 11.80 px)"
+
+
+def _chunk_rows(agent: int, start: int, xs) -> list[list[float]]:
+    return [[start + 12 * i, agent, float(x), 0.0] for i, x in enumerate(xs)]
+
+
+def test_stitch_joins_consecutive_chunks_of_one_track():
+    """Chunk a + 1 continues chunk a only when it starts one step after a ends, within max_gap."""
+    rows = (_chunk_rows(5, 0, range(0, 40, 2)) + _chunk_rows(6, 240, range(40, 80, 2))  # one track of 40 steps
+            + _chunk_rows(7, 480, range(500, 540, 2))  # next id, next step, but 420 px away: a new track
+            + _chunk_rows(9, 720, range(540, 580, 2))  # next step after 7, but id 8 is missing: a new track
+            + _chunk_rows(10, 1200, range(580, 620, 2)))  # next id, not the next step: a new track
+    data = np.array(rows)
+    out = sdd.stitch_sdd_chunks(data[::-1].copy(), 20)  # row order does not matter
+    assert out.shape == data.shape
+    tracks = {int(t): out[out[:, 1] == t] for t in np.unique(out[:, 1])}
+    assert sorted(tracks) == [5, 7, 9, 10] and len(tracks[5]) == 40
+    np.testing.assert_array_equal(tracks[5][:, 2], np.arange(0, 80, 2))  # in time order
+    np.testing.assert_array_equal(np.diff(tracks[5][:, 0]), 12)
+    # the rows themselves are unchanged, only the ids of continuing chunks
+    key = lambda a: a[np.lexsort((a[:, 2], a[:, 0]))][:, [0, 2, 3]]  # noqa: E731
+    np.testing.assert_array_equal(key(out), key(data))
+    # a tighter max_gap cuts the 40-step track (its chunks meet 2 px apart) into its two chunks
+    assert len(np.unique(sdd.stitch_sdd_chunks(data, 20, max_gap=1.0)[:, 1])) == 5
+
+
+def test_strided_windows_of_stitched_tracks():
+    rows = (_chunk_rows(5, 0, range(0, 40, 2)) + _chunk_rows(6, 240, range(40, 80, 2))
+            + _chunk_rows(20, 120, range(300, 320, 1)))  # a neighbour present from step 10 to 29
+    data = np.array(rows)
+    traj, offsets, ids, starts = sdd.windows_from_stitched_sdd(data, 20, stride=1)
+    assert len(starts) == 21 and list(starts) == [12 * s for s in range(21)]
+    sizes = np.diff(offsets)
+    assert sizes[10] == 2 and (np.delete(sizes, 10) == 1).all()  # the neighbour fills one window
+    for w, s in enumerate(starts):  # the target's rows are the slices of its 40-step track
+        i = offsets[w] + list(ids[offsets[w]:offsets[w + 1]]).index(5)
+        np.testing.assert_array_equal(traj[i, :, 0], np.arange(0, 80, 2)[int(s) // 12: int(s) // 12 + 20])
+    t4, o4, i4, s4 = sdd.windows_from_stitched_sdd(data, 20, stride=4)
+    assert list(s4) == [0, 48, 96, 144, 192, 240]
+    np.testing.assert_array_equal(t4, traj[np.concatenate([np.arange(offsets[w], offsets[w + 1]) for w in (0, 4, 8, 12, 16, 20)])])
+
+
+def test_stitched_training_windows_hold_every_release_chunk():
+    """Stitching only re-cuts the same tracks: at stride 1 each chunk of a train video is, row for
+    row, one agent of the window starting at its start frame; val keeps the release's chunks."""
+    f = ROOT / "train" / "bookstore_0.txt"
+    data = read_tracks(f)
+    traj, offsets, ids, starts = sdd.windows_from_stitched_sdd(data, 20, stride=1)
+    chunks, c_off, _, c_starts = sdd.windows_from_sdd_tracks(data, 20)
+    at = {int(s): traj[offsets[w]:offsets[w + 1]] for w, s in enumerate(starts)}
+    for w, s in enumerate(c_starts):
+        for chunk in chunks[c_off[w]:c_off[w + 1]]:
+            assert (at[int(s)] == chunk).all(axis=(1, 2)).any()
+    assert len(traj) > 10 * len(chunks)
+
+
+def test_sdd_datamodule_strides_only_the_training_windows(tmp_path, monkeypatch):
+    monkeypatch.setenv("SSAGCN_CACHE", str(tmp_path))
+    cfg = load_config(sdd.SDD_CONFIG, ["data.sdd_train_stride=4"])
+    dm = sdd.sdd_datamodule(cfg)
+    assert dm.val_ws.num_agents == 1578  # the release's val chunks
+    plain = sdd.load_sdd(load_config(sdd.SDD_CONFIG), "train", graphs=False, use_cache=False)
+    assert dm.train_ws.num_agents > 3 * plain.num_agents and set(dm.train_ws.files) == set(plain.files)
+    assert dm.train_ws.graphs is not None
+    from ssagcn.config import ConfigError
+
+    with pytest.raises(ConfigError, match="sdd_train_stride"):
+        load_config(sdd.SDD_CONFIG, ["data.sdd_train_stride=-1"])

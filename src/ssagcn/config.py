@@ -51,6 +51,11 @@ class DataConfig:
     #: fit on the train and val windows together: a final refit once the recipe was chosen on val
     #: (needs train.select = "last"; val is then only logged, it no longer measures anything)
     fit_val: bool = False
+    #: SDD only, training windows: 0 = the release's 20-step chunks, each trajectory once (its
+    #: windows); s > 0 = the chunks stitched back into the tracks they were cut from
+    #: (ssagcn.sdd.stitch_sdd_chunks) and cut every s steps, as ETH/UCY windows. Val and test
+    #: always keep the release's chunks, so the 2,829 test trajectories stay the evaluated set.
+    sdd_train_stride: int = 0
 
 
 @dataclass(frozen=True)
@@ -323,6 +328,8 @@ def validate(cfg: Config) -> None:
     if cfg.data.fit_val and cfg.train.select != "last":
         raise ConfigError("data.fit_val fits on the val windows too, so val can no longer choose the epoch; "
                           "set train.select=last (a fixed schedule chosen on val beforehand)")
+    if cfg.data.sdd_train_stride < 0:
+        raise ConfigError(f"data.sdd_train_stride must be >= 0 (0: the release's chunks), got {cfg.data.sdd_train_stride}")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
     m = cfg.model

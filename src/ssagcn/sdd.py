@@ -45,7 +45,7 @@ import numpy as np
 
 from .config import CONFIG_DIR, PACKAGE_ROOT, Config, DataConfig, GraphConfig, ModelConfig, display_path
 from .data import (
-    DataFormatError, WindowSet, build_windows, load_windows, trajectory_files,
+    DataFormatError, WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks,
 )
 
 DEFAULT_SDD_ROOT = PACKAGE_ROOT / "datasets" / "sdd"
@@ -76,6 +76,9 @@ MASK_CLASSES = {1: "pavement", 2: "road", 3: "structure", 4: "terrain", 5: "tree
 #: class 1, 21 % on class 2); configurable as ``data.walkable_classes``, compared on val in
 #: results/selection/sdd_walkable_val.md
 DEFAULT_WALKABLE = DataConfig().walkable_classes
+#: the largest jump (px) between the end of a chunk and the start of the next one of the same track
+#: when the training chunks are stitched (data.sdd_train_stride > 0; stitch_sdd_chunks)
+STITCH_MAX_GAP = 50.0
 #: bumped when the window construction changes, so stale caches are not reused
 CACHE_VERSION = 1
 
@@ -133,17 +136,11 @@ def scene_paths(root: str | Path, video: str) -> dict[str, Path]:
 # ----------------------------------------------------------------------------- windows
 
 
-def windows_from_sdd_tracks(
-    data: np.ndarray, seq_len: int, frame_step: int = FRAME_STEP, where: str = "", min_peds: int = 1
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``frame agent x y`` rows of one video -> one window per start frame (see the module doc):
-    ``traj`` (M, seq_len, 2) float32 grouped by window (start frame, then agent id), ``offsets``
-    (W + 1,), agent ids (M,), start frames (W,). Every agent must have exactly ``seq_len`` rows on
-    consecutive frames ``frame_step`` apart (:class:`DataFormatError` otherwise). Windows with
-    fewer than ``min_peds`` agents are dropped (SDD uses 1: every trajectory is a target)."""
-    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
-    if len(data) == 0:
-        return empty
+def _chunks(data: np.ndarray, seq_len: int, frame_step: int, where: str
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Agent ids (A,), frames (A, seq_len) and positions (A, seq_len, 2) of ``frame agent x y`` rows
+    in which every agent is one chunk of exactly ``seq_len`` rows on consecutive frames
+    ``frame_step`` apart (:class:`DataFormatError` naming the agent otherwise)."""
     order = np.lexsort((data[:, 0], data[:, 1]))  # by agent, then frame
     data = data[order]
     ids, first, counts = np.unique(data[:, 1], return_index=True, return_counts=True)
@@ -159,7 +156,21 @@ def windows_from_sdd_tracks(
         a = gap[0]
         raise DataFormatError(f"{where}: agent {ids[a]:g} has frames {frames[a].astype(int).tolist()}; expected "
                               f"{seq_len} consecutive frames {frame_step} apart")
-    pos = data[:, 2:4].reshape(len(ids), seq_len, 2)
+    return ids, frames, data[:, 2:4].reshape(len(ids), seq_len, 2)
+
+
+def windows_from_sdd_tracks(
+    data: np.ndarray, seq_len: int, frame_step: int = FRAME_STEP, where: str = "", min_peds: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``frame agent x y`` rows of one video -> one window per start frame (see the module doc):
+    ``traj`` (M, seq_len, 2) float32 grouped by window (start frame, then agent id), ``offsets``
+    (W + 1,), agent ids (M,), start frames (W,). Every agent must have exactly ``seq_len`` rows on
+    consecutive frames ``frame_step`` apart (:class:`DataFormatError` otherwise). Windows with
+    fewer than ``min_peds`` agents are dropped (SDD uses 1: every trajectory is a target)."""
+    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
+    if len(data) == 0:
+        return empty
+    ids, frames, pos = _chunks(data, seq_len, frame_step, where)
     start = frames[:, 0]
     grp = np.lexsort((ids, start))  # windows by start frame, agents by id inside
     starts, sizes = np.unique(start[grp], return_counts=True)
@@ -170,26 +181,65 @@ def windows_from_sdd_tracks(
     return pos[grp].astype(np.float32), offsets, ids[grp], starts[keep]
 
 
-def _cutter(seq_len: int, min_peds: int, frame_step: int):
+def stitch_sdd_chunks(data: np.ndarray, seq_len: int, frame_step: int = FRAME_STEP, where: str = "",
+                      max_gap: float = STITCH_MAX_GAP) -> np.ndarray:
+    """The ``frame agent x y`` rows of one video with each track the release cut into chunks joined
+    again under one id (that of its first chunk). The release numbers the chunks of a track
+    consecutively: chunk ``a + 1`` continues chunk ``a`` when it starts one step (``frame_step``)
+    after ``a`` ends and its first point lies within ``max_gap`` px of ``a``'s last point (one
+    ordinary step is 0-25 px; 5,077 of the 6,916 train chunks have a successor one step later, 5,072
+    of them within 50 px, which leaves 1,844 tracks). Rows are returned sorted by track, then frame."""
+    if len(data) == 0:
+        return data
+    ids, frames, pos = _chunks(data, seq_len, frame_step, where)
+    successor = ((ids[1:] == ids[:-1] + 1) & (frames[1:, 0] == frames[:-1, -1] + frame_step)
+                 & (np.linalg.norm(pos[1:, 0] - pos[:-1, -1], axis=-1) <= max_gap))
+    starts = np.concatenate([[True], ~successor])  # chunk begins a track
+    track = ids[np.nonzero(starts)[0]][np.cumsum(starts) - 1]
+    return np.column_stack([frames.reshape(-1), np.repeat(track, seq_len), pos.reshape(-1, 2)])
+
+
+def windows_from_stitched_sdd(
+    data: np.ndarray, seq_len: int, stride: int, frame_step: int = FRAME_STEP, where: str = "", min_peds: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Training windows of one video from its stitched tracks (:func:`stitch_sdd_chunks`): every
+    ``stride``-th window of ``seq_len`` consecutive steps (start frames a multiple of ``stride *
+    frame_step``), each with the tracks present in all its frames, as ETH/UCY windows
+    (:func:`ssagcn.data.windows_from_tracks`); the layout of :func:`windows_from_sdd_tracks`."""
+    traj, offsets, ids, starts = windows_from_tracks(stitch_sdd_chunks(data, seq_len, frame_step, where),
+                                                     seq_len, min_peds)
+    keep = np.nonzero((starts // frame_step) % stride == 0)[0]
+    sizes = np.diff(offsets)[keep]
+    rows = np.concatenate([np.arange(offsets[w], offsets[w + 1]) for w in keep]) if len(keep) else np.zeros(0, np.int64)
+    return traj[rows], np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64), ids[rows], starts[keep]
+
+
+def _cutter(seq_len: int, min_peds: int, frame_step: int, stride: int = 0):
+    if stride:
+        return lambda rows, source: windows_from_stitched_sdd(rows, seq_len, stride, frame_step, source, min_peds)
     return lambda rows, source: windows_from_sdd_tracks(rows, seq_len, frame_step, source, min_peds)
 
 
 def build_sdd_windows(files: Sequence[str | Path], seq_len: int, min_peds: int = 1,
-                      frame_step: int = FRAME_STEP) -> WindowSet:
-    """The :class:`WindowSet` of SDD video files (windows never span two videos)."""
-    return build_windows(files, seq_len, min_peds, cut=_cutter(seq_len, min_peds, frame_step))
+                      frame_step: int = FRAME_STEP, stride: int = 0) -> WindowSet:
+    """The :class:`WindowSet` of SDD video files (windows never span two videos): the release's
+    chunks, or with ``stride`` > 0 strided windows of the stitched tracks (training only)."""
+    return build_windows(files, seq_len, min_peds, cut=_cutter(seq_len, min_peds, frame_step, stride))
 
 
 def load_sdd_windows(
     files: Sequence[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None = None,
-    cache_dir: str | Path | None = None, use_cache: bool = True,
+    cache_dir: str | Path | None = None, use_cache: bool = True, stride: int = 0,
 ) -> WindowSet:
     """SDD windows (and, with ``graph_cfg``, their adjacency) of ``files``, cached on disk by
-    :func:`ssagcn.data.load_windows` with the SDD window rule in the key."""
+    :func:`ssagcn.data.load_windows` with the SDD window rule in the key; ``stride`` > 0 cuts the
+    stitched tracks instead of the release's chunks (:func:`windows_from_stitched_sdd`)."""
     seq_len = data_cfg.obs_len + data_cfg.pred_len
+    rule = {"sdd": CACHE_VERSION, "frame_step": FRAME_STEP}
+    if stride:
+        rule.update(stride=stride, max_gap=STITCH_MAX_GAP)
     return load_windows(files, data_cfg, graph_cfg, cache_dir, use_cache,
-                        cut=_cutter(seq_len, data_cfg.min_peds, FRAME_STEP),
-                        rule={"sdd": CACHE_VERSION, "frame_step": FRAME_STEP})
+                        cut=_cutter(seq_len, data_cfg.min_peds, FRAME_STEP, stride), rule=rule)
 
 
 def load_sdd(cfg: Config, phase: str, graphs: bool = True, **kwargs) -> WindowSet:
@@ -262,12 +312,15 @@ def sdd_scene_bank(files: Sequence[str | Path], model_cfg: ModelConfig, root: st
 def sdd_datamodule(cfg: Config):
     """A :class:`ssagcn.training.TrajectoryDataModule` over the SDD train and val windows (and the
     SDD scenes, with ``data.walkable_classes``, for a model with a scene branch); with
-    ``data.fit_val`` it fits on the train and val videos together."""
+    ``data.fit_val`` it fits on the train and val videos together, and with
+    ``data.sdd_train_stride`` > 0 on strided windows of their stitched tracks (val keeps the
+    release's chunks)."""
     from .training import TrajectoryDataModule, fit_phases
 
     root = sdd_root(cfg.data)
     fit_files = [f for phase in fit_phases(cfg) for f in sdd_files(root, phase)]
-    train_ws, val_ws = load_sdd_windows(fit_files, cfg.data, cfg.graph), load_sdd(cfg, "val")
+    train_ws = load_sdd_windows(fit_files, cfg.data, cfg.graph, stride=cfg.data.sdd_train_stride)
+    val_ws = load_sdd(cfg, "val")
     dm = TrajectoryDataModule(cfg, train_ws, val_ws)
     for ws in (train_ws, val_ws):  # setup() keeps these instead of looking under data.scene_root
         dm.scenes[id(ws)] = sdd_scene_bank(ws.files, cfg.model, root, cfg.data.walkable_classes)
