@@ -23,7 +23,9 @@ over all real agents of all windows) count each of the 2,829 test trajectories e
 per-agent "evaluate this agent" flag is needed. The joint protocol picks one sample index per group.
 Agents whose trajectories only partly overlap the target's in time are not neighbours (they are not
 present in all 20 frames); about half of all agents are alone in their window (42 % of train, 52 % of
-test trajectories).
+test trajectories). For training only, ``data.sdd_train_stride`` = s > 0 joins the chunks of each
+track again (:func:`stitch_sdd_chunks`) and cuts the tracks every s steps, ETH/UCY style
+(:func:`windows_from_stitched_sdd`); val and test always keep the release's chunks.
 
 Units: everything stays in pixels (files, windows, graphs, metrics, checkpoints). The network
 itself works in units of ``model.input_scale`` = 25 px (about 1 m), divided and multiplied back
