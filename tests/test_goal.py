@@ -517,8 +517,8 @@ from ssagcn import sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
-GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2900, "min_fde": 10.3878, "joint_ade": 7.2922,
-               "joint_fde": 14.2700}
+GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2604, "min_fde": 10.3680, "joint_ade": 7.3530,
+               "joint_fde": 14.2462}
 
 
 def _sdd_rows() -> np.ndarray:
@@ -532,7 +532,9 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     base, _, _ = load_model(sdd.SDD_CHECKPOINT)
     assert mcfg.eval.sampler == "goal" and mcfg.model.goal_refine == 3
     assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
-    assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [0, 1]  # one run per seed
+    assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [2, 3]  # one run per seed
+    # trained on the stitched tracks (sdd.SDD_GOAL_TRAIN_SETTINGS), as `ssagcn reproduce --retrain` does
+    assert (mcfg.data.sdd_train_stride, mcfg.train.batch_size, mcfg.train.epochs) == (4, 64, 10)
     for k, v in base.state_dict().items():  # the sampler stage did not touch the SSAGCN
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
     files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]

@@ -62,8 +62,8 @@ def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
 def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the two sampler stages
     run, on the frozen sdd.pt, with their presets' settings, exported where Table 3 reads them; the
-    goal sampler as one run per seed of sdd.SDD_GOAL_SEEDS, merged into one ensemble (each run's
-    heatmap a member, the SSAGCN unchanged) with the test-time settings chosen on val
+    goal sampler as one run per seed of sdd.SDD_GOAL_SEEDS (on stitched tracks), merged into one
+    ensemble (each run's heatmap a member, the SSAGCN unchanged) with the test-time settings chosen on val
     (sdd.SDD_GOAL_SAMPLER_SETTINGS). A seed whose run is already there is not trained again."""
     from ssagcn import goal, purposive, reproduce, sdd
     from ssagcn.checkpoints import load_model, save_model
@@ -89,7 +89,8 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     assert len(seeds) >= 2 and len(set(seeds)) == len(seeds)
     first = tmp_path / "runs" / "sdd_goal" / f"seed{seeds[0]}" / "model.pt"
     fake_goal(sdd.SDD_CHECKPOINT, None, purposive.stage_config(load_model(sdd.SDD_CHECKPOINT)[1],
-              overrides=[f"train.seed={seeds[0]}"], kind="goal"), first.parent, first, False)
+              overrides=[*sdd.SDD_GOAL_TRAIN_SETTINGS, f"train.seed={seeds[0]}"], kind="goal"), first.parent, first,
+              False)
     calls.clear()
     reproduce.retrain_sdd(tmp_path / "runs", progress=False)
     assert [c[0] for c in calls] == ["sampler"] + ["goal"] * (len(seeds) - 1)
@@ -98,6 +99,8 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
         assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal" / f"seed{seed}"
         assert gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24 and gcfg.model.goal_refine == 1
         assert gcfg.train.seed == seed and gcfg.model.goal_members == 1
+        # the stitched training tracks chosen on val (results/selection/README.md, seventh round)
+        assert (gcfg.data.sdd_train_stride, gcfg.train.batch_size, gcfg.train.epochs) == (4, 64, 10)
         runs.append(kw["export_path"])
     shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")
     assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("model.goal_refine=3",) and scfg.model.goal_refine == 3

@@ -314,7 +314,8 @@ def test_strided_windows_of_stitched_tracks():
         np.testing.assert_array_equal(traj[i, :, 0], np.arange(0, 80, 2)[int(s) // 12: int(s) // 12 + 20])
     t4, o4, i4, s4 = sdd.windows_from_stitched_sdd(data, 20, stride=4)
     assert list(s4) == [0, 48, 96, 144, 192, 240]
-    np.testing.assert_array_equal(t4, traj[np.concatenate([np.arange(offsets[w], offsets[w + 1]) for w in (0, 4, 8, 12, 16, 20)])])
+    rows = np.concatenate([np.arange(offsets[w], offsets[w + 1]) for w in (0, 4, 8, 12, 16, 20)])
+    np.testing.assert_array_equal(t4, traj[rows])
 
 
 def test_stitched_training_windows_hold_every_release_chunk():

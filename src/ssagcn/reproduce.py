@@ -147,14 +147,15 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     """Train the SDD checkpoints of Table 3 that are missing: ``checkpoints/sdd.pt`` (resuming from
     ``run_dir/sdd``), then its learned samplers ``checkpoints/sdd_purposive.pt`` and
     ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``; the goal sampler is one run per seed of
-    ``sdd.SDD_GOAL_SEEDS`` under ``run_dir/sdd_goal/seed<s>``, merged into one ensemble as
-    ``ssagcn merge-goal`` does, then given the test-time settings ``sdd.SDD_GOAL_SAMPLER_SETTINGS``,
-    as ``ssagcn set-sampler``)."""
+    ``sdd.SDD_GOAL_SEEDS`` with ``sdd.SDD_GOAL_TRAIN_SETTINGS`` under ``run_dir/sdd_goal/seed<s>``,
+    merged into one ensemble as ``ssagcn merge-goal`` does, then given the test-time settings
+    ``sdd.SDD_GOAL_SAMPLER_SETTINGS``, as ``ssagcn set-sampler``)."""
     from .checkpoints import load_model, save_model, with_sampler_settings
     from .goal import merge_command, merge_goal_models, train_goal
     from .purposive import stage_config, train_purposive
     from .sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
-                      SDD_GOAL_SEEDS, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule, train_sdd)
+                      SDD_GOAL_SEEDS, SDD_GOAL_TRAIN_SETTINGS, SDD_PURPOSIVE_CHECKPOINT, sdd_datamodule,
+                      train_sdd)
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
@@ -168,7 +169,7 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     if not SDD_GOAL_CHECKPOINT.is_file():
         runs, base_cfg = [], load_model(SDD_CHECKPOINT)[1]
         for seed in SDD_GOAL_SEEDS:
-            cfg = stage_config(base_cfg, overrides=[f"train.seed={seed}"], kind="goal")
+            cfg = stage_config(base_cfg, overrides=[*SDD_GOAL_TRAIN_SETTINGS, f"train.seed={seed}"], kind="goal")
             trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
             if not trained.is_file():
                 print(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs", flush=True)

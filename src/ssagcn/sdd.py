@@ -64,8 +64,13 @@ SDD_GOAL_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_goal.pt"
 #: over five runs (results/selection/sdd_goal_refine.md)
 SDD_GOAL_SAMPLER_SETTINGS = ("model.goal_refine=3",)
 #: the goal sampler of checkpoints/sdd_goal.pt merges one run of configs/presets/goal.yaml per seed
-#: (``ssagcn merge-goal``), chosen on SDD val (results/selection/sdd_goal_merged_seeds.md)
-SDD_GOAL_SEEDS = (0, 1)
+#: (``ssagcn merge-goal``), each with SDD_GOAL_TRAIN_SETTINGS; the seed pair with the lower val FDE
+#: of the two trained (0 + 1: 17.17, 2 + 3: 17.09; results/selection/README.md, seventh round)
+SDD_GOAL_SEEDS = (2, 3)
+#: the goal stage's SDD training settings: windows every 4 steps of the stitched train tracks
+#: (stitch_sdd_chunks), 64 windows per batch (about the agents of 256 chunk windows), 10 epochs;
+#: chosen on SDD val against the release's chunks (results/selection/README.md, seventh round)
+SDD_GOAL_TRAIN_SETTINGS = ("data.sdd_train_stride=4", "train.batch_size=64", "train.epochs=10")
 SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
