@@ -215,10 +215,10 @@ def windows_from_stitched_sdd(
     (:func:`ssagcn.data.windows_from_tracks`); the layout of :func:`windows_from_sdd_tracks`."""
     traj, offsets, ids, starts = windows_from_tracks(stitch_sdd_chunks(data, seq_len, frame_step, where),
                                                      seq_len, min_peds)
-    keep = np.nonzero((starts // frame_step) % stride == 0)[0]
-    sizes = np.diff(offsets)[keep]
-    rows = np.concatenate([np.arange(offsets[w], offsets[w + 1]) for w in keep]) if len(keep) else np.zeros(0, np.int64)
-    return traj[rows], np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64), ids[rows], starts[keep]
+    keep = (starts // frame_step) % stride == 0
+    sizes = np.diff(offsets)
+    rows = np.repeat(keep, sizes)  # the agents of the kept windows
+    return traj[rows], np.concatenate([[0], np.cumsum(sizes[keep])]).astype(np.int64), ids[rows], starts[keep]
 
 
 def _cutter(seq_len: int, min_peds: int, frame_step: int, stride: int = 0):
