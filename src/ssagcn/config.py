@@ -11,6 +11,9 @@ from typing import Any
 import yaml
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
+#: every ETH/UCY recording: the train and val files of all five scenes, no held-out test scene
+#: (the model to use on a new scene; see ssagcn.data.split_files)
+ALL_SCENES = "all"
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy"
 DEFAULT_SCENE_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy_scenes"

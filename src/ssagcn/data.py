@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 import numpy as np
 import torch
 
-from .config import DataConfig, GraphConfig, SPLITS
+from .config import ALL_SCENES, DataConfig, GraphConfig, SPLITS
 
 if TYPE_CHECKING:
     from .scene import SceneBank, SceneInputs
@@ -206,11 +206,26 @@ def split_files(root: str | Path, split: str, phase: str, verify: bool = True) -
     root = Path(root)
     if phase not in ("train", "val", "test"):
         raise ValueError(f"phase must be train, val or test, got {phase!r}")
+    if split == ALL_SCENES:
+        return all_scenes_files(root, phase, verify)
     folder = root / split / phase
     if not folder.is_dir():
-        known = ", ".join(SPLITS)
+        known = ", ".join((*SPLITS, ALL_SCENES))
         raise FileNotFoundError(f"no data folder {folder} (known ETH/UCY splits: {known})")
     return trajectory_files(folder, root, verify)
+
+
+def all_scenes_files(root: Path, phase: str, verify: bool = True) -> list[Path]:
+    """Split ``all``: the distinct ``phase`` files (by name) of the five leave-one-out splits, i.e.
+    the train (or val) part of every recording. It has no test phase: no scene is held out."""
+    if phase == "test":
+        raise ValueError(f"split '{ALL_SCENES}' trains on every ETH/UCY scene, so it has no held-out test files; "
+                         f"evaluate a leave-one-out split ({', '.join(SPLITS)}) instead")
+    by_name: dict[str, Path] = {}
+    for split in SPLITS:
+        for f in split_files(root, split, phase, verify):
+            by_name.setdefault(f.name, f)
+    return [by_name[name] for name in sorted(by_name)]
 
 
 def trajectory_files(folder: Path, root: Path, verify: bool = True) -> list[Path]:
