@@ -3,10 +3,13 @@ A change that silently alters data, graphs, model, sampling or metrics fails her
 meant to alter results, retrain/re-evaluate, update results/ and these values in the same commit."""
 
 import json
+from pathlib import Path
 
 import pytest
 
 from ssagcn.benchmark import CHECKPOINT_DIR
+
+REPO = Path(__file__).resolve().parents[1]
 from ssagcn.checkpoints import load_model
 from ssagcn.data import load_split
 from ssagcn.evaluation import evaluate
@@ -28,9 +31,8 @@ def test_shipped_zara1_checkpoint_golden_values(tmp_path):
 
 def test_results_file_matches_shipped_checkpoints():
     """The committed results table was produced from the committed checkpoints."""
-    from ssagcn.config import PACKAGE_ROOT
 
-    results = json.loads((PACKAGE_ROOT / "results" / "eth_ucy_test.json").read_text())
+    results = json.loads((REPO / "results" / "eth_ucy_test.json").read_text())
     seed0 = results["splits"]["zara1"]["ssagcn"]["per_seed"][0]
     for key, value in GOLDEN.items():
         assert seed0[key] == pytest.approx(value, abs=6e-4), key
@@ -39,7 +41,6 @@ def test_results_file_matches_shipped_checkpoints():
 def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
     """checkpoints/purposive/zara1.pt (zara1.pt + its learned sampler): K=1 equals zara1.pt's golden
     values (the SSAGCN is untouched) and K=20 reproduces results/eth_ucy_purposive_test.json."""
-    from ssagcn.config import PACKAGE_ROOT
 
     model, cfg, meta = load_model(CHECKPOINT_DIR / "purposive" / "zara1.pt")
     assert cfg.eval.sampler == "purposive" and meta["monitor"] == "val/min_fde"
@@ -47,7 +48,7 @@ def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
     metrics, _ = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, 20, cfg.eval.sampler, 0)
     assert metrics["ade"] == pytest.approx(GOLDEN["ade"], abs=6e-4)
     assert metrics["min_fde"] < GOLDEN["min_fde"] - 0.03  # the learned points beat scene_halton here
-    results = json.loads((PACKAGE_ROOT / "results" / "eth_ucy_purposive_test.json").read_text())
+    results = json.loads((REPO / "results" / "eth_ucy_purposive_test.json").read_text())
     seed0 = results["splits"]["zara1"]["ssagcn_purposive"]["per_seed"][0]
     for key, value in seed0.items():
         assert metrics[key] == pytest.approx(value, abs=6e-4), key

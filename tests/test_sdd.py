@@ -3,12 +3,14 @@ scale hook, and the shipped checkpoint's golden values."""
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from ssagcn.config import PACKAGE_ROOT, ModelConfig, load_config
+from ssagcn.config import ModelConfig, load_config
+from ssagcn.resources import CHECKPOINT_DIR, CONFIG_DIR
 from ssagcn.data import ChecksumError, DataFormatError, read_tracks
 from ssagcn.evaluation import evaluate
 from ssagcn.model import SSAGCN
@@ -151,7 +153,8 @@ def test_input_scale_hook_is_exact_unit_change():
 
 # ----------------------------------------------------------------------------- shipped checkpoint
 
-CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
+CHECKPOINT = CHECKPOINT_DIR / "sdd.pt"
+REPO = Path(__file__).resolve().parents[1]
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd.pt on the test videos GOLDEN_VIDEOS, K=20, its configured sampler, seed 0 (pixels)
 GOLDEN = {"ade": 15.1468, "fde": 31.1498, "min_ade": 7.9926, "min_fde": 14.743, "joint_ade": 9.1367, "joint_fde": 18.2255}
@@ -194,9 +197,9 @@ def test_shipped_purposive_checkpoint_golden_values_and_frozen_base(tmp_path):
     assert metrics["ade"] == pytest.approx(GOLDEN["ade"], abs=2e-3)
 
 
-@pytest.mark.skipif(not (PACKAGE_ROOT / "results" / "sdd_test.json").is_file(), reason="no results/sdd_test.json")
+@pytest.mark.skipif(not (REPO / "results" / "sdd_test.json").is_file(), reason="no results/sdd_test.json")
 def test_results_file_counts_every_test_trajectory():
-    results = json.loads((PACKAGE_ROOT / "results" / "sdd_test.json").read_text())
+    results = json.loads((REPO / "results" / "sdd_test.json").read_text())
     res = results["splits"]["sdd"]
     assert res["agents"] == 2829 and results["units"] == "pixels" and results["phase"] == "test"
     assert res["ssagcn"]["agents"] == 2829 and res["ssagcn"]["seeds"] == [0, 1, 2]
@@ -266,7 +269,7 @@ def test_walkable_classes_shape_the_scene_mask():
     np.testing.assert_array_equal(sdd.sdd_scene(ROOT, video, image=False).classes, classes)  # for goal_classes
     with pytest.raises(ValueError, match="not SDD mask classes"):
         sdd.walkable_map(classes, (1, 7))
-    cfg = load_config(PACKAGE_ROOT / "configs" / "sdd_scene_mask.yaml")
+    cfg = load_config(CONFIG_DIR / "sdd_scene_mask.yaml")
     assert cfg.data.walkable_classes == sdd.DEFAULT_WALKABLE == (1, 2) and cfg.model.scene_encoder == "mask_cnn"
 
 

@@ -245,18 +245,19 @@ def test_data_folders_inside_the_package_travel_with_it(tmp_path, monkeypatch):
     import glob
 
     from ssagcn import checkpoints
-    from ssagcn.config import DataConfig, PACKAGE_ROOT
+    from ssagcn.config import DataConfig
+    from ssagcn.resources import ASSETS
 
     own = tmp_path / "my_scenes"
-    cfg = Config(data=DataConfig(root=str(PACKAGE_ROOT / "datasets" / "eth_ucy"), scene_root=str(own)))
+    cfg = Config(data=DataConfig(root=str(ASSETS / "datasets" / "eth_ucy"), scene_root=str(own)))
     save_model(SSAGCNModule(cfg.to_dict()).model, cfg, tmp_path / "m.pt")
     raw = torch.load(tmp_path / "m.pt", weights_only=True)
     assert raw["config"]["data"]["root"] == "datasets/eth_ucy" and raw["package_paths"] == ["root"]
-    assert load_model(tmp_path / "m.pt")[1].data.root == str(PACKAGE_ROOT / "datasets" / "eth_ucy")
-    monkeypatch.setattr(checkpoints, "PACKAGE_ROOT", tmp_path / "clone")
+    assert load_model(tmp_path / "m.pt")[1].data.root == str(ASSETS / "datasets" / "eth_ucy")
+    monkeypatch.setattr(checkpoints, "ASSETS", tmp_path / "clone")
     _, moved, _ = load_model(tmp_path / "m.pt")
     assert moved.data.root == str(tmp_path / "clone" / "datasets" / "eth_ucy") and moved.data.scene_root == str(own)
-    for f in glob.glob(str(PACKAGE_ROOT / "checkpoints" / "**" / "*.pt"), recursive=True):
+    for f in glob.glob(str(ASSETS / "checkpoints" / "**" / "*.pt"), recursive=True):
         data = torch.load(f, weights_only=True)["config"]["data"]
         assert not any(Path(data.get(k, "")).is_absolute() for k in ("root", "scene_root")), f
 

@@ -9,14 +9,15 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .checkpoints import load_model
-from .config import CONFIG_DIR, PACKAGE_ROOT, SPLITS, load_config
+from .config import CONFIG_DIR, SPLITS, load_config
+from .resources import BASELINE_DIR, CHECKPOINT_DIR
 from .data import WindowSet, load_split
 from .evaluation import evaluate_seeds
 from .predictors import ConstantVelocity, ModelPredictor
 from .scene import scene_bank
 
-CHECKPOINT_DIR = PACKAGE_ROOT / "checkpoints"
-CV_NOISE_FILE = PACKAGE_ROOT / "results" / "cv_noise.json"
+#: the sampled constant-velocity baseline's noise, chosen on each split's val (``ssagcn select-cv-noise``)
+CV_NOISE_FILE = BASELINE_DIR / "eth_ucy_cv_noise.json"
 METRICS = ("ade", "fde", "min_ade", "min_fde", "joint_ade", "joint_fde")
 
 PROTOCOLS = {

@@ -10,7 +10,8 @@ from typing import Any
 
 import torch
 
-from .config import PACKAGE_ROOT, Config, ConfigError, deep_merge, display_path, parse_override, validate
+from .resources import ASSETS
+from .config import Config, ConfigError, deep_merge, display_path, parse_override, validate
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
 from .sampling import LEARNED, SAMPLER_NAMES
@@ -22,7 +23,7 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, corrupt, or does not match the model it is loaded into."""
 
 
-#: the data-config keys holding folders, stored relative to the package root when inside it
+#: the data-config keys holding folders, stored relative to the package assets folder when inside it
 DATA_PATH_KEYS = ("root", "scene_root")
 
 
@@ -31,8 +32,8 @@ def save_model(model: SSAGCN, cfg: Config, path: str | Path, meta: dict[str, Any
     config, package_paths = cfg.to_dict(), []
     for key in DATA_PATH_KEYS:
         folder = Path(config["data"][key])
-        if folder.is_absolute() and folder.is_relative_to(PACKAGE_ROOT):
-            config["data"][key] = folder.relative_to(PACKAGE_ROOT).as_posix()
+        if folder.is_absolute() and folder.is_relative_to(ASSETS):
+            config["data"][key] = folder.relative_to(ASSETS).as_posix()
             package_paths.append(key)
     atomic_torch_save({"format": FORMAT, "config": config, "state_dict": state, "meta": meta or {},
                        "package_paths": package_paths}, path)
@@ -40,12 +41,12 @@ def save_model(model: SSAGCN, cfg: Config, path: str | Path, meta: dict[str, Any
 
 def _with_package_paths(config: dict[str, Any], keys: list[str]) -> dict[str, Any]:
     """``config`` with the data folders saved relative to the package (``keys``) made absolute under
-    this package root."""
+    this package's assets folder."""
     data = dict(config.get("data", {}))
     for key in keys:
         if key not in DATA_PATH_KEYS or not isinstance(data.get(key), str):
             raise ConfigError(f"unexpected package path {key!r}")
-        data[key] = str(PACKAGE_ROOT / data[key])
+        data[key] = str(ASSETS / data[key])
     return {**config, "data": data}
 
 

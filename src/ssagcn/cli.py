@@ -118,10 +118,10 @@ def cmd_select_cv_noise(args: argparse.Namespace) -> int:
         from .sdd import cli_select_cv_noise
 
         return cli_select_cv_noise(args)
-    from .benchmark import CV_NOISE_FILE, select_cv_noise
+    from .benchmark import select_cv_noise
     from .data import load_split
 
-    out = Path(args.output or CV_NOISE_FILE)
+    out = Path(args.output or "results/eth_ucy_cv_noise.json")
     result = json.loads(out.read_text()) if out.is_file() else {}
     for split in args.splits:
         cfg = load_config(CONFIG_DIR / f"{split}.yaml")
@@ -327,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("select-cv-noise", help="choose the sampled constant-velocity noise on val")
     p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
-    p.add_argument("--output", help="default results/cv_noise.json")
+    p.add_argument("--output", help="results JSON (default results/<dataset>_cv_noise.json; the shipped choice is ssagcn/assets/baselines/)")
     p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
     p.set_defaults(func=cmd_select_cv_noise)
 

@@ -10,20 +10,14 @@ from typing import Any
 
 import yaml
 
+from .resources import CONFIG_DIR, DATASET_DIR, display_path  # noqa: F401 (re-exported)
+
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 #: every ETH/UCY recording: the train and val files of all five scenes, no held-out test scene
 #: (the model to use on a new scene; see ssagcn.data.split_files)
 ALL_SCENES = "all"
-PACKAGE_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_DATA_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy"
-DEFAULT_SCENE_ROOT = PACKAGE_ROOT / "datasets" / "eth_ucy_scenes"
-CONFIG_DIR = PACKAGE_ROOT / "configs"
-
-
-def display_path(path: str | Path) -> str:
-    """``path`` relative to the package root when inside it (as results files name checkpoints)."""
-    p = Path(path).resolve()
-    return str(p.relative_to(PACKAGE_ROOT)) if p.is_relative_to(PACKAGE_ROOT) else str(p)
+DEFAULT_DATA_ROOT = DATASET_DIR / "eth_ucy"
+DEFAULT_SCENE_ROOT = DATASET_DIR / "eth_ucy_scenes"
 
 
 class ConfigError(ValueError):

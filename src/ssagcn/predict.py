@@ -25,14 +25,14 @@ import numpy as np
 import torch
 
 from .checkpoints import CheckpointError, load_model
-from .config import PACKAGE_ROOT, SPLITS, Config
+from .config import SPLITS, Config
+from .resources import CHECKPOINT_DIR
 from .data import DataFormatError, find_duplicate, read_tracks
 from .model import SSAGCN, Gaussian2D
 from .predictors import sample_positions
 from .sampling import GOAL
 from .scene import Scene, SceneBank
 
-CHECKPOINT_DIR = PACKAGE_ROOT / "checkpoints"
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
 MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
 

@@ -20,12 +20,12 @@ import torch
 
 from .benchmark import CHECKPOINT_DIR, evaluate_benchmark
 from .checkpoints import load_model
-from .config import CONFIG_DIR, PACKAGE_ROOT, SPLITS, load_config
+from .config import CONFIG_DIR, SPLITS, load_config
 from .data import WindowSet, collate, load_split, size_sorted_chunks
 from .model import count_parameters
 from .predictors import ConstantVelocity, ModelPredictor
 
-RESULTS_DIR = PACKAGE_ROOT / "results" / "reproduce"
+RESULTS_DIR = Path("results") / "reproduce"
 ABLATION_DIR = CHECKPOINT_DIR / "ablations"
 COLLISION_DISTANCE = 0.1  # metres (SoPhie's near-collision threshold)
 THETAS = (0.04, 0.06, 0.08, 0.10, 0.12, 0.14, 0.16)

@@ -45,21 +45,22 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .config import CONFIG_DIR, PACKAGE_ROOT, Config, DataConfig, GraphConfig, ModelConfig, display_path
+from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
+from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig, display_path
 from .data import (
     DataFormatError, WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks,
 )
 
-DEFAULT_SDD_ROOT = PACKAGE_ROOT / "datasets" / "sdd"
+DEFAULT_SDD_ROOT = DATASET_DIR / "sdd"
 SDD_CONFIG = CONFIG_DIR / "sdd.yaml"
-SDD_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd.pt"
+SDD_CHECKPOINT = CHECKPOINT_DIR / "sdd.pt"
 #: the scene model (configs/sdd_scene.yaml: scene attention over the reference frame, radius in px)
 SDD_SCENE_CONFIG = CONFIG_DIR / "sdd_scene.yaml"
-SDD_SCENE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_scene.pt"
+SDD_SCENE_CHECKPOINT = CHECKPOINT_DIR / "sdd_scene.pt"
 #: checkpoints/sdd.pt with a learned purposive sampler (NPSN-style; ``ssagcn train-sampler``, not in the paper)
-SDD_PURPOSIVE_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_purposive.pt"
+SDD_PURPOSIVE_CHECKPOINT = CHECKPOINT_DIR / "sdd_purposive.pt"
 #: checkpoints/sdd.pt with a scene-aware goal sampler (``ssagcn train-sampler --kind goal``, not in the paper)
-SDD_GOAL_CHECKPOINT = PACKAGE_ROOT / "checkpoints" / "sdd_goal.pt"
+SDD_GOAL_CHECKPOINT = CHECKPOINT_DIR / "sdd_goal.pt"
 #: test-time settings given to the trained goal sampler (``ssagcn set-sampler``), chosen on SDD val
 #: over five runs (results/selection/sdd_goal_refine.md)
 SDD_GOAL_SAMPLER_SETTINGS = ("model.goal_refine=3",)
@@ -71,7 +72,7 @@ SDD_GOAL_SEEDS = (2, 3)
 #: (stitch_sdd_chunks), 64 windows per batch (about the agents of 256 chunk windows), 10 epochs;
 #: chosen on SDD val against the release's chunks (results/selection/README.md, seventh round)
 SDD_GOAL_TRAIN_SETTINGS = ("data.sdd_train_stride=4", "train.batch_size=64", "train.epochs=10")
-SDD_CV_NOISE_FILE = PACKAGE_ROOT / "results" / "sdd_cv_noise.json"
+SDD_CV_NOISE_FILE = BASELINE_DIR / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
 FRAME_STEP = 12
@@ -102,13 +103,13 @@ PAPER_TABLE3 = {
 
 
 def sdd_root(data_cfg: DataConfig | str | Path | None = None) -> Path:
-    """The SDD folder: ``data.root`` (a relative path is taken relative to the package root, so
+    """The SDD folder: ``data.root`` (a relative path is taken relative to the package assets folder, so
     ``datasets/sdd`` works from any working directory), or the shipped ``datasets/sdd``."""
     root = data_cfg.root if isinstance(data_cfg, DataConfig) else data_cfg
     if root is None:
         return DEFAULT_SDD_ROOT
     root = Path(root)
-    return root if root.is_absolute() else PACKAGE_ROOT / root
+    return root if root.is_absolute() else ASSETS / root
 
 
 def video_name(path: str | Path) -> str:
@@ -350,7 +351,7 @@ SDD_HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6)
 SDD_SPEED_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8)
 
 
-def select_sdd_cv_noise(cfg: Config, output: str | Path | None = SDD_CV_NOISE_FILE, k: int = 20,
+def select_sdd_cv_noise(cfg: Config, output: str | Path | None = None, k: int = 20,
                         seed: int = 0) -> dict[str, Any]:
     """Sampled constant-velocity noise chosen on SDD val, separately for the per-agent and the joint
     protocol (lowest ADE, then FDE), as :func:`ssagcn.benchmark.select_cv_noise` over the wider
@@ -517,10 +518,10 @@ def cli_train(args) -> int:
 
 
 def cli_select_cv_noise(args) -> int:
-    """``ssagcn select-cv-noise --dataset sdd [--output FILE]`` (default results/sdd_cv_noise.json)."""
+    """``ssagcn select-cv-noise --dataset sdd [--output FILE]`` (default results/sdd_cv_noise.json; the shipped choice is ssagcn/assets/baselines/sdd_cv_noise.json)."""
     from .config import load_config
 
-    r = select_sdd_cv_noise(load_config(SDD_CONFIG), args.output or SDD_CV_NOISE_FILE)
+    r = select_sdd_cv_noise(load_config(SDD_CONFIG), args.output or "results/sdd_cv_noise.json")
     print("sdd per-agent:", r["per_agent"], "joint:", r["joint"])
     return 0
 

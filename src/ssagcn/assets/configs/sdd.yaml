@@ -4,7 +4,7 @@
 inherit: base.yaml
 data:
   split: sdd            # a label only: SDD has no split folder level
-  root: datasets/sdd    # relative paths are taken relative to the package root
+  root: datasets/sdd    # relative paths are taken relative to the package assets folder
   # every TrajNet agent is one 20-step trajectory and is a target: keep windows of a single agent,
   # so all 2,829 test trajectories are evaluated
   min_peds: 1
