@@ -104,7 +104,7 @@ def test_shipped_presets_load():
 def test_cli_clear_errors(tmp_path, capsys):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
-    assert cli_main(["evaluate", "--splits", "zara1", "--checkpoint", str(bad)]) == 2
+    assert cli_main(["evaluate", "--split", "zara1", "--checkpoint", str(bad)]) == 2
     assert "not a readable checkpoint" in capsys.readouterr().err
     assert cli_main(["params", "--split", "eth"]) == 0
     assert "2,672" in capsys.readouterr().out
@@ -115,7 +115,7 @@ def test_cli_evaluate_writes_results(tmp_path, capsys):
     ckpt = _model_file(tmp_path)
     out = tmp_path / "r.json"
     npz = tmp_path / "p.npz"
-    code = cli_main(["evaluate", "--splits", "zara1", "--checkpoint", str(ckpt), "--phase", "val", "--seeds", "0",
+    code = cli_main(["evaluate", "--split", "zara1", "--checkpoint", str(ckpt), "--phase", "val", "--seed", "0",
                      "--output", str(out), "--save-predictions", str(npz)])
     assert code == 0
     r = json.loads(out.read_text())

@@ -448,7 +448,7 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
         if not k.startswith("goal."):
             torch.testing.assert_close(merged.state_dict()[k], v, atol=0, rtol=0)
     assert main(["merge-goal", "--checkpoint", f"{tmp_path / 'a.pt'},{tmp_path / 'b.pt'}",
-                 "--export", str(tmp_path / "m.pt")]) == 0
+                 "--output", str(tmp_path / "m.pt")]) == 0
     loaded, lcfg, lmeta = load_model(tmp_path / "m.pt")
     torch.testing.assert_close(loaded.goal(feats, maps), merged.goal(feats, maps), atol=0, rtol=0)
     assert "merge-goal" in lmeta["command"] and '"goal_members": 3' in capsys.readouterr().out
@@ -469,7 +469,7 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
         merge_goal_models([tmp_path / "a.pt", tmp_path / "plain.pt"])
     with pytest.raises(ValueError, match="at least two"):
         merge_goal_models([tmp_path / "a.pt"])
-    assert main(["merge-goal", "--checkpoint", str(tmp_path / "a.pt"), "--export", str(tmp_path / "x.pt")]) == 2
+    assert main(["merge-goal", "--checkpoint", str(tmp_path / "a.pt"), "--output", str(tmp_path / "x.pt")]) == 2
 
 
 def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
@@ -483,7 +483,7 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
     base = SSAGCN(cfg.model, cfg.graph)
     _goal_run(tmp_path / "a.pt", base, cfg, 1, 0)
     assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "model.goal_refine=3",
-                 "--set", "model.goal_temperature=0.8", "--export", str(tmp_path / "b.pt")]) == 0
+                 "--set", "model.goal_temperature=0.8", "--output", str(tmp_path / "b.pt")]) == 0
     (a, acfg, ameta), (b, bcfg, bmeta) = load_model(tmp_path / "a.pt"), load_model(tmp_path / "b.pt")
     assert (bcfg.model.goal_refine, bcfg.model.goal_temperature) == (3, 0.8) and acfg.model.goal_refine == 1
     assert dataclasses.replace(bcfg.model, goal_refine=1, goal_temperature=1.0) == acfg.model
@@ -509,7 +509,7 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
         with pytest.raises(ConfigError, match=message):
             with_sampler_settings(tmp_path / "plain.pt", [bad])
     assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "train.lr=1",
-                 "--export", str(tmp_path / "c.pt")]) == 2 and not (tmp_path / "c.pt").exists()
+                 "--output", str(tmp_path / "c.pt")]) == 2 and not (tmp_path / "c.pt").exists()
 
 # ----------------------------------------------------------------------------- shipped SDD goal sampler
 
@@ -588,4 +588,4 @@ def test_cli_predict_with_a_scene_folder(tmp_path, capsys):
     out = tmp_path / "out.json"
     assert main(["predict", "--input", str(tracks), "--checkpoint", str(sdd.SDD_GOAL_CHECKPOINT), "--scene", str(folder),
                  "--output", str(out)]) == 0
-    assert out.is_file() and "written to" in capsys.readouterr().out
+    assert out.is_file() and "written to" in capsys.readouterr().err

@@ -162,8 +162,13 @@ def test_csv_and_json_round_trip(predictor, tmp_path):
     data = walkers()
     data = data[~((data[:, 1] == 2) & (data[:, 0] < 60))]  # ped 2 is too short
     fc = predictor.predict(data, samples=3)
-    rows = list(csv.DictReader(open(fc.to_csv(tmp_path / "f.csv"))))
+    with open(fc.to_csv(tmp_path / "f.csv")) as fh:
+        provenance = json.loads(fh.readline().removeprefix("# "))
+        rows = list(csv.DictReader(fh))
+    assert provenance == {**fc.provenance(), "units": "m", "time_step": 0.4, "seed": 0}
+    assert provenance["ssagcn_version"] and provenance["sampler"] == fc.sampler
     assert len(rows) == 3 * 12
+    assert rows[0]["ped"] == "1" and rows[0]["frame"] == str(int(fc.frames[0]))  # integers stay integers
     assert list(rows[0])[:8] == ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
     ped = np.array([float(r["ped"]) for r in rows]).reshape(3, 12)
     np.testing.assert_array_equal(ped[:, 0], fc.ped_ids)
@@ -173,7 +178,9 @@ def test_csv_and_json_round_trip(predictor, tmp_path):
     samples = np.array([[float(r[f"sample_{k}_{c}"]) for k in range(3) for c in "xy"] for r in rows])
     np.testing.assert_array_equal(samples.reshape(3, 12, 3, 2).transpose(0, 2, 1, 3), fc.samples)
     doc = json.loads(fc.to_json(tmp_path / "f.json").read_text())
-    assert doc["num_samples"] == 3 and doc["skipped"] == [{"ped": 2.0, "reason": "only 6 of 8 observed steps"}]
+    assert doc["num_samples"] == 3 and doc["skipped"] == [{"ped": 2, "reason": "only 6 of 8 observed steps"}]
+    assert isinstance(doc["skipped"][0]["ped"], int) and isinstance(doc["predictions"][0]["frame"], int)
+    assert {k: doc[k] for k in fc.provenance()} == fc.provenance()
     p = doc["predictions"]
     np.testing.assert_array_equal(np.array([r["rho"] for r in p]).reshape(3, 12), fc.rho)
     np.testing.assert_array_equal(np.array([r["sigma_y"] for r in p]).reshape(3, 12), fc.sigma[..., 1])
@@ -194,16 +201,6 @@ def test_bad_tracks(tmp_path):
     (tmp_path / "h.csv").write_text("frame,id,x,y\n0,1,0,0\n")
     with pytest.raises(DataFormatError, match="lacks"):
         load_tracks(tmp_path / "h.csv")
-
-
-def test_pretrained_names(monkeypatch, tmp_path, model_files):
-    with pytest.raises(ValueError, match="unknown pretrained model 'zara3'"):
-        Predictor.from_pretrained("zara3")
-    monkeypatch.setattr(predict_mod, "CHECKPOINT_DIR", tmp_path)
-    with pytest.raises(CheckpointError, match="missing"):
-        Predictor.from_pretrained("hotel")
-    (tmp_path / "hotel.pt").write_bytes(model_files["offset"].read_bytes())
-    assert Predictor.from_pretrained("hotel").cfg.model.target == "offset"
 
 
 def test_cli_predict(model_files, tmp_path, capsys):

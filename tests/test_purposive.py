@@ -161,12 +161,12 @@ def test_cli_train_sampler_on_a_split(tmp_path, capsys):
     save_model(SSAGCN(cfg.model, cfg.graph), cfg, tmp_path / "base.pt")
     out = tmp_path / "with_sampler.pt"
     assert main(["train-sampler", "--checkpoint", str(tmp_path / "base.pt"), "--samples", "6", "--set", "train.epochs=1",
-                 "--out", str(tmp_path / "run"), "--export", str(out), "--no-progress"]) == 0
+                 "--out-dir", str(tmp_path / "run"), "--output", str(out), "--no-progress"]) == 0
     model, mcfg, meta = load_model(out)
     assert model.purposive.samples == 6 and mcfg.data.split == "zara1" and meta["best_epoch"] == 0
     assert "val/min_fde" in capsys.readouterr().out
     assert main(["train-sampler", "--checkpoint", str(out), "--set", "train.epochs=1",
-                 "--out", str(tmp_path / "run2"), "--no-progress"]) == 2
+                 "--out-dir", str(tmp_path / "run2"), "--no-progress"]) == 2
     assert "already has a learned sampler" in capsys.readouterr().err
 
 

@@ -221,7 +221,7 @@ def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
     from ssagcn.cli import main
 
     out = tmp_path / "sdd_val.json"
-    assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seeds", "0", "--output", str(out)]) == 0
+    assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seed", "0", "--output", str(out)]) == 0
     res = json.loads(out.read_text())["splits"]["sdd"]
     assert res["agents"] == 1578 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
     assert "Paper Table 3" in out.with_suffix(".md").read_text()

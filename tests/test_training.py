@@ -128,7 +128,8 @@ def test_fit_val_fits_on_the_val_files_too(tmp_path):
 
 
 RESUME_SCRIPT = r"""
-import sys, torch
+import logging, sys, torch
+logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(message)s")
 sys.path.insert(0, {tests!r})
 from pathlib import Path
 from conftest import write_tracks

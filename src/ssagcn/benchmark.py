@@ -8,9 +8,11 @@ import statistics
 from pathlib import Path
 from typing import Any, Sequence
 
+from .atomic import atomic_write_text
 from .checkpoints import load_model
 from .config import CONFIG_DIR, SPLITS, load_config
-from .resources import BASELINE_DIR, CHECKPOINT_DIR
+from .resources import BASELINE_DIR, CHECKPOINT_DIR, display_path  # noqa: F401 (CHECKPOINT_DIR re-exported)
+from .zoo import list_models
 from .data import WindowSet, load_split
 from .evaluation import evaluate_seeds
 from .predictors import ConstantVelocity, ModelPredictor
@@ -64,7 +66,6 @@ def _average(per_split: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 def evaluate_benchmark(
     splits: Sequence[str] = SPLITS,
-    checkpoint_dir: str | Path | None = None,
     seeds: Sequence[int] = (0, 1, 2),
     phase: str = "test",
     samples: int = 20,
@@ -72,8 +73,9 @@ def evaluate_benchmark(
     cv_noise: dict[str, Any] | None = None,
     models: dict[str, str] | None = None,
 ) -> dict[str, Any]:
-    """Evaluate ``models`` (name -> checkpoint file pattern with ``{split}``) and the CV baselines."""
-    models = models or {"ssagcn": str(Path(checkpoint_dir or CHECKPOINT_DIR) / "{split}.pt")}
+    """Evaluate ``models`` (row name -> a zoo name or model file, ``{split}`` standing for each split;
+    default: the shipped leave-one-out models) and the CV baselines."""
+    models = models or {"ssagcn": "{split}"}
     if cv_noise is None and CV_NOISE_FILE.is_file():
         cv_noise = json.loads(CV_NOISE_FILE.read_text())
     out: dict[str, Any] = {"phase": phase, "seeds": list(seeds), "samples": samples, "protocols": PROTOCOLS,
@@ -88,7 +90,9 @@ def evaluate_benchmark(
             scenes = scene_bank(ws.files, mcfg.model, cfg.data.scene_root)
             res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
             res[name]["sampler"] = use
-            out["models"].setdefault(name, {})[split] = {"checkpoint": pattern.format(split=split), **meta}
+            ref = pattern.format(split=split)
+            shown = ref if ref in list_models() else display_path(ref)
+            out["models"].setdefault(name, {})[split] = {"checkpoint": shown, **meta}
         res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), ws, cfg.data.obs_len, 1, "independent", [0])
         if cv_noise is not None and split in cv_noise:
             noise = cv_noise[split]
@@ -140,6 +144,5 @@ def markdown_table(results: dict[str, Any], names: Sequence[str] | None = None) 
 def write_results(output: str | Path, results: dict[str, Any], table: str, heading: str) -> None:
     """``output`` (JSON, every metric and seed) and a Markdown file beside it: ``heading``, then ``table``."""
     output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(results, indent=1))
-    output.with_suffix(".md").write_text(f"{heading}\n\n{table}\n")
+    atomic_write_text(output, json.dumps(results, indent=1, allow_nan=False))
+    atomic_write_text(output.with_suffix(".md"), f"{heading}\n\n{table}\n")

@@ -11,6 +11,7 @@ from typing import Any
 import torch
 
 from .resources import ASSETS
+from .zoo import resolve
 from .config import Config, ConfigError, deep_merge, display_path, parse_override, validate
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
@@ -66,8 +67,9 @@ def _from_lightning(obj: dict[str, Any], path: Path) -> tuple[Config, dict[str, 
 
 
 def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
-    """Load a shipped model file or a Lightning training checkpoint; clear errors on mismatch."""
-    path = Path(path)
+    """Load a model by zoo name (``ssagcn models``), a model file or a Lightning training
+    checkpoint; clear errors on mismatch."""
+    path = resolve(path)
     obj = read_checkpoint(path)
     try:
         if obj.get("format") == FORMAT:

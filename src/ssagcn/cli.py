@@ -1,20 +1,59 @@
-"""Command line: ``ssagcn train | train-sampler | merge-goal | set-sampler | evaluate | reproduce | select-cv-noise | params | predict | export | plot``."""
+"""Command line, a thin layer over the Python API: ``ssagcn models | predict | evaluate | train |
+train-sampler | merge-goal | set-sampler | select-cv-noise | reproduce | params | export | plot``.
+
+Conventions, the same in every command: ``--split`` and ``--seed`` take one value or several
+(repeated, or comma-separated); ``--output`` names an output file, ``--out-dir`` an output folder;
+``--checkpoint`` a model file, ``--pretrained`` a model of the zoo (``ssagcn models``). Status goes
+to stderr through :mod:`logging` (``-v`` more, ``-q`` less); results go to stdout. A user or
+environment error ends with one line on stderr and exit code 2 (``--debug`` shows the traceback).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
+import shlex
 import sys
+import warnings
 from pathlib import Path
+from typing import Any, Callable, Sequence
 
-from .config import CONFIG_DIR, SPLITS, ConfigError, load_config
+from . import __version__
+from .config import ALL_SCENES, CONFIG_DIR, SPLITS, ConfigError, load_config
+from .resources import PRESET_DIR
+
+log = logging.getLogger("ssagcn")
+
+DATASETS = ("eth_ucy", "sdd")
+PHASES = ("train", "val", "test")
 
 
-def _config_from_args(args: argparse.Namespace):
-    path = args.config or CONFIG_DIR / f"{args.split}.yaml"
-    layers = [CONFIG_DIR / "presets" / f"{p}.yaml" for p in args.preset]
-    return load_config(path, args.set, split=args.split if args.config else None, layers=layers)
+# ----------------------------------------------------------------------------- shared argument kinds
+
+
+def _names(folder: Path) -> list[str]:
+    return sorted(p.stem for p in folder.glob("*.yaml"))
+
+
+def presets() -> list[str]:
+    return _names(PRESET_DIR)
+
+
+def list_of(kind: Callable[[str], Any], choices: Sequence[Any] | None = None) -> Callable[[str], list[Any]]:
+    """An argparse type for ``a,b,c`` (used with ``action="extend"``, so the flag may also repeat)."""
+
+    def parse(text: str) -> list[Any]:
+        items = [kind(t.strip()) for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError("expected at least one value")
+        bad = [i for i in items if choices is not None and i not in choices]
+        if bad:
+            raise argparse.ArgumentTypeError(f"invalid choice {bad[0]!r} (choose from {', '.join(map(str, choices))})")
+        return items
+
+    return parse
 
 
 def lightning_devices(value: str) -> int | str:
@@ -22,35 +61,145 @@ def lightning_devices(value: str) -> int | str:
     return int(value) if str(value).isdigit() else value
 
 
-def _add_config_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--split", default="zara1", choices=SPLITS, help="leave-one-out split")
-    p.add_argument("--config", help="YAML config (default: configs/<split>.yaml)")
-    p.add_argument("--preset", action="append", default=[],
-                   help="overlay configs/presets/NAME.yaml (paper, public, ablation, scene, scene_last)")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one setting")
+def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "zara1") -> None:
+    p.add_argument("--split", default=None, choices=(*SPLITS, ALL_SCENES),
+                   help=f"ETH/UCY leave-one-out split, or '{ALL_SCENES}' (every scene; the new-scene model); "
+                        f"default {split_default}, or the one --config names")
+    p.add_argument("--config", help="YAML config (default: the shipped config of --split or --dataset; "
+                                    "'inherit: base.yaml' finds the shipped base)")
+    p.add_argument("--preset", action="append", default=[], choices=presets(), metavar="NAME",
+                   help=f"overlay a shipped preset, repeatable: {', '.join(presets())}")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one setting (repeatable), e.g. --set train.epochs=50")
+
+
+def _add_model_args(p: argparse.ArgumentParser, required: bool = True, many: bool = False) -> None:
+    from .zoo import list_models
+
+    g = p.add_mutually_exclusive_group(required=required)
+    extra = " (repeatable or comma-separated; '{split}' in a name stands for each --split)" if many else ""
+    g.add_argument("--checkpoint", action="extend" if many else "store", type=list_of(str) if many else str,
+                   metavar="FILE", help="a model file written by train / train-sampler" + extra)
+    g.add_argument("--pretrained", action="extend" if many else "store", type=list_of(str) if many else str,
+                   metavar="NAME", help=f"a shipped model: {', '.join(list_models())}" + extra)
+
+
+def _add_training_args(p: argparse.ArgumentParser, strategy: bool = True) -> None:
+    p.add_argument("--out-dir", help="run folder: logs, last.ckpt (resumed from), summary.json")
+    p.add_argument("--output", metavar="FILE", help="where to write the trained model (default OUT_DIR/model.pt)")
+    p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu (default), gpu, auto ...")
+    p.add_argument("--devices", default="1", help="Lightning devices: a count or 'auto' (default 1)")
+    if strategy:
+        p.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp (default auto)")
+    p.add_argument("--no-resume", action="store_true", help="start afresh even if OUT_DIR/checkpoints/last.ckpt exists")
+    p.add_argument("--no-progress", action="store_true", help="no per-batch progress bar")
+
+
+def _sampler_help() -> str:
+    from .sampling import SAMPLER_NAMES
+
+    return f"how the K samples are drawn: {', '.join(SAMPLER_NAMES)} (default: the model's configured one)"
+
+
+def _model_refs(args: argparse.Namespace) -> list[str] | None:
+    refs = args.pretrained or args.checkpoint
+    if refs is None:
+        return None
+    refs = refs if isinstance(refs, list) else [refs]
+    if args.pretrained:
+        known = _zoo_names()
+        for ref in refs:
+            for name in [ref.replace("{split}", s) for s in SPLITS] if "{split}" in ref else [ref]:
+                if name not in known:
+                    raise ConfigError(f"--pretrained {name}: not a shipped model; choose from {', '.join(known)}")
+    return refs
+
+
+def _one_model(args: argparse.Namespace) -> str:
+    refs = _model_refs(args)
+    assert refs is not None and len(refs) == 1
+    return refs[0]
+
+
+def _require_training() -> None:
+    try:
+        import lightning  # noqa: F401
+    except ImportError:
+        raise ConfigError("training needs the 'train' extra: pip install 'ssagcn[train]'") from None
+
+
+def _not_for(args: argparse.Namespace, dataset: str, *flags: str) -> None:
+    """A flag that does not apply to ``dataset`` is an error, never silently ignored."""
+    for flag in flags:
+        value = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if value not in (None, False, []):
+            raise ConfigError(f"{flag} does not apply to --dataset {dataset}")
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command that made an output, as results files record it."""
+    return "ssagcn " + " ".join(shlex.quote(a) for a in args.argv)
+
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+def cmd_models(args: argparse.Namespace) -> int:
+    from .zoo import describe, list_models
+
+    rows = [describe(n) for n in list_models()]
+    if args.json:
+        _print_json(rows)
+        return 0
+    pair = lambda v: "-" if v is None else f"{v[0]:.2f} / {v[1]:.2f}"  # noqa: E731
+    print("| name | dataset | units | step | sampler | val (selected on) | test K=1 | test K=20 per-agent | use |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        val = "-" if r["val"] is None else f"{r['val']['score']:.3f} ({r['val']['monitor']})"
+        test = r["test"] or {}
+        print(f"| {r['name']} | {r['dataset']} | {r['units']} | {r['time_step']:g} s | {r['sampler']} | {val} | "
+              f"{pair(test.get('k1'))} | {pair(test.get('per_agent'))} | {r['use']} |")
+    print("\nTest ADE / FDE on the held-out split; `ssagcn models --json` adds what each was trained on, "
+          "the results file of each number and the SHA-256 of each file.")
+    return 0
+
+
+def _config_from_args(args: argparse.Namespace):
+    layers = [PRESET_DIR / f"{p}.yaml" for p in args.preset]
+    if args.config:
+        return load_config(args.config, args.set, split=args.split, layers=layers)
+    return load_config(CONFIG_DIR / f"{args.split or 'zara1'}.yaml", args.set, layers=layers)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    if args.dataset == "sdd":  # Stanford Drone Dataset (issue #5)
+    _require_training()
+    if args.dataset == "sdd":
         from .sdd import cli_train
 
+        _not_for(args, "sdd", "--split")
         return cli_train(args)
     from .training import train
 
     cfg = _config_from_args(args)
-    out = Path(args.out or f"runs/{cfg.data.split}")
+    out = Path(args.out_dir or f"runs/{cfg.data.split}")
     r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
-              resume=not args.no_resume, progress=not args.no_progress, export_path=args.export)
-    print(json.dumps({k: v for k, v in r.items() if k != "trainer"}, indent=2))
+              resume=not args.no_resume, progress=not args.no_progress, export_path=args.output)
+    _print_json({k: v for k, v in r.items() if k != "trainer"})
     return 0
 
 
 def cmd_train_sampler(args: argparse.Namespace) -> int:
+    _require_training()
     from .checkpoints import load_model
     from .goal import train_goal
     from .purposive import stage_config, train_purposive
 
-    _, base_cfg, _ = load_model(args.checkpoint)
+    base = _one_model(args)
+    _, base_cfg, _ = load_model(base)
     cfg = stage_config(base_cfg, args.samples, args.set, kind=args.kind)
     if args.dataset == "sdd":
         from .sdd import sdd_datamodule
@@ -60,11 +209,11 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
         from .training import TrajectoryDataModule
 
         dm = TrajectoryDataModule(cfg)
-    out = Path(args.out or f"runs/{args.kind}_{cfg.data.split}")
+    out = Path(args.out_dir or f"runs/{args.kind}_{cfg.data.split}")
     stage = train_goal if args.kind == "goal" else train_purposive
-    r = stage(args.checkpoint, dm, cfg, out, export_path=args.export, progress=not args.no_progress,
+    r = stage(base, dm, cfg, out, export_path=args.output, progress=not args.no_progress,
               accelerator=args.accelerator, devices=lightning_devices(args.devices))
-    print(json.dumps(r, indent=2))
+    _print_json(r)
     return 0
 
 
@@ -72,25 +221,21 @@ def cmd_merge_goal(args: argparse.Namespace) -> int:
     from .checkpoints import save_model
     from .goal import merge_command, merge_goal_models
 
-    paths = [p for p in args.checkpoint.split(",") if p]
-    model, cfg, meta = merge_goal_models(paths)
-    meta["command"] = merge_command(paths, args.export)
-    save_model(model, cfg, args.export, meta)
-    print(json.dumps({"model": args.export, "goal_members": cfg.model.goal_members,
-                      "merged_from": meta["merged_from"]}, indent=2))
+    model, cfg, meta = merge_goal_models(args.checkpoint)
+    meta["command"] = merge_command(args.checkpoint, args.output)
+    save_model(model, cfg, args.output, meta)
+    _print_json({"model": args.output, "goal_members": cfg.model.goal_members, "merged_from": meta["merged_from"]})
     return 0
 
 
 def cmd_set_sampler(args: argparse.Namespace) -> int:
-    import shlex
-
     from .checkpoints import save_model, with_sampler_settings
 
-    model, cfg, meta = with_sampler_settings(args.checkpoint, args.set)
-    sets = " ".join(f"--set {shlex.quote(s)}" for s in args.set)
-    meta["command"] = f"ssagcn set-sampler --checkpoint {shlex.quote(args.checkpoint)} {sets} --export {shlex.quote(args.export)}"
-    save_model(model, cfg, args.export, meta)
-    print(json.dumps({"model": args.export, "set": meta["sampler_settings"]["set"]}, indent=2))
+    source = _one_model(args)
+    model, cfg, meta = with_sampler_settings(source, args.set)
+    meta["command"] = _command_line(args)
+    save_model(model, cfg, args.output, meta)
+    _print_json({"model": args.output, "set": meta["sampler_settings"]["set"]})
     return 0
 
 
@@ -114,90 +259,111 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def cmd_select_cv_noise(args: argparse.Namespace) -> int:
-    if args.dataset == "sdd":  # Stanford Drone Dataset (issue #5)
+    from .atomic import atomic_write_text
+    from .progress import progress
+
+    if args.dataset == "sdd":
         from .sdd import cli_select_cv_noise
 
+        _not_for(args, "sdd", "--split")
         return cli_select_cv_noise(args)
     from .benchmark import select_cv_noise
     from .data import load_split
 
     out = Path(args.output or "results/eth_ucy_cv_noise.json")
     result = json.loads(out.read_text()) if out.is_file() else {}
-    for split in args.splits:
+    for split in progress(args.split or list(SPLITS), "select-cv-noise"):
         cfg = load_config(CONFIG_DIR / f"{split}.yaml")
         r = select_cv_noise(load_split(cfg.data, "val"), cfg.data.obs_len, cfg.data.pred_len)
         result[split] = r
         print(split, "per-agent:", r["per_agent"], "joint:", r["joint"])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
+    atomic_write_text(out, json.dumps(result, indent=1, allow_nan=False))
+    log.info("written to %s", out)
     return 0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    if args.dataset == "sdd":  # Stanford Drone Dataset (issue #5)
+    refs = _model_refs(args)
+    names = args.name or (["ssagcn"] if not refs or len(refs) == 1 else None)
+    if refs and (names is None or len(names) != len(refs)):
+        raise ConfigError(f"--name gives {0 if names is None else len(names)} row label(s) for {len(refs)} models: "
+                          "give one --name per model")
+    if args.dataset == "sdd":
         from .sdd import cli_evaluate
 
-        return cli_evaluate(args)
+        _not_for(args, "sdd", "--split", "--save-predictions")
+        return cli_evaluate(args, refs, names)
     from .benchmark import evaluate_benchmark, markdown_table, write_results
 
+    splits = args.split or list(SPLITS)
     models = None
-    if args.checkpoint:
-        if len(args.splits) != 1 and "{split}" not in args.checkpoint:
-            raise ConfigError("with several splits, --checkpoint must contain '{split}'")
-        models = {args.name: args.checkpoint}
-    results = evaluate_benchmark(
-        args.splits, args.checkpoint_dir, args.seeds, args.phase, args.samples, args.sampler, models=models
-    )
-    results["command"] = "ssagcn " + " ".join(sys.argv[1:])
+    if refs:
+        for ref in refs:
+            if len(splits) != 1 and "{split}" not in ref:
+                raise ConfigError(f"{ref}: with several --split values, a model must contain '{{split}}' "
+                                  "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
+        models = dict(zip(names, refs))
+    seeds = args.seed or [0, 1, 2]
+    results = evaluate_benchmark(splits, seeds, args.phase, args.samples, args.sampler, models=models)
+    results["command"] = _command_line(args)
+    results["ssagcn_version"] = __version__
     table = markdown_table(results)
     print(table)
     if args.output:
-        write_results(args.output, results, table, f"Generated by `{results['command']}` ({args.phase} split, seeds {args.seeds}).")
+        write_results(args.output, results, table, f"Generated by `{results['command']}` ({args.phase} split, seeds {seeds}).")
+        log.info("written to %s", args.output)
     if args.save_predictions:
-        _save_predictions(args)
+        _save_predictions(args, splits, next(iter(models.values())) if models else "{split}", seeds[0])
     return 0
 
 
-def _save_predictions(args: argparse.Namespace) -> None:
-    from .benchmark import CHECKPOINT_DIR
+def _save_predictions(args: argparse.Namespace, splits: Sequence[str], pattern: str, seed: int) -> None:
     from .checkpoints import load_model
     from .data import load_split
     from .evaluation import evaluate, save_predictions
     from .predictors import ModelPredictor
+    from .resources import display_path
     from .scene import scene_bank
 
-    for split in args.splits:
-        ckpt = (args.checkpoint or str(Path(args.checkpoint_dir or CHECKPOINT_DIR) / "{split}.pt")).format(split=split)
-        model, cfg, _ = load_model(ckpt)
+    for split in splits:
+        ref = pattern.format(split=split)
+        model, cfg, _ = load_model(ref)
         ws = load_split(cfg.data, args.phase)
         sampler = args.sampler or cfg.eval.sampler
         scenes = scene_bank(ws.files, cfg.model, cfg.data.scene_root)
-        metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, args.samples, sampler, args.seeds[0],
+        metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, args.samples, sampler, seed,
                                   keep_predictions=True, scenes=scenes)
-        path = args.save_predictions if len(args.splits) == 1 else args.save_predictions.replace(".npz", f"_{split}.npz")
-        meta = {"split": split, "phase": args.phase, "checkpoint": ckpt, "sampler": sampler, "seed": args.seeds[0],
-                "samples": args.samples, "metrics": metrics}
+        path = args.save_predictions if len(splits) == 1 else args.save_predictions.replace(".npz", f"_{split}.npz")
+        meta = {"split": split, "phase": args.phase, "checkpoint": ref if ref in _zoo_names() else display_path(ref),
+                "sampler": sampler, "seed": seed, "samples": args.samples, "metrics": metrics,
+                "units": cfg.data.units, "time_step": cfg.data.time_step, "ssagcn_version": __version__}
         save_predictions(path, ws, cfg.data.obs_len, preds, meta)
-        print(f"predictions written to {path}")
+        log.info("predictions written to %s", path)
+
+
+def _zoo_names() -> list[str]:
+    from .zoo import list_models
+
+    return list_models()
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
     from .predict import Predictor
 
-    pred = Predictor.from_checkpoint(args.checkpoint) if args.checkpoint else Predictor.from_pretrained(args.pretrained)
+    suffix = Path(args.output).suffix.lower()
+    if suffix not in (".csv", ".json"):
+        raise ConfigError(f"--output must end in .csv or .json, got {args.output!r}")
+    pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
     scene = None
     if args.scene:
         from .scene import Scene
 
         scene = Scene.from_folder(args.scene)
-    suffix = Path(args.output).suffix.lower()
-    if suffix not in (".csv", ".json"):
-        raise ValueError(f"--output must end in .csv or .json, got {args.output!r}")
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
                       frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene)
     (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
     print(fc.summary())
-    print(f"written to {args.output}")
+    log.info("written to %s", args.output)
     return 0
 
 
@@ -205,7 +371,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .checkpoints import load_model
     from .export import export_model
 
-    model, _, _ = load_model(args.checkpoint)
+    model, _, _ = load_model(_one_model(args))
     path = export_model(model, args.output, args.format, args.adjacency)
     t = model.cfg.obs_len
     inputs = f"obs (B, {t}, N, 2), mask (B, N)" + (f", adj (B, {t}, N, N)" if args.adjacency == "input" else "")
@@ -217,7 +383,7 @@ def cmd_plot_predictions(args: argparse.Namespace) -> int:
     from .plots import plot_predictions
 
     path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography)
-    print(f"written to {path}")
+    log.info("written to %s", path)
     return 0
 
 
@@ -225,17 +391,20 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
     from .plots import load_window, plot_graph
 
     if args.predictions:
+        if args.split is not None or args.phase is not None:
+            raise ConfigError("--split and --phase choose a shipped window; they do not apply with --predictions")
         obs, name = load_window(args.predictions, args.window)["obs"], f"{Path(args.predictions).name} window {args.window}"
     else:
         from .data import load_split
 
-        data_cfg = load_config(split=args.split).data
-        ws = load_split(data_cfg, args.phase)
+        split, phase = args.split or "zara1", args.phase or "test"
+        data_cfg = load_config(split=split).data
+        ws = load_split(data_cfg, phase)
         if not 0 <= args.window < len(ws):
-            raise ValueError(f"window {args.window} out of range: {args.split}/{args.phase} has windows 0..{len(ws) - 1}")
-        obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{args.split}/{args.phase} window {args.window}"
+            raise ConfigError(f"--window {args.window} out of range: {split}/{phase} has windows 0..{len(ws) - 1}")
+        obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{split}/{phase} window {args.window}"
     path = plot_graph(obs, args.step, args.output, title=name)
-    print(f"written to {path}")
+    log.info("written to %s", path)
     return 0
 
 
@@ -243,179 +412,235 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
     from .plots import plot_curves
 
     path = plot_curves(args.run, args.output)
-    print(f"written to {path}")
+    log.info("written to %s", path)
     return 0
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import TABLES, plan, reproduce, retrain, retrain_sdd
 
+    if not args.retrain and (args.force or args.variant):
+        raise ConfigError("--force and --variant choose what --retrain trains; they need --retrain")
     tables = args.only or list(TABLES)
-    if args.retrain and "table3" in tables:
-        retrain_sdd(Path(args.run_dir), progress=not args.no_progress)
+    splits = args.split or list(SPLITS)
     if args.retrain:
-        names = args.variants or sorted({n for t in tables for n in TABLES[t]})
-        todo = plan(names, args.splits, force=args.force)
+        _require_training()
+        if "table3" in tables:
+            retrain_sdd(Path(args.run_dir), progress=not args.no_progress)
+        names = args.variant or sorted({n for t in tables for n in TABLES[t]})
+        todo = plan(names, splits, force=args.force)
         if todo:
             retrain(todo, Path(args.run_dir), progress=not args.no_progress)
         else:
-            print("all checkpoints present; nothing to retrain (--force retrains)")
-    reproduce(Path(args.output), args.splits, args.seeds, tables)
+            log.info("all checkpoints present; nothing to retrain (--force retrains)")
+    reproduce(Path(args.out_dir), splits, args.seed or [0, 1, 2], tables)
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ssagcn", description="SSAGCN pedestrian trajectory prediction")
-    sub = ap.add_subparsers(dest="command", required=True)
+# ----------------------------------------------------------------------------- parser
 
-    p = sub.add_parser("train", help="train on one split (resumes from OUT/checkpoints/last.ckpt)")
+
+class _Parser(argparse.ArgumentParser):
+    """Sub-command parsers: no abbreviated flags (``--out`` would be ambiguous), so a flag is spelled
+    the one way its help shows."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .reproduce import TABLES, VARIANTS
+
+    ap = argparse.ArgumentParser(prog="ssagcn", allow_abbrev=False, description="SSAGCN pedestrian trajectory "
+                                 "prediction (social soft attention graph convolution network)")
+    ap.add_argument("--version", action="version", version=f"ssagcn {__version__}")
+    ap.add_argument("-v", "--verbose", action="count", default=0, help="more status output (-vv: third-party too)")
+    ap.add_argument("-q", "--quiet", action="store_true", help="only results and errors")
+    ap.add_argument("--threads", type=int, metavar="N",
+                    help="torch CPU threads (default: torch's own choice, or OMP_NUM_THREADS)")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("models", help="list the shipped models (the zoo): units, sampler, val and test numbers")
+    p.add_argument("--json", action="store_true", help="every field, as JSON")
+    p.set_defaults(func=cmd_models)
+
+    p = sub.add_parser("predict", help="forecast every pedestrian of a tracks file at its last frame")
+    p.add_argument("--input", required=True, help="tracks: .txt (frame ped x y) or .csv (frame,ped,x,y; header optional)")
+    _add_model_args(p)
+    p.add_argument("--output", required=True, help="out.csv (one row per pedestrian and step) or out.json")
+    p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none; default 20)")
+    p.add_argument("--sampler", default=None, help=_sampler_help())
+    p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frame numbers per second of the input (default: one frame step is one model step)")
+    p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
+    p.add_argument("--fill-gaps", action="store_true", help="interpolate interior gaps of at most 2 steps")
+    p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.scene.Scene.from_folder), "
+                                                 "read by the goal sampler")
+    p.set_defaults(func=cmd_predict)
+
+    p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds, "
+                                        "beside the constant-velocity baselines")
+    p.add_argument("--dataset", default="eth_ucy", choices=DATASETS, help="eth_ucy (default) or sdd (Stanford Drone, pixels)")
+    p.add_argument("--split", action="extend", type=list_of(str, SPLITS), metavar="NAME",
+                   help=f"ETH/UCY splits (repeatable or comma-separated; default all: {', '.join(SPLITS)})")
+    _add_model_args(p, required=False, many=True)
+    p.add_argument("--name", action="extend", type=list_of(str), metavar="LABEL",
+                   help="row label of each model (default ssagcn)")
+    p.add_argument("--phase", default="test", choices=PHASES, help="which files (default test)")
+    p.add_argument("--samples", type=int, default=20, help="K of best-of-K (default 20)")
+    p.add_argument("--sampler", default=None, help=_sampler_help())
+    p.add_argument("--seed", action="extend", type=list_of(int), metavar="N", help="seeds (default 0,1,2)")
+    p.add_argument("--output", metavar="FILE", help="results JSON (a .md table is written beside it)")
+    p.add_argument("--save-predictions", metavar="FILE.npz",
+                   help="every observed track, future, mean and sample of the first model and seed")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("train", help="train on one split (resumes from OUT_DIR/checkpoints/last.ckpt)")
+    p.add_argument("--dataset", default="eth_ucy", choices=DATASETS, help="eth_ucy (default) or sdd")
     _add_config_args(p)
-    p.add_argument("--out", help="run folder (default runs/<split>)")
-    p.add_argument("--export", help="where to write the val-selected model file (default OUT/model.pt)")
-    p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu, gpu, auto ...")
-    p.add_argument("--devices", default="1", help="Lightning devices (a count or 'auto')")
-    p.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp")
-    p.add_argument("--no-resume", action="store_true", help="start afresh even if last.ckpt exists")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
+    _add_training_args(p)
     p.set_defaults(func=cmd_train)
 
-    p = sub.add_parser("train-sampler", help="train a learned sampler (purposive: NPSN-style; goal: scene-aware "
-                                             "heatmap) for a trained model (frozen)")
-    p.add_argument("--checkpoint", required=True, help="the trained model (its config gives data and model settings)")
+    p = sub.add_parser("train-sampler", help="train a learned sampler (purposive or goal) on a frozen trained model")
+    _add_model_args(p)
+    p.add_argument("--dataset", default="eth_ucy", choices=DATASETS, help="eth_ucy (default) or sdd")
     p.add_argument("--kind", default="purposive", choices=("purposive", "goal"),
                    help="purposive: K points from observed motion (ssagcn.purposive); goal: a heatmap read with "
                         "the walkable mask, reduced to K by k-means (ssagcn.goal)")
-    p.add_argument("--samples", type=int, default=20,
-                   help="K: the points a purposive sampler learns; a goal sampler's default K")
+    p.add_argument("--samples", type=int, default=20, help="K: the points a purposive sampler learns; a goal sampler's default K")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override one setting of the stage (configs/presets/<kind>.yaml: lr, epochs ...)")
-    p.add_argument("--out", help="run folder (default runs/<kind>_<split>)")
-    p.add_argument("--export", help="where to write the model with its sampler (default OUT/model.pt)")
-    p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu, gpu, auto ...")
-    p.add_argument("--devices", default="1", help="Lightning devices (a count or 'auto')")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset")
+                   help="override one setting of the stage (presets purposive.yaml / goal.yaml: lr, epochs ...)")
+    _add_training_args(p, strategy=False)
     p.set_defaults(func=cmd_train_sampler)
 
     p = sub.add_parser("merge-goal", help="join the goal heatmaps of several runs on one model into one ensemble")
-    p.add_argument("--checkpoint", required=True,
-                   help="comma-separated goal-sampler models trained on the same base checkpoint")
-    p.add_argument("--export", required=True, help="where to write the merged model")
+    p.add_argument("--checkpoint", required=True, action="extend", type=list_of(str), metavar="FILE",
+                   help="goal-sampler models trained on the same base model (repeatable or comma-separated)")
+    p.add_argument("--output", required=True, metavar="FILE", help="where to write the merged model")
     p.set_defaults(func=cmd_merge_goal)
 
     p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (weights unchanged)")
-    p.add_argument("--checkpoint", required=True, help="the model file")
+    _add_model_args(p)
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="one of model.goal_temperature, model.goal_refine, eval.sampler, eval.samples (repeatable)")
-    p.add_argument("--export", required=True, help="where to write the model (may be the same file)")
+    p.add_argument("--output", required=True, metavar="FILE", help="where to write the model")
     p.set_defaults(func=cmd_set_sampler)
 
-    p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds")
-    p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
-    p.add_argument("--checkpoint-dir", default=None, help="folder with <split>.pt (default: shipped checkpoints/)")
-    p.add_argument("--checkpoint", help="one model file (use {split} in the name for several splits)")
-    p.add_argument("--name", default="ssagcn", help="row label for --checkpoint")
-    p.add_argument("--phase", default="test", choices=("train", "val", "test"))
-    p.add_argument("--samples", type=int, default=20)
-    p.add_argument("--sampler", default=None, help="independent | shared | sobol | halton (default: the model's config)")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--output", help="results JSON (a .md table is written beside it)")
-    p.add_argument("--save-predictions", help="FILE.npz with every observed track, future, mean and sample")
-    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
-    p.set_defaults(func=cmd_evaluate)
-
-    p = sub.add_parser("select-cv-noise", help="choose the sampled constant-velocity noise on val")
-    p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
-    p.add_argument("--output", help="results JSON (default results/<dataset>_cv_noise.json; the shipped choice is ssagcn/assets/baselines/)")
-    p.add_argument("--dataset", default="eth_ucy", choices=("eth_ucy", "sdd"), help="sdd: Stanford Drone Dataset (ssagcn.sdd)")
+    p = sub.add_parser("select-cv-noise", help="choose the sampled constant-velocity baseline's noise on val")
+    p.add_argument("--dataset", default="eth_ucy", choices=DATASETS, help="eth_ucy (default) or sdd")
+    p.add_argument("--split", action="extend", type=list_of(str, SPLITS), metavar="NAME",
+                   help="ETH/UCY splits (repeatable or comma-separated; default all)")
+    p.add_argument("--output", metavar="FILE", help="results JSON (default results/<dataset>_cv_noise.json; "
+                                                    "the shipped choice is in ssagcn/assets/baselines/)")
     p.set_defaults(func=cmd_select_cv_noise)
 
-    p = sub.add_parser("reproduce", help="the paper's Tables 1, 3 (SDD), 4, 5, 6, 7 and Fig. 5 from the shipped checkpoints")
-    p.add_argument("--retrain", action="store_true", help="train missing checkpoints first (resumable)")
-    p.add_argument("--force", action="store_true", help="with --retrain: retrain even if checkpoints exist")
-    p.add_argument("--variants", nargs="+", help="with --retrain: only these variants (see ssagcn.reproduce.VARIANTS)")
-    p.add_argument("--only", nargs="+", choices=["table1", "table3", "table4", "table5", "table6", "fig5", "table7"])
-    p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS)
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--output", default="results/reproduce")
-    p.add_argument("--run-dir", default="runs/reproduce")
-    p.add_argument("--no-progress", action="store_true")
+    p = sub.add_parser("reproduce", help="the paper's Tables 1, 3 (SDD), 4, 5, 6, 7 and Fig. 5 from the shipped models")
+    p.add_argument("--only", action="extend", type=list_of(str, list(TABLES)), metavar="TABLE",
+                   help=f"these tables only (repeatable or comma-separated): {', '.join(TABLES)}")
+    p.add_argument("--split", action="extend", type=list_of(str, SPLITS), metavar="NAME",
+                   help="ETH/UCY splits (default all)")
+    p.add_argument("--seed", action="extend", type=list_of(int), metavar="N", help="seeds (default 0,1,2)")
+    p.add_argument("--out-dir", default="results/reproduce", help="where the tables go (default results/reproduce)")
+    p.add_argument("--retrain", action="store_true", help="train missing models first (resumable; needs the train extra)")
+    p.add_argument("--force", action="store_true", help="with --retrain: retrain even the models that exist")
+    p.add_argument("--variant", action="extend", type=list_of(str, sorted(VARIANTS)), metavar="NAME",
+                   help=f"with --retrain: only these variants: {', '.join(sorted(VARIANTS))}")
+    p.add_argument("--run-dir", default="runs/reproduce", help="with --retrain: training run folders (default runs/reproduce)")
+    p.add_argument("--no-progress", action="store_true", help="with --retrain: no per-batch progress bar")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("params", help="print the parameter count of a config's model")
     _add_config_args(p)
     p.set_defaults(func=cmd_params)
 
-    p = sub.add_parser("predict", help="forecast every pedestrian of a tracks file at its last frame")
-    p.add_argument("--input", required=True, help="tracks: .txt (frame ped x y) or .csv (frame,ped,x,y; header optional)")
-    src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--checkpoint", help="model file")
-    src.add_argument("--pretrained", choices=SPLITS, help="shipped model checkpoints/<NAME>.pt")
-    p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none)")
-    p.add_argument("--output", required=True, help="out.csv (one row per pedestrian and step) or out.json")
-    p.add_argument("--fps", type=float, default=None, help="frame numbers per second (default: one frame step = 0.4 s)")
-    p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
-    p.add_argument("--sampler", default=None, help="default: the model's configured sampler")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fill-gaps", action="store_true", help="interpolate interior gaps of at most 2 steps")
-    p.add_argument("--scene", default=None,
-                   help="scene folder (walkable mask, homography; see ssagcn.scene.Scene.from_folder), read by the "
-                        "goal sampler")
-    p.set_defaults(func=cmd_predict)
-
     p = sub.add_parser("export", help="export a model to TorchScript or ONNX (mu in world positions)")
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--format", required=True, choices=("torchscript", "onnx"))
-    p.add_argument("--output", required=True)
+    _add_model_args(p)
+    p.add_argument("--format", required=True, choices=("torchscript", "onnx"), help="torchscript or onnx (needs the export extra)")
+    p.add_argument("--output", required=True, metavar="FILE", help="the exported model file")
     p.add_argument("--adjacency", default="inside", choices=("inside", "input"),
-                   help="build the graph inside the exported model, or take it as a third input")
+                   help="build the graph inside the exported model (default), or take it as a third input")
     p.set_defaults(func=cmd_export)
 
-    p = sub.add_parser("plot", help="PNG figures: predictions, social graph, training curves")
-    plot_sub = p.add_subparsers(dest="plot_command", required=True)
+    p = sub.add_parser("plot", help="figures (PNG): predictions, social graph, training curves")
+    plot_sub = p.add_subparsers(dest="plot_command", required=True, metavar="FIGURE", parser_class=_Parser)
     q = plot_sub.add_parser("predictions", help="one window of an `evaluate --save-predictions` file")
     q.add_argument("--predictions", required=True, help="FILE.npz from ssagcn evaluate --save-predictions")
-    q.add_argument("--window", type=int, default=0)
+    q.add_argument("--window", type=int, default=0, help="window index in the file (default 0)")
     q.add_argument("--scene-image", help="scene image (PNG) to draw on, in pixel coordinates")
     q.add_argument("--homography", help="H.txt mapping pixel [u, v, 1] to world")
-    q.add_argument("--output", required=True, help="PNG file")
+    q.add_argument("--output", required=True, metavar="FILE", help="PNG file")
     q.set_defaults(func=cmd_plot_predictions)
     q = plot_sub.add_parser("graph", help="adjacency of one observed step: social soft attention vs Social-STGCNN")
     q.add_argument("--predictions", help="take the window from this predictions .npz (default: a shipped split)")
-    q.add_argument("--split", default="zara1", choices=SPLITS)
-    q.add_argument("--phase", default="test", choices=("train", "val", "test"))
-    q.add_argument("--window", type=int, default=0)
+    q.add_argument("--split", default=None, choices=SPLITS, help="shipped split of the window (default zara1)")
+    q.add_argument("--phase", default=None, choices=PHASES, help="its phase (default test)")
+    q.add_argument("--window", type=int, default=0, help="window index (default 0)")
     q.add_argument("--step", type=int, default=-1, help="observed step, 0-based (default: the last)")
-    q.add_argument("--output", required=True, help="PNG file")
+    q.add_argument("--output", required=True, metavar="FILE", help="PNG file")
     q.set_defaults(func=cmd_plot_graph)
     q = plot_sub.add_parser("curves", help="training curves from RUN/logs/metrics.csv")
     q.add_argument("--run", required=True, help="run folder (or a metrics.csv)")
-    q.add_argument("--output", required=True, help="PNG file")
+    q.add_argument("--output", required=True, metavar="FILE", help="PNG file")
     q.set_defaults(func=cmd_plot_curves)
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if "OMP_NUM_THREADS" not in os.environ:
-        import torch
+#: third-party warnings that say nothing to a user of this package (known and harmless here)
+QUIET_WARNINGS = (
+    r".*isinstance\(treespec, LeafSpec\)` is deprecated.*",
+    r".*overridden `transfer_batch_to_device`.*",
+    r".*does not have many workers.*",
+    r".*The number of training batches .* is smaller than the logging interval.*",
+    r".*`self.trainer` reference is not registered.*",
+)
 
-        torch.set_num_threads(1)
+
+def configure_output(verbose: int, quiet: bool) -> None:
+    """Logging for the command line: ssagcn's status lines at INFO (DEBUG with -v), third-party
+    chatter (Lightning's tips, device lines) only with -vv, known warnings silenced."""
+    level = logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    log.handlers[:] = [handler]
+    log.setLevel(level)
+    log.propagate = False
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric", "pytorch_lightning"):
+        logging.getLogger(name).setLevel(logging.INFO if verbose >= 2 else logging.WARNING)
+    if verbose < 2:
+        for pattern in QUIET_WARNINGS:
+            warnings.filterwarnings("ignore", message=pattern)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    args.argv = argv
+    configure_output(args.verbose, args.quiet)
     from .checkpoints import CheckpointError
     from .data import ChecksumError
     from .encoders import EncoderError
     from .scene import SceneError
 
     try:
+        if args.threads is not None:
+            if args.threads < 1:
+                raise ConfigError(f"--threads must be >= 1, got {args.threads}")
+            import torch
+
+            torch.set_num_threads(args.threads)
         return args.func(args)
     except (ValueError, CheckpointError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
-        # bad input (ValueError covers ConfigError and DataFormatError): a message, not a traceback;
-        # SSAGCN_DEBUG=1 shows the traceback
-        if os.environ.get("SSAGCN_DEBUG"):
+        # bad input (ValueError covers ConfigError and DataFormatError): one line, not a traceback
+        if args.debug or os.environ.get("SSAGCN_DEBUG"):
             raise
         print(f"ssagcn: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into e.g. head, which stopped reading
+        sys.stdout = open(os.devnull, "w")
+        return 0
 
 
 if __name__ == "__main__":

@@ -31,6 +31,11 @@ class DataConfig:
     obs_len: int = 8
     pred_len: int = 12
     min_peds: int = 2
+    #: what the positions are measured in: "m" (metres, ETH/UCY) or "px" (image pixels, SDD); a model
+    #: records it, and the zoo shows it
+    units: str = "m"
+    #: seconds between two observed steps (ETH/UCY and SDD: 0.4 s, 2.5 fps); the model's time step
+    time_step: float = 0.4
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
     #: the scene branch reads the unrotated positions, see ssagcn.scene)
     augment_rotate: bool = True
@@ -263,7 +268,11 @@ def read_yaml_layers(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: top level must be a mapping")
     parent = raw.pop("inherit", None)
     if parent is not None:
-        raw = deep_merge(read_yaml_layers(path.parent / parent), raw)
+        # relative to the file; a name the user's folder lacks (e.g. base.yaml) is the shipped config
+        base = path.parent / parent
+        if not base.is_file() and (CONFIG_DIR / parent).is_file():
+            base = CONFIG_DIR / parent
+        raw = deep_merge(read_yaml_layers(base), raw)
     return raw
 
 
@@ -305,6 +314,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError("need obs_len >= 2 and pred_len >= 1")
     if cfg.data.min_peds < 1:
         raise ConfigError("data.min_peds must be >= 1")
+    if cfg.data.units not in UNITS:
+        raise ConfigError(f"data.units must be one of {UNITS} (metres or image pixels), got {cfg.data.units!r}")
+    if not 0 < cfg.data.time_step < float("inf"):
+        raise ConfigError(f"data.time_step must be a positive number of seconds, got {cfg.data.time_step}")
     if cfg.model.target not in ("displacement", "offset"):
         raise ConfigError(f"model.target must be 'displacement' or 'offset', got {cfg.model.target!r}")
     if cfg.model.tcn_layers < 2:
@@ -344,6 +357,8 @@ def validate(cfg: Config) -> None:
 
 
 SCENE_VARIANTS = ("none", "full", "last")
+#: data.units: metres or image pixels
+UNITS = ("m", "px")
 #: train.select: the val-best epoch or the last one
 SELECT = ("best", "last")
 

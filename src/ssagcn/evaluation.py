@@ -11,9 +11,11 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
+from .atomic import atomic_open
 from .data import WindowSet, collate, size_sorted_chunks
 from .metrics import MetricAccumulator
 from .predictors import Predictor
+from .progress import progress
 from .scene import SceneBank
 
 
@@ -34,7 +36,7 @@ def evaluate(
     gen = torch.Generator().manual_seed(seed)
     acc = MetricAccumulator()
     kept: dict[str, list] = {"index": [], "mean": [], "samples": []}
-    for chunk in size_sorted_chunks(ws, batch_size):
+    for chunk in progress(size_sorted_chunks(ws, batch_size), f"evaluating ({sampler}, seed {seed})"):
         batch = collate(ws, chunk, obs_len, scenes)
         mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
         future = batch.traj[:, obs_len:]
@@ -81,5 +83,5 @@ def save_predictions(path: str | Path, ws: WindowSet, obs_len: int, preds: dict[
         ped_ids=ws.ped_ids, start_frames=ws.start_frames, file_index=ws.file_index,
         files=np.array(ws.files), meta=np.array(json.dumps(meta)), **preds,
     )
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **arrays)
+    with atomic_open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)

@@ -25,8 +25,10 @@ import numpy as np
 import torch
 
 from .checkpoints import CheckpointError, load_model
-from .config import SPLITS, Config
-from .resources import CHECKPOINT_DIR
+from .config import Config
+from .atomic import atomic_open, atomic_write_text
+from .resources import display_path
+from .zoo import get_entry, list_models, resolve
 from .data import DataFormatError, find_duplicate, read_tracks
 from .model import SSAGCN, Gaussian2D
 from .predictors import sample_positions
@@ -119,24 +121,26 @@ def infer_frame_step(frames: np.ndarray) -> float:
     return float(values[np.argmax(counts)])
 
 
-def model_step_frames(frame_step: float, fps: float | None) -> tuple[int, str | None]:
-    """How many frame steps make one 0.4 s model step (1 unless resampling), and a note if resampled."""
+def model_step_frames(frame_step: float, fps: float | None, model_dt: float = MODEL_DT) -> tuple[int, str | None]:
+    """How many frame steps make one model step of ``model_dt`` seconds (1 unless resampling), and a
+    note if resampled."""
     if fps is None:
         return 1, None
-    if not fps > 0:
-        raise ValueError(f"fps must be > 0, got {fps}")
+    if not 0 < fps < float("inf"):
+        raise ValueError(f"fps must be a positive number, got {fps}")
     dt = frame_step / fps
-    if abs(dt - MODEL_DT) <= 1e-6 * MODEL_DT:
+    rate = f"{model_dt:g} s steps ({1 / model_dt:.4g} fps)"
+    if abs(dt - model_dt) <= 1e-6 * model_dt:
         return 1, None
-    ratio = MODEL_DT / dt
+    ratio = model_dt / dt
     r = round(ratio)
     if r >= 2 and abs(ratio - r) <= 1e-6 * ratio:
         return r, (f"input time step {dt:.4g} s ({fps / frame_step:.4g} observations per second): "
-                   f"resampled to 2.5 fps by keeping one frame in {r}, counted back from the last frame")
+                   f"resampled to the model's {rate} by keeping one frame in {r}, counted back from the last frame")
     raise ValueError(
         f"the tracks' time step is {dt:.4g} s (frame step {frame_step:g} at {fps:g} fps) but the model "
-        f"needs {MODEL_DT} s steps (2.5 fps), and {MODEL_DT} s is not an integer multiple of {dt:.4g} s: "
-        "resample your tracks to 2.5 fps"
+        f"needs {rate}, and {model_dt:g} s is not an integer multiple of {dt:.4g} s: "
+        f"resample your tracks to {1 / model_dt:.4g} fps"
     )
 
 
@@ -219,6 +223,17 @@ class Forecast:
     notes: list[str] = field(default_factory=list)
     sampler: str = ""
     seed: int = 0
+    #: what made it: the model (zoo name or file), its units and time step (seconds)
+    model: str = ""
+    units: str = "m"
+    time_step: float = 0.4
+
+    def provenance(self) -> dict[str, Any]:
+        """What every output file records: package version, model, units, time step, sampler, seed."""
+        from . import __version__
+
+        return {"ssagcn_version": __version__, "model": self.model, "units": self.units,
+                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed}
 
     @property
     def frames(self) -> np.ndarray:
@@ -231,7 +246,7 @@ class Forecast:
         for i, ped in enumerate(self.ped_ids):
             for s, frame in enumerate(self.frames):
                 out.append({
-                    "ped": float(ped), "step": s + 1, "frame": float(frame),
+                    "ped": as_number(ped), "step": s + 1, "frame": as_number(frame),
                     "mean_x": float(self.mean[i, s, 0]), "mean_y": float(self.mean[i, s, 1]),
                     "sigma_x": float(self.sigma[i, s, 0]), "sigma_y": float(self.sigma[i, s, 1]),
                     "rho": float(self.rho[i, s]), "samples": self.samples[i, :, s].tolist(),
@@ -240,33 +255,33 @@ class Forecast:
 
     def to_csv(self, path: str | Path) -> Path:
         """One row per (pedestrian, step): ``ped,step,frame,mean_x,mean_y,sigma_x,sigma_y,rho`` then
-        ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0)."""
+        ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
+        ids and frames are written as integers.
+        The first line is a ``#`` comment with :meth:`provenance` (``pandas.read_csv(path, comment="#")``)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         k = self.samples.shape[1]
         header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
         header += [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
-        with open(path, "w", newline="", encoding="utf-8") as fh:
+        with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
+            fh.write("# " + json.dumps(self.provenance()) + "\n")
             w = csv.writer(fh)
             w.writerow(header)
             for r in self.rows():
                 flat = [v for xy in r["samples"] for v in xy]
-                w.writerow([repr(r["ped"]), r["step"], repr(r["frame"])] + [repr(r[c]) for c in header[3:8]] + [repr(v) for v in flat])
+                w.writerow([r["ped"], r["step"], r["frame"]] + [repr(r[c]) for c in header[3:8]] + [repr(v) for v in flat])
         return path
 
     def to_json(self, path: str | Path) -> Path:
-        """``{"last_frame", "frame_step", "sampler", "seed", "num_samples", "notes", "skipped": [{"ped",
-        "reason"}], "predictions": [row, ...]}`` with rows as in :meth:`rows` (``samples`` a K x 2 list)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        """``{provenance..., "last_frame", "frame_step", "num_samples", "notes", "skipped": [{"ped",
+        "reason"}], "predictions": [row, ...]}`` with rows as in :meth:`rows` (``samples`` a K x 2 list);
+        strict JSON (no NaN)."""
         doc = {
-            "last_frame": self.last_frame, "frame_step": self.frame_step, "sampler": self.sampler,
-            "seed": self.seed, "num_samples": int(self.samples.shape[1]), "notes": self.notes,
-            "skipped": [{"ped": float(p), "reason": r} for p, r in sorted(self.skipped.items())],
+            **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
+            "num_samples": int(self.samples.shape[1]), "notes": self.notes,
+            "skipped": [{"ped": as_number(p), "reason": r} for p, r in sorted(self.skipped.items())],
             "predictions": self.rows(),
         }
-        path.write_text(json.dumps(doc, indent=1))
-        return path
+        return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
@@ -277,6 +292,12 @@ class Forecast:
             lines += [f"  ped {p:g}: {r}" for p, r in sorted(self.skipped.items())]
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
+
+
+def as_number(value: float) -> int | float:
+    """An id or frame number as written to CSV / JSON: an integer when it is one, else the float."""
+    value = float(value)
+    return int(value) if value.is_integer() and abs(value) < 2**53 else value
 
 
 def _gap_lengths(missing: np.ndarray) -> np.ndarray:
@@ -318,28 +339,26 @@ def _triage(
 class Predictor:
     """A trained :class:`SSAGCN` with its config, forecasting from raw ``frame ped x y`` tracks."""
 
-    def __init__(self, model: SSAGCN, cfg: Config, meta: dict[str, Any] | None = None):
+    def __init__(self, model: SSAGCN, cfg: Config, meta: dict[str, Any] | None = None, name: str = ""):
         if model.cfg.scene_dim:
             raise CheckpointError("this model needs scene inputs, which the prediction API does not provide yet")
         self.model = model.eval()
         self.cfg = cfg
         self.meta = meta or {}
+        #: how outputs name the model: its zoo name or file
+        self.name = name
 
     @classmethod
     def from_checkpoint(cls, path: str | Path) -> "Predictor":
         """Load a model file written by ``ssagcn train`` (or a Lightning checkpoint)."""
-        return cls(*load_model(path))
+        return cls(*load_model(path), name=str(path) if str(path) in list_models() else display_path(resolve(path)))
 
     @classmethod
     def from_pretrained(cls, name: str) -> "Predictor":
-        """The shipped model of one ETH/UCY split: ``checkpoints/<name>.pt``."""
-        if name not in SPLITS:
-            raise ValueError(f"unknown pretrained model {name!r}; choose from {', '.join(SPLITS)}")
-        path = CHECKPOINT_DIR / f"{name}.pt"
-        if not path.is_file():
-            raise CheckpointError(f"pretrained model {name!r} is missing: no file {path} (train it with "
-                                  f"`ssagcn train --split {name} --export {path}`)")
-        return cls.from_checkpoint(path)
+        """A shipped model by its zoo name (:func:`ssagcn.zoo.list_models`; ``eth_ucy`` for a new
+        scene in metres)."""
+        get_entry(name)  # an unknown name is an error here, not a path
+        return cls.from_checkpoint(name)
 
     def predict(
         self,
@@ -369,7 +388,7 @@ class Predictor:
         step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
         if not step > 0:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
-        r, note = model_step_frames(step, fps)
+        r, note = model_step_frames(step, fps, self.cfg.data.time_step)
         notes = [note] if note else []
         mstep = r * step
         T = self.model.cfg.obs_len
@@ -396,4 +415,5 @@ class Predictor:
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
             samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed,
+            model=self.name, units=self.cfg.data.units, time_step=self.cfg.data.time_step,
         )

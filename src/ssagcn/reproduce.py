@@ -10,6 +10,7 @@ on val (checkpoints by val K=1 ADE); the tables are computed on test.
 from __future__ import annotations
 
 import json
+import logging
 import statistics
 import time
 from dataclasses import dataclass
@@ -18,16 +19,19 @@ from typing import Any, Callable, Sequence
 
 import torch
 
+from .atomic import atomic_write_text
 from .benchmark import CHECKPOINT_DIR, evaluate_benchmark
 from .checkpoints import load_model
 from .config import CONFIG_DIR, SPLITS, load_config
 from .data import WindowSet, collate, load_split, size_sorted_chunks
 from .model import count_parameters
 from .predictors import ConstantVelocity, ModelPredictor
+from .progress import progress
 
 RESULTS_DIR = Path("results") / "reproduce"
 ABLATION_DIR = CHECKPOINT_DIR / "ablations"
 COLLISION_DISTANCE = 0.1  # metres (SoPhie's near-collision threshold)
+log = logging.getLogger("ssagcn")
 THETAS = (0.04, 0.06, 0.08, 0.10, 0.12, 0.14, 0.16)
 
 
@@ -136,10 +140,10 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
     for v, split in todo:
         cfg = load_config(CONFIG_DIR / f"{split}.yaml", list(v.overrides), layers=v.layers())
         estimate += cfg.train.epochs * seconds_per_epoch(split)
-    print(f"retraining {len(todo)} models: about {estimate / 60:.0f} min on one CPU thread", flush=True)
+    log.info(f"retraining {len(todo)} models: about {estimate / 60:.0f} min on one CPU thread")
     for i, (v, split) in enumerate(todo, 1):
         cfg = load_config(CONFIG_DIR / f"{split}.yaml", list(v.overrides), layers=v.layers())
-        print(f"[{i}/{len(todo)}] {v.name} on {split} ({cfg.train.epochs} epochs)", flush=True)
+        log.info(f"[{i}/{len(todo)}] {v.name} on {split} ({cfg.train.epochs} epochs)")
         train(cfg, run_dir / v.name / split, progress=progress, export_path=v.checkpoint(split))
 
 
@@ -159,11 +163,11 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
-        print(f"[sdd] training {cfg.train.epochs} epochs on SDD train", flush=True)
+        log.info(f"[sdd] training {cfg.train.epochs} epochs on SDD train")
         train_sdd(cfg, run_dir / "sdd", export_path=SDD_CHECKPOINT, progress=progress)
     if not SDD_PURPOSIVE_CHECKPOINT.is_file():
         cfg = stage_config(load_model(SDD_CHECKPOINT)[1])
-        print(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs", flush=True)
+        log.info(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs")
         train_purposive(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_purposive",
                         export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
     if not SDD_GOAL_CHECKPOINT.is_file():
@@ -172,7 +176,7 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
             cfg = stage_config(base_cfg, overrides=[*SDD_GOAL_TRAIN_SETTINGS, f"train.seed={seed}"], kind="goal")
             trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
             if not trained.is_file():
-                print(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs", flush=True)
+                log.info(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs")
                 train_goal(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, trained.parent, export_path=trained,
                            progress=progress)
             runs.append(trained)
@@ -274,6 +278,7 @@ def _evaluate_variants(names: Sequence[str], splits: Sequence[str], seeds: Seque
     present = {n: p for n, p in models.items() if all(Path(p.format(split=s)).is_file() for s in splits)}
     if not present:
         return {"splits": {}, "average": {}, "missing": sorted(models)}
+    log.info("evaluating %s on %s, seeds %s", ", ".join(present), ", ".join(splits), list(seeds))
     res = evaluate_benchmark(splits, seeds=seeds, models=present)
     res["missing"] = sorted(set(models) - set(present))
     return res
@@ -349,7 +354,8 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
     if "table4" in wanted:
         model_file = VARIANTS["wo_sen"].checkpoint
         per_split = {}
-        for split in splits:
+        for split in progress(splits, "table4 collisions"):
+            log.info("table4: collisions on %s", split)
             model, cfg, _ = load_model(model_file(split))
             ws = load_split(cfg.data, "test")
             per_split[split] = collisions(ws, ModelPredictor(model), cfg.data.obs_len, cfg.eval.sampler, seeds)
@@ -423,6 +429,7 @@ def _plot_theta(res: dict, path: Path) -> None:
 
 
 def _write(out_dir: Path, name: str, markdown: str, data: Any) -> None:
-    (out_dir / f"{name}.md").write_text(markdown + "\n")
-    (out_dir / f"{name}.json").write_text(json.dumps(data, indent=1, default=float))
+    atomic_write_text(out_dir / f"{name}.md", markdown + "\n")
+    atomic_write_text(out_dir / f"{name}.json", json.dumps(data, indent=1, default=float, allow_nan=False))
     print(markdown, "\n", flush=True)
+    log.info("written to %s", out_dir / f"{name}.md")

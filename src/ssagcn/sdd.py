@@ -46,6 +46,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
+from .zoo import list_models
 from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig, display_path
 from .data import (
     DataFormatError, WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks,
@@ -405,7 +406,7 @@ def evaluate_sdd(
         scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data), mcfg.data.walkable_classes)
         res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
-        out["models"][name] = {"checkpoint": display_path(path), **meta,
+        out["models"][name] = {"checkpoint": str(path) if str(path) in list_models() else display_path(path), **meta,
                                "config": {"scene": mcfg.model.scene, "input_scale": mcfg.model.input_scale,
                                           "target": mcfg.model.target}}
     res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), base, cfg.data.obs_len, 1, "independent", [0])
@@ -504,13 +505,13 @@ def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
 
 
 def cli_train(args) -> int:
-    """``ssagcn train --dataset sdd [--config ...] [--preset ...] [--set ...] [--out ...] [--export ...]``."""
+    """``ssagcn train --dataset sdd [--config ...] [--preset ...] [--set ...] [--out-dir ...] [--output ...]``."""
     from .cli import lightning_devices
     from .config import load_config
 
     layers = [CONFIG_DIR / "presets" / f"{p}.yaml" for p in args.preset]
     cfg = load_config(args.config or SDD_CONFIG, args.set, layers=layers)
-    r = train_sdd(cfg, args.out or "runs/sdd", export_path=args.export, accelerator=args.accelerator,
+    r = train_sdd(cfg, args.out_dir or "runs/sdd", export_path=args.output, accelerator=args.accelerator,
                   devices=lightning_devices(args.devices), strategy=args.strategy, resume=not args.no_resume,
                   progress=not args.no_progress)
     print(json.dumps({k: v for k, v in r.items() if k != "trainer"}, indent=2))
@@ -526,28 +527,18 @@ def cli_select_cv_noise(args) -> int:
     return 0
 
 
-def cli_evaluate(args) -> int:
-    """``ssagcn evaluate --dataset sdd [--checkpoint FILE] [--phase test] [--seeds 0 1 2] [--output FILE]``.
+def cli_evaluate(args, refs: list[str] | None, names: list[str]) -> int:
+    """``ssagcn evaluate --dataset sdd [--checkpoint FILE | --pretrained NAME] [--phase test] [--seed 0,1,2]
+    [--output FILE]``.
 
-    Several models in one table: comma-separated ``--checkpoint`` and ``--name`` lists of the same
-    length, e.g. ``--checkpoint checkpoints/sdd.pt,checkpoints/sdd_scene.pt --name ssagcn,ssagcn_scene``
-    (a scene model reads its video's scene from ``data.root``)."""
+    Several models in one table: one ``--name`` per model, e.g. ``--pretrained sdd,sdd_scene --name
+    ssagcn,ssagcn_scene`` (a scene model reads its video's scene from ``data.root``)."""
     from .benchmark import write_results
+    from .cli import _command_line
 
-    import sys
-
-    checkpoints = str(args.checkpoint or SDD_CHECKPOINT).split(",")
-    names = str(args.name).split(",")
-    if len(names) != len(checkpoints):
-        if len(checkpoints) > 1:
-            raise ValueError(f"--name gives {len(names)} names for {len(checkpoints)} --checkpoint files")
-        names = names[:1]
-    for checkpoint in checkpoints:
-        if not Path(checkpoint).is_file():
-            raise FileNotFoundError(f"no SDD model {checkpoint} (train one: ssagcn train --dataset sdd)")
-    results = evaluate_sdd(phase=args.phase, seeds=args.seeds, samples=args.samples, sampler=args.sampler,
-                           models=dict(zip(names, checkpoints)))
-    results["command"] = "ssagcn " + " ".join(sys.argv[1:])
+    results = evaluate_sdd(phase=args.phase, seeds=args.seed or [0, 1, 2], samples=args.samples, sampler=args.sampler,
+                           models=dict(zip(names, refs or ["sdd"])))
+    results["command"] = _command_line(args)
     table = sdd_markdown(results)
     print(table)
     if args.output:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import shlex
 import sys
@@ -17,6 +18,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint, WeightAveraging
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
+from .atomic import atomic_write_text
 from .checkpoints import save_model
 from .torchio import atomic_torch_save
 from .config import Config, TrainConfig
@@ -24,6 +26,9 @@ from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_split
 from .metrics import displacement_errors, scene_nll
 from .model import SSAGCN, count_parameters, scene_parameters
 from .scene import SceneBank, scene_bank
+
+
+log = logging.getLogger("ssagcn")
 
 
 def _sgd(params, cfg: TrainConfig) -> torch.optim.Optimizer:
@@ -238,7 +243,7 @@ def train(
     ckpt_path = str(last) if resume and last.is_file() else None
     if ckpt_path:
         start = torch.load(last, map_location="cpu", weights_only=True).get("epoch", 0)
-        print(f"resuming from {last} (epoch {start + 1} of {cfg.train.epochs})", flush=True)
+        log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
     trainer.fit(module, datamodule=dm, ckpt_path=ckpt_path, weights_only=True)
     last_epoch = cfg.train.select == "last"
     best = torch.load(last if last_epoch else best_cb.best_model_path or last, map_location="cpu", weights_only=True)
@@ -255,5 +260,5 @@ def train(
     }
     export_path = Path(export_path or out_dir / "model.pt")
     save_model(module.model, cfg, export_path, meta)
-    (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
+    atomic_write_text(out_dir / "summary.json", json.dumps({**meta, "model": str(export_path)}, indent=2, allow_nan=False))
     return {**meta, "model": str(export_path), "trainer": trainer}

@@ -1,0 +1,68 @@
+"""The model zoo: every entry loads by name, matches its recorded hash, records units and time
+step, and its headline test numbers are those of the results file it cites."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from ssagcn import Predictor, load_model
+from ssagcn.checkpoints import CheckpointError
+from ssagcn.cli import main as cli_main
+from ssagcn import zoo
+
+REPO = Path(__file__).resolve().parents[1]
+PROTOCOL_KEYS = {"k1": ("ade", "fde"), "per_agent": ("min_ade", "min_fde"), "joint": ("joint_ade", "joint_fde")}
+
+
+@pytest.mark.parametrize("name", zoo.list_models())
+def test_every_zoo_model_loads_by_name_and_records_units(name):
+    entry = zoo.get_entry(name)
+    entry.verify()
+    model, cfg, meta = load_model(name)
+    expected_units = "px" if entry.dataset == "sdd" else "m"
+    assert cfg.data.units == expected_units and cfg.data.time_step == 0.4
+    row = zoo.describe(name)
+    assert row["units"] == expected_units and row["sampler"] == cfg.eval.sampler
+    assert row["file"].startswith("ssagcn/assets/checkpoints/")
+
+
+@pytest.mark.parametrize("name", [n for n in zoo.list_models() if zoo.get_entry(n).test])
+def test_zoo_test_numbers_are_those_of_the_cited_results_file(name):
+    entry = zoo.get_entry(name)
+    results = json.loads((REPO / entry.source["file"]).read_text())
+    mean = results["splits"][entry.source["split"]][entry.source["row"]]["mean"]
+    for protocol, (a, f) in PROTOCOL_KEYS.items():
+        assert entry.test[protocol] == (round(mean[a], 2), round(mean[f], 2)), protocol
+
+
+def test_new_scene_model_has_no_test_or_val_number():
+    row = zoo.describe("eth_ucy")
+    assert zoo.list_models()[0] == "eth_ucy"
+    assert row["test"] is None and row["val"] is None  # fitted on every scene's val files
+    _, cfg, meta = load_model("eth_ucy")
+    assert cfg.data.split == "all" and cfg.data.fit_val and cfg.train.select == "last"
+    assert meta["fit"] == "train+val" and meta["best_epoch"] == cfg.train.epochs - 1
+
+
+def test_unknown_name_and_modified_file(monkeypatch, tmp_path):
+    with pytest.raises(ValueError, match="unknown pretrained model 'zara3'"):
+        Predictor.from_pretrained("zara3")
+    other = zoo.get_entry("zara1").path
+    monkeypatch.setattr(zoo.ZooEntry, "path", property(lambda self: tmp_path / self.file))
+    with pytest.raises(CheckpointError, match="missing"):
+        Predictor.from_pretrained("hotel")
+    shutil.copy(other, tmp_path / "hotel.pt")  # a valid model file, but not the one the zoo records
+    with pytest.raises(CheckpointError, match="SHA-256"):
+        Predictor.from_pretrained("hotel")
+
+
+def test_cli_models_lists_every_entry(capsys):
+    assert cli_main(["models"]) == 0
+    out = capsys.readouterr().out
+    for name in zoo.list_models():
+        assert f"| {name} |" in out
+    assert cli_main(["models", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in rows] == zoo.list_models()
