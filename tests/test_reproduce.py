@@ -99,7 +99,7 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
         assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal" / f"seed{seed}"
         assert gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24 and gcfg.model.goal_refine == 1
         assert gcfg.train.seed == seed and gcfg.model.goal_members == 1
-        # the stitched training tracks chosen on val (results/selection/README.md, seventh round)
+        # the stitched training tracks of the recipe (configs/recipes/sdd_goal.yaml)
         assert (gcfg.data.sdd_train_stride, gcfg.train.batch_size, gcfg.train.epochs) == (4, 64, 10)
         runs.append(kw["export_path"])
     shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")

@@ -122,10 +122,13 @@ def _one_model(args: argparse.Namespace) -> str:
 
 
 def _require_training() -> None:
+    """Import Lightning (the ``train`` extra) and quiet its info lines (tips, devices) unless -vv."""
     try:
         import lightning  # noqa: F401
     except ImportError:
         raise ConfigError("training needs the 'train' extra: pip install 'ssagcn[train]'") from None
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+        logging.getLogger(name).setLevel(logging.INFO if _VERBOSITY >= 2 else logging.WARNING)
 
 
 def _not_for(args: argparse.Namespace, dataset: str, *flags: str) -> None:
@@ -598,6 +601,10 @@ QUIET_WARNINGS = (
 )
 
 
+#: -v count of this invocation (Lightning's loggers are set when it is imported, see _require_training)
+_VERBOSITY = 0
+
+
 def configure_output(verbose: int, quiet: bool) -> None:
     """Logging for the command line: ssagcn's status lines at INFO (DEBUG with -v), third-party
     chatter (Lightning's tips, device lines) only with -vv, known warnings silenced."""
@@ -607,8 +614,8 @@ def configure_output(verbose: int, quiet: bool) -> None:
     log.handlers[:] = [handler]
     log.setLevel(level)
     log.propagate = False
-    for name in ("lightning", "lightning.pytorch", "lightning.fabric", "pytorch_lightning"):
-        logging.getLogger(name).setLevel(logging.INFO if verbose >= 2 else logging.WARNING)
+    global _VERBOSITY
+    _VERBOSITY = verbose
     if verbose < 2:
         for pattern in QUIET_WARNINGS:
             warnings.filterwarnings("ignore", message=pattern)

@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+import yaml
 
 from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
 from .zoo import list_models
@@ -62,17 +63,15 @@ SDD_SCENE_CHECKPOINT = CHECKPOINT_DIR / "sdd_scene.pt"
 SDD_PURPOSIVE_CHECKPOINT = CHECKPOINT_DIR / "sdd_purposive.pt"
 #: checkpoints/sdd.pt with a scene-aware goal sampler (``ssagcn train-sampler --kind goal``, not in the paper)
 SDD_GOAL_CHECKPOINT = CHECKPOINT_DIR / "sdd_goal.pt"
-#: test-time settings given to the trained goal sampler (``ssagcn set-sampler``), chosen on SDD val
-#: over five runs (results/selection/sdd_goal_refine.md)
-SDD_GOAL_SAMPLER_SETTINGS = ("model.goal_refine=3",)
-#: the goal sampler of checkpoints/sdd_goal.pt merges one run of configs/presets/goal.yaml per seed
-#: (``ssagcn merge-goal``), each with SDD_GOAL_TRAIN_SETTINGS; the seed pair with the lower val FDE
-#: of the two trained (0 + 1: 17.17, 2 + 3: 17.09; results/selection/README.md, seventh round)
-SDD_GOAL_SEEDS = (2, 3)
-#: the goal stage's SDD training settings: windows every 4 steps of the stitched train tracks
-#: (stitch_sdd_chunks), 64 windows per batch (about the agents of 256 chunk windows), 10 epochs;
-#: chosen on SDD val against the release's chunks (results/selection/README.md, seventh round)
-SDD_GOAL_TRAIN_SETTINGS = ("data.sdd_train_stride=4", "train.batch_size=64", "train.epochs=10")
+#: how checkpoints/sdd_goal.pt is made from sdd.pt: configs/recipes/sdd_goal.yaml
+SDD_GOAL_RECIPE = CONFIG_DIR / "recipes" / "sdd_goal.yaml"
+_recipe = yaml.safe_load(SDD_GOAL_RECIPE.read_text())
+#: the goal stage's SDD training settings (stitched train tracks, cut every 4 steps; batch; epochs)
+SDD_GOAL_TRAIN_SETTINGS = tuple(_recipe["set"])
+#: one goal-stage run per seed, merged into one ensemble (``ssagcn merge-goal``)
+SDD_GOAL_SEEDS = tuple(int(s) for s in _recipe["seeds"])
+#: test-time settings given to the merged file (``ssagcn set-sampler``)
+SDD_GOAL_SAMPLER_SETTINGS = tuple(_recipe["sampler_settings"])
 SDD_CV_NOISE_FILE = BASELINE_DIR / "sdd_cv_noise.json"
 PHASES = ("train", "val", "test")
 #: frame numbers advance by 12 per step (30 fps video sampled every 0.4 s)
@@ -82,8 +81,7 @@ VAL_VIDEOS = ("bookstore_2", "deathCircle_3", "gates_3", "hyang_6", "nexus_4")
 #: semantic classes of ``masks/*_mask.png`` (names as commonly given for these masks)
 MASK_CLASSES = {1: "pavement", 2: "road", 3: "structure", 4: "terrain", 5: "tree"}
 #: classes counted as walkable when a binary walkable map is made (62 % of trajectory points lie on
-#: class 1, 21 % on class 2); configurable as ``data.walkable_classes``, compared on val in
-#: results/selection/sdd_walkable_val.md
+#: class 1, 21 % on class 2); configurable as ``data.walkable_classes`` (compared on val, docs/experiments.md)
 DEFAULT_WALKABLE = DataConfig().walkable_classes
 #: the largest jump (px) between the end of a chunk and the start of the next one of the same track
 #: when the training chunks are stitched (data.sdd_train_stride > 0; stitch_sdd_chunks)

@@ -1,4 +1,4 @@
-# Our default settings (chosen on val, see results/selection/). Per-split files inherit this.
+# Our default settings (chosen on val, see docs/experiments.md). Per-split files inherit this.
 data:
   obs_len: 8
   pred_len: 12

@@ -18,7 +18,7 @@ model:
   # by 25 on the way in, mu and sigma multiplied by 25 on the way out, inside the model (so the
   # checkpoint takes and returns pixels). In raw pixels (input_scale 1) training does not get off the
   # ground (val ADE 64 px after 20 epochs, worse than constant velocity's 30); 10 and 50 were worse
-  # than 25 on val (results/selection/sdd_val.md).
+  # than 25 on val (docs/experiments.md).
   input_scale: 25.0
   # per-step displacements, not offsets from the last observation: with offsets, a few val tracks with
   # annotation jumps of 170-880 px between observed steps get sigma of 1e5-1e7 px and wreck best-of-20 on val

@@ -9,7 +9,7 @@ model:
   scene_dim: 8
   # frozen ImageNet EfficientNet-Lite0 over the video's reference frame
   # (datasets/sdd/reference/<video>_reference.jpg), the preset's encoder (chosen on zara1 val,
-  # results/selection/scene_encoders.md). It reads the RGB image only, so the walkable classes of
+  # docs/experiments.md). It reads the RGB image only, so the walkable classes of
   # the semantic mask (ssagcn.sdd.DEFAULT_WALKABLE) do not enter this model.
   scene_encoder: efficientnet_lite0
   # the 3x3 attention points span +-scene_radius world units = pixels here (identity homography):

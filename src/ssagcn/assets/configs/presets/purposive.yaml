@@ -1,7 +1,7 @@
 # Train settings of the purposive-sampler stage (`ssagcn train-sampler`, ssagcn.purposive): the
 # SSAGCN is frozen, only the small sampler network learns; the epoch is chosen on val best-of-K FDE.
 # The stage always uses AdamW with a cosine schedule over train.epochs.
-# Chosen on SDD val (results/selection/sdd_purposive_val.md).
+# Chosen on SDD val (docs/experiments.md).
 model:
   purposive_hidden: 128
 train:
