@@ -1,4 +1,5 @@
-# `make run` evaluates the shipped checkpoints on the five ETH/UCY splits and prints the table;
+# `make run` evaluates the shipped models on the five ETH/UCY splits and prints the table (the full
+# results go to runs/make_run/, outside version control; results/eth_ucy_test.json is the committed run);
 # `make test` runs the test suite. Both create .venv and install the package when needed.
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -16,7 +17,7 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 install: $(VENV)/.installed
 
 run: install
-	$(VENV)/bin/ssagcn evaluate --output results/eth_ucy_test.json
+	$(VENV)/bin/ssagcn evaluate --output runs/make_run/eth_ucy_test.json
 
 test: install
 	$(PY) -m pytest
