@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from ssagcn import predict as predict_mod
-from ssagcn.checkpoints import CheckpointError, save_model
+from ssagcn.checkpoints import save_model
 from ssagcn.cli import main as cli_main
 from ssagcn.config import CONFIG_DIR, Config, load_config
 from ssagcn.data import DataFormatError, collate, load_split

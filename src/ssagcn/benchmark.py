@@ -12,6 +12,7 @@ from .atomic import atomic_write_text
 from .checkpoints import load_model
 from .config import CONFIG_DIR, SPLITS, load_config
 from .resources import BASELINE_DIR, CHECKPOINT_DIR, display_path  # noqa: F401 (CHECKPOINT_DIR re-exported)
+from .provenance import version
 from .zoo import list_models
 from .data import WindowSet, load_split
 from .evaluation import evaluate_seeds
@@ -78,7 +79,7 @@ def evaluate_benchmark(
     models = models or {"ssagcn": "{split}"}
     if cv_noise is None and CV_NOISE_FILE.is_file():
         cv_noise = json.loads(CV_NOISE_FILE.read_text())
-    out: dict[str, Any] = {"phase": phase, "seeds": list(seeds), "samples": samples, "protocols": PROTOCOLS,
+    out: dict[str, Any] = {"ssagcn_version": version(), "phase": phase, "seeds": list(seeds), "samples": samples, "protocols": PROTOCOLS,
                            "splits": {}, "models": {}}
     for split in splits:
         cfg = load_config(CONFIG_DIR / f"{split}.yaml")
@@ -92,7 +93,8 @@ def evaluate_benchmark(
             res[name]["sampler"] = use
             ref = pattern.format(split=split)
             shown = ref if ref in list_models() else display_path(ref)
-            out["models"].setdefault(name, {})[split] = {"checkpoint": shown, **meta}
+            out["models"].setdefault(name, {})[split] = {"checkpoint": shown, "units": mcfg.data.units,
+                                                         "time_step": mcfg.data.time_step, **meta}
         res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), ws, cfg.data.obs_len, 1, "independent", [0])
         if cv_noise is not None and split in cv_noise:
             noise = cv_noise[split]

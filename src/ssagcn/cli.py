@@ -14,7 +14,6 @@ import argparse
 import json
 import logging
 import os
-import shlex
 import sys
 import warnings
 from pathlib import Path
@@ -141,7 +140,9 @@ def _not_for(args: argparse.Namespace, dataset: str, *flags: str) -> None:
 
 def _command_line(args: argparse.Namespace) -> str:
     """The command that made an output, as results files record it."""
-    return "ssagcn " + " ".join(shlex.quote(a) for a in args.argv)
+    from .provenance import command
+
+    return command()
 
 
 def _print_json(obj: Any) -> None:
@@ -309,7 +310,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     seeds = args.seed or [0, 1, 2]
     results = evaluate_benchmark(splits, seeds, args.phase, args.samples, args.sampler, models=models)
     results["command"] = _command_line(args)
-    results["ssagcn_version"] = __version__
     table = markdown_table(results)
     print(table)
     if args.output:
@@ -374,8 +374,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     from .checkpoints import load_model
     from .export import export_model
 
-    model, _, _ = load_model(_one_model(args))
-    path = export_model(model, args.output, args.format, args.adjacency)
+    ref = _one_model(args)
+    model, cfg, _ = load_model(ref)
+    source = {"model": ref, "units": cfg.data.units, "time_step": cfg.data.time_step}
+    path = export_model(model, args.output, args.format, args.adjacency, source)
     t = model.cfg.obs_len
     inputs = f"obs (B, {t}, N, 2), mask (B, N)" + (f", adj (B, {t}, N, N)" if args.adjacency == "input" else "")
     print(f"{args.format} model written to {path}: inputs {inputs}; outputs mu (world positions), sigma, rho")
@@ -624,7 +626,9 @@ def configure_output(verbose: int, quiet: bool) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    args.argv = argv
+    from .provenance import set_command
+
+    set_command(argv)
     configure_output(args.verbose, args.quiet)
     from .checkpoints import CheckpointError
     from .data import ChecksumError

@@ -23,6 +23,7 @@ TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter nee
 
 from __future__ import annotations
 
+import io
 import json
 import warnings
 from pathlib import Path
@@ -31,7 +32,9 @@ from typing import Any
 import torch
 from torch import nn
 
+from .atomic import atomic_open
 from .model import SSAGCN
+from .provenance import version
 
 ADJACENCY_MODES = ("inside", "input")
 FORMATS = ("torchscript", "onnx")
@@ -65,34 +68,38 @@ def example_inputs(model: SSAGCN, adjacency: str, batch: int = 2, agents: int = 
     return obs, mask, build_adjacency(obs, mask != 0, model.graph_cfg)
 
 
-def metadata(model: SSAGCN, adjacency: str) -> dict[str, str]:
-    """What a consumer needs to feed the exported model, stored in the file."""
+def metadata(model: SSAGCN, adjacency: str, source: dict[str, Any] | None = None) -> dict[str, str]:
+    """What a consumer needs to feed the exported model, stored in the file; ``source`` (the model's
+    name, units and time step) is recorded as ``ssagcn.<key>``, with the package version."""
     return {
         "ssagcn.obs_len": str(model.cfg.obs_len), "ssagcn.pred_len": str(model.cfg.pred_len),
         "ssagcn.target": model.cfg.target, "ssagcn.adjacency": adjacency,
         "ssagcn.graph": json.dumps(model.graph_cfg.__dict__),
         "ssagcn.outputs": "mu: world positions; sigma, rho: model target space",
+        "ssagcn.version": version(), **{f"ssagcn.{k}": str(v) for k, v in (source or {}).items()},
     }
 
 
-def export_torchscript(model: SSAGCN, path: str | Path, adjacency: str = "inside") -> Path:
+def export_torchscript(model: SSAGCN, path: str | Path, adjacency: str = "inside",
+                       source: dict[str, Any] | None = None) -> Path:
     """Trace :class:`ExportModule` and save it; the metadata is in the extra file ``ssagcn.json``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     wrapper = ExportModule(model)
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore", torch.jit.TracerWarning)
         traced = torch.jit.trace(wrapper, example_inputs(model, adjacency), check_trace=False)
-    torch.jit.save(traced, str(path), _extra_files={"ssagcn.json": json.dumps(metadata(model, adjacency))})
+    with atomic_open(path, "wb") as fh:
+        torch.jit.save(traced, fh, _extra_files={"ssagcn.json": json.dumps(metadata(model, adjacency, source))})
     return path
 
 
-def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opset: int = OPSET) -> Path:
+def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opset: int = OPSET,
+                source: dict[str, Any] | None = None) -> Path:
     """Export :class:`ExportModule` to ONNX with dynamic B and N, check it, and store the metadata."""
     import onnx
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
     inputs = example_inputs(model, adjacency)
     names = ["obs", "mask", "adj"][: len(inputs)]
     dims = {"obs": {0: "batch", 2: "agents"}, "mask": {0: "batch", 1: "agents"},
@@ -101,25 +108,27 @@ def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opse
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")
         torch.onnx.export(
-            ExportModule(model), inputs, str(path), dynamo=False, opset_version=opset,
+            ExportModule(model), inputs, buffer, dynamo=False, opset_version=opset,
             input_names=names, output_names=["mu", "sigma", "rho"],
             dynamic_axes={k: v for k, v in dims.items() if k != "adj" or "adj" in names},
         )
-    proto = onnx.load(str(path))
+    proto = onnx.load_from_string(buffer.getvalue())
     onnx.checker.check_model(proto)
-    onnx.helper.set_model_props(proto, metadata(model, adjacency))
-    onnx.save(proto, str(path))
+    onnx.helper.set_model_props(proto, metadata(model, adjacency, source))
+    with atomic_open(path, "wb") as fh:
+        fh.write(proto.SerializeToString())
     return path
 
 
-def export_model(model: SSAGCN, path: str | Path, fmt: str, adjacency: str = "inside") -> Path:
-    """Export to ``fmt`` (torchscript | onnx)."""
+def export_model(model: SSAGCN, path: str | Path, fmt: str, adjacency: str = "inside",
+                 source: dict[str, Any] | None = None) -> Path:
+    """Export to ``fmt`` (torchscript | onnx); ``source`` is recorded in the metadata."""
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
     if model.cfg.scene_dim:
         raise ValueError("models with a scene branch cannot be exported yet")
     fn = export_torchscript if fmt == "torchscript" else export_onnx
-    return fn(model, path, adjacency)
+    return fn(model, path, adjacency, source=source)
 
 
 def onnx_session(path: str | Path, threads: int = 1) -> Any:

@@ -22,7 +22,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch
 from scipy.stats import gaussian_kde
 
+from .atomic import atomic_open
 from .config import GraphConfig
+from .provenance import command, version
 from .graph import adjacency, velocities
 from .scene import check_homography, read_homography
 
@@ -31,10 +33,11 @@ STGCNN_GRAPH = GraphConfig(kernel="stgcnn", normalization="laplacian", theta=1.0
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
+    """Write the figure as PNG, atomically; the PNG text records the package version and command."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, format="png", dpi=110)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110, metadata={"Software": f"ssagcn {version()}", "Source": command()})
     return path
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -36,6 +37,9 @@ from .sampling import GOAL
 from .scene import Scene, SceneBank
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
+#: scenes of at least this many pedestrians get a status line before the forecast
+LARGE_SCENE = 1000
+log = logging.getLogger("ssagcn")
 MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
 
 TrackInput = np.ndarray | str | Path | Sequence[Sequence[float]]
@@ -410,6 +414,8 @@ class Predictor:
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
         obs = pos[keep]
+        if len(obs) >= LARGE_SCENE:
+            log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         bank = goal_scene_bank(self.model, scene) if use == GOAL and samples > 0 else None
         mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen, bank)
         return Forecast(

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shlex
-import sys
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -29,6 +27,7 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
+from .provenance import command, version
 from .checkpoints import load_model, save_model
 from .config import (CONFIG_DIR, Config, ConfigError, deep_merge, display_path, parse_override, read_yaml_layers,
                      validate)
@@ -207,7 +206,7 @@ def fit_sampler_stage(
         "best_epoch": epoch,
         "parameters": sum(p.numel() for p in base.parameters()),
         "sampler_parameters": sum(p.numel() for p in sampler.parameters()),
-        "command": " ".join(shlex.quote(a) for a in sys.argv),
+        "command": command(), "ssagcn_version": version(),
     }
     export_path = Path(export_path or out_dir / "model.pt")
     save_model(module.model, cfg, export_path, meta)

@@ -47,6 +47,7 @@ import numpy as np
 import yaml
 
 from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
+from .provenance import version
 from .zoo import list_models
 from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig, display_path
 from .data import (
@@ -392,7 +393,7 @@ def evaluate_sdd(
     cfg = load_config(config)
     base = load_sdd(cfg, phase, graphs=False)
     res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "videos": len(base.files)}
-    out: dict[str, Any] = {"dataset": "sdd", "units": "pixels", "phase": phase, "seeds": list(seeds),
+    out: dict[str, Any] = {"ssagcn_version": version(), "dataset": "sdd", "units": "pixels", "phase": phase, "seeds": list(seeds),
                            "samples": samples, "protocols": PROTOCOLS, "splits": {"sdd": res}, "models": {},
                            "average": {}, "paper_table3_k20": PAPER_TABLE3}
     for name, path in models.items():
@@ -405,6 +406,7 @@ def evaluate_sdd(
         res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
         out["models"][name] = {"checkpoint": str(path) if str(path) in list_models() else display_path(path), **meta,
+                               "units": mcfg.data.units, "time_step": mcfg.data.time_step,
                                "config": {"scene": mcfg.model.scene, "input_scale": mcfg.model.input_scale,
                                           "target": mcfg.model.target}}
     res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), base, cfg.data.obs_len, 1, "independent", [0])

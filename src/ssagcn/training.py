@@ -7,8 +7,6 @@ import dataclasses
 import json
 import logging
 import math
-import shlex
-import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,6 +17,7 @@ from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from .atomic import atomic_write_text
+from .provenance import command, version
 from .checkpoints import save_model
 from .torchio import atomic_torch_save
 from .config import Config, TrainConfig
@@ -256,7 +255,7 @@ def train(
         "best_epoch": int(best.get("epoch", -1)),
         "parameters": count_parameters(module.model),
         "scene_parameters": scene_parameters(module.model),
-        "command": " ".join(shlex.quote(a) for a in sys.argv),
+        "command": command(), "ssagcn_version": version(),
     }
     export_path = Path(export_path or out_dir / "model.pt")
     save_model(module.model, cfg, export_path, meta)
