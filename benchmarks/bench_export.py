@@ -1,6 +1,6 @@
 """Forward latency of the exported model: PyTorch eager vs TorchScript vs onnxruntime, one thread.
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_export.py [--checkpoint checkpoints/univ.pt] [--json FILE]
+    OMP_NUM_THREADS=1 python benchmarks/bench_export.py [--checkpoint univ] [--json FILE]
 
 On the univ test split (947 windows, up to 57 agents): (1) the whole split in size-sorted padded
 batches of 128 windows (best of 3), (2) one window of the largest size, batch 1 (p50 of 200 calls).
@@ -21,7 +21,6 @@ from typing import Callable
 import numpy as np
 import torch
 
-from ssagcn.benchmark import CHECKPOINT_DIR
 from ssagcn.checkpoints import load_model
 from ssagcn.data import collate, load_split, size_sorted_chunks
 from timing import best_of
@@ -42,7 +41,7 @@ def p50(fn: Callable[[], object], calls: int = 200, warmup: int = 20) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", default=str(CHECKPOINT_DIR / "univ.pt"))
+    ap.add_argument("--checkpoint", default="univ", help="zoo name or model file")
     ap.add_argument("--split", default="univ")
     ap.add_argument("--json")
     args = ap.parse_args()

@@ -3,7 +3,7 @@
     OMP_NUM_THREADS=1 python benchmarks/bench_goal.py [--json results/bench_goal.json]
 
 K=20 samples for every agent of SDD val (1,578 trajectories, batches of 128 size-sorted windows,
-collation excluded) from ``checkpoints/sdd_goal.pt``: the model's forward plus the sampler, for the
+collation excluded) from the zoo model ``sdd_goal``: the model's forward plus the sampler, for the
 random ``scene_halton`` sampler (the reference), and the goal sampler with the heatmap refined
 r = 1 and r = 3 times (``model.goal_refine``; the shipped file uses 3). Printed as seconds and as
 ratios to ``scene_halton`` measured in this run.

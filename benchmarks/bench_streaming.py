@@ -1,6 +1,6 @@
 """Latency of one StreamingPredictor.update, one thread, with a reference measured in the same run.
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_streaming.py [--checkpoint checkpoints/zara1.pt] [--json FILE]
+    OMP_NUM_THREADS=1 python benchmarks/bench_streaming.py [--checkpoint zara1] [--json FILE]
 
 Synthetic walkers (constant velocity with a slow turn and noise, 0.4 s per update) for 10, 50 and
 200 pedestrians; after a warm-up of 8 + 20 updates, ``--updates`` updates are timed one by one
@@ -18,7 +18,6 @@ import time
 import numpy as np
 import torch
 
-from ssagcn.benchmark import CHECKPOINT_DIR
 from ssagcn.predict import Predictor
 from ssagcn.streaming import StreamingPredictor
 
@@ -65,7 +64,7 @@ def run(pred: Predictor, n: int, updates: int, samples: int, warmup: int = 28) -
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", default=str(CHECKPOINT_DIR / "zara1.pt"))
+    ap.add_argument("--checkpoint", default="zara1", help="zoo name or model file")
     ap.add_argument("--updates", type=int, default=300)
     ap.add_argument("--samples", type=int, default=0, help="samples per track drawn in each update")
     ap.add_argument("--pedestrians", type=int, nargs="+", default=[10, 50, 200])

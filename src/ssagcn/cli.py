@@ -94,10 +94,11 @@ def _add_training_args(p: argparse.ArgumentParser, strategy: bool = True) -> Non
     p.add_argument("--no-progress", action="store_true", help="no per-batch progress bar")
 
 
-def _sampler_help() -> str:
+def _add_sampler_arg(p: argparse.ArgumentParser) -> None:
     from .sampling import SAMPLER_NAMES
 
-    return f"how the K samples are drawn: {', '.join(SAMPLER_NAMES)} (default: the model's configured one)"
+    p.add_argument("--sampler", default=None, choices=SAMPLER_NAMES, metavar="NAME",
+                   help=f"how the K samples are drawn: {', '.join(SAMPLER_NAMES)} (default: the model's configured one)")
 
 
 def _model_refs(args: argparse.Namespace) -> list[str] | None:
@@ -476,7 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(p)
     p.add_argument("--output", required=True, help="out.csv (one row per pedestrian and step) or out.json")
     p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none; default 20)")
-    p.add_argument("--sampler", default=None, help=_sampler_help())
+    _add_sampler_arg(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
     p.add_argument("--fps", type=float, default=None,
                    help="frame numbers per second of the input (default: one frame step is one model step)")
@@ -496,7 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="row label of each model (default ssagcn)")
     p.add_argument("--phase", default="test", choices=PHASES, help="which files (default test)")
     p.add_argument("--samples", type=int, default=20, help="K of best-of-K (default 20)")
-    p.add_argument("--sampler", default=None, help=_sampler_help())
+    _add_sampler_arg(p)
     p.add_argument("--seed", action="extend", type=list_of(int), metavar="N", help="seeds (default 0,1,2)")
     p.add_argument("--output", metavar="FILE", help="results JSON (a .md table is written beside it)")
     p.add_argument("--save-predictions", metavar="FILE.npz",

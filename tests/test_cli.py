@@ -1,0 +1,96 @@
+"""The command line's conventions: lists as repeated or comma-separated flags, one spelling per
+idea, --version, logging to stderr with -q / -v, --threads, and exit 2 with one line for user errors."""
+
+import json
+import sys
+
+import pytest
+import torch
+
+from ssagcn import __version__
+from ssagcn.cli import build_parser, main
+
+
+def test_lists_repeat_or_take_commas():
+    ap = build_parser()
+    a = ap.parse_args(["evaluate", "--split", "eth,hotel", "--split", "zara1", "--seed", "0,1", "--seed", "4"])
+    assert a.split == ["eth", "hotel", "zara1"] and a.seed == [0, 1, 4]
+    b = ap.parse_args(["reproduce", "--only", "table1,table4", "--split", "univ"])
+    assert b.only == ["table1", "table4"] and b.split == ["univ"]
+    with pytest.raises(SystemExit):
+        ap.parse_args(["evaluate", "--split", "eth,zara3"])
+    with pytest.raises(SystemExit):  # no abbreviations: --out is not --out-dir
+        ap.parse_args(["train", "--out", "x"])
+    with pytest.raises(SystemExit):
+        ap.parse_args(["evaluate", "--sampler", "bogus"])
+
+
+def test_one_spelling_for_output_files_and_folders():
+    ap = build_parser()
+    for cmd in (["train"], ["train-sampler", "--pretrained", "zara1"]):
+        a = ap.parse_args([*cmd, "--out-dir", "d", "--output", "f.pt"])
+        assert (a.out_dir, a.output) == ("d", "f.pt")
+    assert ap.parse_args(["reproduce", "--out-dir", "r"]).out_dir == "r"
+    for cmd in (["merge-goal", "--checkpoint", "a.pt,b.pt"], ["set-sampler", "--pretrained", "sdd_goal"],
+                ["export", "--pretrained", "zara1", "--format", "onnx"]):
+        assert ap.parse_args([*cmd, "--output", "o"]).output == "o"
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0 and capsys.readouterr().out.strip() == f"ssagcn {__version__}"
+
+
+def test_status_goes_to_stderr_and_quiet_hides_it(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["evaluate", "--split", "zara1", "--seed", "0", "--output", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "| ssagcn | K=1 |" in captured.out and f"written to {out}" in captured.err
+    results = json.loads(out.read_text())
+    assert results["command"] == f"ssagcn evaluate --split zara1 --seed 0 --output {out}"
+    assert results["ssagcn_version"] == __version__ and results["models"]["ssagcn"]["zara1"]["units"] == "m"
+    assert main(["-q", "evaluate", "--split", "zara1", "--seed", "0", "--output", str(out)]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_threads_are_left_alone_unless_asked(monkeypatch):
+    before = torch.get_num_threads()
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert main(["params", "--split", "eth"]) == 0
+    assert torch.get_num_threads() == before
+    try:
+        assert main(["--threads", "1", "params", "--split", "eth"]) == 0
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+    assert main(["--threads", "0", "params"]) == 2
+
+
+def test_flag_that_does_not_apply_is_an_error(capsys):
+    assert main(["evaluate", "--dataset", "sdd", "--split", "eth"]) == 2
+    assert "--split does not apply to --dataset sdd" in capsys.readouterr().err
+    assert main(["reproduce", "--force"]) == 2
+    assert "need --retrain" in capsys.readouterr().err
+    assert main(["evaluate", "--pretrained", "eth,hotel"]) == 2  # one label for two models
+    assert "--name" in capsys.readouterr().err
+
+
+def test_training_without_the_train_extra(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "lightning", None)  # as if not installed: import raises
+    assert main(["train", "--split", "zara1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["ssagcn: error: training needs the 'train' extra: pip install 'ssagcn[train]'"]
+
+
+def test_user_config_inherits_the_shipped_base(tmp_path):
+    from ssagcn.config import load_config
+
+    cfg_file = tmp_path / "site.yaml"
+    cfg_file.write_text("inherit: base.yaml\ndata:\n  split: site\ntrain:\n  epochs: 3\n")
+    cfg = load_config(cfg_file)
+    assert cfg.data.split == "site" and cfg.train.epochs == 3 and cfg.graph.normalization == "public"
+    args = build_parser().parse_args(["train", "--config", str(cfg_file)])
+    from ssagcn.cli import _config_from_args
+
+    assert _config_from_args(args).data.split == "site"  # the file's own split, no default overrides it
