@@ -220,3 +220,21 @@ def test_cli_predict(model_files, tmp_path, capsys):
     assert cli_main(["predict", "--input", str(src), "--checkpoint", str(model_files["offset"]),
                      "--output", str(out), "--fps", "3"]) == 2
     assert "resample" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("shift", [1e3, 4.2e5, 1e7])
+@pytest.mark.parametrize("name", ["zara1", "zara1_purposive"])
+def test_translating_a_scene_translates_the_forecast(shift, name):
+    """UTM-like coordinates: the scene is re-centred in float64 before the float32 model, so a
+    translation by up to 1e7 m moves the forecast (mean and samples) by exactly that, to 1 mm."""
+    data = walkers(n_peds=5, seed=3)
+    far = data.copy()
+    far[:, 2] += shift
+    far[:, 3] -= 0.7 * shift
+    pred = Predictor.from_pretrained(name)
+    k = pred.cfg.eval.samples
+    a, b = pred.predict(data, samples=k, seed=4), pred.predict(far, samples=k, seed=4)
+    offset = np.array([shift, -0.7 * shift])
+    np.testing.assert_allclose(b.mean - offset, a.mean, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(b.samples - offset, a.samples, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(b.sigma, a.sigma, atol=1e-5, rtol=0)

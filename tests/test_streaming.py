@@ -132,3 +132,18 @@ def test_learned_sampler_checkpoint_streams():
     for f in range(9):
         out = sp.update(12 * f, [(1, 100.0 + 10 * f, 200.0), (2, 300.0, 100.0 + 8 * f)])
     assert sp.sampler == "purposive" and out.samples.shape == (2, 20, 12, 2) and np.isfinite(out.samples).all()
+
+
+def test_stream_of_a_far_away_scene_is_the_translated_stream(predictor):
+    """The history is kept in float64 and re-centred before the model: a scene 1e7 m away streams
+    the same forecast, translated, to 1 mm."""
+    frames = scene()
+    near, far = StreamingPredictor(predictor, samples=4, seed=1), StreamingPredictor(predictor, samples=4, seed=1)
+    shift = np.array([1e7, 3e6])
+    for f in sorted(frames):
+        det = frames[f]
+        a = near.update(f, det)
+        b = far.update(f, np.column_stack([det[:, 0], det[:, 1:] + shift]))
+    assert len(a.ids) > 0
+    np.testing.assert_allclose(b.mean - shift, a.mean, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(b.samples - shift, a.samples, atol=1e-3, rtol=0)

@@ -190,7 +190,12 @@ def forecast_scene(
     if n == 0:
         return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
             np.zeros((0, samples, P, 2), np.float32)
-    x = torch.from_numpy(np.ascontiguousarray(obs.transpose(1, 0, 2), dtype=np.float32))[None]
+    obs = np.asarray(obs, dtype=np.float64)
+    # compute in a frame centred on the agents' last positions, in float64 before any float32
+    # tensor exists, so that large absolute coordinates (e.g. UTM) lose no precision; the model is
+    # translation invariant. A scene is read in its own world frame, so with one there is no shift.
+    centre = np.zeros(2) if scene is not None else obs[:, -1].mean(axis=0)
+    x = torch.from_numpy(np.ascontiguousarray((obs - centre).transpose(1, 0, 2), dtype=np.float32))[None]
     mask = torch.ones(1, n, dtype=torch.bool)
     g = model(x, mask)
     mean = model.to_positions(x, g.mu)
@@ -198,10 +203,11 @@ def forecast_scene(
     if samples > 0:
         inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
         draws = sample_positions(model, x, g, mean, samples, sampler, gen, inputs, mask)
-        draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy()
+        draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy().astype(np.float64) + centre
     else:
-        draws_np = np.zeros((n, 0, P, 2), np.float32)
-    return mean[0].permute(1, 0, 2).numpy(), sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
+        draws_np = np.zeros((n, 0, P, 2), np.float64)
+    mean_np = mean[0].permute(1, 0, 2).numpy().astype(np.float64) + centre
+    return mean_np, sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
 
 
 @dataclass

@@ -78,7 +78,7 @@ class StreamingPredictor:
         self.obs_len = self.model.cfg.obs_len
         self._ids = np.zeros(capacity, np.float64)
         self._active = np.zeros(capacity, bool)
-        self._hist = np.zeros((capacity, self.obs_len, 2), np.float32)  # ring buffer per slot
+        self._hist = np.zeros((capacity, self.obs_len, 2), np.float64)  # ring buffer per slot (float64: see forecast_scene)
         self._head = np.zeros(capacity, np.int64)  # next write position
         self._count = np.zeros(capacity, np.int64)  # valid positions (<= obs_len)
         self._last_seen = np.zeros(capacity, np.int64)  # update index of the last detection
@@ -95,7 +95,7 @@ class StreamingPredictor:
         extra = max(cap, need)
         self._ids = np.concatenate([self._ids, np.zeros(extra)])
         self._active = np.concatenate([self._active, np.zeros(extra, bool)])
-        self._hist = np.concatenate([self._hist, np.zeros((extra, self.obs_len, 2), np.float32)])
+        self._hist = np.concatenate([self._hist, np.zeros((extra, self.obs_len, 2), np.float64)])
         self._head = np.concatenate([self._head, np.zeros(extra, np.int64)])
         self._count = np.concatenate([self._count, np.zeros(extra, np.int64)])
         self._last_seen = np.concatenate([self._last_seen, np.zeros(extra, np.int64)])
@@ -155,7 +155,7 @@ class StreamingPredictor:
             raise ValueError(f"detections must be (n, 3) rows of id, x, y; got shape {det.shape}")
         if not np.isfinite(det).all():
             raise ValueError("detections contain NaN or infinite values")
-        ids, xy = det[:, 0], det[:, 1:].astype(np.float32)
+        ids, xy = det[:, 0], det[:, 1:]
         uniq, counts = np.unique(ids, return_counts=True)
         if len(uniq) != len(ids):
             raise ValueError(f"duplicate track id(s) in one update: {uniq[counts > 1].tolist()}")
