@@ -80,7 +80,7 @@ def test_read_tracks_missing_column_names_file_and_line(tmp_path):
     # line 1 ok, line 2 blank, line 3 comment, line 4 ok, line 5 has 3 columns
     f.write_text("0\t1\t1.0\t2.0\n\n# a comment\n10\t1\t1.5\t2.5\n10\t2\t7.0\n")
     with pytest.raises(DataFormatError) as err:
-        read_tracks(f)
+        read_tracks(f).data
     assert_names_file_and_line(err, f, 5)
     assert "column" in str(err.value)
 
@@ -89,7 +89,7 @@ def test_read_tracks_non_numeric_names_file_and_line(tmp_path):
     f = tmp_path / "bad.txt"
     f.write_text("0 1 1.0 2.0\n10 1 1.5 2.5\n10 2 abc 3.0\n")
     with pytest.raises(DataFormatError) as err:
-        read_tracks(f)
+        read_tracks(f).data
     assert_names_file_and_line(err, f, 3)
 
 
@@ -98,7 +98,7 @@ def test_read_tracks_nan_inf_names_file_and_line(tmp_path, bad):
     f = tmp_path / "bad.txt"
     f.write_text(f"0 1 1.0 2.0\n10 1 1.5 2.5\n20 1 1.5 2.5\n20 2 {bad} 3.0\n")
     with pytest.raises(DataFormatError) as err:
-        read_tracks(f)
+        read_tracks(f).data
     assert_names_file_and_line(err, f, 4)
 
 
@@ -112,14 +112,14 @@ def test_read_tracks_duplicate_pedestrian_in_frame_names_both_lines(tmp_path):
         "40 7 9.0 9.0\n"  # 5: duplicate of line 1
     )
     with pytest.raises(DataFormatError) as err:
-        read_tracks(f)
+        read_tracks(f).data
     assert_names_file_and_line(err, f, 1, 5)
 
 
 def test_read_tracks_same_ped_in_different_frames_is_fine(tmp_path):
     f = tmp_path / "ok.txt"
     f.write_text("40 7 1.0 1.0\n50 7 1.5 1.5\n40 8 1.0 1.0\n")
-    assert read_tracks(f).shape == (3, 4)
+    assert read_tracks(f).data.shape == (3, 4)
 
 
 def test_read_tracks_tab_and_space_separated(tmp_path):
@@ -131,7 +131,7 @@ def test_read_tracks_tab_and_space_separated(tmp_path):
     mixed.write_text("".join(f"{r[0]:g}\t{r[1]:g} {r[2]:g}  \t{r[3]:g}\n" for r in rows))
     expected = np.asarray(rows, dtype=np.float64)
     for f in (tab, space, multi, mixed):
-        got = read_tracks(f)
+        got = read_tracks(f).data
         assert got.dtype == np.float64
         np.testing.assert_array_equal(got, expected)
 
@@ -289,7 +289,7 @@ def test_checksum_mismatch_raises(tmp_path):
     i = raw.index(b"8.46")  # first row "780\t1.0\t8.46\t3.59": change one digit, still a valid file
     raw[i] = ord("9")
     target.write_bytes(bytes(raw))
-    read_tracks(target)  # still parses: only the checksum can catch this
+    read_tracks(target).data  # still parses: only the checksum can catch this
     with pytest.raises(ChecksumError, match="biwi_eth.txt"):
         split_files(root, "eth", "test")
     # other phases are untouched and still verify; verify=False skips the check

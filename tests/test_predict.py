@@ -197,7 +197,7 @@ def test_bad_tracks(tmp_path):
     bad.write_text("frame,ped,x,y\n0,1,0.5,0.5\n10,1,abc,0.6\n")
     with pytest.raises(DataFormatError, match="bad.csv:3"):
         load_tracks(bad)
-    (tmp_path / "h.csv").write_text("frame,id,x,y\n0,1,0,0\n")
+    (tmp_path / "h.csv").write_text("frame,idx,x,y\n0,1,0,0\n")
     with pytest.raises(DataFormatError, match="lacks"):
         load_tracks(tmp_path / "h.csv")
 

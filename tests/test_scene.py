@@ -54,7 +54,7 @@ def test_homography_round_trip_numpy_and_torch():
 @pytest.mark.parametrize("name", sorted(WALKABLE))
 def test_shipped_trajectories_land_on_walkable_pixels(name):
     scene = scene_for_file(DEFAULT_DATA_ROOT / "raw" / "all_data" / f"{name}.txt")
-    xy = read_tracks(DEFAULT_DATA_ROOT / "raw" / "all_data" / f"{name}.txt")[:, 2:4]
+    xy = read_tracks(DEFAULT_DATA_ROOT / "raw" / "all_data" / f"{name}.txt").data[:, 2:4]
     u, v = np.rint(scene.world_to_pixel(xy)).astype(int).T
     w, h = scene.size
     inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)

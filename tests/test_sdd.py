@@ -62,7 +62,7 @@ def test_windows_are_whole_trajectories_and_neighbours_complete(test_ws):
     """Every agent of a window is present in all 20 of its frames, every agent of the video that is
     present in all of them is in the window, and positions are the file's pixels unchanged."""
     for f, path in enumerate(test_ws.files):
-        raw = read_tracks(path)
+        raw = read_tracks(path).data
         table = {(r[0], r[1]): r[2:] for r in raw}
         starts = {a: raw[raw[:, 1] == a, 0].min() for a in np.unique(raw[:, 1])}
         for w in np.nonzero(test_ws.file_index == f)[0]:
@@ -325,7 +325,7 @@ def test_stitched_training_windows_hold_every_release_chunk():
     """Stitching only re-cuts the same tracks: at stride 1 each chunk of a train video is, row for
     row, one agent of the window starting at its start frame; val keeps the release's chunks."""
     f = ROOT / "train" / "bookstore_0.txt"
-    data = read_tracks(f)
+    data = read_tracks(f).data
     traj, offsets, ids, starts = sdd.windows_from_stitched_sdd(data, 20, stride=1)
     chunks, c_off, _, c_starts = sdd.windows_from_sdd_tracks(data, 20)
     at = {int(s): traj[offsets[w]:offsets[w + 1]] for w, s in enumerate(starts)}

@@ -1,6 +1,7 @@
 """Trajectory files, 8 + 12 step windows, the on-disk cache, and padded batches.
 
-File format: one observation per line, ``frame pedestrian_id x y`` separated by tabs or spaces.
+File format: one observation per line, ``frame pedestrian_id x y``, read by :mod:`ssagcn.tracks`
+(the one reader of training, evaluation and prediction).
 
 Frame gaps: windows are cut over the *sorted unique frames* of a file, so a gap in the frame numbers
 (a few ETH/UCY files skip 20-420 frames) is treated as one step, as the published Social-GAN /
@@ -23,59 +24,14 @@ import torch
 
 from .atomic import atomic_open
 from .config import ALL_SCENES, DataConfig, GraphConfig, SPLITS
+from .tracks import DataFormatError, find_duplicate, read_tracks  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
     from .scene import SceneBank, SceneInputs
 
 
-class DataFormatError(ValueError):
-    """A trajectory file is malformed; the message names the file and line."""
-
-
 class ChecksumError(RuntimeError):
     """A shipped data file does not match its recorded SHA-256."""
-
-
-def read_tracks(path: str | Path) -> np.ndarray:
-    """Read ``frame ped x y`` rows into an ``(M, 4)`` float64 array, validating every line."""
-    path = Path(path)
-    rows: list[list[float]] = []
-    lines: list[int] = []
-    with open(path, "r", encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, 1):
-            text = line.strip()
-            if not text or text.startswith("#"):
-                continue
-            parts = text.replace(",", " ").split()
-            if len(parts) != 4:
-                raise DataFormatError(
-                    f"{path}:{lineno}: expected 4 columns (frame ped x y), got {len(parts)}: {text!r}"
-                )
-            try:
-                values = [float(p) for p in parts]
-            except ValueError:
-                raise DataFormatError(f"{path}:{lineno}: non-numeric value in {text!r}") from None
-            if not all(np.isfinite(values)):
-                raise DataFormatError(f"{path}:{lineno}: NaN or infinite value in {text!r}")
-            rows.append(values)
-            lines.append(lineno)
-    data = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
-    dup = find_duplicate(data)
-    if dup is not None:
-        a, b = sorted((lines[dup[0]], lines[dup[1]]))
-        frame, ped = data[dup[0], :2]
-        raise DataFormatError(f"{path}:{b}: pedestrian {ped:g} appears twice in frame {frame:g} (also line {a})")
-    return data
-
-
-def find_duplicate(data: np.ndarray) -> tuple[int, int] | None:
-    """Row indices of the first (frame, pedestrian) pair that occurs twice in ``frame ped x y`` rows."""
-    if len(data) < 2:
-        return None
-    key = data[:, :2]
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    dup = np.nonzero(np.all(key[order][1:] == key[order][:-1], axis=1))[0]
-    return None if not len(dup) else (int(order[dup[0]]), int(order[dup[0] + 1]))
 
 
 @dataclass
@@ -159,7 +115,7 @@ def build_windows(
     trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
     total = 0
     for i, f in enumerate(files):
-        traj, offsets, ped_ids, start_frames = cut(read_tracks(f), str(f))
+        traj, offsets, ped_ids, start_frames = cut(read_tracks(f, allow_empty=True).data, str(f))
         if len(start_frames) == 0:
             warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
         trajs.append(traj)

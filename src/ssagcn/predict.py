@@ -20,7 +20,7 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -30,7 +30,7 @@ from .config import Config
 from .atomic import atomic_open, atomic_write_text
 from .resources import display_path
 from .zoo import get_entry, list_models, resolve
-from .data import DataFormatError, find_duplicate, read_tracks
+from .tracks import DataFormatError, Tracks, TrackSource, read_tracks  # noqa: F401 (DataFormatError re-exported)
 from .model import SSAGCN, Gaussian2D
 from .predictors import sample_positions
 from .sampling import GOAL
@@ -42,78 +42,14 @@ LARGE_SCENE = 1000
 log = logging.getLogger("ssagcn")
 MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
 
-TrackInput = np.ndarray | str | Path | Sequence[Sequence[float]]
 
 
 # ----------------------------------------------------------------------------- reading tracks
 
 
-def _validate_tracks(data: np.ndarray, source: str) -> np.ndarray:
-    """Check shape, finiteness and that no pedestrian appears twice in one frame."""
-    if data.ndim != 2 or data.shape[1] != 4:
-        raise DataFormatError(f"{source}: tracks must be (M, 4) rows of frame ped x y, got shape {data.shape}")
-    if len(data) == 0:
-        raise DataFormatError(f"{source}: no observations")
-    bad = ~np.isfinite(data).all(axis=1)
-    if bad.any():
-        raise DataFormatError(f"{source}: row {int(np.argmax(bad))} holds NaN or infinite values: {data[bad][0].tolist()}")
-    dup = find_duplicate(data)
-    if dup is not None:
-        frame, ped = data[dup[0], :2]
-        raise DataFormatError(f"{source}: pedestrian {ped:g} appears twice in frame {frame:g} (rows {dup[0]} and {dup[1]})")
-    return data
-
-
-def _read_csv(path: Path) -> np.ndarray:
-    """``frame,ped,x,y`` rows; an optional header names the columns (any order, extra ones ignored)."""
-    rows: list[list[float]] = []
-    cols, width = [0, 1, 2, 3], 4
-    with open(path, newline="", encoding="utf-8") as fh:
-        first = True
-        for lineno, row in enumerate(csv.reader(fh), 1):
-            cells = [c.strip() for c in row]
-            if not any(cells) or cells[0].startswith("#"):
-                continue
-            if first:
-                first = False
-                names = [c.lower() for c in cells]
-                if not all(_is_number(c) for c in cells):
-                    missing = [k for k in ("frame", "ped", "x", "y") if k not in names]
-                    if missing:
-                        raise DataFormatError(f"{path}:{lineno}: header {cells} lacks column(s) {missing}")
-                    cols, width = [names.index(k) for k in ("frame", "ped", "x", "y")], len(names)
-                    continue
-            if len(cells) != width:
-                raise DataFormatError(f"{path}:{lineno}: expected {width} columns, got {len(cells)}: {row!r}")
-            try:
-                rows.append([float(cells[c]) for c in cols])
-            except ValueError:
-                raise DataFormatError(f"{path}:{lineno}: non-numeric value in {row!r}") from None
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def load_tracks(tracks: TrackInput) -> np.ndarray:
-    """Validated ``(M, 4)`` float64 ``frame ped x y`` rows from an array, a list of rows, or a file
-    (``.csv``: comma separated, optional header; anything else: :func:`ssagcn.data.read_tracks`)."""
-    if isinstance(tracks, (str, Path)):
-        path = Path(tracks)
-        if not path.is_file():
-            raise FileNotFoundError(f"tracks file not found: {path}")
-        data = _read_csv(path) if path.suffix.lower() == ".csv" else read_tracks(path)
-        return _validate_tracks(data, str(path))
-    try:
-        data = np.asarray(tracks, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise DataFormatError(f"tracks are not numeric (M, 4) rows: {err}") from None
-    return _validate_tracks(data, "tracks")
+def load_tracks(tracks: TrackSource) -> np.ndarray:
+    """Validated ``(M, 4)`` float64 ``frame ped x y`` rows (see :func:`ssagcn.tracks.read_tracks`)."""
+    return read_tracks(tracks).data
 
 
 def infer_frame_step(frames: np.ndarray) -> float:
@@ -233,6 +169,8 @@ class Forecast:
     notes: list[str] = field(default_factory=list)
     sampler: str = ""
     seed: int = 0
+    #: the original string ids when the input's ids were strings (``ped_ids`` index into it)
+    labels: np.ndarray | None = None
     #: what made it: the model (zoo name or file), its units and time step (seconds)
     model: str = ""
     units: str = "m"
@@ -245,6 +183,10 @@ class Forecast:
         return {"ssagcn_version": __version__, "model": self.model, "units": self.units,
                 "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed}
 
+    def ped_label(self, ped: float) -> int | float | str:
+        """How outputs name pedestrian ``ped``: its string id as given, or the number."""
+        return Tracks(np.zeros((0, 4)), self.labels).label(ped)
+
     @property
     def frames(self) -> np.ndarray:
         """Frame number of each future step (12,)."""
@@ -256,7 +198,7 @@ class Forecast:
         for i, ped in enumerate(self.ped_ids):
             for s, frame in enumerate(self.frames):
                 out.append({
-                    "ped": as_number(ped), "step": s + 1, "frame": as_number(frame),
+                    "ped": self.ped_label(ped), "step": s + 1, "frame": as_number(frame),
                     "mean_x": float(self.mean[i, s, 0]), "mean_y": float(self.mean[i, s, 1]),
                     "sigma_x": float(self.sigma[i, s, 0]), "sigma_y": float(self.sigma[i, s, 1]),
                     "rho": float(self.rho[i, s]), "samples": self.samples[i, :, s].tolist(),
@@ -288,7 +230,7 @@ class Forecast:
         doc = {
             **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
             "num_samples": int(self.samples.shape[1]), "notes": self.notes,
-            "skipped": [{"ped": as_number(p), "reason": r} for p, r in sorted(self.skipped.items())],
+            "skipped": [{"ped": self.ped_label(p), "reason": r} for p, r in sorted(self.skipped.items())],
             "predictions": self.rows(),
         }
         return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
@@ -299,7 +241,7 @@ class Forecast:
                  f"({self.mean.shape[1]} steps of {self.frame_step:g} frames, {self.samples.shape[1]} samples)"]
         if self.skipped:
             lines.append(f"skipped {len(self.skipped)}:")
-            lines += [f"  ped {p:g}: {r}" for p, r in sorted(self.skipped.items())]
+            lines += [f"  ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())]
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -317,7 +259,8 @@ def _gap_lengths(missing: np.ndarray) -> np.ndarray:
 
 
 def _triage(
-    peds: np.ndarray, present: np.ndarray, pos: np.ndarray, earlier: np.ndarray, fill_gaps: bool
+    peds: np.ndarray, present: np.ndarray, pos: np.ndarray, earlier: np.ndarray, fill_gaps: bool,
+    label: Callable[[float], Any] = float,
 ) -> tuple[np.ndarray, dict[float, str], list[str]]:
     """Which pedestrians of the window (``present`` (n, T)) to forecast, why the others are
     skipped, and notes; with ``fill_gaps`` short interior gaps of ``pos`` are interpolated in place."""
@@ -337,7 +280,7 @@ def _triage(
             for d in range(2):
                 pos[i, miss, d] = np.interp(np.nonzero(miss)[0], seen, pos[i, seen, d])
             keep[i] = True
-            notes.append(f"ped {ped:g}: interpolated {int(miss.sum())} missing step(s)")
+            notes.append(f"ped {label(ped)}: interpolated {int(miss.sum())} missing step(s)")
         else:
             why = f"gap in the last {T} steps ({int(miss.sum())} missing"
             if fill_gaps:
@@ -372,7 +315,7 @@ class Predictor:
 
     def predict(
         self,
-        tracks: TrackInput,
+        tracks: TrackSource | Tracks,
         samples: int = 20,
         sampler: str | None = None,
         seed: int = 0,
@@ -394,7 +337,8 @@ class Predictor:
         """
         if samples < 0:
             raise ValueError(f"samples must be >= 0, got {samples}")
-        data = load_tracks(tracks)
+        table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
+        data = table.data
         step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
         if not step > 0:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
@@ -415,7 +359,7 @@ class Predictor:
         pos[p_idx, t_idx] = win[:, 2:4]
         window_start = last - (T - 1) * mstep
         earlier = np.isin(peds, data[data[:, 0] < window_start - 1e-6 * mstep, 1])
-        keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps)
+        keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
@@ -426,6 +370,6 @@ class Predictor:
         mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen, bank)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
-            samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed,
+            samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed, labels=table.labels,
             model=self.name, units=self.cfg.data.units, time_step=self.cfg.data.time_step,
         )

@@ -1,0 +1,107 @@
+"""The one track reader (ssagcn.tracks): every file layout a user may have gives the same rows,
+property-tested with hypothesis; DataFrames by column name; string ids kept as given; errors name
+the source and the line or row."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ssagcn.predict import Predictor
+from ssagcn.tracks import DataFormatError, read_tracks
+
+# unique (frame, ped) pairs with finite coordinates, as a file would hold them
+rows_strategy = st.lists(
+    st.tuples(st.integers(0, 10_000), st.integers(0, 500),
+              st.floats(-1e6, 1e6, allow_nan=False), st.floats(-1e6, 1e6, allow_nan=False)),
+    min_size=1, max_size=40, unique_by=lambda r: (r[0], r[1]),
+)
+
+
+def render(rows, sep: str, header: bool, order: tuple[int, ...], bom: bool, crlf: bool, names=("frame", "ped", "x", "y")) -> bytes:
+    lines = []
+    if header:
+        lines.append(sep.join(names[i] for i in order))
+    lines += [sep.join(repr(float(r[i])) if i >= 2 else str(r[i]) for i in order) for r in rows]
+    text = ("\r\n" if crlf else "\n").join(lines) + "\n"
+    return (b"\xef\xbb\xbf" if bom else b"") + text.encode()
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rows=rows_strategy, sep=st.sampled_from([" ", "\t", ",", ";", "  "]), bom=st.booleans(), crlf=st.booleans(),
+       header=st.booleans(), order=st.permutations([0, 1, 2, 3]), suffix=st.sampled_from([".txt", ".csv", ".tsv"]))
+def test_every_layout_reads_the_same_rows(tmp_path, rows, sep, bom, crlf, header, order, suffix):
+    if not header:
+        order = (0, 1, 2, 3)  # without a header the columns are frame ped x y
+    path = tmp_path / f"t{suffix}"
+    path.write_bytes(render(rows, sep, header, tuple(order), bom, crlf))
+    got = read_tracks(path)
+    np.testing.assert_array_equal(got.data, np.asarray(rows, dtype=np.float64))
+    assert got.labels is None
+
+
+@settings(max_examples=40, deadline=None)
+@given(rows=rows_strategy, order=st.permutations(["frame", "ped", "x", "y"]))
+def test_dataframe_by_column_name_equals_array(rows, order):
+    df = pd.DataFrame(rows, columns=["frame", "ped", "x", "y"])[list(order)]
+    np.testing.assert_array_equal(read_tracks(df).data, read_tracks(np.asarray(rows, dtype=np.float64)).data)
+
+
+@settings(max_examples=40, deadline=None)
+@given(rows=rows_strategy, line=st.integers(0, 39), what=st.sampled_from(["nan", "inf", "abc", "drop"]))
+def test_a_bad_line_is_named(tmp_path_factory, rows, line, what):
+    line = line % len(rows)
+    text = render(rows, " ", False, (0, 1, 2, 3), False, False).decode().splitlines()
+    cells = text[line].split()
+    if what == "drop":
+        cells = cells[:3]
+    else:
+        cells[2] = what
+    text[line] = " ".join(cells)
+    path = tmp_path_factory.mktemp("bad") / "t.txt"
+    path.write_text("\n".join(text) + "\n")
+    if what == "drop" and line == 0 and len(rows) > 1:
+        expected = 2  # the first line sets the width; the next one is the odd one out
+    else:
+        expected = line + 1
+    with pytest.raises(DataFormatError, match=rf"t\.txt:{expected}:"):
+        read_tracks(path)
+
+
+def test_string_ids_are_kept_and_shown_in_the_outputs(tmp_path):
+    rng = np.random.default_rng(0)
+    names = ["alice", "bob", "zoë"]
+    lines = ["frame,agent_id,x,y"]
+    for f in range(10):
+        for k, name in enumerate(names):
+            lines.append(f"{f * 10},{name},{k + 0.4 * f + rng.normal(0, 0.01):.4f},{0.1 * k:.4f}")
+    path = tmp_path / "named.csv"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    tracks = read_tracks(path)
+    assert tracks.labels.tolist() == names and [tracks.label(p) for p in (0, 1, 2)] == names
+    fc = Predictor.from_pretrained("zara1").predict(path, samples=2)
+    assert sorted({r["ped"] for r in fc.rows()}) == names
+    doc = fc.to_json(tmp_path / "f.json").read_text(encoding="utf-8")
+    assert '"ped": "zo\\u00eb"' in doc or '"ped": "zoë"' in doc
+
+
+def test_errors_name_the_source(tmp_path):
+    with pytest.raises(DataFormatError, match=r"header .* lacks a column 'ped'"):
+        read_tracks(pd.DataFrame({"frame": [0], "x": [0.0], "y": [0.0]}).pipe(lambda d: _write(tmp_path, d)))
+    with pytest.raises(DataFormatError, match=r"DataFrame: no column 'ped'"):
+        read_tracks(pd.DataFrame({"frame": [0], "x": [0.0], "y": [0.0]}))
+    latin = tmp_path / "latin.txt"
+    latin.write_bytes(b"0 1 1.0 2.0\n10 1 \xe9 2.0\n")
+    with pytest.raises(DataFormatError, match=r"latin\.txt:2: not UTF-8"):
+        read_tracks(latin)
+    with pytest.raises(DataFormatError, match=r"tracks: row 1: pedestrian 1 appears twice in frame 0 \(also row 0\)"):
+        read_tracks([[0, 1, 0, 0], [0, 1, 1, 1]])
+    with pytest.raises(FileNotFoundError, match="not found"):
+        read_tracks(tmp_path / "none.txt")
+
+
+def _write(tmp_path, df):
+    path = tmp_path / "h.csv"
+    df.to_csv(path, index=False)
+    return path
