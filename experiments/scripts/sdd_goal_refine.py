@@ -1,9 +1,11 @@
 #!/usr/bin/env python
-"""The goal sampler's test-time settings, refinement (``model.goal_refine``) and temperature
+"""Needs the selection checkpoints of commit c6ae590: `git checkout c6ae590 -- checkpoints/selection`.
+
+The goal sampler's test-time settings, refinement (``model.goal_refine``) and temperature
 (``model.goal_temperature``), on SDD val only (the test split is never loaded), for several
 goal-sampler checkpoints:
 
-    OMP_NUM_THREADS=1 python scripts/sdd_goal_refine.py --out results/selection/sdd_goal_refine
+    OMP_NUM_THREADS=1 python experiments/scripts/sdd_goal_refine.py --out experiments/results/selection/sdd_goal_refine
 
 For each checkpoint, factor r and temperature T, K=20 per-agent and joint ADE / FDE in pixels with
 the heatmap sharpened by T and interpolated onto a grid r times finer before the k-means
@@ -44,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", nargs="+", default=DEFAULT)
     ap.add_argument("--factors", type=int, nargs="+", default=list(FACTORS))
     ap.add_argument("--temperatures", type=float, nargs="+", default=[1.0])
-    ap.add_argument("--out", default="results/selection/sdd_goal_refine")
+    ap.add_argument("--out", default="experiments/results/selection/sdd_goal_refine")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     res: dict[str, dict[str, dict[str, float]]] = {}
@@ -67,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps({"phase": "val", "k": 20, "runs": res, "mean": mean}, indent=1))
-    cmd = "OMP_NUM_THREADS=1 python scripts/sdd_goal_refine.py"
+    cmd = "OMP_NUM_THREADS=1 python experiments/scripts/sdd_goal_refine.py"
     if args.checkpoint != DEFAULT:
         cmd += " --checkpoint " + " ".join(display_path(p) for p in args.checkpoint)
     if args.factors != list(FACTORS):

@@ -1,6 +1,6 @@
 """Model selection on the val split only: train short runs of several variants and score them on val.
 
-    python scripts/select_on_val.py --split zara1 --epochs 40 --out results/selection/zara1.json \
+    python experiments/scripts/select_on_val.py --split zara1 --epochs 40 --out experiments/results/selection/zara1.json \
         --variant base= --variant offset=model.target=offset ...
 
 Each --variant is NAME=override[,override...]. Writes, per variant, K=1 and K=20 (per-agent and
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ssagcn.config import load_config
+from ssagcn.config import CONFIG_DIR, load_config
 from ssagcn.data import WindowSet, load_split
 from ssagcn.evaluation import evaluate
 from ssagcn.predictors import ModelPredictor
@@ -41,7 +41,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--split", default="zara1")
     ap.add_argument("--epochs", type=int, default=40)
-    ap.add_argument("--config", default="configs/base.yaml")
+    ap.add_argument("--config", default=str(CONFIG_DIR / "base.yaml"))
     ap.add_argument("--variant", action="append", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--workdir", default="runs/selection")

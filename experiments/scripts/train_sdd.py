@@ -2,11 +2,11 @@
 """Train SSAGCN on the Stanford Drone Dataset (pixels): train on datasets/sdd/train, select the
 checkpoint on datasets/sdd/val only, export the selected model.
 
-    OMP_NUM_THREADS=1 python scripts/train_sdd.py --out runs/sdd --export checkpoints/sdd.pt
-    python scripts/train_sdd.py --set train.epochs=5 --out runs/sdd_quick
+    OMP_NUM_THREADS=1 python experiments/scripts/train_sdd.py --out runs/sdd --export sdd.pt
+    python experiments/scripts/train_sdd.py --set train.epochs=5 --out runs/sdd_quick
     # the scene model (scene attention over each video's reference frame, radius 75 px):
-    OMP_NUM_THREADS=1 python scripts/train_sdd.py --config configs/sdd_scene.yaml --out runs/sdd_scene \
-        --export checkpoints/sdd_scene.pt
+    OMP_NUM_THREADS=1 python experiments/scripts/train_sdd.py --config src/ssagcn/assets/configs/sdd_scene.yaml --out runs/sdd_scene \
+        --export sdd_scene.pt
 
 Same as ``ssagcn train --dataset sdd``. Re-running with the same --out resumes.
 """
