@@ -3,6 +3,7 @@ seeds, into one JSON results file and a Markdown table."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import statistics
 from pathlib import Path
@@ -10,7 +11,8 @@ from typing import Any, Sequence
 
 from .atomic import atomic_write_text
 from .checkpoints import load_model
-from .config import CONFIG_DIR, SPLITS, load_config
+from .config import CONFIG_DIR, SPLITS, Config, ConfigError, load_config
+from .datasets import FolderDataset
 from .resources import BASELINE_DIR, CHECKPOINT_DIR, display_path  # noqa: F401 (CHECKPOINT_DIR re-exported)
 from .provenance import version
 from .zoo import list_models
@@ -148,3 +150,54 @@ def write_results(output: str | Path, results: dict[str, Any], table: str, headi
     output = Path(output)
     atomic_write_text(output, json.dumps(results, indent=1, allow_nan=False))
     atomic_write_text(output.with_suffix(".md"), f"{heading}\n\n{table}\n")
+
+
+def folder_data_config(dataset: FolderDataset, model_cfg: Config) -> Config:
+    """``model_cfg`` reading ``dataset``'s files: its window and graph settings, the folder's data;
+    a model of other units or another time step is refused (it would give meaningless numbers)."""
+    for key in ("units", "time_step"):
+        have, want = getattr(model_cfg.data, key), getattr(dataset, key)
+        if have != want:
+            raise ConfigError(f"the model works in {key} {have!r} but {dataset.root / 'dataset.yaml'} says {want!r}; "
+                              "use a model trained on data like this dataset's")
+    return dataclasses.replace(model_cfg, data=dataclasses.replace(model_cfg.data, **dataset.data_overrides()))
+
+
+def evaluate_folder(
+    dataset: FolderDataset, models: dict[str, str], seeds: Sequence[int] = (0, 1, 2), phase: str = "test",
+    samples: int = 20, sampler: str | None = None,
+) -> dict[str, Any]:
+    """Evaluate ``models`` (row name -> zoo name or file) on a dataset folder's ``phase`` files, with
+    the constant-velocity baselines; the sampled baseline's noise is chosen on the folder's val files
+    here (per protocol, :func:`select_cv_noise`). The layout of :func:`evaluate_benchmark`, with one
+    split named after the dataset."""
+    if not models:
+        raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE or --pretrained NAME")
+    out: dict[str, Any] = {"ssagcn_version": version(), "dataset": dataset.name, "root": display_path(dataset.root),
+                           "units": dataset.units, "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds),
+                           "samples": samples, "protocols": PROTOCOLS, "splits": {}, "models": {}, "average": {}}
+    res: dict[str, Any] = {}
+    base_cfg = None
+    for name, ref in models.items():
+        model, mcfg, meta = load_model(ref)
+        cfg = folder_data_config(dataset, mcfg)
+        base_cfg = base_cfg or cfg
+        ws = load_split(cfg.data, phase)
+        res.setdefault("windows", len(ws))
+        res.setdefault("agents", ws.num_agents)
+        use = sampler or cfg.eval.sampler
+        scenes = scene_bank(ws.files, cfg.model, cfg.data.scene_root)
+        res[name] = evaluate_seeds(ModelPredictor(model), ws, cfg.data.obs_len, samples, use, seeds, scenes)
+        res[name]["sampler"] = use
+        shown = ref if ref in list_models() else display_path(ref)
+        out["models"][name] = {"checkpoint": shown, "units": mcfg.data.units, "time_step": mcfg.data.time_step, **meta}
+    data = base_cfg.data
+    ws = load_split(data, phase)
+    res["cv"] = evaluate_seeds(ConstantVelocity(data.pred_len), ws, data.obs_len, 1, "independent", [0])
+    noise = select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len, k=samples)
+    pa = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["per_agent"]), ws, data.obs_len, samples, "independent", seeds)
+    jt = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["joint"]), ws, data.obs_len, samples, "independent", seeds)
+    res["cv_sampled"] = _merge_protocols(pa, jt)
+    res["cv_sampled"]["noise"] = {"per_agent": noise["per_agent"], "joint": noise["joint"], "chosen_on": "val"}
+    out["splits"][dataset.name] = res
+    return out

@@ -26,6 +26,9 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class DataConfig:
+    #: which files: "eth_ucy" (root/split/phase, leave-one-out), "sdd" (ssagcn.sdd) or "folder" (a
+    #: user's dataset folder, root/phase, see ssagcn.datasets)
+    dataset: str = "eth_ucy"
     split: str = "zara1"
     root: str = str(DEFAULT_DATA_ROOT)
     obs_len: int = 8
@@ -36,6 +39,9 @@ class DataConfig:
     units: str = "m"
     #: seconds between two observed steps (ETH/UCY and SDD: 0.4 s, 2.5 fps); the model's time step
     time_step: float = 0.4
+    #: frame numbers per second of the files (0: one frame step is one model step); a folder
+    #: dataset's recordings with a shorter step than time_step are subsampled (ssagcn.datasets)
+    fps: float = 0.0
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
     #: the scene branch reads the unrotated positions, see ssagcn.scene)
     augment_rotate: bool = True
@@ -292,14 +298,18 @@ def load_config(
     overrides: list[str] | None = None,
     split: str | None = None,
     layers: list[str | Path] | None = None,
+    data: dict[str, Any] | None = None,
 ) -> Config:
     """Config from ``path`` (with its ``inherit:`` chain), then each of ``layers`` (e.g. a preset),
-    then the split, then ``section.key=value`` overrides; validated."""
+    then the split and ``data`` settings (e.g. a dataset folder's), then ``section.key=value``
+    overrides; validated."""
     raw: dict[str, Any] = read_yaml_layers(path) if path else {}
     for layer in layers or []:
         raw = deep_merge(raw, read_yaml_layers(layer))
     if split is not None:
         raw = deep_merge(raw, {"data": {"split": split}})
+    if data:
+        raw = deep_merge(raw, {"data": dict(data)})
     for text in overrides or []:
         raw = deep_merge(raw, parse_override(text))
     cfg = Config.from_dict(raw)
@@ -314,6 +324,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError("need obs_len >= 2 and pred_len >= 1")
     if cfg.data.min_peds < 1:
         raise ConfigError("data.min_peds must be >= 1")
+    if cfg.data.dataset not in DATASET_KINDS:
+        raise ConfigError(f"data.dataset must be one of {DATASET_KINDS}, got {cfg.data.dataset!r}")
+    if not 0 <= cfg.data.fps < float("inf"):
+        raise ConfigError(f"data.fps must be >= 0 (0: one frame step is one model step), got {cfg.data.fps}")
     if cfg.data.units not in UNITS:
         raise ConfigError(f"data.units must be one of {UNITS} (metres or image pixels), got {cfg.data.units!r}")
     if not 0 < cfg.data.time_step < float("inf"):
@@ -359,6 +373,8 @@ def validate(cfg: Config) -> None:
 SCENE_VARIANTS = ("none", "full", "last")
 #: data.units: metres or image pixels
 UNITS = ("m", "px")
+#: data.dataset
+DATASET_KINDS = ("eth_ucy", "sdd", "folder")
 #: train.select: the val-best epoch or the last one
 SELECT = ("best", "last")
 

@@ -277,10 +277,50 @@ def load_windows(
     return ws
 
 
+def phase_files(data_cfg: DataConfig, phase: str) -> list[Path]:
+    """The files of one phase of the config's dataset: ``root/split/phase`` of the ETH/UCY layout,
+    or ``root/phase`` of a dataset folder (:class:`ssagcn.datasets.FolderDataset`)."""
+    if data_cfg.dataset == "folder":
+        from .datasets import FolderDataset
+
+        return FolderDataset.from_folder(data_cfg.root).files(phase)
+    return split_files(data_cfg.root, data_cfg.split, phase)
+
+
+def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]:
+    """How the config's files are cut into windows: the standard stride-1 rule, after subsampling a
+    recording faster than the model's time step (``data.fps``; :func:`ssagcn.datasets.subsample_phases`)."""
+    if data_cfg.fps <= 0:
+        return None, None
+    from .datasets import subsample_phases
+
+    seq_len = data_cfg.obs_len + data_cfg.pred_len
+
+    def cut(rows: np.ndarray, source: str):
+        parts = [windows_from_tracks(p, seq_len, data_cfg.min_peds)
+                 for p in subsample_phases(rows, data_cfg.fps, data_cfg.time_step, source)]
+        traj = np.concatenate([p[0] for p in parts])
+        sizes = np.concatenate([np.diff(p[1]) for p in parts])
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        return traj, offsets, np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts])
+
+    return cut, {"fps": data_cfg.fps, "time_step": data_cfg.time_step}
+
+
 def load_split(
     data_cfg: DataConfig, phase: str, graph_cfg: GraphConfig | None = None, **kwargs
 ) -> WindowSet:
-    return load_windows(split_files(data_cfg.root, data_cfg.split, phase), data_cfg, graph_cfg, **kwargs)
+    """The windows of one phase of the config's dataset (see :func:`phase_files`)."""
+    return load_phases(data_cfg, (phase,), graph_cfg, **kwargs)
+
+
+def load_phases(
+    data_cfg: DataConfig, phases: Sequence[str], graph_cfg: GraphConfig | None = None, **kwargs
+) -> WindowSet:
+    """The windows of the files of several phases together (e.g. train + val for a final refit)."""
+    cut, rule = window_rule(data_cfg)
+    files = [f for phase in phases for f in phase_files(data_cfg, phase)]
+    return load_windows(files, data_cfg, graph_cfg, cut=cut, rule=rule, **kwargs)
 
 
 # ----------------------------------------------------------------------------- batches

@@ -21,7 +21,7 @@ from .provenance import command, version
 from .checkpoints import save_model
 from .torchio import atomic_torch_save
 from .config import Config, TrainConfig
-from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_split, load_windows, split_files
+from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_phases, load_split
 from .metrics import displacement_errors, scene_nll
 from .model import SSAGCN, count_parameters, scene_parameters
 from .scene import SceneBank, scene_bank
@@ -179,8 +179,7 @@ def fit_phases(cfg: Config) -> tuple[str, ...]:
 
 def fit_windows(cfg: Config) -> WindowSet:
     """The training windows of ``cfg.data.split``: the files of its :func:`fit_phases`."""
-    files = [f for phase in fit_phases(cfg) for f in split_files(cfg.data.root, cfg.data.split, phase)]
-    return load_windows(files, cfg.data, cfg.graph)
+    return load_phases(cfg.data, fit_phases(cfg), cfg.graph)
 
 
 def weight_averaging(cfg: TrainConfig) -> list[L.Callback]:

@@ -1,0 +1,105 @@
+"""A user's own data end to end: a dataset folder (dataset.yaml + train/ val/ test/) trained,
+evaluated (K=1, best-of-K per-agent and joint, CV baselines, saved predictions), predicted and
+plotted through the CLI; dataset.yaml validation; subsampling to the model's time step."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ssagcn.cli import main
+from ssagcn.config import ConfigError
+from ssagcn.datasets import FolderDataset, subsample_phases
+from ssagcn.resources import DATASET_DIR
+from ssagcn.tracks import read_tracks
+
+ZARA1 = DATASET_DIR / "eth_ucy" / "zara1"
+
+
+def write_csv(rows: np.ndarray, path, order=("x", "frame", "y", "ped")) -> None:
+    """Tracks as a user's CSV: a header, columns in another order, CRLF line ends."""
+    idx = {"frame": 0, "ped": 1, "x": 2, "y": 3}
+    lines = [",".join(order)] + [",".join(f"{r[idx[c]]:g}" for c in order) for r in rows]
+    path.write_bytes(("\r\n".join(lines) + "\r\n").encode())
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """A dataset folder made of shipped files: train/val from crowds_zara03, test from zara02's val part."""
+    root = tmp_path_factory.mktemp("mydata") / "site"
+    for phase, name in (("train", "train/crowds_zara03_train.txt"), ("val", "val/crowds_zara03_val.txt"),
+                        ("test", "val/crowds_zara02_val.txt")):
+        (root / phase).mkdir(parents=True)
+        rows = read_tracks(ZARA1 / name).data
+        write_csv(rows, root / phase / (name.split("/")[1].replace(".txt", ".csv")))
+    (root / "dataset.yaml").write_text("units: m\nfps: 25   # ETH/UCY frame numbers step 10 at 25 fps\n")
+    return root
+
+
+def test_own_data_end_to_end(site, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--dataset", str(site), "--set", "train.epochs=2", "--out-dir", str(run), "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["model"] == str(run / "model.pt")
+    out, npz = tmp_path / "eval.json", tmp_path / "pred.npz"
+    assert main(["evaluate", "--dataset", str(site), "--checkpoint", str(run / "model.pt"), "--seed", "0,1",
+                 "--output", str(out), "--save-predictions", str(npz)]) == 0
+    table = capsys.readouterr().out
+    assert "| ssagcn | K=20 per-agent |" in table and "| cv_sampled | K=20 joint |" in table
+    res = json.loads(out.read_text())
+    split = res["splits"]["site"]
+    assert res["dataset"] == "site" and res["units"] == "m" and res["seeds"] == [0, 1]
+    assert split["agents"] == split["ssagcn"]["agents"] > 0 and split["cv_sampled"]["noise"]["chosen_on"] == "val"
+    assert res["models"]["ssagcn"]["units"] == "m"
+    # the test files were scored, not a shipped split: their agent count is that of the test folder
+    from ssagcn.config import Config, DataConfig
+    from ssagcn.data import load_split
+
+    cfg = Config(data=DataConfig(**{**FolderDataset.from_folder(site).data_overrides(), "min_peds": 1}))
+    assert load_split(cfg.data, "test").num_agents == split["agents"]
+    with np.load(npz) as z:
+        meta = json.loads(str(z["meta"]))
+        assert meta["split"] == "site" and meta["units"] == "m" and z["samples"].shape[1] == 20
+    tracks = sorted((site / "test").iterdir())[0]
+    fc = tmp_path / "forecast.csv"
+    assert main(["predict", "--checkpoint", str(run / "model.pt"), "--input", str(tracks), "--output", str(fc)]) == 0
+    assert '"units": "m"' in fc.read_text().splitlines()[0]
+    png = tmp_path / "window.png"
+    assert main(["plot", "predictions", "--predictions", str(npz), "--window", "0", "--output", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_model_of_other_units_is_refused(site, capsys):
+    assert main(["evaluate", "--dataset", str(site), "--pretrained", "sdd", "--seed", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "units 'px'" in err and "dataset.yaml says 'm'" in err
+    assert main(["evaluate", "--dataset", str(site)]) == 2
+    assert "needs a model" in capsys.readouterr().err
+    assert main(["train", "--dataset", str(site), "--split", "eth"]) == 2
+    assert "--split does not apply" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, message", [
+    (None, "dataset.yaml: missing"),
+    ("units: m\n", "missing fps"),
+    ("units: feet\nfps: 25\n", "units must be one of"),
+    ("units: m\nfps: -1\n", "fps must be a positive number"),
+    ("units: m\nfps: 25\nframes: 3\n", "unknown key"),
+    ("- m\n", "must be a mapping"),
+])
+def test_dataset_yaml_is_validated(tmp_path, text, message):
+    if text is not None:
+        (tmp_path / "dataset.yaml").write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        FolderDataset.from_folder(tmp_path)
+
+
+def test_subsampling_to_the_model_time_step():
+    # 0.2 s steps (frame step 5 at 25 fps): two phases of every other frame, no row lost
+    rows = np.array([[f, p, 0.1 * f, p] for f in range(0, 100, 5) for p in (1, 2)], dtype=np.float64)
+    phases = subsample_phases(rows, fps=25, time_step=0.4, where="x.csv")
+    assert len(phases) == 2 and sum(len(p) for p in phases) == len(rows)
+    assert np.all(np.diff(np.unique(phases[0][:, 0])) == 10) and np.all(np.diff(np.unique(phases[1][:, 0])) == 10)
+    assert len(subsample_phases(rows, fps=12.5, time_step=0.4, where="x.csv")) == 1  # already 0.4 s
+    with pytest.raises(ConfigError, match="x.csv: its time step is 0.12 s"):
+        subsample_phases(rows, fps=125 / 3, time_step=0.4, where="x.csv")
