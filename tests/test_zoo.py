@@ -22,7 +22,7 @@ def test_every_zoo_model_loads_by_name_and_records_units(name):
     entry.verify()
     model, cfg, meta = load_model(name)
     expected_units = "px" if entry.dataset == "sdd" else "m"
-    assert cfg.data.units == expected_units and cfg.data.time_step == 0.4
+    assert cfg.data.units == expected_units and cfg.data.time_step == 0.4 and cfg.data.dataset == entry.dataset
     row = zoo.describe(name)
     assert row["units"] == expected_units and row["sampler"] == cfg.eval.sampler
     assert row["file"].startswith("ssagcn/assets/checkpoints/")

@@ -25,7 +25,6 @@ from .resources import PRESET_DIR
 
 log = logging.getLogger("ssagcn")
 
-DATASETS = ("eth_ucy", "sdd")
 PHASES = ("train", "val", "test")
 
 
@@ -73,17 +72,22 @@ def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "za
 
 
 def _add_dataset_arg(p: argparse.ArgumentParser) -> None:
+    from .datasets import list_datasets
+
     p.add_argument("--dataset", default="eth_ucy", metavar="NAME|PATH",
-                   help=f"{', '.join(DATASETS)} (shipped; default eth_ucy), or your dataset folder: dataset.yaml "
-                        "(units, fps) and train/ val/ test/ files (see ssagcn.datasets)")
+                   help=f"{', '.join(list_datasets())} (shipped; default eth_ucy), or your dataset folder: "
+                        "dataset.yaml (units, fps) and train/ val/ test/ files (see ssagcn.datasets)")
 
 
-def _folder(args: argparse.Namespace):
-    """The dataset folder ``--dataset`` names, or None for a shipped dataset."""
-    from .datasets import FolderDataset, resolve_dataset
+def _dataset(args: argparse.Namespace):
+    """The dataset ``--dataset`` names (:func:`ssagcn.datasets.build_dataset`); ``--split`` is an
+    error for a dataset without splits."""
+    from .datasets import build_dataset
 
-    ds = resolve_dataset(args.dataset)
-    return ds if isinstance(ds, FolderDataset) else None
+    ds = build_dataset(args.dataset)
+    if getattr(args, "split", None) and not ds.has_splits:
+        raise ConfigError(f"--split does not apply to --dataset {args.dataset} (it has no leave-one-out splits)")
+    return ds
 
 
 def _add_model_args(p: argparse.ArgumentParser, required: bool = True, many: bool = False) -> None:
@@ -145,14 +149,6 @@ def _require_training() -> None:
         logging.getLogger(name).setLevel(logging.INFO if _VERBOSITY >= 2 else logging.WARNING)
 
 
-def _not_for(args: argparse.Namespace, dataset: str, *flags: str) -> None:
-    """A flag that does not apply to ``dataset`` is an error, never silently ignored."""
-    for flag in flags:
-        value = getattr(args, flag.lstrip("-").replace("-", "_"))
-        if value not in (None, False, []):
-            raise ConfigError(f"{flag} does not apply to --dataset {dataset}")
-
-
 def _command_line(args: argparse.Namespace) -> str:
     """The command that made an output, as results files record it."""
     from .provenance import command
@@ -196,30 +192,14 @@ def _config_from_args(args: argparse.Namespace):
 
 def cmd_train(args: argparse.Namespace) -> int:
     _require_training()
-    folder = _folder(args)
-    if folder is not None:
-        from .training import train
-
-        _not_for(args, "a folder", "--split")
-        layers = [PRESET_DIR / f"{p}.yaml" for p in args.preset]
-        cfg = load_config(args.config or CONFIG_DIR / "base.yaml", args.set, layers=layers, data=folder.data_overrides())
-        out = Path(args.out_dir or f"runs/{folder.name}")
-        r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices),
-                  strategy=args.strategy, resume=not args.no_resume, progress=not args.no_progress,
-                  export_path=args.output)
-        _print_json({k: v for k, v in r.items() if k != "trainer"})
-        return 0
-    if args.dataset == "sdd":
-        from .sdd import cli_train
-
-        _not_for(args, "sdd", "--split")
-        return cli_train(args)
     from .training import train
 
-    cfg = _config_from_args(args)
+    ds = _dataset(args)
+    cfg = ds.train_config(args.config, [PRESET_DIR / f"{p}.yaml" for p in args.preset], args.set, args.split)
     out = Path(args.out_dir or f"runs/{cfg.data.split}")
     r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
-              resume=not args.no_resume, progress=not args.no_progress, export_path=args.output)
+              resume=not args.no_resume, progress=not args.no_progress, datamodule=ds.datamodule(cfg),
+              export_path=args.output)
     _print_json({k: v for k, v in r.items() if k != "trainer"})
     return 0
 
@@ -230,25 +210,13 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
     from .goal import train_goal
     from .purposive import stage_config, train_purposive
 
+    ds = _dataset(args)
     base = _one_model(args)
     _, base_cfg, _ = load_model(base)
-    folder = _folder(args)
-    if folder is not None:
-        from .benchmark import folder_data_config
-
-        base_cfg = folder_data_config(folder, base_cfg)
-    cfg = stage_config(base_cfg, args.samples, args.set, kind=args.kind)
-    if args.dataset == "sdd":
-        from .sdd import sdd_datamodule
-
-        dm = sdd_datamodule(cfg)
-    else:
-        from .training import TrajectoryDataModule
-
-        dm = TrajectoryDataModule(cfg)
+    cfg = stage_config(ds.model_config(base_cfg), args.samples, args.set, kind=args.kind)
     out = Path(args.out_dir or f"runs/{args.kind}_{cfg.data.split}")
     stage = train_goal if args.kind == "goal" else train_purposive
-    r = stage(base, dm, cfg, out, export_path=args.output, progress=not args.no_progress,
+    r = stage(base, ds.datamodule(cfg), cfg, out, export_path=args.output, progress=not args.no_progress,
               accelerator=args.accelerator, devices=lightning_devices(args.devices))
     _print_json(r)
     return 0
@@ -297,34 +265,11 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 def cmd_select_cv_noise(args: argparse.Namespace) -> int:
     from .atomic import atomic_write_text
-    from .progress import progress
 
-    folder = _folder(args)
-    if folder is not None:
-        from .benchmark import select_cv_noise
-        from .data import load_split
-
-        _not_for(args, "a folder", "--split")
-        data = load_config(CONFIG_DIR / "base.yaml", data=folder.data_overrides()).data
-        r = select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len)
-        print(folder.name, "per-agent:", r["per_agent"], "joint:", r["joint"])
-        if args.output:
-            atomic_write_text(args.output, json.dumps({folder.name: r}, indent=1, allow_nan=False))
-            log.info("written to %s", args.output)
-        return 0
-    if args.dataset == "sdd":
-        from .sdd import cli_select_cv_noise
-
-        _not_for(args, "sdd", "--split")
-        return cli_select_cv_noise(args)
-    from .benchmark import select_cv_noise
-    from .data import load_split
-
-    out = Path(args.output or "results/eth_ucy_cv_noise.json")
+    ds = _dataset(args)
+    out = Path(args.output or f"results/{ds.name}_cv_noise.json")
     result = json.loads(out.read_text()) if out.is_file() else {}
-    for split in progress(args.split or list(SPLITS), "select-cv-noise"):
-        cfg = load_config(CONFIG_DIR / f"{split}.yaml")
-        r = select_cv_noise(load_split(cfg.data, "val"), cfg.data.obs_len, cfg.data.pred_len)
+    for split, r in ds.select_cv_noise(args.split).items():
         result[split] = r
         print(split, "per-agent:", r["per_agent"], "joint:", r["joint"])
     atomic_write_text(out, json.dumps(result, indent=1, allow_nan=False))
@@ -333,98 +278,49 @@ def cmd_select_cv_noise(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .benchmark import write_results
+
     refs = _model_refs(args)
     names = args.name or (["ssagcn"] if not refs or len(refs) == 1 else None)
     if refs and (names is None or len(names) != len(refs)):
         raise ConfigError(f"--name gives {0 if names is None else len(names)} row label(s) for {len(refs)} models: "
                           "give one --name per model")
-    folder = _folder(args)
-    if folder is not None:
-        return _evaluate_folder(args, folder, refs, names)
-    if args.dataset == "sdd":
-        from .sdd import cli_evaluate
-
-        _not_for(args, "sdd", "--split", "--save-predictions")
-        return cli_evaluate(args, refs, names)
-    from .benchmark import evaluate_benchmark, markdown_table, write_results
-
-    splits = args.split or list(SPLITS)
-    models = None
-    if refs:
-        for ref in refs:
-            if len(splits) != 1 and "{split}" not in ref:
-                raise ConfigError(f"{ref}: with several --split values, a model must contain '{{split}}' "
-                                  "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
-        models = dict(zip(names, refs))
+    ds = _dataset(args)
     seeds = args.seed or [0, 1, 2]
-    results = evaluate_benchmark(splits, seeds, args.phase, args.samples, args.sampler, models=models)
+    models = dict(zip(names, refs)) if refs else None
+    results, table = ds.evaluate(models, args.split, args.phase, seeds, args.samples, args.sampler)
     results["command"] = _command_line(args)
-    table = markdown_table(results)
     print(table)
     if args.output:
         write_results(args.output, results, table, f"Generated by `{results['command']}` ({args.phase} split, seeds {seeds}).")
         log.info("written to %s", args.output)
     if args.save_predictions:
-        _save_predictions(args, splits, next(iter(models.values())) if models else "{split}", seeds[0])
+        _save_predictions(args, ds, next(iter(models.values())) if models else None, seeds[0])
     return 0
 
 
-def _evaluate_folder(args: argparse.Namespace, folder, refs: list[str] | None, names: list[str]) -> int:
-    """``ssagcn evaluate --dataset PATH --checkpoint FILE``: a model on a dataset folder's files."""
-    from .benchmark import evaluate_folder, folder_data_config, markdown_table, write_results
+def _save_predictions(args: argparse.Namespace, ds, pattern: str | None, seed: int) -> None:
+    """Every observed track, future, mean and sample of the first model and seed, one file per split."""
     from .checkpoints import load_model
-
-    _not_for(args, "a folder", "--split")
-    if not refs:
-        raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
-                          "or --pretrained NAME")
-    seeds = args.seed or [0, 1, 2]
-    models = dict(zip(names, refs))
-    results = evaluate_folder(folder, models, seeds, args.phase, args.samples, args.sampler)
-    results["command"] = _command_line(args)
-    table = markdown_table(results)
-    print(table)
-    if args.output:
-        write_results(args.output, results, table, f"Generated by `{results['command']}` ({args.phase} files of "
-                      f"{folder.root}, seeds {seeds}, units {folder.units}).")
-        log.info("written to %s", args.output)
-    if args.save_predictions:
-        ref = refs[0]
-        model, mcfg, _ = load_model(ref)
-        _write_predictions(args.save_predictions, folder.name, ref, model, folder_data_config(folder, mcfg),
-                           args.phase, args.samples, args.sampler, seeds[0])
-    return 0
-
-
-def _write_predictions(path: str, split: str, ref: str, model, cfg, phase: str, samples: int, sampler: str | None,
-                       seed: int) -> None:
-    """Every observed track, future, mean and sample of ``model`` on ``cfg``'s ``phase`` windows."""
-    from .data import load_split
     from .evaluation import evaluate, save_predictions
     from .predictors import ModelPredictor
     from .resources import display_path
-    from .scene import scene_bank
 
-    ws = load_split(cfg.data, phase)
-    use = sampler or cfg.eval.sampler
-    scenes = scene_bank(ws.files, cfg.model, cfg.data.scene_root)
-    metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, samples, use, seed,
-                              keep_predictions=True, scenes=scenes)
-    meta = {"split": split, "phase": phase, "checkpoint": ref if ref in _zoo_names() else display_path(ref),
-            "sampler": use, "seed": seed, "samples": samples, "metrics": metrics,
-            "units": cfg.data.units, "time_step": cfg.data.time_step, "ssagcn_version": __version__}
-    save_predictions(path, ws, cfg.data.obs_len, preds, meta)
-    log.info("predictions written to %s", path)
-
-
-def _save_predictions(args: argparse.Namespace, splits: Sequence[str], pattern: str, seed: int) -> None:
-    from .checkpoints import load_model
-
+    splits = ds.splits_of(args.split)
     for split in splits:
-        ref = pattern.format(split=split)
-        model, cfg, _ = load_model(ref)
+        ref = (pattern or "{split}").format(split=split) if ds.has_splits else (pattern or ds.name)
+        model, mcfg, _ = load_model(ref)
+        cfg = ds.model_config(mcfg)
+        ws, scenes = ds.windows(cfg, args.phase)
+        use = args.sampler or cfg.eval.sampler
+        metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, args.samples, use, seed,
+                                  keep_predictions=True, scenes=scenes)
         path = args.save_predictions if len(splits) == 1 else args.save_predictions.replace(".npz", f"_{split}.npz")
-        _write_predictions(path, split, ref, model, cfg, args.phase, args.samples, args.sampler, seed)
+        meta = {"split": split, "phase": args.phase, "checkpoint": ref if ref in _zoo_names() else display_path(ref),
+                "sampler": use, "seed": seed, "samples": args.samples, "metrics": metrics,
+                "units": cfg.data.units, "time_step": cfg.data.time_step, "ssagcn_version": __version__}
+        save_predictions(path, ws, cfg.data.obs_len, preds, meta)
+        log.info("predictions written to %s", path)
 
 
 def _zoo_names() -> list[str]:

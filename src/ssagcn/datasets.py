@@ -1,5 +1,7 @@
-"""Datasets by name or folder: the shipped ``eth_ucy`` (leave-one-out splits) and ``sdd``, and a
-user's own folder, given as a path wherever ``--dataset`` is read.
+"""Datasets behind one interface (:class:`Dataset`) and one registry: the shipped ``eth_ucy``
+(leave-one-out splits) and ``sdd``, registered by name (:func:`register_dataset`), and a user's own
+folder, given as a path wherever ``--dataset`` is read (:func:`build_dataset`). The command line,
+the trainer and the evaluator only call the interface; adding a dataset is one class here.
 
 A dataset folder holds ``dataset.yaml`` and ``train/``, ``val/``, ``test/`` sub-folders of
 trajectory files (``.txt`` / ``.csv`` / ``.tsv``, any layout :mod:`ssagcn.tracks` reads), and
@@ -18,17 +20,19 @@ optionally ``scenes/<file stem>/`` (an image and/or a walkable mask with ``H.txt
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 import yaml
 
-from .config import UNITS, ConfigError
+from .config import CONFIG_DIR, SPLITS, UNITS, Config, ConfigError, load_config
 
-#: the datasets shipped inside the package, by name (their files: ssagcn/assets/datasets/)
-NAMED = ("eth_ucy", "sdd")
+if TYPE_CHECKING:
+    from .data import WindowSet
+    from .scene import SceneBank
 #: the trajectory file endings a dataset folder's phase folders may hold
 TRACK_SUFFIXES = (".txt", ".csv", ".tsv")
 PHASES = ("train", "val", "test")
@@ -36,8 +40,167 @@ PHASES = ("train", "val", "test")
 SPEC_KEYS = {"units": True, "fps": True, "time_step": False, "min_peds": False, "name": False}
 
 
+class Dataset(ABC):
+    """What every dataset provides to training, evaluation and the command line."""
+
+    #: how runs and results name it
+    name: str
+    #: whether ``--split`` chooses among its splits (ETH/UCY's leave-one-out)
+    has_splits: bool = False
+
+    @abstractmethod
+    def train_config(self, config: str | Path | None, layers: Sequence[Path], sets: Sequence[str],
+                     split: str | None = None) -> Config:
+        """The training config: ``config`` (default: the dataset's own), preset ``layers``, ``--set``s."""
+
+    def model_config(self, cfg: Config) -> Config:
+        """A trained model's config made to read this dataset's files (default: as it is)."""
+        return cfg
+
+    @abstractmethod
+    def datamodule(self, cfg: Config) -> Any:
+        """A :class:`ssagcn.training.TrajectoryDataModule` of the train (+ val) and val windows."""
+
+    @abstractmethod
+    def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
+        """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and
+        their scenes for a model with a scene branch."""
+
+    @abstractmethod
+    def evaluate(self, models: dict[str, str] | None, splits: Sequence[str] | None, phase: str,
+                 seeds: Sequence[int], samples: int, sampler: str | None) -> tuple[dict[str, Any], str]:
+        """Results (the layout of :func:`ssagcn.benchmark.evaluate_benchmark`) and a Markdown table of
+        ``models`` (row name -> zoo name or file; default: the dataset's shipped model) with the
+        constant-velocity baselines."""
+
+    @abstractmethod
+    def select_cv_noise(self, splits: Sequence[str] | None) -> dict[str, Any]:
+        """The sampled constant-velocity noise chosen on val, per split name."""
+
+    def splits_of(self, splits: Sequence[str] | None) -> list[str]:
+        """The split names a command runs over (one for a dataset without splits)."""
+        return [self.name]
+
+
+DATASETS: dict[str, Callable[[], Dataset]] = {}
+
+
+def register_dataset(name: str) -> Callable[[type], type]:
+    """Class decorator: make a :class:`Dataset` available as ``--dataset NAME``."""
+
+    def add(cls: type) -> type:
+        DATASETS[name] = cls
+        return cls
+
+    return add
+
+
+def list_datasets() -> list[str]:
+    return list(DATASETS)
+
+
+def build_dataset(text: str) -> Dataset:
+    """``--dataset``: a registered dataset's name, or a dataset folder (anything else is an error)."""
+    if text in DATASETS:
+        return DATASETS[text]()
+    path = Path(text)
+    if path.exists() or any(sep in text for sep in ("/", "\\")) or text.startswith("."):
+        return FolderDataset.from_folder(path)
+    raise ConfigError(f"--dataset {text!r}: not a shipped dataset ({', '.join(DATASETS)}) and no such folder")
+
+
+def _evaluated(models: dict[str, str], splits: Sequence[str], seeds: Sequence[int], phase: str, samples: int,
+               sampler: str | None) -> tuple[dict[str, Any], str]:
+    from .benchmark import evaluate_benchmark, markdown_table
+
+    results = evaluate_benchmark(splits, seeds, phase, samples, sampler, models=models)
+    return results, markdown_table(results)
+
+
+@register_dataset("eth_ucy")
+class EthUcy(Dataset):
+    """ETH/UCY, five leave-one-out splits (``--split``), metres, 0.4 s (:mod:`ssagcn.data`)."""
+
+    name = "eth_ucy"
+    has_splits = True
+
+    def train_config(self, config, layers, sets, split=None):
+        if config:
+            return load_config(config, list(sets), split=split, layers=list(layers))
+        return load_config(CONFIG_DIR / f"{split or 'zara1'}.yaml", list(sets), layers=list(layers))
+
+    def datamodule(self, cfg):
+        from .training import TrajectoryDataModule
+
+        return TrajectoryDataModule(cfg)
+
+    def windows(self, cfg, phase):
+        from .data import load_split
+        from .scene import scene_bank
+
+        ws = load_split(cfg.data, phase)
+        return ws, scene_bank(ws.files, cfg.model, cfg.data.scene_root)
+
+    def splits_of(self, splits):
+        return list(splits or SPLITS)
+
+    def evaluate(self, models, splits, phase, seeds, samples, sampler):
+        splits = self.splits_of(splits)
+        for ref in (models or {}).values():
+            if len(splits) != 1 and "{split}" not in ref:
+                raise ConfigError(f"{ref}: with several --split values, a model must contain '{{split}}' "
+                                  "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
+        return _evaluated(models or {"ssagcn": "{split}"}, splits, seeds, phase, samples, sampler)
+
+    def select_cv_noise(self, splits):
+        from .benchmark import select_cv_noise
+        from .data import load_split
+        from .progress import progress
+
+        out = {}
+        for split in progress(self.splits_of(splits), "select-cv-noise"):
+            cfg = load_config(CONFIG_DIR / f"{split}.yaml")
+            out[split] = select_cv_noise(load_split(cfg.data, "val"), cfg.data.obs_len, cfg.data.pred_len)
+        return out
+
+
+@register_dataset("sdd")
+class StanfordDrone(Dataset):
+    """The Stanford Drone Dataset (TrajNet split), pixels, 0.4 s (:mod:`ssagcn.sdd`)."""
+
+    name = "sdd"
+
+    def train_config(self, config, layers, sets, split=None):
+        from .sdd import SDD_CONFIG
+
+        return load_config(config or SDD_CONFIG, list(sets), layers=list(layers))
+
+    def datamodule(self, cfg):
+        from .sdd import sdd_datamodule
+
+        return sdd_datamodule(cfg)
+
+    def windows(self, cfg, phase):
+        from .sdd import load_sdd, sdd_root, sdd_scene_bank
+
+        ws = load_sdd(cfg, phase, graphs=False)
+        return ws, sdd_scene_bank(ws.files, cfg.model, sdd_root(cfg.data), cfg.data.walkable_classes)
+
+    def evaluate(self, models, splits, phase, seeds, samples, sampler):
+        from .sdd import evaluate_sdd, sdd_markdown
+
+        results = evaluate_sdd(phase=phase, seeds=seeds, samples=samples, sampler=sampler,
+                               models=models or {"ssagcn": "sdd"})
+        return results, sdd_markdown(results)
+
+    def select_cv_noise(self, splits):
+        from .sdd import SDD_CONFIG, select_sdd_cv_noise
+
+        return {"sdd": select_sdd_cv_noise(load_config(SDD_CONFIG))}
+
+
 @dataclass(frozen=True)
-class FolderDataset:
+class FolderDataset(Dataset):
     """A user's dataset folder (see the module docstring), validated when built."""
 
     root: Path
@@ -104,15 +267,42 @@ class FolderDataset:
                 "fps": self.fps, "time_step": self.time_step, "min_peds": self.min_peds,
                 "scene_root": str(self.scene_root)}
 
+    def train_config(self, config, layers, sets, split=None):
+        return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
+                           data=self.data_overrides())
 
-def resolve_dataset(text: str) -> str | FolderDataset:
-    """``--dataset``: a shipped dataset's name, or a folder (anything else is an error)."""
-    if text in NAMED:
-        return text
-    path = Path(text)
-    if path.exists() or any(sep in text for sep in ("/", "\\")) or text.startswith("."):
-        return FolderDataset.from_folder(path)
-    raise ConfigError(f"--dataset {text!r}: not a shipped dataset ({', '.join(NAMED)}) and no such folder")
+    def model_config(self, cfg):
+        from .benchmark import folder_data_config
+
+        return folder_data_config(self, cfg)
+
+    def datamodule(self, cfg):
+        from .training import TrajectoryDataModule
+
+        return TrajectoryDataModule(cfg)
+
+    def windows(self, cfg, phase):
+        from .data import load_split
+        from .scene import scene_bank
+
+        ws = load_split(cfg.data, phase)
+        return ws, scene_bank(ws.files, cfg.model, cfg.data.scene_root)
+
+    def evaluate(self, models, splits, phase, seeds, samples, sampler):
+        from .benchmark import evaluate_folder, markdown_table
+
+        if not models:
+            raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
+                              "or --pretrained NAME")
+        results = evaluate_folder(self, models, seeds, phase, samples, sampler)
+        return results, markdown_table(results)
+
+    def select_cv_noise(self, splits):
+        from .benchmark import select_cv_noise
+        from .data import load_split
+
+        data = self.train_config(None, (), ()).data
+        return {self.name: select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len)}
 
 
 def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str) -> list[np.ndarray]:

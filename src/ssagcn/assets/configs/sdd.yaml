@@ -3,6 +3,8 @@
 # Loaded by ssagcn.sdd (not ssagcn.data.load_split): `ssagcn train --dataset sdd`, `ssagcn evaluate --dataset sdd`.
 inherit: base.yaml
 data:
+  dataset: sdd
+  units: px             # image pixels; the model steps 0.4 s like ETH/UCY (2.5 fps)
   split: sdd            # a label only: SDD has no split folder level
   root: datasets/sdd    # relative paths are taken relative to the package assets folder
   # every TrajNet agent is one 20-step trajectory and is a target: keep windows of a single agent,

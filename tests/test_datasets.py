@@ -1,0 +1,43 @@
+"""Every registered dataset (and a dataset folder) through the one interface the CLI uses: its
+training config, val windows with their units, and saved predictions."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ssagcn.checkpoints import load_model
+from ssagcn.cli import main
+from ssagcn.datasets import Dataset, build_dataset, list_datasets
+from ssagcn.config import ConfigError
+
+DEFAULT_MODEL = {"eth_ucy": "zara1", "sdd": "sdd"}
+UNITS = {"eth_ucy": "m", "sdd": "px"}
+
+
+@pytest.mark.parametrize("name", list_datasets())
+def test_registered_dataset_interface(name):
+    ds = build_dataset(name)
+    assert isinstance(ds, Dataset) and ds.name == name
+    cfg = ds.train_config(None, [], ["train.epochs=3"], "zara1" if ds.has_splits else None)
+    assert cfg.train.epochs == 3 and cfg.data.units == UNITS[name]
+    _, mcfg, _ = load_model(DEFAULT_MODEL[name])
+    ws, _ = ds.windows(ds.model_config(mcfg), "val")
+    assert len(ws) > 0 and ws.traj.shape[1] == mcfg.data.obs_len + mcfg.data.pred_len
+    assert ds.splits_of(None) == (["eth", "hotel", "univ", "zara1", "zara2"] if ds.has_splits else [name])
+
+
+def test_unknown_dataset_is_an_error(capsys):
+    with pytest.raises(ConfigError, match="not a shipped dataset"):
+        build_dataset("kitti")
+    assert main(["evaluate", "--dataset", "kitti"]) == 2
+    assert "eth_ucy, sdd" in capsys.readouterr().err
+
+
+def test_sdd_saves_predictions(tmp_path, capsys):
+    """--save-predictions works on every dataset (on SDD it used to write nothing, with exit 0)."""
+    npz = tmp_path / "sdd_val.npz"
+    assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seed", "0", "--save-predictions", str(npz)]) == 0
+    with np.load(npz) as z:
+        meta = json.loads(str(z["meta"]))
+        assert meta["units"] == "px" and meta["checkpoint"] == "sdd" and z["mean"].shape[0] == z["obs"].shape[0] > 0
