@@ -116,3 +116,13 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
     assert kw["export_path"] == tmp_path / "sdd_purposive.pt"
     assert cfg.model.purposive_samples == 20 and cfg.model.purposive_hidden == 128 and cfg.eval.sampler == "purposive"
+
+
+def test_paper_cells_follow_the_chosen_splits(tmp_path):
+    """With a subset of splits, each paper cell stands under its own split (zara1 is the 4th)."""
+    from ssagcn.reproduce import PAPER_TABLE4, reproduce
+
+    reproduce(tmp_path, ["zara1"], [0], ["table4"])
+    lines = (tmp_path / "table4.md").read_text().splitlines()
+    linear = next(line for line in lines if line.startswith("| paper: Linear |"))
+    assert linear == "| paper: Linear | 3.776 | 2.670 |" and PAPER_TABLE4["cv"].split()[3] == "3.776"

@@ -281,3 +281,27 @@ def test_size_bucket_sampler_covers_each_window_once_and_buckets_sizes():
     assert [b.tolist() if hasattr(b, "tolist") else b for b in SizeBucketSampler(sizes, 32, seed=1, pool=10)] == batches
     s.set_epoch(1)
     assert list(s) != batches
+
+
+def test_rerunning_a_finished_run_changes_nothing(tiny_windows, tmp_path):
+    cfg = Config(train=TrainConfig(epochs=2, batch_size=4))
+    run = tmp_path / "run"
+    first = train(cfg, run, progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    files = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in run.rglob("*") if p.is_file()}
+    again = train(cfg, run, progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    assert again["trainer"] is None and again["best_score"] == first["best_score"]
+    assert again["best_epoch"] == first["best_epoch"]
+    assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in run.rglob("*") if p.is_file()} == files
+
+
+def test_resuming_with_other_settings_is_refused(tiny_windows, tmp_path):
+    cfg = Config(train=TrainConfig(epochs=2, batch_size=4))
+    run = tmp_path / "run"
+    train(cfg, run, progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    for other in (TrainConfig(epochs=4, batch_size=4), TrainConfig(epochs=1, batch_size=4)):
+        longer = Config(train=other)
+        with pytest.raises(ConfigError, match=r"train\.epochs: 2 -> .*--no-resume"):
+            train(longer, run, progress=False, datamodule=TrajectoryDataModule(longer, tiny_windows, tiny_windows))
+    (run / "checkpoints" / "last.ckpt").write_bytes(b"truncated")
+    with pytest.raises(ConfigError, match=r"last\.ckpt: unreadable checkpoint"):
+        train(cfg, run, progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))

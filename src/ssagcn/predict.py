@@ -56,7 +56,7 @@ def infer_frame_step(frames: np.ndarray) -> float:
     """Most common positive difference of the sorted unique frame numbers."""
     diffs = np.round(np.diff(np.unique(frames)), 9)  # float frame numbers: ignore rounding noise
     if len(diffs) == 0:
-        raise ValueError("cannot infer the frame step from a single frame; pass frame_step")
+        raise ValueError("cannot infer the frame step from a single frame; give it (--frame-step, or frame_step=)")
     values, counts = np.unique(diffs, return_counts=True)
     return float(values[np.argmax(counts)])
 
@@ -339,7 +339,10 @@ class Predictor:
             raise ValueError(f"samples must be >= 0, got {samples}")
         table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
         data = table.data
-        step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
+        try:
+            step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
+        except ValueError as err:
+            raise ValueError(f"{table.source}: {err}") from None
         if not step > 0:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
         r, note = model_step_frames(step, fps, self.cfg.data.time_step)

@@ -269,6 +269,14 @@ def _fmt(res: dict | None, a: str, f: str) -> str:
     return f"{m[a]:.2f} / {m[f]:.2f}" + (f" ±{spread:.3f}" if spread > 0 else "")
 
 
+def _paper_for(cells: list[str], splits: Sequence[str]) -> list[str]:
+    """A paper row's per-split cells (all five splits, then the average) for the ``splits`` shown,
+    then its average, so that every cell stands under its own split."""
+    if len(cells) != len(SPLITS) + 1:
+        return cells
+    return [cells[SPLITS.index(s)] for s in splits] + [cells[-1]]
+
+
 def _paper_cells(text: str) -> list[str]:
     return [c.replace("/", " / ") for c in text.split()]
 
@@ -298,7 +306,7 @@ def table_rows(res: dict, names: Sequence[str], splits: Sequence[str], paper: di
         cells = [_fmt(res["splits"].get(s, {}).get(n), a, f) for s in splits] + [_fmt(res.get("average", {}).get(n), a, f)]
         lines.append(f"| {_label(n)} | ours | " + " | ".join(cells) + " |")
         if paper and n in paper:
-            lines.append(f"| {_label(n)} | paper | " + " | ".join(_paper_cells(paper[n])) + " |")
+            lines.append(f"| {_label(n)} | paper | " + " | ".join(_paper_for(_paper_cells(paper[n]), splits)) + " |")
     return lines
 
 
@@ -371,7 +379,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         for k in keys:
             md.append(f"| {labels[k]} | " + " | ".join(f"{per_split[s][k]:.3f}" for s in splits) + f" | {avg[k]:.3f} |")
         for k, label in (("gt", "paper: GT"), ("cv", "paper: Linear"), ("ssagcn", "paper: SSAGCN")):
-            md.append(f"| {label} | " + " | ".join(PAPER_TABLE4[k].split()) + " |")
+            md.append(f"| {label} | " + " | ".join(_paper_for(PAPER_TABLE4[k].split(), splits)) + " |")
         res = {"splits": per_split, "average": avg, "threshold_m": COLLISION_DISTANCE}
         results["table4"] = res
         _write(out_dir, "table4", "\n".join(md), res)
@@ -399,8 +407,8 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
             md.append(f"| {VARIANTS[name].label} | {per[splits[0]]['parameters']:,} | "
                       + " | ".join(f"{a:.3f} s / {b:.3f} s" for a, b in zip(f, k))
                       + f" | {statistics.fmean(f):.3f} s / {statistics.fmean(k):.3f} s |")
-        md.append("| paper: SSAGCN (their hardware) | 7,578 | " + " | ".join(PAPER_TABLE7["seconds"]["ssagcn"].split()) + " |")
-        md.append("| paper: Social-STGCNN (their hardware) | 7,563 | " + " | ".join(PAPER_TABLE7["seconds"]["stgcnn"].split()) + " |")
+        md.append("| paper: SSAGCN (their hardware) | 7,578 | " + " | ".join(_paper_for(PAPER_TABLE7["seconds"]["ssagcn"].split(), splits)) + " |")
+        md.append("| paper: Social-STGCNN (their hardware) | 7,563 | " + " | ".join(_paper_for(PAPER_TABLE7["seconds"]["stgcnn"].split(), splits)) + " |")
         results["table7"] = rows
         _write(out_dir, "table7", "\n".join(md), rows)
     return results

@@ -19,8 +19,8 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from .atomic import atomic_write_text
 from .provenance import command, version
 from .checkpoints import save_model
-from .torchio import atomic_torch_save
-from .config import Config, TrainConfig
+from .torchio import atomic_torch_save, safe_torch_load
+from .config import Config, ConfigError, TrainConfig
 from .data import Batch, SizeBucketSampler, WindowDataset, WindowSet, load_phases, load_split
 from .metrics import displacement_errors, scene_nll
 from .model import SSAGCN, count_parameters, scene_parameters
@@ -201,6 +201,41 @@ class AtomicCheckpointIO(TorchCheckpointIO):
         atomic_torch_save(checkpoint, path)
 
 
+def resume_epoch(last: Path, cfg: Config) -> int:
+    """The last finished epoch of the run in ``last`` (a Lightning ``last.ckpt``), after checking that
+    it can be resumed with ``cfg``: a readable file of the same config (another schedule or setting
+    would silently train something else, e.g. a cosine schedule over the old epoch count)."""
+    hint = "start afresh with --no-resume or another --out-dir"
+    try:
+        obj = safe_torch_load(last, ConfigError, "no checkpoint", "unreadable checkpoint")
+    except ConfigError:
+        raise ConfigError(f"{last}: unreadable checkpoint (truncated, or not written by ssagcn train); {hint}") from None
+    try:
+        saved = Config.from_dict(obj["hyper_parameters"]["config"]).to_dict()
+        epoch = int(obj["epoch"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"{last}: not a resumable ssagcn run ({err}); {hint}") from None
+    now = cfg.to_dict()
+    changed = [f"{sec}.{key}: {saved[sec][key]!r} -> {now[sec][key]!r}" for sec in now for key in now[sec]
+               if saved.get(sec, {}).get(key) != now[sec][key]]
+    if changed:
+        raise ConfigError(f"{last.parent.parent}: holds a run of other settings ({'; '.join(changed[:3])}); resuming "
+                          f"would mix them; {hint}")
+    return epoch
+
+
+def _finished_run(out_dir: Path, epoch: int, cfg: Config) -> dict[str, Any] | None:
+    """The summary of a run that finished its schedule and exported its model, else None."""
+    summary = out_dir / "summary.json"
+    if epoch < cfg.train.epochs - 1 or not summary.is_file():
+        return None
+    try:
+        done = json.loads(summary.read_text())
+    except (OSError, ValueError):
+        return None
+    return done if Path(done.get("model", "")).is_file() else None
+
+
 def train(
     cfg: Config,
     out_dir: str | Path,
@@ -240,7 +275,12 @@ def train(
     )
     ckpt_path = str(last) if resume and last.is_file() else None
     if ckpt_path:
-        start = torch.load(last, map_location="cpu", weights_only=True).get("epoch", 0)
+        start = resume_epoch(last, cfg)
+        finished = _finished_run(out_dir, start, cfg)
+        if finished is not None:
+            log.info("%s: this run already finished (epoch %d of %d); nothing to do (--no-resume trains it again)",
+                     out_dir, start + 1, cfg.train.epochs)
+            return {**finished, "trainer": None}
         log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
     trainer.fit(module, datamodule=dm, ckpt_path=ckpt_path, weights_only=True)
     last_epoch = cfg.train.select == "last"
