@@ -135,3 +135,36 @@ def test_cli_plots(predictions, scene_files, tmp_path, monkeypatch):
     assert_png(tmp_path / "g.png")
     assert cli_main(["plot", "graph", "--split", "zara1", "--window", "3", "--output", str(tmp_path / "z.png")]) == 0
     assert cli_main(["plot", "predictions", "--predictions", str(predictions), "--window", "-1", "--output", str(out)]) == 2
+
+
+def test_figure_formats_dpi_and_metadata(predictions, tmp_path):
+    from ssagcn import __version__
+
+    svg = plot_predictions(predictions, 1, tmp_path / "w.svg").read_text()
+    assert svg.lstrip().startswith("<?xml") and f"ssagcn {__version__}" in svg
+    assert plot_predictions(predictions, 1, tmp_path / "w.pdf").read_bytes()[:5] == b"%PDF-"
+    small, large = (plot_predictions(predictions, 1, tmp_path / f"d{d}.png", dpi=d) for d in (60, 200))
+    assert mpimg.imread(large).shape[1] > 3 * mpimg.imread(small).shape[1] * 0.9
+    with pytest.raises(ValueError, match=r"\.png, \.svg or \.pdf"):
+        plot_predictions(predictions, 1, tmp_path / "w.jpg")
+
+
+def test_plot_reads_the_outputs_of_predict(tmp_path):
+    """`ssagcn plot predictions` draws a forecast of `ssagcn predict` (.json with the observed steps,
+    .csv without), the same means from both."""
+    from ssagcn import Predictor
+    from ssagcn.plots import load_forecast
+
+    rows = [[f, p, 0.4 * f / 10 + p, 0.3 * p] for f in range(0, 100, 10) for p in (1, 2, 3)]
+    fc = Predictor.from_pretrained("zara1").predict(np.asarray(rows, dtype=float), samples=5)
+    js, cs = fc.to_json(tmp_path / "f.json"), fc.to_csv(tmp_path / "f.csv")
+    a, b = load_forecast(js), load_forecast(cs)
+    np.testing.assert_allclose(a["mean"], fc.mean, atol=1e-6)
+    np.testing.assert_allclose(b["mean"], fc.mean, atol=1e-6)
+    np.testing.assert_allclose(a["samples"], fc.samples, atol=1e-6)
+    np.testing.assert_allclose(a["obs"], fc.observed, atol=1e-9)
+    assert "obs" not in b
+    for path in (js, cs):
+        assert cli_main(["plot", "predictions", "--predictions", str(path), "--output", str(tmp_path / "p.png")]) == 0
+        assert_png(tmp_path / "p.png")
+    assert cli_main(["plot", "predictions", "--predictions", str(js), "--window", "1", "--output", str(tmp_path / "p.png")]) == 2

@@ -17,11 +17,14 @@ import os
 import sys
 import warnings
 from pathlib import Path
+
+import numpy as np
 from typing import Any, Callable, Sequence
 
 from . import __version__
 from .config import ALL_SCENES, CONFIG_DIR, SPLITS, ConfigError, load_config
 from .resources import PRESET_DIR
+from .tracks import Tracks
 
 log = logging.getLogger("ssagcn")
 
@@ -372,18 +375,29 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_plot_predictions(args: argparse.Namespace) -> int:
     from .plots import plot_predictions
 
-    path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography)
+    path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography, args.dpi)
     log.info("written to %s", path)
     return 0
 
 
 def cmd_plot_graph(args: argparse.Namespace) -> int:
-    from .plots import load_window, plot_graph
+    from .config import GraphConfig
+    from .plots import check_output, load_window, plot_graph
 
+    check_output(args.output)
+    graph, units, labels = GraphConfig(), None, None
+    if args.checkpoint or args.pretrained:
+        from .checkpoints import load_model
+
+        model, mcfg, _ = load_model(args.checkpoint or args.pretrained)
+        graph, units = mcfg.graph, mcfg.data.units
     if args.predictions:
         if args.split is not None or args.phase is not None:
             raise ConfigError("--split and --phase choose a shipped window; they do not apply with --predictions")
-        obs, name = load_window(args.predictions, args.window)["obs"], f"{Path(args.predictions).name} window {args.window}"
+        w = load_window(args.predictions, args.window)
+        obs, name = w["obs"], f"{Path(args.predictions).name} window {args.window}"
+        labels = [str(Tracks(np.zeros((0, 4))).label(p)) for p in w["ped_ids"]]
+        units = units or json.loads(str(w["meta"])).get("units")
     else:
         from .data import load_split
 
@@ -393,7 +407,10 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
         if not 0 <= args.window < len(ws):
             raise ConfigError(f"--window {args.window} out of range: {split}/{phase} has windows 0..{len(ws) - 1}")
         obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{split}/{phase} window {args.window}"
-    path = plot_graph(obs, args.step, args.output, title=name)
+        lo, hi = ws.offsets[args.window], ws.offsets[args.window + 1]
+        labels = [str(Tracks(np.zeros((0, 4))).label(p)) for p in ws.ped_ids[lo:hi]]
+        units = units or data_cfg.units
+    path = plot_graph(obs, args.step, args.output, title=name, graph=graph, labels=labels, units=units, dpi=args.dpi)
     log.info("written to %s", path)
     return 0
 
@@ -401,7 +418,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
 def cmd_plot_curves(args: argparse.Namespace) -> int:
     from .plots import plot_curves
 
-    path = plot_curves(args.run, args.output)
+    path = plot_curves(args.run, args.output, args.dpi)
     log.info("written to %s", path)
     return 0
 
@@ -557,14 +574,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="build the graph inside the exported model (default), or take it as a third input")
     p.set_defaults(func=cmd_export)
 
-    p = sub.add_parser("plot", help="figures (PNG): predictions, social graph, training curves")
+    p = sub.add_parser("plot", help="figures (PNG, SVG or PDF): predictions, social graph, training curves")
     plot_sub = p.add_subparsers(dest="plot_command", required=True, metavar="FIGURE", parser_class=_Parser)
-    q = plot_sub.add_parser("predictions", help="one window of an `evaluate --save-predictions` file")
-    q.add_argument("--predictions", required=True, help="FILE.npz from ssagcn evaluate --save-predictions")
-    q.add_argument("--window", type=int, default=0, help="window index in the file (default 0)")
+    q = plot_sub.add_parser("predictions", help="one window of `evaluate --save-predictions`, or a `predict` output")
+    q.add_argument("--predictions", required=True,
+                   help="FILE.npz from ssagcn evaluate --save-predictions, or the .json / .csv of ssagcn predict")
+    q.add_argument("--window", type=int, default=0, help="window index in an .npz (default 0)")
     q.add_argument("--scene-image", help="scene image (PNG) to draw on, in pixel coordinates")
     q.add_argument("--homography", help="H.txt mapping pixel [u, v, 1] to world")
-    q.add_argument("--output", required=True, metavar="FILE", help="PNG file")
+    q.add_argument("--output", required=True, metavar="FILE", help="the figure: .png, .svg or .pdf")
+    q.add_argument("--dpi", type=int, default=150, help="resolution of a .png (default 150)")
     q.set_defaults(func=cmd_plot_predictions)
     q = plot_sub.add_parser("graph", help="adjacency of one observed step: social soft attention vs Social-STGCNN")
     q.add_argument("--predictions", help="take the window from this predictions .npz (default: a shipped split)")
@@ -572,11 +591,15 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--phase", default=None, choices=PHASES, help="its phase (default test)")
     q.add_argument("--window", type=int, default=0, help="window index (default 0)")
     q.add_argument("--step", type=int, default=-1, help="observed step, 0-based (default: the last)")
-    q.add_argument("--output", required=True, metavar="FILE", help="PNG file")
+    _add_model_args(q, required=False)
+    q.set_defaults(checkpoint=None, pretrained=None)
+    q.add_argument("--output", required=True, metavar="FILE", help="the figure: .png, .svg or .pdf")
+    q.add_argument("--dpi", type=int, default=150, help="resolution of a .png (default 150)")
     q.set_defaults(func=cmd_plot_graph)
     q = plot_sub.add_parser("curves", help="training curves from RUN/logs/metrics.csv")
     q.add_argument("--run", required=True, help="run folder (or a metrics.csv)")
-    q.add_argument("--output", required=True, metavar="FILE", help="PNG file")
+    q.add_argument("--output", required=True, metavar="FILE", help="the figure: .png, .svg or .pdf")
+    q.add_argument("--dpi", type=int, default=150, help="resolution of a .png (default 150)")
     q.set_defaults(func=cmd_plot_curves)
     return ap
 

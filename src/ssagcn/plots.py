@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import matplotlib.image as mpimg
@@ -32,13 +33,35 @@ SSA_GRAPH = GraphConfig()
 STGCNN_GRAPH = GraphConfig(kernel="stgcnn", normalization="laplacian", theta=1.0)
 
 
-def _save(fig: Figure, path: str | Path) -> Path:
-    """Write the figure as PNG, atomically; the PNG text records the package version and command."""
+#: figure formats by file ending, and where each records the package version and command
+FORMATS = {".png": ("png", "Software", "Source"), ".svg": ("svg", "Creator", "Description"),
+           ".pdf": ("pdf", "Creator", "Subject")}
+DEFAULT_DPI = 150
+
+
+def check_output(path: str | Path) -> Path:
+    """A figure's file name: .png, .svg or .pdf (checked before any work is done)."""
     path = Path(path)
+    if path.suffix.lower() not in FORMATS:
+        raise ValueError(f"--output {path}: a figure is .png, .svg or .pdf")
+    return path
+
+
+def _save(fig: Figure, path: str | Path, dpi: int = DEFAULT_DPI) -> Path:
+    """Write the figure as PNG, SVG or PDF (by ``path``'s ending) atomically; the file's metadata
+    records the package version and the command."""
+    path = check_output(path)
+    if not 10 <= dpi <= 2400:
+        raise ValueError(f"--dpi must be in 10..2400, got {dpi}")
+    fmt, who, what = FORMATS[path.suffix.lower()]
     FigureCanvasAgg(fig)
     with atomic_open(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=110, metadata={"Software": f"ssagcn {version()}", "Source": command()})
+        fig.savefig(fh, format=fmt, dpi=dpi, metadata={who: f"ssagcn {version()}", what: command()})
     return path
+
+
+def _unit_label(units: str | None) -> str:
+    return {"m": "m", "px": "px"}.get(units or "", "world units")
 
 
 # ----------------------------------------------------------------------------- homography
@@ -76,12 +99,50 @@ def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
     return out
 
 
+def load_forecast(path: str | Path) -> dict[str, Any]:
+    """A forecast written by ``ssagcn predict`` (.json or .csv), in the layout of :func:`load_window`:
+    mean (n, 12, 2), samples (n, K, 12, 2), ped_ids; obs (n, 8, 2) from a .json (a .csv holds no
+    observed steps); meta (its provenance) and file."""
+    path = Path(path)
+    if path.suffix.lower() == ".json":
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        rows, meta, observed = doc.get("predictions"), doc, {str(o["ped"]): o["xy"] for o in doc.get("observed", [])}
+    else:
+        with open(path, newline="", encoding="utf-8") as fh:
+            first = fh.readline()
+            meta = json.loads(first[1:]) if first.startswith("#") else {}
+            if not first.startswith("#"):
+                fh.seek(0)
+            rows = list(csv.DictReader(fh))
+        observed = {}
+    if not rows or "mean_x" not in rows[0]:
+        raise ValueError(f"{path}: not a forecast written by ssagcn predict (no predictions rows)")
+    peds = list(dict.fromkeys(str(r["ped"]) for r in rows))
+    steps = max(int(r["step"]) for r in rows)
+    k = len(rows[0]["samples"]) if isinstance(rows[0].get("samples"), list) else \
+        sum(1 for c in rows[0] if c.startswith("sample_") and c.endswith("_x"))
+    mean, samples = np.zeros((len(peds), steps, 2)), np.zeros((len(peds), k, steps, 2))
+    index = {p: i for i, p in enumerate(peds)}
+    for r in rows:
+        i, s = index[str(r["ped"])], int(r["step"]) - 1
+        mean[i, s] = float(r["mean_x"]), float(r["mean_y"])
+        draws = r["samples"] if isinstance(r.get("samples"), list) else \
+            [(float(r[f"sample_{j}_x"]), float(r[f"sample_{j}_y"])) for j in range(k)]
+        samples[i, :, s] = np.asarray(draws, dtype=np.float64).reshape(k, 2)
+    out: dict[str, Any] = {"mean": mean, "samples": samples, "ped_ids": np.array(peds), "meta": json.dumps(meta),
+                           "file": str(path)}
+    if observed and all(p in observed for p in peds):
+        out["obs"] = np.asarray([observed[p] for p in peds], dtype=np.float64)
+    return out
+
+
 def _density(ax, agents: np.ndarray, grid: int = 150) -> None:
     """Gaussian KDE of each agent's sample points (n, S, 2), each scaled to a peak of 1, drawn as
     filled contours of their maximum; an agent whose samples are degenerate is drawn as dots."""
     pts = agents.reshape(-1, 2)
     lo, hi = pts.min(0), pts.max(0)
-    pad = 0.1 * np.maximum(hi - lo, 1e-6)
+    # a margin wide enough that every density has fallen off before the grid's edge (no hard edges)
+    pad = 0.5 * np.maximum(hi - lo, 1e-6)
     X, Y = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], grid), np.linspace(lo[1] - pad[1], hi[1] + pad[1], grid))
     dens = np.zeros_like(X)
     for a in agents:
@@ -96,20 +157,31 @@ def _density(ax, agents: np.ndarray, grid: int = 150) -> None:
 
 
 def plot_predictions(
-    npz: str | Path,
+    predictions: str | Path,
     window: int,
     out: str | Path,
     scene_image: str | Path | None = None,
     homography: str | Path | np.ndarray | None = None,
+    dpi: int = DEFAULT_DPI,
 ) -> Path:
     """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green) and the
-    density of the samples of one window; over the scene image in pixel coordinates when
-    ``scene_image`` and ``homography`` are given, else in world coordinates with equal aspect."""
+    density of the samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
+    of ``ssagcn predict`` (.json / .csv; ``window`` must be 0). Over the scene image in pixel
+    coordinates when ``scene_image`` and ``homography`` are given (cropped to the agents), else in the
+    data's units with equal aspect (y pointing down for pixels, as in an image)."""
     if (scene_image is None) != (homography is None):
         raise ValueError("give both a scene image and its homography, or neither")
-    w = load_window(npz, window)
-    obs, fut, mean = w["obs"], w["future"], w["mean"]
-    samples = w.get("samples")
+    check_output(out)
+    if Path(predictions).suffix.lower() in (".json", ".csv"):
+        if window != 0:
+            raise ValueError(f"--window {window}: a forecast of ssagcn predict is one scene (window 0)")
+        w = load_forecast(predictions)
+    else:
+        w = load_window(predictions, window)
+    mean = w["mean"]
+    obs, fut, samples = w.get("obs"), w.get("future"), w.get("samples")
+    meta = json.loads(str(w["meta"]))
+    unit = _unit_label(meta.get("units"))
     fig = Figure(figsize=(8, 6))
     ax = fig.add_subplot()
     project = lambda p: p  # noqa: E731
@@ -118,40 +190,59 @@ def plot_predictions(
         img = mpimg.imread(scene_image)
         project = lambda p: world_to_pixel(p, H)  # noqa: E731
         ax.imshow(img, zorder=0)
-        ax.set_xlim(-0.5, img.shape[1] - 0.5)  # imshow's extent: pixel centres at integers
-        ax.set_ylim(img.shape[0] - 0.5, -0.5)
-        ax.set_xlabel("u (pixels)")
-        ax.set_ylabel("v (pixels)")
+        ax.set_xlabel("u (px)")
+        ax.set_ylabel("v (px)")
     else:
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
+        ax.set_xlabel(f"x ({unit})")
+        ax.set_ylabel(f"y ({unit})")
     if samples is not None and samples.size:
         _density(ax, project(samples.reshape(len(samples), -1, 2)))
-    for i in range(len(obs)):
-        o, f, m = project(obs[i]), project(fut[i]), project(mean[i])
-        last = o[-1:]
-        ax.plot(o[:, 0], o[:, 1], "b--", lw=1.5, zorder=3, label="observed" if i == 0 else None)
-        ax.plot(*np.concatenate([last, f]).T, "r--", lw=1.5, zorder=3, label="ground truth" if i == 0 else None)
-        ax.plot(*np.concatenate([last, m]).T, "-", color="green", lw=2, zorder=4, label="mean" if i == 0 else None)
-        ax.plot(*last.T, "o", color="blue", ms=4, zorder=5)
-    meta = json.loads(str(w["meta"]))
+    drawn = [project(mean.reshape(-1, 2))]
+    for i in range(len(mean)):
+        m = project(mean[i])
+        if obs is not None:
+            o = project(obs[i])
+            drawn.append(o)
+            ax.plot(o[:, 0], o[:, 1], "b--", lw=1.5, zorder=3, label="observed" if i == 0 else None)
+            ax.plot(*o[-1:].T, "o", color="blue", ms=4, zorder=5)
+            m = np.concatenate([o[-1:], m])
+            if fut is not None:
+                f = np.concatenate([o[-1:], project(fut[i])])
+                drawn.append(f)
+                ax.plot(*f.T, "r--", lw=1.5, zorder=3, label="ground truth" if i == 0 else None)
+        ax.plot(*m.T, "-", color="green", lw=2, zorder=4, label="mean" if i == 0 else None)
+    if scene_image is not None:  # the agents with a margin, inside the image
+        pts = np.concatenate(drawn)
+        lo, hi = pts.min(0), pts.max(0)
+        pad = np.maximum(0.15 * (hi - lo), 20.0)
+        ax.set_xlim(max(lo[0] - pad[0], -0.5), min(hi[0] + pad[0], img.shape[1] - 0.5))
+        ax.set_ylim(min(hi[1] + pad[1], img.shape[0] - 0.5), max(lo[1] - pad[1], -0.5))  # y down, as the image
+    elif meta.get("units") == "px":
+        ax.invert_yaxis()  # image pixels: v grows downwards
     k = 0 if samples is None else samples.shape[1]
-    ax.set_title(f"window {window} of {Path(str(w['file'])).name}: {len(obs)} agents, {k} samples"
-                 + (f" ({meta['sampler']})" if "sampler" in meta else ""))
+    forecast = Path(predictions).suffix.lower() in (".json", ".csv")
+    where = f"forecast {Path(str(w['file'])).name}" if forecast else f"window {window} of {Path(str(w['file'])).name}"
+    ax.set_title(f"{where}: {len(mean)} agents, {k} samples" + (f" ({meta['sampler']})" if "sampler" in meta else ""))
     ax.legend(loc="best", fontsize=8)
-    return _save(fig, out)
+    return _save(fig, out, dpi)
 
 
 # ----------------------------------------------------------------------------- graph
 
 
-def _draw_graph(fig: Figure, ax, pos: np.ndarray, vel: np.ndarray, adj: np.ndarray, title: str) -> None:
-    """Nodes at ``pos`` (n, 2) with velocity arrows; an arrow j -> i for each nonzero A[i, j], i != j,
-    coloured by |A[i, j]|."""
+#: edges weaker than this fraction of a panel's strongest are not drawn
+NEGLIGIBLE_EDGE = 0.01
+
+
+def _draw_graph(fig: Figure, ax, pos: np.ndarray, vel: np.ndarray, adj: np.ndarray, title: str,
+                labels: list[str] | None = None) -> None:
+    """Nodes at ``pos`` (n, 2) with velocity arrows, labelled by pedestrian id; an arrow j -> i for
+    each A[i, j], i != j, of at least NEGLIGIBLE_EDGE of the strongest, coloured by |A[i, j]|."""
     n = len(pos)
     weights = np.abs(adj) * (1 - np.eye(n))
     vmax = weights.max() if weights.max() > 0 else 1.0
+    weights[weights < NEGLIGIBLE_EDGE * vmax] = 0
     norm, cmap = Normalize(0, vmax), matplotlib.colormaps["viridis"]
     ii, jj = np.nonzero(weights)
     order = np.argsort(weights[ii, jj])  # strongest edges on top
@@ -163,7 +254,7 @@ def _draw_graph(fig: Figure, ax, pos: np.ndarray, vel: np.ndarray, adj: np.ndarr
     ax.quiver(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1], color="tab:red", angles="xy", scale_units="xy",
               scale=1.0, width=0.004, zorder=4)
     for k, p in enumerate(pos):
-        ax.annotate(str(k), p, xytext=(3, 3), textcoords="offset points", fontsize=8)
+        ax.annotate(labels[k] if labels else str(k), p, xytext=(3, 3), textcoords="offset points", fontsize=8)
     pad = max(np.ptp(pos, axis=0).max() * 0.15, 0.5)
     ax.set_xlim(pos[:, 0].min() - pad, pos[:, 0].max() + pad)
     ax.set_ylim(pos[:, 1].min() - pad, pos[:, 1].max() + pad)
@@ -178,10 +269,13 @@ def graph_weights(obs: np.ndarray, step: int, cfg: GraphConfig) -> np.ndarray:
     return adjacency(pos, torch.ones(1, len(obs), dtype=torch.bool), cfg)[0, step].numpy()
 
 
-def plot_graph(obs: np.ndarray, step: int, out: str | Path, title: str = "") -> Path:
+def plot_graph(obs: np.ndarray, step: int, out: str | Path, title: str = "", graph: GraphConfig = SSA_GRAPH,
+               labels: list[str] | None = None, units: str | None = None, dpi: int = DEFAULT_DPI) -> Path:
     """The social graph at observed ``step`` of one window (``obs`` (n, T, 2) world positions) under
-    the social soft attention kernel (default :class:`GraphConfig`) and the Social-STGCNN kernel
-    (normalised Laplacian), side by side. Self edges are not drawn."""
+    ``graph`` (a model's own graph settings; default the shipped social soft attention) beside the
+    Social-STGCNN kernel (normalised Laplacian). Self edges and negligible edges are not drawn;
+    nodes carry ``labels`` (pedestrian ids)."""
+    check_output(out)
     obs = np.asarray(obs, np.float64)
     if obs.ndim != 3 or obs.shape[-1] != 2 or len(obs) == 0:
         raise ValueError(f"obs must be (n, T, 2) with n >= 1, got shape {obs.shape}")
@@ -193,13 +287,18 @@ def plot_graph(obs: np.ndarray, step: int, out: str | Path, title: str = "") -> 
     vel = velocities(torch.from_numpy(obs.transpose(1, 0, 2)))[step].numpy()
     fig = Figure(figsize=(13, 6), layout="constrained")
     panels = (
-        (SSA_GRAPH, f"social soft attention\n({SSA_GRAPH.normalization} normalisation, theta={SSA_GRAPH.theta:g})"),
+        (graph, f"{graph.kernel} kernel\n({graph.normalization} normalisation, theta={graph.theta:g})"),
         (STGCNN_GRAPH, "Social-STGCNN kernel, normalised Laplacian\n(off-diagonals are negative: coloured by |weight|)"),
     )
     for k, (cfg, name) in enumerate(panels):
-        _draw_graph(fig, fig.add_subplot(1, 2, k + 1), pos, vel, graph_weights(obs, step, cfg), name)
+        ax = fig.add_subplot(1, 2, k + 1)
+        _draw_graph(fig, ax, pos, vel, graph_weights(obs, step, cfg), name, labels)
+        ax.set_xlabel(f"x ({_unit_label(units)})")
+        ax.set_ylabel(f"y ({_unit_label(units)})")
+        if units == "px":
+            ax.invert_yaxis()
     fig.suptitle((title + ": " if title else "") + f"observed step {step + 1} of {T}; arrow j->i: weight A[i, j]; red: velocity")
-    return _save(fig, out)
+    return _save(fig, out, dpi)
 
 
 # ----------------------------------------------------------------------------- curves
@@ -238,8 +337,9 @@ def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
-def plot_curves(run: str | Path, out: str | Path) -> Path:
+def plot_curves(run: str | Path, out: str | Path, dpi: int = DEFAULT_DPI) -> Path:
     """Loss (train mean per epoch, val) and val ADE/FDE per epoch, best val ADE marked."""
+    check_output(out)
     m = read_metrics(run)
     fig = Figure(figsize=(12, 4.5))
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
@@ -259,8 +359,8 @@ def plot_curves(run: str | Path, out: str | Path) -> Path:
         best = int(np.nanargmin(ade))
         ax2.axvline(e[best], color="gray", ls=":", label=f"best val/ade {ade[best]:.3f} (epoch {e[best]})")
     ax2.set_xlabel("epoch")
-    ax2.set_ylabel("metres")
+    ax2.set_ylabel("data units (m or px)")
     ax2.set_title("validation ADE / FDE (K=1)")
     ax2.legend()
     fig.suptitle(str(run))
-    return _save(fig, out)
+    return _save(fig, out, dpi)

@@ -225,13 +225,14 @@ class Forecast:
 
     def to_json(self, path: str | Path) -> Path:
         """``{provenance..., "last_frame", "frame_step", "num_samples", "notes", "skipped": [{"ped",
-        "reason"}], "predictions": [row, ...]}`` with rows as in :meth:`rows` (``samples`` a K x 2 list);
-        strict JSON (no NaN)."""
+        "reason"}], "predictions": [row, ...], "observed": [{"ped", "xy": 8 x 2}]}`` with rows as in
+        :meth:`rows` (``samples`` a K x 2 list); strict JSON (no NaN)."""
         doc = {
             **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
             "num_samples": int(self.samples.shape[1]), "notes": self.notes,
             "skipped": [{"ped": self.ped_label(p), "reason": r} for p, r in sorted(self.skipped.items())],
             "predictions": self.rows(),
+            "observed": [{"ped": self.ped_label(p), "xy": self.observed[i].tolist()} for i, p in enumerate(self.ped_ids)],
         }
         return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
 
