@@ -505,7 +505,7 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
     assert load_model(tmp_path / "plain.pt")[1].eval.sampler != "halton"
     _, pcfg, _ = with_sampler_settings(tmp_path / "plain.pt", ["eval.sampler=halton"])
     assert pcfg.eval.sampler == "halton"
-    for bad, message in (("eval.sampler=nope", "unknown sampler"), ("eval.sampler=goal", "trained with that sampler")):
+    for bad, message in (("eval.sampler=nope", "eval.sampler must be one of"), ("eval.sampler=goal", "trained with that sampler")):
         with pytest.raises(ConfigError, match=message):
             with_sampler_settings(tmp_path / "plain.pt", [bad])
     assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "train.lr=1",
@@ -567,7 +567,7 @@ def test_predict_api_and_streaming_read_the_scene():
     for f in range(8):
         out = stream.update(12 * f, rows[rows[:, 0] == 12 * f][:, 1:])
     np.testing.assert_allclose(out.samples, a.samples, atol=1e-4)
-    with pytest.raises(ValueError, match="goal sampler and its scene"):
+    with pytest.raises(ValueError, match="reads the scene: pass scene="):
         StreamingPredictor(predictor, samples=20)
 
 

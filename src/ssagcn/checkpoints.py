@@ -15,7 +15,7 @@ from .zoo import resolve
 from .config import Config, ConfigError, deep_merge, display_path, parse_override, validate
 from .torchio import atomic_torch_save, safe_torch_load
 from .model import SSAGCN
-from .sampling import LEARNED, SAMPLER_NAMES
+from .sampling import get_sampler
 
 FORMAT = "ssagcn-model-v1"
 
@@ -125,9 +125,8 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
     new = Config.from_dict(raw)
     validate(new)
     sampler = new.eval.sampler
-    if sampler not in SAMPLER_NAMES:
-        raise ConfigError(f"unknown sampler {sampler!r}; choose from {SAMPLER_NAMES}")
-    if sampler in LEARNED and getattr(model, sampler) is None:
+    spec = get_sampler(sampler)
+    if spec.head is not None and getattr(model, spec.head) is None:
         raise ConfigError(f"{path}: eval.sampler={sampler} needs a model trained with that sampler; this one has none")
     record = {"from": display_path(path), "set": changed, "source_command": meta.get("command"),
               "earlier": meta.get("sampler_settings")}

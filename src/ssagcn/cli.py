@@ -116,10 +116,10 @@ def _add_training_args(p: argparse.ArgumentParser, strategy: bool = True) -> Non
 
 
 def _add_sampler_arg(p: argparse.ArgumentParser) -> None:
-    from .sampling import SAMPLER_NAMES
+    from .sampling import list_samplers
 
-    p.add_argument("--sampler", default=None, choices=SAMPLER_NAMES, metavar="NAME",
-                   help=f"how the K samples are drawn: {', '.join(SAMPLER_NAMES)} (default: the model's configured one)")
+    p.add_argument("--sampler", default=None, choices=list_samplers(), metavar="NAME",
+                   help=f"how the K samples are drawn: {', '.join(list_samplers())} (default: the model's configured one)")
 
 
 def _model_refs(args: argparse.Namespace) -> list[str] | None:

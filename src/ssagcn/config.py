@@ -356,6 +356,7 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"data.sdd_train_stride must be >= 0 (0: the release's chunks), got {cfg.data.sdd_train_stride}")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
+    _validate_sampler(cfg)
     m = cfg.model
     goal_ok = (m.goal_box > 0 and m.goal_hidden >= 1 and m.goal_temperature > 0 and m.goal_refine >= 1
                and m.goal_map_size >= 8 and m.goal_members >= 1 and m.goal_label_sigma >= 0
@@ -377,6 +378,18 @@ UNITS = ("m", "px")
 DATASET_KINDS = ("eth_ucy", "sdd", "folder")
 #: train.select: the val-best epoch or the last one
 SELECT = ("best", "last")
+
+
+def _validate_sampler(cfg: Config) -> None:
+    """eval.sampler names a registered sampler, and a learned one a model config that has its head."""
+    from .sampling import get_sampler, list_samplers  # local import: the sampling module needs torch
+
+    if cfg.eval.sampler not in list_samplers():
+        raise ConfigError(f"eval.sampler must be one of {', '.join(list_samplers())}, got {cfg.eval.sampler!r}")
+    spec = get_sampler(cfg.eval.sampler)
+    if spec.config_key is not None and not getattr(cfg.model, spec.config_key):
+        raise ConfigError(f"eval.sampler={spec.name} needs a model trained with that sampler (ssagcn train-sampler "
+                          f"--kind {spec.name}); this config has model.{spec.config_key}=0")
 
 
 def _validate_scene(m: ModelConfig) -> None:

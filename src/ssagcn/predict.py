@@ -33,7 +33,7 @@ from .zoo import get_entry, list_models, resolve
 from .tracks import DataFormatError, Tracks, TrackSource, read_tracks  # noqa: F401 (DataFormatError re-exported)
 from .model import SSAGCN, Gaussian2D
 from .predictors import sample_positions
-from .sampling import GOAL
+from .sampling import get_sampler
 from .scene import Scene, SceneBank
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
@@ -118,8 +118,8 @@ def forecast_scene(
     draws (n, K, P, 2), drawn as :class:`ssagcn.predictors.ModelPredictor` draws them. The ``goal``
     sampler reads the walkable maps of ``scene`` (:func:`goal_scene_bank`).
     """
-    if sampler == GOAL and samples > 0 and scene is None:
-        raise ValueError(f"sampler {GOAL!r} reads the scene's walkable mask: pass the scene (a ssagcn.scene.Scene "
+    if get_sampler(sampler).needs_scene and samples > 0 and scene is None:
+        raise ValueError(f"sampler {sampler!r} reads the scene's walkable mask: pass the scene (a ssagcn.scene.Scene "
                          "with a mask and homography, e.g. Scene.from_folder(...); --scene on the command line) "
                          "or choose another sampler")
     n, P = obs.shape[0], model.cfg.pred_len
@@ -370,7 +370,7 @@ class Predictor:
         obs = pos[keep]
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
-        bank = goal_scene_bank(self.model, scene) if use == GOAL and samples > 0 else None
+        bank = goal_scene_bank(self.model, scene) if get_sampler(use).needs_scene and samples > 0 else None
         mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen, bank)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,

@@ -12,7 +12,7 @@ import torch
 
 from .data import Batch
 from .model import SSAGCN, Gaussian2D
-from .sampling import GOAL, PURPOSIVE, goal_gaussians, purposive_gaussians, sample_gaussians
+from .sampling import get_sampler
 
 if TYPE_CHECKING:
     from .scene import SceneInputs
@@ -34,12 +34,8 @@ def sample_positions(
     orient each agent along its predicted final offset ``mean[:, -1] - obs[:, -1]``. ``goal`` reads
     the batch's ``scene`` inputs and computes only the real agents of ``mask`` (B, N; default all)."""
     heading = mean[:, -1] - obs[:, -1]
-    if sampler == PURPOSIVE:
-        return model.to_positions(obs, purposive_gaussians(model, obs, g, k, heading)[0])
-    if sampler == GOAL:
-        real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
-        return model.to_positions(obs, goal_gaussians(model, obs, g, k, heading, scene, real))
-    return model.to_positions(obs, sample_gaussians(g, k, sampler, gen, heading))
+    real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
+    return model.to_positions(obs, get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real))
 
 
 class ModelPredictor:

@@ -293,3 +293,95 @@ def goal_gaussians(
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
     z[mask] = weighted_kmeans(p, cells, cz, k)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
+
+
+# ----------------------------------------------------------------------------- the sampler registry
+
+
+class Sampler:
+    """One way of choosing the K futures, as evaluate, predict, streaming and export dispatch it.
+
+    ``head``: the attribute of :class:`SSAGCN` holding the trained network it needs (None: none);
+    ``needs_scene``: it reads the scene's walkable maps; ``config_key``: the model-config field that
+    is non-zero when a model has the head (checked when a config is validated)."""
+
+    name: str = ""
+    head: str | None = None
+    needs_scene: bool = False
+    config_key: str | None = None
+
+    def check(self, model: SSAGCN, k: int, scene: "SceneInputs | None" = None) -> None:
+        """ValueError unless ``model`` (and ``scene``) can draw ``k`` samples this way."""
+        if self.head is not None and getattr(model, self.head, None) is None:
+            raise ValueError(f"sampler {self.name!r} needs a model trained with it (ssagcn train-sampler "
+                             f"--kind {self.name}); this one has none")
+
+    def sample(self, model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, gen: torch.Generator,
+               heading: torch.Tensor, scene: "SceneInputs | None", mask: torch.Tensor) -> torch.Tensor:
+        """K samples (K, B, P, N, 2) in the Gaussians' space; ``heading`` (B, N, 2) is each agent's
+        predicted final offset."""
+        raise NotImplementedError
+
+
+class NoiseSampler(Sampler):
+    """Gaussian samples from a noise generator (:data:`SAMPLERS`), in the heading frame or not."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def sample(self, model, obs, g, k, gen, heading, scene, mask):
+        return sample_gaussians(g, k, self.name, gen, heading)
+
+
+class PurposiveSampler(Sampler):
+    """The learned purposive sampler (NPSN-style, :mod:`ssagcn.purposive`): K fixed points."""
+
+    name, head, config_key = PURPOSIVE, "purposive", "purposive_samples"
+
+    def check(self, model, k, scene=None):
+        check_purposive(model, k)
+
+    def sample(self, model, obs, g, k, gen, heading, scene, mask):
+        return purposive_gaussians(model, obs, g, k, heading)[0]
+
+
+class GoalSampler(Sampler):
+    """The scene-aware goal sampler (:mod:`ssagcn.goal`): K goals of a heatmap read with the mask."""
+
+    name, head, needs_scene, config_key = GOAL, "goal", True, "goal_grid"
+
+    def check(self, model, k, scene=None):
+        if model.goal is None:
+            super().check(model, k)
+        if scene is not None:
+            check_goal(model, scene)
+
+    def sample(self, model, obs, g, k, gen, heading, scene, mask):
+        return goal_gaussians(model, obs, g, k, heading, scene, mask)
+
+
+REGISTRY: dict[str, Sampler] = {}
+
+
+def register_sampler(sampler: Sampler) -> Sampler:
+    """Make ``sampler`` available by its name (``--sampler``, ``eval.sampler``)."""
+    if sampler.name in REGISTRY:
+        raise ValueError(f"a sampler {sampler.name!r} is registered already")
+    REGISTRY[sampler.name] = sampler
+    return sampler
+
+
+def get_sampler(name: str) -> Sampler:
+    if name not in REGISTRY:
+        raise ValueError(f"unknown sampler {name!r}; choose from {', '.join(REGISTRY)}")
+    return REGISTRY[name]
+
+
+def list_samplers() -> list[str]:
+    return list(REGISTRY)
+
+
+for _name in sorted(SAMPLERS):
+    register_sampler(NoiseSampler(_name))
+register_sampler(PurposiveSampler())
+register_sampler(GoalSampler())

@@ -21,7 +21,7 @@ import torch
 from .config import EvalConfig
 from .model import SSAGCN
 from .predict import Predictor, forecast_scene, goal_scene_bank
-from .sampling import GOAL, PURPOSIVE, check_purposive
+from .sampling import get_sampler
 from .scene import Scene
 
 
@@ -67,12 +67,13 @@ class StreamingPredictor:
             raise ValueError("samples and max_missing must be >= 0 and capacity >= 1")
         self.samples = samples
         self.sampler = sampler or EvalConfig().sampler
-        if self.sampler == PURPOSIVE and samples:
-            check_purposive(self.model, samples)  # fail here, not at the first full history
-        self._scene = goal_scene_bank(self.model, scene) if self.sampler == GOAL and samples else None
-        if self.sampler == GOAL and samples and self._scene is None:  # fail here too
-            raise ValueError(f"sampler {GOAL!r} needs a model trained with a goal sampler and its scene "
-                             "(scene=ssagcn.scene.Scene with a walkable mask and homography)")
+        spec = get_sampler(self.sampler)  # an unknown name fails here, not at the first full history
+        if samples:
+            spec.check(self.model, samples)
+        self._scene = goal_scene_bank(self.model, scene) if spec.needs_scene and samples else None
+        if spec.needs_scene and samples and self._scene is None:  # fail here too
+            raise ValueError(f"sampler {spec.name!r} reads the scene: pass scene=ssagcn.scene.Scene with a walkable "
+                             "mask and homography")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
