@@ -25,6 +25,8 @@ test: install
 bench: install
 	$(PY) benchmarks/bench_core.py --json results/bench_core.json
 	$(PY) benchmarks/bench_scene.py --json results/bench_scene.json
+	$(PY) benchmarks/bench_streaming.py --json results/bench_streaming.json
+	$(PY) benchmarks/bench_export.py --json results/bench_export.json
 	$(PY) benchmarks/bench_goal.py --json results/bench_goal.json
 
 clean:

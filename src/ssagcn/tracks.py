@@ -62,6 +62,13 @@ def read_tracks(source: TrackSource, name: str | None = None, allow_empty: bool 
     if hasattr(source, "columns") and hasattr(source, "to_numpy"):  # a pandas DataFrame, by column name
         return _from_frame(source, name or "DataFrame")
     where = name or "tracks"
+    numeric = _numeric_array(source)
+    if numeric is not None:  # the fast path: an array (or rows) of numbers
+        if numeric.ndim != 2 or numeric.shape[1] != 4:
+            raise DataFormatError(f"{where}: tracks must be (M, 4) rows of frame ped x y, got shape {numeric.shape}")
+        if len(numeric) == 0:
+            raise DataFormatError(f"{where}: no observations")
+        return _validated(numeric, None, list(range(len(numeric))), [list(r) for r in numeric[:0]], where, "row")
     try:
         arr = np.asarray(source, dtype=object)
     except (TypeError, ValueError) as err:
@@ -165,11 +172,28 @@ def _is_number(text: Any) -> bool:
     return True
 
 
+def _numeric_array(source: Any) -> np.ndarray | None:
+    """``source`` as a float64 array when it is an array (or nested rows) of numbers, else None."""
+    if isinstance(source, np.ndarray) and source.dtype.kind in "fiub":
+        return source.astype(np.float64, copy=False)
+    try:
+        arr = np.asarray(source)
+    except (TypeError, ValueError):
+        return None
+    return arr.astype(np.float64) if arr.dtype.kind in "fiu" else None
+
+
 def _from_cells(cells: list[list[Any]], where_rows: list[int], source: str, unit: str) -> Tracks:
     """Validate rows of (frame, ped, x, y) cells: numbers except for string ids, finite, no
     pedestrian twice in a frame."""
     if not cells:
         raise DataFormatError(f"{source}: no observations")
+    try:  # the fast path: every cell a number (converted by numpy at once)
+        data = np.array(cells, dtype=np.float64)
+    except (TypeError, ValueError):
+        data = None
+    if data is not None and data.shape == (len(cells), 4):
+        return _validated(data, None, where_rows, cells, source, unit)
     ids = [r[1] for r in cells]
     numeric_ids = all(_is_number(i) for i in ids)
     labels = None
@@ -189,15 +213,22 @@ def _from_cells(cells: list[list[Any]], where_rows: list[int], source: str, unit
                 raise DataFormatError(f"{source}:{where_rows[i]}: {COLUMNS[col]} is not a number: {r[col]!r}"
                                       if unit == "line" else f"{source}: {unit} {where_rows[i]}: {COLUMNS[col]} is not "
                                       f"a number: {r[col]!r}") from None
+    return _validated(data, labels, where_rows, cells, source, unit)
+
+
+def _validated(data: np.ndarray, labels: np.ndarray | None, where_rows: list[int], cells: list[list[Any]],
+               source: str, unit: str) -> Tracks:
+    """``data`` checked: finite, and no pedestrian twice in one frame (the error names the rows)."""
     bad = ~np.isfinite(data).all(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
         at = f"{source}:{where_rows[i]}" if unit == "line" else f"{source}: {unit} {where_rows[i]}"
-        raise DataFormatError(f"{at}: NaN or infinite value in {cells[i]}")
+        raise DataFormatError(f"{at}: NaN or infinite value in {cells[i] if i < len(cells) else data[i].tolist()}")
     dup = find_duplicate(data)
     if dup is not None:
         a, b = sorted((where_rows[dup[0]], where_rows[dup[1]]))
-        frame, p = data[dup[0], 0], cells[dup[0]][1]
+        frame = data[dup[0], 0]
+        p = cells[dup[0]][1] if dup[0] < len(cells) else Tracks(data[:0], labels).label(data[dup[0], 1])
         at = f"{source}:{b}" if unit == "line" else f"{source}: {unit} {b}"
         raise DataFormatError(f"{at}: pedestrian {p} appears twice in frame {frame:g} (also {unit} {a})")
     return Tracks(data=data, labels=labels, source=source)
