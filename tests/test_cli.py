@@ -102,3 +102,12 @@ def test_a_missing_optional_extra_is_one_line(monkeypatch, tmp_path, capsys):
     assert main(["plot", "curves", "--run", str(tmp_path), "--output", str(tmp_path / "c.png")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["ssagcn: error: this needs matplotlib, which comes with the 'plot' extra: pip install 'ssagcn[plot]'"]
+
+
+def test_output_location_is_checked_before_the_work(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    for bad, why in ((tmp_path, "is a folder"), (tmp_path / "afile" / "out.csv", "is a file, not a folder")):
+        assert main(["predict", "--pretrained", "zara1", "--input", "nowhere.csv", "--output", str(bad)]) == 2
+        assert why in capsys.readouterr().err  # reported before the (missing) input is even read
+    assert main(["evaluate", "--split", "zara1", "--save-predictions", str(tmp_path)]) == 2
+    assert "--save-predictions" in capsys.readouterr().err

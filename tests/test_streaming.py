@@ -147,3 +147,19 @@ def test_stream_of_a_far_away_scene_is_the_translated_stream(predictor):
     assert len(a.ids) > 0
     np.testing.assert_allclose(b.mean - shift, a.mean, atol=1e-3, rtol=0)
     np.testing.assert_allclose(b.samples - shift, a.samples, atol=1e-3, rtol=0)
+
+
+def test_a_bad_detection_leaves_the_state_unchanged(predictor):
+    frames = scene()
+    sp = StreamingPredictor(predictor, samples=0)
+    for f in sorted(frames)[:9]:
+        sp.update(f, frames[f])
+    before = (sp._hist.copy(), sp._count.copy(), sp._frame)
+    with pytest.raises(ValueError, match="track .* beyond the accepted range"):
+        sp.update(1000, np.array([[1, 0.0, 0.0], [2, 3e19, 1.0]]))
+    with pytest.raises(ValueError, match="frame must be a number"):
+        sp.update("abc", frames[sorted(frames)[9]])
+    np.testing.assert_array_equal(sp._hist, before[0])
+    np.testing.assert_array_equal(sp._count, before[1])
+    assert sp._frame == before[2]
+    assert len(sp.update(sorted(frames)[9], frames[sorted(frames)[9]]).ids) > 0  # still streams

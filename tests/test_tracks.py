@@ -105,3 +105,11 @@ def _write(tmp_path, df):
     path = tmp_path / "h.csv"
     df.to_csv(path, index=False)
     return path
+
+
+def test_coordinates_beyond_the_accepted_range_are_refused(tmp_path):
+    path = tmp_path / "utm.txt"
+    path.write_text("0 1 412345.5 5412345.5\n10 1 4.1e19 5412345.9\n")
+    with pytest.raises(DataFormatError, match=r"utm\.txt:2: coordinate 4.1e\+19 is beyond the accepted range"):
+        read_tracks(path)
+    assert read_tracks([[0, 1, 412345.5, 5412345.5]]).data.shape == (1, 4)  # UTM-like values are fine

@@ -638,6 +638,10 @@ def configure_output(verbose: int, quiet: bool) -> None:
             warnings.filterwarnings("ignore", message=pattern)
 
 
+#: flags that name an output file, checked before a command does any work
+OUTPUT_FLAGS = ("output", "save_predictions")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
@@ -651,6 +655,11 @@ def main(argv: list[str] | None = None) -> int:
     from .scene import SceneError
 
     try:
+        from .atomic import check_writable
+
+        for flag in OUTPUT_FLAGS:
+            if getattr(args, flag, None):
+                check_writable(getattr(args, flag), "--" + flag.replace("_", "-"))
         if args.threads is not None:
             if args.threads < 1:
                 raise ConfigError(f"--threads must be >= 1, got {args.threads}")

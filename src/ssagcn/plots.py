@@ -47,7 +47,7 @@ def check_output(path: str | Path) -> Path:
     return path
 
 
-def _save(fig: Figure, path: str | Path, dpi: int = DEFAULT_DPI) -> Path:
+def save_figure(fig: Figure, path: str | Path, dpi: int = DEFAULT_DPI) -> Path:
     """Write the figure as PNG, SVG or PDF (by ``path``'s ending) atomically; the file's metadata
     records the package version and the command."""
     path = check_output(path)
@@ -225,7 +225,7 @@ def plot_predictions(
     where = f"forecast {Path(str(w['file'])).name}" if forecast else f"window {window} of {Path(str(w['file'])).name}"
     ax.set_title(f"{where}: {len(mean)} agents, {k} samples" + (f" ({meta['sampler']})" if "sampler" in meta else ""))
     ax.legend(loc="best", fontsize=8)
-    return _save(fig, out, dpi)
+    return save_figure(fig, out, dpi)
 
 
 # ----------------------------------------------------------------------------- graph
@@ -298,7 +298,7 @@ def plot_graph(obs: np.ndarray, step: int, out: str | Path, title: str = "", gra
         if units == "px":
             ax.invert_yaxis()
     fig.suptitle((title + ": " if title else "") + f"observed step {step + 1} of {T}; arrow j->i: weight A[i, j]; red: velocity")
-    return _save(fig, out, dpi)
+    return save_figure(fig, out, dpi)
 
 
 # ----------------------------------------------------------------------------- curves
@@ -363,4 +363,4 @@ def plot_curves(run: str | Path, out: str | Path, dpi: int = DEFAULT_DPI) -> Pat
     ax2.set_title("validation ADE / FDE (K=1)")
     ax2.legend()
     fig.suptitle(str(run))
-    return _save(fig, out, dpi)
+    return save_figure(fig, out, dpi)

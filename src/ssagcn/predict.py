@@ -37,6 +37,9 @@ from .sampling import get_sampler
 from .scene import Scene, SceneBank
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
+#: the largest distance (data units) of an observed position from the scene's centre that is
+#: computed in float32 with millimetre precision for metres
+MAX_EXTENT = 1e5
 #: scenes of at least this many pedestrians get a status line before the forecast
 LARGE_SCENE = 1000
 log = logging.getLogger("ssagcn")
@@ -131,6 +134,10 @@ def forecast_scene(
     # tensor exists, so that large absolute coordinates (e.g. UTM) lose no precision; the model is
     # translation invariant. A scene is read in its own world frame, so with one there is no shift.
     centre = np.zeros(2) if scene is not None else obs[:, -1].mean(axis=0)
+    extent = float(np.abs(obs - centre).max())
+    if extent > MAX_EXTENT:
+        raise ValueError(f"the pedestrians of one forecast lie up to {extent:.3g} units apart from their centre; more "
+                         f"than {MAX_EXTENT:g} cannot be computed exactly in float32: forecast far-apart groups separately")
     x = torch.from_numpy(np.ascontiguousarray((obs - centre).transpose(1, 0, 2), dtype=np.float32))[None]
     mask = torch.ones(1, n, dtype=torch.bool)
     g = model(x, mask)

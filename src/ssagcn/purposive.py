@@ -27,6 +27,7 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
+from .atomic import atomic_write_text
 from .provenance import command, version
 from .checkpoints import load_model, save_model
 from .config import (CONFIG_DIR, Config, ConfigError, deep_merge, display_path, parse_override, read_yaml_layers,
@@ -210,7 +211,7 @@ def fit_sampler_stage(
     }
     export_path = Path(export_path or out_dir / "model.pt")
     save_model(module.model, cfg, export_path, meta)
-    (out_dir / "summary.json").write_text(json.dumps({**meta, "model": str(export_path)}, indent=2))
+    atomic_write_text(out_dir / "summary.json", json.dumps({**meta, "model": str(export_path)}, indent=2, allow_nan=False))
     return {**meta, "model": str(export_path)}
 
 

@@ -420,6 +420,8 @@ def _plot_theta(res: dict, path: Path) -> None:
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure
 
+    from .plots import save_figure
+
     names = [n for n in TABLES["fig5"] if n in res["average"]]
     thetas = [float(n.split("_")[1]) for n in names]
     fig = Figure(figsize=(6, 3.5))
@@ -433,7 +435,7 @@ def _plot_theta(res: dict, path: Path) -> None:
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def _write(out_dir: Path, name: str, markdown: str, data: Any) -> None:

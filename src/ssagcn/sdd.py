@@ -47,6 +47,7 @@ import numpy as np
 import yaml
 
 from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
+from .atomic import atomic_write_text
 from .provenance import version
 from .zoo import list_models
 from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig, display_path
@@ -362,8 +363,7 @@ def select_sdd_cv_noise(cfg: Config, output: str | Path | None = None, k: int = 
     r = select_cv_noise(val, cfg.data.obs_len, cfg.data.pred_len, k, seed, SDD_HEADING_GRID, SDD_SPEED_GRID)
     r = {"per_agent": r["per_agent"], "joint": r["joint"], "phase": "val", "samples": k, "seed": seed, "grid": r["grid"]}
     if output is not None:
-        Path(output).parent.mkdir(parents=True, exist_ok=True)
-        Path(output).write_text(json.dumps({"sdd": r}, indent=1))
+        atomic_write_text(output, json.dumps({"sdd": r}, indent=1, allow_nan=False))
     return r
 
 

@@ -22,6 +22,7 @@ from .config import EvalConfig
 from .model import SSAGCN
 from .predict import Predictor, forecast_scene, goal_scene_bank
 from .sampling import get_sampler
+from .tracks import MAX_COORDINATE
 from .scene import Scene
 
 
@@ -157,9 +158,17 @@ class StreamingPredictor:
         if not np.isfinite(det).all():
             raise ValueError("detections contain NaN or infinite values")
         ids, xy = det[:, 0], det[:, 1:]
+        big = (np.abs(xy) > MAX_COORDINATE).any(axis=1)
+        if big.any():
+            raise ValueError(f"track {ids[big][0]:g}: coordinate {np.abs(xy[big][0]).max():.3g} is beyond the accepted "
+                             f"range (|x|, |y| <= {MAX_COORDINATE:g}); nothing was recorded for this update")
         uniq, counts = np.unique(ids, return_counts=True)
         if len(uniq) != len(ids):
             raise ValueError(f"duplicate track id(s) in one update: {uniq[counts > 1].tolist()}")
+        try:
+            frame = float(frame)
+        except (TypeError, ValueError):
+            raise ValueError(f"frame must be a number, got {frame!r}") from None
         if not np.isfinite(frame) or (self._frame is not None and frame <= self._frame):
             raise ValueError(f"frame must be finite and increase between updates; got {frame} after {self._frame}")
         self._frame = float(frame)

@@ -23,6 +23,9 @@ from typing import Any, Sequence
 import numpy as np
 
 COLUMNS = ("frame", "ped", "x", "y")
+#: the largest coordinate magnitude accepted (metres or pixels): far beyond any recording (UTM
+#: northings are below 1e7), and small enough that differences stay exact in float64
+MAX_COORDINATE = 1e9
 #: header names accepted for the pedestrian id column
 PED_ALIASES = ("ped", "id", "ped_id", "pedestrian", "pedestrian_id", "agent_id", "track_id")
 
@@ -224,6 +227,12 @@ def _validated(data: np.ndarray, labels: np.ndarray | None, where_rows: list[int
         i = int(np.argmax(bad))
         at = f"{source}:{where_rows[i]}" if unit == "line" else f"{source}: {unit} {where_rows[i]}"
         raise DataFormatError(f"{at}: NaN or infinite value in {cells[i] if i < len(cells) else data[i].tolist()}")
+    big = (np.abs(data[:, 2:4]) > MAX_COORDINATE).any(axis=1)
+    if big.any():
+        i = int(np.argmax(big))
+        at = f"{source}:{where_rows[i]}" if unit == "line" else f"{source}: {unit} {where_rows[i]}"
+        raise DataFormatError(f"{at}: coordinate {np.abs(data[i, 2:4]).max():.3g} is beyond the accepted range "
+                              f"(|x|, |y| <= {MAX_COORDINATE:g}); check the units of the file")
     dup = find_duplicate(data)
     if dup is not None:
         a, b = sorted((where_rows[dup[0]], where_rows[dup[1]]))
