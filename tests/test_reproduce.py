@@ -126,3 +126,24 @@ def test_paper_cells_follow_the_chosen_splits(tmp_path):
     lines = (tmp_path / "table4.md").read_text().splitlines()
     linear = next(line for line in lines if line.startswith("| paper: Linear |"))
     assert linear == "| paper: Linear | 3.776 | 2.670 |" and PAPER_TABLE4["cv"].split()[3] == "3.776"
+
+
+def test_paper_figures_6_to_8(tmp_path):
+    """Fig. 6-8 from the shipped models, windows by the fixed rules of ssagcn.figures."""
+    import matplotlib.image as mpimg
+
+    from ssagcn.figures import FIG6_SIZES, first_window
+    from ssagcn.reproduce import reproduce
+
+    res = reproduce(tmp_path, ["zara1"], [0], ["fig7"])["figures"]
+    for name in ("fig6_distributions", "fig7_graph", "fig8_sdd_scene"):
+        img = mpimg.imread(tmp_path / f"{name}.png")
+        assert img.shape[0] > 300 and img[..., :3].std() > 0.05
+    assert res["fig6"]["window"] == res["fig7"]["window"] and res["fig8"]["video"] == "coupa_0"
+    from ssagcn.config import load_config
+    from ssagcn.data import load_split
+
+    ws = load_split(load_config(split="zara1").data, "test")
+    w = first_window(ws, FIG6_SIZES)
+    assert w == res["fig6"]["window"] and FIG6_SIZES[0] <= ws.sizes[w] <= FIG6_SIZES[1]
+    assert not any(FIG6_SIZES[0] <= n <= FIG6_SIZES[1] for n in ws.sizes[:w])  # the first such window

@@ -156,34 +156,14 @@ def _density(ax, agents: np.ndarray, grid: int = 150) -> None:
         ax.contourf(X, Y, np.ma.masked_less(dens, 0.02), levels=np.linspace(0.02, 1, 9), cmap="YlOrRd", alpha=0.6, zorder=1)
 
 
-def plot_predictions(
-    predictions: str | Path,
-    window: int,
-    out: str | Path,
-    scene_image: str | Path | None = None,
-    homography: str | Path | np.ndarray | None = None,
-    dpi: int = DEFAULT_DPI,
-) -> Path:
-    """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green) and the
-    density of the samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
-    of ``ssagcn predict`` (.json / .csv; ``window`` must be 0). Over the scene image in pixel
-    coordinates when ``scene_image`` and ``homography`` are given (cropped to the agents), else in the
-    data's units with equal aspect (y pointing down for pixels, as in an image)."""
-    if (scene_image is None) != (homography is None):
-        raise ValueError("give both a scene image and its homography, or neither")
-    check_output(out)
-    if Path(predictions).suffix.lower() in (".json", ".csv"):
-        if window != 0:
-            raise ValueError(f"--window {window}: a forecast of ssagcn predict is one scene (window 0)")
-        w = load_forecast(predictions)
-    else:
-        w = load_window(predictions, window)
+def draw_window(ax, w: dict[str, Any], units: str | None, scene_image: str | Path | None = None,
+                homography: str | Path | np.ndarray | None = None) -> None:
+    """Draw one window (the layout of :func:`load_window`) on ``ax``: observed (blue dashed), ground
+    truth (red dashed), mean (green), the samples' density; over ``scene_image`` in pixels (cropped to
+    the agents) when given with its ``homography``, else in the data's ``units``."""
     mean = w["mean"]
     obs, fut, samples = w.get("obs"), w.get("future"), w.get("samples")
-    meta = json.loads(str(w["meta"]))
-    unit = _unit_label(meta.get("units"))
-    fig = Figure(figsize=(8, 6))
-    ax = fig.add_subplot()
+    unit = _unit_label(units)
     project = lambda p: p  # noqa: E731
     if scene_image is not None:
         H = read_homography(homography) if isinstance(homography, (str, Path)) else np.asarray(homography)
@@ -218,8 +198,37 @@ def plot_predictions(
         pad = np.maximum(0.15 * (hi - lo), 20.0)
         ax.set_xlim(max(lo[0] - pad[0], -0.5), min(hi[0] + pad[0], img.shape[1] - 0.5))
         ax.set_ylim(min(hi[1] + pad[1], img.shape[0] - 0.5), max(lo[1] - pad[1], -0.5))  # y down, as the image
-    elif meta.get("units") == "px":
+    elif units == "px":
         ax.invert_yaxis()  # image pixels: v grows downwards
+
+
+def plot_predictions(
+    predictions: str | Path,
+    window: int,
+    out: str | Path,
+    scene_image: str | Path | None = None,
+    homography: str | Path | np.ndarray | None = None,
+    dpi: int = DEFAULT_DPI,
+) -> Path:
+    """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green) and the
+    density of the samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
+    of ``ssagcn predict`` (.json / .csv; ``window`` must be 0). Over the scene image in pixel
+    coordinates when ``scene_image`` and ``homography`` are given (cropped to the agents), else in the
+    data's units with equal aspect (y pointing down for pixels, as in an image)."""
+    if (scene_image is None) != (homography is None):
+        raise ValueError("give both a scene image and its homography, or neither")
+    check_output(out)
+    if Path(predictions).suffix.lower() in (".json", ".csv"):
+        if window != 0:
+            raise ValueError(f"--window {window}: a forecast of ssagcn predict is one scene (window 0)")
+        w = load_forecast(predictions)
+    else:
+        w = load_window(predictions, window)
+    meta = json.loads(str(w["meta"]))
+    fig = Figure(figsize=(8, 6))
+    ax = fig.add_subplot()
+    draw_window(ax, w, meta.get("units"), scene_image, homography)
+    samples, mean = w.get("samples"), w["mean"]
     k = 0 if samples is None else samples.shape[1]
     forecast = Path(predictions).suffix.lower() in (".json", ".csv")
     where = f"forecast {Path(str(w['file'])).name}" if forecast else f"window {window} of {Path(str(w['file'])).name}"

@@ -104,6 +104,10 @@ TABLES: dict[str, list[str]] = {
     "fig5": [f"theta_{t:.2f}" for t in THETAS],
     "table7": ["wo_sen", "stgcnn_kernel"],
     "table3": [],  # SDD: checkpoints/sdd.pt, sdd_purposive.pt and sdd_goal.pt (see retrain_sdd)
+    # the qualitative figures (ssagcn.figures), from the shipped zara1, zara1_purposive, sdd and sdd_goal models
+    "fig6": [],
+    "fig7": [],
+    "fig8": [],
 }
 
 
@@ -391,6 +395,21 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
             md, res = sdd_table3(seeds)
             results["table3"] = res
             _write(out_dir, "table3", md, res)
+
+    if {"fig6", "fig7", "fig8"} & set(wanted):
+        from .figures import paper_figures
+
+        log.info("figures 6-8: distributions, graphs, SDD on the scene")
+        res = paper_figures(out_dir)
+        md = [header, "## Figures 6-8 (qualitative; windows chosen by the fixed rules of ssagcn.figures)\n",
+              f"- Fig. 6 `fig6_distributions.png`: {res['fig6']['split']} test window {res['fig6']['window']} "
+              f"({res['fig6']['file']}), models {', '.join(res['fig6']['models'])}, K={res['samples']}, seed {res['seed']}.",
+              "- Fig. 7 `fig7_graph.png`: the same window's graph at the last observed step, the model's social soft "
+              "attention beside the Social-STGCNN kernel.",
+              f"- Fig. 8 `fig8_sdd_scene.png`: SDD test window {res['fig8']['window']} of {res['fig8']['video']} on its "
+              f"reference frame, models {', '.join(res['fig8']['models'])}."]
+        results["figures"] = res
+        _write(out_dir, "figures", "\n".join(md), res)
 
     if "table7" in wanted:
         rows = {}
