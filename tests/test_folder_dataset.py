@@ -67,6 +67,10 @@ def test_own_data_end_to_end(site, tmp_path, capsys):
     png = tmp_path / "window.png"
     assert main(["plot", "predictions", "--predictions", str(npz), "--window", "0", "--output", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+    graph = tmp_path / "graph.svg"
+    assert main(["plot", "graph", "--dataset", str(site), "--checkpoint", str(run / "model.pt"), "--window", "0",
+                 "--output", str(graph)]) == 0
+    assert "<svg" in graph.read_text()
 
 
 def test_a_model_of_other_units_is_refused(site, capsys):

@@ -385,28 +385,31 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
     from .plots import check_output, load_window, plot_graph
 
     check_output(args.output)
-    graph, units, labels = GraphConfig(), None, None
+    graph, units, labels, mcfg = GraphConfig(), None, None, None
     if args.checkpoint or args.pretrained:
         from .checkpoints import load_model
 
         model, mcfg, _ = load_model(args.checkpoint or args.pretrained)
         graph, units = mcfg.graph, mcfg.data.units
     if args.predictions:
-        if args.split is not None or args.phase is not None:
-            raise ConfigError("--split and --phase choose a shipped window; they do not apply with --predictions")
+        if args.split is not None or args.phase is not None or args.dataset != "eth_ucy":
+            raise ConfigError("--dataset, --split and --phase choose a dataset's window; they do not apply with "
+                              "--predictions")
         w = load_window(args.predictions, args.window)
         obs, name = w["obs"], f"{Path(args.predictions).name} window {args.window}"
         labels = [str(Tracks(np.zeros((0, 4))).label(p)) for p in w["ped_ids"]]
         units = units or json.loads(str(w["meta"])).get("units")
     else:
-        from .data import load_split
-
-        split, phase = args.split or "zara1", args.phase or "test"
-        data_cfg = load_config(split=split).data
-        ws = load_split(data_cfg, phase)
+        ds = _dataset(args)
+        phase = args.phase or "test"
+        cfg = ds.train_config(None, [], [], args.split or ("zara1" if ds.has_splits else None))
+        cfg = ds.model_config(mcfg) if mcfg is not None and not ds.has_splits else cfg
+        data_cfg = cfg.data
+        ws, _ = ds.windows(cfg, phase)
+        where = f"{data_cfg.split}/{phase}"
         if not 0 <= args.window < len(ws):
-            raise ConfigError(f"--window {args.window} out of range: {split}/{phase} has windows 0..{len(ws) - 1}")
-        obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{split}/{phase} window {args.window}"
+            raise ConfigError(f"--window {args.window} out of range: {where} has windows 0..{len(ws) - 1}")
+        obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{where} window {args.window}"
         lo, hi = ws.offsets[args.window], ws.offsets[args.window + 1]
         labels = [str(Tracks(np.zeros((0, 4))).label(p)) for p in ws.ped_ids[lo:hi]]
         units = units or data_cfg.units
@@ -586,8 +589,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--dpi", type=int, default=150, help="resolution of a .png (default 150)")
     q.set_defaults(func=cmd_plot_predictions)
     q = plot_sub.add_parser("graph", help="adjacency of one observed step: social soft attention vs Social-STGCNN")
-    q.add_argument("--predictions", help="take the window from this predictions .npz (default: a shipped split)")
-    q.add_argument("--split", default=None, choices=SPLITS, help="shipped split of the window (default zara1)")
+    q.add_argument("--predictions", help="take the window from this predictions .npz (default: a dataset's window)")
+    _add_dataset_arg(q)
+    q.add_argument("--split", default=None, choices=SPLITS, help="ETH/UCY split of the window (default zara1)")
     q.add_argument("--phase", default=None, choices=PHASES, help="its phase (default test)")
     q.add_argument("--window", type=int, default=0, help="window index (default 0)")
     q.add_argument("--step", type=int, default=-1, help="observed step, 0-based (default: the last)")

@@ -28,6 +28,7 @@ from .config import GraphConfig
 from .provenance import command, version
 from .graph import adjacency, velocities
 from .scene import check_homography, read_homography
+from .scene import world_to_pixel as scene_world_to_pixel
 
 SSA_GRAPH = GraphConfig()
 STGCNN_GRAPH = GraphConfig(kernel="stgcnn", normalization="laplacian", theta=1.0)
@@ -68,15 +69,13 @@ def _unit_label(units: str | None) -> str:
 
 
 def world_to_pixel(points: np.ndarray, H: np.ndarray) -> np.ndarray:
-    """Map world points (..., 2) to pixel ``(u, v)`` with ``inv(H)``; ValueError if ``H`` is
-    singular (:func:`ssagcn.scene.check_homography`) or a point maps to infinity."""
-    Hinv = np.linalg.inv(check_homography(H))
-    pts = np.asarray(points, dtype=np.float64)
-    hom = np.concatenate([pts, np.ones(pts.shape[:-1] + (1,))], -1) @ Hinv.T
-    w = hom[..., 2:]
-    if (np.abs(w) < 1e-12).any():
+    """Map world points (..., 2) to pixel ``(u, v)`` with ``inv(H)`` (:func:`ssagcn.scene.world_to_pixel`);
+    ValueError if ``H`` is singular (:func:`ssagcn.scene.check_homography`) or a point maps to infinity."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        px = scene_world_to_pixel(check_homography(H), np.asarray(points, dtype=np.float64))
+    if not np.isfinite(px).all():
         raise ValueError("a point maps to infinity under the homography")
-    return hom[..., :2] / w
+    return px
 
 
 # ----------------------------------------------------------------------------- predictions
