@@ -196,3 +196,14 @@ def test_sigma_max_caps_sigma_for_inputs_far_outside_training():
     assert s_free.max() > 2.01
     assert s_cap.max() <= 2.0 + 0.01 + 1e-6
     torch.testing.assert_close(s_cap, torch.minimum(s_free - 0.01, torch.tensor(2.0)) + 0.01)
+
+
+def test_the_network_imports_no_image_or_file_io():
+    """``import ssagcn.model`` loads the network only: no PIL, no track files, scenes or caches."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ssagcn.model; bad = [m for m in ('PIL', 'ssagcn.data', 'ssagcn.scene', 'ssagcn.tracks', "
+            "'lightning') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr

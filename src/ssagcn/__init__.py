@@ -2,20 +2,40 @@
 
 >>> from ssagcn import Predictor
 >>> forecast = Predictor.from_pretrained("eth_ucy").predict("tracks.csv")   # doctest: +SKIP
+
+The public API is imported on first use, so that ``import ssagcn.model`` (the network alone)
+loads no image or file I/O.
 """
 
 from __future__ import annotations
 
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
 try:
     __version__ = version("ssagcn")
 except PackageNotFoundError:  # imported from a source tree that was never installed
     __version__ = "0+unknown"
 
-from .checkpoints import load_model, save_model
-from .predict import Forecast, Predictor
-from .scene import Scene
-from .streaming import StreamingPredictor
+#: the public API: name -> the module that defines it
+_API = {"Forecast": "predict", "Predictor": "predict", "StreamingPredictor": "streaming", "Scene": "scene",
+        "load_model": "checkpoints", "save_model": "checkpoints"}
 
-__all__ = ["Forecast", "Predictor", "Scene", "StreamingPredictor", "__version__", "load_model", "save_model"]
+__all__ = [*_API, "__version__"]
+
+if TYPE_CHECKING:
+    from .checkpoints import load_model, save_model
+    from .predict import Forecast, Predictor
+    from .scene import Scene
+    from .streaming import StreamingPredictor
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(import_module(f".{_API[name]}", __name__), name)
+    raise AttributeError(f"module 'ssagcn' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

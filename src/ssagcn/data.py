@@ -145,7 +145,8 @@ def sha256_file(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def _read_checksums(root: Path) -> dict[str, str]:
+def read_checksums(root: Path) -> dict[str, str]:
+    """``root/SHA256SUMS`` as {relative path: digest} (empty when there is none)."""
     sums = root / "SHA256SUMS"
     if not sums.is_file():
         return {}
@@ -196,7 +197,7 @@ def trajectory_files(folder: Path, root: Path, verify: bool = True) -> list[Path
 
 def verify_checksums(root: Path, files: Iterable[Path]) -> None:
     """Check each file listed in ``root/SHA256SUMS`` against its recorded digest."""
-    sums = _read_checksums(root)
+    sums = read_checksums(root)
     for f in files:
         expected = sums.get(os.path.normpath(str(f.relative_to(root))))
         if expected is not None and sha256_file(f) != expected:
@@ -229,7 +230,7 @@ def cache_key(
     return h.hexdigest()[:24]
 
 
-def _atomic_savez(path: Path, **arrays: np.ndarray) -> None:
+def atomic_savez(path: Path, **arrays: np.ndarray) -> None:
     with atomic_open(path, "wb") as fh:
         np.savez(fh, **arrays)
 
@@ -273,7 +274,7 @@ def load_windows(
                       start_frames=ws.start_frames, file_index=ws.file_index)
         if ws.graphs is not None:
             arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
-        _atomic_savez(path, **arrays)
+        atomic_savez(path, **arrays)
     return ws
 
 

@@ -16,7 +16,7 @@ from torch import nn
 
 from .config import GraphConfig, ModelConfig
 from .graph import adjacency, velocities
-from .scene import SceneAttention, SceneInputs
+from .scene_attention import SceneAttention, SceneInputs
 
 
 @dataclass

@@ -268,9 +268,9 @@ def window_videos(ws: WindowSet) -> list[str]:
 
 def read_semantic_mask(path: str | Path) -> np.ndarray:
     """(h, w) uint8 class map with values in MASK_CLASSES."""
-    from .scene import SceneError, _open_picture
+    from .scene import SceneError, open_picture
 
-    with _open_picture(path) as im:
+    with open_picture(path) as im:
         a = np.asarray(im)
     if a.ndim != 2:
         raise SceneError(f"{path}: a semantic mask has one channel, got shape {a.shape}")
