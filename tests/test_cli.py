@@ -111,3 +111,30 @@ def test_output_location_is_checked_before_the_work(tmp_path, capsys):
         assert why in capsys.readouterr().err  # reported before the (missing) input is even read
     assert main(["evaluate", "--split", "zara1", "--save-predictions", str(tmp_path)]) == 2
     assert "--save-predictions" in capsys.readouterr().err
+
+
+def test_config_boundary_errors_are_one_line(tmp_path, capsys):
+    """Malformed settings end with exit 2 and a line naming the key, never a traceback."""
+    loop_a, loop_b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    loop_a.write_text("inherit: b.yaml\n")
+    loop_b.write_text("inherit: a.yaml\n")
+    cases = [
+        (["params", "--config", str(loop_a)], "loops back to itself"),
+        (["params", "--set", "train.lr=!!python/object:os.system x"], "not plain YAML"),
+        (["params", "--set", "train.lr=.inf"], "train.lr must be a finite number > 0"),
+        (["params", "--set", "train.lr=0"], "train.lr must be a finite number > 0"),
+        (["params", "--set", "model.hidden=0"], "model.hidden must be >= 1"),
+        (["params", "--set", "train.monitor=val/bogus"], "train.monitor must be one of"),
+        (["params", "--set", "train.lr=fast"], "train.lr must be a number, got 'fast'"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], (argv, err)
+
+
+def test_numbers_yaml_leaves_as_strings_are_read():
+    from ssagcn.config import load_config
+
+    cfg = load_config(None, ["train.lr=1e-3", "train.weight_decay=5E-4", "train.epochs=1e2"])
+    assert cfg.train.lr == 1e-3 and cfg.train.weight_decay == 5e-4 and cfg.train.epochs == 100

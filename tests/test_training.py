@@ -305,3 +305,13 @@ def test_resuming_with_other_settings_is_refused(tiny_windows, tmp_path):
     (run / "checkpoints" / "last.ckpt").write_bytes(b"truncated")
     with pytest.raises(ConfigError, match=r"last\.ckpt: unreadable checkpoint"):
         train(cfg, run, progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+
+
+def test_a_non_finite_loss_stops_the_run_and_exports_nothing(tiny_windows, tmp_path, monkeypatch):
+    from ssagcn.training import NonFiniteLoss
+
+    cfg = Config(train=TrainConfig(epochs=2, batch_size=4))
+    monkeypatch.setattr(SSAGCNModule, "loss", lambda self, batch: torch.tensor(float("nan"), requires_grad=True))
+    with pytest.raises(NonFiniteLoss, match=r"became nan at epoch 0, step 0 .*nothing was exported"):
+        train(cfg, tmp_path / "run", progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    assert not (tmp_path / "run" / "model.pt").exists() and not (tmp_path / "run" / "summary.json").exists()

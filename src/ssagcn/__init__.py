@@ -22,7 +22,7 @@ except PackageNotFoundError:  # imported from a source tree that was never insta
 _API = {"Forecast": "predict", "Predictor": "predict", "StreamingPredictor": "streaming", "Scene": "scene",
         "load_model": "checkpoints", "save_model": "checkpoints"}
 
-__all__ = [*_API, "__version__"]
+__all__ = ["Forecast", "Predictor", "Scene", "StreamingPredictor", "__version__", "load_model", "save_model"]
 
 if TYPE_CHECKING:
     from .checkpoints import load_model, save_model

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -236,6 +237,8 @@ def _coerce(value: Any, default: Any, where: str) -> Any:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{where} must be a list, got {value!r}")
         return tuple(int(v) for v in value)
+    if isinstance(default, (int, float)) and not isinstance(default, bool) and isinstance(value, str):
+        value = _number(value, where)
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
             raise ConfigError(f"{where} must be an integer, got {value!r}")
@@ -251,6 +254,15 @@ def _coerce(value: Any, default: Any, where: str) -> Any:
     return value
 
 
+def _number(text: str, where: str) -> float | int:
+    """A number YAML 1.1 leaves as a string (``1e-3``, ``2E5``); ConfigError if it is none."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{where} must be a number, got {text!r}") from None
+    return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
+
+
 def deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for key, value in update.items():
@@ -261,15 +273,18 @@ def deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def read_yaml_layers(path: str | Path) -> dict[str, Any]:
+def read_yaml_layers(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """Read a YAML config, resolving ``inherit: other.yaml`` (relative to the file) recursively."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
+    if path.resolve() in _chain:
+        loop = " -> ".join(str(p) for p in (*_chain, path.resolve()))
+        raise ConfigError(f"{path}: 'inherit:' loops back to itself ({loop})")
     try:
-        raw = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from err
+        raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: not valid YAML: {err}") from None
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: top level must be a mapping")
     parent = raw.pop("inherit", None)
@@ -278,7 +293,7 @@ def read_yaml_layers(path: str | Path) -> dict[str, Any]:
         base = path.parent / parent
         if not base.is_file() and (CONFIG_DIR / parent).is_file():
             base = CONFIG_DIR / parent
-        raw = deep_merge(read_yaml_layers(base), raw)
+        raw = deep_merge(read_yaml_layers(base, (*_chain, path.resolve())), raw)
     return raw
 
 
@@ -290,7 +305,11 @@ def parse_override(text: str) -> dict[str, Any]:
     parts = key.strip().split(".")
     if len(parts) != 2:
         raise ConfigError(f"override key must be section.key, got {key!r}")
-    return {parts[0]: {parts[1]: yaml.safe_load(value)}}
+    try:
+        parsed = yaml.safe_load(value)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"--set {text}: the value is not plain YAML ({str(err).splitlines()[0]})") from None
+    return {parts[0]: {parts[1]: parsed}}
 
 
 def load_config(
@@ -343,6 +362,14 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"model.input_scale must be > 0, got {cfg.model.input_scale}")
     if cfg.graph.min_distance <= 0:
         raise ConfigError("graph.min_distance must be > 0")
+    for key in ("lr", "momentum", "weight_decay", "gamma", "grad_clip"):
+        value = getattr(cfg.train, key)
+        if not math.isfinite(value) or value < 0 or (key == "lr" and value == 0):
+            raise ConfigError(f"train.{key} must be a finite number {'> 0' if key == 'lr' else '>= 0'}, got {value}")
+    if cfg.train.monitor not in MONITORS:
+        raise ConfigError(f"train.monitor must be one of {', '.join(MONITORS)}, got {cfg.train.monitor!r}")
+    if cfg.model.hidden < 1:
+        raise ConfigError(f"model.hidden must be >= 1, got {cfg.model.hidden}")
     if cfg.train.epochs < 1 or cfg.train.batch_size < 1:
         raise ConfigError("train.epochs and train.batch_size must be >= 1")
     if not 0 <= cfg.train.ema_decay < 1:
@@ -372,6 +399,8 @@ def validate(cfg: Config) -> None:
 
 
 SCENE_VARIANTS = ("none", "full", "last")
+#: train.monitor: the val metrics a model stage logs (the sampler stages select on val/min_fde)
+MONITORS = ("val/ade", "val/fde", "val/loss", "val/min_fde", "val/min_ade")
 #: data.units: metres or image pixels
 UNITS = ("m", "px")
 #: data.dataset

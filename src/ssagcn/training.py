@@ -60,6 +60,10 @@ def rotate_scenes(traj: torch.Tensor, gen: torch.Generator | None = None) -> tor
     return torch.stack([c * x - s * y, s * x + c * y], -1)
 
 
+class NonFiniteLoss(ValueError):
+    """Training diverged (NaN or infinite loss); the run stops and exports nothing."""
+
+
 class SSAGCNModule(L.LightningModule):
     """Trains :class:`SSAGCN` with the Gaussian NLL (Eq. 13), averaged per scene then over scenes."""
 
@@ -84,6 +88,10 @@ class SSAGCNModule(L.LightningModule):
             # world coordinates only: batch.scene keeps the unrotated positions for the image lookup
             batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
         loss = self.loss(batch)
+        if not torch.isfinite(loss):
+            raise NonFiniteLoss(f"the training loss became {float(loss)} at epoch {self.current_epoch}, step "
+                                f"{self.global_step} (train.lr={self.cfg.train.lr}); nothing was exported: lower "
+                                "train.lr or check the data, then rerun with --no-resume")
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 
