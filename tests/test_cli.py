@@ -138,3 +138,8 @@ def test_numbers_yaml_leaves_as_strings_are_read():
 
     cfg = load_config(None, ["train.lr=1e-3", "train.weight_decay=5E-4", "train.epochs=1e2"])
     assert cfg.train.lr == 1e-3 and cfg.train.weight_decay == 5e-4 and cfg.train.epochs == 100
+
+
+def test_evaluate_output_is_a_json_file(tmp_path, capsys):
+    assert main(["evaluate", "--split", "zara1", "--seed", "0", "--output", str(tmp_path / "x.md")]) == 2
+    assert "ends in .json" in capsys.readouterr().err and not (tmp_path / "x.md").exists()

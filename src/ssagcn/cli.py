@@ -294,6 +294,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if refs and (names is None or len(names) != len(refs)):
         raise ConfigError(f"--name gives {0 if names is None else len(names)} row label(s) for {len(refs)} models: "
                           "give one --name per model")
+    if args.output and Path(args.output).suffix.lower() != ".json":
+        raise ConfigError(f"--output {args.output}: the results file ends in .json (a .md table is written beside it)")
     ds = _dataset(args)
     seeds = args.seed or [0, 1, 2]
     models = dict(zip(names, refs)) if refs else None
