@@ -172,7 +172,8 @@ def evaluate_folder(
     here (per protocol, :func:`select_cv_noise`). The layout of :func:`evaluate_benchmark`, with one
     split named after the dataset."""
     if not models:
-        raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE or --pretrained NAME")
+        raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
+                          "or --pretrained NAME")
     out: dict[str, Any] = {"ssagcn_version": version(), "dataset": dataset.name, "root": display_path(dataset.root),
                            "units": dataset.units, "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds),
                            "samples": samples, "protocols": PROTOCOLS, "splits": {}, "models": {}, "average": {}}

@@ -291,10 +291,7 @@ class FolderDataset(Dataset):
     def evaluate(self, models, splits, phase, seeds, samples, sampler):
         from .benchmark import evaluate_folder, markdown_table
 
-        if not models:
-            raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
-                              "or --pretrained NAME")
-        results = evaluate_folder(self, models, seeds, phase, samples, sampler)
+        results = evaluate_folder(self, models or {}, seeds, phase, samples, sampler)
         return results, markdown_table(results)
 
     def select_cv_noise(self, splits):
