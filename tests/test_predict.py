@@ -12,7 +12,8 @@ from ssagcn.cli import main as cli_main
 from ssagcn.config import CONFIG_DIR, Config, load_config
 from ssagcn.data import DataFormatError, collate, load_split
 from ssagcn.model import SSAGCN
-from ssagcn.predict import Predictor, load_tracks
+from ssagcn.predict import Predictor
+from ssagcn.tracks import read_tracks
 from ssagcn.predictors import ModelPredictor
 
 
@@ -188,18 +189,18 @@ def test_csv_and_json_round_trip(predictor, tmp_path):
 
 def test_bad_tracks(tmp_path):
     with pytest.raises(DataFormatError, match="twice"):
-        load_tracks([[0, 1, 0, 0], [0, 1, 1, 1]])
+        read_tracks([[0, 1, 0, 0], [0, 1, 1, 1]])
     with pytest.raises(DataFormatError, match="NaN"):
-        load_tracks([[0, 1, np.nan, 0]])
+        read_tracks([[0, 1, np.nan, 0]])
     with pytest.raises(DataFormatError, match=r"\(M, 4\)"):
-        load_tracks(np.zeros((3, 3)))
+        read_tracks(np.zeros((3, 3)))
     bad = tmp_path / "bad.csv"
     bad.write_text("frame,ped,x,y\n0,1,0.5,0.5\n10,1,abc,0.6\n")
     with pytest.raises(DataFormatError, match="bad.csv:3"):
-        load_tracks(bad)
+        read_tracks(bad)
     (tmp_path / "h.csv").write_text("frame,idx,x,y\n0,1,0,0\n")
     with pytest.raises(DataFormatError, match="lacks"):
-        load_tracks(tmp_path / "h.csv")
+        read_tracks(tmp_path / "h.csv")
 
 
 def test_cli_predict(model_files, tmp_path, capsys):

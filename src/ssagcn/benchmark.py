@@ -11,11 +11,11 @@ from typing import Any, Sequence
 
 from .atomic import atomic_write_text
 from .checkpoints import load_model
-from .config import CONFIG_DIR, SPLITS, Config, ConfigError, load_config
+from .config import CONFIG_DIR, SPLITS, Config, ConfigError, DataConfig, load_config
 from .datasets import FolderDataset
 from .resources import BASELINE_DIR, CHECKPOINT_DIR, display_path  # noqa: F401 (CHECKPOINT_DIR re-exported)
 from .provenance import version
-from .zoo import list_models
+from .zoo import model_label
 from .data import WindowSet, load_split
 from .evaluation import evaluate_seeds
 from .predictors import ConstantVelocity, ModelPredictor
@@ -93,20 +93,29 @@ def evaluate_benchmark(
             scenes = scene_bank(ws.files, mcfg.model, cfg.data.scene_root)
             res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
             res[name]["sampler"] = use
-            ref = pattern.format(split=split)
-            shown = ref if ref in list_models() else display_path(ref)
-            out["models"].setdefault(name, {})[split] = {"checkpoint": shown, "units": mcfg.data.units,
+            out["models"].setdefault(name, {})[split] = {"checkpoint": model_label(pattern.format(split=split)),
+                                                         "units": mcfg.data.units,
                                                          "time_step": mcfg.data.time_step, **meta}
-        res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), ws, cfg.data.obs_len, 1, "independent", [0])
-        if cv_noise is not None and split in cv_noise:
-            noise = cv_noise[split]
-            pa = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **noise["per_agent"]), ws, cfg.data.obs_len, samples, "independent", seeds)
-            jt = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **noise["joint"]), ws, cfg.data.obs_len, samples, "independent", seeds)
-            res["cv_sampled"] = _merge_protocols(pa, jt)
-            res["cv_sampled"]["noise"] = {"per_agent": noise["per_agent"], "joint": noise["joint"]}
+        res.update(cv_baselines(ws, cfg.data, samples, seeds, (cv_noise or {}).get(split)))
         out["splits"][split] = res
     names = [n for n in out["splits"][splits[0]] if isinstance(out["splits"][splits[0]][n], dict) and "mean" in out["splits"][splits[0]][n]]
     out["average"] = {n: _average({s: out["splits"][s][n] for s in splits}) for n in names} if len(splits) > 1 else {}
+    return out
+
+
+def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[int],
+                 noise: dict[str, Any] | None) -> dict[str, Any]:
+    """The constant-velocity rows of a results table: ``cv`` (K=1, deterministic) and, given the
+    val-chosen ``noise`` ({"per_agent", "joint"}, :func:`select_cv_noise`), ``cv_sampled``: K samples
+    scored per-agent with the per-agent noise and jointly with the joint noise."""
+    out = {"cv": evaluate_seeds(ConstantVelocity(data.pred_len), ws, data.obs_len, 1, "independent", [0])}
+    if noise is not None:
+        pa = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["per_agent"]), ws, data.obs_len, samples,
+                            "independent", seeds)
+        jt = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["joint"]), ws, data.obs_len, samples,
+                            "independent", seeds)
+        out["cv_sampled"] = _merge_protocols(pa, jt)
+        out["cv_sampled"]["noise"] = {"per_agent": noise["per_agent"], "joint": noise["joint"]}
     return out
 
 
@@ -190,15 +199,11 @@ def evaluate_folder(
         scenes = scene_bank(ws.files, cfg.model, cfg.data.scene_root)
         res[name] = evaluate_seeds(ModelPredictor(model), ws, cfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
-        shown = ref if ref in list_models() else display_path(ref)
-        out["models"][name] = {"checkpoint": shown, "units": mcfg.data.units, "time_step": mcfg.data.time_step, **meta}
+        out["models"][name] = {"checkpoint": model_label(ref), "units": mcfg.data.units,
+                               "time_step": mcfg.data.time_step, **meta}
     data = base_cfg.data
-    ws = load_split(data, phase)
-    res["cv"] = evaluate_seeds(ConstantVelocity(data.pred_len), ws, data.obs_len, 1, "independent", [0])
     noise = select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len, k=samples)
-    pa = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["per_agent"]), ws, data.obs_len, samples, "independent", seeds)
-    jt = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["joint"]), ws, data.obs_len, samples, "independent", seeds)
-    res["cv_sampled"] = _merge_protocols(pa, jt)
-    res["cv_sampled"]["noise"] = {"per_agent": noise["per_agent"], "joint": noise["joint"], "chosen_on": "val"}
+    res.update(cv_baselines(load_split(data, phase), data, samples, seeds, noise))
+    res["cv_sampled"]["noise"]["chosen_on"] = "val"
     out["splits"][dataset.name] = res
     return out

@@ -17,14 +17,13 @@ import os
 import sys
 import warnings
 from pathlib import Path
-
-import numpy as np
 from typing import Any, Callable, Sequence
 
 from . import __version__
 from .config import ALL_SCENES, CONFIG_DIR, SPLITS, ConfigError, load_config
 from .resources import PRESET_DIR
-from .tracks import Tracks
+from .tracks import ped_label
+from .zoo import list_models, model_label
 
 log = logging.getLogger("ssagcn")
 
@@ -94,8 +93,6 @@ def _dataset(args: argparse.Namespace):
 
 
 def _add_model_args(p: argparse.ArgumentParser, required: bool = True, many: bool = False) -> None:
-    from .zoo import list_models
-
     g = p.add_mutually_exclusive_group(required=required)
     extra = " (repeatable or comma-separated; '{split}' in a name stands for each --split)" if many else ""
     g.add_argument("--checkpoint", action="extend" if many else "store", type=list_of(str) if many else str,
@@ -128,7 +125,7 @@ def _model_refs(args: argparse.Namespace) -> list[str] | None:
         return None
     refs = refs if isinstance(refs, list) else [refs]
     if args.pretrained:
-        known = _zoo_names()
+        known = list_models()
         for ref in refs:
             for name in [ref.replace("{split}", s) for s in SPLITS] if "{split}" in ref else [ref]:
                 if name not in known:
@@ -173,7 +170,7 @@ def _print_json(obj: Any) -> None:
 
 
 def cmd_models(args: argparse.Namespace) -> int:
-    from .zoo import describe, list_models
+    from .zoo import describe
 
     rows = [describe(n) for n in list_models()]
     if args.json:
@@ -315,7 +312,6 @@ def _save_predictions(args: argparse.Namespace, ds, pattern: str | None, seed: i
     from .checkpoints import load_model
     from .evaluation import evaluate, save_predictions
     from .predictors import ModelPredictor
-    from .resources import display_path
 
     splits = ds.splits_of(args.split)
     for split in splits:
@@ -327,17 +323,11 @@ def _save_predictions(args: argparse.Namespace, ds, pattern: str | None, seed: i
         metrics, preds = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, args.samples, use, seed,
                                   keep_predictions=True, scenes=scenes)
         path = args.save_predictions if len(splits) == 1 else args.save_predictions.replace(".npz", f"_{split}.npz")
-        meta = {"split": split, "phase": args.phase, "checkpoint": ref if ref in _zoo_names() else display_path(ref),
+        meta = {"split": split, "phase": args.phase, "checkpoint": model_label(ref),
                 "sampler": use, "seed": seed, "samples": args.samples, "metrics": metrics,
                 "units": cfg.data.units, "time_step": cfg.data.time_step, "ssagcn_version": __version__}
         save_predictions(path, ws, cfg.data.obs_len, preds, meta)
         log.info("predictions written to %s", path)
-
-
-def _zoo_names() -> list[str]:
-    from .zoo import list_models
-
-    return list_models()
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
@@ -399,7 +389,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
                               "--predictions")
         w = load_window(args.predictions, args.window)
         obs, name = w["obs"], f"{Path(args.predictions).name} window {args.window}"
-        labels = [str(Tracks(np.zeros((0, 4))).label(p)) for p in w["ped_ids"]]
+        labels = [str(ped_label(p)) for p in w["ped_ids"]]
         units = units or json.loads(str(w["meta"])).get("units")
     else:
         ds = _dataset(args)
@@ -413,7 +403,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
             raise ConfigError(f"--window {args.window} out of range: {where} has windows 0..{len(ws) - 1}")
         obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{where} window {args.window}"
         lo, hi = ws.offsets[args.window], ws.offsets[args.window + 1]
-        labels = [str(Tracks(np.zeros((0, 4))).label(p)) for p in ws.ped_ids[lo:hi]]
+        labels = [str(ped_label(p)) for p in ws.ped_ids[lo:hi]]
         units = units or data_cfg.units
     path = plot_graph(obs, args.step, args.output, title=name, graph=graph, labels=labels, units=units, dpi=args.dpi)
     log.info("written to %s", path)

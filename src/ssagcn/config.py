@@ -273,6 +273,18 @@ def deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def read_yaml_mapping(path: Path, not_a_mapping: str) -> dict[str, Any]:
+    """A YAML file that holds a mapping (empty: {}); ConfigError naming the file for invalid YAML,
+    non-UTF-8 text, or another top level (``not_a_mapping`` says what was expected)."""
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: not valid YAML: {err}") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: {not_a_mapping}")
+    return raw
+
+
 def read_yaml_layers(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """Read a YAML config, resolving ``inherit: other.yaml`` (relative to the file) recursively."""
     path = Path(path)
@@ -281,12 +293,7 @@ def read_yaml_layers(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[st
     if path.resolve() in _chain:
         loop = " -> ".join(str(p) for p in (*_chain, path.resolve()))
         raise ConfigError(f"{path}: 'inherit:' loops back to itself ({loop})")
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{path}: not valid YAML: {err}") from None
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: top level must be a mapping")
+    raw = read_yaml_mapping(path, "top level must be a mapping")
     parent = raw.pop("inherit", None)
     if parent is not None:
         # relative to the file; a name the user's folder lacks (e.g. base.yaml) is the shipped config

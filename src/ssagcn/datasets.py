@@ -26,9 +26,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
-import yaml
 
-from .config import CONFIG_DIR, SPLITS, UNITS, Config, ConfigError, load_config
+from .config import CONFIG_DIR, SPLITS, UNITS, Config, ConfigError, load_config, read_yaml_mapping
 
 if TYPE_CHECKING:
     from .data import WindowSet
@@ -57,14 +56,21 @@ class Dataset(ABC):
         """A trained model's config made to read this dataset's files (default: as it is)."""
         return cfg
 
-    @abstractmethod
     def datamodule(self, cfg: Config) -> Any:
-        """A :class:`ssagcn.training.TrajectoryDataModule` of the train (+ val) and val windows."""
+        """A :class:`ssagcn.training.TrajectoryDataModule` of the train (+ val) and val windows
+        (default: the files of :func:`ssagcn.data.phase_files`)."""
+        from .training import TrajectoryDataModule
 
-    @abstractmethod
+        return TrajectoryDataModule(cfg)
+
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and
-        their scenes for a model with a scene branch."""
+        their scenes for a model with a scene branch (default: :func:`ssagcn.data.load_split`)."""
+        from .data import load_split
+        from .scene import scene_bank
+
+        ws = load_split(cfg.data, phase)
+        return ws, scene_bank(ws.files, cfg.model, cfg.data.scene_root)
 
     @abstractmethod
     def evaluate(self, models: dict[str, str] | None, splits: Sequence[str] | None, phase: str,
@@ -128,18 +134,6 @@ class EthUcy(Dataset):
         if config:
             return load_config(config, list(sets), split=split, layers=list(layers))
         return load_config(CONFIG_DIR / f"{split or 'zara1'}.yaml", list(sets), layers=list(layers))
-
-    def datamodule(self, cfg):
-        from .training import TrajectoryDataModule
-
-        return TrajectoryDataModule(cfg)
-
-    def windows(self, cfg, phase):
-        from .data import load_split
-        from .scene import scene_bank
-
-        ws = load_split(cfg.data, phase)
-        return ws, scene_bank(ws.files, cfg.model, cfg.data.scene_root)
 
     def splits_of(self, splits):
         return list(splits or SPLITS)
@@ -220,12 +214,7 @@ class FolderDataset(Dataset):
         if not spec_file.is_file():
             raise ConfigError(f"{spec_file}: missing; a dataset folder needs a dataset.yaml with at least "
                               "'units: m|px' and 'fps: <frame numbers per second>'")
-        try:
-            spec = yaml.safe_load(spec_file.read_text(encoding="utf-8")) or {}
-        except (yaml.YAMLError, UnicodeDecodeError) as err:
-            raise ConfigError(f"{spec_file}: not valid YAML: {err}") from None
-        if not isinstance(spec, dict):
-            raise ConfigError(f"{spec_file}: must be a mapping of keys {', '.join(SPEC_KEYS)}")
+        spec = read_yaml_mapping(spec_file, f"must be a mapping of keys {', '.join(SPEC_KEYS)}")
         unknown = sorted(set(spec) - set(SPEC_KEYS))
         if unknown:
             raise ConfigError(f"{spec_file}: unknown key(s) {unknown}; expected {', '.join(SPEC_KEYS)}")
@@ -275,18 +264,6 @@ class FolderDataset(Dataset):
         from .benchmark import folder_data_config
 
         return folder_data_config(self, cfg)
-
-    def datamodule(self, cfg):
-        from .training import TrajectoryDataModule
-
-        return TrajectoryDataModule(cfg)
-
-    def windows(self, cfg, phase):
-        from .data import load_split
-        from .scene import scene_bank
-
-        ws = load_split(cfg.data, phase)
-        return ws, scene_bank(ws.files, cfg.model, cfg.data.scene_root)
 
     def evaluate(self, models, splits, phase, seeds, samples, sampler):
         from .benchmark import evaluate_folder, markdown_table

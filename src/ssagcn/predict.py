@@ -30,7 +30,7 @@ from .config import Config
 from .atomic import atomic_open, atomic_write_text
 from .resources import display_path
 from .zoo import get_entry, list_models, resolve
-from .tracks import DataFormatError, Tracks, TrackSource, read_tracks  # noqa: F401 (DataFormatError re-exported)
+from .tracks import DataFormatError, Tracks, TrackSource, as_number, ped_label, read_tracks  # noqa: F401 (DataFormatError re-exported)
 from .model import SSAGCN, Gaussian2D
 from .predictors import sample_positions
 from .sampling import get_sampler
@@ -48,11 +48,6 @@ MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpo
 
 
 # ----------------------------------------------------------------------------- reading tracks
-
-
-def load_tracks(tracks: TrackSource) -> np.ndarray:
-    """Validated ``(M, 4)`` float64 ``frame ped x y`` rows (see :func:`ssagcn.tracks.read_tracks`)."""
-    return read_tracks(tracks).data
 
 
 def infer_frame_step(frames: np.ndarray) -> float:
@@ -192,7 +187,7 @@ class Forecast:
 
     def ped_label(self, ped: float) -> int | float | str:
         """How outputs name pedestrian ``ped``: its string id as given, or the number."""
-        return Tracks(np.zeros((0, 4)), self.labels).label(ped)
+        return ped_label(ped, self.labels)
 
     @property
     def frames(self) -> np.ndarray:
@@ -252,12 +247,6 @@ class Forecast:
             lines += [f"  ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())]
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
-
-
-def as_number(value: float) -> int | float:
-    """An id or frame number as written to CSV / JSON: an integer when it is one, else the float."""
-    value = float(value)
-    return int(value) if value.is_integer() and abs(value) < 2**53 else value
 
 
 def _gap_lengths(missing: np.ndarray) -> np.ndarray:

@@ -49,8 +49,8 @@ import yaml
 from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
 from .atomic import atomic_write_text
 from .provenance import version
-from .zoo import list_models
-from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig, display_path
+from .zoo import model_label
+from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig
 from .data import (
     DataFormatError, WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks,
 )
@@ -380,11 +380,11 @@ def evaluate_sdd(
     """Shipped SDD model(s) and the CV baselines on one SDD phase, in pixels, over ``seeds``. The
     result has the layout of :func:`ssagcn.benchmark.evaluate_benchmark` with one split ``sdd``
     (so :func:`ssagcn.benchmark.markdown_table` prints it)."""
-    from .benchmark import PROTOCOLS, _merge_protocols
+    from .benchmark import PROTOCOLS, cv_baselines
     from .checkpoints import load_model
     from .config import load_config
     from .evaluation import evaluate_seeds
-    from .predictors import ConstantVelocity, ModelPredictor
+    from .predictors import ModelPredictor
 
     if models is None:
         models = {"ssagcn": checkpoint} if checkpoint is not None and Path(checkpoint).is_file() else {}
@@ -405,18 +405,11 @@ def evaluate_sdd(
         scenes = sdd_scene_bank(ws.files, mcfg.model, sdd_root(mcfg.data), mcfg.data.walkable_classes)
         res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
         res[name]["sampler"] = use
-        out["models"][name] = {"checkpoint": str(path) if str(path) in list_models() else display_path(path), **meta,
+        out["models"][name] = {"checkpoint": model_label(path), **meta,
                                "units": mcfg.data.units, "time_step": mcfg.data.time_step,
                                "config": {"scene": mcfg.model.scene, "input_scale": mcfg.model.input_scale,
                                           "target": mcfg.model.target}}
-    res["cv"] = evaluate_seeds(ConstantVelocity(cfg.data.pred_len), base, cfg.data.obs_len, 1, "independent", [0])
-    if cv_noise is not None:
-        pa = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **cv_noise["per_agent"]), base, cfg.data.obs_len,
-                            samples, "independent", seeds)
-        jt = evaluate_seeds(ConstantVelocity(cfg.data.pred_len, **cv_noise["joint"]), base, cfg.data.obs_len,
-                            samples, "independent", seeds)
-        res["cv_sampled"] = _merge_protocols(pa, jt)
-        res["cv_sampled"]["noise"] = {"per_agent": cv_noise["per_agent"], "joint": cv_noise["joint"]}
+    res.update(cv_baselines(base, cfg.data, samples, seeds, cv_noise))
     return out
 
 

@@ -47,10 +47,18 @@ class Tracks:
     def label(self, ped: float) -> int | float | str:
         """How outputs name pedestrian ``ped`` of :attr:`data`: the string id as given, or the number
         (an integer when it is one)."""
-        if self.labels is not None:
-            return str(self.labels[int(ped)])
-        value = float(ped)
-        return int(value) if value.is_integer() and abs(value) < 2**53 else value
+        return ped_label(ped, self.labels)
+
+
+def as_number(value: float) -> int | float:
+    """An id or frame number as written to CSV / JSON: an integer when it is one, else the float."""
+    value = float(value)
+    return int(value) if value.is_integer() and abs(value) < 2**53 else value
+
+
+def ped_label(ped: float, labels: np.ndarray | None = None) -> int | float | str:
+    """Pedestrian ``ped`` as outputs name it: ``labels[ped]`` for string ids, else :func:`as_number`."""
+    return str(labels[int(ped)]) if labels is not None else as_number(ped)
 
 
 TrackSource = Any  # str | Path | np.ndarray | Sequence[Sequence] | pandas.DataFrame

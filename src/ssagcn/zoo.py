@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from .resources import CHECKPOINT_DIR
+from .resources import CHECKPOINT_DIR, display_path
 
 ZOO_FILE = CHECKPOINT_DIR / "zoo.yaml"
 
@@ -82,6 +82,11 @@ def resolve(name_or_path: str | Path) -> Path:
         entry.verify()
         return entry.path
     return Path(name_or_path)
+
+
+def model_label(ref: str | Path) -> str:
+    """How results name a model: its zoo name, else its path (:func:`ssagcn.resources.display_path`)."""
+    return str(ref) if str(ref) in _entries() else display_path(ref)
 
 
 def describe(name: str) -> dict[str, Any]:
