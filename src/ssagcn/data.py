@@ -279,13 +279,11 @@ def load_windows(
 
 
 def phase_files(data_cfg: DataConfig, phase: str) -> list[Path]:
-    """The files of one phase of the config's dataset: ``root/split/phase`` of the ETH/UCY layout,
-    or ``root/phase`` of a dataset folder (:class:`ssagcn.datasets.FolderDataset`)."""
-    if data_cfg.dataset == "folder":
-        from .datasets import FolderDataset
+    """The files of one phase of the dataset the config names (``data.dataset``, ``data.root``), as
+    its class in :mod:`ssagcn.datasets` lays them out."""
+    from .datasets import dataset_class
 
-        return FolderDataset.from_folder(data_cfg.root).files(phase)
-    return split_files(data_cfg.root, data_cfg.split, phase)
+    return dataset_class(data_cfg.dataset).phase_files(data_cfg, phase)
 
 
 def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]:

@@ -52,6 +52,11 @@ class Dataset(ABC):
                      split: str | None = None) -> Config:
         """The training config: ``config`` (default: the dataset's own), preset ``layers``, ``--set``s."""
 
+    @staticmethod
+    @abstractmethod
+    def phase_files(data_cfg: Any, phase: str) -> list[Path]:
+        """The files of one phase of a config of this dataset (``data.root``, ``data.split``)."""
+
     def model_config(self, cfg: Config) -> Config:
         """A trained model's config made to read this dataset's files (default: as it is)."""
         return cfg
@@ -101,6 +106,11 @@ def register_dataset(name: str) -> Callable[[type], type]:
     return add
 
 
+def dataset_class(kind: str) -> type[Dataset]:
+    """The class of a config's ``data.dataset`` (a registered name, or "folder")."""
+    return FolderDataset if kind == FolderDataset.kind else DATASETS[kind]  # type: ignore[return-value]
+
+
 def list_datasets() -> list[str]:
     return list(DATASETS)
 
@@ -129,6 +139,12 @@ class EthUcy(Dataset):
 
     name = "eth_ucy"
     has_splits = True
+
+    @staticmethod
+    def phase_files(data_cfg, phase):
+        from .data import split_files
+
+        return split_files(data_cfg.root, data_cfg.split, phase)
 
     def train_config(self, config, layers, sets, split=None):
         if config:
@@ -163,6 +179,12 @@ class StanfordDrone(Dataset):
     """The Stanford Drone Dataset (TrajNet split), pixels, 0.4 s (:mod:`ssagcn.sdd`)."""
 
     name = "sdd"
+
+    @staticmethod
+    def phase_files(data_cfg, phase):
+        from .sdd import sdd_files, sdd_root
+
+        return sdd_files(sdd_root(data_cfg), phase)
 
     def train_config(self, config, layers, sets, split=None):
         from .sdd import SDD_CONFIG
@@ -234,6 +256,13 @@ class FolderDataset(Dataset):
                 out[key] = kind(value)
         return cls(root=root, name=str(spec.get("name") or root.name), units=spec["units"], **out)
 
+    #: the ``data.dataset`` of a config that reads a dataset folder
+    kind = "folder"
+
+    @staticmethod
+    def phase_files(data_cfg, phase):
+        return FolderDataset.from_folder(data_cfg.root).files(phase)
+
     def files(self, phase: str) -> list[Path]:
         """The sorted trajectory files of ``root/phase``."""
         if phase not in PHASES:
@@ -252,7 +281,7 @@ class FolderDataset(Dataset):
 
     def data_overrides(self) -> dict[str, Any]:
         """The ``data`` settings of a config that reads this folder."""
-        return {"dataset": "folder", "root": str(self.root), "split": self.name, "units": self.units,
+        return {"dataset": self.kind, "root": str(self.root), "split": self.name, "units": self.units,
                 "fps": self.fps, "time_step": self.time_step, "min_peds": self.min_peds,
                 "scene_root": str(self.scene_root)}
 
