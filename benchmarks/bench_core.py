@@ -22,15 +22,16 @@ import torch
 
 from timing import best_of
 
-from ssagcn.benchmark import CHECKPOINT_DIR
+from ssagcn.resources import CHECKPOINT_DIR
 from ssagcn.checkpoints import load_model
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.data import SizeBucketSampler, collate, load_split
-from ssagcn.evaluation import evaluate
-from ssagcn.graph import NORMALISATIONS
-from ssagcn.metrics import MetricAccumulator
-from ssagcn.predictors import ModelPredictor
-from ssagcn.training import SSAGCNModule
+from ssagcn.data.batches import SizeBucketSampler, collate
+from ssagcn.data.windows import load_split
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.models.graph import NORMALISATIONS
+from ssagcn.evaluation.metrics import MetricAccumulator
+from ssagcn.evaluation.predictors import ModelPredictor
+from ssagcn.training.trainer import SSAGCNModule
 
 
 def loop_adjacency(traj: np.ndarray, obs_len: int, theta: float) -> np.ndarray:

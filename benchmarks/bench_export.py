@@ -22,10 +22,11 @@ import numpy as np
 import torch
 
 from ssagcn.checkpoints import load_model
-from ssagcn.data import collate, load_split, size_sorted_chunks
+from ssagcn.data.batches import collate, size_sorted_chunks
+from ssagcn.data.windows import load_split
 from timing import best_of
 
-from ssagcn.export import ExportModule, export_model, onnx_session
+from ssagcn.inference.export import ExportModule, export_model, onnx_session
 
 
 def p50(fn: Callable[[], object], calls: int = 200, warmup: int = 20) -> float:

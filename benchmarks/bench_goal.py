@@ -5,7 +5,7 @@
 K=20 samples for every agent of SDD val (1,578 trajectories, batches of 128 size-sorted windows,
 collation excluded) from the zoo model ``sdd_goal``: the model's forward plus the sampler, for the
 random ``scene_halton`` sampler (the reference), and the goal sampler with the heatmap refined
-r = 1 and r = 3 times (``model.goal_refine``; the shipped file uses 3). Printed as seconds and as
+r = 1 and r = 3 times (``goal.refine``; the shipped file uses 3). Printed as seconds and as
 ratios to ``scene_halton`` measured in this run.
 """
 
@@ -18,9 +18,10 @@ import json
 import torch
 
 from ssagcn.checkpoints import load_model
-from ssagcn.data import collate, size_sorted_chunks
-from ssagcn.predictors import sample_positions
-from ssagcn.sdd import SDD_GOAL_CHECKPOINT, load_sdd, sdd_root, sdd_scene_bank
+from ssagcn.sampling import GOAL
+from ssagcn.data.batches import collate, size_sorted_chunks
+from ssagcn.sampling import sample_positions
+from ssagcn.data.datasets.sdd import SDD_GOAL_CHECKPOINT, load_sdd, sdd_scene_bank
 from timing import best_of
 
 REPEATS = 3
@@ -33,7 +34,7 @@ def main() -> None:
     torch.set_num_threads(1)
     model, cfg, _ = load_model(SDD_GOAL_CHECKPOINT)
     ws = load_sdd(cfg, "val")
-    bank = sdd_scene_bank(ws.files, cfg.model, sdd_root(cfg.data), cfg.data.walkable_classes)
+    bank = sdd_scene_bank(ws.files, cfg)
     T = cfg.data.obs_len
     batches = [collate(ws, c, T, scenes=bank) for c in size_sorted_chunks(ws, 128)]
 
@@ -47,7 +48,7 @@ def main() -> None:
 
     rows = {"scene_halton": best_of(lambda: run("scene_halton"), REPEATS)}
     for r in (1, 3):
-        model.cfg = dataclasses.replace(cfg.model, goal_refine=r)
+        GOAL.head(model).cfg = dataclasses.replace(cfg.goal, refine=r)
         rows[f"goal, r = {r}"] = best_of(lambda: run("goal"), REPEATS)
     ref = rows["scene_halton"]
     print(f"SDD val, {len(batches)} batches, K=20, one thread, best of {REPEATS}")

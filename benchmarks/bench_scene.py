@@ -20,9 +20,10 @@ import time
 import torch
 
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.data import collate, load_split, size_sorted_chunks
-from ssagcn.model import SSAGCN, count_parameters, scene_parameters
-from ssagcn.scene import SceneBank
+from ssagcn.data.batches import collate, size_sorted_chunks
+from ssagcn.data.windows import load_split
+from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
+from ssagcn.data.scenes import SceneBank
 
 ENCODERS = ("mask_cnn", "efficientnet_lite0")
 REPEATS = 7

@@ -18,8 +18,8 @@ import time
 import numpy as np
 import torch
 
-from ssagcn.predict import Predictor
-from ssagcn.streaming import StreamingPredictor
+from ssagcn.inference.predict import Predictor
+from ssagcn.inference.streaming import StreamingPredictor
 
 TARGET_MS = 5.0
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ssagcn.config import DataConfig, GraphConfig
-from ssagcn.data import load_windows
+from ssagcn.data.windows import load_windows
 
 
 def write_tracks(path: Path, n_frames: int = 40, n_peds: int = 6, seed: int = 0) -> Path:

@@ -7,11 +7,11 @@ import subprocess
 import sys
 import time
 
-from ssagcn.atomic import atomic_write_text
+from ssagcn.io.atomic import atomic_write_text
 
 KILLED_WRITER = r"""
 import sys, time
-from ssagcn.atomic import atomic_open
+from ssagcn.io.atomic import atomic_open
 with atomic_open(sys.argv[1], "w") as fh:
     for i in range(10_000):
         fh.write("new line %d\n" % i)

@@ -97,7 +97,7 @@ def test_user_config_inherits_the_shipped_base(tmp_path):
 
 
 def test_a_missing_optional_extra_is_one_line(monkeypatch, tmp_path, capsys):
-    monkeypatch.delitem(sys.modules, "ssagcn.plots", raising=False)
+    monkeypatch.delitem(sys.modules, "ssagcn.evaluation.plots", raising=False)
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if the plot extra were not installed
     assert main(["plot", "curves", "--run", str(tmp_path), "--output", str(tmp_path / "c.png")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -11,20 +11,12 @@ import numpy as np
 import pytest
 import torch
 
-import ssagcn.data as data_mod
+import ssagcn.data.windows as data_mod
 from ssagcn.config import DEFAULT_DATA_ROOT, DataConfig, GraphConfig, load_config
-from ssagcn.data import (
-    ChecksumError,
-    DataFormatError,
-    build_windows,
-    cache_key,
-    collate,
-    load_split,
-    load_windows,
-    read_tracks,
-    split_files,
-    windows_from_tracks,
-)
+from ssagcn.io.checksums import ChecksumError
+from ssagcn.io.tracks import DataFormatError, read_tracks
+from ssagcn.data.windows import build_windows, cache_key, load_split, load_windows, split_files, windows_from_tracks
+from ssagcn.data.batches import collate
 
 SEQ_LEN = 20
 OBS_LEN = 8

@@ -8,7 +8,7 @@ import pytest
 
 from ssagcn.checkpoints import load_model
 from ssagcn.cli import main
-from ssagcn.datasets import Dataset, build_dataset, list_datasets
+from ssagcn.data.datasets import Dataset, build_dataset, list_datasets
 from ssagcn.config import ConfigError
 
 DEFAULT_MODEL = {"eth_ucy": "zara1", "sdd": "sdd"}

@@ -9,10 +9,10 @@ import torch
 from ssagcn.checkpoints import save_model
 from ssagcn.cli import main as cli_main
 from ssagcn.config import Config, ConfigError, load_config, parse_override
-from ssagcn.data import collate
-from ssagcn.evaluation import evaluate, evaluate_seeds, save_predictions
-from ssagcn.model import SSAGCN
-from ssagcn.predictors import ConstantVelocity, ModelPredictor
+from ssagcn.data.batches import collate
+from ssagcn.evaluation.evaluate import evaluate, evaluate_seeds, save_predictions
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
 
 
 def test_constant_velocity_is_exact_on_straight_lines(tiny_windows):

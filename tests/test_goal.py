@@ -9,18 +9,21 @@ import numpy as np
 import pytest
 import torch
 
-from ssagcn.checkpoints import load_model, save_model
-from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, ModelConfig, TrainConfig, validate
-from ssagcn.data import collate
-from ssagcn.evaluation import evaluate
-from ssagcn.graph import build_graphs
-from ssagcn.goal import goal_cell, goal_target, train_goal
-from ssagcn.model import SSAGCN, Gaussian2D
-from ssagcn.predictors import ModelPredictor
-from ssagcn.purposive import stage_config
-from ssagcn.sampling import goal_gaussians, weighted_kmeans
-from ssagcn.scene import Scene, SceneBank, SceneInputs, scene_bank
-from ssagcn.training import TrajectoryDataModule
+from ssagcn.checkpoints import build_model, load_model, save_model
+from ssagcn.config import (Config, ConfigError, DataConfig, GoalConfig, GraphConfig, ModelConfig, PurposiveConfig,
+                           TrainConfig, validate)
+from ssagcn.data.batches import collate
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.models.graph import build_graphs
+from ssagcn.training.goal import goal_cell, goal_target
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+from ssagcn.evaluation.predictors import ModelPredictor
+from ssagcn.training import stage_config, train_sampler
+from ssagcn.sampling import GOAL, goal_gaussians
+from ssagcn.sampling.goal import weighted_kmeans
+from ssagcn.data.scenes import Scene, SceneBank, scene_bank
+from ssagcn.models.scene_attention import SceneInputs
+from ssagcn.training.trainer import TrajectoryDataModule
 from tests.conftest import write_scene
 
 
@@ -46,7 +49,7 @@ def test_weighted_kmeans_clusters_by_world_distance():
 def test_goal_cell_by_hand():
     """Grid of 5 x 5 cells over [-2, 2]^2 (z = -2, -1, 0, 1, 2 per axis), F = identity: the endpoint
     offset (1, -2) is cell (3, 0) = 15; (5, 0.4) is clamped to (2, 0.4), cell (4, 2) = 22."""
-    model = SSAGCN(ModelConfig(target="offset", goal_grid=5, goal_box=2.0))
+    model = build_model(Config(model=ModelConfig(target="offset"), goal=GoalConfig(grid=5, box=2.0)))
     M = torch.eye(2).expand(1, 12, 2, 2, 2).clone()
     obs = torch.zeros(1, 8, 2, 2)
     future = torch.zeros(1, 12, 2, 2)
@@ -59,7 +62,7 @@ def test_goal_soft_label_by_hand():
     its label there is 1 / Z with Z = sum over cells of exp(-d^2 / 2) = (sum_i exp(-(i - 3)^2 / 2))
     (sum_j exp(-j^2 / 2)); (0.5, 0) lies halfway between cells (2, 2) and (3, 2), which get equal
     weight. The label sums to one; sigma -> 0 puts it all on goal_cell's cell."""
-    model = SSAGCN(ModelConfig(target="offset", goal_grid=5, goal_box=2.0, goal_label_sigma=1.0))
+    model = build_model(Config(model=ModelConfig(target="offset"), goal=GoalConfig(grid=5, box=2.0, label_sigma=1.0)))
     M = torch.eye(2).expand(1, 12, 2, 2, 2).clone()
     obs = torch.zeros(1, 8, 2, 2)
     future = torch.zeros(1, 12, 2, 2)
@@ -71,7 +74,7 @@ def test_goal_soft_label_by_hand():
     assert label[0, 1, 12].item() == pytest.approx(label[0, 1, 17].item())
     assert label[0, 1, 12].item() > label[0, 1, 7].item()
     torch.testing.assert_close(label.sum(-1), torch.ones(1, 2))
-    sharp = SSAGCN(ModelConfig(target="offset", goal_grid=5, goal_box=2.0, goal_label_sigma=1e-3))
+    sharp = build_model(Config(model=ModelConfig(target="offset"), goal=GoalConfig(grid=5, box=2.0, label_sigma=1e-3)))
     cells = goal_cell(model, M, obs, torch.zeros(1, 2, 2), future)
     assert goal_target(sharp, M, obs, torch.zeros(1, 2, 2), future)[0, 0].argmax().item() == cells[0, 0].item() == 15
 
@@ -80,7 +83,7 @@ def test_walkable_lookup_goes_through_the_homography(tmp_path):
     """write_scene: 64 x 48 px, obstacle columns 40-47, world = (0.5 u - 16, 0.5 v - 12). Pixel
     (20, 10) is walkable, (44, 20) is not, and a point off the image reads 0 in both channels."""
     scene = Scene.from_folder(write_scene(tmp_path / "s"))
-    bank = SceneBank.from_scenes(["f.txt"], [scene], [0], ModelConfig(goal_grid=4, goal_map_size=64))
+    bank = SceneBank.from_scenes(["f.txt"], [scene], [0], ModelConfig(), goal=GoalConfig(grid=4, map_size=64))
     assert bank.walkable.shape == (1, 2, 64, 64)
     pix = torch.tensor([[20.0, 10.0], [44.0, 20.0]])
     world = torch.cat([0.5 * pix - torch.tensor([16.0, 12.0]), torch.tensor([[100.0, 100.0]])])
@@ -91,13 +94,13 @@ def test_walkable_lookup_goes_through_the_homography(tmp_path):
 
 def test_class_channels_are_area_fractions_read_through_the_homography(tmp_path):
     """A 4 x 4 px class map (identity homography), labels by quadrant: top-left 1, top-right 2,
-    bottom-left 1 and 3 in a checkerboard, bottom-right 0; with goal_classes (3, 1) and 2 x 2 maps the
+    bottom-left 1 and 3 in a checkerboard, bottom-right 0; with goal.classes (3, 1) and 2 x 2 maps the
     channels are [walkable, inside, class 3, class 1] area fractions per quadrant. Read at the centre
     of each quadrant (world = pixels), they are those fractions; the walkable mask is the class map's
     {1, 2}."""
     from PIL import Image
 
-    from ssagcn.scene import read_class_map
+    from ssagcn.data.scenes import read_class_map
 
     labels = np.array([[1, 1, 2, 2], [1, 1, 2, 2], [1, 3, 0, 0], [3, 1, 0, 0]], np.uint8)
     folder = tmp_path / "s"
@@ -108,19 +111,19 @@ def test_class_channels_are_area_fractions_read_through_the_homography(tmp_path)
     scene = Scene.from_folder(folder)
     np.testing.assert_array_equal(scene.classes, labels)
     np.testing.assert_array_equal(read_class_map(folder / "classes.png"), labels)
-    bank = SceneBank.from_scenes(["f.txt"], [scene], [0], ModelConfig(goal_grid=4, goal_map_size=2, goal_classes=(3, 1)))
+    bank = SceneBank.from_scenes(["f.txt"], [scene], [0], ModelConfig(), goal=GoalConfig(grid=4, map_size=2, classes=(3, 1)))
     assert bank.walkable.shape == (1, 4, 2, 2)
     inputs = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 8, 1, 2), torch.ones(1, 1, dtype=torch.bool))
     centres = torch.tensor([[0.5, 0.5], [2.5, 0.5], [0.5, 2.5], [2.5, 2.5]])  # (u, v): TL, TR, BL, BR
     v = inputs.walkable_at(centres[None, None])[0, 0]  # (4 channels, 4 points)
     expected = torch.tensor([[1.0, 1.0, 0.5, 0.0], [1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.5, 0.0], [1.0, 0.0, 0.5, 0.0]])
     torch.testing.assert_close(v, expected)
-    model = SSAGCN(ModelConfig(goal_grid=4, goal_hidden=4, goal_classes=(3, 1)))
-    assert model.goal.conv1.in_channels == 3 + 4
+    model = build_model(Config(goal=GoalConfig(grid=4, hidden=4, classes=(3, 1))))
+    assert GOAL.head(model).conv1.in_channels == 3 + 4
     # a scene without a class map, or inputs built for another model, are clear errors
     (folder / "classes.png").unlink()
     with pytest.raises(ValueError, match="no class map"):
-        SceneBank.from_scenes(["f"], [Scene.from_folder(folder)], [0], ModelConfig(goal_grid=4, goal_classes=(1,)))
+        SceneBank.from_scenes(["f"], [Scene.from_folder(folder)], [0], ModelConfig(), goal=GoalConfig(grid=4, classes=(1,)))
     obs = torch.zeros(1, 8, 1, 2)
     g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
     with pytest.raises(ValueError, match="carry 2 map channels but the model reads 4"):
@@ -131,7 +134,7 @@ def test_class_channels_are_area_fractions_read_through_the_homography(tmp_path)
 def test_class_map_errors(tmp_path):
     from PIL import Image
 
-    from ssagcn.scene import SceneError, read_class_map
+    from ssagcn.data.scenes import SceneError, read_class_map
 
     Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(tmp_path / "rgb.png")
     with pytest.raises(SceneError, match="one channel of integer labels"):
@@ -144,8 +147,8 @@ def test_class_map_errors(tmp_path):
     plain = Scene(np.eye(3), mask=mask)
     assert Scene(np.eye(3), mask=mask, classes=np.ones((4, 4), np.uint8)).content_key() != plain.content_key()
     for bad in ((1, 1), (-1,)):
-        with pytest.raises(ConfigError, match="goal_classes"):
-            validate(Config(model=ModelConfig(goal_grid=4, goal_classes=bad)))
+        with pytest.raises(ConfigError, match="goal.classes"):
+            validate(Config(goal=GoalConfig(grid=4, classes=bad)))
 
 
 def test_refine_heatmap_by_hand():
@@ -153,7 +156,7 @@ def test_refine_heatmap_by_hand():
     logits stay, edge cells take the mean of their two corners, the centre the mean of all four;
     the points are the same affine map of the refined z, and the probabilities sum to one. Factor 1
     is the softmax of the cells themselves."""
-    from ssagcn.sampling import refine_heatmap
+    from ssagcn.sampling.goal import refine_heatmap
 
     z = torch.tensor([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]])  # cell q = i * G + j
     logits = torch.tensor([[0.0, 2.0, 4.0, 6.0]])
@@ -169,8 +172,8 @@ def test_refine_heatmap_by_hand():
     assert pts1 is points and z1 is z
     with pytest.raises(ValueError, match="not a square grid"):
         refine_heatmap(torch.zeros(1, 5), torch.zeros(1, 5, 2), torch.zeros(5, 2), 2)
-    with pytest.raises(ConfigError, match="goal_refine"):
-        validate(Config(model=ModelConfig(goal_grid=4, goal_refine=0)))
+    with pytest.raises(ConfigError, match="goal.refine"):
+        validate(Config(goal=GoalConfig(grid=4, refine=0)))
 
 
 def _flat_scene(obs: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
@@ -183,10 +186,10 @@ def test_untrained_heatmap_centre_is_the_mean():
     """With the network's output zeroed the logits are the standard-normal log density, symmetric
     on the grid: the single K=1 goal is z = 0, i.e. the sample is the predicted mean at every step."""
     torch.manual_seed(0)
-    model = SSAGCN(ModelConfig(target="displacement", goal_grid=9, goal_hidden=4))
+    model = build_model(Config(model=ModelConfig(target="displacement"), goal=GoalConfig(grid=9, hidden=4)))
     with torch.no_grad():
-        model.goal.out.weight.zero_()
-        model.goal.out.bias.zero_()
+        GOAL.head(model).out.weight.zero_()
+        GOAL.head(model).out.bias.zero_()
     gen = torch.Generator().manual_seed(0)
     obs = torch.cumsum(torch.randn(2, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
     g = Gaussian2D(torch.randn(2, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(2, 12, 3, 2, generator=gen) + 0.1,
@@ -202,7 +205,7 @@ def test_untrained_heatmap_centre_is_the_mean():
 def test_ensemble_is_the_mean_probability_of_its_members():
     """GoalEnsemble: log of the members' mean softmax; with identical members, the member's own
     log-softmax (so K goals do not change); members start from different weights."""
-    from ssagcn.model import GoalEnsemble
+    from ssagcn.sampling import GoalEnsemble
 
     torch.manual_seed(0)
     ens = GoalEnsemble(8, 6, 2.0, 4, members=3)
@@ -214,15 +217,15 @@ def test_ensemble_is_the_mean_probability_of_its_members():
     for m in ens.members[1:]:
         m.load_state_dict(ens.members[0].state_dict())
     torch.testing.assert_close(ens(feats, maps), torch.log_softmax(ens.members[0](feats, maps), -1), atol=1e-5, rtol=0)
-    model = SSAGCN(ModelConfig(goal_grid=6, goal_members=2))
-    assert isinstance(model.goal, GoalEnsemble) and len(model.goal.members) == 2
+    model = build_model(Config(goal=GoalConfig(grid=6, members=2)))
+    assert isinstance(GOAL.head(model), GoalEnsemble) and len(GOAL.head(model).members) == 2
 
 
 def test_context_layers_widen_the_heatmaps_view():
     """Three layers (dilations 1, 1, 2) see 4 cells to each side: a mask change at cell (0, 0) moves
-    the logit of (0, 4) but not of (0, 5) or (0, 12). goal_context=2 adds dilations 4 and 8 (16 cells
-    to each side), so (0, 12) moves too; goal_context=0 keeps the old parameter names."""
-    from ssagcn.model import GoalHeatmap
+    the logit of (0, 4) but not of (0, 5) or (0, 12). goal.context=2 adds dilations 4 and 8 (16 cells
+    to each side), so (0, 12) moves too; goal.context=0 keeps the old parameter names."""
+    from ssagcn.sampling import GoalHeatmap
 
     def moved(context: int) -> list[bool]:
         torch.manual_seed(0)
@@ -239,15 +242,15 @@ def test_context_layers_widen_the_heatmaps_view():
 
 
 def test_path_points_feed_the_mask_on_the_way_to_each_cell(monkeypatch):
-    """model.goal_path = 2: besides the scene channels at each cell's point p, the heatmap reads them
+    """goal.path = 2: besides the scene channels at each cell's point p, the heatmap reads them
     at last + (p - last) / 3 and last + 2 (p - last) / 3 (last: the last observed position), in
-    that order, 2 * 3 map inputs in all; goal_path = 0 keeps the old first layer."""
-    from ssagcn.model import GoalHeatmap
+    that order, 2 * 3 map inputs in all; goal.path = 0 keeps the old first layer."""
+    from ssagcn.sampling import GoalHeatmap
     from ssagcn.sampling import goal_logits
 
     torch.manual_seed(0)
-    model = SSAGCN(ModelConfig(target="displacement", goal_grid=5, goal_hidden=4, goal_path=2))
-    assert model.goal.conv1.in_channels == 3 + 2 * 3
+    model = build_model(Config(model=ModelConfig(target="displacement"), goal=GoalConfig(grid=5, hidden=4, path=2)))
+    assert GOAL.head(model).conv1.in_channels == 3 + 2 * 3
     assert GoalHeatmap(8, 5, 2.6, 4).conv1.in_channels == 3 + 2
     obs = torch.cumsum(torch.randn(1, 8, 2, 2) * 0.3 + 0.4, 1)
     g = Gaussian2D(torch.randn(1, 12, 2, 2) * 0.1 + 0.4, torch.rand(1, 12, 2, 2) + 0.1, torch.rand(1, 12, 2) - 0.5)
@@ -276,35 +279,36 @@ def test_clear_errors(tmp_path):
     obs = torch.zeros(1, 8, 1, 2)
     g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
     mask = torch.ones(1, 1, dtype=torch.bool)
-    with pytest.raises(ValueError, match="trained with a goal sampler"):
+    with pytest.raises(ValueError, match="needs a model trained with it"):
         goal_gaussians(SSAGCN(ModelConfig()), obs, g, 20, obs[:, -1], _flat_scene(obs, mask), mask)
     with pytest.raises(ValueError, match="walkable mask"):
-        goal_gaussians(SSAGCN(ModelConfig(goal_grid=4)), obs, g, 20, obs[:, -1], None, mask)
+        goal_gaussians(build_model(Config(goal=GoalConfig(grid=4))), obs, g, 20, obs[:, -1], None, mask)
     no_maps = SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(1, dtype=torch.long), obs, mask)
     with pytest.raises(ValueError, match="no walkable maps"):
         no_maps.walkable_at(torch.zeros(1, 1, 4, 2))
-    for bad in ({"goal_grid": 1}, {"goal_grid": 4, "goal_temperature": 0.0}, {"goal_grid": 4, "goal_members": 0},
-                {"goal_grid": 4, "purposive_samples": 20}):
+    for bad in (Config(goal=GoalConfig(grid=1)), Config(goal=GoalConfig(grid=4, temperature=0.0)),
+                Config(goal=GoalConfig(grid=4, members=0)),
+                Config(goal=GoalConfig(grid=4), purposive=PurposiveConfig(samples=20))):
         with pytest.raises(ConfigError):
-            validate(Config(model=ModelConfig(**bad)))
+            validate(bad)
     with pytest.raises(ConfigError, match="unknown sampler stage"):
         stage_config(Config(), 20, kind="nope")
     cfg = stage_config(Config(), 20, ["train.epochs=3"], kind="goal")
-    assert cfg.eval.sampler == "goal" and cfg.model.goal_grid == 24 and cfg.train.epochs == 3
-    assert cfg.model.purposive_samples == 0
+    assert cfg.eval.sampler == "goal" and cfg.goal.grid == 24 and cfg.train.epochs == 3
+    assert cfg.purposive.samples == 0
     no_mask = tmp_path / "no_mask"
     write_scene(no_mask)
     (no_mask / "walkable.png").unlink()
     with pytest.raises(ValueError, match="needs a walkable mask"):
-        SceneBank.from_scenes(["f"], [Scene.from_folder(no_mask)], [0], ModelConfig(goal_grid=4))
+        SceneBank.from_scenes(["f"], [Scene.from_folder(no_mask)], [0], ModelConfig(), goal=GoalConfig(grid=4))
 
 
 def test_mirror_batch_reads_the_mask_at_the_true_points(tiny_windows):
     """mirror_batch: trajectories reflected (y -> -y), the cached adjacency still that of the
     reflected positions, and the mask read at reflected points equal to the unreflected lookup
     (on a map that is not symmetric); twice is the identity."""
-    from ssagcn.goal import mirror_batch
-    from ssagcn.graph import adjacency
+    from ssagcn.training.goal import mirror_batch
+    from ssagcn.models.graph import adjacency
 
     batch = collate(tiny_windows, [0, 1, 2], 8)
     torch.manual_seed(0)
@@ -328,7 +332,7 @@ def test_reverse_batch_plays_the_windows_backwards(tiny_windows):
     """reverse_batch: every agent's steps in reverse order, the adjacency that of the reversed
     observed steps (equal to the cached graph of a window set whose tracks are stored reversed), the
     scene inputs' positions the reversed observed ones; twice is the identity."""
-    from ssagcn.goal import reverse_batch
+    from ssagcn.training.goal import reverse_batch
 
     batch = collate(tiny_windows, [0, 1, 2], 8)
     batch.scene = SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(3, dtype=torch.long),
@@ -356,22 +360,22 @@ def _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path, overrides: list[str]) 
     base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
     base = SSAGCN(base_cfg.model, base_cfg.graph)
     save_model(base, base_cfg, tmp_path / "base.pt")
-    cfg = stage_config(base_cfg, 5, ["train.batch_size=4", "model.goal_grid=8", *overrides], kind="goal")
-    r = train_goal(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
+    cfg = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=8", *overrides], kind="goal")
+    r = train_sampler(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg, tmp_path / "run",
                    progress=False)
     return base, r
 
 
 def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path):
     base, r = _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path,
-                               ["train.epochs=2", "model.goal_members=2", "data.augment_mirror=true",
-                                "data.augment_reverse=true"])
+                               ["train.epochs=2", "goal.members=2", "goal.augment_mirror=true",
+                                "goal.augment_reverse=true"])
     assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)
     model, mcfg, meta = load_model(r["model"])
-    assert mcfg.eval.sampler == "goal" and model.goal is not None and model.goal.grid == 8
+    assert mcfg.eval.sampler == "goal" and GOAL.head(model) is not None and GOAL.head(model).grid == 8
     for k, v in base.state_dict().items():  # the SSAGCN weights are the base model's
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
-    scenes = scene_bank(tiny_windows.files, mcfg.model, tiny_scenes)
+    scenes = scene_bank(tiny_windows.files, mcfg)
     m1, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=0, scenes=scenes)
     m2, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=1, scenes=scenes)
     assert m1 == m2  # no random draws
@@ -383,7 +387,7 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
         ModelPredictor(model).predict(collate(tiny_windows, [0, 1], 8), 8, 5, "goal", torch.Generator())
     # a model that already has a learned sampler is refused as a base
     with pytest.raises(ValueError, match="already has a learned sampler"):
-        train_goal(r["model"], TrajectoryDataModule(mcfg, tiny_windows, tiny_windows), mcfg, tmp_path / "run2",
+        train_sampler(r["model"], TrajectoryDataModule(mcfg, tiny_windows, tiny_windows), mcfg, tmp_path / "run2",
                    progress=False)
 
 
@@ -396,7 +400,7 @@ def test_stage_with_weight_averaging_keeps_the_ssagcn_and_exports_the_average(ti
     for k, v in base.state_dict().items():
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
     best = torch.load(tmp_path / "run" / "checkpoints" / "best.ckpt", weights_only=True)
-    average = {k: v for k, v in best["state_dict"].items() if k.startswith("model.goal.")}
+    average = {k: v for k, v in best["state_dict"].items() if k.startswith("model.sampler_heads.goal.")}
     current = best["current_model_state"]
     assert average
     for k, v in average.items():
@@ -411,17 +415,17 @@ def test_stage_select_last_exports_the_last_epoch(tiny_windows, tiny_scenes, tmp
     model, mcfg, meta = load_model(r["model"])
     assert meta["best_epoch"] == 2 and meta["select"] == "last" and meta["fit"] == "train"
     m, _ = evaluate(ModelPredictor(model), tiny_windows, 8, 5, "goal", seed=0,
-                    scenes=scene_bank(tiny_windows.files, mcfg.model, tiny_scenes))
+                    scenes=scene_bank(tiny_windows.files, mcfg))
     assert m["min_fde"] == pytest.approx(meta["best_score"], rel=1e-4)
 
 
 def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:
     """Write a goal-sampler model file: ``base``'s SSAGCN weights and a fresh heatmap of ``members``."""
-    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, goal_members=members),
+    cfg = dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, members=members),
                               train=dataclasses.replace(cfg.train, seed=seed))
     torch.manual_seed(seed)
-    model = SSAGCN(cfg.model, cfg.graph)
-    model.load_state_dict({k: v for k, v in base.state_dict().items() if not k.startswith("goal.")}, strict=False)
+    model = build_model(cfg)
+    model.load_state_dict(base.state_dict(), strict=False)
     save_model(model, cfg, path, {"best_epoch": seed, "best_score": float(seed), "base_checkpoint": "b.pt",
                                   "command": f"train-sampler seed {seed}", "fit": "train", "select": "best"})
     return model
@@ -432,25 +436,25 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
     member of every run (a 2-member run counts twice), the SSAGCN is unchanged, the sources are
     recorded; runs with other weights, settings or the same seed are refused by name."""
     from ssagcn.cli import main
-    from ssagcn.goal import merge_goal_models
+    from ssagcn.training.goal import merge_goal_models
 
-    cfg = Config(model=ModelConfig(goal_grid=6, goal_box=2.0, goal_hidden=4))
+    cfg = Config(goal=GoalConfig(grid=6, box=2.0, hidden=4))
     base = SSAGCN(cfg.model, cfg.graph)
     runs = [_goal_run(tmp_path / "a.pt", base, cfg, 2, 0), _goal_run(tmp_path / "b.pt", base, cfg, 1, 1)]
     merged, mcfg, meta = merge_goal_models([tmp_path / "a.pt", tmp_path / "b.pt"])
-    assert mcfg.model.goal_members == 3 and len(merged.goal.members) == 3
+    assert mcfg.goal.members == 3 and len(GOAL.head(merged).members) == 3
     assert [s["members"] for s in meta["merged_from"]] == [2, 1] and meta["best_epoch"] == "0, 1"
     assert meta["fit"] == "train" and meta["select"] == "best"  # equal in all runs (their configs are)
     feats, maps = torch.randn(2, 3, 18), torch.rand(2, 3, 2, 36)
-    probs = torch.cat([torch.softmax(r.goal.member_logits(feats, maps), -1) for r in runs])  # (3, B, N, Q)
-    torch.testing.assert_close(merged.goal(feats, maps).exp(), probs.mean(0), atol=1e-6, rtol=0)
+    probs = torch.cat([torch.softmax(GOAL.head(r).member_logits(feats, maps), -1) for r in runs])  # (3, B, N, Q)
+    torch.testing.assert_close(GOAL.head(merged)(feats, maps).exp(), probs.mean(0), atol=1e-6, rtol=0)
     for k, v in base.state_dict().items():
         if not k.startswith("goal."):
             torch.testing.assert_close(merged.state_dict()[k], v, atol=0, rtol=0)
     assert main(["merge-goal", "--checkpoint", f"{tmp_path / 'a.pt'},{tmp_path / 'b.pt'}",
                  "--output", str(tmp_path / "m.pt")]) == 0
     loaded, lcfg, lmeta = load_model(tmp_path / "m.pt")
-    torch.testing.assert_close(loaded.goal(feats, maps), merged.goal(feats, maps), atol=0, rtol=0)
+    torch.testing.assert_close(GOAL.head(loaded)(feats, maps), GOAL.head(merged)(feats, maps), atol=0, rtol=0)
     assert "merge-goal" in lmeta["command"] and '"goal_members": 3' in capsys.readouterr().out
 
     _goal_run(tmp_path / "same_seed.pt", base, cfg, 1, 0)
@@ -460,9 +464,9 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
     _goal_run(tmp_path / "other.pt", other, cfg, 1, 2)
     with pytest.raises(ValueError, match="other.pt: its SSAGCN weights differ"):
         merge_goal_models([tmp_path / "a.pt", tmp_path / "other.pt"])
-    wide = Config(model=ModelConfig(goal_grid=6, goal_box=3.0, goal_hidden=4))
+    wide = Config(goal=GoalConfig(grid=6, box=3.0, hidden=4))
     _goal_run(tmp_path / "wide.pt", base, wide, 1, 3)
-    with pytest.raises(ValueError, match=r"wide.pt: its settings differ .*model.goal_box"):
+    with pytest.raises(ValueError, match=r"wide.pt: its settings differ .*goal.box"):
         merge_goal_models([tmp_path / "a.pt", tmp_path / "wide.pt"])
     save_model(SSAGCN(ModelConfig()), Config(), tmp_path / "plain.pt")
     with pytest.raises(ValueError, match="plain.pt: has no goal sampler"):
@@ -473,35 +477,35 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
 
 
 def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
-    """`ssagcn set-sampler`: the written model has the new goal_refine / goal_temperature, the same
+    """`ssagcn set-sampler`: the written model has the new goal.refine / goal.temperature, the same
     weights and meta plus what changed (from -> to); a setting that is not test-time, an invalid
     value or no --set at all is refused."""
     from ssagcn.checkpoints import with_sampler_settings
     from ssagcn.cli import main
 
-    cfg = Config(model=ModelConfig(goal_grid=6, goal_box=2.0, goal_hidden=4))
+    cfg = Config(goal=GoalConfig(grid=6, box=2.0, hidden=4))
     base = SSAGCN(cfg.model, cfg.graph)
     _goal_run(tmp_path / "a.pt", base, cfg, 1, 0)
-    assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "model.goal_refine=3",
-                 "--set", "model.goal_temperature=0.8", "--output", str(tmp_path / "b.pt")]) == 0
+    assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "goal.refine=3",
+                 "--set", "goal.temperature=0.8", "--output", str(tmp_path / "b.pt")]) == 0
     (a, acfg, ameta), (b, bcfg, bmeta) = load_model(tmp_path / "a.pt"), load_model(tmp_path / "b.pt")
-    assert (bcfg.model.goal_refine, bcfg.model.goal_temperature) == (3, 0.8) and acfg.model.goal_refine == 1
-    assert dataclasses.replace(bcfg.model, goal_refine=1, goal_temperature=1.0) == acfg.model
+    assert (bcfg.goal.refine, bcfg.goal.temperature) == (3, 0.8) and acfg.goal.refine == 1
+    assert dataclasses.replace(bcfg.goal, refine=1, temperature=1.0) == acfg.goal and bcfg.model == acfg.model
     for k, v in a.state_dict().items():
         torch.testing.assert_close(b.state_dict()[k], v, atol=0, rtol=0)
-    assert bmeta["sampler_settings"]["set"]["model.goal_refine"] == {"from": 1, "to": 3}
+    assert bmeta["sampler_settings"]["set"]["goal.refine"] == {"from": 1, "to": 3}
     assert bmeta["best_epoch"] == ameta["best_epoch"] and "set-sampler" in bmeta["command"]
     assert bmeta["sampler_settings"]["source_command"] == ameta.get("command")
-    assert '"model.goal_refine"' in capsys.readouterr().out
+    assert '"goal.refine"' in capsys.readouterr().out
     with pytest.raises(ConfigError, match="not a test-time setting"):
-        with_sampler_settings(tmp_path / "a.pt", ["model.goal_box=3.0"])
-    with pytest.raises(ConfigError, match="goal_refine >= 1"):
-        with_sampler_settings(tmp_path / "a.pt", ["model.goal_refine=0"])
+        with_sampler_settings(tmp_path / "a.pt", ["goal.box=3.0"])
+    with pytest.raises(ConfigError, match="goal.refine >= 1"):
+        with_sampler_settings(tmp_path / "a.pt", ["goal.refine=0"])
     with pytest.raises(ConfigError, match="at least one"):
         with_sampler_settings(tmp_path / "a.pt", [])
     save_model(SSAGCN(ModelConfig()), Config(), tmp_path / "plain.pt")
     with pytest.raises(ConfigError, match="needs a model with a goal sampler"):
-        with_sampler_settings(tmp_path / "plain.pt", ["model.goal_refine=3"])
+        with_sampler_settings(tmp_path / "plain.pt", ["goal.refine=3"])
     assert load_model(tmp_path / "plain.pt")[1].eval.sampler != "halton"
     _, pcfg, _ = with_sampler_settings(tmp_path / "plain.pt", ["eval.sampler=halton"])
     assert pcfg.eval.sampler == "halton"
@@ -513,7 +517,7 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- shipped SDD goal sampler
 
-from ssagcn import sdd  # noqa: E402
+import ssagcn.data.datasets.sdd as sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
@@ -530,7 +534,7 @@ def _sdd_rows() -> np.ndarray:
 def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     model, mcfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
     base, _, _ = load_model(sdd.SDD_CHECKPOINT)
-    assert mcfg.eval.sampler == "goal" and mcfg.model.goal_refine == 3
+    assert mcfg.eval.sampler == "goal" and mcfg.goal.refine == 3
     assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
     assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [2, 3]  # one run per seed
     # trained on the stitched tracks (sdd.SDD_GOAL_TRAIN_SETTINGS), as `ssagcn reproduce --retrain` does
@@ -539,7 +543,7 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
     files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
     ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
-    scenes = sdd.sdd_scene_bank(ws.files, mcfg.model, sdd.DEFAULT_SDD_ROOT, mcfg.data.walkable_classes)
+    scenes = sdd.sdd_scene_bank(ws.files, mcfg)
     metrics, _ = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, 20, "goal", 0, scenes=scenes)
     for key, value in GOLDEN_GOAL.items():
         assert metrics[key] == pytest.approx(value, abs=2e-3), key
@@ -550,8 +554,8 @@ def test_predict_api_and_streaming_read_the_scene():
     """Predictor and StreamingPredictor on checkpoints/sdd_goal.pt with coupa_1's scene: the same
     goals from both and for every seed; without a scene the goal sampler is a clear error, and
     another sampler needs none."""
-    from ssagcn.predict import Predictor
-    from ssagcn.streaming import StreamingPredictor
+    from ssagcn.inference.predict import Predictor
+    from ssagcn.inference.streaming import StreamingPredictor
 
     scene = sdd.sdd_scene(sdd.DEFAULT_SDD_ROOT, "coupa_1", image=False)
     predictor = Predictor.from_checkpoint(sdd.SDD_GOAL_CHECKPOINT)

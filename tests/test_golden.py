@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from ssagcn.benchmark import CHECKPOINT_DIR
+from ssagcn.resources import CHECKPOINT_DIR
 
 REPO = Path(__file__).resolve().parents[1]
 from ssagcn.checkpoints import load_model
-from ssagcn.data import load_split
-from ssagcn.evaluation import evaluate
-from ssagcn.predictors import ModelPredictor
+from ssagcn.data.windows import load_split
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.evaluation.predictors import ModelPredictor
 
 # zara1 test split, checkpoints/zara1.pt, K=20, its configured sampler (scene_halton), seed 0
 GOLDEN = {"ade": 0.4557, "fde": 1.0263, "min_ade": 0.2073, "min_fde": 0.3902, "joint_ade": 0.3775, "joint_fde": 0.8157}

@@ -10,21 +10,8 @@ import pytest
 import torch
 
 from ssagcn.config import GraphConfig
-from ssagcn.data import build_windows
-from ssagcn.graph import (
-    KERNELS,
-    NORMALISATIONS,
-    adjacency,
-    build_graphs,
-    laplacian_normalisation,
-    public_normalisation,
-    softmax_positive,
-    softmax_row,
-    ssa_weights,
-    stgcnn_weights,
-    symmetric_normalisation,
-    velocities,
-)
+from ssagcn.data.windows import build_windows
+from ssagcn.models.graph import (KERNELS, NORMALISATIONS, adjacency, build_graphs, laplacian_normalisation, public_normalisation, softmax_positive, softmax_row, ssa_weights, stgcnn_weights, symmetric_normalisation, velocities)
 
 DT = torch.float64
 COMBOS = list(itertools.product(sorted(KERNELS), sorted(NORMALISATIONS)))

@@ -5,8 +5,8 @@ import pytest
 import torch
 
 from ssagcn.config import GraphConfig, ModelConfig
-from ssagcn.metrics import MetricAccumulator, gaussian_nll, scene_nll
-from ssagcn.model import SSAGCN, Gaussian2D, count_parameters
+from ssagcn.evaluation.metrics import MetricAccumulator, gaussian_nll, scene_nll
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D, count_parameters
 from ssagcn.sampling import SAMPLERS, sample_gaussians
 
 
@@ -199,11 +199,14 @@ def test_sigma_max_caps_sigma_for_inputs_far_outside_training():
 
 
 def test_the_network_imports_no_image_or_file_io():
-    """``import ssagcn.model`` loads the network only: no PIL, no track files, scenes or caches."""
+    """``import ssagcn.models.ssagcn`` loads the network only: no PIL, no track files, scenes or
+    caches, no samplers or training."""
     import subprocess
     import sys
 
-    code = ("import sys, ssagcn.model; bad = [m for m in ('PIL', 'ssagcn.data', 'ssagcn.scene', 'ssagcn.tracks', "
-            "'lightning') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    code = ("import sys, ssagcn.models.ssagcn; bad = [m for m in sys.modules if m == 'PIL' or m == 'lightning' or "
+            "m.startswith(('ssagcn.data', 'ssagcn.io.tracks', 'ssagcn.io.checksums', 'ssagcn.sampling', 'ssagcn.training', "
+            "'ssagcn.inference'))]; "
+            "print(bad); sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr

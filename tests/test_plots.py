@@ -8,13 +8,10 @@ from matplotlib.figure import Figure
 
 from ssagcn.cli import main as cli_main
 from ssagcn.config import Config
-from ssagcn.evaluation import evaluate, save_predictions
-from ssagcn.model import SSAGCN
-from ssagcn.plots import (
-    STGCNN_GRAPH, graph_weights, load_window, plot_curves, plot_graph, plot_predictions, read_homography,
-    read_metrics, world_to_pixel,
-)
-from ssagcn.predictors import ModelPredictor
+from ssagcn.evaluation.evaluate import evaluate, save_predictions
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.evaluation.plots import (STGCNN_GRAPH, graph_weights, load_window, plot_curves, plot_graph, plot_predictions, read_homography, read_metrics, world_to_pixel)
+from ssagcn.evaluation.predictors import ModelPredictor
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 # pixel [u, v, 1] -> world: about 4 cm per pixel with a slight perspective
@@ -153,7 +150,7 @@ def test_plot_reads_the_outputs_of_predict(tmp_path):
     """`ssagcn plot predictions` draws a forecast of `ssagcn predict` (.json with the observed steps,
     .csv without), the same means from both."""
     from ssagcn import Predictor
-    from ssagcn.plots import load_forecast
+    from ssagcn.evaluation.plots import load_forecast
 
     rows = [[f, p, 0.4 * f / 10 + p, 0.3 * p] for f in range(0, 100, 10) for p in (1, 2, 3)]
     fc = Predictor.from_pretrained("zara1").predict(np.asarray(rows, dtype=float), samples=5)

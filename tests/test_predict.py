@@ -10,11 +10,13 @@ import torch
 from ssagcn.checkpoints import save_model
 from ssagcn.cli import main as cli_main
 from ssagcn.config import CONFIG_DIR, Config, load_config
-from ssagcn.data import DataFormatError, collate, load_split
-from ssagcn.model import SSAGCN
-from ssagcn.predict import Predictor
-from ssagcn.tracks import read_tracks
-from ssagcn.predictors import ModelPredictor
+from ssagcn.io.tracks import DataFormatError
+from ssagcn.data.batches import collate
+from ssagcn.data.windows import load_split
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.inference.predict import Predictor
+from ssagcn.io.tracks import read_tracks
+from ssagcn.evaluation.predictors import ModelPredictor
 
 
 @pytest.fixture(scope="module")

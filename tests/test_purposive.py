@@ -7,20 +7,20 @@ import math
 import pytest
 import torch
 
-from ssagcn.checkpoints import load_model, save_model
-from ssagcn.config import Config, ConfigError, ModelConfig, TrainConfig
-from ssagcn.data import collate
-from ssagcn.evaluation import evaluate
-from ssagcn.model import SSAGCN, Gaussian2D
-from ssagcn.predictors import ModelPredictor
-from ssagcn.purposive import discrepancy, stage_config, train_purposive
-from ssagcn.sampling import purposive_features, purposive_gaussians
-from ssagcn.training import TrajectoryDataModule
+from ssagcn.checkpoints import build_model, load_model, save_model
+from ssagcn.config import Config, ConfigError, ModelConfig, PurposiveConfig, TrainConfig
+from ssagcn.data.batches import collate
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+from ssagcn.evaluation.predictors import ModelPredictor
+from ssagcn.training.purposive import discrepancy
+from ssagcn.training import TrajectoryDataModule, stage_config, train_sampler
+from ssagcn.sampling import PURPOSIVE, purposive_features, purposive_gaussians
 
 
 def _model(target: str = "displacement", samples: int = 4) -> SSAGCN:
     torch.manual_seed(0)
-    return SSAGCN(ModelConfig(target=target, purposive_samples=samples, purposive_hidden=8))
+    return build_model(Config(model=ModelConfig(target=target), purposive=PurposiveConfig(samples=samples, hidden=8)))
 
 
 def _gaussian(B: int = 2, P: int = 12, N: int = 3, seed: int = 0) -> tuple[torch.Tensor, Gaussian2D]:
@@ -34,10 +34,10 @@ def _gaussian(B: int = 2, P: int = 12, N: int = 3, seed: int = 0) -> tuple[torch
 
 def _set_points(model: SSAGCN, u: tuple[float, float]) -> None:
     """Make the sampler output the same point ``u`` for every sample and agent."""
-    last = model.purposive.net[-1]
+    last = PURPOSIVE.head(model).net[-1]
     with torch.no_grad():
         last.weight.zero_()
-        last.bias.copy_(torch.logit(torch.tensor(u)).repeat(model.purposive.samples))
+        last.bias.copy_(torch.logit(torch.tensor(u)).repeat(PURPOSIVE.head(model).samples))
 
 
 @pytest.mark.parametrize("target", ["displacement", "offset"])
@@ -103,7 +103,7 @@ def test_discrepancy_by_hand():
 
 def test_clear_errors():
     obs, g = _gaussian()
-    with pytest.raises(ValueError, match="trained with a purposive sampler"):
+    with pytest.raises(ValueError, match="needs a model trained with it"):
         purposive_gaussians(SSAGCN(ModelConfig()), obs, g, 20, g.mu[:, -1])
     with pytest.raises(ValueError, match="draws 4 samples, not 20"):
         purposive_gaussians(_model(), obs, g, 20, g.mu[:, -1])
@@ -113,9 +113,9 @@ def test_clear_errors():
 
 def test_stage_config_keeps_the_base_model_and_makes_purposive_the_default():
     cfg = stage_config(Config(model=ModelConfig(hidden=5)), 20, ["train.epochs=3"])
-    assert cfg.model.purposive_samples == 20 and cfg.eval.sampler == "purposive" and cfg.eval.samples == 20
+    assert cfg.purposive.samples == 20 and cfg.eval.sampler == "purposive" and cfg.eval.samples == 20
     assert cfg.train.epochs == 3 and cfg.train.lr == 0.003  # override, then configs/presets/purposive.yaml
-    assert cfg.model.purposive_hidden == 128 and cfg.model.hidden == 5
+    assert cfg.purposive.hidden == 128 and cfg.model.hidden == 5
 
 
 def test_stage_trains_only_the_sampler_and_exports_a_loadable_model(tiny_windows, tmp_path):
@@ -125,10 +125,10 @@ def test_stage_trains_only_the_sampler_and_exports_a_loadable_model(tiny_windows
     save_model(base, base_cfg, tmp_path / "base.pt")
     cfg = stage_config(base_cfg, 5, ["train.epochs=2", "train.batch_size=4"])
     dm = TrajectoryDataModule(cfg, tiny_windows, tiny_windows)
-    r = train_purposive(tmp_path / "base.pt", dm, cfg, tmp_path / "run", progress=False)
+    r = train_sampler(tmp_path / "base.pt", dm, cfg, tmp_path / "run", progress=False)
     assert r["sampler_parameters"] > 0 and r["monitor"] == "val/min_fde" and r["best_epoch"] in (0, 1)
     model, mcfg, meta = load_model(r["model"])
-    assert mcfg.eval.sampler == "purposive" and model.purposive is not None
+    assert mcfg.eval.sampler == "purposive" and PURPOSIVE.head(model) is not None
     # the SSAGCN weights are the base model's, untouched
     for k, v in base.state_dict().items():
         torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
@@ -147,7 +147,7 @@ def test_stage_refuses_a_base_with_other_model_settings(tiny_windows, tmp_path):
     save_model(SSAGCN(base_cfg.model, base_cfg.graph), base_cfg, tmp_path / "base.pt")
     other = stage_config(Config(model=ModelConfig(hidden=8)), 5)
     with pytest.raises(ValueError, match="model settings differ"):
-        train_purposive(tmp_path / "base.pt", TrajectoryDataModule(other, tiny_windows, tiny_windows), other,
+        train_sampler(tmp_path / "base.pt", TrajectoryDataModule(other, tiny_windows, tiny_windows), other,
                         tmp_path / "run", progress=False)
 
 
@@ -163,7 +163,7 @@ def test_cli_train_sampler_on_a_split(tmp_path, capsys):
     assert main(["train-sampler", "--checkpoint", str(tmp_path / "base.pt"), "--samples", "6", "--set", "train.epochs=1",
                  "--out-dir", str(tmp_path / "run"), "--output", str(out), "--no-progress"]) == 0
     model, mcfg, meta = load_model(out)
-    assert model.purposive.samples == 6 and mcfg.data.split == "zara1" and meta["best_epoch"] == 0
+    assert PURPOSIVE.head(model).samples == 6 and mcfg.data.split == "zara1" and meta["best_epoch"] == 0
     assert "val/min_fde" in capsys.readouterr().out
     assert main(["train-sampler", "--checkpoint", str(out), "--set", "train.epochs=1",
                  "--out-dir", str(tmp_path / "run2"), "--no-progress"]) == 2
@@ -175,8 +175,8 @@ def test_predict_api_uses_the_shipped_sdd_sampler():
     same samples for every seed); a K other than the sampler's is a clear error."""
     import numpy as np
 
-    from ssagcn.predict import Predictor
-    from ssagcn.sdd import SDD_PURPOSIVE_CHECKPOINT
+    from ssagcn.inference.predict import Predictor
+    from ssagcn.data.datasets.sdd import SDD_PURPOSIVE_CHECKPOINT
 
     rows = [[12 * f, p, 100.0 + 10 * f + 30 * p, 200.0 + 3 * f * p] for p in (1, 2) for f in range(8)]
     predictor = Predictor.from_checkpoint(SDD_PURPOSIVE_CHECKPOINT)

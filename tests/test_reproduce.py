@@ -4,7 +4,8 @@ import pytest
 import torch
 
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.reproduce import TABLES, THETAS, VARIANTS, collision_rate, plan
+from ssagcn.sampling import GOAL
+from ssagcn.evaluation.reproduce import TABLES, THETAS, VARIANTS, collision_rate, plan
 
 
 def test_collision_rate_hand_computed():
@@ -46,7 +47,7 @@ def test_tables_compare_like_with_like():
 
 
 def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
-    import ssagcn.reproduce as rp
+    import ssagcn.evaluation.reproduce as rp
 
     monkeypatch.setattr(rp, "ABLATION_DIR", tmp_path)
     monkeypatch.setitem(rp.VARIANTS, "fssa_111", rp.Variant("fssa_111", "x"))
@@ -65,16 +66,21 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     goal sampler as one run per seed of sdd.SDD_GOAL_SEEDS (on stitched tracks), merged into one
     ensemble (each run's heatmap a member, the SSAGCN unchanged) with the test-time settings chosen on val
     (sdd.SDD_GOAL_SAMPLER_SETTINGS). A seed whose run is already there is not trained again."""
-    from ssagcn import goal, purposive, reproduce, sdd
+    import ssagcn.evaluation.reproduce as reproduce
+    import ssagcn.training as training
+    import ssagcn.data.datasets.sdd as sdd
     from ssagcn.checkpoints import load_model, save_model
-    from ssagcn.model import SSAGCN
+    from ssagcn.checkpoints import build_model
 
-    def fake_goal(base, dm, cfg, out, export_path, progress):
+    def fake_stage(base, dm, cfg, out, export_path, progress):
+        if cfg.eval.sampler == "purposive":
+            calls.append(("sampler", (base, dm, cfg, out), {"export_path": export_path}))
+            return
         calls.append(("goal", (base, dm, cfg, out), {"export_path": export_path}))
         torch.manual_seed(0)  # the same SSAGCN weights in every run, as on the frozen sdd.pt
-        model = SSAGCN(cfg.model, cfg.graph)
+        model = build_model(cfg)
         torch.manual_seed(100 + cfg.train.seed)
-        for p in model.goal.parameters():
+        for p in GOAL.head(model).parameters():
             p.data.normal_()
         save_model(model, cfg, export_path, {"command": f"train-sampler seed {cfg.train.seed}"})
 
@@ -83,12 +89,11 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     monkeypatch.setattr(sdd, "SDD_GOAL_CHECKPOINT", tmp_path / "sdd_goal.pt")
     monkeypatch.setattr(sdd, "train_sdd", lambda *a, **k: calls.append(("base", a, k)))
     monkeypatch.setattr(sdd, "sdd_datamodule", lambda cfg: "datamodule")
-    monkeypatch.setattr(purposive, "train_purposive", lambda *a, **k: calls.append(("sampler", a, k)))
-    monkeypatch.setattr(goal, "train_goal", fake_goal)
+    monkeypatch.setattr(training, "train_sampler", fake_stage)
     seeds = sdd.SDD_GOAL_SEEDS
     assert len(seeds) >= 2 and len(set(seeds)) == len(seeds)
     first = tmp_path / "runs" / "sdd_goal" / f"seed{seeds[0]}" / "model.pt"
-    fake_goal(sdd.SDD_CHECKPOINT, None, purposive.stage_config(load_model(sdd.SDD_CHECKPOINT)[1],
+    fake_stage(sdd.SDD_CHECKPOINT, None, training.stage_config(load_model(sdd.SDD_CHECKPOINT)[1],
               overrides=[*sdd.SDD_GOAL_TRAIN_SETTINGS, f"train.seed={seeds[0]}"], kind="goal"), first.parent, first,
               False)
     calls.clear()
@@ -97,30 +102,30 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     runs = [first]
     for seed, (_, (base, dm, gcfg, out), kw) in zip(seeds[1:], calls[1:]):
         assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal" / f"seed{seed}"
-        assert gcfg.eval.sampler == "goal" and gcfg.model.goal_grid == 24 and gcfg.model.goal_refine == 1
-        assert gcfg.train.seed == seed and gcfg.model.goal_members == 1
+        assert gcfg.eval.sampler == "goal" and gcfg.goal.grid == 24 and gcfg.goal.refine == 1
+        assert gcfg.train.seed == seed and gcfg.goal.members == 1
         # the stitched training tracks of the recipe (configs/recipes/sdd_goal.yaml)
         assert (gcfg.data.sdd_train_stride, gcfg.train.batch_size, gcfg.train.epochs) == (4, 64, 10)
         runs.append(kw["export_path"])
     shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")
-    assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("model.goal_refine=3",) and scfg.model.goal_refine == 3
-    assert scfg.model.goal_members == len(seeds) and "merge-goal" in smeta["sampler_settings"]["source_command"]
-    for member, path in zip(shipped.goal.members, runs):
+    assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("goal.refine=3",) and scfg.goal.refine == 3
+    assert scfg.goal.members == len(seeds) and "merge-goal" in smeta["sampler_settings"]["source_command"]
+    for member, path in zip(GOAL.head(shipped).members, runs):
         trained = load_model(path)[0]
-        for k, v in trained.goal.state_dict().items():
+        for k, v in GOAL.head(trained).state_dict().items():
             torch.testing.assert_close(member.state_dict()[k], v, atol=0, rtol=0)
     for k, v in trained.state_dict().items():
-        if not k.startswith("goal."):
+        if not k.startswith("sampler_heads."):
             torch.testing.assert_close(shipped.state_dict()[k], v, atol=0, rtol=0)
     (_, (base, dm, cfg, out), kw) = calls[0]
     assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
     assert kw["export_path"] == tmp_path / "sdd_purposive.pt"
-    assert cfg.model.purposive_samples == 20 and cfg.model.purposive_hidden == 128 and cfg.eval.sampler == "purposive"
+    assert cfg.purposive.samples == 20 and cfg.purposive.hidden == 128 and cfg.eval.sampler == "purposive"
 
 
 def test_paper_cells_follow_the_chosen_splits(tmp_path):
     """With a subset of splits, each paper cell stands under its own split (zara1 is the 4th)."""
-    from ssagcn.reproduce import PAPER_TABLE4, reproduce
+    from ssagcn.evaluation.reproduce import PAPER_TABLE4, reproduce
 
     reproduce(tmp_path, ["zara1"], [0], ["table4"])
     lines = (tmp_path / "table4.md").read_text().splitlines()
@@ -132,8 +137,8 @@ def test_paper_figures_6_to_8(tmp_path):
     """Fig. 6-8 from the shipped models, windows by the fixed rules of ssagcn.figures."""
     import matplotlib.image as mpimg
 
-    from ssagcn.figures import FIG6_SIZES, first_window
-    from ssagcn.reproduce import reproduce
+    from ssagcn.evaluation.figures import FIG6_SIZES, first_window
+    from ssagcn.evaluation.reproduce import reproduce
 
     res = reproduce(tmp_path, ["zara1"], [0], ["fig7"])["figures"]
     for name in ("fig6_distributions", "fig7_graph", "fig8_sdd_scene"):
@@ -141,7 +146,7 @@ def test_paper_figures_6_to_8(tmp_path):
         assert img.shape[0] > 300 and img[..., :3].std() > 0.05
     assert res["fig6"]["window"] == res["fig7"]["window"] and res["fig8"]["video"] == "coupa_0"
     from ssagcn.config import load_config
-    from ssagcn.data import load_split
+    from ssagcn.data.windows import load_split
 
     ws = load_split(load_config(split="zara1").data, "test")
     w = first_window(ws, FIG6_SIZES)

@@ -4,10 +4,11 @@ shapes, seeding, what it needs (a trained head, a scene), and config validation.
 import numpy as np
 import pytest
 
-from ssagcn import Predictor, load_model
+from ssagcn import Predictor
+from ssagcn import load_model
 from ssagcn.config import Config, ConfigError, EvalConfig, validate
-from ssagcn.sampling import get_sampler, list_samplers
-from ssagcn.sdd import DEFAULT_SDD_ROOT, sdd_scene
+from ssagcn.sampling import get_sampler, learned_samplers, list_samplers
+from ssagcn.data.datasets.sdd import DEFAULT_SDD_ROOT, sdd_scene
 
 MODEL_FOR = {"purposive": "zara1_purposive", "goal": "sdd_goal"}
 
@@ -34,7 +35,7 @@ def test_every_sampler_draws_k_seeded_samples(name):
     assert a.sampler == name
 
 
-@pytest.mark.parametrize("name", [n for n in list_samplers() if get_sampler(n).head])
+@pytest.mark.parametrize("name", [s.name for s in learned_samplers()])
 def test_learned_samplers_need_their_head(name):
     plain, cfg, _ = load_model("zara1")
     with pytest.raises(ValueError, match=f"sampler '{name}' needs a model trained with it|purposive sampler"):
@@ -48,7 +49,7 @@ def test_unknown_sampler_is_refused_at_every_entry():
         get_sampler("bogus")
     with pytest.raises(ConfigError, match="eval.sampler must be one of"):
         validate(Config(eval=EvalConfig(sampler="bogus")))
-    from ssagcn.streaming import StreamingPredictor
+    from ssagcn.inference.streaming import StreamingPredictor
 
     with pytest.raises(ValueError, match="unknown sampler"):  # at construction, not at the 8th update
         StreamingPredictor(Predictor.from_pretrained("zara1"), samples=4, sampler="bogus")

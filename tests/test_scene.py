@@ -11,17 +11,16 @@ from PIL import Image
 
 from conftest import write_scene
 from ssagcn.checkpoints import load_model
-from ssagcn.config import CONFIG_DIR, DEFAULT_DATA_ROOT, DEFAULT_SCENE_ROOT, Config, ConfigError, DataConfig, ModelConfig, TrainConfig, load_config
-from ssagcn.data import collate, read_tracks
-from ssagcn.encoders import ENCODERS, EncoderError, VGG19Features
-from ssagcn.evaluation import evaluate
-from ssagcn.model import SSAGCN, count_parameters, scene_parameters
-from ssagcn.predictors import ModelPredictor
-from ssagcn.scene import (
-    Scene, SceneBank, SceneError, SceneInputs, pixel_to_world, scene_features, scene_for_file,
-    scene_name_for_file, world_to_pixel,
-)
-from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
+from ssagcn.config import (CONFIG_DIR, DEFAULT_DATA_ROOT, DEFAULT_SCENE_ROOT, Config, ConfigError, DataConfig, ModelConfig, TrainConfig, load_config)
+from ssagcn.data.batches import collate
+from ssagcn.io.tracks import read_tracks
+from ssagcn.models.encoders import ENCODERS, EncoderError, VGG19Features
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
+from ssagcn.evaluation.predictors import ModelPredictor
+from ssagcn.data.scenes import (Scene, SceneBank, SceneError, pixel_to_world, scene_features, scene_for_file, scene_name_for_file, world_to_pixel)
+from ssagcn.models.scene_attention import SceneInputs
+from ssagcn.training.trainer import SSAGCNModule, TrajectoryDataModule, train
 
 SCENE_MODEL = dict(scene="full", scene_dim=8, scene_encoder="mask_cnn", scene_size=64)
 

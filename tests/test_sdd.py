@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 import torch
 
-from ssagcn.config import ModelConfig, load_config
+from ssagcn.config import Config, ModelConfig, load_config
 from ssagcn.resources import CHECKPOINT_DIR, CONFIG_DIR
-from ssagcn.data import ChecksumError, DataFormatError, read_tracks
-from ssagcn.evaluation import evaluate
-from ssagcn.model import SSAGCN
-from ssagcn.predictors import ConstantVelocity, ModelPredictor
-from ssagcn import sdd
+from ssagcn.io.checksums import ChecksumError
+from ssagcn.io.tracks import DataFormatError, read_tracks
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
+import ssagcn.data.datasets.sdd as sdd
 
 ROOT = sdd.DEFAULT_SDD_ROOT
 
@@ -96,7 +97,7 @@ def test_scene_files_per_video_identity_homography(test_ws):
 
 
 def test_sdd_scene_bank_only_for_scene_models(test_ws):
-    assert sdd.sdd_scene_bank(test_ws.files, ModelConfig(), ROOT) is None
+    assert sdd.sdd_scene_bank(test_ws.files, Config()) is None
 
 
 def test_bad_files_give_clear_errors(tmp_path):
@@ -128,7 +129,7 @@ def test_cache_round_trip(cfg, tmp_path):
     assert len(list(tmp_path.glob("windows-*.npz"))) == 1
     b = sdd.load_sdd_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
     # the SDD window rule is part of the key: the generic rule on the same files caches separately
-    from ssagcn.data import load_windows
+    from ssagcn.data.windows import load_windows
 
     load_windows(files, cfg.data, cfg.graph, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("windows-*.npz"))) == 2
@@ -230,7 +231,7 @@ def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
 def test_scene_model_forward_on_real_test_window(tmp_path):
     """configs/sdd_scene.yaml builds a scene model that runs on a real SDD test window with its
     video's scene (reference frame through the frozen encoder, radius in pixels)."""
-    from ssagcn.data import collate
+    from ssagcn.data.batches import collate
 
     scfg = load_config(sdd.SDD_SCENE_CONFIG)
     assert scfg.model.scene == "full" and scfg.model.scene_dim == 8 and scfg.model.scene_radius == 75.0
@@ -239,7 +240,7 @@ def test_scene_model_forward_on_real_test_window(tmp_path):
     ws = sdd.load_sdd_windows([f], scfg.data, None, cache_dir=tmp_path)
     w = int(np.argmax(ws.sizes))
     assert ws.sizes[w] > 1
-    bank = sdd.sdd_scene_bank(ws.files, scfg.model, ROOT, cache_dir=tmp_path)
+    bank = sdd.sdd_scene_bank(ws.files, scfg, cache_dir=tmp_path)
     assert bank is not None and bank.names == [sdd.video_name(f)]
     batch = collate(ws, [w], scfg.data.obs_len, bank)
     torch.manual_seed(0)

@@ -6,9 +6,9 @@ import torch
 
 from ssagcn.checkpoints import save_model
 from ssagcn.config import CONFIG_DIR, EvalConfig, load_config
-from ssagcn.model import SSAGCN
-from ssagcn.predict import Predictor
-from ssagcn.streaming import StreamingPredictor
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.inference.predict import Predictor
+from ssagcn.inference.streaming import StreamingPredictor
 
 
 @pytest.fixture(scope="module")
@@ -122,8 +122,8 @@ def test_validation(predictor):
 
 def test_learned_sampler_checkpoint_streams():
     """checkpoints/sdd_purposive.pt: its configured sampler is the learned one (K fixed at 20)."""
-    from ssagcn.predict import Predictor
-    from ssagcn.sdd import SDD_PURPOSIVE_CHECKPOINT
+    from ssagcn.inference.predict import Predictor
+    from ssagcn.data.datasets.sdd import SDD_PURPOSIVE_CHECKPOINT
 
     predictor = Predictor.from_checkpoint(SDD_PURPOSIVE_CHECKPOINT)
     with pytest.raises(ValueError, match="draws 20 samples, not 5"):

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ssagcn.predict import Predictor
-from ssagcn.tracks import DataFormatError, read_tracks
+from ssagcn.inference.predict import Predictor
+from ssagcn.io.tracks import DataFormatError, read_tracks
 
 # unique (frame, ped) pairs with finite coordinates, as a file would hold them
 rows_strategy = st.lists(

@@ -14,9 +14,9 @@ import torch
 
 from ssagcn.checkpoints import CheckpointError, load_model, save_model
 from ssagcn.config import Config, ConfigError, DataConfig, ModelConfig, TrainConfig, validate
-from ssagcn.data import collate
-from ssagcn.scene import scene_bank
-from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
+from ssagcn.data.batches import collate
+from ssagcn.data.scenes import scene_bank
+from ssagcn.training.trainer import SSAGCNModule, TrajectoryDataModule, train
 
 
 def _grads(module):
@@ -26,11 +26,11 @@ def _grads(module):
 @pytest.mark.parametrize("scene", ["none", "full", "last"])
 def test_batch_equals_one_by_one(tiny_windows, tiny_scenes, scene):
     model = ModelConfig() if scene == "none" else ModelConfig(scene=scene, scene_dim=8, scene_encoder="mask_cnn", scene_size=64)
-    cfg = Config(model=model)
+    cfg = Config(model=model, data=DataConfig(scene_root=str(tiny_scenes)))
     torch.manual_seed(0)
     module = SSAGCNModule(cfg.to_dict())
     # the scene path: each window's scene features gathered by its scene id (two scenes here)
-    scenes = scene_bank(tiny_windows.files, cfg.model, tiny_scenes)
+    scenes = scene_bank(tiny_windows.files, cfg)
     idx = [0, 1, 2, len(tiny_windows) - 3, len(tiny_windows) - 2, len(tiny_windows) - 1]
     sizes = tiny_windows.sizes[idx]
     assert len(set(sizes.tolist())) > 1, "fixture must give windows of different sizes (padding is exercised)"
@@ -134,8 +134,8 @@ sys.path.insert(0, {tests!r})
 from pathlib import Path
 from conftest import write_tracks
 from ssagcn.config import Config, TrainConfig
-from ssagcn.data import load_windows
-from ssagcn.training import TrajectoryDataModule, train
+from ssagcn.data.windows import load_windows
+from ssagcn.training.trainer import TrajectoryDataModule, train
 torch.set_num_threads(1)
 tmp = Path({tmp!r})
 files = [write_tracks(tmp / f"s{{i}}.txt", n_frames=200, n_peds=10, seed=i) for i in range(2)]
@@ -264,7 +264,7 @@ def test_data_folders_inside_the_package_travel_with_it(tmp_path, monkeypatch):
 
 
 def test_size_bucket_sampler_covers_each_window_once_and_buckets_sizes():
-    from ssagcn.data import SizeBucketSampler
+    from ssagcn.data.batches import SizeBucketSampler
 
     rng = np.random.default_rng(0)
     sizes = rng.integers(2, 60, size=1000)
@@ -308,7 +308,7 @@ def test_resuming_with_other_settings_is_refused(tiny_windows, tmp_path):
 
 
 def test_a_non_finite_loss_stops_the_run_and_exports_nothing(tiny_windows, tmp_path, monkeypatch):
-    from ssagcn.training import NonFiniteLoss
+    from ssagcn.training.trainer import NonFiniteLoss
 
     cfg = Config(train=TrainConfig(epochs=2, batch_size=4))
     monkeypatch.setattr(SSAGCNModule, "loss", lambda self, batch: torch.tensor(float("nan"), requires_grad=True))

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from ssagcn import Predictor, load_model
+from ssagcn import Predictor
+from ssagcn import load_model
 from ssagcn.checkpoints import CheckpointError
 from ssagcn.cli import main as cli_main
 from ssagcn import zoo

@@ -12,7 +12,7 @@ shipped two-member run before the merged one replaced it):
   share of true endpoints outside the box and the floor they put under the best-of-K FDE (the mean
   pixel distance from each endpoint to the box, which no goal inside the box can beat);
 - temperature: K=20 per-agent and joint ADE / FDE in pixels with the heatmap sharpened (T < 1) or
-  flattened (T > 1) before the k-means (``model.goal_temperature``).
+  flattened (T > 1) before the k-means (``goal.temperature``).
 """
 
 from __future__ import annotations
@@ -25,14 +25,16 @@ from pathlib import Path
 import torch
 
 from ssagcn.checkpoints import load_model
+from ssagcn.sampling import GOAL
 from ssagcn.config import display_path
-from ssagcn.data import WindowSet, collate, size_sorted_chunks
-from ssagcn.evaluation import evaluate
-from ssagcn.goal import endpoint_noise
-from ssagcn.model import SSAGCN
-from ssagcn.predictors import ModelPredictor
+from ssagcn.data.windows import WindowSet
+from ssagcn.data.batches import collate, size_sorted_chunks
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.training.goal import endpoint_noise
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.evaluation.predictors import ModelPredictor
 from ssagcn.sampling import final_factor, heading_scale
-from ssagcn.sdd import load_sdd, sdd_root, sdd_scene_bank
+from ssagcn.data.datasets.sdd import load_sdd, sdd_scene_bank
 
 TEMPERATURES = (0.6, 0.8, 1.0, 1.25, 1.5, 2.0)
 BOXES = (2.0, 2.6, 3.0, 3.5, 4.0, 5.0)
@@ -67,11 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     model, cfg, _ = load_model(args.checkpoint)
     ws = load_sdd(cfg, "val")
-    scenes = sdd_scene_bank(ws.files, cfg.model, sdd_root(cfg.data), cfg.data.walkable_classes)
-    res = {"checkpoint": display_path(args.checkpoint), "phase": "val", "k": 20, "shipped": cfg.model.goal_temperature,
-           "box": cfg.model.goal_box, "box_coverage": box_coverage(model, ws, cfg.data.obs_len), "temperature": {}}
+    scenes = sdd_scene_bank(ws.files, cfg)
+    res = {"checkpoint": display_path(args.checkpoint), "phase": "val", "k": 20, "shipped": cfg.goal.temperature,
+           "box": cfg.goal.box, "box_coverage": box_coverage(model, ws, cfg.data.obs_len), "temperature": {}}
     for t in TEMPERATURES:
-        model.cfg = dataclasses.replace(cfg.model, goal_temperature=t)
+        GOAL.head(model).cfg = dataclasses.replace(cfg.goal, temperature=t)
         m, _ = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, 20, "goal", 0, scenes=scenes)
         res["temperature"][str(t)] = {k: m[k] for k in ("min_ade", "min_fde", "joint_ade", "joint_fde")}
     out = Path(args.out)

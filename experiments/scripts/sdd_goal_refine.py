@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Needs the selection checkpoints of commit c6ae590: `git checkout c6ae590 -- checkpoints/selection`.
 
-The goal sampler's test-time settings, refinement (``model.goal_refine``) and temperature
-(``model.goal_temperature``), on SDD val only (the test split is never loaded), for several
+The goal sampler's test-time settings, refinement (``goal.refine``) and temperature
+(``goal.temperature``), on SDD val only (the test split is never loaded), for several
 goal-sampler checkpoints:
 
     OMP_NUM_THREADS=1 python experiments/scripts/sdd_goal_refine.py --out experiments/results/selection/sdd_goal_refine
@@ -25,10 +25,11 @@ from pathlib import Path
 import torch
 
 from ssagcn.checkpoints import load_model
+from ssagcn.sampling import GOAL
 from ssagcn.config import display_path
-from ssagcn.evaluation import evaluate
-from ssagcn.predictors import ModelPredictor
-from ssagcn.sdd import load_sdd, sdd_root, sdd_scene_bank
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.evaluation.predictors import ModelPredictor
+from ssagcn.data.datasets.sdd import load_sdd, sdd_scene_bank
 
 SELECTION = Path("checkpoints/selection/sdd_goal")
 #: the five runs the factor was chosen over (h64_e2_seed0 was checkpoints/sdd_goal.pt at refinement 1)
@@ -55,12 +56,12 @@ def main(argv: list[str] | None = None) -> int:
         model, cfg, _ = load_model(path)
         if ws is None:
             ws = load_sdd(cfg, "val")
-        scenes = sdd_scene_bank(ws.files, cfg.model, sdd_root(cfg.data), cfg.data.walkable_classes)
+        scenes = sdd_scene_bank(ws.files, cfg)
         name = display_path(path)
         res[name] = {}
         for r in args.factors:
             for t in args.temperatures:
-                model.cfg = dataclasses.replace(cfg.model, goal_refine=r, goal_temperature=t)
+                GOAL.head(model).cfg = dataclasses.replace(cfg.goal, refine=r, temperature=t)
                 m, _ = evaluate(ModelPredictor(model), ws, cfg.data.obs_len, 20, "goal", 0, scenes=scenes)
                 res[name][setting(r, t)] = {k: m[k] for k in KEYS}
                 print(name, setting(r, t), {k: round(m[k], 3) for k in KEYS}, flush=True)

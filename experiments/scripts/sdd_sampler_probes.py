@@ -34,14 +34,13 @@ import torch.nn.functional as F
 from torch import nn
 
 from ssagcn.checkpoints import load_model
-from ssagcn.data import collate, size_sorted_chunks
-from ssagcn.metrics import MetricAccumulator
-from ssagcn.purposive import discrepancy
-from ssagcn.predictors import sample_positions
+from ssagcn.data.batches import collate, size_sorted_chunks
+from ssagcn.evaluation.metrics import MetricAccumulator
+from ssagcn.training.purposive import discrepancy
+from ssagcn.sampling import sample_positions
 from ssagcn.sampling import heading_frame, heading_scale, purposive_features, sample_gaussians
 from ssagcn.config import display_path
-from ssagcn.sdd import (MASK_CLASSES, SDD_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT, load_sdd, read_semantic_mask,
-                        scene_paths, sdd_root, sdd_scene, video_name)
+from ssagcn.data.datasets.sdd import (MASK_CLASSES, SDD_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT, load_sdd, read_semantic_mask, scene_paths, sdd_root, sdd_scene, video_name)
 
 
 #: side of the semantic-class crops of probe 5 (cells)

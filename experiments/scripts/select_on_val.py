@@ -21,11 +21,11 @@ import numpy as np
 import torch
 
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.data import WindowSet, load_split
-from ssagcn.evaluation import evaluate
-from ssagcn.predictors import ModelPredictor
+from ssagcn.data.windows import WindowSet, load_split
+from ssagcn.evaluation.evaluate import evaluate
+from ssagcn.evaluation.predictors import ModelPredictor
 from ssagcn.sampling import SAMPLERS
-from ssagcn.training import train
+from ssagcn.training.trainer import train
 
 
 def rotate_windows(ws: WindowSet, seed: int = 0) -> WindowSet:

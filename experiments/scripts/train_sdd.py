@@ -19,7 +19,7 @@ import os
 import sys
 
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.sdd import SDD_CONFIG, train_sdd
+from ssagcn.data.datasets.sdd import SDD_CONFIG, train_sdd
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,7 @@
 >>> from ssagcn import Predictor
 >>> forecast = Predictor.from_pretrained("eth_ucy").predict("tracks.csv")   # doctest: +SKIP
 
-The public API is imported on first use, so that ``import ssagcn.model`` (the network alone)
+The public API is imported on first use, so that ``import ssagcn.models`` (the network alone)
 loads no image or file I/O.
 """
 
@@ -19,16 +19,16 @@ except PackageNotFoundError:  # imported from a source tree that was never insta
     __version__ = "0+unknown"
 
 #: the public API: name -> the module that defines it
-_API = {"Forecast": "predict", "Predictor": "predict", "StreamingPredictor": "streaming", "Scene": "scene",
-        "load_model": "checkpoints", "save_model": "checkpoints"}
+_API = {"Forecast": "inference.predict", "Predictor": "inference.predict", "StreamingPredictor": "inference.streaming",
+        "Scene": "data.scenes", "load_model": "checkpoints", "save_model": "checkpoints"}
 
 __all__ = ["Forecast", "Predictor", "Scene", "StreamingPredictor", "__version__", "load_model", "save_model"]
 
 if TYPE_CHECKING:
-    from .checkpoints import load_model, save_model
-    from .predict import Forecast, Predictor
-    from .scene import Scene
-    from .streaming import StreamingPredictor
+    from ssagcn.checkpoints import load_model, save_model
+    from ssagcn.inference.predict import Forecast, Predictor
+    from ssagcn.data.scenes import Scene
+    from ssagcn.inference.streaming import StreamingPredictor
 
 
 def __getattr__(name: str) -> Any:

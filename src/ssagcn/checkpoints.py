@@ -10,14 +10,17 @@ from typing import Any
 
 import torch
 
-from .resources import ASSETS
-from .zoo import resolve
-from .config import Config, ConfigError, deep_merge, display_path, parse_override, validate
-from .torchio import atomic_torch_save, safe_torch_load
-from .model import SSAGCN
-from .sampling import get_sampler
+from ssagcn.resources import ASSETS
+from ssagcn.zoo import resolve
+from ssagcn.config import Config, ConfigError, deep_merge, display_path, parse_override, validate
+from ssagcn.provenance import version as _version
+from ssagcn.io.torchio import atomic_torch_save, safe_torch_load
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.sampling import get_sampler, learned_samplers
 
-FORMAT = "ssagcn-model-v1"
+#: v2: the learned samplers' heads in ``sampler_heads`` with their own config sections (v1 held
+#: them as ``model.purposive`` / ``model.goal`` with ``model.purposive_*`` / ``model.goal_*`` settings)
+FORMAT = "ssagcn-model-v2"
 
 
 class CheckpointError(RuntimeError):
@@ -26,6 +29,16 @@ class CheckpointError(RuntimeError):
 
 #: the data-config keys holding folders, stored relative to the package assets folder when inside it
 DATA_PATH_KEYS = ("root", "scene_root")
+
+
+def build_model(cfg: Config) -> SSAGCN:
+    """The untrained network ``cfg`` describes: the SSAGCN of ``cfg.model`` / ``cfg.graph`` with the
+    head of each learned sampler whose section ``cfg`` enables, in ``model.sampler_heads``."""
+    model = SSAGCN(cfg.model, cfg.graph)
+    for sampler in learned_samplers():
+        if sampler.has_head(cfg):
+            model.sampler_heads[sampler.section] = sampler.build_head(cfg)
+    return model
 
 
 def save_model(model: SSAGCN, cfg: Config, path: str | Path, meta: dict[str, Any] | None = None) -> None:
@@ -77,11 +90,15 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
             cfg, state, meta = Config.from_dict(config), obj["state_dict"], obj.get("meta", {})
         elif "state_dict" in obj and "hyper_parameters" in obj:
             cfg, state, meta = _from_lightning(obj, path)
+        elif str(obj.get("format", "")).startswith("ssagcn-model-"):
+            raise CheckpointError(f"{path}: a model file of format {obj['format']!r}, which this ssagcn {_version()} "
+                                  f"does not read (it reads {FORMAT!r}); retrain it, or load it with the version that "
+                                  "wrote it")
         else:
             raise CheckpointError(f"{path}: not an ssagcn checkpoint (no '{FORMAT}' format tag)")
     except (ConfigError, TypeError, KeyError, AttributeError) as err:
         raise CheckpointError(f"{path}: checkpoint config is invalid: {err}") from None
-    model = SSAGCN(cfg.model, cfg.graph)
+    model = build_model(cfg)
     expected = model.state_dict()
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(set(state) - set(expected))
@@ -99,7 +116,7 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
 
 
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
-TEST_TIME_KEYS = ("model.goal_temperature", "model.goal_refine", "eval.sampler", "eval.samples")
+TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "eval.sampler", "eval.samples")
 
 
 def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:
@@ -118,18 +135,19 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
         if name not in TEST_TIME_KEYS:
             raise ConfigError(f"{name} is not a test-time setting; set-sampler changes only {', '.join(TEST_TIME_KEYS)} "
                               "(retrain for anything else)")
-        if name.startswith("model.goal_") and not cfg.model.goal_grid:
-            raise ConfigError(f"{path}: {name} needs a model with a goal sampler; this one has none")
+        if section != "eval" and section not in model.sampler_heads:
+            raise ConfigError(f"{path}: {name} needs a model with a {section} sampler; this one has none")
         changed[name] = {"from": raw[section][key], "to": value}
         raw = deep_merge(raw, override)
     new = Config.from_dict(raw)
     validate(new)
     sampler = new.eval.sampler
     spec = get_sampler(sampler)
-    if spec.head is not None and getattr(model, spec.head) is None:
+    if spec.section is not None and spec.section not in model.sampler_heads:
         raise ConfigError(f"{path}: eval.sampler={sampler} needs a model trained with that sampler; this one has none")
     record = {"from": display_path(path), "set": changed, "source_command": meta.get("command"),
               "earlier": meta.get("sampler_settings")}
     meta = {**meta, "sampler_settings": {k: v for k, v in record.items() if v is not None}}
-    model.cfg = new.model
+    for section, head in model.sampler_heads.items():  # a head holds its section's settings
+        head.cfg = getattr(new, section)
     return model, new, meta

@@ -19,11 +19,12 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from . import __version__
-from .config import ALL_SCENES, CONFIG_DIR, SPLITS, ConfigError, load_config
-from .resources import PRESET_DIR
-from .tracks import ped_label
-from .zoo import list_models, model_label
+from ssagcn import __version__
+from ssagcn.config import ALL_SCENES, CONFIG_DIR, SPLITS, ConfigError, load_config
+from ssagcn.resources import PRESET_DIR
+from ssagcn.io.tracks import ped_label
+from ssagcn.sampling import learned_samplers, list_samplers
+from ssagcn.zoo import list_models, model_label
 
 log = logging.getLogger("ssagcn")
 
@@ -74,7 +75,7 @@ def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "za
 
 
 def _add_dataset_arg(p: argparse.ArgumentParser) -> None:
-    from .datasets import list_datasets
+    from ssagcn.data.datasets import list_datasets
 
     p.add_argument("--dataset", default="eth_ucy", metavar="NAME|PATH",
                    help=f"{', '.join(list_datasets())} (shipped; default eth_ucy), or your dataset folder: "
@@ -84,7 +85,7 @@ def _add_dataset_arg(p: argparse.ArgumentParser) -> None:
 def _dataset(args: argparse.Namespace):
     """The dataset ``--dataset`` names (:func:`ssagcn.datasets.build_dataset`); ``--split`` is an
     error for a dataset without splits."""
-    from .datasets import build_dataset
+    from ssagcn.data.datasets import build_dataset
 
     ds = build_dataset(args.dataset)
     if getattr(args, "split", None) and not ds.has_splits:
@@ -101,20 +102,17 @@ def _add_model_args(p: argparse.ArgumentParser, required: bool = True, many: boo
                    metavar="NAME", help=f"a shipped model: {', '.join(list_models())}" + extra)
 
 
-def _add_training_args(p: argparse.ArgumentParser, strategy: bool = True) -> None:
+def _add_training_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out-dir", help="run folder: logs, last.ckpt (resumed from), summary.json")
     p.add_argument("--output", metavar="FILE", help="where to write the trained model (default OUT_DIR/model.pt)")
     p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu (default), gpu, auto ...")
     p.add_argument("--devices", default="1", help="Lightning devices: a count or 'auto' (default 1)")
-    if strategy:
-        p.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp (default auto)")
+    p.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp (default auto)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if OUT_DIR/checkpoints/last.ckpt exists")
     p.add_argument("--no-progress", action="store_true", help="no per-batch progress bar")
 
 
 def _add_sampler_arg(p: argparse.ArgumentParser) -> None:
-    from .sampling import list_samplers
-
     p.add_argument("--sampler", default=None, choices=list_samplers(), metavar="NAME",
                    help=f"how the K samples are drawn: {', '.join(list_samplers())} (default: the model's configured one)")
 
@@ -157,7 +155,7 @@ def _require_training() -> None:
 
 def _command_line(args: argparse.Namespace) -> str:
     """The command that made an output, as results files record it."""
-    from .provenance import command
+    from ssagcn.provenance import command
 
     return command()
 
@@ -170,7 +168,7 @@ def _print_json(obj: Any) -> None:
 
 
 def cmd_models(args: argparse.Namespace) -> int:
-    from .zoo import describe
+    from ssagcn.zoo import describe
 
     rows = [describe(n) for n in list_models()]
     if args.json:
@@ -198,7 +196,7 @@ def _config_from_args(args: argparse.Namespace):
 
 def cmd_train(args: argparse.Namespace) -> int:
     _require_training()
-    from .training import train
+    from ssagcn.training.trainer import train
 
     ds = _dataset(args)
     cfg = ds.train_config(args.config, [PRESET_DIR / f"{p}.yaml" for p in args.preset], args.set, args.split)
@@ -212,35 +210,34 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_train_sampler(args: argparse.Namespace) -> int:
     _require_training()
-    from .checkpoints import load_model
-    from .goal import train_goal
-    from .purposive import stage_config, train_purposive
+    from ssagcn.checkpoints import load_model
+    from ssagcn.training import stage_config, train_sampler
 
     ds = _dataset(args)
     base = _one_model(args)
     _, base_cfg, _ = load_model(base)
     cfg = stage_config(ds.model_config(base_cfg), args.samples, args.set, kind=args.kind)
     out = Path(args.out_dir or f"runs/{args.kind}_{cfg.data.split}")
-    stage = train_goal if args.kind == "goal" else train_purposive
-    r = stage(base, ds.datamodule(cfg), cfg, out, export_path=args.output, progress=_progress_bar(args),
-              accelerator=args.accelerator, devices=lightning_devices(args.devices))
+    r = train_sampler(base, ds.datamodule(cfg), cfg, out, export_path=args.output, progress=_progress_bar(args),
+                      accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
+                      resume=not args.no_resume)
     _print_json(r)
     return 0
 
 
 def cmd_merge_goal(args: argparse.Namespace) -> int:
-    from .checkpoints import save_model
-    from .goal import merge_command, merge_goal_models
+    from ssagcn.checkpoints import save_model
+    from ssagcn.training.goal import merge_command, merge_goal_models
 
     model, cfg, meta = merge_goal_models(args.checkpoint)
     meta["command"] = merge_command(args.checkpoint, args.output)
     save_model(model, cfg, args.output, meta)
-    _print_json({"model": args.output, "goal_members": cfg.model.goal_members, "merged_from": meta["merged_from"]})
+    _print_json({"model": args.output, "goal_members": cfg.goal.members, "merged_from": meta["merged_from"]})
     return 0
 
 
 def cmd_set_sampler(args: argparse.Namespace) -> int:
-    from .checkpoints import save_model, with_sampler_settings
+    from ssagcn.checkpoints import save_model, with_sampler_settings
 
     source = _one_model(args)
     model, cfg, meta = with_sampler_settings(source, args.set)
@@ -251,8 +248,8 @@ def cmd_set_sampler(args: argparse.Namespace) -> int:
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from .encoders import ENCODERS
-    from .model import SSAGCN, count_parameters, scene_parameters
+    from ssagcn.models.encoders import ENCODERS
+    from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
 
     cfg = _config_from_args(args)
     model = SSAGCN(cfg.model, cfg.graph)
@@ -270,7 +267,7 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def cmd_select_cv_noise(args: argparse.Namespace) -> int:
-    from .atomic import atomic_write_text
+    from ssagcn.io.atomic import atomic_write_text
 
     ds = _dataset(args)
     out = Path(args.output or f"results/{ds.name}_cv_noise.json")
@@ -284,7 +281,7 @@ def cmd_select_cv_noise(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from .benchmark import write_results
+    from ssagcn.evaluation.benchmark import write_results
 
     refs = _model_refs(args)
     names = args.name or (["ssagcn"] if not refs or len(refs) == 1 else None)
@@ -309,9 +306,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _save_predictions(args: argparse.Namespace, ds, pattern: str | None, seed: int) -> None:
     """Every observed track, future, mean and sample of the first model and seed, one file per split."""
-    from .checkpoints import load_model
-    from .evaluation import evaluate, save_predictions
-    from .predictors import ModelPredictor
+    from ssagcn.checkpoints import load_model
+    from ssagcn.evaluation.evaluate import evaluate, save_predictions
+    from ssagcn.evaluation.predictors import ModelPredictor
 
     splits = ds.splits_of(args.split)
     for split in splits:
@@ -331,7 +328,7 @@ def _save_predictions(args: argparse.Namespace, ds, pattern: str | None, seed: i
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
-    from .predict import Predictor
+    from ssagcn.inference.predict import Predictor
 
     suffix = Path(args.output).suffix.lower()
     if suffix not in (".csv", ".json"):
@@ -339,7 +336,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
     scene = None
     if args.scene:
-        from .scene import Scene
+        from ssagcn.data.scenes import Scene
 
         scene = Scene.from_folder(args.scene)
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
@@ -351,8 +348,8 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .checkpoints import load_model
-    from .export import export_model
+    from ssagcn.checkpoints import load_model
+    from ssagcn.inference.export import export_model
 
     ref = _one_model(args)
     model, cfg, _ = load_model(ref)
@@ -365,7 +362,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_plot_predictions(args: argparse.Namespace) -> int:
-    from .plots import plot_predictions
+    from ssagcn.evaluation.plots import plot_predictions
 
     path = plot_predictions(args.predictions, args.window, args.output, args.scene_image, args.homography, args.dpi)
     log.info("written to %s", path)
@@ -373,13 +370,13 @@ def cmd_plot_predictions(args: argparse.Namespace) -> int:
 
 
 def cmd_plot_graph(args: argparse.Namespace) -> int:
-    from .config import GraphConfig
-    from .plots import check_output, load_window, plot_graph
+    from ssagcn.config import GraphConfig
+    from ssagcn.evaluation.plots import check_output, load_window, plot_graph
 
     check_output(args.output)
     graph, units, labels, mcfg = GraphConfig(), None, None, None
     if args.checkpoint or args.pretrained:
-        from .checkpoints import load_model
+        from ssagcn.checkpoints import load_model
 
         model, mcfg, _ = load_model(args.checkpoint or args.pretrained)
         graph, units = mcfg.graph, mcfg.data.units
@@ -411,7 +408,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
 
 
 def cmd_plot_curves(args: argparse.Namespace) -> int:
-    from .plots import plot_curves
+    from ssagcn.evaluation.plots import plot_curves
 
     path = plot_curves(args.run, args.output, args.dpi)
     log.info("written to %s", path)
@@ -419,7 +416,7 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import TABLES, plan, reproduce, retrain, retrain_sdd
+    from ssagcn.evaluation.reproduce import TABLES, plan, reproduce, retrain, retrain_sdd
 
     if not args.retrain and (args.force or args.variant):
         raise ConfigError("--force and --variant choose what --retrain trains; they need --retrain")
@@ -452,7 +449,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .reproduce import TABLES, VARIANTS
+    from ssagcn.evaluation.reproduce import TABLES, VARIANTS
 
     ap = argparse.ArgumentParser(prog="ssagcn", allow_abbrev=False, description="SSAGCN pedestrian trajectory "
                                  "prediction (social soft attention graph convolution network)")
@@ -512,13 +509,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train-sampler", help="train a learned sampler (purposive or goal) on a frozen trained model")
     _add_model_args(p)
     _add_dataset_arg(p)
-    p.add_argument("--kind", default="purposive", choices=("purposive", "goal"),
-                   help="purposive: K points from observed motion (ssagcn.purposive); goal: a heatmap read with "
-                        "the walkable mask, reduced to K by k-means (ssagcn.goal)")
+    p.add_argument("--kind", default="purposive", choices=[s.name for s in learned_samplers()],
+                   help="the learned sampler: purposive (K points from observed motion) or goal (a heatmap read "
+                        "with the walkable mask, reduced to K by k-means); see docs/samplers.md")
     p.add_argument("--samples", type=int, default=20, help="K: the points a purposive sampler learns; a goal sampler's default K")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one setting of the stage (presets purposive.yaml / goal.yaml: lr, epochs ...)")
-    _add_training_args(p, strategy=False)
+    _add_training_args(p)
     p.set_defaults(func=cmd_train_sampler)
 
     p = sub.add_parser("merge-goal", help="join the goal heatmaps of several runs on one model into one ensemble")
@@ -530,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (weights unchanged)")
     _add_model_args(p)
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="one of model.goal_temperature, model.goal_refine, eval.sampler, eval.samples (repeatable)")
+                   help="one of goal.temperature, goal.refine, eval.sampler, eval.samples (repeatable)")
     p.add_argument("--output", required=True, metavar="FILE", help="where to write the model")
     p.set_defaults(func=cmd_set_sampler)
 
@@ -641,17 +638,17 @@ OUTPUT_FLAGS = ("output", "save_predictions")
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    from .provenance import set_command
+    from ssagcn.provenance import set_command
 
     set_command(argv)
     configure_output(args.verbose, args.quiet)
-    from .checkpoints import CheckpointError
-    from .data import ChecksumError
-    from .encoders import EncoderError
-    from .scene import SceneError
+    from ssagcn.checkpoints import CheckpointError
+    from ssagcn.io.checksums import ChecksumError
+    from ssagcn.models.encoders import EncoderError
+    from ssagcn.data.scenes import SceneError
 
     try:
-        from .atomic import check_writable
+        from ssagcn.io.atomic import check_writable
 
         for flag in OUTPUT_FLAGS:
             if getattr(args, flag, None):

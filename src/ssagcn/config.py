@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from .resources import CONFIG_DIR, DATASET_DIR, display_path  # noqa: F401 (re-exported)
+from ssagcn.resources import CONFIG_DIR, DATASET_DIR, display_path  # noqa: F401 (re-exported)
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 #: every ETH/UCY recording: the train and val files of all five scenes, no held-out test scene
@@ -46,12 +46,6 @@ class DataConfig:
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
     #: the scene branch reads the unrotated positions, see ssagcn.scene)
     augment_rotate: bool = True
-    #: goal-sampler stage only: reflect each training batch in the x axis with probability 1/2, the
-    #: scene read at the unreflected points (ssagcn.goal.mirror_batch)
-    augment_mirror: bool = False
-    #: goal-sampler stage only: play each training batch backwards in time with probability 1/2
-    #: (ssagcn.goal.reverse_batch), the adjacency recomputed from the reversed observed steps
-    augment_reverse: bool = False
     #: semantic-mask classes counted as walkable when a binary map is made (SDD masks, classes 1-5;
     #: binary walkable.png masks ignore it)
     walkable_classes: tuple[int, ...] = (1, 2)
@@ -118,43 +112,62 @@ class ModelConfig:
     #: cap on the predicted sigma in data units (0: none); keeps inputs far outside the training
     #: distribution (SDD annotation jumps of hundreds of pixels) from producing sigma of 1e5+ px
     sigma_max: float = 0.0
-    #: learned purposive sampler (NPSN-style, :mod:`ssagcn.purposive`): its number of points K per
-    #: agent (0: none; trained in a second stage on a frozen model) and hidden width
-    purposive_samples: int = 0
-    purposive_hidden: int = 64
-    #: scene-aware goal sampler (not in the paper, :mod:`ssagcn.goal`): a heatmap over a goal_grid x
-    #: goal_grid grid of the final Gaussian's heading-frame noise z in [-goal_box, goal_box]^2, read
-    #: with the walkable mask at those points (0: none; trained in a second stage on a frozen model);
-    #: K goals per agent by weighted k-means on the heatmap (sharpened by goal_temperature)
-    goal_grid: int = 0
-    goal_box: float = 2.6
-    goal_hidden: int = 64
-    goal_temperature: float = 1.0
-    #: test-time only: the heatmap is interpolated onto a grid goal_refine times finer before the
-    #: k-means (ssagcn.sampling.refine_heatmap; 1: the G x G cells themselves)
-    goal_refine: int = 1
-    #: heatmap networks averaged (a deep ensemble, each member trained on its own loss); 1: one
-    goal_members: int = 1
-    #: the walkable mask is area-averaged to at most goal_map_size pixels a side for the lookups
-    goal_map_size: int = 512
-    #: semantic classes whose area fraction the heatmap also reads at each cell (a scene's class map,
-    #: e.g. the SDD mask classes 1-5; Scene.classes); empty: the binary walkable mask only
-    goal_classes: tuple[int, ...] = ()
-    #: training only: the heatmap's target is the true endpoint's cell (0) or, with sigma > 0 (in
-    #: cells), a Gaussian around its exact z over the cells, a soft label (ssagcn.goal.goal_target)
-    goal_label_sigma: float = 0.0
-    #: extra dilated, residual convolutions of the heatmap (dilation 4, 8, ...), widening its view
-    #: over the grid (ssagcn.model.GoalHeatmap); 0: three layers, 9 cells across
-    goal_context: int = 0
-    #: the heatmap also reads the scene channels at goal_path points evenly spaced on the straight
-    #: way from the last observed position to each cell's point (fractions 1/(n+1) .. n/(n+1)), so it
-    #: sees an obstacle between the agent and a goal; 0: at the cell's point only
-    goal_path: int = 0
     # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
     #: displacements of order one whatever the data's unit (1 for metres; SDD pixels: 25 ~ 1 m)
     input_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class PurposiveConfig:
+    """The learned purposive sampler's head (NPSN-style, :mod:`ssagcn.sampling.purposive`), trained
+    in a second stage on a frozen model (``ssagcn train-sampler --kind purposive``)."""
+
+    #: its number of points K per agent (0: no purposive sampler)
+    samples: int = 0
+    hidden: int = 64
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """The scene-aware goal sampler's head (not in the paper, :mod:`ssagcn.sampling.goal`), trained
+    in a second stage on a frozen model (``ssagcn train-sampler --kind goal``): a heatmap over a
+    grid x grid grid of the final Gaussian's heading-frame noise z in [-box, box]^2, read with the
+    walkable mask at those points; K goals per agent by weighted k-means on the heatmap."""
+
+    #: cells per side (0: no goal sampler)
+    grid: int = 0
+    box: float = 2.6
+    hidden: int = 64
+    #: test-time: the heatmap is sharpened (< 1) or flattened (> 1) before the k-means
+    temperature: float = 1.0
+    #: test-time: the heatmap is interpolated onto a grid ``refine`` times finer before the k-means
+    #: (ssagcn.sampling.goal.refine_heatmap; 1: the G x G cells themselves)
+    refine: int = 1
+    #: heatmap networks averaged (a deep ensemble, each member trained on its own loss); 1: one
+    members: int = 1
+    #: the walkable mask is area-averaged to at most map_size pixels a side for the lookups
+    map_size: int = 512
+    #: semantic classes whose area fraction the heatmap also reads at each cell (a scene's class map,
+    #: e.g. the SDD mask classes 1-5; Scene.classes); empty: the binary walkable mask only
+    classes: tuple[int, ...] = ()
+    #: training only: the heatmap's target is the true endpoint's cell (0) or, with sigma > 0 (in
+    #: cells), a Gaussian around its exact z over the cells, a soft label (ssagcn.goal.goal_target)
+    label_sigma: float = 0.0
+    #: extra dilated, residual convolutions of the heatmap (dilation 4, 8, ...), widening its view
+    #: over the grid (ssagcn.sampling.goal.GoalHeatmap); 0: three layers, 9 cells across
+    context: int = 0
+    #: the heatmap also reads the scene channels at ``path`` points evenly spaced on the straight
+    #: way from the last observed position to each cell's point (fractions 1/(n+1) .. n/(n+1)), so it
+    #: sees an obstacle between the agent and a goal; 0: at the cell's point only
+    path: int = 0
+    #: training only: reflect each batch in the x axis with probability 1/2, the scene read at the
+    #: unreflected points (ssagcn.goal.mirror_batch)
+    augment_mirror: bool = False
+    #: training only: play each batch backwards in time with probability 1/2
+    #: (ssagcn.goal.reverse_batch), the adjacency recomputed from the reversed observed steps
+    augment_reverse: bool = False
 
 
 @dataclass(frozen=True)
@@ -194,6 +207,8 @@ class Config:
     model: ModelConfig = field(default_factory=ModelConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    purposive: PurposiveConfig = field(default_factory=PurposiveConfig)
+    goal: GoalConfig = field(default_factory=GoalConfig)
 
     def to_dict(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -391,19 +406,11 @@ def validate(cfg: Config) -> None:
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
     _validate_sampler(cfg)
-    m = cfg.model
-    goal_ok = (m.goal_box > 0 and m.goal_hidden >= 1 and m.goal_temperature > 0 and m.goal_refine >= 1
-               and m.goal_map_size >= 8 and m.goal_members >= 1 and m.goal_label_sigma >= 0
-               and m.goal_context >= 0 and m.goal_path >= 0
-               and len(set(m.goal_classes)) == len(m.goal_classes) and min(m.goal_classes, default=0) >= 0)
-    if m.goal_grid < 0 or m.goal_grid == 1 or (m.goal_grid and not goal_ok):
-        raise ConfigError("a goal sampler needs model.goal_grid >= 2, goal_box > 0, goal_hidden >= 1, "
-                          "goal_temperature > 0, goal_refine >= 1, goal_map_size >= 8, goal_members >= 1, "
-                          "goal_label_sigma >= 0, goal_context >= 0, goal_path >= 0 and distinct goal_classes >= 0 "
-                          "(goal_grid 0: none)")
-    if m.goal_grid and m.purposive_samples:
+    _validate_goal(cfg.goal)
+    if cfg.purposive.samples < 0 or cfg.purposive.hidden < 1:
+        raise ConfigError("purposive.samples must be >= 0 (0: none) and purposive.hidden >= 1")
+    if cfg.goal.grid and cfg.purposive.samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
-
 
 SCENE_VARIANTS = ("none", "full", "last")
 #: train.monitor: the val metrics a model stage logs (the sampler stages select on val/min_fde)
@@ -418,18 +425,28 @@ SELECT = ("best", "last")
 
 def _validate_sampler(cfg: Config) -> None:
     """eval.sampler names a registered sampler, and a learned one a model config that has its head."""
-    from .sampling import get_sampler, list_samplers  # local import: the sampling module needs torch
+    from ssagcn.sampling import get_sampler, list_samplers  # local import: the sampling module needs torch
 
     if cfg.eval.sampler not in list_samplers():
         raise ConfigError(f"eval.sampler must be one of {', '.join(list_samplers())}, got {cfg.eval.sampler!r}")
     spec = get_sampler(cfg.eval.sampler)
-    if spec.config_key is not None and not getattr(cfg.model, spec.config_key):
+    if spec.section is not None and not spec.has_head(cfg):
         raise ConfigError(f"eval.sampler={spec.name} needs a model trained with that sampler (ssagcn train-sampler "
-                          f"--kind {spec.name}); this config has model.{spec.config_key}=0")
+                          f"--kind {spec.name}); this config has no {spec.section} head ({spec.enabling_key}=0)")
+
+
+def _validate_goal(g: GoalConfig) -> None:
+    ok = (g.box > 0 and g.hidden >= 1 and g.temperature > 0 and g.refine >= 1 and g.map_size >= 8 and g.members >= 1
+          and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0
+          and len(set(g.classes)) == len(g.classes) and min(g.classes, default=0) >= 0)
+    if g.grid < 0 or g.grid == 1 or (g.grid and not ok):
+        raise ConfigError("a goal sampler needs goal.grid >= 2, goal.box > 0, goal.hidden >= 1, goal.temperature > 0, "
+                          "goal.refine >= 1, goal.map_size >= 8, goal.members >= 1, goal.label_sigma >= 0, "
+                          "goal.context >= 0, goal.path >= 0 and distinct goal.classes >= 0 (goal.grid 0: none)")
 
 
 def _validate_scene(m: ModelConfig) -> None:
-    from .encoders import ENCODERS, MASK_CNN_INPUTS  # local import: torch is only needed here
+    from ssagcn.models.encoders import ENCODERS, MASK_CNN_INPUTS  # local import: torch is only needed here
 
     if m.scene not in SCENE_VARIANTS:
         raise ConfigError(f"model.scene must be one of {SCENE_VARIANTS}, got {m.scene!r}")

@@ -25,6 +25,6 @@ def command() -> str:
 
 
 def version() -> str:
-    from . import __version__
+    from ssagcn import __version__
 
     return __version__

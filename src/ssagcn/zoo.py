@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from .resources import CHECKPOINT_DIR, display_path
+from ssagcn.resources import CHECKPOINT_DIR, display_path
 
 ZOO_FILE = CHECKPOINT_DIR / "zoo.yaml"
 
@@ -40,7 +40,7 @@ class ZooEntry:
     def verify(self) -> None:
         """Raise :class:`~ssagcn.checkpoints.CheckpointError` if the file is missing or differs from
         the hash the zoo records."""
-        from .checkpoints import CheckpointError
+        from ssagcn.checkpoints import CheckpointError
 
         if not self.path.is_file():
             raise CheckpointError(f"pretrained model {self.name!r} is missing: no file {self.path}; reinstall ssagcn")
@@ -92,7 +92,7 @@ def model_label(ref: str | Path) -> str:
 def describe(name: str) -> dict[str, Any]:
     """One row of ``ssagcn models``: the zoo's fields plus what the file records (units, time step,
     sampler, the val score it was selected on)."""
-    from .checkpoints import read_checkpoint
+    from ssagcn.checkpoints import read_checkpoint
 
     entry = get_entry(name)
     obj = read_checkpoint(entry.path)

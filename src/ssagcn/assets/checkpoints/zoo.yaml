@@ -5,13 +5,13 @@
 # Units, time step, sampler and the val score the model was selected on are read from the file itself.
 eth_ucy:
   file: eth_ucy.pt
-  sha256: 087eaaeae1c397ca176d8c29995151468893b4651e8fda51771a4a344f17fc59
+  sha256: 2edcab72cc3f2fd639395eacbb1e11d216e1a9663680b8d888e560d973d317fb
   dataset: eth_ucy
   trained_on: train + val files of all five ETH/UCY scenes (no scene held out)
   use: the model for a new scene in metres; it has no test number, as no scene is left to test on
 eth:
   file: eth.pt
-  sha256: f976725525aeba2bc9a82798e917a4819181b8a0e5ba96f234a24eecdbd97da2
+  sha256: 707aaead7fb63733092938f11a2cf6c0cd1a7e59ef82fd3ff56e38b80051c478
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (eth held out for test)
   use: the benchmark model of split eth
@@ -19,7 +19,7 @@ eth:
   test: {k1: [0.91, 1.95], per_agent: [0.47, 0.78], joint: [0.61, 1.25]}
 hotel:
   file: hotel.pt
-  sha256: 71d9cfea66782a437782be3650bd87cb651a17a734dfafe0b4c92c5c5c53f559
+  sha256: 8b49ed59ecd5b1370747dd19399acd13903605036f3ec4e665cc85fd77d8d4dd
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (hotel held out for test)
   use: the benchmark model of split hotel
@@ -27,7 +27,7 @@ hotel:
   test: {k1: [0.39, 0.74], per_agent: [0.17, 0.27], joint: [0.31, 0.58]}
 univ:
   file: univ.pt
-  sha256: ba7cee58d37b9a71494bc670c33f02db9ea3e58d82ad845eec1be9540068a514
+  sha256: a0e9a039490a2b725ee1e66a877b6b1451c5f7041ab7e116db73e71577fe6301
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (univ held out for test)
   use: the benchmark model of split univ
@@ -35,7 +35,7 @@ univ:
   test: {k1: [0.52, 1.14], per_agent: [0.24, 0.45], joint: [0.52, 1.13]}
 zara1:
   file: zara1.pt
-  sha256: 73c0699161f40b4f7aa1832186fc8aa9f4d18ba8e86c7ffc7804756d278e949a
+  sha256: 07e78aa0ac53b3cc06f895082102ae422c660de95bac86e64828938129ff68af
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (zara1 held out for test)
   use: the benchmark model of split zara1
@@ -43,7 +43,7 @@ zara1:
   test: {k1: [0.46, 1.03], per_agent: [0.21, 0.39], joint: [0.38, 0.82]}
 zara2:
   file: zara2.pt
-  sha256: a481a76e15b082c9dac0cc4ba08329f01680e4c924fa7ca24d3f5f7c2fc60590
+  sha256: 679e57cc3bd5717d9ac9a5a4b5272ac739f789d206aa87b1940496d36e647331
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (zara2 held out for test)
   use: the benchmark model of split zara2
@@ -51,7 +51,7 @@ zara2:
   test: {k1: [0.33, 0.73], per_agent: [0.17, 0.34], joint: [0.32, 0.72]}
 eth_purposive:
   file: purposive/eth.pt
-  sha256: c979dad085150e0f641614af8cdd8835f4e77ecdfa58728f60dbea7387fc96ca
+  sha256: 746a25219845009e7462bb07d5c39948ebf268a60085a08e6e517294b5b0b6a6
   dataset: eth_ucy
   trained_on: eth's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split eth (not in the paper)
@@ -59,7 +59,7 @@ eth_purposive:
   test: {k1: [0.91, 1.95], per_agent: [0.44, 0.69], joint: [0.58, 1.11]}
 hotel_purposive:
   file: purposive/hotel.pt
-  sha256: 801a3f24e99ce81a574a59677822daec4077f86329049fccc649037d3c421b04
+  sha256: 0da8e3f1ebd11fa07b736d7967b26d16f263cf0e82dfb4607194f421821a7dae
   dataset: eth_ucy
   trained_on: hotel's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split hotel (not in the paper)
@@ -67,7 +67,7 @@ hotel_purposive:
   test: {k1: [0.39, 0.74], per_agent: [0.14, 0.20], joint: [0.28, 0.51]}
 univ_purposive:
   file: purposive/univ.pt
-  sha256: 492426b8af9400e389a39c8026386665231a1b2c4f21f0262fe3c0ca43a3732f
+  sha256: 7551e76142e437c34f5d9263ea988dda2c4cf4b7b7fc9e7b2995ef885156f25e
   dataset: eth_ucy
   trained_on: univ's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split univ (not in the paper)
@@ -75,7 +75,7 @@ univ_purposive:
   test: {k1: [0.52, 1.14], per_agent: [0.23, 0.41], joint: [0.51, 1.12]}
 zara1_purposive:
   file: purposive/zara1.pt
-  sha256: 3b6370dcdbeab6dc0ade36f540a0f6f25be1acadb63e7c00b9afa42803bd2a08
+  sha256: ce9d5ff96e960cfe1cd34d96ca8594e6abe2512f16e37cbdeb79e5c08eae99ab
   dataset: eth_ucy
   trained_on: zara1's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split zara1 (not in the paper)
@@ -83,7 +83,7 @@ zara1_purposive:
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.33], joint: [0.36, 0.78]}
 zara2_purposive:
   file: purposive/zara2.pt
-  sha256: bec7a0af37de8826326de7304ca732b7c6542d87fb7b71309d8384e65d9b4cfd
+  sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
   dataset: eth_ucy
   trained_on: zara2's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split zara2 (not in the paper)
@@ -91,7 +91,7 @@ zara2_purposive:
   test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.29, 0.65]}
 eth_scene:
   file: scene/eth.pt
-  sha256: e6c154b286d663360f62efdfaa8ee081460dd7aad458fb82a050675599ae6937
+  sha256: 7eff0332b80584f00573aff9be8ab353afbaee191edb2e722e80ea4e0923d279
   dataset: eth_ucy
   trained_on: leave-one-out like eth, with the paper's scene branch (Eq. 7-10)
   use: paper Table 1 (needs scene images; evaluate only)
@@ -99,7 +99,7 @@ eth_scene:
   test: {k1: [0.95, 1.98], per_agent: [0.48, 0.84], joint: [0.66, 1.35]}
 hotel_scene:
   file: scene/hotel.pt
-  sha256: 1ab4aed808ac6e383a3261eb5e93b2745728e279ead0a855a8bc23f615e87d7e
+  sha256: 1583364b014063dfcc5c70e2335638694d41fbba8303d3f119798e91fe7c480c
   dataset: eth_ucy
   trained_on: leave-one-out like hotel, with the paper's scene branch (Eq. 7-10)
   use: paper Table 1 (needs scene images; evaluate only)
@@ -107,7 +107,7 @@ hotel_scene:
   test: {k1: [0.42, 0.80], per_agent: [0.20, 0.35], joint: [0.34, 0.66]}
 univ_scene:
   file: scene/univ.pt
-  sha256: 43b78670346f94f8fb4b7fea21efb06889ed4f11303262db1517089dd50ec287
+  sha256: 0a9abdab3f03f2fcc3477bcf4a98a48f74012a0c016ce48f6f2fbb2737a02e70
   dataset: eth_ucy
   trained_on: leave-one-out like univ, with the paper's scene branch (Eq. 7-10)
   use: paper Table 1 (needs scene images; evaluate only)
@@ -115,7 +115,7 @@ univ_scene:
   test: {k1: [0.54, 1.15], per_agent: [0.29, 0.55], joint: [0.55, 1.17]}
 zara1_scene:
   file: scene/zara1.pt
-  sha256: b6ab5b294d26c7a5f89aaaa4b7fa9c7b4878e5a6f19b2edcb231ba9a88cc9b14
+  sha256: bb0ef954771b8b3a0add9f1e8c819267e5b3756d625845b354e37ae0efdc1305
   dataset: eth_ucy
   trained_on: leave-one-out like zara1, with the paper's scene branch (Eq. 7-10)
   use: paper Table 1 (needs scene images; evaluate only)
@@ -123,7 +123,7 @@ zara1_scene:
   test: {k1: [0.54, 1.19], per_agent: [0.24, 0.46], joint: [0.39, 0.82]}
 zara2_scene:
   file: scene/zara2.pt
-  sha256: f44c50b0b947e6e385a57ba6077641bbf09173cf1e91ade2d06a598f56cc80f4
+  sha256: ccc4b9f9d00b3421936d837de1cef618bcfdf2dfb520ce894882d539d48dac2d
   dataset: eth_ucy
   trained_on: leave-one-out like zara2, with the paper's scene branch (Eq. 7-10)
   use: paper Table 1 (needs scene images; evaluate only)
@@ -131,7 +131,7 @@ zara2_scene:
   test: {k1: [0.34, 0.74], per_agent: [0.18, 0.34], joint: [0.32, 0.68]}
 sdd:
   file: sdd.pt
-  sha256: bf3bb79cbddd74ebc27b34f29683715b12e2967fd5a99ea7edf7a5e03e280fa6
+  sha256: 0fac8d09233c5d5abba13594d74c7acbb57d51fabdb449693e9a83efb0af51ae
   dataset: sdd
   trained_on: Stanford Drone Dataset, TrajNet train videos (val videos held out for selection)
   use: the paper-faithful SSAGCN on SDD, in pixels
@@ -139,7 +139,7 @@ sdd:
   test: {k1: [18.22, 36.66], per_agent: [9.27, 16.22], joint: [11.47, 23.01]}
 sdd_purposive:
   file: sdd_purposive.pt
-  sha256: cb96ca8ccc1bb28761eae33c10a5677f1146afa1a6c26489dc43b2dcd25af65b
+  sha256: ce26029d1c475d3a3fd4cd97965f5ea68d43fce8506ae6253bd7c5b851f26de9
   dataset: sdd
   trained_on: sdd's model (frozen) + a learned purposive sampler on the same train videos
   use: best-of-20 on SDD without a scene map (not in the paper)
@@ -147,7 +147,7 @@ sdd_purposive:
   test: {k1: [18.22, 36.66], per_agent: [8.02, 12.82], joint: [10.37, 20.24]}
 sdd_goal:
   file: sdd_goal.pt
-  sha256: 1c4adbb9c2a8a72bf95f83eda6686defd9537674313824bbe090cc15101be9c4
+  sha256: 25a99e115fde71a8f8c90f8c8b595e9a7dbb6c1bf52a12e184b3119d6705d323
   dataset: sdd
   trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
   use: the best SDD model for best-of-20; needs the walkable mask of the scene (--scene)
@@ -156,7 +156,7 @@ sdd_goal:
   test: {k1: [18.22, 36.66], per_agent: [7.48, 11.55], joint: [9.49, 18.02]}
 sdd_scene:
   file: sdd_scene.pt
-  sha256: 4c6de9a274b61c6fd446a8602b4cf7e0ac63245ad0cf865b4d450eb63ddb9631
+  sha256: 5dda7e6f3ea67a4c58a6cfd773816a28a93ce63a7223b97211eecd54e0966d3d
   dataset: sdd
   trained_on: like sdd, with the paper's scene branch (Eq. 7-10) on the reference images
   use: SDD with the scene branch (needs scene images; evaluate only)

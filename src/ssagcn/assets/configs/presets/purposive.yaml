@@ -1,10 +1,12 @@
-# Train settings of the purposive-sampler stage (`ssagcn train-sampler`, ssagcn.purposive): the
-# SSAGCN is frozen, only the small sampler network learns; the epoch is chosen on val best-of-K FDE.
-# The stage always uses AdamW with a cosine schedule over train.epochs.
-# Chosen on SDD val (docs/experiments.md).
-model:
-  purposive_hidden: 128
+# Settings of the purposive-sampler stage (`ssagcn train-sampler --kind purposive`,
+# ssagcn.purposive): the SSAGCN is frozen, only the small sampler network learns; the epoch is
+# chosen on val best-of-K FDE. Chosen on SDD val (docs/experiments.md).
+purposive:
+  hidden: 128
 train:
+  optimizer: adamw
+  scheduler: cosine
+  monitor: val/min_fde
   lr: 0.003
   epochs: 100
   batch_size: 256

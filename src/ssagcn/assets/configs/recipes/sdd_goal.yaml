@@ -10,4 +10,4 @@ seeds: [2, 3]
 # 2. the runs' heatmaps joined into one ensemble (ssagcn merge-goal), then the test-time settings
 #    given to the merged file (ssagcn set-sampler)
 sampler_settings:
-  - model.goal_refine=3
+  - goal.refine=3

@@ -1,0 +1,47 @@
+"""Datasets behind one interface (:class:`Dataset`) and one registry: the shipped ``eth_ucy``
+(leave-one-out splits) and ``sdd``, registered by name (:func:`register_dataset`), and a user's own
+folder, given as a path wherever ``--dataset`` is read (:func:`build_dataset`). The command line,
+the trainer and the evaluator only call the interface; adding a dataset is one class here.
+
+A dataset folder holds ``dataset.yaml`` and ``train/``, ``val/``, ``test/`` sub-folders of
+trajectory files (``.txt`` / ``.csv`` / ``.tsv``, any layout :mod:`ssagcn.tracks` reads), and
+optionally ``scenes/<file stem>/`` (an image and/or a walkable mask with ``H.txt``, see
+:class:`ssagcn.scene.Scene`). ``dataset.yaml``:
+
+.. code-block:: yaml
+
+    units: m          # required: m (metres) or px (image pixels)
+    fps: 25           # required: frame numbers per second (ETH/UCY files step 10 frames at 25 fps)
+    time_step: 0.4    # optional: seconds per model step (default 0.4, 2.5 fps); a recording with a
+                      # shorter step that divides it is subsampled, every phase of it kept
+    min_peds: 1       # optional: windows need at least this many pedestrians (default 1)
+    name: my_site     # optional: how results name it (default: the folder's name)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ssagcn.config import ConfigError
+from ssagcn.data.datasets.base import DATASETS, PHASES, Dataset, list_datasets, register_dataset
+from ssagcn.data.datasets.eth_ucy import EthUcy
+from ssagcn.data.datasets.folder import FolderDataset, subsample_phases
+from ssagcn.data.datasets.sdd import StanfordDrone
+
+__all__ = ["DATASETS", "PHASES", "Dataset", "EthUcy", "FolderDataset", "StanfordDrone", "build_dataset", "dataset_class",
+           "list_datasets", "register_dataset", "subsample_phases"]
+
+
+def dataset_class(kind: str) -> type[Dataset]:
+    """The class of a config's ``data.dataset`` (a registered name, or "folder")."""
+    return FolderDataset if kind == FolderDataset.kind else DATASETS[kind]  # type: ignore[return-value]
+
+
+def build_dataset(text: str) -> Dataset:
+    """``--dataset``: a registered dataset's name, or a dataset folder (anything else is an error)."""
+    if text in DATASETS:
+        return DATASETS[text]()
+    path = Path(text)
+    if path.exists() or any(sep in text for sep in ("/", "\\")) or text.startswith("."):
+        return FolderDataset.from_folder(path)
+    raise ConfigError(f"--dataset {text!r}: not a shipped dataset ({', '.join(DATASETS)}) and no such folder")

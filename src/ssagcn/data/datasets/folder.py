@@ -1,0 +1,130 @@
+"""A user's own dataset folder (``--dataset PATH``): ``dataset.yaml`` and train/ val/ test/."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, read_yaml_mapping
+from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset
+
+
+@dataclass(frozen=True)
+class FolderDataset(Dataset):
+    """A user's dataset folder (see the module docstring), validated when built."""
+
+    root: Path
+    name: str
+    units: str
+    fps: float
+    time_step: float = 0.4
+    min_peds: int = 1
+
+    @classmethod
+    def from_folder(cls, folder: str | Path) -> "FolderDataset":
+        root = Path(folder).expanduser().resolve()
+        spec_file = root / "dataset.yaml"
+        if not root.is_dir():
+            raise FileNotFoundError(f"--dataset {folder}: no such folder (a dataset is 'eth_ucy', 'sdd' or a folder "
+                                    "holding dataset.yaml and train/ val/ test/)")
+        if not spec_file.is_file():
+            raise ConfigError(f"{spec_file}: missing; a dataset folder needs a dataset.yaml with at least "
+                              "'units: m|px' and 'fps: <frame numbers per second>'")
+        spec = read_yaml_mapping(spec_file, f"must be a mapping of keys {', '.join(SPEC_KEYS)}")
+        unknown = sorted(set(spec) - set(SPEC_KEYS))
+        if unknown:
+            raise ConfigError(f"{spec_file}: unknown key(s) {unknown}; expected {', '.join(SPEC_KEYS)}")
+        missing = [k for k, required in SPEC_KEYS.items() if required and k not in spec]
+        if missing:
+            raise ConfigError(f"{spec_file}: missing {', '.join(missing)} (units: m or px; fps: frame numbers per second)")
+        if spec["units"] not in UNITS:
+            raise ConfigError(f"{spec_file}: units must be one of {', '.join(UNITS)}, got {spec['units']!r}")
+        out = {}
+        for key, kind in (("fps", float), ("time_step", float), ("min_peds", int)):
+            if key in spec:
+                value = spec[key]
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf") \
+                        or (kind is int and int(value) != value):
+                    raise ConfigError(f"{spec_file}: {key} must be a positive {'integer' if kind is int else 'number'}, "
+                                      f"got {value!r}")
+                out[key] = kind(value)
+        return cls(root=root, name=str(spec.get("name") or root.name), units=spec["units"], **out)
+
+    #: the ``data.dataset`` of a config that reads a dataset folder
+    kind = "folder"
+
+    @staticmethod
+    def phase_files(data_cfg, phase):
+        return FolderDataset.from_folder(data_cfg.root).files(phase)
+
+    def files(self, phase: str) -> list[Path]:
+        """The sorted trajectory files of ``root/phase``."""
+        if phase not in PHASES:
+            raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
+        folder = self.root / phase
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{folder}: missing; a dataset folder holds train/, val/ and test/")
+        files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in TRACK_SUFFIXES)
+        if not files:
+            raise FileNotFoundError(f"{folder} holds no trajectory files ({', '.join(TRACK_SUFFIXES)})")
+        return files
+
+    @property
+    def scene_root(self) -> Path:
+        return self.root / "scenes"
+
+    def data_overrides(self) -> dict[str, Any]:
+        """The ``data`` settings of a config that reads this folder."""
+        return {"dataset": self.kind, "root": str(self.root), "split": self.name, "units": self.units,
+                "fps": self.fps, "time_step": self.time_step, "min_peds": self.min_peds,
+                "scene_root": str(self.scene_root)}
+
+    def train_config(self, config, layers, sets, split=None):
+        return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
+                           data=self.data_overrides())
+
+    def model_config(self, cfg):
+        from ssagcn.evaluation.benchmark import folder_data_config
+
+        return folder_data_config(self, cfg)
+
+    def evaluate(self, models, splits, phase, seeds, samples, sampler):
+        from ssagcn.evaluation.benchmark import evaluate_folder, markdown_table
+
+        results = evaluate_folder(self, models or {}, seeds, phase, samples, sampler)
+        return results, markdown_table(results)
+
+    def select_cv_noise(self, splits):
+        from ssagcn.evaluation.benchmark import select_cv_noise
+        from ssagcn.data.windows import load_split
+
+        data = self.train_config(None, (), ()).data
+        return {self.name: select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len)}
+
+
+def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str) -> list[np.ndarray]:
+    """Rows of one recording at the model's ``time_step``: the recording's own step is its most
+    common frame increment over ``fps``; if ``time_step`` is r > 1 times that, the rows are split
+    into the r phases of every r-th frame (each cut into windows on its own, so no row is wasted);
+    a step that does not divide ``time_step`` is an error naming the file."""
+    if len(rows) == 0:
+        return [rows]
+    frames = np.unique(rows[:, 0])
+    if len(frames) < 2:
+        return [rows]
+    diffs = np.round(np.diff(frames), 9)
+    values, counts = np.unique(diffs, return_counts=True)
+    step = float(values[np.argmax(counts)])
+    dt = step / fps
+    ratio = time_step / dt
+    r = round(ratio)
+    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
+        raise ConfigError(f"{where}: its time step is {dt:.4g} s (frame step {step:g} at {fps:g} fps), which does not "
+                          f"divide the model's {time_step:g} s; resample the file, or fix fps in dataset.yaml")
+    if r == 1:
+        return [rows]
+    k = np.rint((rows[:, 0] - frames[0]) / step).astype(np.int64)
+    return [rows[k % r == phase] for phase in range(r)]

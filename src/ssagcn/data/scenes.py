@@ -1,0 +1,449 @@
+"""Scenes and the sequential scene attention (paper Sec. III-D, Eq. 7-9).
+
+A :class:`Scene` is what a user supplies for one recording: an image and/or a walkable mask, and the
+homography ``H`` mapping image pixels ``[u, v, 1]`` (u = column, v = row, integer coordinates at pixel
+centres) to world ``[x, y, w]``. Data already in pixels uses the identity. The shipped ETH/UCY scenes
+live in ``datasets/eth_ucy_scenes/<source file>/``; :func:`scene_for_file` maps a trajectory file to
+its folder (its name without ``_train`` / ``_val``).
+
+:class:`SceneBank` holds, for the files of a window set, what the scene branch reads: the encoder input
+(trainable ``mask_cnn``) or the cached feature map V_ph (frozen pretrained encoders, Eq. 7: computed
+once per scene image and stored on disk), and the world -> feature-grid projection of each scene.
+:func:`ssagcn.data.collate` turns it into a batch's :class:`SceneInputs`.
+
+:class:`SceneAttention` is SceneAtt(V_ph, X_i^t) of Eq. 8. For every agent and observed step it lays
+a ``scene_grid x scene_grid`` grid of points around the agent, ``+-scene_radius`` world units, in the
+agent's heading frame (forward, left) at that step; projects the points exactly through inv(H) into
+the image (so it knows where the agent stands, unlike the released code); reads the projected feature
+map there (bilinear); and takes ``scene_heads`` soft attentions over the points, with logits from the
+feature, a learned term per point (its position relative to the agent) and one per point scaled by
+the agent's speed. Each head returns its attended value and attended offset; with the feature at the
+agent's own position a linear map gives C_i^t (``scene_dim``, the paper's 8). phi of Eq. 9 then
+embeds [displacement, C_i^t] into the node feature (:class:`ssagcn.model.SSAGCN`), and the graph
+convolution shares it with the neighbours (Eq. 10).
+
+Rotation augmentation: ``SSAGCNModule.training_step`` rotates the world coordinates of each training
+scene, but the image does not rotate. :class:`SceneInputs` therefore carries its own copy of the
+observed positions, taken in :func:`ssagcn.data.collate` before any rotation, and the attention reads
+only those: motion features see rotated displacements, the scene lookup the true place in the image.
+Because the glimpse is laid out in the agent's heading frame, C_i^t describes the scene relative to
+the agent's motion, which is what a rotated motion frame can use.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence, TypeVar
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image, UnidentifiedImageError
+from torch import nn
+
+from ssagcn.config import DEFAULT_SCENE_ROOT, Config, GoalConfig, ModelConfig
+from ssagcn.data.windows import atomic_savez, default_cache_dir
+from ssagcn.io.checksums import sha256_file, verify_checksums
+from ssagcn.models.encoders import ENCODERS, IMAGENET_MEAN, IMAGENET_STD, EncoderError
+from ssagcn.sampling import learned_samplers
+from ssagcn.models.scene_attention import SceneInputs
+
+IMAGE_NAMES = ("reference.png", "reference.jpg")
+MASK_NAME = "walkable.png"
+CLASSES_NAME = "classes.png"
+HOMOGRAPHY_NAME = "H.txt"
+#: a homography whose condition number exceeds this is treated as singular
+MAX_CONDITION = 1e12
+FEATURE_CACHE_VERSION = 1
+
+Array = TypeVar("Array", np.ndarray, torch.Tensor)
+
+
+class SceneError(ValueError):
+    """A scene's files are missing, unreadable or inconsistent; the message names the file."""
+
+
+# ----------------------------------------------------------------------------- homography
+
+
+def apply_homography(M: Array, points: Array) -> Array:
+    """``points`` (..., 2) -> (..., 2) through the 3x3 projective map ``M`` (numpy or torch)."""
+    x, y = points[..., 0], points[..., 1]
+    w = M[2, 0] * x + M[2, 1] * y + M[2, 2]
+    u = (M[0, 0] * x + M[0, 1] * y + M[0, 2]) / w
+    v = (M[1, 0] * x + M[1, 1] * y + M[1, 2]) / w
+    return np.stack([u, v], -1) if isinstance(points, np.ndarray) else torch.stack([u, v], -1)
+
+
+def _inverse(H: Array) -> Array:
+    return np.linalg.inv(H) if isinstance(H, np.ndarray) else torch.linalg.inv(H.double()).to(H.dtype)
+
+
+def _like(M: np.ndarray, points: Array) -> Array:
+    return M if isinstance(points, np.ndarray) else torch.as_tensor(M, dtype=points.dtype, device=points.device)
+
+
+def pixel_to_world(H: Array, uv: Array) -> Array:
+    """Image pixels ``[u, v]`` (..., 2) -> world ``[x, y]`` with the pixel -> world homography ``H``."""
+    return apply_homography(H, uv)
+
+
+def world_to_pixel(H: Array, xy: Array) -> Array:
+    """World ``[x, y]`` (..., 2) -> image pixels ``[u, v]`` through inv(H)."""
+    return apply_homography(_inverse(H), xy)
+
+
+def check_homography(H: np.ndarray, where: str = "homography") -> np.ndarray:
+    """``H`` as a float64 3x3 array; :class:`SceneError` if it is not 3x3, not finite or singular."""
+    H = np.asarray(H, dtype=np.float64)
+    if H.shape != (3, 3):
+        raise SceneError(f"{where}: a homography is 3x3, got shape {H.shape}")
+    if not np.isfinite(H).all():
+        raise SceneError(f"{where}: homography has NaN or infinite entries")
+    if not np.linalg.cond(H) < MAX_CONDITION:
+        raise SceneError(f"{where}: homography is singular (condition number {np.linalg.cond(H):.3g}); "
+                         "it must map pixels to world one-to-one")
+    return H
+
+
+# ----------------------------------------------------------------------------- scenes
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """One camera view: ``image`` (h, w, 3) uint8 RGB and/or ``mask`` (h, w) bool (True = walkable),
+    and ``homography`` (3, 3) pixel -> world; optionally ``classes`` (h, w) integer semantic labels
+    (e.g. the SDD mask classes), which a goal sampler with ``goal.classes`` reads beside the mask."""
+
+    homography: np.ndarray
+    image: np.ndarray | None = None
+    mask: np.ndarray | None = None
+    name: str = ""
+    classes: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "homography", check_homography(self.homography, self.name or "scene"))
+        if self.image is None and self.mask is None:
+            raise SceneError(f"{self.name or 'scene'}: needs an image or a walkable mask (or both)")
+        if self.image is not None and self.mask is not None and self.image.shape[:2] != self.mask.shape:
+            raise SceneError(f"{self.name or 'scene'}: image is {self.image.shape[1]}x{self.image.shape[0]} "
+                             f"but mask is {self.mask.shape[1]}x{self.mask.shape[0]} pixels; they must match")
+        if self.classes is not None:
+            w, h = self.size
+            if self.classes.ndim != 2 or self.classes.shape != (h, w):
+                raise SceneError(f"{self.name or 'scene'}: the class map has shape {self.classes.shape} but the "
+                                 f"scene is {w}x{h} pixels; they must match")
+            if not np.issubdtype(self.classes.dtype, np.integer):
+                raise SceneError(f"{self.name or 'scene'}: the class map holds {self.classes.dtype} values; "
+                                 "it must hold integer class labels")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        h, w = (self.image if self.image is not None else self.mask).shape[:2]
+        return w, h
+
+    def world_to_pixel(self, xy: Array) -> Array:
+        """World (..., 2) -> pixels (..., 2), numpy or torch (inv(H) taken in float64)."""
+        return apply_homography(_like(np.linalg.inv(self.homography), xy), xy)
+
+    def pixel_to_world(self, uv: Array) -> Array:
+        """Pixels (..., 2) -> world (..., 2), numpy or torch."""
+        return apply_homography(_like(self.homography, uv), uv)
+
+    def content_key(self) -> str:
+        """SHA-256 of the homography, image, mask and class map."""
+        h = hashlib.sha256(self.homography.tobytes())
+        for a in (self.image, self.mask):
+            h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes() + str(a.shape).encode())
+        if self.classes is not None:  # (scenes without one keep the keys of the feature cache)
+            h.update(b"classes" + np.ascontiguousarray(self.classes).tobytes())
+        return h.hexdigest()
+
+    def world_to_grid(self) -> np.ndarray:
+        """3x3 map from world ``[x, y, 1]`` to homogeneous normalised image coordinates in [-1, 1]
+        (``grid_sample`` with ``align_corners=False``: pixel centre u -> (2u + 1) / width - 1)."""
+        w, h = self.size
+        norm = np.array([[2.0 / w, 0.0, 1.0 / w - 1.0], [0.0, 2.0 / h, 1.0 / h - 1.0], [0.0, 0.0, 1.0]])
+        return norm @ np.linalg.inv(self.homography)
+
+    @classmethod
+    def from_files(
+        cls,
+        homography: str | Path | np.ndarray,
+        image: str | Path | None = None,
+        mask: str | Path | None = None,
+        name: str = "",
+        classes: str | Path | None = None,
+    ) -> "Scene":
+        """Load a scene: ``homography`` is a text file of 3 rows of 3 numbers (or the array itself;
+        ``np.eye(3)`` for data in pixels), ``image`` any RGB picture, ``mask`` a single-channel picture
+        with values {0, 1} or {0, 255} (0 = obstacle), ``classes`` a single-channel picture of
+        integer semantic labels (:func:`read_class_map`)."""
+        if isinstance(homography, (str, Path)):
+            H = read_homography(homography)
+            name = name or Path(homography).parent.name
+        else:
+            H = np.asarray(homography, dtype=np.float64)
+        return cls(H, None if image is None else read_image(image), None if mask is None else read_mask(mask), name,
+                   None if classes is None else read_class_map(classes))
+
+    @classmethod
+    def from_folder(cls, folder: str | Path) -> "Scene":
+        """``folder/{reference.png, walkable.png, H.txt}`` and an optional ``classes.png``; the image or
+        the mask may be absent."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise SceneError(f"scene folder not found: {folder}")
+        H = folder / HOMOGRAPHY_NAME
+        if not H.is_file():
+            raise SceneError(f"{folder}: missing {HOMOGRAPHY_NAME} (3x3 pixel -> world homography; "
+                             "write the identity for data in pixels)")
+        image = next((folder / n for n in IMAGE_NAMES if (folder / n).is_file()), None)
+        mask = folder / MASK_NAME if (folder / MASK_NAME).is_file() else None
+        if image is None and mask is None:
+            raise SceneError(f"{folder}: needs {IMAGE_NAMES[0]} or {MASK_NAME} (or both)")
+        classes = folder / CLASSES_NAME if (folder / CLASSES_NAME).is_file() else None
+        return cls.from_files(H, image, mask, folder.name, classes)
+
+
+def read_homography(path: str | Path) -> np.ndarray:
+    """A 3x3 pixel -> world homography from a text file, checked by :func:`check_homography`."""
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"homography file not found: {path}")
+    try:
+        H = np.loadtxt(path, dtype=np.float64, ndmin=2)
+    except ValueError as err:
+        raise SceneError(f"{path}: not a 3x3 table of numbers ({err})") from None
+    return check_homography(H, str(path))
+
+
+def open_picture(path: str | Path) -> Image.Image:
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"scene file not found: {path}")
+    try:
+        return Image.open(path)
+    except (UnidentifiedImageError, OSError) as err:
+        raise SceneError(f"{path}: not a readable image ({err})") from None
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """(h, w, 3) uint8 RGB."""
+    with open_picture(path) as im:
+        return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
+
+
+def read_mask(path: str | Path) -> np.ndarray:
+    """(h, w) bool, True = walkable, from values {0, 1} or {0, 255}."""
+    with open_picture(path) as im:
+        a = np.asarray(im)
+    if a.ndim == 3:
+        if not (a[..., :3] == a[..., :1]).all():
+            raise SceneError(f"{path}: a walkable mask has one channel (grey values), got colours")
+        a = a[..., 0]
+    values = set(np.unique(a).tolist())
+    if not (values <= {0, 1} or values <= {0, 255}):
+        raise SceneError(f"{path}: walkable mask is not binary (values {sorted(values)[:6]}; "
+                         "expected 0 = obstacle and 1 or 255 = walkable)")
+    return a > 0
+
+
+def read_class_map(path: str | Path) -> np.ndarray:
+    """(h, w) uint8 semantic labels from a single-channel picture (values 0-255, one per class)."""
+    with open_picture(path) as im:
+        if im.mode not in ("L", "P", "I", "I;16"):
+            raise SceneError(f"{path}: a class map has one channel of integer labels, got mode {im.mode}")
+        a = np.asarray(im)
+    if a.min() < 0 or a.max() > 255:
+        raise SceneError(f"{path}: class labels must lie in 0-255, got {a.min()}-{a.max()}")
+    return a.astype(np.uint8)
+
+
+def scene_name_for_file(path: str | Path) -> str:
+    """``crowds_zara01_train.txt`` -> ``crowds_zara01``; ``students001.txt`` -> ``students001``."""
+    return re.sub(r"_(train|val)$", "", Path(path).stem)
+
+
+@functools.lru_cache(maxsize=32)
+def _load_scene(folder: str) -> Scene:
+    folder_p = Path(folder)
+    if folder_p.is_dir():
+        verify_checksums(folder_p.parent, sorted(folder_p.iterdir()))
+    return Scene.from_folder(folder_p)
+
+
+def scene_for_file(path: str | Path, root: str | Path = DEFAULT_SCENE_ROOT) -> Scene:
+    """The scene of a trajectory file: ``root/<scene_name_for_file(path)>/`` (checked against
+    ``root/SHA256SUMS`` where it lists the files)."""
+    root = Path(root)
+    folder = root / scene_name_for_file(path)
+    if not folder.is_dir():
+        known = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+        raise SceneError(f"no scene folder {folder} for {Path(path).name} (scenes under {root}: {known or 'none'})")
+    return _load_scene(str(folder.resolve()))
+
+
+# ----------------------------------------------------------------------------- encoder inputs and cached features
+
+
+def encoder_input(scene: Scene, kind: str, size: int, standardise_image: bool) -> torch.Tensor:
+    """(C, size, size) float32: the mask as -1 obstacle / +1 walkable and/or the RGB image in [0, 1]
+    (ImageNet-standardised if ``standardise_image``), resized with area / antialiased bilinear."""
+    parts = []
+    if "mask" in kind:
+        if scene.mask is None:
+            raise SceneError(f"{scene.name}: model.scene_inputs={kind} needs a walkable mask ({MASK_NAME})")
+        m = torch.from_numpy(scene.mask.astype(np.float32))[None, None] * 2 - 1
+        parts.append(F.interpolate(m, size=(size, size), mode="area")[0])
+    if "image" in kind:
+        if scene.image is None:
+            raise SceneError(f"{scene.name}: this scene encoder needs an image ({IMAGE_NAMES[0]})")
+        im = torch.from_numpy(scene.image).permute(2, 0, 1)[None].float() / 255
+        im = F.interpolate(im, size=(size, size), mode="bilinear", antialias=True, align_corners=False)[0].clamp(0, 1)
+        if standardise_image:
+            im = (im - torch.tensor(IMAGENET_MEAN)[:, None, None]) / torch.tensor(IMAGENET_STD)[:, None, None]
+        parts.append(im)
+    return torch.cat(parts)
+
+
+@functools.lru_cache(maxsize=8)
+def _file_digest(path: str, mtime: float, size: int) -> str:
+    return sha256_file(path)
+
+
+@functools.lru_cache(maxsize=2)
+def _frozen_encoder(name: str, weights: str) -> nn.Module:
+    return ENCODERS[name].build(ModelConfig(scene_encoder=name, scene_weights=weights))
+
+
+def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None = None, use_cache: bool = True) -> torch.Tensor:
+    """V_ph of a frozen pretrained encoder (Eq. 7), (D, h, w), scaled to unit RMS; computed once and
+    cached on disk under a key of the image pixels, the encoder, its weights file and the input size."""
+    spec = ENCODERS[cfg.scene_encoder]
+    x = encoder_input(scene, spec.inputs(cfg), cfg.scene_size, standardise_image=False)
+    weights = spec.weights(cfg)
+    if not weights.is_file():
+        raise EncoderError(f"{cfg.scene_encoder} weights file not found: {weights}")
+    st = weights.stat()
+    h = hashlib.sha256()
+    h.update(f"v{FEATURE_CACHE_VERSION}|{cfg.scene_encoder}|{cfg.scene_size}|".encode())
+    h.update(_file_digest(str(weights), st.st_mtime, st.st_size).encode())
+    h.update(x.numpy().tobytes())
+    path = Path(cache_dir or default_cache_dir()) / f"scene-{cfg.scene_encoder}-{h.hexdigest()[:24]}.npz"
+    if use_cache and path.is_file():
+        try:
+            with np.load(path) as z:
+                return torch.from_numpy(z["features"])
+        except Exception:  # truncated / foreign file: recompute (zipfile, EOF, key and value errors)
+            pass
+    with torch.no_grad():
+        feats = _frozen_encoder(cfg.scene_encoder, cfg.scene_weights)(x[None])[0]
+    feats = feats / feats.pow(2).mean().sqrt().clamp_min(1e-8)
+    if use_cache:
+        atomic_savez(path, features=feats.numpy())
+    return feats
+
+
+# ----------------------------------------------------------------------------- batches
+
+
+def walkable_input(scene: Scene, size: int, classes: Sequence[int] = ()) -> torch.Tensor:
+    """(2 + len(classes), size, size) float32 maps of the goal sampler (:mod:`ssagcn.goal`): the
+    walkable fraction (the mask, area-averaged), a channel of ones, which reads 0 outside the image,
+    and the area fraction of each of ``classes`` in the scene's class map."""
+    if scene.mask is None:
+        raise SceneError(f"{scene.name}: the goal sampler needs a walkable mask ({MASK_NAME})")
+    if classes and scene.classes is None:
+        raise SceneError(f"{scene.name}: this goal sampler reads semantic classes {list(classes)} but the scene has "
+                         f"no class map ({CLASSES_NAME})")
+    planes = [scene.mask] + [scene.classes == c for c in classes]
+    m = torch.from_numpy(np.stack(planes).astype(np.float32))[None]
+    m = F.interpolate(m, size=(size, size), mode="area")[0]
+    return torch.cat([m[:1], torch.ones_like(m[:1]), m[1:]])
+
+
+@dataclass
+class SceneBank:
+    """The scenes of a window set's ``files``: ``file_scene[f]`` is the scene of file ``f``, ``maps``
+    and ``world_to_grid`` are stacked per scene (see :class:`SceneInputs`)."""
+
+    files: list[str]
+    names: list[str]
+    file_scene: np.ndarray
+    maps: torch.Tensor
+    world_to_grid: torch.Tensor
+    walkable: torch.Tensor | None = None
+
+    @classmethod
+    def from_scenes(
+        cls, files: Sequence[str | Path], scenes: Sequence[Scene], file_scene: Sequence[int], cfg: ModelConfig,
+        cache_dir: str | Path | None = None, use_cache: bool = True, goal: GoalConfig | None = None,
+    ) -> "SceneBank":
+        """A bank of ``scenes`` for ``files`` (``file_scene[f]``: the scene of file ``f``): cached
+        V_ph for a frozen encoder, the resized mask / image for a trainable one (an empty map
+        without a scene branch), and the maps of :func:`walkable_input` for a goal sampler of the
+        settings ``goal`` (none without one)."""
+        if cfg.scene_dim:
+            spec = ENCODERS[cfg.scene_encoder]
+            if spec.frozen:
+                maps = [scene_features(s, cfg, cache_dir, use_cache) for s in scenes]
+            else:
+                maps = [encoder_input(s, spec.inputs(cfg), cfg.scene_size, standardise_image=True) for s in scenes]
+        else:
+            maps = [torch.zeros(0, 1, 1) for _ in scenes]
+        walkable = (torch.stack([walkable_input(s, goal.map_size, goal.classes) for s in scenes])
+                    if goal is not None and goal.grid else None)
+        return cls(
+            files=[str(f) for f in files], names=[s.name for s in scenes], file_scene=np.asarray(file_scene, np.int64),
+            maps=torch.stack(maps).float(),
+            world_to_grid=torch.from_numpy(np.stack([s.world_to_grid() for s in scenes])).float(),
+            walkable=walkable,
+        )
+
+    @classmethod
+    def for_files(
+        cls, files: Sequence[str | Path], cfg: ModelConfig, root: str | Path = DEFAULT_SCENE_ROOT,
+        cache_dir: str | Path | None = None, use_cache: bool = True, goal: GoalConfig | None = None,
+    ) -> "SceneBank":
+        """The scene of each of ``files`` (:func:`scene_for_file` under ``root``); folders with the same
+        image, mask and homography (a shared camera, e.g. students001 and students003) are one scene."""
+        ids: dict[str, int] = {}
+        scenes: list[Scene] = []
+        file_scene = []
+        for f in files:
+            scene = scene_for_file(f, root)
+            key = scene.content_key()
+            if key not in ids:
+                ids[key] = len(scenes)
+                scenes.append(scene)
+            file_scene.append(ids[key])
+        return cls.from_scenes(files, scenes, file_scene, cfg, cache_dir, use_cache, goal)
+
+    def inputs(self, file_index: np.ndarray, positions: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
+        """:class:`SceneInputs` for windows of files ``file_index`` (B,), with only their scenes."""
+        used, index = np.unique(self.file_scene[np.asarray(file_index, np.int64)], return_inverse=True)
+        sel = torch.from_numpy(used)
+        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions, mask,
+                           None if self.walkable is None else self.walkable[sel])
+
+
+def needs_scenes(cfg: Config) -> bool:
+    """Whether a model of ``cfg`` reads scenes: a scene branch, or a goal sampler's walkable maps."""
+    return bool(cfg.model.scene_dim) or any(s.needs_scene and s.has_head(cfg) for s in learned_samplers())
+
+
+def scene_bank(files: Sequence[str | Path], cfg: Config, cache_dir: str | Path | None = None) -> SceneBank | None:
+    """The :class:`SceneBank` a model of ``cfg`` needs for ``files`` (scenes under
+    ``cfg.data.scene_root``); None without a scene branch or a goal sampler."""
+    if not needs_scenes(cfg):
+        return None
+    return SceneBank.for_files(files, cfg.model, cfg.data.scene_root, cache_dir, goal=cfg.goal)
+
+
+# ----------------------------------------------------------------------------- attention (Eq. 8)

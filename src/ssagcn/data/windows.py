@@ -1,0 +1,286 @@
+"""Trajectory files, 8 + 12 step windows and their on-disk cache (batches: :mod:`ssagcn.data.batches`).
+
+File format: one observation per line, ``frame pedestrian_id x y``, read by :mod:`ssagcn.tracks`
+(the one reader of training, evaluation and prediction).
+
+Frame gaps: windows are cut over the *sorted unique frames* of a file, so a gap in the frame numbers
+(a few ETH/UCY files skip 20-420 frames) is treated as one step, as the published Social-GAN /
+Social-STGCNN / SSAGCN loaders do; this reproduces the standard window counts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from ssagcn.io.atomic import atomic_open
+from ssagcn.io.checksums import sha256_file, verify_checksums
+from ssagcn.config import ALL_SCENES, DataConfig, GraphConfig, SPLITS
+from ssagcn.io.tracks import read_tracks
+
+
+@dataclass
+class WindowSet:
+    """All windows of a set of files, agents stored flat.
+
+    ``traj[offsets[w]:offsets[w+1]]`` are the ``(n_w, obs+pred, 2)`` tracks of window ``w``.
+    ``graphs`` (if built) holds each window's ``(obs, n_w, n_w)`` adjacency flattened, with
+    ``graph_offsets``.
+    """
+
+    traj: np.ndarray  # (M, T, 2) float32
+    offsets: np.ndarray  # (W + 1,) int64
+    ped_ids: np.ndarray  # (M,) float64
+    start_frames: np.ndarray  # (W,) float64
+    file_index: np.ndarray  # (W,) int64
+    files: list[str]
+    graphs: np.ndarray | None = None
+    graph_offsets: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    @property
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.offsets)
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.offsets[-1])
+
+    def tracks(self, w: int) -> np.ndarray:
+        return self.traj[self.offsets[w] : self.offsets[w + 1]]
+
+    def graph(self, w: int, obs_len: int) -> np.ndarray:
+        assert self.graphs is not None and self.graph_offsets is not None
+        n = self.offsets[w + 1] - self.offsets[w]
+        return self.graphs[self.graph_offsets[w] : self.graph_offsets[w + 1]].reshape(obs_len, n, n)
+
+
+def windows_from_tracks(
+    data: np.ndarray, seq_len: int, min_peds: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cut every stride-1 window of ``seq_len`` unique frames; keep pedestrians present in all of
+    them and windows with at least ``min_peds`` such pedestrians. Vectorised over frames x peds."""
+    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
+    if len(data) == 0:
+        return empty
+    frames, f_idx = np.unique(data[:, 0], return_inverse=True)
+    peds, p_idx = np.unique(data[:, 1], return_inverse=True)
+    n_frames = len(frames)
+    if n_frames < seq_len:
+        return empty
+    present = np.zeros((n_frames, len(peds)), dtype=np.int32)
+    present[f_idx, p_idx] = 1
+    pos = np.zeros((n_frames, len(peds), 2), dtype=np.float64)
+    pos[f_idx, p_idx] = data[:, 2:4]
+    csum = np.concatenate([np.zeros((1, len(peds)), np.int32), np.cumsum(present, axis=0)])
+    full = (csum[seq_len:] - csum[:-seq_len]) == seq_len  # (S, P): present in all frames of window s
+    keep = full.sum(axis=1) >= min_peds
+    full &= keep[:, None]
+    s_idx, ped = np.nonzero(full)  # sorted by window start, then pedestrian
+    steps = s_idx[:, None] + np.arange(seq_len)
+    traj = pos[steps, ped[:, None]].astype(np.float32)
+    starts = np.nonzero(keep)[0]
+    counts = full[starts].sum(axis=1)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return traj, offsets, peds[ped], frames[starts]
+
+
+WindowCutter = Callable[[np.ndarray, str], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def build_windows(
+    files: Sequence[str | Path], seq_len: int, min_peds: int, cut: WindowCutter | None = None
+) -> WindowSet:
+    """Windows of all ``files`` (windows never span two files). Empty or short files give zero
+    windows with a warning. ``cut(rows, file)`` replaces :func:`windows_from_tracks` for datasets
+    with another window rule (e.g. :mod:`ssagcn.sdd`)."""
+    cut = cut or (lambda rows, source: windows_from_tracks(rows, seq_len, min_peds))
+    trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
+    total = 0
+    for i, f in enumerate(files):
+        traj, offsets, ped_ids, start_frames = cut(read_tracks(f, allow_empty=True).data, str(f))
+        if len(start_frames) == 0:
+            warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
+        trajs.append(traj)
+        offs.append(offsets[1:] + total)
+        total += int(offsets[-1])
+        ids.append(ped_ids)
+        starts.append(start_frames)
+        fidx.append(np.full(len(start_frames), i, np.int64))
+    return WindowSet(
+        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float32),
+        offsets=np.concatenate(offs),
+        ped_ids=np.concatenate(ids) if ids else np.zeros(0),
+        start_frames=np.concatenate(starts) if starts else np.zeros(0),
+        file_index=np.concatenate(fidx) if fidx else np.zeros(0, np.int64),
+        files=[str(f) for f in files],
+    )
+
+
+# ----------------------------------------------------------------------------- shipped splits
+
+
+def split_files(root: str | Path, split: str, phase: str, verify: bool = True) -> list[Path]:
+    """The ``.txt`` files of ``root/split/phase``; verified against ``root/SHA256SUMS`` when listed."""
+    root = Path(root)
+    if phase not in ("train", "val", "test"):
+        raise ValueError(f"phase must be train, val or test, got {phase!r}")
+    if split == ALL_SCENES:
+        return all_scenes_files(root, phase, verify)
+    folder = root / split / phase
+    if not folder.is_dir():
+        known = ", ".join((*SPLITS, ALL_SCENES))
+        raise FileNotFoundError(f"no data folder {folder} (known ETH/UCY splits: {known})")
+    return trajectory_files(folder, root, verify)
+
+
+def all_scenes_files(root: Path, phase: str, verify: bool = True) -> list[Path]:
+    """Split ``all``: the distinct ``phase`` files (by name) of the five leave-one-out splits, i.e.
+    the train (or val) part of every recording. It has no test phase: no scene is held out."""
+    if phase == "test":
+        raise ValueError(f"split '{ALL_SCENES}' trains on every ETH/UCY scene, so it has no held-out test files; "
+                         f"evaluate a leave-one-out split ({', '.join(SPLITS)}) instead")
+    by_name: dict[str, Path] = {}
+    for split in SPLITS:
+        for f in split_files(root, split, phase, verify):
+            by_name.setdefault(f.name, f)
+    return [by_name[name] for name in sorted(by_name)]
+
+
+def trajectory_files(folder: Path, root: Path, verify: bool = True) -> list[Path]:
+    """The sorted ``.txt`` files of ``folder``, checked against ``root/SHA256SUMS`` with ``verify``."""
+    files = sorted(folder.glob("*.txt"))
+    if not files:
+        raise FileNotFoundError(f"{folder} holds no .txt trajectory files")
+    if verify:
+        verify_checksums(root, files)
+    return files
+
+
+# ----------------------------------------------------------------------------- cache
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("SSAGCN_CACHE", Path.home() / ".cache" / "ssagcn"))
+
+
+def cache_key(
+    files: Iterable[str | Path], data_cfg: DataConfig, graph_cfg: GraphConfig | None, rule: dict | None = None
+) -> str:
+    """Key of the files' contents, the window and graph settings, and any dataset ``rule``."""
+    h = hashlib.sha256()
+    for f in files:
+        h.update(sha256_file(f).encode())
+    settings = {
+        "v": 2,
+        "seq_len": data_cfg.obs_len + data_cfg.pred_len,
+        "obs_len": data_cfg.obs_len,
+        "min_peds": data_cfg.min_peds,
+        "graph": None if graph_cfg is None else graph_cfg.__dict__,
+        **({"rule": rule} if rule else {}),
+    }
+    h.update(json.dumps(settings, sort_keys=True).encode())
+    return h.hexdigest()[:24]
+
+
+def atomic_savez(path: Path, **arrays: np.ndarray) -> None:
+    with atomic_open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def load_windows(
+    files: Sequence[str | Path],
+    data_cfg: DataConfig,
+    graph_cfg: GraphConfig | None = None,
+    cache_dir: str | Path | None = None,
+    use_cache: bool = True,
+    cut: WindowCutter | None = None,
+    rule: dict | None = None,
+) -> WindowSet:
+    """Windows (and, with ``graph_cfg``, their adjacency) for ``files``, built once and cached on
+    disk under a key of the files' contents and every setting that shapes them. ``cut`` and
+    ``rule`` (its settings, part of the key) give another dataset's window rule (see
+    :func:`build_windows`)."""
+    from ssagcn.models.graph import build_graphs  # local import: graph depends on torch only
+
+    path = None
+    if use_cache:
+        path = Path(cache_dir or default_cache_dir()) / f"windows-{cache_key(files, data_cfg, graph_cfg, rule)}.npz"
+        if path.is_file():
+            try:
+                with np.load(path) as z:
+                    ws = WindowSet(
+                        traj=z["traj"], offsets=z["offsets"], ped_ids=z["ped_ids"],
+                        start_frames=z["start_frames"], file_index=z["file_index"],
+                        files=[str(f) for f in files],
+                        graphs=z["graphs"] if "graphs" in z else None,
+                        graph_offsets=z["graph_offsets"] if "graph_offsets" in z else None,
+                    )
+                return ws
+            except Exception:  # truncated / foreign file: rebuild (zipfile, EOF, key and value errors)
+                warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)
+    ws = build_windows(files, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds, cut)
+    if graph_cfg is not None:
+        ws.graphs, ws.graph_offsets = build_graphs(ws, data_cfg.obs_len, graph_cfg)
+    if path is not None:
+        arrays = dict(traj=ws.traj, offsets=ws.offsets, ped_ids=ws.ped_ids,
+                      start_frames=ws.start_frames, file_index=ws.file_index)
+        if ws.graphs is not None:
+            arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
+        atomic_savez(path, **arrays)
+    return ws
+
+
+def phase_files(data_cfg: DataConfig, phase: str) -> list[Path]:
+    """The files of one phase of the dataset the config names (``data.dataset``, ``data.root``), as
+    its class in :mod:`ssagcn.datasets` lays them out."""
+    from ssagcn.data.datasets import dataset_class
+
+    return dataset_class(data_cfg.dataset).phase_files(data_cfg, phase)
+
+
+def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]:
+    """How the config's files are cut into windows: the standard stride-1 rule, after subsampling a
+    recording faster than the model's time step (``data.fps``; :func:`ssagcn.datasets.subsample_phases`)."""
+    if data_cfg.fps <= 0:
+        return None, None
+    from ssagcn.data.datasets import subsample_phases
+
+    seq_len = data_cfg.obs_len + data_cfg.pred_len
+
+    def cut(rows: np.ndarray, source: str):
+        parts = [windows_from_tracks(p, seq_len, data_cfg.min_peds)
+                 for p in subsample_phases(rows, data_cfg.fps, data_cfg.time_step, source)]
+        traj = np.concatenate([p[0] for p in parts])
+        sizes = np.concatenate([np.diff(p[1]) for p in parts])
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        return traj, offsets, np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts])
+
+    return cut, {"fps": data_cfg.fps, "time_step": data_cfg.time_step}
+
+
+def load_split(
+    data_cfg: DataConfig, phase: str, graph_cfg: GraphConfig | None = None, **kwargs
+) -> WindowSet:
+    """The windows of one phase of the config's dataset (see :func:`phase_files`)."""
+    return load_phases(data_cfg, (phase,), graph_cfg, **kwargs)
+
+
+def load_phases(
+    data_cfg: DataConfig, phases: Sequence[str], graph_cfg: GraphConfig | None = None, **kwargs
+) -> WindowSet:
+    """The windows of the files of several phases together (e.g. train + val for a final refit)."""
+    cut, rule = window_rule(data_cfg)
+    files = [f for phase in phases for f in phase_files(data_cfg, phase)]
+    return load_windows(files, data_cfg, graph_cfg, cut=cut, rule=rule, **kwargs)
+
+

@@ -1,0 +1,88 @@
+"""Evaluation of any predictor on a window set: K=1 and best-of-K (per-agent and joint, see
+:mod:`ssagcn.metrics`), over several seeds, with an optional dump of every prediction."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from ssagcn.io.atomic import atomic_open
+from ssagcn.data.windows import WindowSet
+from ssagcn.data.batches import collate, size_sorted_chunks
+from ssagcn.evaluation.metrics import MetricAccumulator
+from ssagcn.evaluation.predictors import Predictor
+from ssagcn.progress import progress
+from ssagcn.data.scenes import SceneBank
+
+
+def evaluate(
+    predictor: Predictor,
+    ws: WindowSet,
+    obs_len: int,
+    k: int,
+    sampler: str,
+    seed: int,
+    batch_size: int = 128,
+    keep_predictions: bool = False,
+    scenes: SceneBank | None = None,
+) -> tuple[dict[str, float], dict[str, np.ndarray] | None]:
+    """Metrics of one seeded run over all windows; with ``keep_predictions`` also every prediction,
+    flat per agent in window order (see :func:`save_predictions`). ``scenes``: the window set's
+    scenes, for a model with a scene branch."""
+    gen = torch.Generator().manual_seed(seed)
+    acc = MetricAccumulator()
+    kept: dict[str, list] = {"index": [], "mean": [], "samples": []}
+    for chunk in progress(size_sorted_chunks(ws, batch_size), f"evaluating ({sampler}, seed {seed})"):
+        batch = collate(ws, chunk, obs_len, scenes)
+        mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
+        future = batch.traj[:, obs_len:]
+        acc.update(mean, samples, future, batch.mask)
+        if keep_predictions:
+            for b, w in enumerate(chunk):
+                n = int(batch.mask[b].sum())
+                kept["index"].append(int(w))
+                kept["mean"].append(mean[b, :, :n].permute(1, 0, 2).numpy())
+                if samples is not None:
+                    kept["samples"].append(samples[:, b, :, :n].permute(2, 0, 1, 3).numpy())
+    preds = None
+    if keep_predictions:
+        order = np.argsort(kept["index"])
+        preds = {"mean": np.concatenate([kept["mean"][i] for i in order])}
+        if kept["samples"]:
+            preds["samples"] = np.concatenate([kept["samples"][i] for i in order])
+    return acc.compute(), preds
+
+
+def evaluate_seeds(
+    predictor: Predictor, ws: WindowSet, obs_len: int, k: int, sampler: str, seeds: Sequence[int],
+    scenes: SceneBank | None = None,
+) -> dict[str, Any]:
+    """Mean and (population) standard deviation of every metric over ``seeds``."""
+    runs = [evaluate(predictor, ws, obs_len, k, sampler, s, scenes=scenes)[0] for s in seeds]
+    keys = runs[0].keys() if runs else []
+    return {
+        "seeds": list(seeds),
+        "mean": {m: statistics.fmean(r[m] for r in runs) for m in keys},
+        "std": {m: statistics.pstdev([r[m] for r in runs]) for m in keys},
+        "per_seed": runs,
+        "windows": len(ws),
+        "agents": ws.num_agents,
+    }
+
+
+def save_predictions(path: str | Path, ws: WindowSet, obs_len: int, preds: dict[str, np.ndarray], meta: dict) -> None:
+    """Write an ``.npz``: per agent ``obs`` (M, obs, 2), ``future`` (M, pred, 2), ``mean`` (M, pred, 2),
+    ``samples`` (M, K, pred, 2), all world coordinates; ``window_offsets`` (W+1,) groups agents into
+    windows; ``ped_ids``, ``start_frames``, ``file_index``, ``files`` and ``meta`` (JSON) describe them."""
+    arrays = dict(
+        obs=ws.traj[:, :obs_len], future=ws.traj[:, obs_len:], window_offsets=ws.offsets,
+        ped_ids=ws.ped_ids, start_frames=ws.start_frames, file_index=ws.file_index,
+        files=np.array(ws.files), meta=np.array(json.dumps(meta)), **preds,
+    )
+    with atomic_open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)

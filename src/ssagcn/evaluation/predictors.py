@@ -1,0 +1,72 @@
+"""Predictors evaluated through the same code: the trained model and the constant-velocity baselines.
+
+A predictor maps a padded :class:`~ssagcn.data.Batch` to the mean prediction (B, P, N, 2) and,
+for ``k > 1``, K samples (K, B, P, N, 2), both in world coordinates.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+import torch
+
+from ssagcn.data.batches import Batch
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.sampling import sample_positions
+
+if TYPE_CHECKING:
+    pass
+
+Prediction = tuple[torch.Tensor, torch.Tensor | None]
+
+
+class Predictor(Protocol):
+    name: str
+
+    def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction: ...
+
+
+class ModelPredictor:
+    """A trained :class:`SSAGCN`; uses the batch's cached adjacency and scene inputs when present."""
+
+    def __init__(self, model: SSAGCN, name: str = "ssagcn"):
+        self.model = model.eval()
+        self.name = name
+
+    @torch.no_grad()
+    def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction:
+        obs = batch.traj[:, :obs_len]
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
+        mean = self.model.to_positions(obs, g.mu)
+        samples = (sample_positions(self.model, obs, g, mean, k, sampler, gen, batch.scene, batch.mask)
+                   if k > 1 else None)
+        return mean, samples
+
+
+class ConstantVelocity:
+    """Constant velocity from the last observed step (K=1). With ``heading_std``/``speed_std`` > 0
+    it samples, per agent and sample, a rotation of the velocity ~ N(0, heading_std) radians and a
+    speed factor ~ exp(N(0, speed_std)), kept over the horizon (the sampled CV baseline)."""
+
+    def __init__(self, pred_len: int, heading_std: float = 0.0, speed_std: float = 0.0):
+        self.pred_len = pred_len
+        self.heading_std = heading_std
+        self.speed_std = speed_std
+        self.name = "cv" if heading_std == speed_std == 0 else "cv_sampled"
+
+    def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction:
+        obs = batch.traj[:, :obs_len]
+        last = obs[:, -1]  # (B, N, 2)
+        vel = obs[:, -1] - obs[:, -2]
+        steps = torch.arange(1, self.pred_len + 1, dtype=obs.dtype, device=obs.device)[:, None, None]
+        mean = last[:, None] + steps * vel[:, None]
+        if k <= 1 or (self.heading_std == 0 and self.speed_std == 0):
+            return mean, None
+        B, N = last.shape[:2]
+        ang = torch.randn(k, B, N, generator=gen, device=obs.device) * self.heading_std
+        scale = torch.exp(torch.randn(k, B, N, generator=gen, device=obs.device) * self.speed_std)
+        c, s = torch.cos(ang), torch.sin(ang)
+        vx, vy = vel[..., 0], vel[..., 1]
+        rv = torch.stack([c * vx - s * vy, s * vx + c * vy], -1) * scale[..., None]  # (K, B, N, 2)
+        samples = last[None, :, None] + steps[None] * rv[:, :, None]
+        return mean, samples

@@ -1,0 +1,141 @@
+"""Export a trained model to TorchScript or ONNX with a fixed tensor interface.
+
+Inputs (float32 unless noted):
+
+- ``obs`` (B, 8, N, 2): observed world positions, oldest step first; padded agents must hold finite
+  values (zeros), they are masked out. The exported graph does not check for NaN/inf.
+- ``mask`` (B, N): nonzero (or True) for real agents, 0 for padding. ONNX: float32 only;
+  TorchScript: float32 or bool.
+- ``adj`` (B, 8, N, N), only with ``adjacency="input"``: the normalised per-step adjacency, as
+  :func:`ssagcn.graph.adjacency` computes it with the model's graph config (stored in the file's
+  metadata). With ``adjacency="inside"`` the model builds it from ``obs``.
+
+Outputs, for each of the 12 future steps:
+
+- ``mu`` (B, 12, N, 2): the predicted mean in WORLD positions (``model.to_positions`` applied).
+- ``sigma`` (B, 12, N, 2), ``rho`` (B, 12, N): the Gaussian exactly as the model outputs it, in
+  target space: for ``target="offset"`` (the shipped models) the spread of the position itself;
+  for ``target="displacement"`` that of the per-step displacement.
+
+Padded agents get outputs that mean nothing. Batch and agent axes are dynamic. ONNX uses the
+TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter needs ``onnxscript``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from ssagcn.io.atomic import atomic_open
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.provenance import version
+
+ADJACENCY_MODES = ("inside", "input")
+FORMATS = ("torchscript", "onnx")
+OPSET = 17
+
+
+class ExportModule(nn.Module):
+    """``(obs, mask[, adj]) -> (mu, sigma, rho)`` with ``mu`` in world positions."""
+
+    def __init__(self, model: SSAGCN):
+        super().__init__()
+        self.model = model.eval()
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor, adj: torch.Tensor | None = None):
+        g = self.model(obs, mask != 0, adj)
+        return self.model.to_positions(obs, g.mu), g.sigma, g.rho
+
+
+def example_inputs(model: SSAGCN, adjacency: str, batch: int = 2, agents: int = 3) -> tuple[torch.Tensor, ...]:
+    """Random-walk inputs to trace with (the traced graph keeps B and N dynamic)."""
+    if adjacency not in ADJACENCY_MODES:
+        raise ValueError(f"adjacency must be one of {ADJACENCY_MODES}, got {adjacency!r}")
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.randn(batch, model.cfg.obs_len, agents, 2, generator=gen).cumsum(1) * 0.4
+    mask = torch.ones(batch, agents)
+    mask[-1, -1] = 0
+    if adjacency == "inside":
+        return obs, mask
+    from ssagcn.models.graph import adjacency as build_adjacency
+
+    return obs, mask, build_adjacency(obs, mask != 0, model.graph_cfg)
+
+
+def metadata(model: SSAGCN, adjacency: str, source: dict[str, Any] | None = None) -> dict[str, str]:
+    """What a consumer needs to feed the exported model, stored in the file; ``source`` (the model's
+    name, units and time step) is recorded as ``ssagcn.<key>``, with the package version."""
+    return {
+        "ssagcn.obs_len": str(model.cfg.obs_len), "ssagcn.pred_len": str(model.cfg.pred_len),
+        "ssagcn.target": model.cfg.target, "ssagcn.adjacency": adjacency,
+        "ssagcn.graph": json.dumps(model.graph_cfg.__dict__),
+        "ssagcn.outputs": "mu: world positions; sigma, rho: model target space",
+        "ssagcn.version": version(), **{f"ssagcn.{k}": str(v) for k, v in (source or {}).items()},
+    }
+
+
+def export_torchscript(model: SSAGCN, path: str | Path, adjacency: str = "inside",
+                       source: dict[str, Any] | None = None) -> Path:
+    """Trace :class:`ExportModule` and save it; the metadata is in the extra file ``ssagcn.json``."""
+    path = Path(path)
+    wrapper = ExportModule(model)
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        traced = torch.jit.trace(wrapper, example_inputs(model, adjacency), check_trace=False)
+    with atomic_open(path, "wb") as fh:
+        torch.jit.save(traced, fh, _extra_files={"ssagcn.json": json.dumps(metadata(model, adjacency, source))})
+    return path
+
+
+def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opset: int = OPSET,
+                source: dict[str, Any] | None = None) -> Path:
+    """Export :class:`ExportModule` to ONNX with dynamic B and N, check it, and store the metadata."""
+    import onnx
+
+    path = Path(path)
+    buffer = io.BytesIO()
+    inputs = example_inputs(model, adjacency)
+    names = ["obs", "mask", "adj"][: len(inputs)]
+    dims = {"obs": {0: "batch", 2: "agents"}, "mask": {0: "batch", 1: "agents"},
+            "adj": {0: "batch", 2: "agents", 3: "agents"}, "mu": {0: "batch", 2: "agents"},
+            "sigma": {0: "batch", 2: "agents"}, "rho": {0: "batch", 2: "agents"}}
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            ExportModule(model), inputs, buffer, dynamo=False, opset_version=opset,
+            input_names=names, output_names=["mu", "sigma", "rho"],
+            dynamic_axes={k: v for k, v in dims.items() if k != "adj" or "adj" in names},
+        )
+    proto = onnx.load_from_string(buffer.getvalue())
+    onnx.checker.check_model(proto)
+    onnx.helper.set_model_props(proto, metadata(model, adjacency, source))
+    with atomic_open(path, "wb") as fh:
+        fh.write(proto.SerializeToString())
+    return path
+
+
+def export_model(model: SSAGCN, path: str | Path, fmt: str, adjacency: str = "inside",
+                 source: dict[str, Any] | None = None) -> Path:
+    """Export to ``fmt`` (torchscript | onnx); ``source`` is recorded in the metadata."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
+    if model.cfg.scene_dim:
+        raise ValueError("models with a scene branch cannot be exported yet")
+    fn = export_torchscript if fmt == "torchscript" else export_onnx
+    return fn(model, path, adjacency, source=source)
+
+
+def onnx_session(path: str | Path, threads: int = 1) -> Any:
+    """An onnxruntime CPU session with ``threads`` intra- and inter-op threads."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = threads
+    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])

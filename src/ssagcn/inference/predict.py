@@ -1,0 +1,375 @@
+"""Python API for forecasting from raw tracks: ``Predictor.from_pretrained("zara1").predict(tracks)``.
+
+Tracks are ``frame ped x y`` rows (an ``(M, 4)`` array, a list of rows, or a ``.txt``/``.csv``
+file). The forecast is made at the last frame of the data for every pedestrian seen in each of the
+8 most recent frame steps; positions, means and samples are in the input's units (the shipped
+models were trained in metres).
+
+Time: the model steps 0.4 s (2.5 fps). The frame step (frame-number increment between two
+observations) is the most common positive difference of the sorted unique frames, or given. With
+``fps`` (frame numbers per second, e.g. 25 for ETH/UCY files that step by 10), the data's time step
+is ``frame_step / fps``; if that is 0.4 s / r for an integer r >= 2, every r-th frame (counted back
+from the last frame) is used; any other time step is rejected. Without ``fps`` one frame step is
+taken to be one model step.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from ssagcn.checkpoints import CheckpointError, load_model
+from ssagcn.config import Config
+from ssagcn.io.atomic import atomic_open, atomic_write_text
+from ssagcn.resources import display_path
+from ssagcn.zoo import get_entry, list_models, resolve
+from ssagcn.io.tracks import Tracks, TrackSource, as_number, ped_label, read_tracks
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+from ssagcn.sampling import sample_positions
+from ssagcn.sampling import GOAL, get_sampler
+from ssagcn.data.scenes import Scene, SceneBank
+
+MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
+#: the largest distance (data units) of an observed position from the scene's centre that is
+#: computed in float32 with millimetre precision for metres
+MAX_EXTENT = 1e5
+#: scenes of at least this many pedestrians get a status line before the forecast
+LARGE_SCENE = 1000
+log = logging.getLogger("ssagcn")
+MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
+
+
+
+# ----------------------------------------------------------------------------- reading tracks
+
+
+def infer_frame_step(frames: np.ndarray) -> float:
+    """Most common positive difference of the sorted unique frame numbers."""
+    diffs = np.round(np.diff(np.unique(frames)), 9)  # float frame numbers: ignore rounding noise
+    if len(diffs) == 0:
+        raise ValueError("cannot infer the frame step from a single frame; give it (--frame-step, or frame_step=)")
+    values, counts = np.unique(diffs, return_counts=True)
+    return float(values[np.argmax(counts)])
+
+
+def model_step_frames(frame_step: float, fps: float | None, model_dt: float = MODEL_DT) -> tuple[int, str | None]:
+    """How many frame steps make one model step of ``model_dt`` seconds (1 unless resampling), and a
+    note if resampled."""
+    if fps is None:
+        return 1, None
+    if not 0 < fps < float("inf"):
+        raise ValueError(f"fps must be a positive number, got {fps}")
+    dt = frame_step / fps
+    rate = f"{model_dt:g} s steps ({1 / model_dt:.4g} fps)"
+    if abs(dt - model_dt) <= 1e-6 * model_dt:
+        return 1, None
+    ratio = model_dt / dt
+    r = round(ratio)
+    if r >= 2 and abs(ratio - r) <= 1e-6 * ratio:
+        return r, (f"input time step {dt:.4g} s ({fps / frame_step:.4g} observations per second): "
+                   f"resampled to the model's {rate} by keeping one frame in {r}, counted back from the last frame")
+    raise ValueError(
+        f"the tracks' time step is {dt:.4g} s (frame step {frame_step:g} at {fps:g} fps) but the model "
+        f"needs {rate}, and {model_dt:g} s is not an integer multiple of {dt:.4g} s: "
+        f"resample your tracks to {1 / model_dt:.4g} fps"
+    )
+
+
+# ----------------------------------------------------------------------------- forecasting
+
+
+def position_spread(target: str, g: Gaussian2D) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-step ``sigma`` (B, P, N, 2) and ``rho`` (B, P, N) of the predicted *position*. For the
+    offset target these are the model's; for the displacement target the position covariance is the
+    sum of the (independent) per-step displacement covariances up to that step."""
+    if target == "offset":
+        return g.sigma, g.rho
+    L = g.scale_tril()
+    cov = (L @ L.transpose(-1, -2)).cumsum(dim=1)
+    sx, sy = cov[..., 0, 0].sqrt(), cov[..., 1, 1].sqrt()
+    return torch.stack([sx, sy], -1), cov[..., 0, 1] / (sx * sy)
+
+
+def goal_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
+    """The walkable maps of ``scene`` for a model with a goal sampler (None for other models or no
+    scene), built once and reused by :func:`forecast_scene`."""
+    if scene is None or GOAL.section not in model.sampler_heads:
+        return None
+    return SceneBank.from_scenes([scene.name or "scene"], [scene], [0], model.cfg, goal=GOAL.head(model).cfg)
+
+
+@torch.no_grad()
+def forecast_scene(
+    model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator,
+    scene: SceneBank | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Forecast one scene of ``obs`` (n, T_obs, 2) world positions, all agents real.
+
+    Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position and ``samples``
+    draws (n, K, P, 2), drawn as :class:`ssagcn.predictors.ModelPredictor` draws them. The ``goal``
+    sampler reads the walkable maps of ``scene`` (:func:`goal_scene_bank`).
+    """
+    if get_sampler(sampler).needs_scene and samples > 0 and scene is None:
+        raise ValueError(f"sampler {sampler!r} reads the scene's walkable mask: pass the scene (a ssagcn.scene.Scene "
+                         "with a mask and homography, e.g. Scene.from_folder(...); --scene on the command line) "
+                         "or choose another sampler")
+    n, P = obs.shape[0], model.cfg.pred_len
+    if n == 0:
+        return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
+            np.zeros((0, samples, P, 2), np.float32)
+    obs = np.asarray(obs, dtype=np.float64)
+    # compute in a frame centred on the agents' last positions, in float64 before any float32
+    # tensor exists, so that large absolute coordinates (e.g. UTM) lose no precision; the model is
+    # translation invariant. A scene is read in its own world frame, so with one there is no shift.
+    centre = np.zeros(2) if scene is not None else obs[:, -1].mean(axis=0)
+    extent = float(np.abs(obs - centre).max())
+    if extent > MAX_EXTENT:
+        raise ValueError(f"the pedestrians of one forecast lie up to {extent:.3g} units apart from their centre; more "
+                         f"than {MAX_EXTENT:g} cannot be computed exactly in float32: forecast far-apart groups separately")
+    x = torch.from_numpy(np.ascontiguousarray((obs - centre).transpose(1, 0, 2), dtype=np.float32))[None]
+    mask = torch.ones(1, n, dtype=torch.bool)
+    g = model(x, mask)
+    mean = model.to_positions(x, g.mu)
+    sigma, rho = position_spread(model.cfg.target, g)
+    if samples > 0:
+        inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
+        draws = sample_positions(model, x, g, mean, samples, sampler, gen, inputs, mask)
+        draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy().astype(np.float64) + centre
+    else:
+        draws_np = np.zeros((n, 0, P, 2), np.float64)
+    mean_np = mean[0].permute(1, 0, 2).numpy().astype(np.float64) + centre
+    return mean_np, sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
+
+
+@dataclass
+class Forecast:
+    """Forecast for the pedestrians ``ped_ids`` (sorted) at frame ``last_frame``.
+
+    ``mean``/``sigma`` (n, 12, 2) and ``rho`` (n, 12) describe each future position's Gaussian,
+    ``samples`` (n, K, 12, 2) are K draws (K may be 0), ``observed`` (n, 8, 2) the positions used.
+    Future step s (1..12) is at frame ``last_frame + s * frame_step`` (``frame_step`` is the frame
+    increment of one model step, after any resampling). ``skipped`` maps pedestrians seen in the
+    observation window but not forecast to the reason; ``notes`` says what was done to the input.
+    """
+
+    ped_ids: np.ndarray
+    last_frame: float
+    frame_step: float
+    mean: np.ndarray
+    sigma: np.ndarray
+    rho: np.ndarray
+    samples: np.ndarray
+    observed: np.ndarray
+    skipped: dict[float, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    sampler: str = ""
+    seed: int = 0
+    #: the original string ids when the input's ids were strings (``ped_ids`` index into it)
+    labels: np.ndarray | None = None
+    #: what made it: the model (zoo name or file), its units and time step (seconds)
+    model: str = ""
+    units: str = "m"
+    time_step: float = 0.4
+
+    def provenance(self) -> dict[str, Any]:
+        """What every output file records: package version, model, units, time step, sampler, seed."""
+        from ssagcn import __version__
+
+        return {"ssagcn_version": __version__, "model": self.model, "units": self.units,
+                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed}
+
+    def ped_label(self, ped: float) -> int | float | str:
+        """How outputs name pedestrian ``ped``: its string id as given, or the number."""
+        return ped_label(ped, self.labels)
+
+    @property
+    def frames(self) -> np.ndarray:
+        """Frame number of each future step (12,)."""
+        return self.last_frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per (pedestrian, step): ped, step, frame, mean_x, mean_y, sigma_x, sigma_y, rho, samples (K x 2)."""
+        out = []
+        for i, ped in enumerate(self.ped_ids):
+            for s, frame in enumerate(self.frames):
+                out.append({
+                    "ped": self.ped_label(ped), "step": s + 1, "frame": as_number(frame),
+                    "mean_x": float(self.mean[i, s, 0]), "mean_y": float(self.mean[i, s, 1]),
+                    "sigma_x": float(self.sigma[i, s, 0]), "sigma_y": float(self.sigma[i, s, 1]),
+                    "rho": float(self.rho[i, s]), "samples": self.samples[i, :, s].tolist(),
+                })
+        return out
+
+    def to_csv(self, path: str | Path) -> Path:
+        """One row per (pedestrian, step): ``ped,step,frame,mean_x,mean_y,sigma_x,sigma_y,rho`` then
+        ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
+        ids and frames are written as integers.
+        The first line is a ``#`` comment with :meth:`provenance` (``pandas.read_csv(path, comment="#")``)."""
+        path = Path(path)
+        k = self.samples.shape[1]
+        header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
+        header += [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
+        with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
+            fh.write("# " + json.dumps(self.provenance()) + "\n")
+            w = csv.writer(fh)
+            w.writerow(header)
+            for r in self.rows():
+                flat = [v for xy in r["samples"] for v in xy]
+                w.writerow([r["ped"], r["step"], r["frame"]] + [repr(r[c]) for c in header[3:8]] + [repr(v) for v in flat])
+        return path
+
+    def to_json(self, path: str | Path) -> Path:
+        """``{provenance..., "last_frame", "frame_step", "num_samples", "notes", "skipped": [{"ped",
+        "reason"}], "predictions": [row, ...], "observed": [{"ped", "xy": 8 x 2}]}`` with rows as in
+        :meth:`rows` (``samples`` a K x 2 list); strict JSON (no NaN)."""
+        doc = {
+            **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
+            "num_samples": int(self.samples.shape[1]), "notes": self.notes,
+            "skipped": [{"ped": self.ped_label(p), "reason": r} for p, r in sorted(self.skipped.items())],
+            "predictions": self.rows(),
+            "observed": [{"ped": self.ped_label(p), "xy": self.observed[i].tolist()} for i, p in enumerate(self.ped_ids)],
+        }
+        return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
+
+    def summary(self) -> str:
+        """A few lines: how many forecast, which skipped and why, and the notes."""
+        lines = [f"forecast {len(self.ped_ids)} pedestrian(s) at frame {self.last_frame:g} "
+                 f"({self.mean.shape[1]} steps of {self.frame_step:g} frames, {self.samples.shape[1]} samples)"]
+        if self.skipped:
+            lines.append(f"skipped {len(self.skipped)}:")
+            lines += [f"  ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())]
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _gap_lengths(missing: np.ndarray) -> np.ndarray:
+    """Length of each run of True in a 1-D bool array."""
+    edges = np.diff(np.concatenate([[0], missing.astype(np.int8), [0]]))
+    return np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]
+
+
+def _triage(
+    peds: np.ndarray, present: np.ndarray, pos: np.ndarray, earlier: np.ndarray, fill_gaps: bool,
+    label: Callable[[float], Any] = float,
+) -> tuple[np.ndarray, dict[float, str], list[str]]:
+    """Which pedestrians of the window (``present`` (n, T)) to forecast, why the others are
+    skipped, and notes; with ``fill_gaps`` short interior gaps of ``pos`` are interpolated in place."""
+    T = present.shape[1]
+    keep = present.all(axis=1)
+    skipped: dict[float, str] = {}
+    notes: list[str] = []
+    for i in np.nonzero(~keep)[0]:
+        ped, miss = float(peds[i]), ~present[i]
+        if miss[-1]:
+            ago = T - 1 - int(np.nonzero(present[i])[0][-1])
+            skipped[ped] = f"not observed at the last frame (last seen {ago} step{'s' * (ago != 1)} earlier)"
+        elif miss[0] and not earlier[i]:
+            skipped[ped] = f"only {int(present[i].sum())} of {T} observed steps"
+        elif fill_gaps and not miss[0] and _gap_lengths(miss).max() <= MAX_FILL:
+            seen = np.nonzero(present[i])[0]
+            for d in range(2):
+                pos[i, miss, d] = np.interp(np.nonzero(miss)[0], seen, pos[i, seen, d])
+            keep[i] = True
+            notes.append(f"ped {label(ped)}: interpolated {int(miss.sum())} missing step(s)")
+        else:
+            why = f"gap in the last {T} steps ({int(miss.sum())} missing"
+            if fill_gaps:
+                why += ", not interior" if miss[0] else f", longest {_gap_lengths(miss).max()} > {MAX_FILL}"
+            skipped[ped] = why + ")"
+    return keep, skipped, notes
+
+
+class Predictor:
+    """A trained :class:`SSAGCN` with its config, forecasting from raw ``frame ped x y`` tracks."""
+
+    def __init__(self, model: SSAGCN, cfg: Config, meta: dict[str, Any] | None = None, name: str = ""):
+        if model.cfg.scene_dim:
+            raise CheckpointError("this model needs scene inputs, which the prediction API does not provide yet")
+        self.model = model.eval()
+        self.cfg = cfg
+        self.meta = meta or {}
+        #: how outputs name the model: its zoo name or file
+        self.name = name
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path) -> "Predictor":
+        """Load a model file written by ``ssagcn train`` (or a Lightning checkpoint)."""
+        return cls(*load_model(path), name=str(path) if str(path) in list_models() else display_path(resolve(path)))
+
+    @classmethod
+    def from_pretrained(cls, name: str) -> "Predictor":
+        """A shipped model by its zoo name (:func:`ssagcn.zoo.list_models`; ``eth_ucy`` for a new
+        scene in metres)."""
+        get_entry(name)  # an unknown name is an error here, not a path
+        return cls.from_checkpoint(name)
+
+    def predict(
+        self,
+        tracks: TrackSource | Tracks,
+        samples: int = 20,
+        sampler: str | None = None,
+        seed: int = 0,
+        frame_step: float | None = None,
+        fps: float | None = None,
+        fill_gaps: bool = False,
+        scene: Scene | None = None,
+    ) -> Forecast:
+        """Forecast every pedestrian observed at each of the 8 most recent frame steps.
+
+        ``samples`` K draws per pedestrian (0: none); ``sampler`` defaults to the model's configured
+        one; ``seed`` fixes the samples. ``frame_step`` and ``fps`` are explained in the module
+        docstring. Pedestrians seen in that window but not forecast go to ``Forecast.skipped``: not
+        at the last frame, fewer than 8 steps since they appeared, or a gap. ``fill_gaps=True``
+        linearly interpolates interior gaps (observed before and after, inside the window) of at
+        most 2 steps. ``scene`` (walkable mask and homography of the tracks' camera) is what the
+        ``goal`` sampler reads. Raises DataFormatError for malformed tracks, ValueError for a time
+        step the model cannot use.
+        """
+        if samples < 0:
+            raise ValueError(f"samples must be >= 0, got {samples}")
+        table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
+        data = table.data
+        try:
+            step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
+        except ValueError as err:
+            raise ValueError(f"{table.source}: {err}") from None
+        if not step > 0:
+            raise ValueError(f"frame_step must be > 0, got {frame_step}")
+        r, note = model_step_frames(step, fps, self.cfg.data.time_step)
+        notes = [note] if note else []
+        mstep = r * step
+        T = self.model.cfg.obs_len
+        last = float(data[:, 0].max())
+        k = (last - data[:, 0]) / mstep  # model steps before the last frame
+        k_int = np.rint(k)
+        on_grid = (np.abs(k - k_int) <= 1e-6) & (k_int < T)
+        win = data[on_grid]
+        t_idx = (T - 1 - k_int[on_grid]).astype(np.int64)
+        peds, p_idx = np.unique(win[:, 1], return_inverse=True)
+        present = np.zeros((len(peds), T), bool)
+        pos = np.zeros((len(peds), T, 2), np.float64)
+        present[p_idx, t_idx] = True
+        pos[p_idx, t_idx] = win[:, 2:4]
+        window_start = last - (T - 1) * mstep
+        earlier = np.isin(peds, data[data[:, 0] < window_start - 1e-6 * mstep, 1])
+        keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
+        notes += fill_notes
+        use = sampler or self.cfg.eval.sampler
+        gen = torch.Generator().manual_seed(seed)
+        obs = pos[keep]
+        if len(obs) >= LARGE_SCENE:
+            log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
+        bank = goal_scene_bank(self.model, scene) if get_sampler(use).needs_scene and samples > 0 else None
+        mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen, bank)
+        return Forecast(
+            ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
+            samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed, labels=table.labels,
+            model=self.name, units=self.cfg.data.units, time_step=self.cfg.data.time_step,
+        )

@@ -1,0 +1,95 @@
+"""The sampler interface and registry: every way of choosing the K futures is one registered
+:class:`Sampler`, dispatched the same way by evaluation, prediction, streaming and export."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import torch
+from torch import nn
+
+from ssagcn.config import Config
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+
+if TYPE_CHECKING:
+    from ssagcn.models.scene_attention import SceneInputs
+
+
+class Sampler:
+    """One way of choosing the K futures.
+
+    ``section``: the config section of the trained head it needs (None: none); the head lives in
+    ``model.sampler_heads[section]`` (attached by :func:`ssagcn.checkpoints.build_model`) and is trained in
+    a second stage on a frozen model (``ssagcn train-sampler --kind NAME``); ``enabling_key``: the
+    setting that is non-zero exactly when a config has the head; ``needs_scene``: it reads the
+    scene's walkable maps; ``heading_frame``: it draws in each agent's heading frame."""
+
+    name: str = ""
+    section: str | None = None
+    enabling_key: str = ""
+    needs_scene: bool = False
+    heading_frame: bool = False
+
+    def has_head(self, cfg: Config) -> bool:
+        """Whether ``cfg`` describes a model with this sampler's head (False for head-less samplers)."""
+        return False
+
+    def build_head(self, cfg: Config) -> nn.Module:
+        """The untrained head of ``cfg``'s settings (samplers with a ``section`` only)."""
+        raise TypeError(f"sampler {self.name!r} has no trained head")
+
+    def head(self, model: SSAGCN) -> nn.Module:
+        """``model``'s head of this sampler; ValueError naming the command that trains one."""
+        if self.section is None or self.section not in model.sampler_heads:
+            raise ValueError(f"sampler {self.name!r} needs a model trained with it (ssagcn train-sampler "
+                             f"--kind {self.name}); this one has none")
+        return model.sampler_heads[self.section]
+
+    def check(self, model: SSAGCN, k: int, scene: "SceneInputs | None" = None) -> None:
+        """ValueError unless ``model`` (and ``scene``, where given) can draw ``k`` samples this way."""
+        if self.section is not None:
+            self.head(model)
+
+    def sample(self, model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, gen: torch.Generator,
+               heading: torch.Tensor, scene: "SceneInputs | None", mask: torch.Tensor) -> torch.Tensor:
+        """K samples (K, B, P, N, 2) in the Gaussians' space; ``heading`` (B, N, 2) is each agent's
+        predicted final offset, ``mask`` (B, N) its real agents."""
+        raise NotImplementedError
+
+
+REGISTRY: dict[str, Sampler] = {}
+
+
+def register_sampler(sampler: Sampler) -> Sampler:
+    """Make ``sampler`` available by its name (``--sampler``, ``eval.sampler``)."""
+    if sampler.name in REGISTRY:
+        raise ValueError(f"a sampler {sampler.name!r} is registered already")
+    REGISTRY[sampler.name] = sampler
+    return sampler
+
+
+def get_sampler(name: str) -> Sampler:
+    if name not in REGISTRY:
+        raise ValueError(f"unknown sampler {name!r}; choose from {', '.join(REGISTRY)}")
+    return REGISTRY[name]
+
+
+def list_samplers() -> list[str]:
+    return list(REGISTRY)
+
+
+def sample_positions(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, gen: torch.Generator,
+    scene: "SceneInputs | None" = None, mask: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) in world positions; heading-frame samplers (and the learned ones)
+    orient each agent along its predicted final offset ``mean[:, -1] - obs[:, -1]``. ``goal`` reads
+    the batch's ``scene`` inputs and computes only the real agents of ``mask`` (B, N; default all)."""
+    heading = mean[:, -1] - obs[:, -1]
+    real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
+    return model.to_positions(obs, get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real))
+
+
+def learned_samplers() -> list[Sampler]:
+    """The registered samplers with a trained head."""
+    return [s for s in REGISTRY.values() if s.section is not None]

@@ -1,0 +1,251 @@
+"""The scene-aware goal sampler (not in the SSAGCN paper): a heatmap over a grid of the final
+Gaussian's heading-frame noise z, read with the scene's walkable mask at those points, reduced to K
+goals per agent by weighted k-means; each goal is applied like the purposive points, the same
+heading-frame quantile at every step. Its head (``goal.*`` settings) is trained by
+:mod:`ssagcn.goal` on a frozen model."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ssagcn.config import Config, GoalConfig
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+from ssagcn.sampling.base import Sampler, register_sampler
+from ssagcn.sampling.noise import heading_scale
+from ssagcn.sampling.purposive import purposive_features
+
+if TYPE_CHECKING:
+    from ssagcn.models.scene_attention import SceneInputs
+
+
+class GoalHeatmap(nn.Module):
+    """Logits (B, N, G * G) of an agent's endpoint over a G x G grid of the heading-frame noise z of
+    its final Gaussian (z in [-box, box]^2). Per cell the input is its z,
+    the standard-normal log density there (also added to the output, so the network learns the
+    departure from the Gaussian) and the ``map_channels`` scene channels at that cell's world point
+    (:func:`ssagcn.scene.walkable_input`: walkable fraction, inside the image, and the fraction of
+    each of ``goal.classes``); the agent's purposive features
+    (:func:`ssagcn.sampling.purposive.purposive_features`) scale and shift the first layer. Convolutions over
+    the grid share what the mask means across cells and scenes; ``context`` more dilated layers
+    (dilation 4, 8, ...) widen their receptive field from 9 cells to 9 + 8 + 16 + ... cells. With
+    ``path`` > 0 each cell also gets the scene channels at ``path`` points on the way to it
+    (:func:`goal_logits`), ``map_channels * (1 + path)`` map inputs in all."""
+
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2, context: int = 0,
+                 path: int = 0):
+        super().__init__()
+        self.grid, self.box, self.hidden, self.map_channels, self.path = grid, box, hidden, map_channels, path
+        t = torch.linspace(-box, box, grid)
+        z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)  # cell q = i * G + j
+        prior = -0.5 * (z**2).sum(-1)
+        self.register_buffer("z", z, persistent=False)
+        self.register_buffer("prior", prior, persistent=False)
+        self.register_buffer("coords", torch.cat([z / box, prior[:, None] / box**2], -1).T.reshape(3, grid, grid),
+                             persistent=False)
+        self.film = nn.Sequential(nn.Linear(2 * (obs_len - 1) + 4, 2 * hidden), nn.ReLU(),
+                                  nn.Linear(2 * hidden, 2 * hidden))
+        self.conv1 = nn.Conv2d(3 + map_channels * (1 + path), hidden, 3, padding=1)
+        self.conv2 = nn.Conv2d(hidden, hidden, 3, padding=1)
+        self.conv3 = nn.Conv2d(hidden, hidden, 3, padding=2, dilation=2)
+        self.context = nn.ModuleList([nn.Conv2d(hidden, hidden, 3, padding=2 ** (i + 2), dilation=2 ** (i + 2))
+                                      for i in range(context)])
+        self.out = nn.Conv2d(hidden, 1, 1)
+
+    def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """``features`` (B, N, F), ``maps`` (B, N, map_channels * (1 + path), G * G) -> logits (B, N, G * G)."""
+        B, N, _ = features.shape
+        G = self.grid
+        x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
+        scale, shift = self.film(features).reshape(B * N, 2 * self.hidden, 1, 1).chunk(2, 1)
+        h = torch.relu(self.conv1(x) * (1 + scale) + shift)
+        h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
+        for conv in self.context:
+            h = h + torch.relu(conv(h))
+        return self.out(h).reshape(B, N, G * G) + self.prior
+
+    def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """(1, B, N, G * G): the logits as one member (see :class:`GoalEnsemble`)."""
+        return self(features, maps)[None]
+
+
+class GoalEnsemble(nn.Module):
+    """``goal.members`` > 1 :class:`GoalHeatmap` members, each trained on its own loss (a deep
+    ensemble); the heatmap is their mean probability, returned as log-probabilities (B, N, G * G)."""
+
+    def __init__(self, obs_len: int, grid: int, box: float, hidden: int, members: int, map_channels: int = 2,
+                 context: int = 0, path: int = 0):
+        super().__init__()
+        self.members = nn.ModuleList([GoalHeatmap(obs_len, grid, box, hidden, map_channels, context, path)
+                                      for _ in range(members)])
+        self.grid, self.box, self.map_channels, self.path = grid, box, map_channels, path
+        self.register_buffer("z", self.members[0].z.clone(), persistent=False)
+
+    def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        """(E, B, N, G * G) logits of the E members."""
+        return torch.stack([m(features, maps) for m in self.members])
+
+    def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+        logp = torch.log_softmax(self.member_logits(features, maps), -1)
+        return torch.logsumexp(logp, 0) - math.log(len(self.members))
+
+
+GoalHead = GoalHeatmap | GoalEnsemble
+
+
+def build_goal_head(cfg: GoalConfig, obs_len: int) -> GoalHead:
+    """The untrained head of ``cfg`` (one heatmap, or an ensemble of ``cfg.members``); its ``cfg``
+    holds the settings, the test-time ones (temperature, refine) included."""
+    channels = 2 + len(cfg.classes)
+    if cfg.members > 1:
+        head: GoalHead = GoalEnsemble(obs_len, cfg.grid, cfg.box, cfg.hidden, cfg.members, channels, cfg.context,
+                                      cfg.path)
+    else:
+        head = GoalHeatmap(obs_len, cfg.grid, cfg.box, cfg.hidden, channels, cfg.context, cfg.path)
+    head.cfg = cfg
+    return head
+
+
+def final_factor(model: SSAGCN, M: torch.Tensor) -> torch.Tensor:
+    """(B, N, 2, 2): the final position's offset from its mean under a shared draw z is ``F z``
+    (``M`` summed over steps for displacement targets, its last step for offsets)."""
+    return M.sum(1) if model.cfg.target == "displacement" else M[:, -1]
+
+
+def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
+    """ValueError unless ``model`` has a goal sampler and ``scene`` carries its walkable maps."""
+    head = GOAL.head(model)
+    if scene is None or scene.walkable is None:
+        raise ValueError(f"sampler {GOAL.name!r} reads the scene's walkable mask; pass the batch's scene inputs "
+                         "(built from the model's config, e.g. ssagcn.scene.scene_bank or ssagcn.sdd.sdd_scene_bank)")
+    want = head.map_channels
+    if scene.walkable.shape[1] != want:
+        raise ValueError(f"sampler {GOAL.name!r}: the scene inputs carry {scene.walkable.shape[1]} map channels but the "
+                         f"model reads {want} (goal.classes={list(head.cfg.classes)}); build them from "
+                         "this model's config")
+
+
+def goal_logits(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs",
+    per_member: bool = False,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The goal heatmap's logits (B, N, Q) over the cells z_q of the head's ``z`` (Q, 2) (with
+    ``per_member``: each ensemble member's, (E, B, N, Q)), the heading-frame factors ``M``
+    (B, P, N, 2, 2) and the cells' world points (B, N, Q, 2): cell q is the final position
+    ``obs[:, -1] + heading + F z_q`` (``heading`` the predicted final offset, ``F`` from
+    :func:`final_factor`), whose walkable-mask values the heatmap reads (with the head's ``path``
+    = n > 0 also at the points ``obs[:, -1] + i / (n + 1) (point - obs[:, -1])``, i = 1 .. n)."""
+    head = GOAL.head(model)
+    M = heading_scale(g, heading)
+    points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), head.z)
+    n = head.path
+    last = obs[:, -1][:, :, None]
+    maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
+                                                    for i in range(1, n + 1)], 2)
+    inputs = (purposive_features(model, obs, g, M, heading), maps)
+    return (head.member_logits(*inputs) if per_member else head(*inputs)), M, points
+
+
+def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15) -> torch.Tensor:
+    """K centres per agent, as noise z (A, K, 2), of the cells ``z`` (Q, 2) weighted by ``p`` (A, Q),
+    clustered by the distance of their world ``points`` (A, Q, 2): farthest-first initialisation
+    from the most likely cell (deterministic), then Lloyd iterations; the centres are sorted by
+    their probability mass, largest first. Since ``points`` are an affine map of ``z`` per agent, a
+    centre's mean cell maps to its mean world point."""
+    A, Q = p.shape
+    rows = torch.arange(A, device=p.device)
+    first = p.argmax(1)
+    chosen = [first]
+    d = ((points - points[rows, first][:, None]) ** 2).sum(-1)
+    for _ in range(1, k):
+        j = (p * d).argmax(1)
+        chosen.append(j)
+        d = torch.minimum(d, ((points - points[rows, j][:, None]) ** 2).sum(-1))
+    cw = torch.stack([points[rows, j] for j in chosen], 1)  # (A, K, 2) world centres
+    cz = torch.stack([z[j] for j in chosen], 1)  # (A, K, 2)
+    mass = torch.zeros(A, k, dtype=p.dtype, device=p.device)
+    for _ in range(iters):
+        assign = torch.cdist(points, cw).argmin(-1)  # (A, Q)
+        w = torch.nn.functional.one_hot(assign, k).to(p.dtype) * p[..., None]  # (A, Q, K)
+        mass = w.sum(1)
+        keep = mass[..., None] > 1e-12
+        safe = mass[..., None].clamp_min(1e-12)
+        cw = torch.where(keep, torch.einsum("aqk,aqd->akd", w, points) / safe, cw)
+        cz = torch.where(keep, torch.einsum("aqk,qd->akd", w, z) / safe, cz)
+    order = mass.argsort(1, descending=True)
+    return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
+
+
+def refine_heatmap(logits: torch.Tensor, points: torch.Tensor, z: torch.Tensor, factor: int
+                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The heatmap on a grid ``factor`` times finer: the log-probabilities (``logits`` (A, G * G) up
+    to a constant) of the cells ``z`` (G * G, 2) with world ``points`` (A, G * G, 2) interpolated
+    bilinearly between cell centres onto (factor (G - 1) + 1)^2 cells (the corner cells stay) and
+    normalised; returns the probabilities (A, Q'), world points (A, Q', 2) and cells (Q', 2). The
+    points and z are affine in each other, so their interpolation is exact; k-means on the result
+    approximates the k-means of the continuous heatmap density instead of its G * G point masses."""
+    A, Q = logits.shape
+    G = round(Q**0.5)
+    if G * G != Q:
+        raise ValueError(f"the heatmap has {Q} cells, not a square grid")
+    if factor == 1:
+        return torch.softmax(logits, -1), points, z
+    size = (factor * (G - 1) + 1,) * 2
+
+    def fine(x: torch.Tensor) -> torch.Tensor:  # (A, Q, C) -> (A, Q', C)
+        C = x.shape[-1]
+        y = F.interpolate(x.permute(0, 2, 1).reshape(x.shape[0], C, G, G), size=size, mode="bilinear",
+                          align_corners=True)
+        return y.reshape(x.shape[0], C, -1).permute(0, 2, 1)
+
+    p = torch.softmax(fine(logits[..., None])[..., 0], -1)
+    return p, fine(points), fine(z[None])[0]
+
+
+def goal_gaussians(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor, scene: "SceneInputs | None",
+    mask: torch.Tensor,
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
+    weighted k-means centres (:func:`weighted_kmeans`) of its heatmap, sharpened by
+    the head's ``goal.temperature`` and refined ``goal.refine`` times
+    (:func:`refine_heatmap`), each the same heading-frame quantile at every step; sample k is an
+    agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
+    check_goal(model, scene)
+    logits, M, points = goal_logits(model, obs, g, heading, scene)
+    B, N, _ = logits.shape
+    head = GOAL.head(model)
+    tempered = logits[mask] / head.cfg.temperature  # (A, Q), real agents only
+    p, cells, cz = refine_heatmap(tempered, points[mask], head.z, head.cfg.refine)
+    z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
+    z[mask] = weighted_kmeans(p, cells, cz, k)
+    return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
+
+
+class GoalSampler(Sampler):
+    """K goals per agent of the trained heatmap (:func:`goal_gaussians`); reads the walkable maps."""
+
+    name = section = "goal"
+    enabling_key = "goal.grid"
+    needs_scene = heading_frame = True
+
+    def has_head(self, cfg: Config) -> bool:
+        return cfg.goal.grid > 0
+
+    def build_head(self, cfg: Config) -> GoalHead:
+        return build_goal_head(cfg.goal, cfg.model.obs_len)
+
+    def check(self, model, k, scene=None):
+        self.head(model)
+        if scene is not None:
+            check_goal(model, scene)
+
+    def sample(self, model, obs, g, k, gen, heading, scene, mask):
+        return goal_gaussians(model, obs, g, k, heading, scene, mask)
+
+
+GOAL = register_sampler(GoalSampler())

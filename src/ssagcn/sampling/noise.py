@@ -1,0 +1,136 @@
+"""Samplers that draw standard-normal noise ``z`` (K, B, P, N, 2); a sample is ``mu + L z`` with
+``L`` the Cholesky factor of each step's covariance, or its heading-frame factor
+(:func:`heading_scale`).
+
+- ``independent``: a fresh draw for every agent, step and sample (the paper's and Social-STGCNN's way).
+- ``shared``: one draw per agent and sample, reused at all P steps: smooth trajectories whose
+  marginal at each step is still the predicted Gaussian.
+- ``sobol`` / ``halton``: like ``shared``, but the K draws of an agent are a randomly shifted
+  (Cranley-Patterson) quasi-Monte Carlo point set mapped through the normal inverse CDF, which
+  covers the distribution more evenly than K random draws (as NPSN did for this model family).
+- ``scene`` / ``scene_halton``: like ``shared`` / ``halton``, but one draw per window and sample,
+  shared by all its agents, applied in each agent's heading frame (first axis along its predicted
+  final offset): sample k moves every agent to the same quantile along and across its own path
+  ("everyone a little slower and to the left"). Every agent's marginal is still exactly its
+  predicted Gaussian; only the coupling between agents differs, which matters for the joint protocol.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+from scipy.stats import qmc
+
+from ssagcn.models.ssagcn import Gaussian2D
+from ssagcn.sampling.base import REGISTRY, Sampler, register_sampler
+
+Shape = tuple[int, int, int, int]  # K, B, P, N
+NoiseFn = Callable[[Shape, torch.Generator, torch.device], torch.Tensor]
+
+
+def independent_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    return torch.randn(*shape, 2, generator=gen, device=device)
+
+
+def shared_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    return torch.randn(K, B, 1, N, 2, generator=gen, device=device).expand(K, B, P, N, 2)
+
+
+def _qmc_noise(base: torch.Tensor, shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    shift = torch.rand(1, B, 1, N, 2, generator=gen, device=device)
+    u = torch.remainder(base.to(device)[:, None, None, None, :] + shift, 1.0)
+    u = u.clamp(1e-6, 1 - 1e-6)
+    z = torch.special.ndtri(u)
+    return z.expand(K, B, P, N, 2)
+
+
+def sobol_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    base = torch.quasirandom.SobolEngine(2, scramble=False).draw(shape[0])
+    return _qmc_noise(base, shape, gen, device)
+
+
+def halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    base = torch.from_numpy(qmc.Halton(d=2, scramble=False).random(shape[0])).float()
+    return _qmc_noise(base, shape, gen, device)
+
+
+def scene_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    return torch.randn(K, B, 1, 1, 2, generator=gen, device=device).expand(K, B, P, N, 2)
+
+
+def scene_halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
+    K, B, P, N = shape
+    return halton_noise((K, B, P, 1), gen, device).expand(K, B, P, N, 2)
+
+
+#: the noise of each noise sampler
+SAMPLERS: dict[str, NoiseFn] = {
+    "independent": independent_noise,
+    "shared": shared_noise,
+    "sobol": sobol_noise,
+    "halton": halton_noise,
+    "scene": scene_noise,
+    "scene_halton": scene_halton_noise,
+}
+#: the noise samplers that draw in each agent's heading frame
+HEADING_FRAME = ("scene", "scene_halton")
+
+
+def heading_frame(heading: torch.Tensor) -> torch.Tensor:
+    """Rotation (..., 2, 2) with columns e1 (along ``heading`` (..., 2); the x axis where it is
+    zero) and e2 (e1 turned by +90 degrees)."""
+    norm = heading.norm(dim=-1, keepdim=True)
+    e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
+    return torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)
+
+
+def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
+    """``M`` (B, P, N, 2, 2) with ``M M^T = Sigma`` whose second column is perpendicular to ``heading``
+    (B, N, 2): the second noise coordinate moves an agent only across its path.
+
+    ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
+    computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
+    which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
+    R = heading_frame(heading)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
+    A = R.transpose(-1, -2) @ g.scale_tril()
+    a, b, c, d = A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1]
+    r = torch.sqrt(a**2 + b**2)  # > 0: sigma >= sigma_min
+    C = torch.stack([torch.stack([r, torch.zeros_like(r)], -1),
+                     torch.stack([(c * a + d * b) / r, (a * d - b * c).abs() / r], -1)], -2)
+    return R @ C
+
+
+class NoiseSampler(Sampler):
+    """Gaussian samples from a noise generator (:data:`SAMPLERS`), in the heading frame or not."""
+
+    def __init__(self, name: str, noise: NoiseFn, heading_frame: bool):
+        self.name, self.noise, self.heading_frame = name, noise, heading_frame
+
+    def draw(self, g: Gaussian2D, k: int, gen: torch.Generator, heading: torch.Tensor | None = None) -> torch.Tensor:
+        """K samples (K, B, P, N, 2) in the Gaussians' space. ``heading`` (B, N, 2) orients a
+        heading-frame sampler (default: each agent's mean at the last step)."""
+        B, P, N, _ = g.mu.shape
+        z = self.noise((k, B, P, N), gen, g.mu.device).to(g.mu.dtype)
+        L = heading_scale(g, g.mu[:, -1] if heading is None else heading) if self.heading_frame else g.scale_tril()
+        return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", L, z)
+
+    def sample(self, model, obs, g, k, gen, heading, scene, mask):
+        return self.draw(g, k, gen, heading)
+
+
+def sample_gaussians(
+    g: Gaussian2D, k: int, sampler: str, gen: torch.Generator, heading: torch.Tensor | None = None
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) of the noise sampler named ``sampler`` (see :meth:`NoiseSampler.draw`)."""
+    spec = REGISTRY.get(sampler)
+    if not isinstance(spec, NoiseSampler):
+        raise ValueError(f"unknown noise sampler {sampler!r}; choose from {', '.join(SAMPLERS)}")
+    return spec.draw(g, k, gen, heading)
+
+
+for _name in sorted(SAMPLERS):
+    register_sampler(NoiseSampler(_name, SAMPLERS[_name], _name in HEADING_FRAME))

@@ -1,0 +1,203 @@
+"""Scene-aware goal sampling for a trained SSAGCN. Not part of the SSAGCN paper: an optional second
+training stage (like :mod:`ssagcn.purposive`), reported beside the paper's random sampling.
+
+The Gaussians stay those of the frozen model. Per agent, a G x G grid of cells covers the
+heading-frame noise z of its final Gaussian in [-box, box]^2 (``goal.box``); cell q stands for the final
+position ``mean_end + F z_q``. A small network (:class:`ssagcn.sampling.goal.GoalHeatmap`) gives a logit per
+cell from the cell's z, the walkable mask at its world point (read through the scene's homography;
+with ``goal.classes`` also those semantic classes' fractions, ``Scene.classes``) and the
+agent's observed motion and Gaussian (:func:`ssagcn.sampling.purposive.purposive_features`); it is trained
+with the cross-entropy of the cell of the true endpoint (z clamped to the box), as Y-Net's goal
+heatmaps are (Mangalam et al., ICCV 2021), or with ``goal.label_sigma`` > 0 of a Gaussian
+soft label around it (:func:`goal_target`). At test time the heatmap, sharpened by
+``goal.temperature`` and interpolated ``goal.refine`` times finer (both chosen on val, set on a
+trained file with ``ssagcn set-sampler``), is reduced to K goals by weighted k-means
+(:func:`ssagcn.sampling.goal.weighted_kmeans`, deterministic), the counterpart of Y-Net's test-time
+sampling trick; sample k is then the same heading-frame quantile z_k of every step's Gaussian.
+The epoch is chosen on val best-of-K FDE. With ``goal.members`` > 1 several heatmaps are
+trained side by side, each on its own cross-entropy, and averaged (a deep ensemble).
+
+The stage does not rotate its batches (the heatmap's inputs are in the heading frame, so a rotation
+would change nothing); with ``goal.augment_mirror`` it reflects half of them, a new chirality of
+the same scene, with the mask still read at the true points (:func:`mirror_batch`); with
+``goal.augment_reverse`` it plays half of them backwards in time (:func:`reverse_batch`), new
+start-goal pairs on the same paths.
+:func:`merge_goal_models` joins the heatmaps of several such runs on one SSAGCN into one larger
+ensemble (``ssagcn merge-goal``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shlex
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+
+from ssagcn.checkpoints import build_model, load_model
+from ssagcn.config import Config, GraphConfig, display_path
+from ssagcn.data.batches import Batch
+from ssagcn.models.graph import adjacency
+from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.sampling import sample_positions
+from ssagcn.training.stages import SamplerStageModule, register_stage
+from ssagcn.sampling import GOAL, GoalEnsemble, GoalHeatmap, final_factor, goal_logits
+
+
+def endpoint_noise(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
+                   future: torch.Tensor) -> torch.Tensor:
+    """The heading-frame noise z (B, N, 2) of the true endpoint under the final Gaussian:
+    ``z = F^-1 (future[:, -1] - obs[:, -1] - heading)``."""
+    return torch.linalg.solve(final_factor(model, M), (future[:, -1] - obs[:, -1] - heading).unsqueeze(-1)).squeeze(-1)
+
+
+def goal_cell(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
+              future: torch.Tensor) -> torch.Tensor:
+    """The grid cell (B, N) of ``model``'s goal heatmap nearest to the true endpoint's noise z
+    (:func:`endpoint_noise`), which is clamped to the box."""
+    z = endpoint_noise(model, M, obs, heading, future)
+    head = GOAL.head(model)
+    G, box = head.grid, head.box
+    ij = ((z.clamp(-box, box) + box) / (2 * box) * (G - 1)).round().long()
+    return ij[..., 0] * G + ij[..., 1]
+
+
+def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
+                future: torch.Tensor) -> torch.Tensor:
+    """The heatmap's soft label (B, N, Q) for ``goal.label_sigma`` = s > 0: a Gaussian of s cells'
+    width around the true endpoint's noise z (clamped to the box) evaluated at the cells and
+    normalised, ``p_q ~ exp(-|z - z_q|^2 / (2 (s h)^2))`` with h the cell spacing."""
+    head = GOAL.head(model)
+    z = endpoint_noise(model, M, obs, heading, future).clamp(-head.box, head.box)
+    h = 2 * head.box / (head.grid - 1)
+    d2 = ((z[..., None, :] - head.z) ** 2).sum(-1)  # (B, N, Q)
+    return torch.softmax(-d2 / (2 * (head.cfg.label_sigma * h) ** 2), -1)
+
+
+def reverse_batch(batch: Batch, obs_len: int, graph_cfg: GraphConfig) -> Batch:
+    """``batch`` played backwards in time: every window's agents walk their steps from the last
+    to the first, so the first ``obs_len`` steps observed are the original last ones and the
+    endpoint is the original start. Every agent of a window is present at all of its steps, so
+    the reversed windows are valid windows of the same scene; their adjacency is recomputed from
+    the reversed observed steps (:func:`ssagcn.graph.adjacency`) and the scene inputs carry the
+    reversed observed positions."""
+    traj = batch.traj.flip(1)
+    obs = traj[:, :obs_len]
+    adj = None if batch.adj is None else adjacency(obs.double(), batch.mask, graph_cfg).to(batch.adj.dtype)
+    scene = None if batch.scene is None else dataclasses.replace(batch.scene, positions=obs.clone())
+    return dataclasses.replace(batch, traj=traj, adj=adj, scene=scene)
+
+
+def mirror_batch(batch: Batch) -> Batch:
+    """``batch`` reflected in the world x axis (y -> -y), with its scenes' world-to-grid maps
+    composed with the same reflection, so that the walkable mask is read where the unreflected point
+    lies. The social soft attention adjacency only uses distances and dot products, which the
+    reflection keeps, so the cached graphs stay valid."""
+    flip = batch.traj.new_tensor([1.0, -1.0])
+    scene = batch.scene
+    if scene is not None:
+        reflect = torch.diag(scene.world_to_grid.new_tensor([1.0, -1.0, 1.0]))
+        scene = dataclasses.replace(scene, world_to_grid=scene.world_to_grid @ reflect,
+                                    positions=scene.positions * flip)
+    return dataclasses.replace(batch, traj=batch.traj * flip, scene=scene)
+
+
+@register_stage
+class GoalModule(SamplerStageModule):
+    """Trains the :class:`~ssagcn.sampling.goal.GoalHeatmap` (or
+    :class:`~ssagcn.sampling.goal.GoalEnsemble`) of ``model``; the rest of the SSAGCN is frozen
+    (loaded from the base checkpoint by :func:`ssagcn.purposive.train_sampler`)."""
+
+    SAMPLER = GOAL
+
+    def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
+        T = self.cfg.data.obs_len
+        if self.cfg.goal.augment_mirror and torch.rand(()) < 0.5:
+            batch = mirror_batch(batch)
+        if self.cfg.goal.augment_reverse and torch.rand(()) < 0.5:
+            batch = reverse_batch(batch, T, self.cfg.graph)
+        obs, future = batch.traj[:, :T], batch.traj[:, T:]
+        with torch.no_grad():
+            g = self.model(obs, batch.mask, batch.adj, batch.scene)
+            heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+        logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True)  # (E, B, N, Q)
+        label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
+        target = label(self.model, M, obs, heading, future)[batch.mask]
+        loss = torch.stack([F.cross_entropy(member[batch.mask], target) for member in logits]).mean()
+        self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
+        return loss
+
+    def val_samples(self, batch: Batch) -> torch.Tensor:
+        obs = batch.traj[:, : self.cfg.data.obs_len]
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
+        mean = self.model.to_positions(obs, g.mu)
+        return sample_positions(self.model, obs, g, mean, self.cfg.eval.samples, GOAL.name, torch.Generator(),
+                                batch.scene, batch.mask)
+
+
+def goal_members(model: SSAGCN) -> list[GoalHeatmap]:
+    """The heatmap networks of ``model``'s goal sampler (one, or the members of an ensemble)."""
+    head = GOAL.head(model)
+    return list(head.members) if isinstance(head, GoalEnsemble) else [head]
+
+
+def merge_command(paths: list[str | Path], export: str | Path) -> str:
+    """The ``ssagcn merge-goal`` command line that joins ``paths`` into ``export`` (for the meta)."""
+    joined = ",".join(str(p) for p in paths)
+    return f"ssagcn merge-goal --checkpoint {shlex.quote(joined)} --export {shlex.quote(str(export))}"
+
+
+def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str, Any]]:
+    """One model whose goal sampler is the ensemble of every heatmap in ``paths`` (mean probability,
+    as :class:`~ssagcn.model.GoalEnsemble`). The files must be goal-sampler runs on the same SSAGCN
+    (equal weights) with equal settings apart from ``goal.members`` and the stage's training seed,
+    which must differ between runs (the first member of two runs with one seed is a near copy); the
+    first file gives the config. Raises ValueError naming the file that does not fit."""
+    if len(paths) < 2:
+        raise ValueError("merge-goal needs at least two goal-sampler checkpoints")
+    loaded = [load_model(p) for p in paths]
+    base_model, base_cfg, base_meta = loaded[0]
+
+    def settings(cfg: Config) -> dict[str, Any]:
+        d = cfg.to_dict()
+        d["goal"].pop("members")
+        d["train"].pop("seed")
+        return d
+
+    def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
+        return {k: v for k, v in model.state_dict().items() if not k.startswith("sampler_heads.")}
+
+    base_settings, base_state = settings(base_cfg), ssagcn_state(base_model)
+    members: list[GoalHeatmap] = []
+    sources = []
+    for path, (model, cfg, meta) in zip(paths, loaded):
+        if GOAL.section not in model.sampler_heads:
+            raise ValueError(f"{path}: has no goal sampler (train one with `ssagcn train-sampler --kind goal`)")
+        own = settings(cfg)
+        if own != base_settings:
+            diff = sorted(f"{sec}.{k}" for sec, d in own.items() for k, v in d.items() if base_settings[sec].get(k) != v)
+            raise ValueError(f"{path}: its settings differ from {paths[0]}'s ({', '.join(diff[:5])})")
+        state = ssagcn_state(model)
+        if any(not torch.equal(state[k], base_state[k]) for k in base_state):
+            raise ValueError(f"{path}: its SSAGCN weights differ from {paths[0]}'s; merge heatmaps trained on "
+                             "the same base model only")
+        members += goal_members(model)
+        sources.append({"checkpoint": display_path(path), "members": len(goal_members(model)),
+                        "seed": cfg.train.seed, "best_epoch": meta.get("best_epoch"),
+                        "best_score": meta.get("best_score")})
+    seeds = [s["seed"] for s in sources]
+    if len(set(seeds)) < len(seeds):
+        raise ValueError(f"the runs share a training seed ({seeds}): their first heatmaps start from the same "
+                         "weights and see the same batches, so they are near copies; merge runs of different seeds")
+    cfg = dataclasses.replace(base_cfg, goal=dataclasses.replace(base_cfg.goal, members=len(members)))
+    merged = build_model(cfg)
+    merged.load_state_dict(base_state, strict=False)
+    for dst, src in zip(goal_members(merged), members):
+        dst.load_state_dict(src.state_dict())
+    meta = {k: v for k, v in base_meta.items() if k.startswith("base_") or k in ("fit", "select")}
+    meta.update({"merged_from": sources, "best_epoch": ", ".join(str(s["best_epoch"]) for s in sources),
+                 "parameters": sum(p.numel() for n, p in merged.named_parameters() if not n.startswith("sampler_heads.")),
+                 "sampler_parameters": sum(p.numel() for p in GOAL.head(merged).parameters())})
+    return merged.eval(), cfg, meta

@@ -1,0 +1,362 @@
+"""Lightning training: a LightningModule for SSAGCN, a DataModule over cached windows, atomic
+checkpoints, CSV + TensorBoard logs, resume after a kill, and export of the val-selected model."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint, WeightAveraging
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+from ssagcn.io.atomic import atomic_write_text
+from ssagcn.provenance import command, version
+from ssagcn.checkpoints import save_model
+from ssagcn.io.torchio import atomic_torch_save, safe_torch_load
+from ssagcn.config import Config, ConfigError, TrainConfig
+from ssagcn.data.batches import Batch, SizeBucketSampler, WindowDataset
+from ssagcn.data.windows import WindowSet, load_phases, load_split
+from ssagcn.evaluation.metrics import displacement_errors, scene_nll
+from ssagcn.sampling import learned_samplers
+from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
+from ssagcn.data.scenes import SceneBank, scene_bank
+
+
+log = logging.getLogger("ssagcn")
+
+
+def _sgd(params, cfg: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.SGD(params, lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+
+
+def _adam(params, cfg: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+def _adamw(params, cfg: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+OPTIMIZERS: dict[str, Callable[[Any, TrainConfig], torch.optim.Optimizer]] = {"sgd": _sgd, "adam": _adam, "adamw": _adamw}
+
+SCHEDULERS: dict[str, Callable[[torch.optim.Optimizer, TrainConfig], Any]] = {
+    "none": lambda opt, cfg: None,
+    "step": lambda opt, cfg: torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.step_size, gamma=cfg.gamma),
+    "cosine": lambda opt, cfg: torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cfg.epochs),
+}
+
+
+def optimizers(params, cfg: TrainConfig) -> Any:
+    """``train.optimizer`` over ``params`` with ``train.scheduler``, as ``configure_optimizers``
+    returns them (the model and the sampler stages alike)."""
+    if cfg.optimizer not in OPTIMIZERS:
+        raise ValueError(f"unknown optimizer {cfg.optimizer!r}; choose from {sorted(OPTIMIZERS)}")
+    if cfg.scheduler not in SCHEDULERS:
+        raise ValueError(f"unknown scheduler {cfg.scheduler!r}; choose from {sorted(SCHEDULERS)}")
+    opt = OPTIMIZERS[cfg.optimizer](params, cfg)
+    sched = SCHEDULERS[cfg.scheduler](opt, cfg)
+    return opt if sched is None else {"optimizer": opt, "lr_scheduler": sched}
+
+
+def rotate_scenes(traj: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
+    """Rotate each scene (B, T, N, 2) by its own uniform random angle about the origin. The
+    adjacency is rotation invariant, so cached graphs stay valid."""
+    ang = torch.rand(traj.shape[0], generator=gen, device=traj.device, dtype=traj.dtype) * (2 * math.pi)
+    c, s = torch.cos(ang)[:, None, None], torch.sin(ang)[:, None, None]
+    x, y = traj[..., 0], traj[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y], -1)
+
+
+class NonFiniteLoss(ValueError):
+    """Training diverged (NaN or infinite loss); the run stops and exports nothing."""
+
+
+class SSAGCNModule(L.LightningModule):
+    """Trains :class:`SSAGCN` with the Gaussian NLL (Eq. 13), averaged per scene then over scenes."""
+
+    def __init__(self, config: dict[str, Any]):
+        super().__init__()
+        self.save_hyperparameters({"config": config})
+        self.cfg = Config.from_dict(config)
+        self.model = SSAGCN(self.cfg.model, self.cfg.graph)
+        self._val: dict[str, float] = {}
+
+    def forward(self, batch: Batch):
+        return self.model(batch.traj[:, : self.cfg.data.obs_len], batch.mask, batch.adj, batch.scene)
+
+    def loss(self, batch: Batch) -> torch.Tensor:
+        obs_len = self.cfg.data.obs_len
+        obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
+        return scene_nll(g, self.model.targets(obs, fut), batch.mask).mean()
+
+    def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
+        if self.cfg.data.augment_rotate:
+            # world coordinates only: batch.scene keeps the unrotated positions for the image lookup
+            batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
+        loss = self.loss(batch)
+        if not torch.isfinite(loss):
+            raise NonFiniteLoss(f"the training loss became {float(loss)} at epoch {self.current_epoch}, step "
+                                f"{self.global_step} (train.lr={self.cfg.train.lr}); nothing was exported: lower "
+                                "train.lr or check the data, then rerun with --no-resume")
+        self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
+        return loss
+
+    def on_validation_epoch_start(self) -> None:
+        self._val = {"nll": 0.0, "scenes": 0, "ade": 0.0, "fde": 0.0, "agents": 0}
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        obs_len = self.cfg.data.obs_len
+        obs, fut = batch.traj[:, :obs_len], batch.traj[:, obs_len:]
+        g = self.model(obs, batch.mask, batch.adj, batch.scene)
+        nll = scene_nll(g, self.model.targets(obs, fut), batch.mask)
+        ade, fde = displacement_errors(self.model.to_positions(obs, g.mu), fut)
+        m = batch.mask.to(ade.dtype)
+        self._val["nll"] += float(nll.sum())
+        self._val["scenes"] += nll.shape[0]
+        self._val["ade"] += float((ade * m).sum())
+        self._val["fde"] += float((fde * m).sum())
+        self._val["agents"] += int(batch.mask.sum())
+
+    def on_validation_epoch_end(self) -> None:
+        v = self._val
+        if not v.get("scenes"):
+            return
+        self.log_dict(
+            {"val/loss": v["nll"] / v["scenes"], "val/ade": v["ade"] / v["agents"], "val/fde": v["fde"] / v["agents"]},
+            prog_bar=True, sync_dist=True,
+        )
+
+    def transfer_batch_to_device(self, batch: Batch, device: torch.device, dataloader_idx: int) -> Batch:
+        return batch.to(device)
+
+    def configure_optimizers(self):
+        return optimizers(self.parameters(), self.cfg.train)
+
+
+class TrajectoryDataModule(L.LightningDataModule):
+    """Train / val windows of one ETH/UCY split (or any :class:`WindowSet`), with cached graphs and,
+    for a model with a scene branch, the scenes of their files (``data.scene_root``)."""
+
+    def __init__(self, cfg: Config, train: WindowSet | None = None, val: WindowSet | None = None):
+        super().__init__()
+        self.cfg = cfg
+        self.train_ws, self.val_ws = train, val
+        self.scenes: dict[int, SceneBank | None] = {}
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.train_ws is None:
+            self.train_ws = fit_windows(self.cfg)
+        if self.val_ws is None:
+            self.val_ws = load_split(self.cfg.data, "val", self.cfg.graph)
+        for ws in (self.train_ws, self.val_ws):
+            if id(ws) not in self.scenes:
+                self.scenes[id(ws)] = scene_bank(ws.files, self.cfg)
+
+    def train_dataloader(self):
+        ds = WindowDataset(self.train_ws, self.cfg.data.obs_len, self.scenes[id(self.train_ws)])
+        sampler = SizeBucketSampler(self.train_ws.sizes, self.cfg.train.batch_size, self.cfg.train.seed)
+        return torch.utils.data.DataLoader(ds, batch_sampler=sampler, collate_fn=ds.collate)
+
+    def val_dataloader(self):
+        ds = WindowDataset(self.val_ws, self.cfg.data.obs_len, self.scenes[id(self.val_ws)])
+        return torch.utils.data.DataLoader(ds, batch_size=self.cfg.train.batch_size, collate_fn=ds.collate)
+
+
+class SaveLast(L.Callback):
+    """Write ``last.ckpt`` after every epoch (validation included), so a killed run resumes from
+    its latest epoch; Lightning's ``save_last`` only writes when the monitored metric improves."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        trainer.save_checkpoint(self.path, weights_only=False)  # full state, for resuming
+
+
+def fit_meta(cfg: Config) -> dict[str, str]:
+    """What a trained file was fitted on and how its epoch was chosen, for its meta: ``fit``
+    ("train" or "train+val", data.fit_val) and ``select`` (train.select)."""
+    return {"fit": "train+val" if cfg.data.fit_val else "train", "select": cfg.train.select}
+
+
+def fit_phases(cfg: Config) -> tuple[str, ...]:
+    """The phases a model is fitted on: train, with data.fit_val also val."""
+    return ("train", "val") if cfg.data.fit_val else ("train",)
+
+
+def fit_windows(cfg: Config) -> WindowSet:
+    """The training windows of ``cfg.data.split``: the files of its :func:`fit_phases`."""
+    return load_phases(cfg.data, fit_phases(cfg), cfg.graph)
+
+
+def weight_averaging(cfg: TrainConfig) -> list[L.Callback]:
+    """The weight-averaging callback of ``cfg.ema_decay`` (none for 0): after every optimizer step
+    ``average <- lerp(average, weights, 1 - decay)``; validation, checkpoints and the end of training
+    see the average. The lerp leaves a weight that does not change (a frozen SSAGCN under a sampler
+    stage) bit for bit as it is, where ``decay * a + (1 - decay) * a`` would round it."""
+    if cfg.ema_decay == 0:
+        return []
+    step = 1 - cfg.ema_decay
+    return [WeightAveraging(avg_fn=lambda average, weights, _n: torch.lerp(average, weights, step))]
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """Lightning checkpoints written to a temporary file and renamed, so a kill never leaves a
+    truncated ``last.ckpt``."""
+
+    def save_checkpoint(self, checkpoint: dict[str, Any], path, storage_options=None) -> None:
+        atomic_torch_save(checkpoint, path)
+
+
+def resume_epoch(last: Path, cfg: Config) -> int:
+    """The last finished epoch of the run in ``last`` (a Lightning ``last.ckpt``), after checking that
+    it can be resumed with ``cfg``: a readable file of the same config (another schedule or setting
+    would silently train something else, e.g. a cosine schedule over the old epoch count)."""
+    hint = "start afresh with --no-resume or another --out-dir"
+    try:
+        obj = safe_torch_load(last, ConfigError, "no checkpoint", "unreadable checkpoint")
+    except ConfigError:
+        raise ConfigError(f"{last}: unreadable checkpoint (truncated, or not written by ssagcn train); {hint}") from None
+    try:
+        saved = Config.from_dict(obj["hyper_parameters"]["config"]).to_dict()
+        epoch = int(obj["epoch"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"{last}: not a resumable ssagcn run ({err}); {hint}") from None
+    now = cfg.to_dict()
+    changed = [f"{sec}.{key}: {saved[sec][key]!r} -> {now[sec][key]!r}" for sec in now for key in now[sec]
+               if saved.get(sec, {}).get(key) != now[sec][key]]
+    if changed:
+        raise ConfigError(f"{last.parent.parent}: holds a run of other settings ({'; '.join(changed[:3])}); resuming "
+                          f"would mix them; {hint}")
+    return epoch
+
+
+def _finished_run(out_dir: Path, epoch: int, cfg: Config) -> dict[str, Any] | None:
+    """The summary of a run that finished its schedule and exported its model, else None."""
+    summary = out_dir / "summary.json"
+    if epoch < cfg.train.epochs - 1 or not summary.is_file():
+        return None
+    try:
+        done = json.loads(summary.read_text())
+    except (OSError, ValueError):
+        return None
+    return done if Path(done.get("model", "")).is_file() else None
+
+
+@dataclass
+class Fitted:
+    """What :func:`fit` returns: the trainer, the exported epoch's checkpoint (loaded into the
+    module), its epoch and its ``train.monitor`` score."""
+
+    trainer: L.Trainer | None
+    epoch: int
+    score: float | None
+
+
+def fit(
+    module: L.LightningModule,
+    datamodule: L.LightningDataModule,
+    cfg: Config,
+    out_dir: Path,
+    accelerator: str = "cpu",
+    devices: int | str = 1,
+    strategy: str = "auto",
+    resume: bool = True,
+    progress: bool = True,
+) -> Fitted | dict[str, Any]:
+    """Fit ``module`` (the model or a sampler stage) with one trainer setup: CSV and TensorBoard logs
+    under ``out_dir``, the val-best checkpoint on ``train.monitor``, ``last.ckpt`` after every epoch
+    (a rerun resumes from it; a finished run returns its ``summary.json`` unchanged), atomic
+    checkpoint writes, deterministic ops. The exported epoch (``train.select``: best or last) is
+    loaded into ``module``. Seed with ``train.seed`` before building ``module`` (its initial weights)."""
+    ckpt_dir = out_dir / "checkpoints"
+    best_cb = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=cfg.train.monitor, mode="min",
+                              enable_version_counter=False)
+    last = ckpt_dir / "last.ckpt"
+    trainer = L.Trainer(
+        max_epochs=cfg.train.epochs,
+        accelerator=accelerator,
+        devices=devices,
+        strategy=strategy,
+        gradient_clip_val=cfg.train.grad_clip or None,
+        logger=[CSVLogger(out_dir, name="logs", version=""), TensorBoardLogger(out_dir, name="tb", version="")],
+        callbacks=[best_cb, SaveLast(last), *weight_averaging(cfg.train)],
+        plugins=[AtomicCheckpointIO()],
+        enable_progress_bar=progress,
+        enable_model_summary=False,
+        deterministic=True,
+        use_distributed_sampler=False,  # SizeBucketSampler shards batches across ranks itself
+        log_every_n_steps=10,
+    )
+    ckpt_path = str(last) if resume and last.is_file() else None
+    if ckpt_path:
+        start = resume_epoch(last, cfg)
+        finished = _finished_run(out_dir, start, cfg)
+        if finished is not None:
+            log.info("%s: this run already finished (epoch %d of %d); nothing to do (--no-resume trains it again)",
+                     out_dir, start + 1, cfg.train.epochs)
+            return finished
+        log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
+    trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path, weights_only=True)
+    last_epoch = cfg.train.select == "last"
+    best = torch.load(last if last_epoch else best_cb.best_model_path or last, map_location="cpu", weights_only=True)
+    module.load_state_dict(best["state_dict"])
+    score = trainer.callback_metrics.get(cfg.train.monitor) if last_epoch else best_cb.best_model_score
+    return Fitted(trainer, int(best.get("epoch", -1)), None if score is None else float(score))
+
+
+def export_run(model: SSAGCN, cfg: Config, out_dir: Path, export_path: str | Path | None,
+               meta: dict[str, Any]) -> dict[str, Any]:
+    """Save ``model`` to ``export_path`` (default ``out_dir/model.pt``) with ``meta`` and the run's
+    ``summary.json``; returns the summary."""
+    export_path = Path(export_path or out_dir / "model.pt")
+    save_model(model, cfg, export_path, meta)
+    summary = {**meta, "model": str(export_path)}
+    atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2, allow_nan=False))
+    return summary
+
+
+def train(
+    cfg: Config,
+    out_dir: str | Path,
+    accelerator: str = "cpu",
+    devices: int | str = 1,
+    strategy: str = "auto",
+    resume: bool = True,
+    progress: bool = True,
+    datamodule: TrajectoryDataModule | None = None,
+    export_path: str | Path | None = None,
+) -> dict[str, Any]:
+    """Fit on train, select on ``cfg.train.monitor`` over val, and export the selected model.
+
+    Re-running with the same ``out_dir`` resumes from ``out_dir/checkpoints/last.ckpt``."""
+    out_dir = Path(out_dir)
+    heads = [s.enabling_key for s in learned_samplers() if s.has_head(cfg)]
+    if heads:
+        raise ConfigError(f"{', '.join(heads)} > 0: a learned sampler is trained on a trained model with "
+                          "`ssagcn train-sampler`, not by `ssagcn train` (set it to 0 here)")
+    L.seed_everything(cfg.train.seed, workers=True, verbose=False)
+    module = SSAGCNModule(cfg.to_dict())
+    done = fit(module, datamodule or TrajectoryDataModule(cfg), cfg, out_dir, accelerator, devices, strategy, resume,
+               progress)
+    if not isinstance(done, Fitted):
+        return {**done, "trainer": None}
+    meta = {
+        "monitor": cfg.train.monitor,
+        **fit_meta(cfg),
+        "best_score": done.score,
+        "best_epoch": done.epoch,
+        "parameters": count_parameters(module.model),
+        "scene_parameters": scene_parameters(module.model),
+        "command": command(), "ssagcn_version": version(),
+    }
+    return {**export_run(module.model, cfg, out_dir, export_path, meta), "trainer": done.trainer}
