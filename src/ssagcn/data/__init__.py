@@ -1,0 +1,1 @@
+"""From files to batches: windows (and their cache), batches, scenes, and the dataset registry."""

@@ -1,0 +1,2 @@
+"""Metrics, the evaluation loop, predictors (model, constant velocity), benchmark tables, the
+paper reproduction, figures and plots."""

@@ -1,0 +1,1 @@
+"""Using a trained model: Predictor / Forecast (predict), StreamingPredictor, export."""

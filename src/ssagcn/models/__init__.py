@@ -1,0 +1,1 @@
+"""The network: the social soft attention graph (graph), scene encoders and attention, SSAGCN."""
