@@ -1,6 +1,7 @@
 """Every registered dataset (and a dataset folder) through the one interface the CLI uses: its
 training config, val windows with their units, and saved predictions."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -25,6 +26,15 @@ def test_registered_dataset_interface(name):
     ws, _ = ds.windows(ds.model_config(mcfg), "val")
     assert len(ws) > 0 and ws.traj.shape[1] == mcfg.data.obs_len + mcfg.data.pred_len
     assert ds.splits_of(None) == (["eth", "hotel", "univ", "zara1", "zara2"] if ds.has_splits else [name])
+    assert (ds.units, ds.time_step) == (mcfg.data.units, mcfg.data.time_step)
+    # a model of other units or another time step is refused by every dataset, not scored
+    for change in ({"units": "px" if ds.units == "m" else "m"}, {"time_step": 0.5}):
+        other = dataclasses.replace(mcfg, data=dataclasses.replace(mcfg.data, **change))
+        with pytest.raises(ConfigError, match="the model works in"):
+            ds.model_config(other, ds.default_split)
+    for ref in ds.default_models.values():  # the shipped defaults exist and read this dataset
+        _, dcfg, _ = load_model(ref.format(split=ds.default_split))
+        ds.check_model(dcfg)
 
 
 def test_unknown_dataset_is_an_error(capsys):

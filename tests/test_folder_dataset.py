@@ -50,7 +50,7 @@ def test_own_data_end_to_end(site, tmp_path, capsys):
     split = res["splits"]["site"]
     assert res["dataset"] == "site" and res["units"] == "m" and res["seeds"] == [0, 1]
     assert split["agents"] == split["ssagcn"]["agents"] > 0 and split["cv_sampled"]["noise"]["chosen_on"] == "val"
-    assert res["models"]["ssagcn"]["units"] == "m"
+    assert res["models"]["ssagcn"]["site"]["units"] == "m"
     # the test files were scored, not a shipped split: their agent count is that of the test folder
     from ssagcn.config import Config, DataConfig
     from ssagcn.data.windows import load_split
@@ -76,7 +76,7 @@ def test_own_data_end_to_end(site, tmp_path, capsys):
 def test_a_model_of_other_units_is_refused(site, capsys):
     assert main(["evaluate", "--dataset", str(site), "--pretrained", "sdd", "--seed", "0"]) == 2
     err = capsys.readouterr().err
-    assert "units 'px'" in err and "dataset.yaml says 'm'" in err
+    assert "units 'px'" in err and "dataset.yaml has 'm'" in err
     assert main(["evaluate", "--dataset", str(site)]) == 2
     assert "needs a model" in capsys.readouterr().err
     assert main(["train", "--dataset", str(site), "--split", "eth"]) == 2

@@ -87,8 +87,8 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     calls = []
     monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
     monkeypatch.setattr(sdd, "SDD_GOAL_CHECKPOINT", tmp_path / "sdd_goal.pt")
-    monkeypatch.setattr(sdd, "train_sdd", lambda *a, **k: calls.append(("base", a, k)))
-    monkeypatch.setattr(sdd, "sdd_datamodule", lambda cfg: "datamodule")
+    monkeypatch.setattr(training, "train", lambda *a, **k: calls.append(("base", a, k)))
+    monkeypatch.setattr(sdd.StanfordDrone, "datamodule", lambda self, cfg: "datamodule")
     monkeypatch.setattr(training, "train_sampler", fake_stage)
     seeds = sdd.SDD_GOAL_SEEDS
     assert len(seeds) >= 2 and len(set(seeds)) == len(seeds)

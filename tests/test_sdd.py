@@ -225,7 +225,8 @@ def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
     assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seed", "0", "--output", str(out)]) == 0
     res = json.loads(out.read_text())["splits"]["sdd"]
     assert res["agents"] == 1578 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
-    assert "Paper Table 3" in out.with_suffix(".md").read_text()
+    md = out.with_suffix(".md").read_text()
+    assert "Published K=20 per-agent numbers" in md and "| SSAGCN (paper) | 10.36 / 11.80 |" in md
 
 
 def test_scene_model_forward_on_real_test_window(tmp_path):
@@ -276,9 +277,11 @@ def test_walkable_classes_shape_the_scene_mask():
 
 def test_paper_verdict_compares_at_the_papers_two_decimals():
     """11.7955 and 11.80 are equal at the paper's precision: a tie, not a win; 11.79 beats it."""
-    assert sdd.paper_verdict("FDE", 11.7955, 11.80) == "ties its FDE (11.7955 vs 11.80 px: equal at the paper's two decimals)"
-    assert sdd.paper_verdict("FDE", 11.79, 11.80) == "beats its FDE (11.79 vs 11.80 px)"
-    assert sdd.paper_verdict("FDE", 11.94, 11.80) == "does not beat its FDE (11.94 vs 11.80 px)"
+    from ssagcn.evaluation.benchmark import paper_verdict
+
+    assert paper_verdict("FDE", 11.7955, 11.80, "px") == "ties its FDE (11.7955 vs 11.80 px: equal at the paper's two decimals)"
+    assert paper_verdict("FDE", 11.79, 11.80, "px") == "beats its FDE (11.79 vs 11.80 px)"
+    assert paper_verdict("FDE", 11.94, 11.80, "px") == "does not beat its FDE (11.94 vs 11.80 px)"
 
 
 def _chunk_rows(agent: int, start: int, xs) -> list[list[float]]:

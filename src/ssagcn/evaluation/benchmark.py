@@ -1,28 +1,28 @@
-"""ETH/UCY benchmark: shipped checkpoints and baselines on the five leave-one-out splits, over
-seeds, into one JSON results file and a Markdown table."""
+"""One evaluator for every dataset: trained models and the constant-velocity baselines on a
+dataset's splits, over seeds, into one JSON results file and a Markdown table
+(:func:`evaluate_dataset`, :func:`results_markdown`); the baseline's noise chosen on val
+(:func:`select_dataset_cv_noise`)."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import statistics
 from pathlib import Path
 from typing import Any, Sequence
 
-from ssagcn.io.atomic import atomic_write_text
 from ssagcn.checkpoints import load_model
-from ssagcn.config import CONFIG_DIR, SPLITS, Config, ConfigError, DataConfig, load_config
-from ssagcn.data.datasets import FolderDataset
-from ssagcn.resources import BASELINE_DIR, display_path
-from ssagcn.provenance import version
-from ssagcn.zoo import model_label
-from ssagcn.data.windows import WindowSet, load_split
-from ssagcn.evaluation.evaluate import evaluate_seeds
+from ssagcn.config import ConfigError, DataConfig
+from ssagcn.data.datasets import Dataset
+from ssagcn.data.datasets.base import CV_HEADING_GRID, CV_SPEED_GRID
+from ssagcn.data.windows import WindowSet
+from ssagcn.evaluation.evaluate import evaluate, evaluate_seeds, save_predictions
 from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
-from ssagcn.data.scenes import scene_bank
+from ssagcn.io.atomic import atomic_write_text
+from ssagcn.progress import progress
+from ssagcn.provenance import version
+from ssagcn.resources import display_path
+from ssagcn.zoo import model_label
 
-#: the sampled constant-velocity baseline's noise, chosen on each split's val (``ssagcn select-cv-noise``)
-CV_NOISE_FILE = BASELINE_DIR / "eth_ucy_cv_noise.json"
 METRICS = ("ade", "fde", "min_ade", "min_fde", "joint_ade", "joint_fde")
 
 PROTOCOLS = {
@@ -33,13 +33,10 @@ PROTOCOLS = {
     "ADE and FDE of that sample.",
 }
 
-HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4)
-SPEED_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
-
 
 def select_cv_noise(
     val: WindowSet, obs_len: int, pred_len: int, k: int = 20, seed: int = 0,
-    heading_grid: Sequence[float] = HEADING_GRID, speed_grid: Sequence[float] = SPEED_GRID,
+    heading_grid: Sequence[float] = CV_HEADING_GRID, speed_grid: Sequence[float] = CV_SPEED_GRID,
 ) -> dict[str, Any]:
     """Grid-search the sampled constant-velocity noise on a val split, separately for the per-agent
     and the joint protocol (lowest ADE, then FDE)."""
@@ -56,6 +53,30 @@ def select_cv_noise(
     return {"per_agent": pick(best_pa), "joint": pick(best_joint), "grid": grid}
 
 
+def select_dataset_cv_noise(dataset: Dataset, splits: Sequence[str] | None = None, k: int = 20,
+                            seed: int = 0) -> dict[str, Any]:
+    """The sampled-CV noise of each split of ``dataset`` chosen on its val windows over the
+    dataset's grid (``Dataset.cv_grid``); never looks at test."""
+    out = {}
+    for split in progress(dataset.splits_of(splits), "select-cv-noise"):
+        cfg = dataset.split_config(split)
+        val, _ = dataset.windows(cfg, "val")
+        r = select_cv_noise(val, cfg.data.obs_len, cfg.data.pred_len, k, seed, *dataset.cv_grid)
+        out[split] = {"per_agent": r["per_agent"], "joint": r["joint"], "phase": "val", "samples": k, "seed": seed,
+                      "grid": r["grid"]}
+    return out
+
+
+def _cv_noise(dataset: Dataset, split: str, samples: int) -> dict[str, Any]:
+    """The sampled-CV noise of ``split``: the dataset's val-chosen file, else chosen on val now."""
+    if dataset.cv_noise_file is not None and dataset.cv_noise_file.is_file():
+        chosen = json.loads(dataset.cv_noise_file.read_text()).get(split)
+        if chosen is not None:
+            return {**chosen, "chosen_on": "val", "file": display_path(dataset.cv_noise_file)}
+    chosen = select_dataset_cv_noise(dataset, [split] if dataset.has_splits else None, k=samples)[split]
+    return {"per_agent": chosen["per_agent"], "joint": chosen["joint"], "chosen_on": "val"}
+
+
 def _average(per_split: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Unweighted mean over splits; spread is the std over seeds of the per-seed split average."""
     splits = list(per_split)
@@ -67,38 +88,66 @@ def _average(per_split: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return {"mean": mean, "std": std}
 
 
-def evaluate_benchmark(
-    splits: Sequence[str] = SPLITS,
-    seeds: Sequence[int] = (0, 1, 2),
+def evaluate_dataset(
+    dataset: Dataset,
+    models: dict[str, str] | None = None,
+    splits: Sequence[str] | None = None,
     phase: str = "test",
+    seeds: Sequence[int] = (0, 1, 2),
     samples: int = 20,
     sampler: str | None = None,
-    cv_noise: dict[str, Any] | None = None,
-    models: dict[str, str] | None = None,
+    predictions: str | Path | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``models`` (row name -> a zoo name or model file, ``{split}`` standing for each split;
-    default: the shipped leave-one-out models) and the CV baselines."""
-    models = models or {"ssagcn": "{split}"}
-    if cv_noise is None and CV_NOISE_FILE.is_file():
-        cv_noise = json.loads(CV_NOISE_FILE.read_text())
-    out: dict[str, Any] = {"ssagcn_version": version(), "phase": phase, "seeds": list(seeds), "samples": samples, "protocols": PROTOCOLS,
-                           "splits": {}, "models": {}}
+    default: the dataset's shipped ones) and the CV baselines on the ``phase`` files of each split,
+    over ``seeds``. Each model reads the split through :meth:`Dataset.model_config` (a model of other
+    units or another time step is refused) with its own sampler unless ``sampler`` is given. With
+    ``predictions`` (a ``.npz`` path), every track, mean and sample of the first model and seed is
+    saved too (one file per split, ``_<split>`` added, when there are several)."""
+    models = models or dict(dataset.default_models)
+    if not models:
+        raise ConfigError(f"evaluating {dataset.source} needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
+                          "or --pretrained NAME")
+    splits = dataset.splits_of(splits)
+    for ref in models.values():
+        if len(splits) > 1 and "{split}" not in ref:
+            raise ConfigError(f"{ref}: with several splits, a model must contain '{{split}}' "
+                              "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
+    out: dict[str, Any] = {"ssagcn_version": version(), "dataset": dataset.name, "units": dataset.units,
+                           "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds), "samples": samples,
+                           "protocols": PROTOCOLS, "splits": {}, "models": {}}
+    if dataset.paper_k20:
+        out["paper_k20"] = {k: list(v) for k, v in dataset.paper_k20.items()}
+        out["paper_row"] = dataset.paper_row
     for split in splits:
-        cfg = load_config(CONFIG_DIR / f"{split}.yaml")
-        ws = load_split(cfg.data, phase)
-        res: dict[str, Any] = {"windows": len(ws), "agents": ws.num_agents}
-        for name, pattern in models.items():
-            model, mcfg, meta = load_model(pattern.format(split=split))
+        cfg = dataset.split_config(split)
+        base, _ = dataset.windows(cfg, phase)
+        res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "files": len(base.files)}
+        for i, (name, pattern) in enumerate(models.items()):
+            ref = pattern.format(split=split)
+            model, mcfg, meta = load_model(ref)
+            mcfg = dataset.model_config(mcfg, split)
+            ws, scenes = dataset.windows(mcfg, phase)
+            if ws.num_agents != base.num_agents:
+                raise ConfigError(f"{ref}: its data settings give {ws.num_agents} {phase} agents on {split}, not the "
+                                  f"{base.num_agents} of the split's own settings")
             use = sampler or mcfg.eval.sampler
-            scenes = scene_bank(ws.files, dataclasses.replace(mcfg, data=cfg.data))
             res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
             res[name]["sampler"] = use
-            out["models"].setdefault(name, {})[split] = {"checkpoint": model_label(pattern.format(split=split)),
-                                                         "units": mcfg.data.units,
-                                                         "time_step": mcfg.data.time_step, **meta}
-        res.update(cv_baselines(ws, cfg.data, samples, seeds, (cv_noise or {}).get(split)))
+            out["models"].setdefault(name, {})[split] = {"checkpoint": model_label(ref), **meta,
+                                                         "units": mcfg.data.units, "time_step": mcfg.data.time_step}
+            if predictions is not None and i == 0:
+                path = Path(predictions) if len(splits) == 1 else Path(str(predictions).replace(".npz", f"_{split}.npz"))
+                metrics, preds = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds[0],
+                                          keep_predictions=True, scenes=scenes)
+                save_predictions(path, ws, mcfg.data.obs_len, preds, {
+                    "split": split, "phase": phase, "checkpoint": model_label(ref), "sampler": use, "seed": seeds[0],
+                    "samples": samples, "metrics": metrics, "units": mcfg.data.units,
+                    "time_step": mcfg.data.time_step, "ssagcn_version": version()})
+        res.update(cv_baselines(base, cfg.data, samples, seeds, _cv_noise(dataset, split, samples)))
         out["splits"][split] = res
-    names = [n for n in out["splits"][splits[0]] if isinstance(out["splits"][splits[0]][n], dict) and "mean" in out["splits"][splits[0]][n]]
+    first = out["splits"][splits[0]]
+    names = [n for n in first if isinstance(first[n], dict) and "mean" in first[n]]
     out["average"] = {n: _average({s: out["splits"][s][n] for s in splits}) for n in names} if len(splits) > 1 else {}
     return out
 
@@ -115,7 +164,7 @@ def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[
         jt = evaluate_seeds(ConstantVelocity(data.pred_len, **noise["joint"]), ws, data.obs_len, samples,
                             "independent", seeds)
         out["cv_sampled"] = _merge_protocols(pa, jt)
-        out["cv_sampled"]["noise"] = {"per_agent": noise["per_agent"], "joint": noise["joint"]}
+        out["cv_sampled"]["noise"] = {k: v for k, v in noise.items() if k != "grid"}
     return out
 
 
@@ -154,56 +203,68 @@ def markdown_table(results: dict[str, Any], names: Sequence[str] | None = None) 
     return "\n".join(lines)
 
 
+def paper_verdict(what: str, ours: float, paper: float, units: str) -> str:
+    """How our error ``what`` compares with a paper's, at the paper's two decimals: "beats",
+    "does not beat", or "ties" (with our value to four decimals) where both round to the same number."""
+    if round(ours, 2) == round(paper, 2):
+        return f"ties its {what} ({ours:.4f} vs {paper:.2f} {units}: equal at the paper's two decimals)"
+    return f"{'beats' if ours < paper else 'does not beat'} its {what} ({ours:.2f} vs {paper:.2f} {units})"
+
+
+def _describe(name: str, info: dict[str, Any], sampler: str) -> str:
+    """One line on a results row: its file, size, how its epoch was chosen, its sampler."""
+    last = info.get("select") == "last"
+    epoch = (f"the last epoch ({info.get('best_epoch', '?')}) of a fixed schedule" if last
+             else f"selected on val at epoch {info.get('best_epoch', '?')}")
+    line = f"- `{name}`: `{info['checkpoint']}`, {info.get('parameters', '?')} parameters, {epoch}; sampler `{sampler}`"
+    if info.get("sampler_parameters"):
+        line += (f" (a learned sampler, {info['sampler_parameters']} parameters, on top of the frozen "
+                 f"`{info.get('base_checkpoint', '?')}`, trained on {info.get('fit', 'train')}; not in the paper)")
+    if info.get("sampler_settings"):
+        line += ("; test-time settings changed with `ssagcn set-sampler` from `" + info["sampler_settings"]["from"]
+                 + "`: " + ", ".join(f"{k} {v['from']} -> {v['to']}" for k, v in info["sampler_settings"]["set"].items()))
+    if info.get("merged_from"):
+        line += "; its heatmaps merged (`ssagcn merge-goal`) from " + ", ".join(
+            f"`{m['checkpoint']}` ({m['members']})" for m in info["merged_from"])
+    return line + "."
+
+
+def results_markdown(results: dict[str, Any]) -> str:
+    """The results of :func:`evaluate_dataset` as Markdown: what was evaluated, the table, what each
+    row is, the protocols, and the published numbers beside them where the dataset has some."""
+    splits = list(results["splits"])
+    units = {"m": "metres", "px": "pixels"}.get(results["units"], results["units"])
+    counts = ", ".join(f"{s} {r['agents']:,} agents in {r['windows']:,} windows" for s, r in results["splits"].items())
+    lines = [f"{results['dataset']} {results['phase']}: {counts}; ADE / FDE in {units}, seeds {results['seeds']}; "
+             "± is the largest std over seeds.", "", markdown_table(results), ""]
+    for name, per_split in results["models"].items():
+        split = next(iter(per_split))
+        lines.append(_describe(name, per_split[split], results["splits"][split][name]["sampler"]))
+    noise = results["splits"][splits[0]].get("cv_sampled", {}).get("noise")
+    chosen = f" ({ {k: noise[k] for k in ('per_agent', 'joint')} })" if noise and len(splits) == 1 else ""
+    lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K samples of a rotated and "
+                 f"rescaled last velocity, its noise chosen on val per protocol{chosen}.")
+    lines += [f"- {v}" for v in results["protocols"].values()]
+    paper = results.get("paper_k20")
+    if paper and len(splits) == 1:
+        res = results["splits"][splits[0]]
+        lines += ["", "Published K=20 per-agent numbers (each paper's own):", "", "| model | ADE / FDE |", "|---|---|"]
+        lines += [f"| {k} | {a:.2f} / {f:.2f} |" for k, (a, f) in paper.items()]
+        ours = [n for n in results["models"] if "min_ade" in res[n]["mean"]]
+        lines += [f"| {n} (this repository, {results['phase']}, per-agent) | {res[n]['mean']['min_ade']:.2f} / "
+                  f"{res[n]['mean']['min_fde']:.2f} |" for n in ours]
+        row = results.get("paper_row")
+        if results["phase"] == "test" and row in paper:
+            pa, pf = paper[row]
+            for n in ours:
+                m = res[n]["mean"]
+                lines += ["", f"Against {row} (K=20 per-agent): `{n}` {paper_verdict('ADE', m['min_ade'], pa, results['units'])} "
+                          f"and {paper_verdict('FDE', m['min_fde'], pf, results['units'])}."]
+    return "\n".join(lines)
+
+
 def write_results(output: str | Path, results: dict[str, Any], table: str, heading: str) -> None:
     """``output`` (JSON, every metric and seed) and a Markdown file beside it: ``heading``, then ``table``."""
     output = Path(output)
     atomic_write_text(output, json.dumps(results, indent=1, allow_nan=False))
     atomic_write_text(output.with_suffix(".md"), f"{heading}\n\n{table}\n")
-
-
-def folder_data_config(dataset: FolderDataset, model_cfg: Config) -> Config:
-    """``model_cfg`` reading ``dataset``'s files: its window and graph settings, the folder's data;
-    a model of other units or another time step is refused (it would give meaningless numbers)."""
-    for key in ("units", "time_step"):
-        have, want = getattr(model_cfg.data, key), getattr(dataset, key)
-        if have != want:
-            raise ConfigError(f"the model works in {key} {have!r} but {dataset.root / 'dataset.yaml'} says {want!r}; "
-                              "use a model trained on data like this dataset's")
-    return dataclasses.replace(model_cfg, data=dataclasses.replace(model_cfg.data, **dataset.data_overrides()))
-
-
-def evaluate_folder(
-    dataset: FolderDataset, models: dict[str, str], seeds: Sequence[int] = (0, 1, 2), phase: str = "test",
-    samples: int = 20, sampler: str | None = None,
-) -> dict[str, Any]:
-    """Evaluate ``models`` (row name -> zoo name or file) on a dataset folder's ``phase`` files, with
-    the constant-velocity baselines; the sampled baseline's noise is chosen on the folder's val files
-    here (per protocol, :func:`select_cv_noise`). The layout of :func:`evaluate_benchmark`, with one
-    split named after the dataset."""
-    if not models:
-        raise ConfigError("evaluating a dataset folder needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
-                          "or --pretrained NAME")
-    out: dict[str, Any] = {"ssagcn_version": version(), "dataset": dataset.name, "root": display_path(dataset.root),
-                           "units": dataset.units, "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds),
-                           "samples": samples, "protocols": PROTOCOLS, "splits": {}, "models": {}, "average": {}}
-    res: dict[str, Any] = {}
-    base_cfg = None
-    for name, ref in models.items():
-        model, mcfg, meta = load_model(ref)
-        cfg = folder_data_config(dataset, mcfg)
-        base_cfg = base_cfg or cfg
-        ws = load_split(cfg.data, phase)
-        res.setdefault("windows", len(ws))
-        res.setdefault("agents", ws.num_agents)
-        use = sampler or cfg.eval.sampler
-        scenes = scene_bank(ws.files, cfg)
-        res[name] = evaluate_seeds(ModelPredictor(model), ws, cfg.data.obs_len, samples, use, seeds, scenes)
-        res[name]["sampler"] = use
-        out["models"][name] = {"checkpoint": model_label(ref), "units": mcfg.data.units,
-                               "time_step": mcfg.data.time_step, **meta}
-    data = base_cfg.data
-    noise = select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len, k=samples)
-    res.update(cv_baselines(load_split(data, phase), data, samples, seeds, noise))
-    res["cv_sampled"]["noise"]["chosen_on"] = "val"
-    out["splits"][dataset.name] = res
-    return out

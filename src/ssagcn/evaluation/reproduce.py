@@ -21,7 +21,8 @@ import torch
 
 from ssagcn.io.atomic import atomic_write_text
 from ssagcn.resources import CHECKPOINT_DIR
-from ssagcn.evaluation.benchmark import evaluate_benchmark
+from ssagcn.data.datasets import EthUcy, StanfordDrone
+from ssagcn.evaluation.benchmark import evaluate_dataset, results_markdown
 from ssagcn.checkpoints import load_model
 from ssagcn.config import CONFIG_DIR, SPLITS, load_config
 from ssagcn.data.windows import WindowSet, load_split
@@ -164,17 +165,19 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     from ssagcn.training import stage_config, train_sampler
     from ssagcn.training.goal import merge_command, merge_goal_models
     from ssagcn.data.datasets.sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
-                                          SDD_GOAL_SEEDS, SDD_GOAL_TRAIN_SETTINGS, SDD_PURPOSIVE_CHECKPOINT,
-                                          sdd_datamodule, train_sdd)
+                                          SDD_GOAL_SEEDS, SDD_GOAL_TRAIN_SETTINGS, SDD_PURPOSIVE_CHECKPOINT)
+    from ssagcn.training import train
+
+    sdd = StanfordDrone()
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
         log.info(f"[sdd] training {cfg.train.epochs} epochs on SDD train")
-        train_sdd(cfg, run_dir / "sdd", export_path=SDD_CHECKPOINT, progress=progress)
+        train(cfg, run_dir / "sdd", datamodule=sdd.datamodule(cfg), export_path=SDD_CHECKPOINT, progress=progress)
     if not SDD_PURPOSIVE_CHECKPOINT.is_file():
         cfg = stage_config(load_model(SDD_CHECKPOINT)[1])
         log.info(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs")
-        train_sampler(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, run_dir / "sdd_purposive",
+        train_sampler(SDD_CHECKPOINT, sdd.datamodule(cfg), cfg, run_dir / "sdd_purposive",
                       export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
     if not SDD_GOAL_CHECKPOINT.is_file():
         runs, base_cfg = [], load_model(SDD_CHECKPOINT)[1]
@@ -183,7 +186,7 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
             trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
             if not trained.is_file():
                 log.info(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs")
-                train_sampler(SDD_CHECKPOINT, sdd_datamodule(cfg), cfg, trained.parent, export_path=trained,
+                train_sampler(SDD_CHECKPOINT, sdd.datamodule(cfg), cfg, trained.parent, export_path=trained,
                               progress=progress)
             runs.append(trained)
         source = runs[0]
@@ -206,6 +209,21 @@ def collision_rate(traj: torch.Tensor, mask: torch.Tensor, threshold: float = CO
     pair = pair & ~torch.eye(mask.shape[-1], dtype=torch.bool)
     hit = ((d < threshold) & pair).any(dim=-1).any(dim=1) & mask  # (B, N)
     return int(hit.sum()), int(mask.sum())
+
+
+def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
+    """Paper Table 3 (SDD): the shipped ``sdd`` model (the paper's random sampling), the same model
+    with its learned purposive and goal samplers where shipped, and the CV baselines on SDD test, as
+    (markdown, results)."""
+    from ssagcn.data.datasets.sdd import SDD_CHECKPOINT, SDD_GOAL_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT
+
+    models = {"ssagcn": str(SDD_CHECKPOINT)}
+    if SDD_PURPOSIVE_CHECKPOINT.is_file():
+        models["ssagcn_purposive"] = str(SDD_PURPOSIVE_CHECKPOINT)
+    if SDD_GOAL_CHECKPOINT.is_file():
+        models["ssagcn_goal"] = str(SDD_GOAL_CHECKPOINT)
+    results = evaluate_dataset(StanfordDrone(), models, phase="test", seeds=seeds)
+    return results_markdown(results), results
 
 
 def collisions(ws: WindowSet, model_pred: ModelPredictor, obs_len: int, sampler: str, seeds: Sequence[int], k: int = 20) -> dict[str, Any]:
@@ -293,7 +311,7 @@ def _evaluate_variants(names: Sequence[str], splits: Sequence[str], seeds: Seque
     if not present:
         return {"splits": {}, "average": {}, "missing": sorted(models)}
     log.info("evaluating %s on %s, seeds %s", ", ".join(present), ", ".join(splits), list(seeds))
-    res = evaluate_benchmark(splits, seeds=seeds, models=present)
+    res = evaluate_dataset(EthUcy(), present, splits, seeds=seeds)
     res["missing"] = sorted(set(models) - set(present))
     return res
 
@@ -391,7 +409,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         _write(out_dir, "table4", "\n".join(md), res)
 
     if "table3" in wanted:
-        from ssagcn.data.datasets.sdd import SDD_CHECKPOINT, sdd_table3
+        from ssagcn.data.datasets.sdd import SDD_CHECKPOINT
 
         if SDD_CHECKPOINT.is_file():
             md, res = sdd_table3(seeds)

@@ -28,7 +28,10 @@ from ssagcn.data.datasets.eth_ucy import EthUcy
 from ssagcn.data.datasets.folder import FolderDataset, subsample_phases
 from ssagcn.data.datasets.sdd import StanfordDrone
 
-__all__ = ["DATASETS", "PHASES", "Dataset", "EthUcy", "FolderDataset", "StanfordDrone", "build_dataset", "dataset_class",
+#: the dataset a command reads when ``--dataset`` is not given
+DEFAULT_DATASET = "eth_ucy"
+
+__all__ = ["DATASETS", "DEFAULT_DATASET", "PHASES", "Dataset", "EthUcy", "FolderDataset", "StanfordDrone", "build_dataset", "dataset_class",
            "list_datasets", "register_dataset", "subsample_phases"]
 
 

@@ -1,22 +1,31 @@
-"""The dataset interface (:class:`Dataset`) and its registry (:func:`register_dataset`)."""
+"""The dataset interface (:class:`Dataset`) and its registry (:func:`register_dataset`).
+
+Training, evaluation and the command line only call this interface: a dataset says which files
+make each phase and split, how its windows are cut, its units and time step, its scenes, and the
+defaults its results start from (shipped models, the val-chosen baseline noise, published numbers)."""
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-
-from ssagcn.config import Config
+from ssagcn.config import Config, ConfigError
 
 if TYPE_CHECKING:
-    from ssagcn.data.windows import WindowSet
     from ssagcn.data.scenes import SceneBank
+    from ssagcn.data.windows import WindowSet
+
 #: the trajectory file endings a dataset folder's phase folders may hold
 TRACK_SUFFIXES = (".txt", ".csv", ".tsv")
 PHASES = ("train", "val", "test")
 #: dataset.yaml keys and whether each is required
 SPEC_KEYS = {"units": True, "fps": True, "time_step": False, "min_peds": False, "name": False}
+#: the sampled constant-velocity baseline's noise grid searched on val (heading std in radians,
+#: log-speed std); ssagcn.evaluation.benchmark.select_cv_noise
+CV_HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4)
+CV_SPEED_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
 
 
 class Dataset(ABC):
@@ -24,8 +33,28 @@ class Dataset(ABC):
 
     #: how runs and results name it
     name: str
+    #: what positions are measured in ("m" or "px") and the seconds per model step; a model of
+    #: other units or another step is refused (:meth:`check_model`)
+    units: str
+    time_step: float
     #: whether ``--split`` chooses among its splits (ETH/UCY's leave-one-out)
     has_splits: bool = False
+
+    @property
+    def default_split(self) -> str:
+        """The split a command reads when none is given (a dataset without splits: itself)."""
+        return self.name
+    #: the models evaluated when none is given: row name -> zoo name or file (``{split}``: each split)
+    default_models: dict[str, str] = {}
+    #: the sampled-CV noise chosen on val per split (``ssagcn select-cv-noise``); None: chosen on the
+    #: val files whenever the dataset is evaluated
+    cv_noise_file: Path | None = None
+    #: the noise grid :meth:`ssagcn.evaluation.benchmark.select_cv_noise` searches on val
+    cv_grid: tuple[tuple[float, ...], tuple[float, ...]] = (CV_HEADING_GRID, CV_SPEED_GRID)
+    #: published K=20 per-agent ADE / FDE on the test files, printed beside a results table, and the
+    #: row of the SSAGCN paper among them (compared at the paper's two decimals)
+    paper_k20: dict[str, tuple[float, float]] = {}
+    paper_row: str = ""
 
     @abstractmethod
     def train_config(self, config: str | Path | None, layers: Sequence[Path], sets: Sequence[str],
@@ -37,40 +66,56 @@ class Dataset(ABC):
     def phase_files(data_cfg: Any, phase: str) -> list[Path]:
         """The files of one phase of a config of this dataset (``data.root``, ``data.split``)."""
 
-    def model_config(self, cfg: Config) -> Config:
-        """A trained model's config made to read this dataset's files (default: as it is)."""
+    def splits_of(self, splits: Sequence[str] | None) -> list[str]:
+        """The split names a command runs over (one for a dataset without splits)."""
+        if splits and list(splits) != [self.name]:
+            raise ConfigError(f"--split {','.join(splits)}: the dataset {self.name} has no splits (it is one split)")
+        return [self.name]
+
+    def split_config(self, split: str) -> Config:
+        """The config a split's windows are read with for evaluation (its shipped config)."""
+        return self.train_config(None, (), (), split if self.has_splits else None)
+
+    @property
+    def source(self) -> str:
+        """What messages call this dataset."""
+        return f"the dataset {self.name}"
+
+    def check_model(self, cfg: Config) -> None:
+        """ConfigError unless a model of ``cfg`` works in this dataset's units and time step."""
+        for key in ("units", "time_step"):
+            have, want = getattr(cfg.data, key), getattr(self, key)
+            if have != want:
+                raise ConfigError(f"the model works in {key} {have!r} but {self.source} has {want!r}; "
+                                  "use a model trained on data like this dataset's")
+
+    def model_config(self, cfg: Config, split: str | None = None) -> Config:
+        """A trained model's config made to read this dataset's files of ``split`` (default: as it
+        is), after :meth:`check_model`."""
+        self.check_model(cfg)
         return cfg
 
     def datamodule(self, cfg: Config) -> Any:
         """A :class:`ssagcn.training.TrajectoryDataModule` of the train (+ val) and val windows
-        (default: the files of :func:`ssagcn.data.phase_files`)."""
+        (default: the files of :func:`ssagcn.data.windows.phase_files`)."""
         from ssagcn.training.trainer import TrajectoryDataModule
 
         return TrajectoryDataModule(cfg)
 
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and
-        their scenes for a model with a scene branch (default: :func:`ssagcn.data.load_split`)."""
-        from ssagcn.data.windows import load_split
+        their scenes for a model with a scene branch or a goal sampler (default:
+        :func:`ssagcn.data.windows.load_split`)."""
         from ssagcn.data.scenes import scene_bank
+        from ssagcn.data.windows import load_split
 
         ws = load_split(cfg.data, phase)
         return ws, scene_bank(ws.files, cfg)
 
-    @abstractmethod
-    def evaluate(self, models: dict[str, str] | None, splits: Sequence[str] | None, phase: str,
-                 seeds: Sequence[int], samples: int, sampler: str | None) -> tuple[dict[str, Any], str]:
-        """Results (the layout of :func:`ssagcn.benchmark.evaluate_benchmark`) and a Markdown table of
-        ``models`` (row name -> zoo name or file; default: the dataset's shipped model) with the
-        constant-velocity baselines."""
 
-    @abstractmethod
-    def select_cv_noise(self, splits: Sequence[str] | None) -> dict[str, Any]:
-        """The sampled constant-velocity noise chosen on val, per split name."""
-
-    def splits_of(self, splits: Sequence[str] | None) -> list[str]:
-        """The split names a command runs over (one for a dataset without splits)."""
-        return [self.name]
+def with_data(cfg: Config, data: Any) -> Config:
+    """``cfg`` with its data settings replaced by ``data`` (a model's config reading other files)."""
+    return dataclasses.replace(cfg, data=data)
 
 
 DATASETS: dict[str, Callable[[], Dataset]] = {}
@@ -88,13 +133,3 @@ def register_dataset(name: str) -> Callable[[type], type]:
 
 def list_datasets() -> list[str]:
     return list(DATASETS)
-
-
-def _evaluated(models: dict[str, str], splits: Sequence[str], seeds: Sequence[int], phase: str, samples: int,
-               sampler: str | None) -> tuple[dict[str, Any], str]:
-    from ssagcn.evaluation.benchmark import evaluate_benchmark, markdown_table
-
-    results = evaluate_benchmark(splits, seeds, phase, samples, sampler, models=models)
-    return results, markdown_table(results)
-
-

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 from ssagcn.config import CONFIG_DIR, SPLITS, ConfigError, load_config
-from ssagcn.data.datasets.base import Dataset, _evaluated, register_dataset
+from ssagcn.data.datasets.base import Dataset, register_dataset, with_data
+from ssagcn.resources import BASELINE_DIR
 
 
 @register_dataset("eth_ucy")
 class EthUcy(Dataset):
-    """ETH/UCY, five leave-one-out splits (``--split``), metres, 0.4 s (:mod:`ssagcn.data`)."""
+    """ETH/UCY, five leave-one-out splits (``--split``), metres, 0.4 s (:mod:`ssagcn.data.windows`)."""
 
     name = "eth_ucy"
+    units, time_step = "m", 0.4
     has_splits = True
+    default_models = {"ssagcn": "{split}"}
+    cv_noise_file = BASELINE_DIR / "eth_ucy_cv_noise.json"
+    default_split = "zara1"
 
     @staticmethod
     def phase_files(data_cfg, phase):
@@ -22,26 +27,17 @@ class EthUcy(Dataset):
     def train_config(self, config, layers, sets, split=None):
         if config:
             return load_config(config, list(sets), split=split, layers=list(layers))
-        return load_config(CONFIG_DIR / f"{split or 'zara1'}.yaml", list(sets), layers=list(layers))
+        return load_config(CONFIG_DIR / f"{split or self.default_split}.yaml", list(sets), layers=list(layers))
 
     def splits_of(self, splits):
+        unknown = sorted(set(splits or ()) - set(SPLITS))
+        if unknown:
+            raise ConfigError(f"--split {','.join(unknown)}: not an ETH/UCY split ({', '.join(SPLITS)})")
         return list(splits or SPLITS)
 
-    def evaluate(self, models, splits, phase, seeds, samples, sampler):
-        splits = self.splits_of(splits)
-        for ref in (models or {}).values():
-            if len(splits) != 1 and "{split}" not in ref:
-                raise ConfigError(f"{ref}: with several --split values, a model must contain '{{split}}' "
-                                  "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
-        return _evaluated(models or {"ssagcn": "{split}"}, splits, seeds, phase, samples, sampler)
-
-    def select_cv_noise(self, splits):
-        from ssagcn.evaluation.benchmark import select_cv_noise
-        from ssagcn.data.windows import load_split
-        from ssagcn.progress import progress
-
-        out = {}
-        for split in progress(self.splits_of(splits), "select-cv-noise"):
-            cfg = load_config(CONFIG_DIR / f"{split}.yaml")
-            out[split] = select_cv_noise(load_split(cfg.data, "val"), cfg.data.obs_len, cfg.data.pred_len)
-        return out
+    def model_config(self, cfg, split=None):
+        """The model's own data settings; on another ``split``, that split's shipped ones."""
+        self.check_model(cfg)
+        if split is None or split == cfg.data.split:
+            return cfg
+        return with_data(cfg, self.split_config(split).data)

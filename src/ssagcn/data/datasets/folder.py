@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -9,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, read_yaml_mapping
-from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset
+from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset, with_data
 
 
 @dataclass(frozen=True)
@@ -86,23 +87,14 @@ class FolderDataset(Dataset):
         return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
                            data=self.data_overrides())
 
-    def model_config(self, cfg):
-        from ssagcn.evaluation.benchmark import folder_data_config
+    @property
+    def source(self) -> str:
+        return str(self.root / "dataset.yaml")
 
-        return folder_data_config(self, cfg)
-
-    def evaluate(self, models, splits, phase, seeds, samples, sampler):
-        from ssagcn.evaluation.benchmark import evaluate_folder, markdown_table
-
-        results = evaluate_folder(self, models or {}, seeds, phase, samples, sampler)
-        return results, markdown_table(results)
-
-    def select_cv_noise(self, splits):
-        from ssagcn.evaluation.benchmark import select_cv_noise
-        from ssagcn.data.windows import load_split
-
-        data = self.train_config(None, (), ()).data
-        return {self.name: select_cv_noise(load_split(data, "val"), data.obs_len, data.pred_len)}
+    def model_config(self, cfg, split=None):
+        """A model's config reading this folder: its window and graph settings, the folder's data."""
+        self.check_model(cfg)
+        return with_data(cfg, dataclasses.replace(cfg.data, **self.data_overrides()))
 
 
 def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str) -> list[np.ndarray]:

@@ -39,17 +39,13 @@ out of ``train/`` (one per train scene except coupa, which has a single train vi
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 import yaml
 
 from ssagcn.resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
-from ssagcn.io.atomic import atomic_write_text
-from ssagcn.provenance import version
-from ssagcn.zoo import model_label
 from ssagcn.config import CONFIG_DIR, Config, DataConfig, GraphConfig, load_config
 from ssagcn.data.datasets.base import Dataset, register_dataset
 from ssagcn.io.tracks import DataFormatError
@@ -337,200 +333,30 @@ def sdd_datamodule(cfg: Config):
     return dm
 
 
-def train_sdd(cfg: Config, out_dir: str | Path, export_path: str | Path | None = None, **kwargs) -> dict[str, Any]:
-    """:func:`ssagcn.training.train` on SDD train, selecting on SDD val."""
-    from ssagcn.training.trainer import train
-
-    return train(cfg, out_dir, datamodule=sdd_datamodule(cfg), export_path=export_path, **kwargs)
-
-
-# ----------------------------------------------------------------------------- evaluation
-
-
-#: the sampled-CV noise grid on SDD: ssagcn.benchmark's grid (heading up to 0.4 rad, log-speed up
-#: to 0.4) widened, because on SDD val its best per-agent point lies on the grid's edge (speed 0.4)
-SDD_HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6)
-SDD_SPEED_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8)
-
-
-def select_sdd_cv_noise(cfg: Config, output: str | Path | None = None, k: int = 20,
-                        seed: int = 0) -> dict[str, Any]:
-    """Sampled constant-velocity noise chosen on SDD val, separately for the per-agent and the joint
-    protocol (lowest ADE, then FDE), as :func:`ssagcn.benchmark.select_cv_noise` over the wider
-    :data:`SDD_HEADING_GRID` x :data:`SDD_SPEED_GRID`. Never looks at test."""
-    from ssagcn.evaluation.benchmark import select_cv_noise
-
-    val = load_sdd(cfg, "val", graphs=False)
-    r = select_cv_noise(val, cfg.data.obs_len, cfg.data.pred_len, k, seed, SDD_HEADING_GRID, SDD_SPEED_GRID)
-    r = {"per_agent": r["per_agent"], "joint": r["joint"], "phase": "val", "samples": k, "seed": seed, "grid": r["grid"]}
-    if output is not None:
-        atomic_write_text(output, json.dumps({"sdd": r}, indent=1, allow_nan=False))
-    return r
-
-
-def evaluate_sdd(
-    checkpoint: str | Path | None = SDD_CHECKPOINT,
-    phase: str = "test",
-    seeds: Sequence[int] = (0, 1, 2),
-    samples: int = 20,
-    sampler: str | None = None,
-    cv_noise: dict[str, Any] | None = None,
-    models: dict[str, str | Path] | None = None,
-    config: str | Path = SDD_CONFIG,
-) -> dict[str, Any]:
-    """Shipped SDD model(s) and the CV baselines on one SDD phase, in pixels, over ``seeds``. The
-    result has the layout of :func:`ssagcn.benchmark.evaluate_benchmark` with one split ``sdd``
-    (so :func:`ssagcn.benchmark.markdown_table` prints it)."""
-    from ssagcn.evaluation.benchmark import PROTOCOLS, cv_baselines
-    from ssagcn.checkpoints import load_model
-    from ssagcn.config import load_config
-    from ssagcn.evaluation.evaluate import evaluate_seeds
-    from ssagcn.evaluation.predictors import ModelPredictor
-
-    if models is None:
-        models = {"ssagcn": checkpoint} if checkpoint is not None and Path(checkpoint).is_file() else {}
-    if cv_noise is None and SDD_CV_NOISE_FILE.is_file():
-        cv_noise = json.loads(SDD_CV_NOISE_FILE.read_text()).get("sdd")
-    cfg = load_config(config)
-    base = load_sdd(cfg, phase, graphs=False)
-    res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "videos": len(base.files)}
-    out: dict[str, Any] = {"ssagcn_version": version(), "dataset": "sdd", "units": "pixels", "phase": phase, "seeds": list(seeds),
-                           "samples": samples, "protocols": PROTOCOLS, "splits": {"sdd": res}, "models": {},
-                           "average": {}, "paper_table3_k20": PAPER_TABLE3}
-    for name, path in models.items():
-        model, mcfg, meta = load_model(path)
-        ws = load_sdd(mcfg, phase)  # the model's own data and graph settings
-        if ws.num_agents != base.num_agents:
-            raise ValueError(f"{path}: its data settings give {ws.num_agents} {phase} trajectories, not {base.num_agents}")
-        use = sampler or mcfg.eval.sampler
-        scenes = sdd_scene_bank(ws.files, mcfg)
-        res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
-        res[name]["sampler"] = use
-        out["models"][name] = {"checkpoint": model_label(path), **meta,
-                               "units": mcfg.data.units, "time_step": mcfg.data.time_step,
-                               "config": {"scene": mcfg.model.scene, "input_scale": mcfg.model.input_scale,
-                                          "target": mcfg.model.target}}
-    res.update(cv_baselines(base, cfg.data, samples, seeds, cv_noise))
-    return out
-
-
-def paper_verdict(what: str, ours: float, paper: float) -> str:
-    """How our error ``what`` compares with a paper's, at the paper's two decimals: "beats",
-    "does not beat", or "ties" (with our value to four decimals) where both round to the same number."""
-    if round(ours, 2) == round(paper, 2):
-        return f"ties its {what} ({ours:.4f} vs {paper:.2f} px: equal at the paper's two decimals)"
-    return f"{'beats' if ours < paper else 'does not beat'} its {what} ({ours:.2f} vs {paper:.2f} px)"
-
-
-def sdd_markdown(results: dict[str, Any]) -> str:
-    """The result table, what each row is, and the paper's Table 3 beside it."""
-    from ssagcn.evaluation.benchmark import markdown_table
-
-    res = results["splits"]["sdd"]
-    lines = [
-        f"SDD (TrajNet split) {results['phase']}: {res['agents']:,} trajectories in {res['windows']:,} windows "
-        f"({res['videos']} videos), ADE / FDE in pixels, seeds {results['seeds']}; ± is the largest std over seeds.",
-        "",
-        markdown_table(results).replace("| sdd |", "| SDD (px) |"),
-        "",
-    ]
-    for name, info in results["models"].items():
-        cfg = info.get("config", {})
-        last = info.get("select") == "last"
-        epoch = (f"the last epoch ({info.get('best_epoch', '?')}) of a fixed schedule" if last
-                 else f"selected on val at epoch {info.get('best_epoch', '?')}")
-        line = (f"- `{name}`: `{info['checkpoint']}`, model.scene={cfg.get('scene', '?')}, "
-                f"{info.get('parameters', '?')} parameters, {epoch}; sampler `{res[name]['sampler']}`")
-        if res[name]["sampler"] in ("purposive", "goal"):
-            what = ("an NPSN-style learned sampler" if res[name]["sampler"] == "purposive"
-                    else "a scene-aware goal heatmap read with the walkable mask, reduced to K goals by k-means")
-            line += (f" ({what}, {info.get('sampler_parameters', '?')} parameters, on top of the frozen "
-                     f"`{info.get('base_checkpoint', '?')}`, trained on {info.get('fit', 'train')}, "
-                     + ("its schedule chosen on val beforehand; " if last else "epoch chosen on val best-of-20 FDE; ")
-                     + "not in the paper; deterministic, so the same for every seed)")
-        if info.get("sampler_settings"):
-            line += ("; test-time settings changed with `ssagcn set-sampler` from `"
-                     + info["sampler_settings"]["from"] + "`: "
-                     + ", ".join(f"{k} {v['from']} -> {v['to']}" for k, v in info["sampler_settings"]["set"].items()))
-        if info.get("merged_from"):
-            line += ("; its heatmaps merged (`ssagcn merge-goal`) from "
-                     + ", ".join(f"`{m['checkpoint']}` ({m['members']})" for m in info["merged_from"]))
-        lines.append(line + ".")
-    lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K=20 samples of a rotated "
-                 "and rescaled last velocity, noise chosen on val per protocol"
-                 + (f" ({res['cv_sampled']['noise']})." if "cv_sampled" in res else "."))
-    lines += [f"- {v}" for v in results["protocols"].values()]
-    lines += [
-        "",
-        "Paper Table 3 (K=20, best-of-20 per agent, pixels; each paper's own numbers):",
-        "",
-        "| model | ADE / FDE |",
-        "|---|---|",
-    ]
-    lines += [f"| {k} | {a:.2f} / {f:.2f} |" for k, (a, f) in PAPER_TABLE3.items()]
-    for name in results["models"]:
-        if name in res and "min_ade" in res[name]["mean"]:
-            m = res[name]["mean"]
-            lines.append(f"| {name} (this repository, {results['phase']}, per-agent) | {m['min_ade']:.2f} / {m['min_fde']:.2f} |")
-    if results["phase"] == "test":
-        pa, pf = PAPER_TABLE3["SSAGCN (paper)"]
-        for name in results["models"]:
-            if name in res and "min_ade" in res[name]["mean"]:
-                m = res[name]["mean"]
-                lines += ["", f"Against the paper's SSAGCN (K=20 per-agent): `{name}` {paper_verdict('ADE', m['min_ade'], pa)} "
-                          f"and {paper_verdict('FDE', m['min_fde'], pf)}."]
-    return "\n".join(lines)
-
-
-def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
-    """Paper Table 3 (SDD) for ``ssagcn reproduce``: the shipped ``checkpoints/sdd.pt`` (the paper's
-    random sampling), the same model with its learned purposive and goal samplers when shipped, and
-    the CV baselines on SDD test, as (markdown, results); the hook for :mod:`ssagcn.reproduce`."""
-    models = {"ssagcn": SDD_CHECKPOINT}
-    if SDD_PURPOSIVE_CHECKPOINT.is_file():
-        models["ssagcn_purposive"] = SDD_PURPOSIVE_CHECKPOINT
-    if SDD_GOAL_CHECKPOINT.is_file():
-        models["ssagcn_goal"] = SDD_GOAL_CHECKPOINT
-    results = evaluate_sdd(phase="test", seeds=seeds, models=models)
-    return sdd_markdown(results), results
-
-
 @register_dataset("sdd")
 class StanfordDrone(Dataset):
-    """The Stanford Drone Dataset (TrajNet split), pixels, 0.4 s (:mod:`ssagcn.sdd`)."""
+    """The Stanford Drone Dataset (TrajNet split), pixels, 0.4 s: fixed 20-step chunks per video
+    (:func:`windows_from_sdd_tracks`), one scene per video (:func:`sdd_scene`)."""
 
     name = "sdd"
+    units, time_step = "px", 0.4
+    default_models = {"ssagcn": "sdd"}
+    cv_noise_file = SDD_CV_NOISE_FILE
+    #: base.CV_*_GRID widened: on SDD val the best per-agent point of the ETH/UCY grid lies on its edge
+    cv_grid = ((0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6), (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8))
+    paper_k20 = PAPER_TABLE3
+    paper_row = "SSAGCN (paper)"
 
     @staticmethod
     def phase_files(data_cfg, phase):
-        from ssagcn.data.datasets.sdd import sdd_files, sdd_root
-
         return sdd_files(sdd_root(data_cfg), phase)
 
     def train_config(self, config, layers, sets, split=None):
-        from ssagcn.data.datasets.sdd import SDD_CONFIG
-
         return load_config(config or SDD_CONFIG, list(sets), layers=list(layers))
 
     def datamodule(self, cfg):
-        from ssagcn.data.datasets.sdd import sdd_datamodule
-
         return sdd_datamodule(cfg)
 
     def windows(self, cfg, phase):
-        from ssagcn.data.datasets.sdd import load_sdd, sdd_scene_bank
-
-        ws = load_sdd(cfg, phase, graphs=False)
+        ws = load_sdd(cfg, phase)  # the model's own data and graph settings (cached graphs)
         return ws, sdd_scene_bank(ws.files, cfg)
-
-    def evaluate(self, models, splits, phase, seeds, samples, sampler):
-        from ssagcn.data.datasets.sdd import evaluate_sdd, sdd_markdown
-
-        results = evaluate_sdd(phase=phase, seeds=seeds, samples=samples, sampler=sampler,
-                               models=models or {"ssagcn": "sdd"})
-        return results, sdd_markdown(results)
-
-    def select_cv_noise(self, splits):
-        from ssagcn.data.datasets.sdd import SDD_CONFIG, select_sdd_cv_noise
-
-        return {"sdd": select_sdd_cv_noise(load_config(SDD_CONFIG))}
