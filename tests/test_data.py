@@ -15,7 +15,8 @@ import ssagcn.data.windows as data_mod
 from ssagcn.config import DEFAULT_DATA_ROOT, DataConfig, GraphConfig, load_config
 from ssagcn.io.checksums import ChecksumError
 from ssagcn.io.tracks import DataFormatError, read_tracks
-from ssagcn.data.windows import build_windows, cache_key, load_split, load_windows, split_files, windows_from_tracks
+from ssagcn.data.windows import build_windows, cache_key, load_windows, split_files, windows_from_tracks
+from ssagcn.data.datasets import load_split
 from ssagcn.data.batches import collate
 
 SEQ_LEN = 20

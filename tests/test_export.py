@@ -11,7 +11,7 @@ from ssagcn.checkpoints import save_model
 from ssagcn.cli import main as cli_main
 from ssagcn.config import Config, load_config
 from ssagcn.data.batches import collate
-from ssagcn.data.windows import load_split
+from ssagcn.data.datasets import load_split
 from ssagcn.inference.export import ExportModule, export_model, onnx_session
 from ssagcn.models.ssagcn import SSAGCN
 

@@ -9,7 +9,8 @@ import pytest
 
 from ssagcn.cli import main
 from ssagcn.config import ConfigError
-from ssagcn.data.datasets import FolderDataset, subsample_phases
+from ssagcn.data.datasets import FolderDataset
+from ssagcn.data.windows import subsample_phases
 from ssagcn.resources import DATASET_DIR
 from ssagcn.io.tracks import read_tracks
 
@@ -53,7 +54,7 @@ def test_own_data_end_to_end(site, tmp_path, capsys):
     assert res["models"]["ssagcn"]["site"]["units"] == "m"
     # the test files were scored, not a shipped split: their agent count is that of the test folder
     from ssagcn.config import Config, DataConfig
-    from ssagcn.data.windows import load_split
+    from ssagcn.data.datasets import load_split
 
     cfg = Config(data=DataConfig(**{**FolderDataset.from_folder(site).data_overrides(), "min_peds": 1}))
     assert load_split(cfg.data, "test").num_agents == split["agents"]

@@ -280,7 +280,7 @@ def test_clear_errors(tmp_path):
     g = Gaussian2D(torch.zeros(1, 12, 1, 2), torch.ones(1, 12, 1, 2), torch.zeros(1, 12, 1))
     mask = torch.ones(1, 1, dtype=torch.bool)
     with pytest.raises(ValueError, match="needs a model trained with it"):
-        goal_gaussians(SSAGCN(ModelConfig()), obs, g, 20, obs[:, -1], _flat_scene(obs, mask), mask)
+        goal_gaussians(SSAGCN(ModelConfig(), GraphConfig()), obs, g, 20, obs[:, -1], _flat_scene(obs, mask), mask)
     with pytest.raises(ValueError, match="walkable mask"):
         goal_gaussians(build_model(Config(goal=GoalConfig(grid=4))), obs, g, 20, obs[:, -1], None, mask)
     no_maps = SceneInputs(torch.zeros(1, 0, 1, 1), torch.eye(3)[None], torch.zeros(1, dtype=torch.long), obs, mask)
@@ -468,7 +468,7 @@ def test_merge_goal_models_is_the_mean_of_all_heatmaps(tmp_path, capsys):
     _goal_run(tmp_path / "wide.pt", base, wide, 1, 3)
     with pytest.raises(ValueError, match=r"wide.pt: its settings differ .*goal.box"):
         merge_goal_models([tmp_path / "a.pt", tmp_path / "wide.pt"])
-    save_model(SSAGCN(ModelConfig()), Config(), tmp_path / "plain.pt")
+    save_model(SSAGCN(ModelConfig(), GraphConfig()), Config(), tmp_path / "plain.pt")
     with pytest.raises(ValueError, match="plain.pt: has no goal sampler"):
         merge_goal_models([tmp_path / "a.pt", tmp_path / "plain.pt"])
     with pytest.raises(ValueError, match="at least two"):
@@ -503,7 +503,7 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
         with_sampler_settings(tmp_path / "a.pt", ["goal.refine=0"])
     with pytest.raises(ConfigError, match="at least one"):
         with_sampler_settings(tmp_path / "a.pt", [])
-    save_model(SSAGCN(ModelConfig()), Config(), tmp_path / "plain.pt")
+    save_model(SSAGCN(ModelConfig(), GraphConfig()), Config(), tmp_path / "plain.pt")
     with pytest.raises(ConfigError, match="needs a model with a goal sampler"):
         with_sampler_settings(tmp_path / "plain.pt", ["goal.refine=3"])
     assert load_model(tmp_path / "plain.pt")[1].eval.sampler != "halton"

@@ -11,7 +11,7 @@ from ssagcn.resources import CHECKPOINT_DIR
 
 REPO = Path(__file__).resolve().parents[1]
 from ssagcn.checkpoints import load_model
-from ssagcn.data.windows import load_split
+from ssagcn.data.datasets import load_split
 from ssagcn.evaluation.evaluate import evaluate
 from ssagcn.evaluation.predictors import ModelPredictor
 

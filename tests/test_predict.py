@@ -12,7 +12,7 @@ from ssagcn.cli import main as cli_main
 from ssagcn.config import CONFIG_DIR, Config, load_config
 from ssagcn.io.tracks import DataFormatError
 from ssagcn.data.batches import collate
-from ssagcn.data.windows import load_split
+from ssagcn.data.datasets import load_split
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.inference.predict import Predictor
 from ssagcn.io.tracks import read_tracks

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from ssagcn.checkpoints import build_model, load_model, save_model
-from ssagcn.config import Config, ConfigError, ModelConfig, PurposiveConfig, TrainConfig
+from ssagcn.config import Config, ConfigError, GraphConfig, ModelConfig, PurposiveConfig, TrainConfig
 from ssagcn.data.batches import collate
 from ssagcn.evaluation.evaluate import evaluate
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
@@ -104,7 +104,7 @@ def test_discrepancy_by_hand():
 def test_clear_errors():
     obs, g = _gaussian()
     with pytest.raises(ValueError, match="needs a model trained with it"):
-        purposive_gaussians(SSAGCN(ModelConfig()), obs, g, 20, g.mu[:, -1])
+        purposive_gaussians(SSAGCN(ModelConfig(), GraphConfig()), obs, g, 20, g.mu[:, -1])
     with pytest.raises(ValueError, match="draws 4 samples, not 20"):
         purposive_gaussians(_model(), obs, g, 20, g.mu[:, -1])
     with pytest.raises(ConfigError, match="at least 2 samples"):

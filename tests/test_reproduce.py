@@ -88,7 +88,7 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
     monkeypatch.setattr(sdd, "SDD_GOAL_CHECKPOINT", tmp_path / "sdd_goal.pt")
     monkeypatch.setattr(training, "train", lambda *a, **k: calls.append(("base", a, k)))
-    monkeypatch.setattr(sdd.StanfordDrone, "datamodule", lambda self, cfg: "datamodule")
+    monkeypatch.setattr(training, "TrajectoryDataModule", lambda cfg, dataset: "datamodule")
     monkeypatch.setattr(training, "train_sampler", fake_stage)
     seeds = sdd.SDD_GOAL_SEEDS
     assert len(seeds) >= 2 and len(set(seeds)) == len(seeds)
@@ -146,7 +146,7 @@ def test_paper_figures_6_to_8(tmp_path):
         assert img.shape[0] > 300 and img[..., :3].std() > 0.05
     assert res["fig6"]["window"] == res["fig7"]["window"] and res["fig8"]["video"] == "coupa_0"
     from ssagcn.config import load_config
-    from ssagcn.data.windows import load_split
+    from ssagcn.data.datasets import load_split
 
     ws = load_split(load_config(split="zara1").data, "test")
     w = first_window(ws, FIG6_SIZES)

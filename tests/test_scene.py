@@ -11,7 +11,7 @@ from PIL import Image
 
 from conftest import write_scene
 from ssagcn.checkpoints import load_model
-from ssagcn.config import (CONFIG_DIR, DEFAULT_DATA_ROOT, DEFAULT_SCENE_ROOT, Config, ConfigError, DataConfig, ModelConfig, TrainConfig, load_config)
+from ssagcn.config import (CONFIG_DIR, DEFAULT_DATA_ROOT, DEFAULT_SCENE_ROOT, Config, ConfigError, DataConfig, GraphConfig, ModelConfig, TrainConfig, load_config)
 from ssagcn.data.batches import collate
 from ssagcn.io.tracks import read_tracks
 from ssagcn.models.encoders import ENCODERS, EncoderError, VGG19Features
@@ -185,9 +185,9 @@ def test_scene_attention_shapes_variants_and_position(tmp_path):
     # three agents: in the open, walking at the obstacle band (x in [4, 8) m), far outside the image
     pos = torch.stack([_walk([-10.0, 0.0], [0.3, 0.0]), _walk([0.0, 0.0], [0.4, 0.0]), _walk([100.0, 50.0], [0.4, 0.0])], 1)[None]
     torch.manual_seed(0)
-    full = SSAGCN(ModelConfig(**SCENE_MODEL)).scene_att
+    full = SSAGCN(ModelConfig(**SCENE_MODEL), GraphConfig()).scene_att
     torch.manual_seed(0)
-    last = SSAGCN(ModelConfig(**{**SCENE_MODEL, "scene": "last"})).scene_att
+    last = SSAGCN(ModelConfig(**{**SCENE_MODEL, "scene": "last"}), GraphConfig()).scene_att
     inp = _inputs(tmp_path, pos, ModelConfig(**SCENE_MODEL))
     c_full, c_last = full(inp), last(inp)
     assert c_full.shape == c_last.shape == (1, 8, 3, 8) and torch.isfinite(c_full).all()
@@ -216,8 +216,8 @@ def test_scene_attention_shapes_variants_and_position(tmp_path):
 
 
 def test_scene_parameters_are_reported_separately():
-    base = SSAGCN(ModelConfig())
-    model = SSAGCN(ModelConfig(**SCENE_MODEL))
+    base = SSAGCN(ModelConfig(), GraphConfig())
+    model = SSAGCN(ModelConfig(**SCENE_MODEL), GraphConfig())
     assert scene_parameters(base) == 0 and count_parameters(base) == 2672
     assert count_parameters(model) - scene_parameters(model) == 2672
     assert scene_parameters(model) == count_parameters(model.scene_att) + 5 * 8

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from ssagcn.config import Config, ModelConfig, load_config
+from ssagcn.config import Config, GraphConfig, ModelConfig, load_config
 from ssagcn.resources import CHECKPOINT_DIR, CONFIG_DIR
 from ssagcn.io.checksums import ChecksumError
 from ssagcn.io.tracks import DataFormatError, read_tracks
@@ -141,8 +141,8 @@ def test_input_scale_hook_is_exact_unit_change():
     """A model with input_scale s on data in units u*s predicts exactly s times what the same
     weights predict with input_scale 1 on data in units u (sigma_min aside)."""
     torch.manual_seed(0)
-    base = SSAGCN(ModelConfig(target="displacement", sigma_min=0.0))
-    scaled = SSAGCN(ModelConfig(target="displacement", sigma_min=0.0, input_scale=25.0))
+    base = SSAGCN(ModelConfig(target="displacement", sigma_min=0.0), GraphConfig())
+    scaled = SSAGCN(ModelConfig(target="displacement", sigma_min=0.0, input_scale=25.0), GraphConfig())
     scaled.load_state_dict(base.state_dict())
     obs = torch.randn(2, 8, 3, 2).cumsum(1)
     mask = torch.ones(2, 3, dtype=torch.bool)
@@ -202,7 +202,7 @@ def test_shipped_purposive_checkpoint_golden_values_and_frozen_base(tmp_path):
 def test_results_file_counts_every_test_trajectory():
     results = json.loads((REPO / "results" / "sdd_test.json").read_text())
     res = results["splits"]["sdd"]
-    assert res["agents"] == 2829 and results["units"] == "pixels" and results["phase"] == "test"
+    assert res["agents"] == 2829 and results["units"] == "px" and results["phase"] == "test"
     assert res["ssagcn"]["agents"] == 2829 and res["ssagcn"]["seeds"] == [0, 1, 2]
 
 
@@ -342,7 +342,10 @@ def test_stitched_training_windows_hold_every_release_chunk():
 def test_sdd_datamodule_strides_only_the_training_windows(tmp_path, monkeypatch):
     monkeypatch.setenv("SSAGCN_CACHE", str(tmp_path))
     cfg = load_config(sdd.SDD_CONFIG, ["data.sdd_train_stride=4"])
-    dm = sdd.sdd_datamodule(cfg)
+    from ssagcn.training import TrajectoryDataModule
+
+    dm = TrajectoryDataModule(cfg, dataset=sdd.StanfordDrone())
+    dm.setup()
     assert dm.val_ws.num_agents == 1578  # the release's val chunks
     plain = sdd.load_sdd(load_config(sdd.SDD_CONFIG), "train", graphs=False, use_cache=False)
     assert dm.train_ws.num_agents > 3 * plain.num_agents and set(dm.train_ws.files) == set(plain.files)

@@ -10,13 +10,9 @@ loads no image or file I/O.
 from __future__ import annotations
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
-try:
-    __version__ = version("ssagcn")
-except PackageNotFoundError:  # imported from a source tree that was never installed
-    __version__ = "0+unknown"
+from ssagcn.provenance import VERSION as __version__
 
 #: the public API: name -> the module that defines it
 _API = {"Forecast": "inference.predict", "Predictor": "inference.predict", "StreamingPredictor": "inference.streaming",

@@ -14,17 +14,13 @@ from ssagcn.resources import ASSETS
 from ssagcn.zoo import resolve
 from ssagcn.config import Config, ConfigError, deep_merge, display_path, parse_override, validate
 from ssagcn.provenance import version as _version
-from ssagcn.io.torchio import atomic_torch_save, safe_torch_load
+from ssagcn.io.torchio import CheckpointError, atomic_torch_save, read_checkpoint
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import get_sampler, learned_samplers
 
 #: v2: the learned samplers' heads in ``sampler_heads`` with their own config sections (v1 held
 #: them as ``model.purposive`` / ``model.goal`` with ``model.purposive_*`` / ``model.goal_*`` settings)
 FORMAT = "ssagcn-model-v2"
-
-
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing, corrupt, or does not match the model it is loaded into."""
 
 
 #: the data-config keys holding folders, stored relative to the package assets folder when inside it
@@ -62,13 +58,6 @@ def _with_package_paths(config: dict[str, Any], keys: list[str]) -> dict[str, An
             raise ConfigError(f"unexpected package path {key!r}")
         data[key] = str(ASSETS / data[key])
     return {**config, "data": data}
-
-
-def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    obj = safe_torch_load(path, CheckpointError, "checkpoint not found", "not a readable checkpoint")
-    if not isinstance(obj, dict):
-        raise CheckpointError(f"{path}: unexpected checkpoint content ({type(obj).__name__})")
-    return obj
 
 
 def _from_lightning(obj: dict[str, Any], path: Path) -> tuple[Config, dict[str, torch.Tensor], dict[str, Any]]:

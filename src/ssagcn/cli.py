@@ -196,13 +196,13 @@ def _config_from_args(args: argparse.Namespace):
 
 def cmd_train(args: argparse.Namespace) -> int:
     _require_training()
-    from ssagcn.training.trainer import train
+    from ssagcn.training import TrajectoryDataModule, train
 
     ds = _dataset(args)
     cfg = ds.train_config(args.config, [PRESET_DIR / f"{p}.yaml" for p in args.preset], args.set, args.split)
     out = Path(args.out_dir or f"runs/{cfg.data.split}")
     r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
-              resume=not args.no_resume, progress=_progress_bar(args), datamodule=ds.datamodule(cfg),
+              resume=not args.no_resume, progress=_progress_bar(args), datamodule=TrajectoryDataModule(cfg, dataset=ds),
               export_path=args.output)
     _print_json({k: v for k, v in r.items() if k != "trainer"})
     return 0
@@ -211,14 +211,14 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_train_sampler(args: argparse.Namespace) -> int:
     _require_training()
     from ssagcn.checkpoints import load_model
-    from ssagcn.training import stage_config, train_sampler
+    from ssagcn.training import TrajectoryDataModule, stage_config, train_sampler
 
     ds = _dataset(args)
     base = _one_model(args)
     _, base_cfg, _ = load_model(base)
     cfg = stage_config(ds.model_config(base_cfg), args.samples, args.set, kind=args.kind)
     out = Path(args.out_dir or f"runs/{args.kind}_{cfg.data.split}")
-    r = train_sampler(base, ds.datamodule(cfg), cfg, out, export_path=args.output, progress=_progress_bar(args),
+    r = train_sampler(base, TrajectoryDataModule(cfg, dataset=ds), cfg, out, export_path=args.output, progress=_progress_bar(args),
                       accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
                       resume=not args.no_resume)
     _print_json(r)

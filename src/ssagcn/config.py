@@ -1,4 +1,5 @@
-"""Typed configuration: dataclasses, YAML layering (``inherit:``) and ``key.sub=value`` overrides."""
+"""Typed configuration: dataclasses, YAML layering (``inherit:``) and ``key.sub=value`` overrides,
+validated on load, the names of plugins (scene encoders, samplers) against their registries."""
 
 from __future__ import annotations
 
@@ -11,7 +12,9 @@ from typing import Any
 
 import yaml
 
+from ssagcn.models.encoders import ENCODERS, MASK_CNN_INPUTS
 from ssagcn.resources import CONFIG_DIR, DATASET_DIR, display_path  # noqa: F401 (re-exported)
+from ssagcn.sampling import get_sampler, list_samplers
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 #: every ETH/UCY recording: the train and val files of all five scenes, no held-out test scene
@@ -425,8 +428,6 @@ SELECT = ("best", "last")
 
 def _validate_sampler(cfg: Config) -> None:
     """eval.sampler names a registered sampler, and a learned one a model config that has its head."""
-    from ssagcn.sampling import get_sampler, list_samplers  # local import: the sampling module needs torch
-
     if cfg.eval.sampler not in list_samplers():
         raise ConfigError(f"eval.sampler must be one of {', '.join(list_samplers())}, got {cfg.eval.sampler!r}")
     spec = get_sampler(cfg.eval.sampler)
@@ -446,8 +447,6 @@ def _validate_goal(g: GoalConfig) -> None:
 
 
 def _validate_scene(m: ModelConfig) -> None:
-    from ssagcn.models.encoders import ENCODERS, MASK_CNN_INPUTS  # local import: torch is only needed here
-
     if m.scene not in SCENE_VARIANTS:
         raise ConfigError(f"model.scene must be one of {SCENE_VARIANTS}, got {m.scene!r}")
     if (m.scene == "none") != (m.scene_dim == 0):

@@ -5,8 +5,15 @@ from __future__ import annotations
 
 import shlex
 import sys
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _installed_version
 from pathlib import Path
 from typing import Sequence
+
+try:
+    VERSION = _installed_version("ssagcn")
+except PackageNotFoundError:  # imported from a source tree that was never installed
+    VERSION = "0+unknown"
 
 _command: str | None = None
 
@@ -25,6 +32,5 @@ def command() -> str:
 
 
 def version() -> str:
-    from ssagcn import __version__
-
-    return __version__
+    """The installed package's version (``ssagcn.__version__``)."""
+    return VERSION

@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from ssagcn.io.torchio import CheckpointError, read_checkpoint
 from ssagcn.resources import CHECKPOINT_DIR, display_path
 
 ZOO_FILE = CHECKPOINT_DIR / "zoo.yaml"
@@ -38,10 +39,8 @@ class ZooEntry:
         return CHECKPOINT_DIR / self.file
 
     def verify(self) -> None:
-        """Raise :class:`~ssagcn.checkpoints.CheckpointError` if the file is missing or differs from
+        """Raise :class:`~ssagcn.io.torchio.CheckpointError` if the file is missing or differs from
         the hash the zoo records."""
-        from ssagcn.checkpoints import CheckpointError
-
         if not self.path.is_file():
             raise CheckpointError(f"pretrained model {self.name!r} is missing: no file {self.path}; reinstall ssagcn")
         digest = hashlib.sha256(self.path.read_bytes()).hexdigest()
@@ -92,8 +91,6 @@ def model_label(ref: str | Path) -> str:
 def describe(name: str) -> dict[str, Any]:
     """One row of ``ssagcn models``: the zoo's fields plus what the file records (units, time step,
     sampler, the val score it was selected on)."""
-    from ssagcn.checkpoints import read_checkpoint
-
     entry = get_entry(name)
     obj = read_checkpoint(entry.path)
     data, meta = obj["config"]["data"], obj.get("meta", {})

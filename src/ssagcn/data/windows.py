@@ -22,7 +22,7 @@ import numpy as np
 
 from ssagcn.io.atomic import atomic_open
 from ssagcn.io.checksums import sha256_file, verify_checksums
-from ssagcn.config import ALL_SCENES, DataConfig, GraphConfig, SPLITS
+from ssagcn.config import ALL_SCENES, SPLITS, ConfigError, DataConfig, GraphConfig
 from ssagcn.io.tracks import read_tracks
 
 
@@ -240,21 +240,11 @@ def load_windows(
     return ws
 
 
-def phase_files(data_cfg: DataConfig, phase: str) -> list[Path]:
-    """The files of one phase of the dataset the config names (``data.dataset``, ``data.root``), as
-    its class in :mod:`ssagcn.datasets` lays them out."""
-    from ssagcn.data.datasets import dataset_class
-
-    return dataset_class(data_cfg.dataset).phase_files(data_cfg, phase)
-
-
 def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]:
     """How the config's files are cut into windows: the standard stride-1 rule, after subsampling a
-    recording faster than the model's time step (``data.fps``; :func:`ssagcn.datasets.subsample_phases`)."""
+    recording faster than the model's time step (``data.fps``; :func:`subsample_phases`)."""
     if data_cfg.fps <= 0:
         return None, None
-    from ssagcn.data.datasets import subsample_phases
-
     seq_len = data_cfg.obs_len + data_cfg.pred_len
 
     def cut(rows: np.ndarray, source: str):
@@ -268,19 +258,26 @@ def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]
     return cut, {"fps": data_cfg.fps, "time_step": data_cfg.time_step}
 
 
-def load_split(
-    data_cfg: DataConfig, phase: str, graph_cfg: GraphConfig | None = None, **kwargs
-) -> WindowSet:
-    """The windows of one phase of the config's dataset (see :func:`phase_files`)."""
-    return load_phases(data_cfg, (phase,), graph_cfg, **kwargs)
-
-
-def load_phases(
-    data_cfg: DataConfig, phases: Sequence[str], graph_cfg: GraphConfig | None = None, **kwargs
-) -> WindowSet:
-    """The windows of the files of several phases together (e.g. train + val for a final refit)."""
-    cut, rule = window_rule(data_cfg)
-    files = [f for phase in phases for f in phase_files(data_cfg, phase)]
-    return load_windows(files, data_cfg, graph_cfg, cut=cut, rule=rule, **kwargs)
-
-
+def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str) -> list[np.ndarray]:
+    """Rows of one recording at the model's ``time_step``: the recording's own step is its most
+    common frame increment over ``fps``; if ``time_step`` is r > 1 times that, the rows are split
+    into the r phases of every r-th frame (each cut into windows on its own, so no row is wasted);
+    a step that does not divide ``time_step`` is an error naming the file."""
+    if len(rows) == 0:
+        return [rows]
+    frames = np.unique(rows[:, 0])
+    if len(frames) < 2:
+        return [rows]
+    diffs = np.round(np.diff(frames), 9)
+    values, counts = np.unique(diffs, return_counts=True)
+    step = float(values[np.argmax(counts)])
+    dt = step / fps
+    ratio = time_step / dt
+    r = round(ratio)
+    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
+        raise ConfigError(f"{where}: its time step is {dt:.4g} s (frame step {step:g} at {fps:g} fps), which does not "
+                          f"divide the model's {time_step:g} s; resample the file, or fix fps in dataset.yaml")
+    if r == 1:
+        return [rows]
+    k = np.rint((rows[:, 0] - frames[0]) / step).astype(np.int64)
+    return [rows[k % r == phase] for phase in range(r)]

@@ -81,7 +81,7 @@ def _panels(panels: Sequence[tuple[str, dict[str, Any]]], out: Path, title: str,
 def paper_figures(out_dir: Path) -> dict[str, Any]:
     """Write ``fig6_distributions.png``, ``fig7_graph.png`` and ``fig8_sdd_scene.png`` into
     ``out_dir``; returns what each shows."""
-    from ssagcn.data.windows import load_split
+    from ssagcn.data.datasets import load_split
     from ssagcn.evaluation.plots import plot_graph
     from ssagcn.data.datasets.sdd import DEFAULT_SDD_ROOT, load_sdd, scene_paths
 

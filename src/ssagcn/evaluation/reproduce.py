@@ -25,7 +25,8 @@ from ssagcn.data.datasets import EthUcy, StanfordDrone
 from ssagcn.evaluation.benchmark import evaluate_dataset, results_markdown
 from ssagcn.checkpoints import load_model
 from ssagcn.config import CONFIG_DIR, SPLITS, load_config
-from ssagcn.data.windows import WindowSet, load_split
+from ssagcn.data.windows import WindowSet
+from ssagcn.data.datasets import load_split
 from ssagcn.data.batches import collate, size_sorted_chunks
 from ssagcn.models.ssagcn import count_parameters
 from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
@@ -166,18 +167,18 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
     from ssagcn.training.goal import merge_command, merge_goal_models
     from ssagcn.data.datasets.sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
                                           SDD_GOAL_SEEDS, SDD_GOAL_TRAIN_SETTINGS, SDD_PURPOSIVE_CHECKPOINT)
-    from ssagcn.training import train
+    from ssagcn.training import TrajectoryDataModule, train
 
     sdd = StanfordDrone()
 
     if not SDD_CHECKPOINT.is_file():
         cfg = load_config(SDD_CONFIG)
         log.info(f"[sdd] training {cfg.train.epochs} epochs on SDD train")
-        train(cfg, run_dir / "sdd", datamodule=sdd.datamodule(cfg), export_path=SDD_CHECKPOINT, progress=progress)
+        train(cfg, run_dir / "sdd", datamodule=TrajectoryDataModule(cfg, dataset=sdd), export_path=SDD_CHECKPOINT, progress=progress)
     if not SDD_PURPOSIVE_CHECKPOINT.is_file():
         cfg = stage_config(load_model(SDD_CHECKPOINT)[1])
         log.info(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs")
-        train_sampler(SDD_CHECKPOINT, sdd.datamodule(cfg), cfg, run_dir / "sdd_purposive",
+        train_sampler(SDD_CHECKPOINT, TrajectoryDataModule(cfg, dataset=sdd), cfg, run_dir / "sdd_purposive",
                       export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
     if not SDD_GOAL_CHECKPOINT.is_file():
         runs, base_cfg = [], load_model(SDD_CHECKPOINT)[1]
@@ -186,7 +187,7 @@ def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
             trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
             if not trained.is_file():
                 log.info(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs")
-                train_sampler(SDD_CHECKPOINT, sdd.datamodule(cfg), cfg, trained.parent, export_path=trained,
+                train_sampler(SDD_CHECKPOINT, TrajectoryDataModule(cfg, dataset=sdd), cfg, trained.parent, export_path=trained,
                               progress=progress)
             runs.append(trained)
         source = runs[0]

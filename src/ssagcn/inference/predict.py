@@ -28,6 +28,7 @@ import torch
 from ssagcn.checkpoints import CheckpointError, load_model
 from ssagcn.config import Config
 from ssagcn.io.atomic import atomic_open, atomic_write_text
+from ssagcn.provenance import version
 from ssagcn.resources import display_path
 from ssagcn.zoo import get_entry, list_models, resolve
 from ssagcn.io.tracks import Tracks, TrackSource, as_number, ped_label, read_tracks
@@ -180,9 +181,7 @@ class Forecast:
 
     def provenance(self) -> dict[str, Any]:
         """What every output file records: package version, model, units, time step, sampler, seed."""
-        from ssagcn import __version__
-
-        return {"ssagcn_version": __version__, "model": self.model, "units": self.units,
+        return {"ssagcn_version": version(), "model": self.model, "units": self.units,
                 "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed}
 
     def ped_label(self, ped: float) -> int | float | str:

@@ -9,12 +9,14 @@ Velocity is the backward difference ``u^t = p^t - p^{t-1}`` with ``u^1 = 0`` (no
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import torch
 
-from ssagcn.config import GraphConfig
+if TYPE_CHECKING:
+    from ssagcn.config import GraphConfig
+
 
 _EPS = 1e-12
 

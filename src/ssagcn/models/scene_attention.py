@@ -5,15 +5,19 @@ network imports no image or file I/O."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ssagcn.config import ModelConfig
 from ssagcn.models.encoders import ENCODERS
 from ssagcn.models.graph import velocities
+
+if TYPE_CHECKING:
+    from ssagcn.config import ModelConfig
 
 
 @dataclass

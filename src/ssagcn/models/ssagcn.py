@@ -7,14 +7,18 @@ Tensors are ``(B, T, N, C)``: batch, time, agents, channels; ``mask`` is ``(B, N
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 
-from ssagcn.config import GraphConfig, ModelConfig
 from ssagcn.models.graph import adjacency, velocities
 from ssagcn.models.scene_attention import SceneAttention, SceneInputs
+
+if TYPE_CHECKING:
+    from ssagcn.config import GraphConfig, ModelConfig
 
 
 @dataclass
@@ -86,10 +90,10 @@ class SSAGCN(nn.Module):
     """Social soft attention GCN. ``forward`` maps observed node features to Gaussian parameters in
     the target space (per-step displacement or offset from the last observation)."""
 
-    def __init__(self, cfg: ModelConfig, graph_cfg: GraphConfig | None = None):
+    def __init__(self, cfg: ModelConfig, graph_cfg: GraphConfig):
         super().__init__()
         self.cfg = cfg
-        self.graph_cfg = graph_cfg or GraphConfig()
+        self.graph_cfg = graph_cfg
         self.embed = nn.Linear(cfg.node_dim + cfg.scene_dim, cfg.hidden)  # phi of Eq. 9
         self.gcn = GraphConvBlock(cfg.hidden, cfg.tcn_kernel, cfg.dropout)
         self.head = TemporalHead(cfg)

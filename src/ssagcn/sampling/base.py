@@ -8,10 +8,10 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
-from ssagcn.config import Config
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 
 if TYPE_CHECKING:
+    from ssagcn.config import Config
     from ssagcn.models.scene_attention import SceneInputs
 
 

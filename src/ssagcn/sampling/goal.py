@@ -13,13 +13,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ssagcn.config import Config, GoalConfig
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.sampling.base import Sampler, register_sampler
 from ssagcn.sampling.noise import heading_scale
 from ssagcn.sampling.purposive import purposive_features
 
 if TYPE_CHECKING:
+    from ssagcn.config import Config, GoalConfig
     from ssagcn.models.scene_attention import SceneInputs
 
 

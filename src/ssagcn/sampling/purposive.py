@@ -7,14 +7,18 @@ all predicted steps. Its head (``purposive.*`` settings) is trained by
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 from torch import nn
 
-from ssagcn.config import Config
 from ssagcn.models.graph import velocities
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.sampling.base import Sampler, register_sampler
 from ssagcn.sampling.noise import heading_frame, heading_scale
+
+if TYPE_CHECKING:
+    from ssagcn.config import Config
 
 
 class PurposiveHead(nn.Module):

@@ -23,11 +23,12 @@ from ssagcn.checkpoints import save_model
 from ssagcn.io.torchio import atomic_torch_save, safe_torch_load
 from ssagcn.config import Config, ConfigError, TrainConfig
 from ssagcn.data.batches import Batch, SizeBucketSampler, WindowDataset
-from ssagcn.data.windows import WindowSet, load_phases, load_split
+from ssagcn.data.datasets import Dataset, dataset_of, fit_phases
+from ssagcn.data.windows import WindowSet
 from ssagcn.evaluation.metrics import displacement_errors, scene_nll
 from ssagcn.sampling import learned_samplers
 from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
-from ssagcn.data.scenes import SceneBank, scene_bank
+from ssagcn.data.scenes import SceneBank
 
 
 log = logging.getLogger("ssagcn")
@@ -143,31 +144,37 @@ class SSAGCNModule(L.LightningModule):
 
 
 class TrajectoryDataModule(L.LightningDataModule):
-    """Train / val windows of one ETH/UCY split (or any :class:`WindowSet`), with cached graphs and,
-    for a model with a scene branch, the scenes of their files (``data.scene_root``)."""
+    """The train and val windows of a config's dataset (``dataset``, default the one its data
+    settings name: :func:`ssagcn.data.datasets.dataset_of`), with their graphs and, for a model with
+    a scene branch or a goal sampler, their scenes; or given window sets ``train`` / ``val``, whose
+    scenes the dataset reads."""
 
-    def __init__(self, cfg: Config, train: WindowSet | None = None, val: WindowSet | None = None):
+    def __init__(self, cfg: Config, train: WindowSet | None = None, val: WindowSet | None = None,
+                 dataset: Dataset | None = None):
         super().__init__()
         self.cfg = cfg
-        self.train_ws, self.val_ws = train, val
-        self.scenes: dict[int, SceneBank | None] = {}
+        self.dataset = dataset
+        self._given = (train, val)
+        self.train_ws: WindowSet | None = None
+        self.val_ws: WindowSet | None = None
+        self.train_scenes: SceneBank | None = None
+        self.val_scenes: SceneBank | None = None
 
     def setup(self, stage: str | None = None) -> None:
-        if self.train_ws is None:
-            self.train_ws = fit_windows(self.cfg)
-        if self.val_ws is None:
-            self.val_ws = load_split(self.cfg.data, "val", self.cfg.graph)
-        for ws in (self.train_ws, self.val_ws):
-            if id(ws) not in self.scenes:
-                self.scenes[id(ws)] = scene_bank(ws.files, self.cfg)
+        if self.train_ws is not None:
+            return
+        ds = self.dataset or dataset_of(self.cfg.data)
+        train, val = self._given
+        self.train_ws, self.train_scenes = ds.fit_windows(self.cfg) if train is None else (train, ds.scenes(train.files, self.cfg))
+        self.val_ws, self.val_scenes = ds.val_windows(self.cfg) if val is None else (val, ds.scenes(val.files, self.cfg))
 
     def train_dataloader(self):
-        ds = WindowDataset(self.train_ws, self.cfg.data.obs_len, self.scenes[id(self.train_ws)])
+        ds = WindowDataset(self.train_ws, self.cfg.data.obs_len, self.train_scenes)
         sampler = SizeBucketSampler(self.train_ws.sizes, self.cfg.train.batch_size, self.cfg.train.seed)
         return torch.utils.data.DataLoader(ds, batch_sampler=sampler, collate_fn=ds.collate)
 
     def val_dataloader(self):
-        ds = WindowDataset(self.val_ws, self.cfg.data.obs_len, self.scenes[id(self.val_ws)])
+        ds = WindowDataset(self.val_ws, self.cfg.data.obs_len, self.val_scenes)
         return torch.utils.data.DataLoader(ds, batch_size=self.cfg.train.batch_size, collate_fn=ds.collate)
 
 
@@ -185,17 +192,7 @@ class SaveLast(L.Callback):
 def fit_meta(cfg: Config) -> dict[str, str]:
     """What a trained file was fitted on and how its epoch was chosen, for its meta: ``fit``
     ("train" or "train+val", data.fit_val) and ``select`` (train.select)."""
-    return {"fit": "train+val" if cfg.data.fit_val else "train", "select": cfg.train.select}
-
-
-def fit_phases(cfg: Config) -> tuple[str, ...]:
-    """The phases a model is fitted on: train, with data.fit_val also val."""
-    return ("train", "val") if cfg.data.fit_val else ("train",)
-
-
-def fit_windows(cfg: Config) -> WindowSet:
-    """The training windows of ``cfg.data.split``: the files of its :func:`fit_phases`."""
-    return load_phases(cfg.data, fit_phases(cfg), cfg.graph)
+    return {"fit": "+".join(fit_phases(cfg.data)), "select": cfg.train.select}
 
 
 def weight_averaging(cfg: TrainConfig) -> list[L.Callback]:

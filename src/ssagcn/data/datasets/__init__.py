@@ -23,21 +23,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from ssagcn.config import ConfigError
-from ssagcn.data.datasets.base import DATASETS, PHASES, Dataset, list_datasets, register_dataset
+from ssagcn.data.datasets.base import (DATASETS, PHASES, Dataset, dataset_class, dataset_of, fit_phases, list_datasets,
+                                       load_phases, load_split, phase_files, register_dataset)
 from ssagcn.data.datasets.eth_ucy import EthUcy
-from ssagcn.data.datasets.folder import FolderDataset, subsample_phases
+from ssagcn.data.datasets.folder import FolderDataset
 from ssagcn.data.datasets.sdd import StanfordDrone
 
 #: the dataset a command reads when ``--dataset`` is not given
 DEFAULT_DATASET = "eth_ucy"
 
-__all__ = ["DATASETS", "DEFAULT_DATASET", "PHASES", "Dataset", "EthUcy", "FolderDataset", "StanfordDrone", "build_dataset", "dataset_class",
-           "list_datasets", "register_dataset", "subsample_phases"]
-
-
-def dataset_class(kind: str) -> type[Dataset]:
-    """The class of a config's ``data.dataset`` (a registered name, or "folder")."""
-    return FolderDataset if kind == FolderDataset.kind else DATASETS[kind]  # type: ignore[return-value]
+__all__ = ["DATASETS", "DEFAULT_DATASET", "PHASES", "Dataset", "EthUcy", "FolderDataset", "StanfordDrone", "build_dataset",
+           "dataset_class", "dataset_of", "fit_phases", "list_datasets", "load_phases", "load_split", "phase_files",
+           "register_dataset"]
 
 
 def build_dataset(text: str) -> Dataset:

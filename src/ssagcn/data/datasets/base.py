@@ -11,11 +11,11 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-from ssagcn.config import Config, ConfigError
+from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig
+from ssagcn.data.windows import WindowSet, load_windows, window_rule
 
 if TYPE_CHECKING:
     from ssagcn.data.scenes import SceneBank
-    from ssagcn.data.windows import WindowSet
 
 #: the trajectory file endings a dataset folder's phase folders may hold
 TRACK_SUFFIXES = (".txt", ".csv", ".tsv")
@@ -95,22 +95,39 @@ class Dataset(ABC):
         self.check_model(cfg)
         return cfg
 
-    def datamodule(self, cfg: Config) -> Any:
-        """A :class:`ssagcn.training.TrajectoryDataModule` of the train (+ val) and val windows
-        (default: the files of :func:`ssagcn.data.windows.phase_files`)."""
-        from ssagcn.training.trainer import TrajectoryDataModule
+    @classmethod
+    def from_config(cls, data_cfg: DataConfig) -> "Dataset":
+        """The dataset a config's data settings read (default: the class's one instance)."""
+        return cls()
 
-        return TrajectoryDataModule(cfg)
+    def scenes(self, files: Sequence[str | Path], cfg: Config) -> SceneBank | None:
+        """The scenes of ``files`` for a model of ``cfg`` with a scene branch or a goal sampler
+        (default: the scene folders under ``data.scene_root``, :func:`ssagcn.data.scenes.scene_bank`)."""
+        from ssagcn.data.scenes import scene_bank
+
+        return scene_bank(files, cfg)
 
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and
-        their scenes for a model with a scene branch or a goal sampler (default:
-        :func:`ssagcn.data.windows.load_split`)."""
-        from ssagcn.data.scenes import scene_bank
-        from ssagcn.data.windows import load_split
-
+        their scenes (default: :func:`load_split`)."""
         ws = load_split(cfg.data, phase)
-        return ws, scene_bank(ws.files, cfg)
+        return ws, self.scenes(ws.files, cfg)
+
+    def fit_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
+        """The windows a model of ``cfg`` is trained on (the files of :func:`fit_phases`, with their
+        graphs) and their scenes."""
+        ws = load_phases(cfg.data, fit_phases(cfg.data), cfg.graph)
+        return ws, self.scenes(ws.files, cfg)
+
+    def val_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
+        """The windows training validates on (with their graphs) and their scenes."""
+        ws = load_split(cfg.data, "val", cfg.graph)
+        return ws, self.scenes(ws.files, cfg)
+
+
+def fit_phases(data_cfg: DataConfig) -> tuple[str, ...]:
+    """The phases a model is fitted on: train, with ``data.fit_val`` also val."""
+    return ("train", "val") if data_cfg.fit_val else ("train",)
 
 
 def with_data(cfg: Config, data: Any) -> Config:
@@ -119,16 +136,58 @@ def with_data(cfg: Config, data: Any) -> Config:
 
 
 DATASETS: dict[str, Callable[[], Dataset]] = {}
+#: the class of each ``data.dataset`` a config may name (the registered datasets and "folder")
+KINDS: dict[str, type[Dataset]] = {}
 
 
-def register_dataset(name: str) -> Callable[[type], type]:
-    """Class decorator: make a :class:`Dataset` available as ``--dataset NAME``."""
+def register_dataset(name: str, shipped: bool = True) -> Callable[[type], type]:
+    """Class decorator: the class of configs with ``data.dataset: name``; a ``shipped`` one is also
+    ``--dataset NAME`` (a folder dataset is given by its path instead)."""
 
     def add(cls: type) -> type:
-        DATASETS[name] = cls
+        KINDS[name] = cls
+        if shipped:
+            DATASETS[name] = cls
         return cls
 
     return add
+
+
+def dataset_class(kind: str) -> type[Dataset]:
+    """The class of a config's ``data.dataset``."""
+    if kind not in KINDS:
+        raise ConfigError(f"data.dataset={kind!r}: not a dataset kind ({', '.join(KINDS)})")
+    return KINDS[kind]
+
+
+def dataset_of(data_cfg: DataConfig) -> Dataset:
+    """The dataset a config's data settings read (``data.dataset``, ``data.root``)."""
+    return dataset_class(data_cfg.dataset).from_config(data_cfg)
+
+
+def phase_files(data_cfg: DataConfig, phase: str) -> list[Path]:
+    """The files of one phase of the dataset the config names (``data.dataset``, ``data.root``), as
+    its class lays them out."""
+    return dataset_class(data_cfg.dataset).phase_files(data_cfg, phase)
+
+
+def load_split(
+    data_cfg: DataConfig, phase: str, graph_cfg: GraphConfig | None = None, **kwargs
+) -> WindowSet:
+    """The windows of one phase of the config's dataset (see :func:`phase_files`)."""
+    return load_phases(data_cfg, (phase,), graph_cfg, **kwargs)
+
+
+def load_phases(
+    data_cfg: DataConfig, phases: Sequence[str], graph_cfg: GraphConfig | None = None, **kwargs
+) -> WindowSet:
+    """The windows of the files of several phases together (e.g. train + val for a final refit)."""
+    cut, rule = window_rule(data_cfg)  # the standard rule, after subsampling to the model's time step
+    files = [f for phase in phases for f in phase_files(data_cfg, phase)]
+    return load_windows(files, data_cfg, graph_cfg, cut=cut, rule=rule, **kwargs)
+
+
+
 
 
 def list_datasets() -> list[str]:

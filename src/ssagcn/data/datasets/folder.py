@@ -7,12 +7,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, read_yaml_mapping
-from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset, with_data
+from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset, register_dataset, with_data
+
+FOLDER_KIND = "folder"
 
 
+@register_dataset(FOLDER_KIND, shipped=False)
 @dataclass(frozen=True)
 class FolderDataset(Dataset):
     """A user's dataset folder (see the module docstring), validated when built."""
@@ -55,11 +57,15 @@ class FolderDataset(Dataset):
         return cls(root=root, name=str(spec.get("name") or root.name), units=spec["units"], **out)
 
     #: the ``data.dataset`` of a config that reads a dataset folder
-    kind = "folder"
+    kind = FOLDER_KIND
 
     @staticmethod
     def phase_files(data_cfg, phase):
         return FolderDataset.from_folder(data_cfg.root).files(phase)
+
+    @classmethod
+    def from_config(cls, data_cfg):
+        return cls.from_folder(data_cfg.root)
 
     def files(self, phase: str) -> list[Path]:
         """The sorted trajectory files of ``root/phase``."""
@@ -96,27 +102,3 @@ class FolderDataset(Dataset):
         self.check_model(cfg)
         return with_data(cfg, dataclasses.replace(cfg.data, **self.data_overrides()))
 
-
-def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str) -> list[np.ndarray]:
-    """Rows of one recording at the model's ``time_step``: the recording's own step is its most
-    common frame increment over ``fps``; if ``time_step`` is r > 1 times that, the rows are split
-    into the r phases of every r-th frame (each cut into windows on its own, so no row is wasted);
-    a step that does not divide ``time_step`` is an error naming the file."""
-    if len(rows) == 0:
-        return [rows]
-    frames = np.unique(rows[:, 0])
-    if len(frames) < 2:
-        return [rows]
-    diffs = np.round(np.diff(frames), 9)
-    values, counts = np.unique(diffs, return_counts=True)
-    step = float(values[np.argmax(counts)])
-    dt = step / fps
-    ratio = time_step / dt
-    r = round(ratio)
-    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
-        raise ConfigError(f"{where}: its time step is {dt:.4g} s (frame step {step:g} at {fps:g} fps), which does not "
-                          f"divide the model's {time_step:g} s; resample the file, or fix fps in dataset.yaml")
-    if r == 1:
-        return [rows]
-    k = np.rint((rows[:, 0] - frames[0]) / step).astype(np.int64)
-    return [rows[k % r == phase] for phase in range(r)]

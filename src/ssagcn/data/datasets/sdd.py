@@ -47,7 +47,7 @@ import yaml
 
 from ssagcn.resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
 from ssagcn.config import CONFIG_DIR, Config, DataConfig, GraphConfig, load_config
-from ssagcn.data.datasets.base import Dataset, register_dataset
+from ssagcn.data.datasets.base import Dataset, fit_phases, register_dataset
 from ssagcn.io.tracks import DataFormatError
 from ssagcn.data.windows import WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks
 
@@ -315,24 +315,6 @@ def sdd_scene_bank(files: Sequence[str | Path], cfg: Config, cache_dir: str | Pa
 # ----------------------------------------------------------------------------- training
 
 
-def sdd_datamodule(cfg: Config):
-    """A :class:`ssagcn.training.TrajectoryDataModule` over the SDD train and val windows (and the
-    SDD scenes, with ``data.walkable_classes``, for a model with a scene branch); with
-    ``data.fit_val`` it fits on the train and val videos together, and with
-    ``data.sdd_train_stride`` > 0 on strided windows of their stitched tracks (val keeps the
-    release's chunks)."""
-    from ssagcn.training.trainer import TrajectoryDataModule, fit_phases
-
-    root = sdd_root(cfg.data)
-    fit_files = [f for phase in fit_phases(cfg) for f in sdd_files(root, phase)]
-    train_ws = load_sdd_windows(fit_files, cfg.data, cfg.graph, stride=cfg.data.sdd_train_stride)
-    val_ws = load_sdd(cfg, "val")
-    dm = TrajectoryDataModule(cfg, train_ws, val_ws)
-    for ws in (train_ws, val_ws):  # setup() keeps these instead of looking under data.scene_root
-        dm.scenes[id(ws)] = sdd_scene_bank(ws.files, cfg)
-    return dm
-
-
 @register_dataset("sdd")
 class StanfordDrone(Dataset):
     """The Stanford Drone Dataset (TrajNet split), pixels, 0.4 s: fixed 20-step chunks per video
@@ -354,9 +336,19 @@ class StanfordDrone(Dataset):
     def train_config(self, config, layers, sets, split=None):
         return load_config(config or SDD_CONFIG, list(sets), layers=list(layers))
 
-    def datamodule(self, cfg):
-        return sdd_datamodule(cfg)
+    def scenes(self, files, cfg):
+        return sdd_scene_bank(files, cfg)
 
     def windows(self, cfg, phase):
         ws = load_sdd(cfg, phase)  # the model's own data and graph settings (cached graphs)
-        return ws, sdd_scene_bank(ws.files, cfg)
+        return ws, self.scenes(ws.files, cfg)
+
+    def fit_windows(self, cfg):
+        """The train (and with ``data.fit_val`` val) videos; with ``data.sdd_train_stride`` > 0
+        strided windows of their stitched tracks (val keeps the release's chunks)."""
+        files = [f for phase in fit_phases(cfg.data) for f in sdd_files(sdd_root(cfg.data), phase)]
+        ws = load_sdd_windows(files, cfg.data, cfg.graph, stride=cfg.data.sdd_train_stride)
+        return ws, self.scenes(ws.files, cfg)
+
+    def val_windows(self, cfg):
+        return self.windows(cfg, "val")
