@@ -26,7 +26,7 @@ from ssagcn.resources import CHECKPOINT_DIR
 from ssagcn.checkpoints import load_model
 from ssagcn.config import CONFIG_DIR, load_config
 from ssagcn.data.batches import SizeBucketSampler, collate
-from ssagcn.data.windows import load_split
+from ssagcn.data.datasets import load_split
 from ssagcn.evaluation.evaluate import evaluate
 from ssagcn.models.graph import NORMALISATIONS
 from ssagcn.evaluation.metrics import MetricAccumulator

@@ -23,7 +23,7 @@ import torch
 
 from ssagcn.checkpoints import load_model
 from ssagcn.data.batches import collate, size_sorted_chunks
-from ssagcn.data.windows import load_split
+from ssagcn.data.datasets import load_split
 from timing import best_of
 
 from ssagcn.inference.export import ExportModule, export_model, onnx_session

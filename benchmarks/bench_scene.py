@@ -21,7 +21,7 @@ import torch
 
 from ssagcn.config import CONFIG_DIR, load_config
 from ssagcn.data.batches import collate, size_sorted_chunks
-from ssagcn.data.windows import load_split
+from ssagcn.data.datasets import load_split
 from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
 from ssagcn.data.scenes import SceneBank
 

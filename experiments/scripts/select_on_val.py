@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 from ssagcn.config import CONFIG_DIR, load_config
-from ssagcn.data.windows import WindowSet, load_split
+from ssagcn.data.windows import WindowSet
+from ssagcn.data.datasets import load_split
 from ssagcn.evaluation.evaluate import evaluate
 from ssagcn.evaluation.predictors import ModelPredictor
 from ssagcn.sampling import SAMPLERS
