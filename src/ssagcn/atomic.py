@@ -10,6 +10,10 @@ from pathlib import Path
 from typing import IO, Iterator
 
 
+#: how the temporary file of a write to ``NAME`` is named: ``.NAME.<random>.tmp``
+TMP_SUFFIX = ".tmp"
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     """``open(path, mode)`` for writing ("w" or "wb"), made atomic; the file is created 0644 (less
@@ -18,7 +22,7 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
         raise ValueError(f"atomic_open writes whole files: mode 'w' or 'wb', got {mode!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
     try:
         umask = os.umask(0)
         os.umask(umask)
@@ -33,7 +37,21 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
             os.remove(tmp)
 
 
+def remove_partial_writes(folder: str | Path) -> list[Path]:
+    """Delete the temporary files that writes killed mid-way left in ``folder`` (``.NAME.*.tmp``
+    beside the file ``NAME`` they would have replaced); returns what was deleted."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    stale = [p for p in folder.iterdir() if p.is_file() and p.name.startswith(".") and p.name.endswith(TMP_SUFFIX)
+             and p.name.count(".") >= 3]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
+
+
 def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(text)
     return Path(path)

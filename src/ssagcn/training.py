@@ -3,20 +3,25 @@ checkpoints, CSV + TensorBoard logs, resume after a kill, and export of the val-
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import logging
 import math
+import random
 from pathlib import Path
 from typing import Any, Callable
 
 import lightning as L
+import numpy as np
 import torch
+from lightning.fabric.loggers.logger import rank_zero_experiment
 from lightning.pytorch.callbacks import ModelCheckpoint, WeightAveraging
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+from lightning.pytorch.loggers.csv_logs import ExperimentWriter
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from .atomic import atomic_write_text
+from .atomic import atomic_open, atomic_write_text, remove_partial_writes
 from .provenance import command, version
 from .checkpoints import save_model
 from .torchio import atomic_torch_save, safe_torch_load
@@ -153,25 +158,131 @@ class TrajectoryDataModule(L.LightningDataModule):
             if id(ws) not in self.scenes:
                 self.scenes[id(ws)] = scene_bank(ws.files, self.cfg.model, self.cfg.data.scene_root)
 
+    def _generator(self) -> torch.Generator:
+        """A generator of the loader's own, so that making its iterator draws nothing from the
+        global random state (which the rotations of a resumed run must find as they left it)."""
+        return torch.Generator().manual_seed(self.cfg.train.seed)
+
     def train_dataloader(self):
         ds = WindowDataset(self.train_ws, self.cfg.data.obs_len, self.scenes[id(self.train_ws)])
         sampler = SizeBucketSampler(self.train_ws.sizes, self.cfg.train.batch_size, self.cfg.train.seed)
-        return torch.utils.data.DataLoader(ds, batch_sampler=sampler, collate_fn=ds.collate)
+        if self.trainer is not None:  # a resumed run's first iterator is made before any epoch hook
+            sampler.set_epoch(self.trainer.current_epoch)
+        return torch.utils.data.DataLoader(ds, batch_sampler=sampler, collate_fn=ds.collate, generator=self._generator())
 
     def val_dataloader(self):
         ds = WindowDataset(self.val_ws, self.cfg.data.obs_len, self.scenes[id(self.val_ws)])
-        return torch.utils.data.DataLoader(ds, batch_size=self.cfg.train.batch_size, collate_fn=ds.collate)
+        return torch.utils.data.DataLoader(ds, batch_size=self.cfg.train.batch_size, collate_fn=ds.collate,
+                                           generator=self._generator())
+
+
+class BatchSamplerEpoch(L.Callback):
+    """Tell the training batch sampler the epoch (Lightning calls ``set_epoch`` on a loader's
+    ``sampler``, not on its ``batch_sampler``), so each epoch has its own batches and a rerun epoch
+    the same ones (:class:`SizeBucketSampler` is seeded by the seed and the epoch)."""
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        sampler = getattr(trainer.train_dataloader, "batch_sampler", None)
+        if callable(getattr(sampler, "set_epoch", None)):
+            sampler.set_epoch(trainer.current_epoch)
 
 
 class SaveLast(L.Callback):
     """Write ``last.ckpt`` after every epoch (validation included), so a killed run resumes from
-    its latest epoch; Lightning's ``save_last`` only writes when the monitored metric improves."""
+    its latest epoch; Lightning's ``save_last`` only writes when the monitored metric improves.
+    The logs are flushed first, so the checkpoint never holds an epoch whose rows are not on disk."""
 
     def __init__(self, path: Path):
         self.path = path
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        for logger in trainer.loggers:
+            logger.save()
         trainer.save_checkpoint(self.path, weights_only=False)  # full state, for resuming
+
+
+class RandomState(L.Callback):
+    """The global torch (CPU and CUDA), numpy and python random states, saved in every checkpoint
+    and restored when training starts from one, so a resumed run draws what an uninterrupted run
+    draws (the rotations of ``data.augment_rotate``). They are restored at ``on_train_start``,
+    after Lightning's sanity check, which draws from them in both runs alike."""
+
+    def __init__(self) -> None:
+        self._loaded: dict[str, Any] | None = None
+
+    def state_dict(self) -> dict[str, Any]:
+        _, keys, pos, has_gauss, gauss = np.random.get_state()
+        state = {"torch": torch.get_rng_state(), "python": random.getstate(),
+                 "numpy": [torch.from_numpy(keys.astype(np.int64)), int(pos), int(has_gauss), float(gauss)]}
+        if torch.cuda.is_available() and torch.cuda.is_initialized():
+            state["cuda"] = torch.cuda.get_rng_state_all()
+        return state
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._loaded = state_dict
+
+    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        state, self._loaded = self._loaded, None
+        if state is None:
+            return
+        torch.set_rng_state(state["torch"])
+        keys, pos, has_gauss, gauss = state["numpy"]
+        np.random.set_state(("MT19937", keys.numpy().astype(np.uint32), pos, has_gauss, gauss))
+        version, internal, gauss_next = state["python"]
+        random.setstate((version, tuple(internal), gauss_next))
+        if "cuda" in state and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda"])
+
+
+class _RunCSVWriter(ExperimentWriter):
+    """Lightning's CSV writer, except that the rows of a resumed run's finished epochs are kept
+    (Lightning deletes ``metrics.csv`` when the folder exists) and every save rewrites the whole
+    file atomically."""
+
+    def __init__(self, log_dir: str, keep_through: int | None):
+        super().__init__(log_dir)
+        self.rows = [] if keep_through is None else _rows_through(Path(self.metrics_file_path), keep_through)
+
+    def _check_log_dir_exists(self) -> None:
+        """Keep an earlier ``metrics.csv``: :meth:`save` replaces it whole."""
+
+    def save(self) -> None:
+        if not self.metrics:
+            return
+        self.rows += self.metrics
+        self.metrics = []
+        keys = sorted(set().union(*self.rows))
+        with atomic_open(self.metrics_file_path, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=keys)
+            writer.writeheader()
+            writer.writerows(self.rows)
+
+
+def _rows_through(path: Path, epoch: int) -> list[dict[str, str]]:
+    """The rows of ``path`` (a ``metrics.csv``) logged in epochs ``<= epoch``; none if it is missing."""
+    if not path.is_file():
+        return []
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    return [r for r in rows if r.get("epoch") not in (None, "") and int(float(r["epoch"])) <= epoch]
+
+
+class RunCSVLogger(CSVLogger):
+    """``OUT_DIR/logs/metrics.csv`` that survives a resume: ``keep_through`` (the last finished epoch
+    of the checkpoint resumed from, None for a fresh run) keeps the rows of that epoch and earlier;
+    the rows of the epoch the kill interrupted are dropped, since that epoch is trained again."""
+
+    def __init__(self, save_dir: str | Path, keep_through: int | None = None):
+        super().__init__(save_dir, name="logs", version="")
+        self._keep_through = keep_through
+
+    @property
+    @rank_zero_experiment
+    def experiment(self) -> _RunCSVWriter:
+        if self._experiment is None:
+            self._fs.makedirs(self.root_dir, exist_ok=True)
+            self._experiment = _RunCSVWriter(self.log_dir, self._keep_through)
+        return self._experiment
 
 
 def fit_meta(cfg: Config) -> dict[str, str]:
@@ -266,22 +377,8 @@ def train(
     best_cb = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=cfg.train.monitor, mode="min",
                               enable_version_counter=False)
     last = ckpt_dir / "last.ckpt"
-    trainer = L.Trainer(
-        max_epochs=cfg.train.epochs,
-        accelerator=accelerator,
-        devices=devices,
-        strategy=strategy,
-        gradient_clip_val=cfg.train.grad_clip or None,
-        logger=[CSVLogger(out_dir, name="logs", version=""), TensorBoardLogger(out_dir, name="tb", version="")],
-        callbacks=[best_cb, SaveLast(last), *weight_averaging(cfg.train)],
-        plugins=[AtomicCheckpointIO()],
-        enable_progress_bar=progress,
-        enable_model_summary=False,
-        deterministic=True,
-        use_distributed_sampler=False,  # SizeBucketSampler shards batches across ranks itself
-        log_every_n_steps=10,
-    )
     ckpt_path = str(last) if resume and last.is_file() else None
+    start = None
     if ckpt_path:
         start = resume_epoch(last, cfg)
         finished = _finished_run(out_dir, start, cfg)
@@ -289,7 +386,24 @@ def train(
             log.info("%s: this run already finished (epoch %d of %d); nothing to do (--no-resume trains it again)",
                      out_dir, start + 1, cfg.train.epochs)
             return {**finished, "trainer": None}
+        for folder in (out_dir, ckpt_dir, out_dir / "logs"):
+            remove_partial_writes(folder)
         log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
+    trainer = L.Trainer(
+        max_epochs=cfg.train.epochs,
+        accelerator=accelerator,
+        devices=devices,
+        strategy=strategy,
+        gradient_clip_val=cfg.train.grad_clip or None,
+        logger=[RunCSVLogger(out_dir, keep_through=start), TensorBoardLogger(out_dir, name="tb", version="")],
+        callbacks=[best_cb, SaveLast(last), RandomState(), BatchSamplerEpoch(), *weight_averaging(cfg.train)],
+        plugins=[AtomicCheckpointIO()],
+        enable_progress_bar=progress,
+        enable_model_summary=False,
+        deterministic=True,
+        use_distributed_sampler=False,  # SizeBucketSampler shards batches across ranks itself
+        log_every_n_steps=10,
+    )
     trainer.fit(module, datamodule=dm, ckpt_path=ckpt_path, weights_only=True)
     last_epoch = cfg.train.select == "last"
     best = torch.load(last if last_epoch else best_cb.best_model_path or last, map_location="cpu", weights_only=True)

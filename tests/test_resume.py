@@ -1,0 +1,136 @@
+"""Faithful resume: a training process killed with SIGKILL at any point (mid-epoch, between two
+epochs, while it writes a checkpoint or the metrics) and run again ends with the weights, the
+``metrics.csv`` rows, the selected checkpoint and the summary of a run that was never interrupted,
+bit for bit on CPU."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+#: trains 3 epochs on tiny data; KILL_AT (an environment variable read by this script only) makes
+#: the process SIGKILL itself at one point of epoch 1
+SCRIPT = """
+import logging, os, signal, sys
+logging.getLogger("ssagcn").addHandler(logging.StreamHandler())
+logging.getLogger("ssagcn").setLevel(logging.INFO)
+sys.path.insert(0, {tests!r})
+from pathlib import Path
+from conftest import write_tracks
+import ssagcn.training as T
+from ssagcn.atomic import atomic_open
+from ssagcn.config import Config, TrainConfig
+from ssagcn.data import load_windows
+
+def die():
+    os.kill(os.getpid(), signal.SIGKILL)
+
+where = os.environ.get("KILL_AT", "")
+if where == "mid-epoch":
+    step = T.SSAGCNModule.training_step
+    def training_step(self, batch, batch_idx):
+        if self.current_epoch == 1 and batch_idx == 2:
+            die()
+        return step(self, batch, batch_idx)
+    T.SSAGCNModule.training_step = training_step
+elif where == "between-epochs":
+    end = T.SaveLast.on_train_epoch_end
+    def on_train_epoch_end(self, trainer, module):
+        end(self, trainer, module)
+        if trainer.current_epoch == 1:
+            die()
+    T.SaveLast.on_train_epoch_end = on_train_epoch_end
+elif where == "checkpoint-write":
+    save = T.atomic_torch_save
+    def atomic_torch_save(obj, path):
+        if Path(path).name == "last.ckpt" and obj["epoch"] == 1:
+            with atomic_open(path, "wb") as fh:
+                fh.write(b"half a checkpoint")
+                fh.flush()
+                die()
+        save(obj, path)
+    T.atomic_torch_save = atomic_torch_save
+elif where == "metrics-write":
+    save_rows = T._RunCSVWriter.save
+    def save(self):
+        if any(float(r.get("epoch", 0)) == 1 for r in self.metrics):
+            with atomic_open(self.metrics_file_path, "w") as fh:
+                fh.write("epoch,st")
+                fh.flush()
+                die()
+        save_rows(self)
+    T._RunCSVWriter.save = save
+
+data = Path("data")
+data.mkdir(exist_ok=True)
+files = [write_tracks(data / f"s{{i}}.txt", n_frames=30, n_peds=4, seed=i) for i in range(2)]
+ws = load_windows(files, Config().data, Config().graph, use_cache=False)
+cfg = Config(train=TrainConfig(epochs=3, batch_size=4))
+T.train(cfg, "run", progress=False, datamodule=T.TrajectoryDataModule(cfg, ws, ws))
+print("DONE")
+"""
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+
+
+def _run(folder: Path, kill_at: str = "") -> subprocess.CompletedProcess:
+    folder.mkdir(parents=True, exist_ok=True)
+    script = folder.parent / "train_script.py"
+    if not script.exists():
+        script.write_text(SCRIPT.format(tests=str(Path(__file__).parent)))
+    return subprocess.run([sys.executable, str(script)], cwd=folder, env={**ENV, "KILL_AT": kill_at},
+                          capture_output=True, text=True, timeout=300)
+
+
+def _outputs(run: Path) -> dict:
+    """What must not depend on a kill: weights, optimizer state, metrics rows, selection, summary."""
+    last = torch.load(run / "checkpoints" / "last.ckpt", weights_only=True)
+    best = torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)
+    return {
+        "model": torch.load(run / "model.pt", weights_only=True)["state_dict"],
+        "last": last["state_dict"], "optimizer": last["optimizer_states"][0]["state"],
+        "best": best["state_dict"], "best_epoch": best["epoch"],
+        "metrics": (run / "logs" / "metrics.csv").read_text(),
+        "summary": json.loads((run / "summary.json").read_text()),
+        "files": sorted(p.relative_to(run).as_posix() for p in run.rglob("*") if p.is_file() and "tb" not in p.parts),
+    }
+
+
+def _same_tensors(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(
+        _same_tensors(a[k], b[k]) if isinstance(a[k], dict) else torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> dict:
+    root = tmp_path_factory.mktemp("resume")
+    out = _run(root / "plain")
+    assert out.returncode == 0, out.stdout + out.stderr
+    return _outputs(root / "plain" / "run")
+
+
+#: where the kill happens, and the epochs last.ckpt then holds (what the rerun resumes from)
+KILLS = [("mid-epoch", 1), ("between-epochs", 2), ("checkpoint-write", 1), ("metrics-write", 1)]
+
+
+@pytest.mark.parametrize("kill_at, finished", KILLS)
+def test_a_killed_and_resumed_run_ends_as_an_uninterrupted_one(uninterrupted, tmp_path, kill_at, finished):
+    folder = tmp_path / kill_at
+    killed = _run(folder, kill_at)
+    assert killed.returncode == -signal.SIGKILL, killed.stdout + killed.stderr
+    assert not (folder / "run" / "model.pt").exists()
+    resumed = _run(folder)
+    assert resumed.returncode == 0 and "DONE" in resumed.stdout, resumed.stdout + resumed.stderr
+    assert "resuming from" in resumed.stderr and f"(epoch {finished} of 3)" in resumed.stderr, resumed.stderr
+    got = _outputs(folder / "run")
+    for key in ("model", "last", "best", "optimizer"):
+        assert _same_tensors(got[key], uninterrupted[key]), key
+    assert got["metrics"] == uninterrupted["metrics"]
+    assert got["best_epoch"] == uninterrupted["best_epoch"]
+    assert got["summary"] == uninterrupted["summary"]
+    assert got["files"] == uninterrupted["files"]  # no partial temporary file left behind
