@@ -163,3 +163,113 @@ def test_a_bad_detection_leaves_the_state_unchanged(predictor):
     np.testing.assert_array_equal(sp._count, before[1])
     assert sp._frame == before[2]
     assert len(sp.update(sorted(frames)[9], frames[sorted(frames)[9]]).ids) > 0  # still streams
+
+
+# ----------------------------------------------------------------------------- isolation, properties
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from ssagcn.streaming import _STATE  # noqa: E402
+
+
+def _state(sp: StreamingPredictor) -> dict:
+    return {k: getattr(sp, k).copy() if isinstance(getattr(sp, k), np.ndarray) else getattr(sp, k) for k in _STATE}
+
+
+def _same_state(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) if isinstance(a[k], np.ndarray) else a[k] == b[k]
+                                        for k in a)
+
+
+#: ways to spoil one update: (what is done to the detections or the frame, what the error says)
+SPOILERS = {
+    "nan": (lambda f, d: (f, np.vstack([d, [[99, np.nan, 0.0]]])), r"track 99: NaN"),
+    "inf": (lambda f, d: (f, np.vstack([d, [[98, 0.0, -np.inf]]])), r"track 98: NaN or infinite"),
+    "duplicate": (lambda f, d: (f, np.vstack([d, d[:1]])), r"duplicate track id"),
+    "huge": (lambda f, d: (f, np.vstack([d, [[97, 5e9, 0.0]]])), r"track 97: coordinate .* beyond"),
+    "frame": (lambda f, d: (f - 1, d), r"frame must be finite and increase"),
+}
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), spoil=st.lists(st.tuples(st.integers(1, 13), st.sampled_from(sorted(SPOILERS))),
+                                                  max_size=4))
+def test_rejected_updates_leave_the_state_and_later_forecasts_as_they_were(predictor, seed, spoil):
+    """A random stream with spoiled updates in between: each is rejected with a ValueError naming
+    the problem, the state is what it was, and every later forecast equals that of a stream that
+    never saw the spoiled updates."""
+    frames, bad = scene(seed=seed), dict(spoil)
+    clean, hit = StreamingPredictor(predictor, samples=2, seed=3), StreamingPredictor(predictor, samples=2, seed=3)
+    for f in sorted(frames):
+        if f in bad:
+            before = _state(hit)
+            change, message = SPOILERS[bad[f]]
+            with pytest.raises(ValueError, match=message):
+                hit.update(*change(f, frames[f]))
+            assert _same_state(_state(hit), before)
+        a, b = clean.update(f, frames[f]), hit.update(f, frames[f])
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_array_equal(a.mean, b.mean)
+        np.testing.assert_array_equal(a.samples, b.samples)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), dx=st.floats(-1e7, 1e7), dy=st.floats(-1e7, 1e7))
+def test_a_translated_stream_gives_the_translated_forecast_and_keeps_ids(predictor, seed, dx, dy):
+    frames, shift = scene(seed=seed), np.array([dx, dy])
+    near, far = StreamingPredictor(predictor, samples=3, seed=1), StreamingPredictor(predictor, samples=3, seed=1)
+    for f in sorted(frames):
+        det = frames[f]
+        a = near.update(f, det)
+        b = far.update(f, np.column_stack([det[:, 0], det[:, 1:] + shift]))
+        full = [i for i in det[:, 0] if all(i in frames[g][:, 0] for g in range(f - 7, f + 1) if g >= 0) and f >= 7]
+        assert a.ids.tolist() == b.ids.tolist() == full  # the detected order, tracks with 8 positions only
+        np.testing.assert_allclose(b.mean - shift, a.mean, atol=1e-3, rtol=0)
+        np.testing.assert_allclose(b.samples - shift, a.samples, atol=1e-3, rtol=0)
+        np.testing.assert_allclose(b.sigma, a.sigma, atol=1e-5, rtol=0)
+
+
+def test_a_track_that_jumps_away_is_dropped_and_the_others_still_forecast(predictor, caplog):
+    frames = scene()
+    sp = StreamingPredictor(predictor)
+    for f in range(9):
+        sp.update(f, frames[f])
+    det = frames[9].copy()
+    det[det[:, 0] == 2, 1:] += 3e5  # id 2 jumps 300 km: its history spans more than one scene can hold
+    with caplog.at_level("WARNING", logger="ssagcn"):
+        out = sp.update(9, det)
+    assert list(out.dropped) == [2.0] and "dropped" in out.dropped[2.0] and "track 2 " in caplog.text
+    assert sorted(out.ids) == [1.0, 3.0, 4.0, 6.0]  # every other track with 8 positions (5 came at frame 4)
+    assert 2.0 not in sp.active_ids
+    again = sp.update(10, frames[10])  # id 2 comes back with an empty history: no forecast until it has 8
+    assert 2.0 in sp.active_ids and 2.0 not in again.ids and not again.dropped
+
+
+def test_a_failed_forecast_leaves_the_state_as_it_was(predictor, monkeypatch):
+    frames = scene()
+    sp = StreamingPredictor(predictor, samples=5)
+    for f in range(9):
+        sp.update(f, frames[f])
+    before = _state(sp)
+    monkeypatch.setenv("SSAGCN_MAX_MEMORY", "1K")
+    with pytest.raises(ValueError, match=r"needs about .* more than the limit of 1 KiB.*--max-memory"):
+        sp.update(9, frames[9])
+    assert _same_state(_state(sp), before)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"samples": 2.5}, "samples must be a whole number"), ({"samples": True}, "samples must be a whole number"),
+    ({"samples": -1}, "samples must be >= 0"), ({"max_missing": -2}, "max_missing must be >= 0"),
+    ({"capacity": 0}, "capacity must be >= 1"), ({"seed": "x"}, "seed must be a whole number"),
+    ({"sampler": "nope"}, "unknown sampler 'nope'"), ({"samples": 3, "sampler": "goal"}, "needs a model trained"),
+])
+def test_constructor_arguments_are_checked_at_construction(predictor, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        StreamingPredictor(predictor, **kwargs)
+
+
+def test_model_and_scene_must_be_what_they_say(predictor):
+    with pytest.raises(TypeError, match="model must be"):
+        StreamingPredictor("zara1")
+    with pytest.raises(TypeError, match="scene must be"):
+        StreamingPredictor(predictor, scene="walkable.png")

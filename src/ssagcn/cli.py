@@ -461,6 +461,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-q", "--quiet", action="store_true", help="only results and errors")
     ap.add_argument("--threads", type=int, metavar="N",
                     help="torch CPU threads (default: torch's own choice, or OMP_NUM_THREADS)")
+    ap.add_argument("--max-memory", metavar="SIZE",
+                    help="memory a forecast or evaluation may need, e.g. 16G (default: 3/4 of the physical memory, "
+                         "or $SSAGCN_MAX_MEMORY); larger ones are refused before they start")
     ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
@@ -656,6 +659,11 @@ def main(argv: list[str] | None = None) -> int:
         for flag in OUTPUT_FLAGS:
             if getattr(args, flag, None):
                 check_writable(getattr(args, flag), "--" + flag.replace("_", "-"))
+        if args.max_memory is not None:
+            from .limits import MEMORY_ENV, parse_size
+
+            parse_size(args.max_memory, "--max-memory")
+            os.environ[MEMORY_ENV] = args.max_memory
         if args.threads is not None:
             if args.threads < 1:
                 raise ConfigError(f"--threads must be >= 1, got {args.threads}")
@@ -668,6 +676,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug or os.environ.get("SSAGCN_DEBUG"):
             raise
         print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        if args.debug:
+            raise
+        print("ssagcn: error: ran out of memory; need less (fewer --samples, fewer pedestrians at once) or lower "
+              "--max-memory so that too large a job is refused before it starts", file=sys.stderr)
         return 2
     except ModuleNotFoundError as err:
         extra = OPTIONAL_MODULES.get((err.name or "").split(".")[0])

@@ -208,7 +208,9 @@ def verify_checksums(root: Path, files: Iterable[Path]) -> None:
 
 
 def default_cache_dir() -> Path:
-    return Path(os.environ.get("SSAGCN_CACHE", Path.home() / ".cache" / "ssagcn"))
+    """``$SSAGCN_CACHE``, or ``~/.cache/ssagcn`` when it is unset or empty (an empty value would
+    otherwise mean the current folder)."""
+    return Path(os.environ.get("SSAGCN_CACHE", "").strip() or Path.home() / ".cache" / "ssagcn")
 
 
 def cache_key(

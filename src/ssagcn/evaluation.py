@@ -13,6 +13,7 @@ import torch
 
 from .atomic import atomic_open
 from .data import WindowSet, collate, size_sorted_chunks
+from .limits import check_memory, dense_forecast_bytes
 from .metrics import MetricAccumulator
 from .predictors import Predictor
 from .progress import progress
@@ -36,7 +37,13 @@ def evaluate(
     gen = torch.Generator().manual_seed(seed)
     acc = MetricAccumulator()
     kept: dict[str, list] = {"index": [], "mean": [], "samples": []}
-    for chunk in progress(size_sorted_chunks(ws, batch_size), f"evaluating ({sampler}, seed {seed})"):
+    chunks = size_sorted_chunks(ws, batch_size)
+    if chunks:  # the last chunk holds the largest windows
+        n, pred_len = int(ws.sizes[chunks[-1]].max()), ws.traj.shape[1] - obs_len
+        check_memory(dense_forecast_bytes(obs_len, pred_len, n, k, len(chunks[-1])),
+                     f"evaluating batches of {len(chunks[-1])} window(s) of up to {n} pedestrians with {k} sample(s)",
+                     "evaluate fewer samples (--samples)")
+    for chunk in progress(chunks, f"evaluating ({sampler}, seed {seed})"):
         batch = collate(ws, chunk, obs_len, scenes)
         mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
         future = batch.traj[:, obs_len:]

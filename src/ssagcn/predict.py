@@ -32,6 +32,7 @@ from .resources import display_path
 from .zoo import get_entry, list_models, resolve
 from .tracks import DataFormatError, Tracks, TrackSource, as_number, ped_label, read_tracks  # noqa: F401 (DataFormatError re-exported)
 from .model import SSAGCN, Gaussian2D
+from .limits import check_memory, dense_forecast_bytes
 from .predictors import sample_positions
 from .sampling import get_sampler
 from .scene import Scene, SceneBank
@@ -124,6 +125,9 @@ def forecast_scene(
     if n == 0:
         return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
             np.zeros((0, samples, P, 2), np.float32)
+    check_memory(dense_forecast_bytes(model.cfg.obs_len, P, n, samples),
+                 f"forecasting {n} pedestrian(s) with {samples} sample(s) each (dense graph)",
+                 "forecast fewer pedestrians at once or draw fewer samples (--samples)")
     obs = np.asarray(obs, dtype=np.float64)
     # compute in a frame centred on the agents' last positions, in float64 before any float32
     # tensor exists, so that large absolute coordinates (e.g. UTM) lose no precision; the model is

@@ -12,18 +12,24 @@ forecast in it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Sequence
+import logging
+import numbers
+from dataclasses import dataclass, field
+from typing import Any, Sequence
 
 import numpy as np
 import torch
 
 from .config import EvalConfig
 from .model import SSAGCN
-from .predict import Predictor, forecast_scene, goal_scene_bank
+from .predict import MAX_EXTENT, Predictor, forecast_scene, goal_scene_bank
 from .sampling import get_sampler
 from .tracks import MAX_COORDINATE
 from .scene import Scene
+
+log = logging.getLogger("ssagcn")
+#: the arrays and counters that make up a predictor's state (restored when an update fails)
+_STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame")
 
 
 @dataclass
@@ -37,6 +43,8 @@ class StreamForecast:
     sigma: np.ndarray
     rho: np.ndarray
     samples: np.ndarray | None
+    #: tracks with a full history that were not forecast, and why (their history was dropped)
+    dropped: dict[float, str] = field(default_factory=dict)
 
 
 class StreamingPredictor:
@@ -62,10 +70,16 @@ class StreamingPredictor:
         if isinstance(model, Predictor):
             self.model = model.model
             sampler = sampler or model.cfg.eval.sampler
-        else:
+        elif isinstance(model, SSAGCN):
             self.model = model.eval()
-        if samples < 0 or max_missing < 0 or capacity < 1:
-            raise ValueError("samples and max_missing must be >= 0 and capacity >= 1")
+        else:
+            raise TypeError(f"model must be a ssagcn Predictor or SSAGCN, got {type(model).__name__}")
+        samples, seed = _whole(samples, "samples", 0), _whole(seed, "seed", None)
+        max_missing, capacity = _whole(max_missing, "max_missing", 0), _whole(capacity, "capacity", 1)
+        if sampler is not None and not isinstance(sampler, str):
+            raise TypeError(f"sampler must be a sampler name, got {type(sampler).__name__}")
+        if scene is not None and not isinstance(scene, Scene):
+            raise TypeError(f"scene must be a ssagcn.scene.Scene, got {type(scene).__name__}")
         self.samples = samples
         self.sampler = sampler or EvalConfig().sampler
         spec = get_sampler(self.sampler)  # an unknown name fails here, not at the first full history
@@ -145,8 +159,11 @@ class StreamingPredictor:
 
     def update(self, frame: float, detections: np.ndarray | Sequence[Sequence[float]]) -> StreamForecast:
         """Record one frame's detections ``(n, 3)`` rows of ``id, x, y`` and forecast the tracks
-        detected now that have a full history. Raises ValueError on duplicate ids, NaN/inf, a bad
-        shape or a frame that does not increase."""
+        detected now that have a full history. Raises ValueError (naming the track) on duplicate
+        ids, NaN/inf, a coordinate out of range, a bad shape or a frame that does not increase; a
+        rejected or failed update leaves the predictor as it was. A track whose history became
+        unusable is dropped (``StreamForecast.dropped``, and a logged warning); the others are
+        still forecast."""
         try:
             det = np.asarray(detections, dtype=np.float64)
         except (TypeError, ValueError):
@@ -155,8 +172,12 @@ class StreamingPredictor:
             det = det.reshape(0, 3)
         if det.ndim != 2 or det.shape[1] != 3:
             raise ValueError(f"detections must be (n, 3) rows of id, x, y; got shape {det.shape}")
-        if not np.isfinite(det).all():
-            raise ValueError("detections contain NaN or infinite values")
+        bad = ~np.isfinite(det).all(axis=1)
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            name = f"track {det[row, 0]:g}" if np.isfinite(det[row, 0]) else f"detection row {row} (its id)"
+            raise ValueError(f"{name}: NaN or infinite value in {det[row].tolist()}; detections contain NaN or "
+                             "infinite values; nothing was recorded for this update")
         ids, xy = det[:, 0], det[:, 1:]
         big = (np.abs(xy) > MAX_COORDINATE).any(axis=1)
         if big.any():
@@ -171,6 +192,17 @@ class StreamingPredictor:
             raise ValueError(f"frame must be a number, got {frame!r}") from None
         if not np.isfinite(frame) or (self._frame is not None and frame <= self._frame):
             raise ValueError(f"frame must be finite and increase between updates; got {frame} after {self._frame}")
+        saved = {k: getattr(self, k).copy() if isinstance(getattr(self, k), np.ndarray) else getattr(self, k)
+                 for k in _STATE}
+        try:
+            return self._record(frame, ids, xy)
+        except BaseException:  # e.g. a scene too large for the memory limit: as if never called
+            for k, v in saved.items():
+                setattr(self, k, v)
+            raise
+
+    def _record(self, frame: float, ids: np.ndarray, xy: np.ndarray) -> StreamForecast:
+        """Add one validated update and forecast (see :meth:`update`)."""
         self._frame = float(frame)
         self._tick += 1
         slots = self._slots(ids)
@@ -183,5 +215,35 @@ class StreamingPredictor:
         self._active &= (self._tick - self._last_seen) <= self.max_missing
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
+        ready, obs, dropped = self._drop_unusable(ready, obs)
         mean, sigma, rho, draws = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen, self._scene)
-        return StreamForecast(self._frame, self._ids[ready].copy(), mean, sigma, rho, draws if self.samples else None)
+        return StreamForecast(self._frame, self._ids[ready].copy(), mean, sigma, rho, draws if self.samples else None,
+                              dropped)
+
+    def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
+        """Drop the tracks whose history lies more than ``MAX_EXTENT / 2`` from the median last
+        position of this update (an id that jumped across the world, or far from everyone else):
+        one scene cannot be computed exactly in float32 across them. The others are forecast; the
+        dropped ones restart with an empty history, noted in the forecast and logged."""
+        if len(ready) == 0:
+            return ready, obs, {}
+        centre = np.median(obs[:, -1], axis=0)
+        far = np.abs(obs - centre).max(axis=(1, 2)) > MAX_EXTENT / 2
+        if not far.any():
+            return ready, obs, {}
+        dropped = {float(self._ids[s]): f"history lies up to {np.abs(obs[i] - centre).max():.3g} units from the other "
+                   f"tracks (more than {MAX_EXTENT / 2:g}): dropped, it restarts with an empty history"
+                   for i, s in zip(np.flatnonzero(far), ready[far])}
+        for track, why in dropped.items():
+            log.warning("frame %g: track %g %s", self._frame, track, why)
+        self._active[ready[far]] = False
+        return ready[~far], obs[~far], dropped
+
+
+def _whole(value: Any, name: str, minimum: int | None) -> int:
+    """``value`` as an int (an integral number, not a bool), at least ``minimum``; else ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not float(value).is_integer():
+        raise ValueError(f"{name} must be a whole number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+    return int(value)

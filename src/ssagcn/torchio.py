@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,18 @@ def safe_torch_load(path: str | Path, error: type[Exception], missing: str, unre
     if not path.is_file():
         raise error(f"{missing}: {path}")
     try:
-        return torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # e.g. "Detected pickle protocol 4": the error below says it all
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for truncated / foreign files
-        raise error(f"{path}: {unreadable} ({type(err).__name__}: {err})") from None
+        raise error(f"{path}: {unreadable} ({_load_failure(err)})") from None
+
+
+def _load_failure(err: Exception) -> str:
+    """One line on why ``torch.load(weights_only=True)`` failed, without torch's advice to load
+    with ``weights_only=False`` (that would run whatever code a foreign file holds)."""
+    text = str(err)
+    if isinstance(err, pickle.UnpicklingError) or "weights_only" in text:
+        return "not a torch file of plain tensors: truncated, corrupt, or holding pickled objects, which are never loaded"
+    first = text.strip().splitlines()[0] if text.strip() else ""
+    return f"{type(err).__name__}: {first[:200]}" if first else type(err).__name__
