@@ -425,7 +425,7 @@ def test_collate_padding_mask_and_order(tmp_path):
     for b, w in enumerate(indices):
         n = int(sizes[w])
         assert batch.mask[b].tolist() == [True] * n + [False] * (n_max - n)
-        np.testing.assert_array_equal(batch.traj[b, :, :n].numpy(), ws.tracks(w).transpose(1, 0, 2))
+        np.testing.assert_array_equal(batch.traj[b, :, :n].numpy(), ws.tracks(w).transpose(1, 0, 2).astype(np.float32))
         assert (batch.traj[b, :, n:] == 0).all()
         np.testing.assert_array_equal(batch.adj[b, :, :n, :n].numpy(), ws.graph(w, OBS_LEN))
         assert (batch.adj[b, :, n:, :] == 0).all()
@@ -439,4 +439,4 @@ def test_collate_without_graphs(tmp_path):
     assert batch.adj is None
     for b, w in enumerate([0, len(ws) - 1]):
         n = ws.sizes[w]
-        np.testing.assert_array_equal(batch.traj[b, :, :n].numpy(), ws.tracks(w).transpose(1, 0, 2))
+        np.testing.assert_array_equal(batch.traj[b, :, :n].numpy(), ws.tracks(w).transpose(1, 0, 2).astype(np.float32))

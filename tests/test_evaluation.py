@@ -123,3 +123,40 @@ def test_cli_evaluate_writes_results(tmp_path, capsys):
     assert {"ssagcn", "cv"} <= set(r["splits"]["zara1"])
     assert out.with_suffix(".md").read_text().count("| ssagcn |") == 3
     assert np.load(npz)["mean"].shape == (r["splits"]["zara1"]["agents"], 12, 2)
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])  # not mutated
+@given(dx=st.floats(-1e7, 1e7), dy=st.floats(-1e7, 1e7))
+def test_evaluating_a_translated_window_set_gives_the_same_metrics_and_translated_predictions(tiny_windows, dx, dy):
+    """The evaluate path keeps positions in float64 and re-centres each window before the float32
+    batch: windows moved by up to 1e7 m give the same metrics and the predictions moved by the
+    same, to 1 mm."""
+    import dataclasses
+
+    torch.manual_seed(0)
+    cfg = Config()
+    predictor = ModelPredictor(SSAGCN(cfg.model, cfg.graph))
+    shift = np.array([dx, dy])
+    far = dataclasses.replace(tiny_windows, traj=tiny_windows.traj + shift)
+    near_m, near_p = evaluate(predictor, tiny_windows, 8, 3, "independent", 0, keep_predictions=True)
+    far_m, far_p = evaluate(predictor, far, 8, 3, "independent", 0, keep_predictions=True)
+    assert far_p["mean"].dtype == np.float64
+    for key, value in near_m.items():
+        assert far_m[key] == pytest.approx(value, abs=1e-5), key
+    np.testing.assert_allclose(far_p["mean"] - shift, near_p["mean"], atol=1e-3, rtol=0)
+    np.testing.assert_allclose(far_p["samples"] - shift, near_p["samples"], atol=1e-3, rtol=0)
+
+
+def test_collate_centre_keeps_precision_far_from_the_origin(tiny_windows):
+    import dataclasses
+
+    far = dataclasses.replace(tiny_windows, traj=tiny_windows.traj + np.array([6.5e6, -4.1e6]))
+    near_b, far_b = collate(tiny_windows, [0, 3], 8, centre=True), collate(far, [0, 3], 8, centre=True)
+    np.testing.assert_allclose(far_b.traj.numpy(), near_b.traj.numpy(), atol=1e-5)
+    np.testing.assert_allclose(far_b.origin.numpy() - near_b.origin.numpy(), [[6.5e6, -4.1e6]] * 2, atol=1e-6)
+    world = far_b.world(far_b.traj.permute(0, 1, 2, 3))  # (B, T, N, 2) back to world positions
+    n = int(far_b.mask[0].sum())
+    np.testing.assert_allclose(world[0, :, :n].transpose(1, 0, 2), far.tracks(0), atol=1e-3, rtol=0)

@@ -87,3 +87,49 @@ def test_metadata_and_cli(tmp_path, model, capsys):
     assert json.loads(extra["ssagcn.json"])["ssagcn.target"] == cfg.model.target == "offset"
     with pytest.raises(ValueError, match="adjacency"):
         export_model(model, tmp_path / "x.onnx", "onnx", "outside")
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def onnx_file(model, tmp_path_factory):
+    path = tmp_path_factory.mktemp("onnx") / "m.onnx"
+    export_model(model, path, "onnx")
+    return path
+
+
+@settings(max_examples=25, deadline=None)
+@given(dx=st.floats(-1e7, 1e7), dy=st.floats(-1e7, 1e7))
+def test_onnx_forecast_of_a_translated_scene_is_the_translated_forecast(model, batches, onnx_file, dx, dy):
+    """onnx_forecast re-centres in float64: a scene moved by up to 1e7 m gives mu moved by the same
+    to within 1 mm, the same sigma and rho."""
+    from ssagcn.export import onnx_forecast
+
+    session = onnx_session(onnx_file)
+    batch = batches[0]
+    obs, mask = batch.traj[:, :8].numpy().astype(np.float64), batch.mask.numpy()
+    shift = np.array([dx, dy])
+    mu, sigma, rho = onnx_forecast(session, obs, mask)
+    mu_far, sigma_far, rho_far = onnx_forecast(session, obs + shift, mask)
+    real = mask[:, None, :]
+    np.testing.assert_allclose((mu_far - shift)[np.broadcast_to(real, mu.shape[:3])],
+                               mu[np.broadcast_to(real, mu.shape[:3])], atol=1e-3, rtol=0)
+    np.testing.assert_allclose(sigma_far[np.broadcast_to(real, mu.shape[:3])],
+                               sigma[np.broadcast_to(real, mu.shape[:3])], atol=1e-4, rtol=0)
+    with torch.no_grad():  # and it is the PyTorch model's forecast
+        ref = ExportModule(model)(batch.traj[:, :8], batch.mask.float())[0].numpy()
+    np.testing.assert_allclose(mu[np.broadcast_to(real, mu.shape[:3])], ref[np.broadcast_to(real, mu.shape[:3])],
+                               atol=1e-4, rtol=0)
+
+
+def test_exported_files_say_how_to_recentre(model, tmp_path):
+    from ssagcn.export import RECENTRE
+
+    export_model(model, tmp_path / "m.onnx", "onnx")
+    props = {p.key: p.value for p in onnx.load(str(tmp_path / "m.onnx")).metadata_props}
+    assert props["ssagcn.recentre"] == RECENTRE and "float64" in RECENTRE
+    export_model(model, tmp_path / "m.ts", "torchscript")
+    extra = {"ssagcn.json": ""}
+    torch.jit.load(str(tmp_path / "m.ts"), _extra_files=extra)
+    assert json.loads(extra["ssagcn.json"])["ssagcn.recentre"] == RECENTRE

@@ -43,7 +43,7 @@ class WindowSet:
     ``graph_offsets``.
     """
 
-    traj: np.ndarray  # (M, T, 2) float32
+    traj: np.ndarray  # (M, T, 2) float64 world positions (re-centred per batch by collate(centre=True))
     offsets: np.ndarray  # (W + 1,) int64
     ped_ids: np.ndarray  # (M,) float64
     start_frames: np.ndarray  # (W,) float64
@@ -77,7 +77,7 @@ def windows_from_tracks(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cut every stride-1 window of ``seq_len`` unique frames; keep pedestrians present in all of
     them and windows with at least ``min_peds`` such pedestrians. Vectorised over frames x peds."""
-    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
+    empty = (np.zeros((0, seq_len, 2), np.float64), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
     if len(data) == 0:
         return empty
     frames, f_idx = np.unique(data[:, 0], return_inverse=True)
@@ -95,7 +95,7 @@ def windows_from_tracks(
     full &= keep[:, None]
     s_idx, ped = np.nonzero(full)  # sorted by window start, then pedestrian
     steps = s_idx[:, None] + np.arange(seq_len)
-    traj = pos[steps, ped[:, None]].astype(np.float32)
+    traj = pos[steps, ped[:, None]]  # float64: float32 would round large coordinates (e.g. UTM) to decimetres
     starts = np.nonzero(keep)[0]
     counts = full[starts].sum(axis=1)
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
@@ -125,7 +125,7 @@ def build_windows(
         starts.append(start_frames)
         fidx.append(np.full(len(start_frames), i, np.int64))
     return WindowSet(
-        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float32),
+        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float64),
         offsets=np.concatenate(offs),
         ped_ids=np.concatenate(ids) if ids else np.zeros(0),
         start_frames=np.concatenate(starts) if starts else np.zeros(0),
@@ -221,7 +221,7 @@ def cache_key(
     for f in files:
         h.update(sha256_file(f).encode())
     settings = {
-        "v": 2,
+        "v": 3,  # 3: float64 positions
         "seq_len": data_cfg.obs_len + data_cfg.pred_len,
         "obs_len": data_cfg.obs_len,
         "min_peds": data_cfg.min_peds,
@@ -332,25 +332,37 @@ class Batch:
     """Padded scenes: ``traj`` (B, T, N, 2) world positions, ``mask`` (B, N) real agents,
     ``adj`` (B, obs, N, N) or None, ``index`` the window ids, ``scene`` what the scene branch reads
     (:class:`~ssagcn.scene.SceneInputs`: each window's scene and its own copy of the observed
-    positions, which augmentation of ``traj`` leaves unchanged) or None."""
+    world positions, which augmentation of ``traj`` leaves unchanged) or None. ``origin`` (B, 2)
+    float64, when the batch was re-centred (``collate(centre=True)``): ``traj`` then holds
+    positions relative to it, and ``traj + origin`` (in float64) are the world positions."""
 
     traj: torch.Tensor
     mask: torch.Tensor
     adj: torch.Tensor | None
     index: torch.Tensor
     scene: SceneInputs | None = None
+    origin: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> "Batch":
         return Batch(
             self.traj.to(device), self.mask.to(device),
             None if self.adj is None else self.adj.to(device), self.index.to(device),
-            None if self.scene is None else self.scene.to(device),
+            None if self.scene is None else self.scene.to(device), self.origin,
         )
 
+    def world(self, positions: torch.Tensor) -> np.ndarray:
+        """``positions`` (..., B, P, N, 2) of this batch's frame as float64 world positions."""
+        out = positions.detach().cpu().numpy().astype(np.float64)
+        return out if self.origin is None else out + self.origin.numpy()[:, None, None, :]
 
-def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBank | None = None) -> Batch:
+
+def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBank | None = None,
+            centre: bool = False) -> Batch:
     """Pad the windows ``indices`` to the largest agent count among them; with ``scenes`` (built for
-    ``ws.files``) attach each window's scene inputs."""
+    ``ws.files``) attach each window's scene inputs. With ``centre`` each window is re-centred on
+    the mean last observed position of its agents, in float64 before the float32 batch exists
+    (``Batch.origin``), so that large world coordinates lose no precision; the model is
+    translation invariant."""
     indices = np.asarray(indices, dtype=np.int64)
     sizes = ws.offsets[indices + 1] - ws.offsets[indices]
     n_max = int(sizes.max()) if len(sizes) else 0
@@ -358,7 +370,14 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
     traj = np.zeros((len(indices), n_max, seq_len, 2), np.float32)
     mask = np.arange(n_max)[None, :] < sizes[:, None]
     agent_rows = np.concatenate([np.arange(ws.offsets[w], ws.offsets[w + 1]) for w in indices]) if len(indices) else np.zeros(0, np.int64)
-    traj[mask] = ws.traj[agent_rows]
+    rows = np.asarray(ws.traj[agent_rows], np.float64)
+    origin = None
+    if centre and len(indices):
+        first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        origin = np.add.reduceat(rows[:, obs_len - 1], first, axis=0) / sizes[:, None]
+        traj[mask] = rows - np.repeat(origin, sizes, axis=0)[:, None]
+    else:
+        traj[mask] = rows
     adj = None
     if ws.graphs is not None:
         adj = np.zeros((len(indices), obs_len, n_max, n_max), np.float32)
@@ -371,13 +390,19 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
     if scenes is not None:
         if scenes.files != ws.files:
             raise ValueError("the SceneBank was built for other files than this window set's")
-        scene = scenes.inputs(ws.file_index[indices], traj_t[:, :obs_len].clone(), mask_t)
+        world = traj_t[:, :obs_len].clone()
+        if origin is not None:  # the scene branch reads world positions (its image lookup)
+            absolute = np.zeros((len(indices), n_max, obs_len, 2), np.float32)
+            absolute[mask] = rows[:, :obs_len]
+            world = torch.from_numpy(absolute).permute(0, 2, 1, 3).contiguous()
+        scene = scenes.inputs(ws.file_index[indices], world, mask_t)
     return Batch(
         traj=traj_t,
         mask=mask_t,
         adj=None if adj is None else torch.from_numpy(adj),
         index=torch.from_numpy(indices),
         scene=scene,
+        origin=None if origin is None else torch.from_numpy(origin),
     )
 
 
@@ -396,7 +421,7 @@ class WindowDataset(torch.utils.data.Dataset):
         return i
 
     def collate(self, indices: list[int]) -> Batch:
-        return collate(self.ws, indices, self.obs_len, self.scenes)
+        return collate(self.ws, indices, self.obs_len, self.scenes, centre=True)
 
 
 def size_sorted_chunks(ws: WindowSet, batch_size: int) -> list[np.ndarray]:

@@ -44,17 +44,19 @@ def evaluate(
                      f"evaluating batches of {len(chunks[-1])} window(s) of up to {n} pedestrians with {k} sample(s)",
                      "evaluate fewer samples (--samples)")
     for chunk in progress(chunks, f"evaluating ({sampler}, seed {seed})"):
-        batch = collate(ws, chunk, obs_len, scenes)
+        batch = collate(ws, chunk, obs_len, scenes, centre=True)  # float64 re-centring: metrics in float32 near 0
         mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
         future = batch.traj[:, obs_len:]
         acc.update(mean, samples, future, batch.mask)
         if keep_predictions:
+            world_mean = batch.world(mean)
+            world_samples = None if samples is None else batch.world(samples)
             for b, w in enumerate(chunk):
                 n = int(batch.mask[b].sum())
                 kept["index"].append(int(w))
-                kept["mean"].append(mean[b, :, :n].permute(1, 0, 2).numpy())
-                if samples is not None:
-                    kept["samples"].append(samples[:, b, :, :n].permute(2, 0, 1, 3).numpy())
+                kept["mean"].append(world_mean[b, :, :n].transpose(1, 0, 2))
+                if world_samples is not None:
+                    kept["samples"].append(world_samples[:, b, :, :n].transpose(2, 0, 1, 3))
     preds = None
     if keep_predictions:
         order = np.argsort(kept["index"])

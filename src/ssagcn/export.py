@@ -17,7 +17,14 @@ Outputs, for each of the 12 future steps:
   target space: for ``target="offset"`` (the shipped models) the spread of the position itself;
   for ``target="displacement"`` that of the per-step displacement.
 
-Padded agents get outputs that mean nothing. Batch and agent axes are dynamic. ONNX uses the
+Padded agents get outputs that mean nothing. Batch and agent axes are dynamic.
+
+Large coordinates: the exported graph computes in float32, which rounds positions of 1e7 m (UTM)
+to about a metre before the graph sees them. Re-centre each scene in float64 first: subtract a
+centre (e.g. the mean last observed position of its real agents) from ``obs``, cast to float32, run,
+and add the centre back to ``mu`` in float64 (``sigma`` and ``rho`` need nothing).
+:func:`onnx_forecast` does exactly this for an ONNX session; the metadata key ``ssagcn.recentre``
+says it in the file. ONNX uses the
 TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter needs ``onnxscript``.
 """
 
@@ -29,6 +36,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -37,6 +45,9 @@ from .model import SSAGCN
 from .provenance import version
 
 ADJACENCY_MODES = ("inside", "input")
+#: how to feed large coordinates, stored in every exported file (``ssagcn.recentre``)
+RECENTRE = ("float32 inside: subtract a float64 centre per scene (e.g. the mean last observed position of its real "
+            "agents) from obs before casting to float32, and add it back to mu in float64 (ssagcn.export.onnx_forecast)")
 FORMATS = ("torchscript", "onnx")
 OPSET = 17
 
@@ -76,6 +87,7 @@ def metadata(model: SSAGCN, adjacency: str, source: dict[str, Any] | None = None
         "ssagcn.target": model.cfg.target, "ssagcn.adjacency": adjacency,
         "ssagcn.graph": json.dumps(model.graph_cfg.__dict__),
         "ssagcn.outputs": "mu: world positions; sigma, rho: model target space",
+        "ssagcn.recentre": RECENTRE,
         "ssagcn.version": version(), **{f"ssagcn.{k}": str(v) for k, v in (source or {}).items()},
     }
 
@@ -139,3 +151,20 @@ def onnx_session(path: str | Path, threads: int = 1) -> Any:
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = threads
     return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+
+def onnx_forecast(session: Any, obs: np.ndarray, mask: np.ndarray, adj: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run an exported ONNX model on world positions ``obs`` (B, 8, N, 2, any float dtype) with
+    ``mask`` (B, N), re-centred in float64 as :data:`RECENTRE` says: ``mu`` comes back in float64
+    world positions, ``sigma`` and ``rho`` as the model gives them."""
+    obs = np.asarray(obs, np.float64)
+    real = np.asarray(mask) != 0
+    last = obs[:, -1]  # (B, N, 2)
+    count = np.maximum(real.sum(axis=1, keepdims=True), 1)
+    centre = (last * real[..., None]).sum(axis=1) / count  # (B, 2)
+    feed = {"obs": (obs - centre[:, None, None]).astype(np.float32), "mask": real.astype(np.float32)}
+    if adj is not None:
+        feed["adj"] = np.asarray(adj, np.float32)
+    mu, sigma, rho = session.run(["mu", "sigma", "rho"], feed)
+    return mu.astype(np.float64) + centre[:, None, None], sigma, rho
