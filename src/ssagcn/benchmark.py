@@ -11,7 +11,7 @@ from typing import Any, Sequence
 
 from .atomic import atomic_write_text
 from .checkpoints import load_model
-from .config import CONFIG_DIR, SPLITS, Config, ConfigError, DataConfig, load_config
+from .config import CONFIG_DIR, SPLITS, Config, ConfigError, DataConfig, check_compatible, load_config
 from .datasets import FolderDataset
 from .resources import BASELINE_DIR, CHECKPOINT_DIR, display_path  # noqa: F401 (CHECKPOINT_DIR re-exported)
 from .provenance import version
@@ -85,10 +85,13 @@ def evaluate_benchmark(
                            "splits": {}, "models": {}}
     for split in splits:
         cfg = load_config(CONFIG_DIR / f"{split}.yaml")
+        loaded = {name: load_model(pattern.format(split=split)) for name, pattern in models.items()}
+        for _, mcfg, _ in loaded.values():  # before any work
+            check_compatible(mcfg.data, cfg.data.units, cfg.data.time_step, f"ETH/UCY split {split}")
         ws = load_split(cfg.data, phase)
         res: dict[str, Any] = {"windows": len(ws), "agents": ws.num_agents}
         for name, pattern in models.items():
-            model, mcfg, meta = load_model(pattern.format(split=split))
+            model, mcfg, meta = loaded[name]
             use = sampler or mcfg.eval.sampler
             scenes = scene_bank(ws.files, mcfg.model, cfg.data.scene_root)
             res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
@@ -164,11 +167,7 @@ def write_results(output: str | Path, results: dict[str, Any], table: str, headi
 def folder_data_config(dataset: FolderDataset, model_cfg: Config) -> Config:
     """``model_cfg`` reading ``dataset``'s files: its window and graph settings, the folder's data;
     a model of other units or another time step is refused (it would give meaningless numbers)."""
-    for key in ("units", "time_step"):
-        have, want = getattr(model_cfg.data, key), getattr(dataset, key)
-        if have != want:
-            raise ConfigError(f"the model works in {key} {have!r} but {dataset.root / 'dataset.yaml'} says {want!r}; "
-                              "use a model trained on data like this dataset's")
+    check_compatible(model_cfg.data, dataset.units, dataset.time_step, str(dataset.root / "dataset.yaml"))
     return dataclasses.replace(model_cfg, data=dataclasses.replace(model_cfg.data, **dataset.data_overrides()))
 
 

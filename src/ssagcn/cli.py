@@ -343,7 +343,8 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
         scene = Scene.from_folder(args.scene)
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
-                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene)
+                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene,
+                      units=args.units, allow_mismatch=args.allow_mismatch)
     (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
     print(fc.summary())
     log.info("written to %s", args.output)
@@ -487,6 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="interpolate gaps of at most 2 steps between two observations inside the 8 observed steps")
     p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.scene.Scene.from_folder), "
                                                  "read by the goal sampler")
+    p.add_argument("--units", default=None, choices=("m", "px"),
+                   help="what the input's positions are measured in; refused if the model works in other units")
+    p.add_argument("--allow-mismatch", action="store_true", help="forecast even if --units differs from the model's")
     p.set_defaults(func=cmd_predict)
 
     p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds, "
@@ -659,18 +663,16 @@ def main(argv: list[str] | None = None) -> int:
         for flag in OUTPUT_FLAGS:
             if getattr(args, flag, None):
                 check_writable(getattr(args, flag), "--" + flag.replace("_", "-"))
-        if args.max_memory is not None:
-            from .limits import MEMORY_ENV, parse_size
-
-            parse_size(args.max_memory, "--max-memory")
-            os.environ[MEMORY_ENV] = args.max_memory
         if args.threads is not None:
             if args.threads < 1:
                 raise ConfigError(f"--threads must be >= 1, got {args.threads}")
             import torch
 
             torch.set_num_threads(args.threads)
-        return args.func(args)
+        from .limits import memory_limit_of
+
+        with memory_limit_of(args.max_memory):
+            return args.func(args)
     except (ValueError, CheckpointError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
         # bad input (ValueError covers ConfigError and DataFormatError): one line, not a traceback
         if args.debug or os.environ.get("SSAGCN_DEBUG"):

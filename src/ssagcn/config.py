@@ -416,6 +416,24 @@ DATASET_KINDS = ("eth_ucy", "sdd", "folder")
 SELECT = ("best", "last")
 
 
+def check_compatible(model: DataConfig, units: str | None, time_step: float | None, data: str,
+                     override: str | None = None, allow: bool = False) -> None:
+    """The one check that data suits a model: the units and time step ``model`` (a trained model's
+    data config) was trained on must be those of ``data`` (a description for the message; None:
+    not known, not checked). A mismatch is a ConfigError unless ``allow``; ``override`` names the
+    flag or argument that allows it, if there is one."""
+    if allow:
+        return
+    for key, want in (("units", units), ("time_step", time_step)):
+        have = getattr(model, key)
+        if want is None:
+            continue
+        if (have != want) if key == "units" else not math.isclose(have, float(want), rel_tol=1e-9):
+            hint = f" (or, knowingly, {override})" if override else ""
+            raise ConfigError(f"the model works in {key} {have!r} but {data} is in {want!r}; use a model trained "
+                              f"on data like it{hint}")
+
+
 def _validate_sampler(cfg: Config) -> None:
     """eval.sampler names a registered sampler, and a learned one a model config that has its head."""
     from .sampling import get_sampler, list_samplers  # local import: the sampling module needs torch

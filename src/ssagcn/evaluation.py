@@ -87,6 +87,9 @@ def save_predictions(path: str | Path, ws: WindowSet, obs_len: int, preds: dict[
     """Write an ``.npz``: per agent ``obs`` (M, obs, 2), ``future`` (M, pred, 2), ``mean`` (M, pred, 2),
     ``samples`` (M, K, pred, 2), all world coordinates; ``window_offsets`` (W+1,) groups agents into
     windows; ``ped_ids``, ``start_frames``, ``file_index``, ``files`` and ``meta`` (JSON) describe them."""
+    bad = [k for k, v in preds.items() if not np.isfinite(v).all()]
+    if bad:
+        raise ValueError(f"{path}: not written, the predictions ({', '.join(bad)}) hold NaN or inf")
     arrays = dict(
         obs=ws.traj[:, :obs_len], future=ws.traj[:, obs_len:], window_offsets=ws.offsets,
         ped_ids=ws.ped_ids, start_frames=ws.start_frames, file_index=ws.file_index,

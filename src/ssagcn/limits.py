@@ -4,8 +4,10 @@ raise it (``--max-memory`` / ``SSAGCN_MAX_MEMORY``) or need less (``--samples``)
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+from typing import Iterator
 
 #: environment variable with the memory limit: bytes, or a number with K, M, G or T (powers of 1024)
 MEMORY_ENV = "SSAGCN_MAX_MEMORY"
@@ -24,6 +26,25 @@ def parse_size(text: str, where: str = MEMORY_ENV) -> int:
     if not m or float(m.group(1)) <= 0:
         raise ResourceError(f"{where}={text!r}: give a memory size such as 8G, 512M or a number of bytes")
     return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+
+
+@contextlib.contextmanager
+def memory_limit_of(text: str | None, where: str = "--max-memory") -> Iterator[None]:
+    """Within the block the limit is ``text`` (checked first, ValueError naming ``where``); None
+    leaves it as it is."""
+    if text is None:
+        yield
+        return
+    parse_size(text, where)
+    before = os.environ.get(MEMORY_ENV)
+    os.environ[MEMORY_ENV] = text
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(MEMORY_ENV, None)
+        else:
+            os.environ[MEMORY_ENV] = before
 
 
 def physical_memory() -> int:

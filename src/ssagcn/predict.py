@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from .checkpoints import CheckpointError, load_model
-from .config import Config
+from .config import Config, check_compatible
 from .atomic import atomic_open, atomic_write_text
 from .resources import display_path
 from .zoo import get_entry, list_models, resolve
@@ -149,7 +149,11 @@ def forecast_scene(
     else:
         draws_np = np.zeros((n, 0, P, 2), np.float64)
     mean_np = mean[0].permute(1, 0, 2).numpy().astype(np.float64) + centre
-    return mean_np, sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
+    out = mean_np, sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
+    if not all(np.isfinite(a).all() for a in out):  # never hand on (or write) NaN/inf
+        raise ValueError(f"the model's forecast of these {n} pedestrian(s) is not finite (NaN or inf); the positions "
+                         "are probably far outside what it was trained on")
+    return out
 
 
 @dataclass
@@ -324,6 +328,8 @@ class Predictor:
         fps: float | None = None,
         fill_gaps: bool = False,
         scene: Scene | None = None,
+        units: str | None = None,
+        allow_mismatch: bool = False,
     ) -> Forecast:
         """Forecast every pedestrian observed at each of the 8 most recent frame steps.
 
@@ -333,11 +339,15 @@ class Predictor:
         at the last frame, fewer than 8 steps since they appeared, or a gap. ``fill_gaps=True``
         linearly interpolates interior gaps (observed before and after, inside the window) of at
         most 2 steps. ``scene`` (walkable mask and homography of the tracks' camera) is what the
-        ``goal`` sampler reads. Raises DataFormatError for malformed tracks, ValueError for a time
-        step the model cannot use.
+        ``goal`` sampler reads. ``units`` ("m" or "px"), if given, must be the model's
+        (:func:`ssagcn.config.check_compatible`) unless ``allow_mismatch``. Raises DataFormatError
+        for malformed tracks, ValueError (ConfigError) for a time step or units the model cannot use.
         """
         if samples < 0:
             raise ValueError(f"samples must be >= 0, got {samples}")
+        source = tracks.source if isinstance(tracks, Tracks) else display_path(tracks) if isinstance(tracks, (str, Path)) \
+            else "the tracks"
+        check_compatible(self.cfg.data, units, None, source, "--allow-mismatch / allow_mismatch=True", allow_mismatch)
         table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
         data = table.data
         try:

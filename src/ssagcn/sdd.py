@@ -50,7 +50,7 @@ from .resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
 from .atomic import atomic_write_text
 from .provenance import version
 from .zoo import model_label
-from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig
+from .config import CONFIG_DIR, Config, DataConfig, GraphConfig, ModelConfig, check_compatible
 from .data import (
     DataFormatError, WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks,
 )
@@ -398,6 +398,7 @@ def evaluate_sdd(
                            "average": {}, "paper_table3_k20": PAPER_TABLE3}
     for name, path in models.items():
         model, mcfg, meta = load_model(path)
+        check_compatible(mcfg.data, cfg.data.units, cfg.data.time_step, "the Stanford Drone Dataset")
         ws = load_sdd(mcfg, phase)  # the model's own data and graph settings
         if ws.num_agents != base.num_agents:
             raise ValueError(f"{path}: its data settings give {ws.num_agents} {phase} trajectories, not {base.num_agents}")

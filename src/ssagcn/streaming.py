@@ -20,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from .config import EvalConfig
+from .config import EvalConfig, check_compatible
 from .model import SSAGCN
 from .predict import MAX_EXTENT, Predictor, forecast_scene, goal_scene_bank
 from .sampling import get_sampler
@@ -54,7 +54,9 @@ class StreamingPredictor:
     bare :class:`SSAGCN` (default sampler: ``EvalConfig().sampler``). ``samples`` > 0 also draws K samples per
     track, from one generator seeded with ``seed`` at construction. ``capacity`` is the initial
     number of track slots; it doubles when needed. ``scene`` (walkable mask and homography) is what
-    the ``goal`` sampler reads.
+    the ``goal`` sampler reads. ``units`` ("m" or "px") and ``time_step`` (seconds between
+    updates), if given, must be the model's (a Predictor knows them; a bare SSAGCN does not) unless
+    ``allow_mismatch``.
     """
 
     def __init__(
@@ -66,10 +68,14 @@ class StreamingPredictor:
         max_missing: int = 0,
         capacity: int = 64,
         scene: Scene | None = None,
+        units: str | None = None,
+        time_step: float | None = None,
+        allow_mismatch: bool = False,
     ):
         if isinstance(model, Predictor):
             self.model = model.model
             sampler = sampler or model.cfg.eval.sampler
+            check_compatible(model.cfg.data, units, time_step, "the stream", "allow_mismatch=True", allow_mismatch)
         elif isinstance(model, SSAGCN):
             self.model = model.eval()
         else:

@@ -1,0 +1,252 @@
+"""No silent wrong answers, no lost work (issue 19): resource guards, one compatibility check of
+units and time step on every path, one-line messages for foreign files, the cache location, and
+ordinary file permissions."""
+
+import os
+import pickle
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings, strategies as st
+
+from ssagcn.checkpoints import CheckpointError, save_model
+from ssagcn.cli import main as cli_main
+from ssagcn.config import Config, ConfigError, DataConfig, check_compatible
+from ssagcn.limits import MEMORY_ENV, ResourceError, dense_forecast_bytes, memory_limit, parse_size
+from ssagcn.model import SSAGCN
+from ssagcn.predict import Predictor
+from ssagcn.streaming import StreamingPredictor
+
+
+def walkers(n_peds: int, n_frames: int = 8, seed: int = 0) -> np.ndarray:
+    """``frame ped x y`` rows of ``n_peds`` pedestrians walking straight, all present throughout."""
+    rng = np.random.default_rng(seed)
+    start, vel = rng.uniform(0, 30, (n_peds, 2)), rng.normal(0, 0.5, (n_peds, 2))
+    f = np.arange(n_frames)
+    xy = start[:, None] + vel[:, None] * f[None, :, None]
+    ped = np.repeat(np.arange(1, n_peds + 1), n_frames)
+    return np.column_stack([np.tile(f, n_peds), ped, xy.reshape(-1, 2)])
+
+
+@pytest.fixture(scope="module")
+def predictor():
+    return Predictor.from_pretrained("zara1")
+
+
+def _one_error_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("ssagcn: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+# ----------------------------------------------------------------------------- resource guards
+
+
+def test_memory_sizes_parse_or_are_refused():
+    assert parse_size("8G") == 8 << 30 and parse_size("512m") == 512 << 20 and parse_size("1.5KiB") == 1536
+    assert parse_size("1000") == 1000
+    for bad in ("", "lots", "-1G", "0", "12x"):
+        with pytest.raises(ResourceError, match="memory size"):
+            parse_size(bad)
+
+
+def test_the_memory_estimate_grows_with_n_squared_and_k():
+    crowd = dense_forecast_bytes(8, 12, 1000, 0)
+    assert dense_forecast_bytes(8, 12, 2000, 0) > 3.9 * crowd and crowd > 1000 ** 2 * 8 * 4  # > one float32 graph
+    few = dense_forecast_bytes(8, 12, 10, 20)
+    assert dense_forecast_bytes(8, 12, 10, 20_000) > 500 * few
+    assert dense_forecast_bytes(8, 12, 10, 20, scenes=4) == 4 * few
+
+
+def test_a_crowd_too_large_is_refused_before_any_work(predictor, monkeypatch):
+    """10,000 pedestrians on the dense graph: refused with the estimate, the limit and the flag, and
+    the model never runs."""
+    monkeypatch.setenv(MEMORY_ENV, "8G")
+    monkeypatch.setattr(type(predictor.model), "forward", lambda *a, **k: pytest.fail("the model ran"))
+    with pytest.raises(ResourceError, match=r"10000 pedestrian.* needs about 2\d(\.\d)? GiB .* limit of 8 GiB.*"
+                                            r"--max-memory SIZE \(or SSAGCN_MAX_MEMORY=SIZE\)"):
+        predictor.predict(walkers(10_000), samples=20)
+
+
+def test_huge_sample_counts_are_refused_on_the_command_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv(MEMORY_ENV, raising=False)
+    tracks = tmp_path / "t.txt"
+    np.savetxt(tracks, walkers(3))
+    out = tmp_path / "o.csv"
+    argv = ["predict", "--pretrained", "zara1", "--input", str(tracks), "--output", str(out)]
+    assert cli_main([*argv, "--samples", "100000000"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "100000000 sample(s)" in line and "--samples" in line and "--max-memory" in line and "GiB" in line
+    assert cli_main(["--max-memory", "1K", *argv, "--samples", "20"]) == 2
+    assert "limit of 1 KiB" in _one_error_line(capsys.readouterr().err)
+    assert MEMORY_ENV not in os.environ  # --max-memory holds for that command only
+    assert cli_main(["--max-memory", "lots", *argv]) == 2
+    assert "--max-memory='lots'" in _one_error_line(capsys.readouterr().err)
+    assert not out.exists()
+    assert cli_main([*argv, "--samples", "20"]) == 0 and out.is_file()
+
+
+def test_evaluation_with_too_many_samples_is_refused_up_front(tiny_windows, monkeypatch):
+    from ssagcn.evaluation import evaluate
+    from ssagcn.predictors import ModelPredictor
+
+    cfg = Config()
+    model = SSAGCN(cfg.model, cfg.graph)
+    monkeypatch.setattr(SSAGCN, "forward", lambda *a, **k: pytest.fail("the model ran"))
+    monkeypatch.setenv(MEMORY_ENV, "1G")
+    with pytest.raises(ResourceError, match=r"evaluating batches of .* with 10000000 sample\(s\).*--samples"):
+        evaluate(ModelPredictor(model), tiny_windows, 8, 10_000_000, "independent", 0)
+
+
+def test_the_default_limit_is_a_share_of_physical_memory(monkeypatch):
+    from ssagcn.limits import DEFAULT_SHARE, physical_memory
+
+    monkeypatch.delenv(MEMORY_ENV, raising=False)
+    assert memory_limit() == int(physical_memory() * DEFAULT_SHARE) > 0
+    monkeypatch.setenv(MEMORY_ENV, "3M")
+    assert memory_limit() == 3 << 20
+
+
+# ----------------------------------------------------------------------------- units and time step
+
+
+def test_one_check_refuses_other_units_or_time_step_unless_allowed():
+    data = DataConfig(units="m", time_step=0.4)
+    check_compatible(data, "m", 0.4, "x")
+    check_compatible(data, None, None, "x")  # not known: not checked
+    with pytest.raises(ConfigError, match=r"units 'm' but the file is in 'px'.*\(or, knowingly, --flag\)"):
+        check_compatible(data, "px", None, "the file", "--flag")
+    with pytest.raises(ConfigError, match=r"time_step 0.4 but the file is in 0.2"):
+        check_compatible(data, None, 0.2, "the file")
+    check_compatible(data, "px", 0.2, "the file", allow=True)
+
+
+def test_predict_refuses_tracks_of_other_units_unless_told(predictor, tmp_path, capsys):
+    data = walkers(3)
+    with pytest.raises(ConfigError, match=r"units 'm' but the tracks is in 'px'.*allow_mismatch=True"):
+        predictor.predict(data, samples=2, units="px")
+    assert len(predictor.predict(data, samples=2, units="px", allow_mismatch=True).ped_ids) == 3
+    assert len(predictor.predict(data, samples=2, units="m").ped_ids) == 3
+    tracks = tmp_path / "t.txt"
+    np.savetxt(tracks, data)
+    argv = ["predict", "--pretrained", "zara1", "--input", str(tracks), "--output", str(tmp_path / "o.json")]
+    assert cli_main([*argv, "--units", "px"]) == 2
+    assert "t.txt is in 'px'" in _one_error_line(capsys.readouterr().err)
+    assert cli_main([*argv, "--units", "px", "--allow-mismatch"]) == 0
+
+
+def test_streaming_refuses_other_units_or_rate_unless_told(predictor):
+    with pytest.raises(ConfigError, match="units 'm' but the stream is in 'px'"):
+        StreamingPredictor(predictor, units="px")
+    with pytest.raises(ConfigError, match="time_step 0.4 but the stream is in 0.1"):
+        StreamingPredictor(predictor, time_step=0.1)
+    StreamingPredictor(predictor, units="px", time_step=0.1, allow_mismatch=True)
+    StreamingPredictor(predictor, units="m", time_step=0.4)
+
+
+def test_evaluating_a_pixel_model_on_a_metre_benchmark_is_refused(monkeypatch):
+    import ssagcn.benchmark as benchmark
+
+    def loaded(*args, **kwargs):
+        raise AssertionError("the check must come before the split's windows are loaded")
+
+    monkeypatch.setattr(benchmark, "load_split", loaded)
+    with pytest.raises(ConfigError, match="units 'px' but ETH/UCY split zara1 is in 'm'"):
+        benchmark.evaluate_benchmark(["zara1"], seeds=[0], samples=2, models={"sdd": "sdd"})
+
+
+# ----------------------------------------------------------------------------- messages, cache, permissions
+
+
+@pytest.mark.parametrize("content", [os.urandom(2000), pickle.dumps(Fraction(1, 3)), b"PK\x03\x04truncated zip"])
+def test_a_foreign_pt_file_is_one_line_naming_it_never_weights_only_advice(tmp_path, capsys, content):
+    bad = tmp_path / "foreign.pt"
+    bad.write_bytes(content)
+    with pytest.raises(CheckpointError) as err:
+        Predictor.from_checkpoint(bad)
+    assert "\n" not in str(err.value) and "weights_only" not in str(err.value) and "foreign.pt" in str(err.value)
+    tracks = tmp_path / "t.txt"
+    np.savetxt(tracks, walkers(2))
+    for argv in (["predict", "--input", str(tracks), "--output", str(tmp_path / "o.csv")],
+                 ["export", "--format", "onnx", "--output", str(tmp_path / "o.onnx")]):
+        assert cli_main([*argv, "--checkpoint", str(bad)]) == 2
+        line = _one_error_line(capsys.readouterr().err)
+        assert "foreign.pt" in line and "weights_only" not in line
+
+
+def test_an_empty_cache_variable_means_the_default_cache(tmp_path, monkeypatch):
+    from conftest import write_tracks
+    from ssagcn.config import GraphConfig
+    from ssagcn.data import default_cache_dir, load_windows
+
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("SSAGCN_CACHE", "")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert default_cache_dir() == tmp_path / "home" / ".cache" / "ssagcn"
+    f = write_tracks(tmp_path / "a.txt")
+    load_windows([f], DataConfig(), GraphConfig())
+    assert list(work.iterdir()) == [] and list((tmp_path / "home" / ".cache" / "ssagcn").glob("windows-*.npz"))
+
+
+def test_models_checkpoints_caches_and_outputs_get_the_umask_permissions(tmp_path, predictor):
+    from conftest import write_tracks
+    from ssagcn.config import GraphConfig
+    from ssagcn.data import load_windows
+    from ssagcn.export import export_model
+    from ssagcn.training import AtomicCheckpointIO
+
+    old = os.umask(0o027)
+    try:
+        cfg = Config()
+        save_model(SSAGCN(cfg.model, cfg.graph), cfg, tmp_path / "model.pt")
+        AtomicCheckpointIO().save_checkpoint({"epoch": 0}, tmp_path / "last.ckpt")
+        load_windows([write_tracks(tmp_path / "a.txt")], DataConfig(), GraphConfig(), cache_dir=tmp_path / "cache")
+        fc = predictor.predict(walkers(2), samples=1)
+        fc.to_csv(tmp_path / "f.csv")
+        fc.to_json(tmp_path / "f.json")
+        export_model(predictor.model, tmp_path / "m.onnx", "onnx")
+    finally:
+        os.umask(old)
+    made = [tmp_path / n for n in ("model.pt", "last.ckpt", "f.csv", "f.json", "m.onnx")]
+    made += list((tmp_path / "cache").glob("*.npz"))
+    assert len(made) == 6
+    assert {p.name: oct(p.stat().st_mode & 0o777) for p in made} == {p.name: oct(0o640) for p in made}
+
+
+# ----------------------------------------------------------------------------- numerics: the API
+
+
+@settings(max_examples=10, deadline=None)
+@given(dx=st.floats(-1e7, 1e7), dy=st.floats(-1e7, 1e7))
+def test_a_translated_scene_gives_the_translated_forecast(predictor, dx, dy):
+    data = walkers(4, n_frames=10, seed=2)
+    far = data.copy()
+    far[:, 2:] += [dx, dy]
+    a, b = predictor.predict(data, samples=5, seed=1), predictor.predict(far, samples=5, seed=1)
+    np.testing.assert_array_equal(a.ped_ids, b.ped_ids)
+    np.testing.assert_allclose(b.mean - [dx, dy], a.mean, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(b.samples - [dx, dy], a.samples, atol=1e-3, rtol=0)
+    assert np.isfinite(b.mean).all() and np.isfinite(b.sigma).all()
+
+
+def test_a_non_finite_forecast_is_an_error_not_a_file(predictor, monkeypatch, tmp_path):
+    from ssagcn import predict as predict_module
+    from ssagcn.evaluation import save_predictions
+
+    real = predict_module.position_spread
+    monkeypatch.setattr(predict_module, "position_spread", lambda *a: (real(*a)[0] * float("inf"), real(*a)[1]))
+    with pytest.raises(ValueError, match="not finite"):
+        predictor.predict(walkers(3), samples=0)
+    monkeypatch.undo()
+
+    class Windows:  # what save_predictions reads of a window set
+        traj = np.zeros((1, 20, 2))
+        offsets, ped_ids, start_frames, file_index, files = np.array([0, 1]), np.zeros(1), np.zeros(1), np.zeros(1), ["a"]
+
+    with pytest.raises(ValueError, match="hold NaN or inf"):
+        save_predictions(tmp_path / "p.npz", Windows(), 8, {"mean": np.full((1, 12, 2), np.nan)}, {})
+    assert not (tmp_path / "p.npz").exists()
