@@ -250,3 +250,16 @@ def test_a_non_finite_forecast_is_an_error_not_a_file(predictor, monkeypatch, tm
     with pytest.raises(ValueError, match="hold NaN or inf"):
         save_predictions(tmp_path / "p.npz", Windows(), 8, {"mean": np.full((1, 12, 2), np.nan)}, {})
     assert not (tmp_path / "p.npz").exists()
+
+
+def test_every_row_of_the_robustness_table_names_a_real_test():
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "robustness.md").read_text()
+    refs = re.findall(r"`(tests/[\w/]+\.py)::(\w+)`", doc)
+    rows = [line for line in doc.splitlines() if line.startswith("| ") and not line.startswith("| Hostile")]
+    assert len(rows) >= 30 and all("`tests/" in row for row in rows)
+    for path, name in refs:
+        assert re.search(rf"^def {name}\(", (root / path).read_text(), re.MULTILINE), f"{path}::{name}"
