@@ -116,16 +116,16 @@ def test_one_check_refuses_other_units_or_time_step_unless_allowed():
     data = DataConfig(units="m", time_step=0.4)
     check_compatible(data, "m", 0.4, "x")
     check_compatible(data, None, None, "x")  # not known: not checked
-    with pytest.raises(ConfigError, match=r"units 'm' but the file is in 'px'.*\(or, knowingly, --flag\)"):
+    with pytest.raises(ConfigError, match=r"units 'm' but the file says 'px'.*\(or, knowingly, --flag\)"):
         check_compatible(data, "px", None, "the file", "--flag")
-    with pytest.raises(ConfigError, match=r"time_step 0.4 but the file is in 0.2"):
+    with pytest.raises(ConfigError, match=r"time_step 0.4 but the file says 0.2"):
         check_compatible(data, None, 0.2, "the file")
     check_compatible(data, "px", 0.2, "the file", allow=True)
 
 
 def test_predict_refuses_tracks_of_other_units_unless_told(predictor, tmp_path, capsys):
     data = walkers(3)
-    with pytest.raises(ConfigError, match=r"units 'm' but the tracks is in 'px'.*allow_mismatch=True"):
+    with pytest.raises(ConfigError, match=r"units 'm' but the tracks says 'px'.*allow_mismatch=True"):
         predictor.predict(data, samples=2, units="px")
     assert len(predictor.predict(data, samples=2, units="px", allow_mismatch=True).ped_ids) == 3
     assert len(predictor.predict(data, samples=2, units="m").ped_ids) == 3
@@ -133,14 +133,14 @@ def test_predict_refuses_tracks_of_other_units_unless_told(predictor, tmp_path, 
     np.savetxt(tracks, data)
     argv = ["predict", "--pretrained", "zara1", "--input", str(tracks), "--output", str(tmp_path / "o.json")]
     assert cli_main([*argv, "--units", "px"]) == 2
-    assert "t.txt is in 'px'" in _one_error_line(capsys.readouterr().err)
+    assert "t.txt says 'px'" in _one_error_line(capsys.readouterr().err)
     assert cli_main([*argv, "--units", "px", "--allow-mismatch"]) == 0
 
 
 def test_streaming_refuses_other_units_or_rate_unless_told(predictor):
-    with pytest.raises(ConfigError, match="units 'm' but the stream is in 'px'"):
+    with pytest.raises(ConfigError, match="units 'm' but the stream says 'px'"):
         StreamingPredictor(predictor, units="px")
-    with pytest.raises(ConfigError, match="time_step 0.4 but the stream is in 0.1"):
+    with pytest.raises(ConfigError, match="time_step 0.4 but the stream says 0.1"):
         StreamingPredictor(predictor, time_step=0.1)
     StreamingPredictor(predictor, units="px", time_step=0.1, allow_mismatch=True)
     StreamingPredictor(predictor, units="m", time_step=0.4)
@@ -153,7 +153,7 @@ def test_evaluating_a_pixel_model_on_a_metre_benchmark_is_refused(monkeypatch):
         raise AssertionError("the check must come before the split's windows are loaded")
 
     monkeypatch.setattr(benchmark, "load_split", loaded)
-    with pytest.raises(ConfigError, match="units 'px' but ETH/UCY split zara1 is in 'm'"):
+    with pytest.raises(ConfigError, match="units 'px' but ETH/UCY split zara1 says 'm'"):
         benchmark.evaluate_benchmark(["zara1"], seeds=[0], samples=2, models={"sdd": "sdd"})
 
 

@@ -134,3 +134,24 @@ def test_a_killed_and_resumed_run_ends_as_an_uninterrupted_one(uninterrupted, tm
     assert got["best_epoch"] == uninterrupted["best_epoch"]
     assert got["summary"] == uninterrupted["summary"]
     assert got["files"] == uninterrupted["files"]  # no partial temporary file left behind
+
+
+def test_each_epoch_has_its_own_batches(tiny_windows, tmp_path, monkeypatch):
+    """Lightning calls set_epoch on a loader's sampler, not its batch_sampler: without
+    BatchSamplerEpoch every epoch trained on the same batches in the same order."""
+    from ssagcn.config import Config, TrainConfig
+    from ssagcn.training import SSAGCNModule, TrajectoryDataModule, train
+
+    seen: dict[int, list[list[int]]] = {}
+    step = SSAGCNModule.training_step
+
+    def training_step(self, batch, batch_idx):
+        seen.setdefault(self.current_epoch, []).append(batch.index.tolist())
+        return step(self, batch, batch_idx)
+
+    monkeypatch.setattr(SSAGCNModule, "training_step", training_step)
+    cfg = Config(train=TrainConfig(epochs=3, batch_size=4))
+    train(cfg, tmp_path / "run", progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    assert sorted(seen) == [0, 1, 2]
+    assert all(sorted(i for b in seen[e] for i in b) == list(range(len(tiny_windows))) for e in seen)
+    assert seen[0] != seen[1] != seen[2] != seen[0]

@@ -430,7 +430,7 @@ def check_compatible(model: DataConfig, units: str | None, time_step: float | No
             continue
         if (have != want) if key == "units" else not math.isclose(have, float(want), rel_tol=1e-9):
             hint = f" (or, knowingly, {override})" if override else ""
-            raise ConfigError(f"the model works in {key} {have!r} but {data} is in {want!r}; use a model trained "
+            raise ConfigError(f"the model works in {key} {have!r} but {data} says {want!r}; use a model trained "
                               f"on data like it{hint}")
 
 

@@ -359,10 +359,11 @@ class Batch:
 def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBank | None = None,
             centre: bool = False) -> Batch:
     """Pad the windows ``indices`` to the largest agent count among them; with ``scenes`` (built for
-    ``ws.files``) attach each window's scene inputs. With ``centre`` each window is re-centred on
-    the mean last observed position of its agents, in float64 before the float32 batch exists
-    (``Batch.origin``), so that large world coordinates lose no precision; the model is
-    translation invariant."""
+    ``ws.files``) attach each window's scene inputs. With ``centre`` (and no ``scenes``) each
+    window is re-centred on the mean last observed position of its agents, in float64 before the
+    float32 batch exists (``Batch.origin``), so that large world coordinates lose no precision; the
+    model is translation invariant. A batch with scenes stays in their world frame: the scene
+    branch and the goal sampler look positions up in the scene's image."""
     indices = np.asarray(indices, dtype=np.int64)
     sizes = ws.offsets[indices + 1] - ws.offsets[indices]
     n_max = int(sizes.max()) if len(sizes) else 0
@@ -372,7 +373,7 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
     agent_rows = np.concatenate([np.arange(ws.offsets[w], ws.offsets[w + 1]) for w in indices]) if len(indices) else np.zeros(0, np.int64)
     rows = np.asarray(ws.traj[agent_rows], np.float64)
     origin = None
-    if centre and len(indices):
+    if centre and scenes is None and len(indices):
         first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         origin = np.add.reduceat(rows[:, obs_len - 1], first, axis=0) / sizes[:, None]
         traj[mask] = rows - np.repeat(origin, sizes, axis=0)[:, None]
@@ -390,12 +391,7 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
     if scenes is not None:
         if scenes.files != ws.files:
             raise ValueError("the SceneBank was built for other files than this window set's")
-        world = traj_t[:, :obs_len].clone()
-        if origin is not None:  # the scene branch reads world positions (its image lookup)
-            absolute = np.zeros((len(indices), n_max, obs_len, 2), np.float32)
-            absolute[mask] = rows[:, :obs_len]
-            world = torch.from_numpy(absolute).permute(0, 2, 1, 3).contiguous()
-        scene = scenes.inputs(ws.file_index[indices], world, mask_t)
+        scene = scenes.inputs(ws.file_index[indices], traj_t[:, :obs_len].clone(), mask_t)
     return Batch(
         traj=traj_t,
         mask=mask_t,

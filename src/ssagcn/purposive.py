@@ -36,7 +36,7 @@ from .data import Batch
 from .metrics import MetricAccumulator, displacement_errors
 from .model import SSAGCN
 from .sampling import GOAL, LEARNED, PURPOSIVE, purposive_gaussians
-from .training import AtomicCheckpointIO, fit_meta, rotate_scenes, weight_averaging
+from .training import AtomicCheckpointIO, BatchSamplerEpoch, fit_meta, rotate_scenes, weight_averaging
 
 #: weight of the discrepancy term (NPSN's)
 DISCREPANCY_WEIGHT = 0.01
@@ -186,7 +186,7 @@ def fit_sampler_stage(
     trainer = L.Trainer(max_epochs=cfg.train.epochs, accelerator=accelerator, devices=devices,
                         gradient_clip_val=cfg.train.grad_clip or None,
                         logger=CSVLogger(out_dir, name="logs", version=""),
-                        callbacks=[best_cb, *weight_averaging(cfg.train)],
+                        callbacks=[best_cb, BatchSamplerEpoch(), *weight_averaging(cfg.train)],
                         plugins=[AtomicCheckpointIO()],
                         enable_progress_bar=progress, enable_model_summary=False, deterministic=True,
                         use_distributed_sampler=False, log_every_n_steps=10)

@@ -220,7 +220,9 @@ def windows_from_stitched_sdd(
     keep = (starts // frame_step) % stride == 0
     sizes = np.diff(offsets)
     rows = np.repeat(keep, sizes)  # the agents of the kept windows
-    return traj[rows], np.concatenate([[0], np.cumsum(sizes[keep])]).astype(np.int64), ids[rows], starts[keep]
+    # float32 like the release's chunks (pixel coordinates lose nothing; the shipped SDD numbers stay as they are)
+    return traj[rows].astype(np.float32), np.concatenate([[0], np.cumsum(sizes[keep])]).astype(np.int64), ids[rows], \
+        starts[keep]
 
 
 def _cutter(seq_len: int, min_peds: int, frame_step: int, stride: int = 0):

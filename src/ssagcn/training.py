@@ -228,8 +228,8 @@ class RandomState(L.Callback):
         torch.set_rng_state(state["torch"])
         keys, pos, has_gauss, gauss = state["numpy"]
         np.random.set_state(("MT19937", keys.numpy().astype(np.uint32), pos, has_gauss, gauss))
-        version, internal, gauss_next = state["python"]
-        random.setstate((version, tuple(internal), gauss_next))
+        kind, internal, gauss_next = state["python"]
+        random.setstate((kind, tuple(internal), gauss_next))
         if "cuda" in state and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda"])
 
