@@ -77,7 +77,7 @@ def test_own_data_end_to_end(site, tmp_path, capsys):
 def test_a_model_of_other_units_is_refused(site, capsys):
     assert main(["evaluate", "--dataset", str(site), "--pretrained", "sdd", "--seed", "0"]) == 2
     err = capsys.readouterr().err
-    assert "units 'px'" in err and "dataset.yaml has 'm'" in err
+    assert "units 'px'" in err and "dataset.yaml says 'm'" in err
     assert main(["evaluate", "--dataset", str(site)]) == 2
     assert "needs a model" in capsys.readouterr().err
     assert main(["train", "--dataset", str(site), "--split", "eth"]) == 2

@@ -322,7 +322,8 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
         scene = Scene.from_folder(args.scene)
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
-                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene)
+                      frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene,
+                      units=args.units, allow_mismatch=args.allow_mismatch)
     (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
     print(fc.summary())
     log.info("written to %s", args.output)
@@ -440,6 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-q", "--quiet", action="store_true", help="only results and errors")
     ap.add_argument("--threads", type=int, metavar="N",
                     help="torch CPU threads (default: torch's own choice, or OMP_NUM_THREADS)")
+    ap.add_argument("--max-memory", metavar="SIZE",
+                    help="memory a forecast or evaluation may need, e.g. 16G (default: 3/4 of the physical memory, "
+                         "or $SSAGCN_MAX_MEMORY); larger ones are refused before they start")
     ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
@@ -463,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="interpolate gaps of at most 2 steps between two observations inside the 8 observed steps")
     p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.scene.Scene.from_folder), "
                                                  "read by the goal sampler")
+    p.add_argument("--units", default=None, choices=("m", "px"),
+                   help="what the input's positions are measured in; refused if the model works in other units")
+    p.add_argument("--allow-mismatch", action="store_true", help="forecast even if --units differs from the model's")
     p.set_defaults(func=cmd_predict)
 
     p = sub.add_parser("evaluate", help="ADE/FDE at K=1 and best-of-K (per-agent and joint) over seeds, "
@@ -641,12 +648,21 @@ def main(argv: list[str] | None = None) -> int:
             import torch
 
             torch.set_num_threads(args.threads)
-        return args.func(args)
+        from ssagcn.limits import memory_limit_of
+
+        with memory_limit_of(args.max_memory):
+            return args.func(args)
     except (ValueError, CheckpointError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
         # bad input (ValueError covers ConfigError and DataFormatError): one line, not a traceback
         if args.debug or os.environ.get("SSAGCN_DEBUG"):
             raise
         print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        if args.debug:
+            raise
+        print("ssagcn: error: ran out of memory; need less (fewer --samples, fewer pedestrians at once) or lower "
+              "--max-memory so that too large a job is refused before it starts", file=sys.stderr)
         return 2
     except ModuleNotFoundError as err:
         extra = OPTIONAL_MODULES.get((err.name or "").split(".")[0])

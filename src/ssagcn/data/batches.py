@@ -21,25 +21,38 @@ class Batch:
     """Padded scenes: ``traj`` (B, T, N, 2) world positions, ``mask`` (B, N) real agents,
     ``adj`` (B, obs, N, N) or None, ``index`` the window ids, ``scene`` what the scene branch reads
     (:class:`~ssagcn.scene.SceneInputs`: each window's scene and its own copy of the observed
-    positions, which augmentation of ``traj`` leaves unchanged) or None."""
+    world positions, which augmentation of ``traj`` leaves unchanged) or None. ``origin`` (B, 2)
+    float64, when the batch was re-centred (``collate(centre=True)``): ``traj`` then holds
+    positions relative to it, and ``traj + origin`` (in float64) are the world positions."""
 
     traj: torch.Tensor
     mask: torch.Tensor
     adj: torch.Tensor | None
     index: torch.Tensor
     scene: SceneInputs | None = None
+    origin: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> "Batch":
         return Batch(
             self.traj.to(device), self.mask.to(device),
             None if self.adj is None else self.adj.to(device), self.index.to(device),
-            None if self.scene is None else self.scene.to(device),
+            None if self.scene is None else self.scene.to(device), self.origin,
         )
 
+    def world(self, positions: torch.Tensor) -> np.ndarray:
+        """``positions`` (..., B, P, N, 2) of this batch's frame as float64 world positions."""
+        out = positions.detach().cpu().numpy().astype(np.float64)
+        return out if self.origin is None else out + self.origin.numpy()[:, None, None, :]
 
-def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBank | None = None) -> Batch:
+
+def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBank | None = None,
+            centre: bool = False) -> Batch:
     """Pad the windows ``indices`` to the largest agent count among them; with ``scenes`` (built for
-    ``ws.files``) attach each window's scene inputs."""
+    ``ws.files``) attach each window's scene inputs. With ``centre`` (and no ``scenes``) each
+    window is re-centred on the mean last observed position of its agents, in float64 before the
+    float32 batch exists (``Batch.origin``), so that large world coordinates lose no precision; the
+    model is translation invariant. A batch with scenes stays in their world frame: the scene
+    branch and the goal sampler look positions up in the scene's image."""
     indices = np.asarray(indices, dtype=np.int64)
     sizes = ws.offsets[indices + 1] - ws.offsets[indices]
     n_max = int(sizes.max()) if len(sizes) else 0
@@ -47,7 +60,14 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
     traj = np.zeros((len(indices), n_max, seq_len, 2), np.float32)
     mask = np.arange(n_max)[None, :] < sizes[:, None]
     agent_rows = np.concatenate([np.arange(ws.offsets[w], ws.offsets[w + 1]) for w in indices]) if len(indices) else np.zeros(0, np.int64)
-    traj[mask] = ws.traj[agent_rows]
+    rows = np.asarray(ws.traj[agent_rows], np.float64)
+    origin = None
+    if centre and scenes is None and len(indices):
+        first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        origin = np.add.reduceat(rows[:, obs_len - 1], first, axis=0) / sizes[:, None]
+        traj[mask] = rows - np.repeat(origin, sizes, axis=0)[:, None]
+    else:
+        traj[mask] = rows
     adj = None
     if ws.graphs is not None:
         adj = np.zeros((len(indices), obs_len, n_max, n_max), np.float32)
@@ -67,6 +87,7 @@ def collate(ws: WindowSet, indices: Sequence[int], obs_len: int, scenes: SceneBa
         adj=None if adj is None else torch.from_numpy(adj),
         index=torch.from_numpy(indices),
         scene=scene,
+        origin=None if origin is None else torch.from_numpy(origin),
     )
 
 
@@ -85,7 +106,7 @@ class WindowDataset(torch.utils.data.Dataset):
         return i
 
     def collate(self, indices: list[int]) -> Batch:
-        return collate(self.ws, indices, self.obs_len, self.scenes)
+        return collate(self.ws, indices, self.obs_len, self.scenes, centre=True)
 
 
 def size_sorted_chunks(ws: WindowSet, batch_size: int) -> list[np.ndarray]:

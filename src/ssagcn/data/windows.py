@@ -35,7 +35,7 @@ class WindowSet:
     ``graph_offsets``.
     """
 
-    traj: np.ndarray  # (M, T, 2) float32
+    traj: np.ndarray  # (M, T, 2) float64 world positions (re-centred per batch by collate(centre=True))
     offsets: np.ndarray  # (W + 1,) int64
     ped_ids: np.ndarray  # (M,) float64
     start_frames: np.ndarray  # (W,) float64
@@ -69,7 +69,7 @@ def windows_from_tracks(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cut every stride-1 window of ``seq_len`` unique frames; keep pedestrians present in all of
     them and windows with at least ``min_peds`` such pedestrians. Vectorised over frames x peds."""
-    empty = (np.zeros((0, seq_len, 2), np.float32), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
+    empty = (np.zeros((0, seq_len, 2), np.float64), np.zeros(1, np.int64), np.zeros(0), np.zeros(0))
     if len(data) == 0:
         return empty
     frames, f_idx = np.unique(data[:, 0], return_inverse=True)
@@ -87,7 +87,7 @@ def windows_from_tracks(
     full &= keep[:, None]
     s_idx, ped = np.nonzero(full)  # sorted by window start, then pedestrian
     steps = s_idx[:, None] + np.arange(seq_len)
-    traj = pos[steps, ped[:, None]].astype(np.float32)
+    traj = pos[steps, ped[:, None]]  # float64: float32 would round large coordinates (e.g. UTM) to decimetres
     starts = np.nonzero(keep)[0]
     counts = full[starts].sum(axis=1)
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
@@ -117,7 +117,7 @@ def build_windows(
         starts.append(start_frames)
         fidx.append(np.full(len(start_frames), i, np.int64))
     return WindowSet(
-        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float32),
+        traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float64),
         offsets=np.concatenate(offs),
         ped_ids=np.concatenate(ids) if ids else np.zeros(0),
         start_frames=np.concatenate(starts) if starts else np.zeros(0),
@@ -170,7 +170,9 @@ def trajectory_files(folder: Path, root: Path, verify: bool = True) -> list[Path
 
 
 def default_cache_dir() -> Path:
-    return Path(os.environ.get("SSAGCN_CACHE", Path.home() / ".cache" / "ssagcn"))
+    """``$SSAGCN_CACHE``, or ``~/.cache/ssagcn`` when it is unset or empty (an empty value would
+    otherwise mean the current folder)."""
+    return Path(os.environ.get("SSAGCN_CACHE", "").strip() or Path.home() / ".cache" / "ssagcn")
 
 
 def cache_key(
@@ -181,7 +183,7 @@ def cache_key(
     for f in files:
         h.update(sha256_file(f).encode())
     settings = {
-        "v": 2,
+        "v": 3,  # 3: float64 positions
         "seq_len": data_cfg.obs_len + data_cfg.pred_len,
         "obs_len": data_cfg.obs_len,
         "min_peds": data_cfg.min_peds,

@@ -119,14 +119,18 @@ def evaluate_dataset(
     if dataset.paper_k20:
         out["paper_k20"] = {k: list(v) for k, v in dataset.paper_k20.items()}
         out["paper_row"] = dataset.paper_row
+    loaded = {}  # every model loaded and checked against the dataset before any work
+    for split in splits:
+        for name, pattern in models.items():
+            model, mcfg, meta = load_model(pattern.format(split=split))
+            loaded[split, name] = model, dataset.model_config(mcfg, split), meta
     for split in splits:
         cfg = dataset.split_config(split)
         base, _ = dataset.windows(cfg, phase)
         res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "files": len(base.files)}
         for i, (name, pattern) in enumerate(models.items()):
             ref = pattern.format(split=split)
-            model, mcfg, meta = load_model(ref)
-            mcfg = dataset.model_config(mcfg, split)
+            model, mcfg, meta = loaded[split, name]
             ws, scenes = dataset.windows(mcfg, phase)
             if ws.num_agents != base.num_agents:
                 raise ConfigError(f"{ref}: its data settings give {ws.num_agents} {phase} agents on {split}, not the "

@@ -15,6 +15,7 @@ from ssagcn.io.atomic import atomic_open
 from ssagcn.data.windows import WindowSet
 from ssagcn.data.batches import collate, size_sorted_chunks
 from ssagcn.evaluation.metrics import MetricAccumulator
+from ssagcn.limits import check_memory, dense_forecast_bytes
 from ssagcn.evaluation.predictors import Predictor
 from ssagcn.progress import progress
 from ssagcn.data.scenes import SceneBank
@@ -37,18 +38,26 @@ def evaluate(
     gen = torch.Generator().manual_seed(seed)
     acc = MetricAccumulator()
     kept: dict[str, list] = {"index": [], "mean": [], "samples": []}
-    for chunk in progress(size_sorted_chunks(ws, batch_size), f"evaluating ({sampler}, seed {seed})"):
-        batch = collate(ws, chunk, obs_len, scenes)
+    chunks = size_sorted_chunks(ws, batch_size)
+    if chunks:  # the last chunk holds the largest windows
+        n, pred_len = int(ws.sizes[chunks[-1]].max()), ws.traj.shape[1] - obs_len
+        check_memory(dense_forecast_bytes(obs_len, pred_len, n, k, len(chunks[-1])),
+                     f"evaluating batches of {len(chunks[-1])} window(s) of up to {n} pedestrians with {k} sample(s)",
+                     "evaluate fewer samples (--samples)")
+    for chunk in progress(chunks, f"evaluating ({sampler}, seed {seed})"):
+        batch = collate(ws, chunk, obs_len, scenes, centre=True)  # float64 re-centring: metrics in float32 near 0
         mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
         future = batch.traj[:, obs_len:]
         acc.update(mean, samples, future, batch.mask)
         if keep_predictions:
+            world_mean = batch.world(mean)
+            world_samples = None if samples is None else batch.world(samples)
             for b, w in enumerate(chunk):
                 n = int(batch.mask[b].sum())
                 kept["index"].append(int(w))
-                kept["mean"].append(mean[b, :, :n].permute(1, 0, 2).numpy())
-                if samples is not None:
-                    kept["samples"].append(samples[:, b, :, :n].permute(2, 0, 1, 3).numpy())
+                kept["mean"].append(world_mean[b, :, :n].transpose(1, 0, 2))
+                if world_samples is not None:
+                    kept["samples"].append(world_samples[:, b, :, :n].transpose(2, 0, 1, 3))
     preds = None
     if keep_predictions:
         order = np.argsort(kept["index"])
@@ -79,6 +88,9 @@ def save_predictions(path: str | Path, ws: WindowSet, obs_len: int, preds: dict[
     """Write an ``.npz``: per agent ``obs`` (M, obs, 2), ``future`` (M, pred, 2), ``mean`` (M, pred, 2),
     ``samples`` (M, K, pred, 2), all world coordinates; ``window_offsets`` (W+1,) groups agents into
     windows; ``ped_ids``, ``start_frames``, ``file_index``, ``files`` and ``meta`` (JSON) describe them."""
+    bad = [k for k, v in preds.items() if not np.isfinite(v).all()]
+    if bad:
+        raise ValueError(f"{path}: not written, the predictions ({', '.join(bad)}) hold NaN or inf")
     arrays = dict(
         obs=ws.traj[:, :obs_len], future=ws.traj[:, obs_len:], window_offsets=ws.offsets,
         ped_ids=ws.ped_ids, start_frames=ws.start_frames, file_index=ws.file_index,

@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
-from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig
+from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, check_compatible
 from ssagcn.data.windows import WindowSet, load_windows, window_rule
 
 if TYPE_CHECKING:
@@ -82,12 +82,9 @@ class Dataset(ABC):
         return f"the dataset {self.name}"
 
     def check_model(self, cfg: Config) -> None:
-        """ConfigError unless a model of ``cfg`` works in this dataset's units and time step."""
-        for key in ("units", "time_step"):
-            have, want = getattr(cfg.data, key), getattr(self, key)
-            if have != want:
-                raise ConfigError(f"the model works in {key} {have!r} but {self.source} has {want!r}; "
-                                  "use a model trained on data like this dataset's")
+        """ConfigError unless a model of ``cfg`` works in this dataset's units and time step
+        (:func:`ssagcn.config.check_compatible`, the one check)."""
+        check_compatible(cfg.data, self.units, self.time_step, self.source)
 
     def model_config(self, cfg: Config, split: str | None = None) -> Config:
         """A trained model's config made to read this dataset's files of ``split`` (default: as it
