@@ -79,6 +79,17 @@ class GraphConfig:
     use_distance: bool = True
     #: distances below this (metres, or pixels) are clamped in the 1/l factor
     min_distance: float = 0.05
+    #: which pairs enter each step's graph (issue 20, ssagcn.sparse_graph): "dense" every pair (an
+    #: N x N matrix); "radius" pairs within ``radius``; "knn" each agent's ``k`` nearest within
+    #: ``radius`` (a pair stays if either keeps the other); "auto" dense up to ``sparse_above``
+    #: agents per scene, radius above. The sparse paths are edge lists (no N x N tensor)
+    neighbours: str = "auto"
+    #: neighbourhood radius (data units: metres, or pixels) of the radius / knn / auto graphs
+    radius: float = 10.0
+    #: neighbours kept per agent by graph.neighbours=knn
+    k: int = 0
+    #: graph.neighbours=auto uses the radius graph above this many agents (N) per scene
+    sparse_above: int = 500
 
 
 @dataclass(frozen=True)
@@ -369,6 +380,7 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"model.input_scale must be > 0, got {cfg.model.input_scale}")
     if cfg.graph.min_distance <= 0:
         raise ConfigError("graph.min_distance must be > 0")
+    _validate_neighbours(cfg.graph)
     for key in ("lr", "momentum", "weight_decay", "gamma", "grad_clip"):
         value = getattr(cfg.train, key)
         if not math.isfinite(value) or value < 0 or (key == "lr" and value == 0):
@@ -414,6 +426,27 @@ UNITS = ("m", "px")
 DATASET_KINDS = ("eth_ucy", "sdd", "folder")
 #: train.select: the val-best epoch or the last one
 SELECT = ("best", "last")
+
+
+#: graph.neighbours (ssagcn.sparse_graph)
+NEIGHBOURS = ("dense", "radius", "knn", "auto")
+#: graph.normalization values with a sparse form (softmax_row weights every pair)
+SPARSE_NORMALISATIONS = ("public", "symmetric", "laplacian", "softmax_positive")
+
+
+def _validate_neighbours(g: GraphConfig) -> None:
+    """graph.neighbours, radius, k and sparse_above (issue 20)."""
+    if g.neighbours not in NEIGHBOURS:
+        raise ConfigError(f"graph.neighbours must be one of {', '.join(NEIGHBOURS)}, got {g.neighbours!r}")
+    if not 0 < g.radius < float("inf"):
+        raise ConfigError(f"graph.radius must be a finite number > 0 (data units), got {g.radius}")
+    if g.k < 0 or (g.neighbours == "knn" and g.k < 1):
+        raise ConfigError(f"graph.k must be >= 1 with graph.neighbours=knn (and never negative), got {g.k}")
+    if g.sparse_above < 0:
+        raise ConfigError(f"graph.sparse_above must be >= 0 agents, got {g.sparse_above}")
+    if g.neighbours in ("radius", "knn") and g.normalization not in SPARSE_NORMALISATIONS:
+        raise ConfigError(f"graph.normalization={g.normalization} weights every pair, so it has no sparse form: "
+                          f"graph.neighbours={g.neighbours} needs one of {', '.join(SPARSE_NORMALISATIONS)}")
 
 
 def _validate_sampler(cfg: Config) -> None:

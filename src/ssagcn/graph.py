@@ -170,14 +170,24 @@ NORMALISATIONS: dict[str, Callable[[torch.Tensor, torch.Tensor, float], torch.Te
 }
 
 
+def check_finite(pos: torch.Tensor, mask: torch.Tensor) -> None:
+    """ValueError if a real agent's position is NaN or inf."""
+    if not torch.isfinite(pos[mask.unsqueeze(-2).expand(pos.shape[:-1])]).all():
+        raise ValueError("positions contain NaN or inf")
+
+
 def adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
-    """Normalised adjacency ``(..., T, N, N)`` for observed positions ``(..., T, N, 2)``."""
+    """Normalised adjacency ``(..., T, N, N)`` for observed positions ``(..., T, N, 2)``; with a
+    sparse ``graph.neighbours`` (:mod:`ssagcn.sparse_graph`) the same graph as a dense matrix."""
     if cfg.kernel not in KERNELS:
         raise ValueError(f"unknown graph kernel {cfg.kernel!r}; choose from {sorted(KERNELS)}")
     if cfg.normalization not in NORMALISATIONS:
         raise ValueError(f"unknown normalization {cfg.normalization!r}; choose from {sorted(NORMALISATIONS)}")
-    if not torch.isfinite(pos[mask.unsqueeze(-2).expand(pos.shape[:-1])]).all():
-        raise ValueError("positions contain NaN or inf")
+    check_finite(pos, mask)
+    from .sparse_graph import sparse_adjacency, uses_sparse  # local import: sparse_graph builds on this module
+
+    if uses_sparse(cfg, pos.shape[-2]):  # graph.neighbours (issue 20): the kept pairs only, as a matrix
+        return sparse_adjacency(pos, mask, cfg).to_dense()
     weights = KERNELS[cfg.kernel](pos, mask, cfg)
     return NORMALISATIONS[cfg.normalization](weights, mask, cfg.theta)
 

@@ -15,8 +15,9 @@ import torch
 from torch import nn
 
 from .config import GraphConfig, ModelConfig
-from .graph import adjacency, velocities
+from .graph import velocities
 from .scene_attention import SceneAttention, SceneInputs
+from .sparse_graph import SparseAdjacency, social_graph
 
 
 @dataclass
@@ -50,9 +51,12 @@ class GraphConvBlock(nn.Module):
         self.drop = nn.Dropout(dropout)
         self.act2 = nn.PReLU()
 
-    def forward(self, v: torch.Tensor, adj: torch.Tensor) -> torch.Tensor:
+    def forward(self, v: torch.Tensor, adj: torch.Tensor | SparseAdjacency) -> torch.Tensor:
         B, T, N, C = v.shape
-        h = torch.einsum("btij,btjc->btic", adj, self.weight(v))  # Eq. 3: A_t V_t W
+        if isinstance(adj, SparseAdjacency):  # graph.neighbours radius / knn (issue 20): scatter over the edges
+            h = adj.matmul(self.weight(v))
+        else:
+            h = torch.einsum("btij,btjc->btic", adj, self.weight(v))  # Eq. 3: A_t V_t W
         h = self.act1(self.norm1(h))
         h = h.permute(0, 2, 3, 1).reshape(B * N, C, T)
         h = self.temporal(h).reshape(B, N, C, T).permute(0, 3, 1, 2)
@@ -228,10 +232,11 @@ class SSAGCN(nn.Module):
         adj: torch.Tensor | None = None,
         scene: SceneInputs | None = None,
     ) -> Gaussian2D:
-        """``obs`` (B, T_obs, N, 2) world positions; ``adj`` (B, T_obs, N, N) or None to build it;
+        """``obs`` (B, T_obs, N, 2) world positions; ``adj`` (B, T_obs, N, N) or None to build it
+        (dense or, per ``graph.neighbours``, a :class:`~ssagcn.sparse_graph.SparseAdjacency`);
         ``scene`` the batch's :class:`~ssagcn.scene.SceneInputs` (models with a scene branch only)."""
         if adj is None:
-            adj = adjacency(obs, mask, self.graph_cfg)
+            adj = social_graph(obs, mask, self.graph_cfg)
         node = mask.to(obs.dtype)[:, None, :, None]
         scale = self.cfg.input_scale  # input scale hook (issue #5): data units per network unit
         v = self.embed(self.node_features(obs if scale == 1.0 else obs / scale, scene)) * node
