@@ -85,7 +85,7 @@ class GraphConfig:
     #: agents per scene, radius above. The sparse paths are edge lists (no N x N tensor)
     neighbours: str = "auto"
     #: neighbourhood radius (data units: metres, or pixels) of the radius / knn / auto graphs
-    radius: float = 10.0
+    radius: float = 5.0
     #: neighbours kept per agent by graph.neighbours=knn
     k: int = 0
     #: graph.neighbours=auto uses the radius graph above this many agents (N) per scene

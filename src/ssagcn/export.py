@@ -19,10 +19,19 @@ Outputs, for each of the 12 future steps:
 
 Padded agents get outputs that mean nothing. Batch and agent axes are dynamic. ONNX uses the
 TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter needs ``onnxscript``.
+
+Sparse neighbourhoods (``graph.neighbours``, :mod:`ssagcn.sparse_graph`), adjacency built inside:
+TorchScript exports ``radius`` and ``knn`` as they are and ``auto`` as both paths with the switch
+at ``graph.sparse_above`` agents. ONNX has no operator for the cell list's sorted search and
+run lengths (``aten::searchsorted``, ``aten::unique_consecutive``): ``radius`` / ``knn`` are
+refused, and ``auto`` is exported as the dense graph at every N (the metadata's ``ssagcn.graph``
+says ``"neighbours": "dense"``).
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import io
 import json
 import warnings
@@ -51,6 +60,33 @@ class ExportModule(nn.Module):
     def forward(self, obs: torch.Tensor, mask: torch.Tensor, adj: torch.Tensor | None = None):
         g = self.model(obs, mask != 0, adj)
         return self.model.to_positions(obs, g.mu), g.sigma, g.rho
+
+
+class AutoGraphExport(nn.Module):
+    """``graph.neighbours=auto`` for TorchScript: the traced dense path up to ``sparse_above`` agents,
+    the traced sparse one above (scripted, so the switch stays a branch on N)."""
+
+    def __init__(self, dense: nn.Module, sparse: nn.Module, sparse_above: int):
+        super().__init__()
+        self.dense, self.sparse, self.sparse_above = dense, sparse, sparse_above
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if obs.shape[2] > self.sparse_above:
+            return self.sparse(obs, mask)
+        return self.dense(obs, mask)
+
+
+def with_neighbours(model: SSAGCN, neighbours: str) -> SSAGCN:
+    """A shallow copy of ``model`` (the same weights) whose graph uses ``neighbours``."""
+    out = copy.copy(model)
+    out.graph_cfg = dataclasses.replace(model.graph_cfg, neighbours=neighbours)
+    return out
+
+
+def _trace(model: SSAGCN, adjacency: str) -> torch.jit.ScriptModule:
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        return torch.jit.trace(ExportModule(model), example_inputs(model, adjacency), check_trace=False)
 
 
 def example_inputs(model: SSAGCN, adjacency: str, batch: int = 2, agents: int = 3) -> tuple[torch.Tensor, ...]:
@@ -84,10 +120,12 @@ def export_torchscript(model: SSAGCN, path: str | Path, adjacency: str = "inside
                        source: dict[str, Any] | None = None) -> Path:
     """Trace :class:`ExportModule` and save it; the metadata is in the extra file ``ssagcn.json``."""
     path = Path(path)
-    wrapper = ExportModule(model)
-    with warnings.catch_warnings(), torch.no_grad():
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        traced = torch.jit.trace(wrapper, example_inputs(model, adjacency), check_trace=False)
+    if adjacency == "inside" and model.graph_cfg.neighbours == "auto":
+        traced = torch.jit.script(AutoGraphExport(_trace(with_neighbours(model, "dense"), adjacency),
+                                                  _trace(with_neighbours(model, "radius"), adjacency),
+                                                  model.graph_cfg.sparse_above))
+    else:
+        traced = _trace(model, adjacency)
     with atomic_open(path, "wb") as fh:
         torch.jit.save(traced, fh, _extra_files={"ssagcn.json": json.dumps(metadata(model, adjacency, source))})
     return path
@@ -98,6 +136,12 @@ def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opse
     """Export :class:`ExportModule` to ONNX with dynamic B and N, check it, and store the metadata."""
     import onnx
 
+    if adjacency == "inside" and model.graph_cfg.neighbours in ("radius", "knn"):
+        raise ValueError(f"ONNX cannot build the graph.neighbours={model.graph_cfg.neighbours} graph inside (no ONNX "
+                         "operator for its sorted search, aten::searchsorted / unique_consecutive): export to "
+                         "torchscript, or to onnx with --adjacency input or graph.neighbours dense/auto")
+    if adjacency == "inside" and model.graph_cfg.neighbours == "auto":
+        model = with_neighbours(model, "dense")
     path = Path(path)
     buffer = io.BytesIO()
     inputs = example_inputs(model, adjacency)

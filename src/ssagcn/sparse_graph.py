@@ -47,7 +47,7 @@ class SparseAdjacency:
         shape = x.shape
         flat = x.reshape(-1, shape[-1])
         out = flat * self.diag.reshape(-1, 1)
-        return out.index_add(0, self.row, flat[self.col] * self.weight[:, None]).reshape(shape)
+        return out.index_add(0, self.row, flat.index_select(0, self.col) * self.weight[:, None]).reshape(shape)
 
     def to_dense(self) -> torch.Tensor:
         """The (B, T, N, N) matrix (for caches, plots and tests; N^2 memory)."""
@@ -72,10 +72,12 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
     """Unordered pairs of real agents of the same window and step within ``radius`` of each other,
     each once, from ``pos`` (B, T, N, 2) and ``mask`` (B, N): flat node ids ``(i, j)`` and the
     squared distance. Cell list over cells of side ``radius`` (see the module doc)."""
-    B, T, N, _ = pos.shape
     flat = pos.reshape(-1, 2)
-    ids = mask[:, None, :].expand(B, T, N).reshape(-1).nonzero()[:, 0]
-    p = flat[ids]
+    real = mask[:, None, :].expand_as(pos[..., 0])
+    ids = real.reshape(-1).nonzero()[:, 0]
+    # window-and-step group of each node, from shapes only (so a traced graph keeps B, T, N dynamic)
+    group = (torch.ones_like(real, dtype=torch.long).flatten(0, 1).cumsum(0) - 1).reshape(-1).index_select(0, ids)
+    p = flat.index_select(0, ids)
     origin = p.min(0).values if p.shape[0] else p.new_zeros(2)
     cell = torch.floor((p - origin) / radius).long() + 1  # >= 1: a neighbour cell -1 stays in range
     span = (cell.max(0).values + 2) if p.shape[0] else cell.new_full((2,), 3)
@@ -83,24 +85,44 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
         raise ValueError(f"the positions span more than {_MAX_CELLS} cells of graph.radius={radius:g} per axis; "
                          "choose a larger radius or forecast far-apart groups separately")
     ny = span[1]
-    key = ((ids // N) * span[0] + cell[:, 0]) * ny + cell[:, 1]
+    key = (group * span[0] + cell[:, 0]) * ny + cell[:, 1]
     skey, order = torch.sort(key)
+    sid = ids.index_select(0, order)  # agents in cell order
+    px, py = p[:, 0].index_select(0, order), p[:, 1].index_select(0, order)
+    cells, start, size = _runs(skey)
     m = skey.shape[0]
-    # own cell (agents after this one in sorted order), then the cells (x, y+1), (x+1, y-1..y+1)
+    rank = torch.arange(m, device=key.device) - start.repeat_interleave(size)
+    # per occupied cell: its own agents, then those of cells (x, y+1) and (x+1, y-1 .. y+1)
     one = torch.ones_like(ny)
-    offsets = torch.stack([one, ny - 1, ny, ny + 1])
-    target = skey[:, None] + offsets[None, :]
-    lo = torch.cat([torch.arange(1, m + 1, device=key.device)[:, None], torch.searchsorted(skey, target)], 1)
-    hi = torch.cat([torch.searchsorted(skey, skey, right=True)[:, None], torch.searchsorted(skey, target, right=True)], 1)
-    counts = (hi - lo).reshape(-1)
-    owner = torch.arange(m, device=key.device).repeat_interleave(5).repeat_interleave(counts)
-    start = lo.reshape(-1).repeat_interleave(counts)
-    first = (counts.cumsum(0) - counts).repeat_interleave(counts)
-    other = start + torch.arange(owner.shape[0], device=key.device) - first
-    i, j = ids[order[owner]], ids[order[other]]
-    d2 = (flat[j] - flat[i]).pow(2).sum(-1)
-    near = d2 <= radius * radius
-    return i[near], j[near], d2[near]
+    target = cells[:, None] + torch.stack([one, ny - 1, ny, ny + 1])[None, :]
+    # a key beyond the last cell lands on a repeat of the last cell, which it does not equal
+    at = torch.searchsorted(cells, target).reshape(-1)
+    cells_x, start_x, size_x = (torch.cat([x, x[-1:]]) for x in (cells, start, size))
+    hit = cells_x.index_select(0, at).view_as(target) == target
+    lo = torch.cat([start[:, None], torch.where(hit, start_x.index_select(0, at).view_as(target), 0)], 1)
+    n = torch.cat([size[:, None], torch.where(hit, size_x.index_select(0, at).view_as(target), 0)], 1)
+    # each agent: the agents after it in its own cell, then all of the four neighbour cells
+    lo = lo.repeat_interleave(size, 0)
+    n = n.repeat_interleave(size, 0)
+    lo[:, 0] += rank + 1
+    n[:, 0] -= rank + 1
+    counts = n.reshape(-1)
+    # candidate pairs as int32 positions in cell order (index_select with int32 is the fastest gather)
+    owner = torch.arange(m, device=key.device, dtype=torch.int32).repeat_interleave(n.sum(1))
+    shift = (lo.reshape(-1) - (counts.cumsum(0) - counts)).to(torch.int32).repeat_interleave(counts)
+    other = torch.arange(owner.shape[0], device=key.device, dtype=torch.int32) + shift
+    dx = px.index_select(0, other) - px.index_select(0, owner)
+    dy = py.index_select(0, other) - py.index_select(0, owner)
+    d2 = dx * dx + dy * dy
+    near = (d2 <= radius * radius).nonzero()[:, 0]
+    owner, other = owner.index_select(0, near), other.index_select(0, near)
+    return sid.index_select(0, owner), sid.index_select(0, other), d2.index_select(0, near)
+
+
+def _runs(sorted_keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Distinct values of a sorted 1-D tensor with the start and length of each run."""
+    values, size = torch.unique_consecutive(sorted_keys, return_counts=True)
+    return values, size.cumsum(0) - size, size
 
 
 def nearest_of_each(i: torch.Tensor, j: torch.Tensor, d2: torch.Tensor, k: int) -> torch.Tensor:
@@ -113,8 +135,7 @@ def nearest_of_each(i: torch.Tensor, j: torch.Tensor, d2: torch.Tensor, k: int) 
     sorted_rows = rows[by_row]
     rank = torch.arange(rows.shape[0], device=rows.device) - torch.searchsorted(sorted_rows, sorted_rows)
     keep = torch.zeros_like(rows, dtype=torch.bool).index_put((by_row,), rank < k)
-    half = i.shape[0]
-    return keep[:half] | keep[half:]
+    return keep.view(2, -1).any(0)
 
 
 def pair_weights(pos: torch.Tensor, i: torch.Tensor, j: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
@@ -125,24 +146,27 @@ def pair_weights(pos: torch.Tensor, i: torch.Tensor, j: torch.Tensor, cfg: Graph
     vel = velocities(pos).reshape(-1, 2)
     if cfg.kernel == "plain":
         return torch.ones_like(i, dtype=pos.dtype)
+    u_i, u_j = vel.index_select(0, i), vel.index_select(0, j)
     if cfg.kernel == "stgcnn":
-        d = (vel[i] - vel[j]).norm(dim=-1)
+        d = (u_i - u_j).norm(dim=-1)
         return torch.where(d > _EPS, 1.0 / d.clamp_min(_EPS), torch.zeros_like(d))
-    diff = flat[j] - flat[i]  # p_j - p_i
+    diff = flat.index_select(0, j) - flat.index_select(0, i)  # p_j - p_i
     dist = diff.norm(dim=-1)
     scale = dist.clamp_min(cfg.min_distance) if cfg.use_distance else torch.ones_like(dist)
     if cfg.use_speed and cfg.use_direction:
-        closing = ((vel[i] - vel[j]) * diff).sum(-1)
+        closing = ((u_i - u_j) * diff).sum(-1)
         return (closing / (dist.clamp_min(_EPS) * scale)).clamp_min(0.0)
     unit = torch.where(dist[:, None] > _EPS, diff / dist.clamp_min(_EPS)[:, None], torch.zeros_like(diff))
-    speed = vel.norm(dim=-1)
+    s_i, s_j = u_i.norm(dim=-1), u_j.norm(dim=-1)
     if cfg.use_direction:
-        heading = torch.where(speed[:, None] > _EPS, vel / speed.clamp_min(_EPS)[:, None], torch.zeros_like(vel))
-        cos_a = (heading[i] * unit).sum(-1)
-        cos_b = -(heading[j] * unit).sum(-1)
+        h_i = torch.where(s_i[:, None] > _EPS, u_i / s_i.clamp_min(_EPS)[:, None], torch.zeros_like(u_i))
+        h_j = torch.where(s_j[:, None] > _EPS, u_j / s_j.clamp_min(_EPS)[:, None], torch.zeros_like(u_j))
+        cos_a = (h_i * unit).sum(-1)
+        cos_b = -(h_j * unit).sum(-1)
     else:
         cos_a = cos_b = torch.ones_like(dist)
-    s_i, s_j = (speed[i], speed[j]) if cfg.use_speed else (torch.ones_like(dist), torch.ones_like(dist))
+    if not cfg.use_speed:
+        s_i = s_j = torch.ones_like(dist)
     return ((s_i * cos_a + s_j * cos_b) / scale).clamp_min(0.0)
 
 
@@ -155,10 +179,10 @@ def _normalise(row: torch.Tensor, col: torch.Tensor, a: torch.Tensor, node: torc
     total = torch.zeros_like(nf).index_add(0, row, a)
     if cfg.normalization == "softmax_positive":  # Eq. 6 over {j: a_ij > 0} and self: a segment softmax
         top = torch.full_like(nf, theta).scatter_reduce(0, row, a, "amax", include_self=True)
-        ex = torch.exp(a - top[row])
+        ex = torch.exp(a - top.index_select(0, row))
         own = torch.exp(theta - top)
         z = own + torch.zeros_like(nf).index_add(0, row, ex)
-        return ex / z[row], nf * own / z
+        return ex / z.index_select(0, row), nf * own / z
     if cfg.normalization == "public":  # diagonal theta + sum_{a_ij > 0}(theta - a_ij)
         self_w = nf * (theta + torch.zeros_like(nf).index_add(0, row, theta - a))
         deg = total + self_w
@@ -166,7 +190,7 @@ def _normalise(row: torch.Tensor, col: torch.Tensor, a: torch.Tensor, node: torc
         self_w = nf * theta
         deg = total + self_w
     inv = torch.where(node & (deg > _EPS), deg.clamp_min(_EPS).rsqrt(), torch.zeros_like(deg))
-    w = inv[row] * a * inv[col]
+    w = inv.index_select(0, row) * a * inv.index_select(0, col)
     if cfg.normalization == "laplacian":  # D^-1/2 (D - A) D^-1/2
         return -w, inv * inv * (deg - self_w)
     return w, inv * inv * self_w
@@ -180,18 +204,17 @@ def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) ->
     if cfg.normalization not in SPARSE_NORMALISATIONS:
         raise ValueError(f"graph.normalization={cfg.normalization} has no sparse form; sparse neighbourhoods "
                          f"need one of {', '.join(SPARSE_NORMALISATIONS)}")
-    B, T, N, _ = pos.shape
     i, j, d2 = neighbour_pairs(pos, mask, cfg.radius)
     if cfg.neighbours == "knn":
-        keep = nearest_of_each(i, j, d2, cfg.k)
-        i, j = i[keep], j[keep]
+        keep = nearest_of_each(i, j, d2, cfg.k).nonzero()[:, 0]
+        i, j = i.index_select(0, keep), j.index_select(0, keep)
     a = pair_weights(pos, i, j, cfg)
-    live = a > 0  # a pair with a_ij = 0 adds nothing to any supported normalisation
-    i, j, a = i[live], j[live], a[live]
+    live = (a > 0).nonzero()[:, 0]  # a pair with a_ij = 0 adds nothing to any supported normalisation
+    i, j, a = i.index_select(0, live), j.index_select(0, live), a.index_select(0, live)
     row, col, a = torch.cat([i, j]), torch.cat([j, i]), torch.cat([a, a])
-    node = mask[:, None, :].expand(B, T, N).reshape(-1)
-    weight, diag = _normalise(row, col, a, node, cfg)
-    return SparseAdjacency(row, col, weight, diag.reshape(B, T, N))
+    node = mask[:, None, :].expand_as(pos[..., 0])
+    weight, diag = _normalise(row, col, a, node.reshape(-1), cfg)
+    return SparseAdjacency(row, col, weight, diag.view_as(node))
 
 
 def social_graph(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor | SparseAdjacency:
