@@ -82,7 +82,8 @@ class GraphConfig:
     #: which pairs enter each step's graph (issue 20, ssagcn.sparse_graph): "dense" every pair (an
     #: N x N matrix); "radius" pairs within ``radius``; "knn" each agent's ``k`` nearest within
     #: ``radius`` (a pair stays if either keeps the other); "auto" dense up to ``sparse_above``
-    #: agents per scene, radius above. The sparse paths are edge lists (no N x N tensor)
+    #: agents per scene, radius above (dense at any N for softmax_row, which has no sparse form).
+    #: The sparse paths are edge lists (no N x N tensor)
     neighbours: str = "auto"
     #: neighbourhood radius (data units: metres, or pixels) of the radius / knn / auto graphs
     radius: float = 5.0

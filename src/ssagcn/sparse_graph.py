@@ -62,9 +62,10 @@ class SparseAdjacency:
 
 
 def uses_sparse(cfg: GraphConfig, agents: int) -> bool:
-    """Whether a scene of ``agents`` agent slots gets the edge-list path under ``cfg``."""
+    """Whether a scene of ``agents`` agent slots gets the edge-list path under ``cfg`` (``auto``
+    stays dense for a normalisation without a sparse form)."""
     if cfg.neighbours == "auto":
-        return agents > cfg.sparse_above
+        return agents > cfg.sparse_above and cfg.normalization in SPARSE_NORMALISATIONS
     return cfg.neighbours != "dense"
 
 
