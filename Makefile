@@ -28,6 +28,8 @@ bench: install
 	$(PY) benchmarks/bench_streaming.py --json results/bench_streaming.json
 	$(PY) benchmarks/bench_export.py --json results/bench_export.json
 	$(PY) benchmarks/bench_goal.py --json results/bench_goal.json
+	$(PY) benchmarks/bench_crowd.py --json results/bench_crowd.json
+	$(PY) benchmarks/plot_crowd.py --json results/bench_crowd.json --output docs/crowd_scaling.png
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -71,10 +71,11 @@ def uses_sparse(cfg: GraphConfig, agents: int) -> bool:
 
 def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Unordered pairs of real agents of the same window and step within ``radius`` of each other,
-    each once, from ``pos`` (B, T, N, 2) and ``mask`` (B, N): flat node ids ``(i, j)`` and the
-    squared distance. Cell list over cells of side ``radius`` (see the module doc)."""
+    each once, from ``pos`` (B, T, N, 2) and ``mask`` (B, N), or (B, T, N) for the nodes to search
+    per step: flat node ids ``(i, j)`` and the squared distance. Cell list over cells of side
+    ``radius`` (see the module doc)."""
     flat = pos.reshape(-1, 2)
-    real = mask[:, None, :].expand_as(pos[..., 0])
+    real = (mask if mask.dim() == 3 else mask[:, None, :]).expand_as(pos[..., 0])
     ids = real.reshape(-1).nonzero()[:, 0]
     # window-and-step group of each node, from shapes only (so a traced graph keeps B, T, N dynamic)
     group = (torch.ones_like(real, dtype=torch.long).flatten(0, 1).cumsum(0) - 1).reshape(-1).index_select(0, ids)
@@ -89,24 +90,18 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
     key = (group * span[0] + cell[:, 0]) * ny + cell[:, 1]
     skey, order = torch.sort(key)
     sid = ids.index_select(0, order)  # agents in cell order
+    # coordinates as separate contiguous vectors: elementwise work on them is several times faster
+    # than reductions over a trailing axis of 2
     px, py = p[:, 0].index_select(0, order), p[:, 1].index_select(0, order)
-    cells, start, size = _runs(skey)
     m = skey.shape[0]
-    rank = torch.arange(m, device=key.device) - start.repeat_interleave(size)
-    # per occupied cell: its own agents, then those of cells (x, y+1) and (x+1, y-1 .. y+1)
-    one = torch.ones_like(ny)
-    target = cells[:, None] + torch.stack([one, ny - 1, ny, ny + 1])[None, :]
-    # a key beyond the last cell lands on a repeat of the last cell, which it does not equal
-    at = torch.searchsorted(cells, target).reshape(-1)
-    cells_x, start_x, size_x = (torch.cat([x, x[-1:]]) for x in (cells, start, size))
-    hit = cells_x.index_select(0, at).view_as(target) == target
-    lo = torch.cat([start[:, None], torch.where(hit, start_x.index_select(0, at).view_as(target), 0)], 1)
-    n = torch.cat([size[:, None], torch.where(hit, size_x.index_select(0, at).view_as(target), 0)], 1)
-    # each agent: the agents after it in its own cell, then all of the four neighbour cells
-    lo = lo.repeat_interleave(size, 0)
-    n = n.repeat_interleave(size, 0)
-    lo[:, 0] += rank + 1
-    n[:, 0] -= rank + 1
+    # keys run y fastest, so the candidates of an agent are two runs of the sorted order: the agents
+    # after it in its own cell and those of cell (x, y+1) (keys k .. k+1), then the cells
+    # (x+1, y-1 .. y+1) (keys k+ny-1 .. k+ny+1); each unordered pair of neighbouring cells once
+    here = torch.arange(m, device=key.device) + 1
+    lo = torch.stack([here, torch.searchsorted(skey, skey + ny - 1)], 1)
+    hi = torch.stack([torch.searchsorted(skey, skey + 1, right=True),
+                      torch.searchsorted(skey, skey + ny + 1, right=True)], 1)
+    n = hi - lo
     counts = n.reshape(-1)
     # candidate pairs as int32 positions in cell order (index_select with int32 is the fastest gather)
     owner = torch.arange(m, device=key.device, dtype=torch.int32).repeat_interleave(n.sum(1))
@@ -114,16 +109,10 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
     other = torch.arange(owner.shape[0], device=key.device, dtype=torch.int32) + shift
     dx = px.index_select(0, other) - px.index_select(0, owner)
     dy = py.index_select(0, other) - py.index_select(0, owner)
-    d2 = dx * dx + dy * dy
+    d2 = torch.addcmul(dx * dx, dy, dy)
     near = (d2 <= radius * radius).nonzero()[:, 0]
     owner, other = owner.index_select(0, near), other.index_select(0, near)
     return sid.index_select(0, owner), sid.index_select(0, other), d2.index_select(0, near)
-
-
-def _runs(sorted_keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Distinct values of a sorted 1-D tensor with the start and length of each run."""
-    values, size = torch.unique_consecutive(sorted_keys, return_counts=True)
-    return values, size.cumsum(0) - size, size
 
 
 def nearest_of_each(i: torch.Tensor, j: torch.Tensor, d2: torch.Tensor, k: int) -> torch.Tensor:
@@ -142,28 +131,32 @@ def nearest_of_each(i: torch.Tensor, j: torch.Tensor, d2: torch.Tensor, k: int) 
 def pair_weights(pos: torch.Tensor, i: torch.Tensor, j: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
     """The kernel value ``a_ij`` of each pair, the formulas of :func:`ssagcn.graph.ssa_weights`
     (Eq. 5), :func:`~ssagcn.graph.stgcnn_weights` and :func:`~ssagcn.graph.plain_weights` per pair
-    (all three are symmetric, so one value serves both directions)."""
-    flat = pos.reshape(-1, 2)
-    vel = velocities(pos).reshape(-1, 2)
+    (all three are symmetric, so one value serves both directions), on x and y components."""
     if cfg.kernel == "plain":
         return torch.ones_like(i, dtype=pos.dtype)
-    u_i, u_j = vel.index_select(0, i), vel.index_select(0, j)
+    vel = velocities(pos).reshape(-1, 2)
+    ux, uy = vel[:, 0].contiguous(), vel[:, 1].contiguous()
+    uxi, uyi, uxj, uyj = ux.index_select(0, i), uy.index_select(0, i), ux.index_select(0, j), uy.index_select(0, j)
     if cfg.kernel == "stgcnn":
-        d = (u_i - u_j).norm(dim=-1)
+        d = torch.hypot(uxi - uxj, uyi - uyj)
         return torch.where(d > _EPS, 1.0 / d.clamp_min(_EPS), torch.zeros_like(d))
-    diff = flat.index_select(0, j) - flat.index_select(0, i)  # p_j - p_i
-    dist = diff.norm(dim=-1)
+    flat = pos.reshape(-1, 2)
+    px, py = flat[:, 0].contiguous(), flat[:, 1].contiguous()
+    dx = px.index_select(0, j) - px.index_select(0, i)  # p_j - p_i
+    dy = py.index_select(0, j) - py.index_select(0, i)
+    dist = torch.hypot(dx, dy)
     scale = dist.clamp_min(cfg.min_distance) if cfg.use_distance else torch.ones_like(dist)
     if cfg.use_speed and cfg.use_direction:
-        closing = ((u_i - u_j) * diff).sum(-1)
+        closing = torch.addcmul((uxi - uxj) * dx, uyi - uyj, dy)  # (u_i - u_j) . (p_j - p_i)
         return (closing / (dist.clamp_min(_EPS) * scale)).clamp_min(0.0)
-    unit = torch.where(dist[:, None] > _EPS, diff / dist.clamp_min(_EPS)[:, None], torch.zeros_like(diff))
-    s_i, s_j = u_i.norm(dim=-1), u_j.norm(dim=-1)
+    apart = dist > _EPS
+    ex = torch.where(apart, dx / dist.clamp_min(_EPS), torch.zeros_like(dx))
+    ey = torch.where(apart, dy / dist.clamp_min(_EPS), torch.zeros_like(dy))
+    s_i, s_j = torch.hypot(uxi, uyi), torch.hypot(uxj, uyj)
     if cfg.use_direction:
-        h_i = torch.where(s_i[:, None] > _EPS, u_i / s_i.clamp_min(_EPS)[:, None], torch.zeros_like(u_i))
-        h_j = torch.where(s_j[:, None] > _EPS, u_j / s_j.clamp_min(_EPS)[:, None], torch.zeros_like(u_j))
-        cos_a = (h_i * unit).sum(-1)
-        cos_b = -(h_j * unit).sum(-1)
+        moving_i, moving_j = s_i > _EPS, s_j > _EPS
+        cos_a = torch.where(moving_i, (uxi * ex + uyi * ey) / s_i.clamp_min(_EPS), torch.zeros_like(s_i))
+        cos_b = -torch.where(moving_j, (uxj * ex + uyj * ey) / s_j.clamp_min(_EPS), torch.zeros_like(s_j))
     else:
         cos_a = cos_b = torch.ones_like(dist)
     if not cfg.use_speed:
@@ -205,7 +198,12 @@ def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) ->
     if cfg.normalization not in SPARSE_NORMALISATIONS:
         raise ValueError(f"graph.normalization={cfg.normalization} has no sparse form; sparse neighbourhoods "
                          f"need one of {', '.join(SPARSE_NORMALISATIONS)}")
-    i, j, d2 = neighbour_pairs(pos, mask, cfg.radius)
+    node = mask[:, None, :].expand_as(pos[..., 0])
+    search = node
+    if cfg.kernel == "stgcnn" or (cfg.kernel == "ssa" and (cfg.use_speed or cfg.use_direction)):
+        # u^1 = 0 makes these kernels 0 at the first observed step: its graph is the self loops alone
+        search = node & (torch.ones_like(node).cumsum(1) > 1)
+    i, j, d2 = neighbour_pairs(pos, search, cfg.radius)
     if cfg.neighbours == "knn":
         keep = nearest_of_each(i, j, d2, cfg.k).nonzero()[:, 0]
         i, j = i.index_select(0, keep), j.index_select(0, keep)
@@ -213,7 +211,6 @@ def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) ->
     live = (a > 0).nonzero()[:, 0]  # a pair with a_ij = 0 adds nothing to any supported normalisation
     i, j, a = i.index_select(0, live), j.index_select(0, live), a.index_select(0, live)
     row, col, a = torch.cat([i, j]), torch.cat([j, i]), torch.cat([a, a])
-    node = mask[:, None, :].expand_as(pos[..., 0])
     weight, diag = _normalise(row, col, a, node.reshape(-1), cfg)
     return SparseAdjacency(row, col, weight, diag.view_as(node))
 
