@@ -253,3 +253,13 @@ def test_twenty_thousand_agents_run_in_bounded_memory():
                          env={"OMP_NUM_THREADS": "1", "PATH": ""})
     peak_mb = float(out.stdout.split()[-1])
     assert peak_mb < 1500, f"peak RSS {peak_mb:.0f} MB"
+
+
+def test_a_config_without_a_radius_gets_five_network_units_in_its_data_units():
+    from ssagcn.checkpoints import load_model
+    from ssagcn.config import DEFAULT_RADIUS, Config
+
+    assert Config.from_dict({}).graph.radius == DEFAULT_RADIUS == 5.0
+    assert Config.from_dict({"model": {"input_scale": 25.0}}).graph.radius == 125.0  # SDD pixels, 25 px ~ 1 m
+    assert Config.from_dict({"model": {"input_scale": 25.0}, "graph": {"radius": 40}}).graph.radius == 40.0
+    assert load_model("sdd")[1].graph.radius == 125.0 and load_model("zara1")[1].graph.radius == 5.0

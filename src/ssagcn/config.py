@@ -21,6 +21,12 @@ DEFAULT_DATA_ROOT = DATASET_DIR / "eth_ucy"
 DEFAULT_SCENE_ROOT = DATASET_DIR / "eth_ucy_scenes"
 
 
+#: graph.radius when a config leaves it out, in network units (metres at model.input_scale 1): the
+#: smallest radius whose K=1 val ADE and FDE stay within 0.002 m of the dense graph on all five
+#: ETH/UCY splits (results/sparse_val.json)
+DEFAULT_RADIUS = 5.0
+
+
 class ConfigError(ValueError):
     """A configuration file or override is malformed."""
 
@@ -85,12 +91,14 @@ class GraphConfig:
     #: agents per scene, radius above (dense at any N for softmax_row, which has no sparse form).
     #: The sparse paths are edge lists (no N x N tensor)
     neighbours: str = "auto"
-    #: neighbourhood radius (data units: metres, or pixels) of the radius / knn / auto graphs
-    radius: float = 5.0
+    #: neighbourhood radius of the radius / knn / auto graphs in data units (metres, or pixels); a
+    #: config that does not set it (e.g. an older checkpoint's) gets DEFAULT_RADIUS network units,
+    #: DEFAULT_RADIUS * model.input_scale data units (5 m; 125 px on SDD, where 25 px ~ 1 m)
+    radius: float = DEFAULT_RADIUS
     #: neighbours kept per agent by graph.neighbours=knn
     k: int = 0
     #: graph.neighbours=auto uses the radius graph above this many agents (N) per scene
-    sparse_above: int = 500
+    sparse_above: int = 100
 
 
 @dataclass(frozen=True)
@@ -220,6 +228,8 @@ class Config:
         for f in dataclasses.fields(cls):
             section_cls = f.default_factory().__class__  # type: ignore[misc]
             built[f.name] = _build_section(section_cls, raw.get(f.name, {}) or {}, f.name)
+        if "radius" not in (raw.get("graph") or {}):  # DEFAULT_RADIUS network units, in the data's units
+            built["graph"] = dataclasses.replace(built["graph"], radius=DEFAULT_RADIUS * built["model"].input_scale)
         return cls(**built)
 
 

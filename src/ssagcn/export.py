@@ -22,10 +22,9 @@ TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter nee
 
 Sparse neighbourhoods (``graph.neighbours``, :mod:`ssagcn.sparse_graph`), adjacency built inside:
 TorchScript exports ``radius`` and ``knn`` as they are and ``auto`` as both paths with the switch
-at ``graph.sparse_above`` agents. ONNX has no operator for the cell list's sorted search and
-run lengths (``aten::searchsorted``, ``aten::unique_consecutive``): ``radius`` / ``knn`` are
-refused, and ``auto`` is exported as the dense graph at every N (the metadata's ``ssagcn.graph``
-says ``"neighbours": "dense"``).
+at ``graph.sparse_above`` agents. ONNX has no operator for the cell list's sorted search
+(``aten::searchsorted``, opset 17): ``radius`` / ``knn`` are refused, and ``auto`` is exported as
+the dense graph at every N (the metadata's ``ssagcn.graph`` says ``"neighbours": "dense"``).
 """
 
 from __future__ import annotations
@@ -138,7 +137,7 @@ def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opse
 
     if adjacency == "inside" and model.graph_cfg.neighbours in ("radius", "knn"):
         raise ValueError(f"ONNX cannot build the graph.neighbours={model.graph_cfg.neighbours} graph inside (no ONNX "
-                         "operator for its sorted search, aten::searchsorted / unique_consecutive): export to "
+                         "operator for its sorted search, aten::searchsorted): export to "
                          "torchscript, or to onnx with --adjacency input or graph.neighbours dense/auto")
     if adjacency == "inside" and model.graph_cfg.neighbours == "auto":
         model = with_neighbours(model, "dense")
