@@ -11,10 +11,10 @@ D^-1/2``, the Laplacian, and Eq. 6's softmax over the interacting pairs as a seg
 where no pair with ``a_ij > 0`` is cut, the result equals the dense matrix. ``softmax_row`` gives
 every pair a weight of at least e^0 / Z, so it has no sparse form and is refused (config check).
 
-The pairs come from a cell list: agents are hashed to square cells of side ``radius`` (per window
-and step), sorted, and each agent is compared with the agents of its own and four neighbouring
-cells (each unordered pair once), so memory and time grow with the number of candidate pairs,
-about ``9 radius^2 * density`` per agent, not with N^2. Everything is torch operations (no Python
+The pairs come from a cell list: agents are hashed to square cells of side ``radius / 2`` (per
+window and step), sorted, and each agent is compared with the agents of the cells within two cells
+of its own (a 5 x 5 block, each unordered pair once), so memory and time grow with the number of
+candidate pairs, about ``6.25 radius^2 * density`` per agent, not with N^2. Everything is torch operations (no Python
 loop over steps or agents), so the path traces for TorchScript.
 """
 
@@ -28,6 +28,9 @@ from .config import SPARSE_NORMALISATIONS, GraphConfig
 from .graph import _EPS, KERNELS, velocities
 #: cells per axis beyond which the cell keys would overflow int64 (positions span too many radii)
 _MAX_CELLS = 2**20
+#: cells per radius: cells of side radius / 2 compared within 2 cells (a 5 x 5 block) hold 6.25
+#: radius^2 of candidates around an agent against 9 radius^2 for cells of side radius
+_REACH = 2
 
 
 @dataclass
@@ -73,7 +76,7 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
     """Unordered pairs of real agents of the same window and step within ``radius`` of each other,
     each once, from ``pos`` (B, T, N, 2) and ``mask`` (B, N), or (B, T, N) for the nodes to search
     per step: flat node ids ``(i, j)`` and the squared distance. Cell list over cells of side
-    ``radius`` (see the module doc)."""
+    ``radius / 2`` (see the module doc)."""
     flat = pos.reshape(-1, 2)
     real = (mask if mask.dim() == 3 else mask[:, None, :]).expand_as(pos[..., 0])
     ids = real.reshape(-1).nonzero()[:, 0]
@@ -81,10 +84,11 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
     group = (torch.ones_like(real, dtype=torch.long).flatten(0, 1).cumsum(0) - 1).reshape(-1).index_select(0, ids)
     p = flat.index_select(0, ids)
     origin = p.min(0).values if p.shape[0] else p.new_zeros(2)
-    cell = torch.floor((p - origin) / radius).long() + 1  # >= 1: a neighbour cell -1 stays in range
-    span = (cell.max(0).values + 2) if p.shape[0] else cell.new_full((2,), 3)
+    c = _REACH
+    cell = torch.floor((p - origin) * (c / radius)).long() + c  # >= c: a neighbour cell -c stays in range
+    span = (cell.max(0).values + c + 1) if p.shape[0] else cell.new_full((2,), 2 * c + 1)
     if bool((span > _MAX_CELLS).any()):
-        raise ValueError(f"the positions span more than {_MAX_CELLS} cells of graph.radius={radius:g} per axis; "
+        raise ValueError(f"the positions span more than {_MAX_CELLS} cells of graph.radius={radius:g} / {c} per axis; "
                          "choose a larger radius or forecast far-apart groups separately")
     ny = span[1]
     key = (group * span[0] + cell[:, 0]) * ny + cell[:, 1]
@@ -94,13 +98,12 @@ def neighbour_pairs(pos: torch.Tensor, mask: torch.Tensor, radius: float) -> tup
     # than reductions over a trailing axis of 2
     px, py = p[:, 0].index_select(0, order), p[:, 1].index_select(0, order)
     m = skey.shape[0]
-    # keys run y fastest, so the candidates of an agent are two runs of the sorted order: the agents
-    # after it in its own cell and those of cell (x, y+1) (keys k .. k+1), then the cells
-    # (x+1, y-1 .. y+1) (keys k+ny-1 .. k+ny+1); each unordered pair of neighbouring cells once
+    # keys run y fastest, so the candidates of an agent are c + 1 runs of the sorted order: the
+    # agents after it in its own cell and those of cells (x, y+1 .. y+c) (keys k .. k+c), then for
+    # each dx = 1 .. c the cells (x+dx, y-c .. y+c); each unordered pair of cells within reach once
     here = torch.arange(m, device=key.device) + 1
-    lo = torch.stack([here, torch.searchsorted(skey, skey + ny - 1)], 1)
-    hi = torch.stack([torch.searchsorted(skey, skey + 1, right=True),
-                      torch.searchsorted(skey, skey + ny + 1, right=True)], 1)
+    lo = torch.stack([here] + [torch.searchsorted(skey, skey + (dx * ny - c)) for dx in range(1, c + 1)], 1)
+    hi = torch.stack([torch.searchsorted(skey, skey + (dx * ny + c), right=True) for dx in range(c + 1)], 1)
     n = hi - lo
     counts = n.reshape(-1)
     # candidate pairs as int32 positions in cell order (index_select with int32 is the fastest gather)
