@@ -172,7 +172,7 @@ NORMALISATIONS: dict[str, Callable[[torch.Tensor, torch.Tensor, float], torch.Te
 
 def check_finite(pos: torch.Tensor, mask: torch.Tensor) -> None:
     """ValueError if a real agent's position is NaN or inf."""
-    if not torch.isfinite(pos[mask.unsqueeze(-2).expand(pos.shape[:-1])]).all():
+    if not (torch.isfinite(pos).all(-1) | ~mask.unsqueeze(-2)).all():
         raise ValueError("positions contain NaN or inf")
 
 
