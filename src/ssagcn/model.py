@@ -229,7 +229,7 @@ class SSAGCN(nn.Module):
         self,
         obs: torch.Tensor,
         mask: torch.Tensor,
-        adj: torch.Tensor | None = None,
+        adj: torch.Tensor | SparseAdjacency | None = None,
         scene: SceneInputs | None = None,
     ) -> Gaussian2D:
         """``obs`` (B, T_obs, N, 2) world positions; ``adj`` (B, T_obs, N, N) or None to build it

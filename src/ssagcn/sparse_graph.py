@@ -14,8 +14,8 @@ every pair a weight of at least e^0 / Z, so it has no sparse form and is refused
 The pairs come from a cell list: agents are hashed to square cells of side ``radius / 2`` (per
 window and step), sorted, and each agent is compared with the agents of the cells within two cells
 of its own (a 5 x 5 block, each unordered pair once), so memory and time grow with the number of
-candidate pairs, about ``6.25 radius^2 * density`` per agent, not with N^2. Everything is torch operations (no Python
-loop over steps or agents), so the path traces for TorchScript.
+candidate pairs, about ``6.25 radius^2 * density`` per agent, not with N^2. Everything is torch
+operations (no Python loop over steps or agents), so the path traces for TorchScript.
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import torch
 
 from .config import SPARSE_NORMALISATIONS, GraphConfig
-from .graph import _EPS, KERNELS, velocities
+from .graph import _EPS, KERNELS, adjacency, check_finite, velocities
+
 #: cells per axis beyond which the cell keys would overflow int64 (positions span too many radii)
 _MAX_CELLS = 2**20
 #: cells per radius: cells of side radius / 2 compared within 2 cells (a 5 x 5 block) hold 6.25
@@ -221,8 +222,6 @@ def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) ->
 def social_graph(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor | SparseAdjacency:
     """What the graph convolution multiplies with: the dense (B, T, N, N) adjacency of
     :func:`ssagcn.graph.adjacency`, or the :class:`SparseAdjacency` when :func:`uses_sparse`."""
-    from .graph import adjacency, check_finite
-
     if not uses_sparse(cfg, pos.shape[-2]):
         return adjacency(pos, mask, cfg)
     check_finite(pos, mask)
