@@ -8,7 +8,9 @@ so a radius neighbourhood holds about the same number of agents at every N. For 
 (``dense``: graph.neighbours=dense; ``sparse``: graph.neighbours=radius at the model's graph.radius):
 
 - ``StreamingPredictor.update`` latency (p50 / p99 over ``--updates`` timed updates after 8 + 4
-  warm-up updates, fewer at N = 10,000), no samples;
+  warm-up updates, fewer at N = 10,000), no samples, as wall clock and as the process's CPU time
+  (``time.process_time``: on a shared machine the wall p99 also counts time other processes held
+  the core);
 - ``Predictor.predict`` on the last 8 frames with K=20 samples: wall time and the peak resident
   memory of a fresh subprocess (``resource.getrusage``), and its peak before the call. Linux
   carries a parent's peak into a child's ``ru_maxrss`` across fork and exec, so all the predict
@@ -38,7 +40,8 @@ from ssagcn.streaming import StreamingPredictor
 
 DENSITY = 200 / 30**2  #: pedestrians per square metre
 SIZES = (10, 100, 1000, 10000)
-TARGETS = {"stream_p99_ms": {1000: 25.0, 10000: 250.0}, "predict_peak_mb": {10000: 2048.0}}
+TARGETS = {"stream_p99_ms": {1000: 25.0, 10000: 250.0}, "stream_cpu_p99_ms": {1000: 25.0, 10000: 250.0},
+           "predict_peak_mb": {10000: 2048.0}}
 
 PREDICT_SCRIPT = """
 import json, resource, sys, time, dataclasses
@@ -78,20 +81,23 @@ def crowd(n: int, steps: int, seed: int = 0) -> np.ndarray:
 
 
 def stream(pred: Predictor, n: int, updates: int, warmup: int = 12) -> dict[str, float]:
-    """p50 / p99 (ms) of ``updates`` timed StreamingPredictor updates."""
+    """p50 / p99 (ms) of ``updates`` timed StreamingPredictor updates: wall clock and the process's
+    CPU time (which leaves out the time other processes held the core)."""
     traj = crowd(n, warmup + updates, seed=1)
     ids = np.arange(n, dtype=np.float64)
     sp = StreamingPredictor(pred, samples=0)
-    times = []
+    wall, cpu = [], []
     for t in range(len(traj)):
         det = np.column_stack([ids, traj[t]])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = sp.update(t, det)
         if t >= warmup:
-            times.append(time.perf_counter() - t0)
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             assert len(out.ids) == n
-    ms = np.array(times) * 1e3
+    ms, cpu_ms = np.array(wall) * 1e3, np.array(cpu) * 1e3
     return {"stream_p50_ms": float(np.percentile(ms, 50)), "stream_p99_ms": float(np.percentile(ms, 99)),
+            "stream_cpu_p50_ms": float(np.percentile(cpu_ms, 50)), "stream_cpu_p99_ms": float(np.percentile(cpu_ms, 99)),
             "updates": updates}
 
 
@@ -109,6 +115,7 @@ def estimate_dense(at: dict[str, float], n_from: int, n_to: int) -> dict[str, fl
     f = (n_to / n_from) ** 2
     base = at["predict_before_mb"]
     return {"stream_p50_ms": at["stream_p50_ms"] * f, "stream_p99_ms": at["stream_p99_ms"] * f,
+            "stream_cpu_p50_ms": at["stream_cpu_p50_ms"] * f, "stream_cpu_p99_ms": at["stream_cpu_p99_ms"] * f,
             "predict_s": at["predict_s"] * f, "predict_peak_mb": base + (at["predict_peak_mb"] - base) * f,
             "predict_before_mb": base, "updates": 0, "estimated": True}
 
@@ -144,13 +151,14 @@ def main() -> None:
     pred.model.graph_cfg = base
     print(f"\nmodel {args.checkpoint}, one thread, {DENSITY:.2f} pedestrians/m^2, sparse = graph.neighbours=radius, "
           f"radius {base.radius:g} m; ratio = dense / sparse at the same N, same run")
-    print("| N | graph | update p50 ms | update p99 ms | predict s | predict peak MB | ratio p99 | ratio predict s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| N | graph | update p50 ms | update p99 ms | CPU p50 ms | CPU p99 ms | predict s | predict peak MB | "
+          "ratio p99 | ratio predict s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         dense = next(x for x in rows if x["pedestrians"] == r["pedestrians"] and x["graph"] == "dense")
         est = " (est.)" if r["estimated"] else ""
         print(f"| {r['pedestrians']:,} | {r['graph']}{est} | {r['stream_p50_ms']:.2f} | {r['stream_p99_ms']:.2f} | "
-              f"{r['predict_s']:.3f} | {r['predict_peak_mb']:.0f} | {dense['stream_p99_ms'] / r['stream_p99_ms']:.2f}x | "
+              f"{r['stream_cpu_p50_ms']:.2f} | {r['stream_cpu_p99_ms']:.2f} | {r['predict_s']:.3f} | {r['predict_peak_mb']:.0f} | {dense['stream_p99_ms'] / r['stream_p99_ms']:.2f}x | "
               f"{dense['predict_s'] / r['predict_s']:.2f}x |")
     sparse = {r["pedestrians"]: r for r in rows if r["graph"] == "sparse"}
     checks = []

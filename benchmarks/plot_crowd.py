@@ -2,7 +2,7 @@
 
     python benchmarks/plot_crowd.py [--json results/bench_crowd.json] [--output docs/crowd_scaling.png]
 
-Left: StreamingPredictor.update p99 (p50 thin) against N, dense and sparse, with the targets and a line
+Left: StreamingPredictor.update p99 (p50 thin, p99 of the process's CPU time dash-dotted) against N, dense and sparse, with the targets and a line
 through the sparse N = 1,000 point with slope 1 (linear cost); right: Predictor.predict peak
 resident memory. Hollow markers and dashed lines are estimated (dense at 10,000, not run).
 """
@@ -29,7 +29,7 @@ def main() -> None:
     rows = doc["rows"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     style = {"dense": ("tab:red", "s"), "sparse": ("tab:blue", "o")}
-    for ax, key, label in ((axes[0], "stream_p99_ms", "streaming update p99, p50 thin (ms)"),
+    for ax, key, label in ((axes[0], "stream_p99_ms", "streaming update (ms): wall p99 (markers), p50 thin"),
                            (axes[1], "predict_peak_mb", "predict peak resident memory (MB)")):
         for graph, (color, marker) in style.items():
             mine = sorted((r for r in rows if r["graph"] == graph), key=lambda r: r["pedestrians"])
@@ -47,6 +47,8 @@ def main() -> None:
                 run = sorted((r for r in rows if r["graph"] == graph and not r["estimated"]), key=lambda r: r["pedestrians"])
                 ax.plot([r["pedestrians"] for r in run], [r["stream_p50_ms"] for r in run], color=color, lw=0.8,
                         alpha=0.6, label=f"{graph} p50")
+                ax.plot([r["pedestrians"] for r in run], [r["stream_cpu_p99_ms"] for r in run], color=color, lw=1.2,
+                        ls="-.", label=f"{graph} p99 of CPU time")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("pedestrians N")
