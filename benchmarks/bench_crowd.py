@@ -31,6 +31,7 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -103,7 +104,7 @@ def stream(pred: Predictor, n: int, updates: int, warmup: int = 12) -> dict[str,
 
 def predict(n: int, mode: str, checkpoint: str) -> dict[str, float]:
     """Predictor.predict in a fresh subprocess: seconds, peak and before-call resident MB."""
-    script = PREDICT_SCRIPT.format(bench=str(__import__("pathlib").Path(__file__).resolve().parent))
+    script = PREDICT_SCRIPT.format(bench=str(Path(__file__).resolve().parent))
     out = subprocess.run([sys.executable, "-c", script, str(n), mode, checkpoint], capture_output=True, text=True,
                          check=True)
     res = json.loads(out.stdout.strip().splitlines()[-1])

@@ -14,10 +14,10 @@ import pytest
 import torch
 
 from ssagcn.cli import main as cli_main
-from ssagcn.config import SPARSE_NORMALISATIONS, ConfigError, GraphConfig, load_config
+from ssagcn.config import SPARSE_NORMALISATIONS, ConfigError, GraphConfig, ModelConfig, load_config
 from ssagcn.export import export_model
 from ssagcn.graph import KERNELS, NORMALISATIONS, adjacency
-from ssagcn.model import SSAGCN, ModelConfig
+from ssagcn.model import SSAGCN
 from ssagcn.sparse_graph import SparseAdjacency, nearest_of_each, neighbour_pairs, social_graph, sparse_adjacency, uses_sparse
 
 DT = torch.float64
@@ -231,8 +231,8 @@ def test_cli_set_selects_the_sparse_graph():
 
 PEAK_SCRIPT = """
 import resource, sys, numpy as np, torch
-from ssagcn.config import GraphConfig
-from ssagcn.model import SSAGCN, ModelConfig
+from ssagcn.config import GraphConfig, ModelConfig
+from ssagcn.model import SSAGCN
 torch.set_num_threads(1)
 n = int(sys.argv[1])
 rng = np.random.default_rng(0)
@@ -243,7 +243,10 @@ model = SSAGCN(ModelConfig(), GraphConfig()).eval()
 with torch.no_grad():
     g = model(obs, torch.ones(1, n, dtype=torch.bool))
 assert g.mu.shape == (1, 12, n, 2) and bool(torch.isfinite(g.mu).all())
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+try:  # this process's own high-water mark: ru_maxrss also carries the (pytest) parent's across fork + exec
+    print(int(next(x for x in open("/proc/self/status") if x.startswith("VmHWM")).split()[1]) / 1024)
+except (OSError, StopIteration):
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """
 
 
