@@ -13,6 +13,7 @@ from typing import Any
 import yaml
 
 from ssagcn.models.encoders import ENCODERS, MASK_CNN_INPUTS
+from ssagcn.models.graph import SPARSE_NORMALISATIONS
 from ssagcn.resources import CONFIG_DIR, DATASET_DIR, display_path  # noqa: F401 (re-exported)
 from ssagcn.sampling import get_sampler, list_samplers
 
@@ -22,6 +23,12 @@ SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 ALL_SCENES = "all"
 DEFAULT_DATA_ROOT = DATASET_DIR / "eth_ucy"
 DEFAULT_SCENE_ROOT = DATASET_DIR / "eth_ucy_scenes"
+
+
+#: graph.radius when a config leaves it out, in network units (metres at model.input_scale 1): the
+#: smallest radius whose K=1 val ADE and FDE stay within 0.002 m of the dense graph on all five
+#: ETH/UCY splits (results/sparse_val.json)
+DEFAULT_RADIUS = 5.0
 
 
 class ConfigError(ValueError):
@@ -66,7 +73,7 @@ class DataConfig:
 
 @dataclass(frozen=True)
 class GraphConfig:
-    """Adjacency of each observed step (paper Eq. 5-6); see :mod:`ssagcn.graph`."""
+    """Adjacency of each observed step (paper Eq. 5-6); see :mod:`ssagcn.models.graph`."""
 
     kernel: str = "ssa"  # ssa | stgcnn | plain
     normalization: str = "public"  # softmax_row | softmax_positive | public | symmetric | laplacian
@@ -76,6 +83,20 @@ class GraphConfig:
     use_distance: bool = True
     #: distances below this (metres, or pixels) are clamped in the 1/l factor
     min_distance: float = 0.05
+    #: which pairs enter each step's graph (issue 20, ssagcn.models.graph): "dense" every pair (an
+    #: N x N matrix); "radius" pairs within ``radius``; "knn" each agent's ``k`` nearest within
+    #: ``radius`` (a pair stays if either keeps the other); "auto" dense up to ``sparse_above``
+    #: agents per scene, radius above (dense at any N for softmax_row, which has no sparse form).
+    #: The sparse paths are edge lists (no N x N tensor)
+    neighbours: str = "auto"
+    #: neighbourhood radius of the radius / knn / auto graphs in data units (metres, or pixels); a
+    #: config that does not set it (e.g. an older checkpoint's) gets DEFAULT_RADIUS network units,
+    #: DEFAULT_RADIUS * model.input_scale data units (5 m; 125 px on SDD, where 25 px ~ 1 m)
+    radius: float = DEFAULT_RADIUS
+    #: neighbours kept per agent by graph.neighbours=knn
+    k: int = 0
+    #: graph.neighbours=auto uses the radius graph above this many agents (N) per scene
+    sparse_above: int = 100
 
 
 @dataclass(frozen=True)
@@ -226,6 +247,8 @@ class Config:
         for f in dataclasses.fields(cls):
             section_cls = f.default_factory().__class__  # type: ignore[misc]
             built[f.name] = _build_section(section_cls, raw.get(f.name, {}) or {}, f.name)
+        if "radius" not in (raw.get("graph") or {}):  # DEFAULT_RADIUS network units, in the data's units
+            built["graph"] = dataclasses.replace(built["graph"], radius=DEFAULT_RADIUS * built["model"].input_scale)
         return cls(**built)
 
 
@@ -387,6 +410,7 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"model.input_scale must be > 0, got {cfg.model.input_scale}")
     if cfg.graph.min_distance <= 0:
         raise ConfigError("graph.min_distance must be > 0")
+    _validate_neighbours(cfg.graph)
     for key in ("lr", "momentum", "weight_decay", "gamma", "grad_clip"):
         value = getattr(cfg.train, key)
         if not math.isfinite(value) or value < 0 or (key == "lr" and value == 0):
@@ -442,6 +466,23 @@ def check_compatible(model: DataConfig, units: str | None, time_step: float | No
             hint = f" (or, knowingly, {override})" if override else ""
             raise ConfigError(f"the model works in {key} {have!r} but {data} says {want!r}; use a model trained "
                               f"on data like it{hint}")
+#: graph.neighbours (ssagcn.models.graph)
+NEIGHBOURS = ("dense", "radius", "knn", "auto")
+
+
+def _validate_neighbours(g: GraphConfig) -> None:
+    """graph.neighbours, radius, k and sparse_above (issue 20)."""
+    if g.neighbours not in NEIGHBOURS:
+        raise ConfigError(f"graph.neighbours must be one of {', '.join(NEIGHBOURS)}, got {g.neighbours!r}")
+    if not 0 < g.radius < float("inf"):
+        raise ConfigError(f"graph.radius must be a finite number > 0 (data units), got {g.radius}")
+    if g.k < 0 or (g.neighbours == "knn" and g.k < 1):
+        raise ConfigError(f"graph.k must be >= 1 with graph.neighbours=knn (and never negative), got {g.k}")
+    if g.sparse_above < 0:
+        raise ConfigError(f"graph.sparse_above must be >= 0 agents, got {g.sparse_above}")
+    if g.neighbours in ("radius", "knn") and g.normalization not in SPARSE_NORMALISATIONS:
+        raise ConfigError(f"graph.normalization={g.normalization} weights every pair, so it has no sparse form: "
+                          f"graph.neighbours={g.neighbours} needs one of {', '.join(SPARSE_NORMALISATIONS)}")
 
 
 def _validate_sampler(cfg: Config) -> None:

@@ -7,7 +7,7 @@ Inputs (float32 unless noted):
 - ``mask`` (B, N): nonzero (or True) for real agents, 0 for padding. ONNX: float32 only;
   TorchScript: float32 or bool.
 - ``adj`` (B, 8, N, N), only with ``adjacency="input"``: the normalised per-step adjacency, as
-  :func:`ssagcn.graph.adjacency` computes it with the model's graph config (stored in the file's
+  :func:`ssagcn.models.graph.adjacency` computes it with the model's graph config (stored in the file's
   metadata). With ``adjacency="inside"`` the model builds it from ``obs``.
 
 Outputs, for each of the 12 future steps:
@@ -26,10 +26,18 @@ and add the centre back to ``mu`` in float64 (``sigma`` and ``rho`` need nothing
 :func:`onnx_forecast` does exactly this for an ONNX session; the metadata key ``ssagcn.recentre``
 says it in the file. ONNX uses the
 TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter needs ``onnxscript``.
+
+Sparse neighbourhoods (``graph.neighbours``, :mod:`ssagcn.models.graph`), adjacency built inside:
+TorchScript exports ``radius`` and ``knn`` as they are and ``auto`` as both paths with the switch
+at ``graph.sparse_above`` agents. ONNX has no operator for the cell list's sorted search
+(``aten::searchsorted``, opset 17): ``radius`` / ``knn`` are refused, and ``auto`` is exported as
+the dense graph at every N (the metadata's ``ssagcn.graph`` says ``"neighbours": "dense"``).
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import io
 import json
 import warnings
@@ -64,6 +72,33 @@ class ExportModule(nn.Module):
         return self.model.to_positions(obs, g.mu), g.sigma, g.rho
 
 
+class AutoGraphExport(nn.Module):
+    """``graph.neighbours=auto`` for TorchScript: the traced dense path up to ``sparse_above`` agents,
+    the traced sparse one above (scripted, so the switch stays a branch on N)."""
+
+    def __init__(self, dense: nn.Module, sparse: nn.Module, sparse_above: int):
+        super().__init__()
+        self.dense, self.sparse, self.sparse_above = dense, sparse, sparse_above
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if obs.shape[2] > self.sparse_above:
+            return self.sparse(obs, mask)
+        return self.dense(obs, mask)
+
+
+def with_neighbours(model: SSAGCN, neighbours: str) -> SSAGCN:
+    """A shallow copy of ``model`` (the same weights) whose graph uses ``neighbours``."""
+    out = copy.copy(model)
+    out.graph_cfg = dataclasses.replace(model.graph_cfg, neighbours=neighbours)
+    return out
+
+
+def _trace(model: SSAGCN, adjacency: str) -> torch.jit.ScriptModule:
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        return torch.jit.trace(ExportModule(model), example_inputs(model, adjacency), check_trace=False)
+
+
 def example_inputs(model: SSAGCN, adjacency: str, batch: int = 2, agents: int = 3) -> tuple[torch.Tensor, ...]:
     """Random-walk inputs to trace with (the traced graph keeps B and N dynamic)."""
     if adjacency not in ADJACENCY_MODES:
@@ -96,10 +131,12 @@ def export_torchscript(model: SSAGCN, path: str | Path, adjacency: str = "inside
                        source: dict[str, Any] | None = None) -> Path:
     """Trace :class:`ExportModule` and save it; the metadata is in the extra file ``ssagcn.json``."""
     path = Path(path)
-    wrapper = ExportModule(model)
-    with warnings.catch_warnings(), torch.no_grad():
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        traced = torch.jit.trace(wrapper, example_inputs(model, adjacency), check_trace=False)
+    if adjacency == "inside" and model.graph_cfg.neighbours == "auto":
+        traced = torch.jit.script(AutoGraphExport(_trace(with_neighbours(model, "dense"), adjacency),
+                                                  _trace(with_neighbours(model, "radius"), adjacency),
+                                                  model.graph_cfg.sparse_above))
+    else:
+        traced = _trace(model, adjacency)
     with atomic_open(path, "wb") as fh:
         torch.jit.save(traced, fh, _extra_files={"ssagcn.json": json.dumps(metadata(model, adjacency, source))})
     return path
@@ -110,6 +147,12 @@ def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opse
     """Export :class:`ExportModule` to ONNX with dynamic B and N, check it, and store the metadata."""
     import onnx
 
+    if adjacency == "inside" and model.graph_cfg.neighbours in ("radius", "knn"):
+        raise ValueError(f"ONNX cannot build the graph.neighbours={model.graph_cfg.neighbours} graph inside (no ONNX "
+                         "operator for its sorted search, aten::searchsorted): export to "
+                         "torchscript, or to onnx with --adjacency input or graph.neighbours dense/auto")
+    if adjacency == "inside" and model.graph_cfg.neighbours == "auto":
+        model = with_neighbours(model, "dense")
     path = Path(path)
     buffer = io.BytesIO()
     inputs = example_inputs(model, adjacency)

@@ -81,7 +81,7 @@ def reverse_batch(batch: Batch, obs_len: int, graph_cfg: GraphConfig) -> Batch:
     to the first, so the first ``obs_len`` steps observed are the original last ones and the
     endpoint is the original start. Every agent of a window is present at all of its steps, so
     the reversed windows are valid windows of the same scene; their adjacency is recomputed from
-    the reversed observed steps (:func:`ssagcn.graph.adjacency`) and the scene inputs carry the
+    the reversed observed steps (:func:`ssagcn.models.graph.adjacency`) and the scene inputs carry the
     reversed observed positions."""
     traj = batch.traj.flip(1)
     obs = traj[:, :obs_len]
