@@ -67,3 +67,19 @@ def test_cli_models_lists_every_entry(capsys):
     assert cli_main(["models", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["name"] for r in rows] == zoo.list_models()
+
+
+def test_every_public_name_resolves_and_every_command_has_its_api():
+    """``from ssagcn import NAME`` works for every name of ``ssagcn.__all__``, and each CLI command
+    is a layer over one of them (the Python API has the same verbs)."""
+    import ssagcn
+    from ssagcn.cli import build_parser
+
+    for name in ssagcn.__all__:
+        assert getattr(ssagcn, name) is not None
+    api_of = {"models": "list_models", "predict": "Predictor", "evaluate": "evaluate_dataset", "train": "train",
+              "train-sampler": "train_sampler", "merge-goal": "merge_goal_models",
+              "set-sampler": "with_sampler_settings", "select-cv-noise": "select_dataset_cv_noise",
+              "reproduce": "reproduce", "params": "build_model", "export": "export_model", "plot": "plot_predictions"}
+    commands = next(a for a in build_parser()._actions if a.dest == "command").choices
+    assert set(commands) == set(api_of) and set(api_of.values()) <= set(ssagcn.__all__)

@@ -14,17 +14,36 @@ from typing import TYPE_CHECKING, Any
 
 from ssagcn.provenance import VERSION as __version__
 
-#: the public API: name -> the module that defines it
-_API = {"Forecast": "inference.predict", "Predictor": "inference.predict", "StreamingPredictor": "inference.streaming",
-        "Scene": "data.scenes", "load_model": "checkpoints", "save_model": "checkpoints"}
+#: the public API: name -> the module that defines it; each command of the ``ssagcn`` CLI is a thin
+#: layer over one of these (docs/usage.md, "The Python API behind each command")
+_API = {
+    "Forecast": "inference.predict", "Predictor": "inference.predict", "StreamingPredictor": "inference.streaming",
+    "Scene": "data.scenes", "load_model": "checkpoints", "save_model": "checkpoints", "build_model": "checkpoints",
+    "with_sampler_settings": "checkpoints", "list_models": "zoo", "list_samplers": "sampling",
+    "build_dataset": "data.datasets", "list_datasets": "data.datasets",
+    "evaluate_dataset": "evaluation.benchmark", "select_dataset_cv_noise": "evaluation.benchmark",
+    "results_markdown": "evaluation.benchmark", "reproduce": "evaluation.reproduce",
+    "train": "training", "stage_config": "training", "train_sampler": "training",
+    "merge_goal_models": "training.goal", "export_model": "inference.export",
+    "plot_predictions": "evaluation.plots", "plot_graph": "evaluation.plots", "plot_curves": "evaluation.plots",
+}
 
-__all__ = ["Forecast", "Predictor", "Scene", "StreamingPredictor", "__version__", "load_model", "save_model"]
+__all__ = ["__version__", *sorted(_API)]
 
 if TYPE_CHECKING:
-    from ssagcn.checkpoints import load_model, save_model
-    from ssagcn.inference.predict import Forecast, Predictor
+    from ssagcn.checkpoints import build_model, load_model, save_model, with_sampler_settings
+    from ssagcn.data.datasets import build_dataset, list_datasets
     from ssagcn.data.scenes import Scene
+    from ssagcn.evaluation.benchmark import evaluate_dataset, results_markdown, select_dataset_cv_noise
+    from ssagcn.evaluation.plots import plot_curves, plot_graph, plot_predictions
+    from ssagcn.evaluation.reproduce import reproduce
+    from ssagcn.inference.export import export_model
+    from ssagcn.inference.predict import Forecast, Predictor
     from ssagcn.inference.streaming import StreamingPredictor
+    from ssagcn.sampling import list_samplers
+    from ssagcn.training import stage_config, train, train_sampler
+    from ssagcn.training.goal import merge_goal_models
+    from ssagcn.zoo import list_models
 
 
 def __getattr__(name: str) -> Any:
