@@ -196,3 +196,56 @@ def test_sigma_max_caps_sigma_for_inputs_far_outside_training():
     assert s_free.max() > 2.01
     assert s_cap.max() <= 2.0 + 0.01 + 1e-6
     torch.testing.assert_close(s_cap, torch.minimum(s_free - 0.01, torch.tensor(2.0)) + 0.01)
+
+
+def _rotation(angle: float) -> torch.Tensor:
+    c, s = torch.cos(torch.tensor(angle, dtype=torch.float64)), torch.sin(torch.tensor(angle, dtype=torch.float64))
+    return torch.stack([torch.stack([c, -s]), torch.stack([s, c])])
+
+
+def test_to_world_by_hand():
+    """A Gaussian along e1 = (1, 0) is unchanged; in a frame turned by +90 degrees its mean (1, 0)
+    becomes (0, 1), sigma (2, 1) becomes (1, 2) and rho changes sign."""
+    from ssagcn.models.ssagcn import to_world
+
+    g = Gaussian2D(torch.tensor([[[[1.0, 0.0]]]]), torch.tensor([[[[2.0, 1.0]]]]), torch.tensor([[[0.5]]]))
+    same = to_world(g, torch.eye(2)[None, None])
+    torch.testing.assert_close(same.mu, g.mu)
+    torch.testing.assert_close(same.sigma, g.sigma)
+    torch.testing.assert_close(same.rho, g.rho)
+    turned = to_world(g, _rotation(torch.pi / 2).float()[None, None])
+    torch.testing.assert_close(turned.mu, torch.tensor([[[[0.0, 1.0]]]]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(turned.sigma, torch.tensor([[[[1.0, 2.0]]]]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(turned.rho, torch.tensor([[[-0.5]]]), atol=1e-6, rtol=0)
+
+
+@pytest.mark.parametrize("target", ["offset", "displacement"])
+@pytest.mark.parametrize("angle, shift", [(0.7, (3.0, -2.0)), (2.9, (-40.0, 15.5)), (-1.6, (0.0, 0.0))])
+def test_agent_frame_model_is_rotation_and_translation_equivariant(target, angle, shift):
+    """model.frame=agent: rotating a scene by any angle and translating it gives the rotated and
+    translated forecast (mean positions to 1e-4 m, covariances R Sigma R^T), exactly by construction
+    (no augmentation); the adjacency only reads distances, speeds and dot products."""
+    torch.manual_seed(0)
+    model = SSAGCN(ModelConfig(frame="agent", target=target), GraphConfig()).double().eval()
+    obs = _scene().double()
+    mask = torch.ones(3, 5, dtype=torch.bool)
+    R, t = _rotation(angle), torch.tensor(shift, dtype=torch.float64)
+    moved = obs @ R.T + t
+    with torch.no_grad():
+        g, h = model(obs, mask), model(moved, mask)
+    pos_g, pos_h = model.to_positions(obs, g.mu), model.to_positions(moved, h.mu)
+    torch.testing.assert_close(pos_h, pos_g @ R.T + t, atol=1e-4, rtol=0)
+    cov = lambda x: x.scale_tril() @ x.scale_tril().transpose(-1, -2)  # noqa: E731
+    torch.testing.assert_close(cov(h), R @ cov(g) @ R.T, atol=1e-6, rtol=1e-6)
+
+
+def test_world_frame_model_is_not_rotation_equivariant():
+    """The paper's world-frame model reads raw displacements: a rotated scene does not give the
+    rotated forecast (which is why model.frame=agent exists)."""
+    model = _model().double()
+    obs = _scene().double()
+    mask = torch.ones(3, 5, dtype=torch.bool)
+    R = _rotation(1.0)
+    with torch.no_grad():
+        g, h = model(obs, mask), model(obs @ R.T, mask)
+    assert (h.mu - g.mu @ R.T).abs().max() > 1e-3

@@ -28,7 +28,13 @@ _API = {
     "plot_predictions": "evaluation.plots", "plot_graph": "evaluation.plots", "plot_curves": "evaluation.plots",
 }
 
-__all__ = ["__version__", *sorted(_API)]
+__all__ = [
+    "__version__",
+    "Forecast", "Predictor", "Scene", "StreamingPredictor", "build_dataset", "build_model", "evaluate_dataset",
+    "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
+    "plot_curves", "plot_graph", "plot_predictions", "reproduce", "results_markdown", "save_model",
+    "select_dataset_cv_noise", "stage_config", "train", "train_sampler", "with_sampler_settings",
+]
 
 if TYPE_CHECKING:
     from ssagcn.checkpoints import build_model, load_model, save_model, with_sampler_settings

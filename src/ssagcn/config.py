@@ -132,6 +132,10 @@ class ModelConfig:
     dropout: float = 0.0
     #: what the Gaussians describe: per-step displacement (Social-STGCNN) or offset from the last observation
     target: str = "offset"
+    #: the axes of each agent's inputs and outputs: "world" (the paper's; rotation augmentation
+    #: teaches approximate rotation invariance) or "agent" (its own heading frame, e1 along its
+    #: observed displacement: a rotated scene gives the rotated forecast exactly; ssagcn.models.ssagcn)
+    frame: str = "world"
     sigma_min: float = 1e-3
     #: cap on the predicted sigma in data units (0: none); keeps inputs far outside the training
     #: distribution (SDD annotation jumps of hundreds of pixels) from producing sigma of 1e5+ px
@@ -399,6 +403,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"data.units must be one of {UNITS} (metres or image pixels), got {cfg.data.units!r}")
     if not 0 < cfg.data.time_step < float("inf"):
         raise ConfigError(f"data.time_step must be a positive number of seconds, got {cfg.data.time_step}")
+    if cfg.model.frame not in FRAMES:
+        raise ConfigError(f"model.frame must be one of {', '.join(FRAMES)}, got {cfg.model.frame!r}")
     if cfg.model.target not in ("displacement", "offset"):
         raise ConfigError(f"model.target must be 'displacement' or 'offset', got {cfg.model.target!r}")
     if cfg.model.tcn_layers < 2:
@@ -440,6 +446,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 
 SCENE_VARIANTS = ("none", "full", "last")
+#: model.frame
+FRAMES = ("world", "agent")
 #: train.monitor: the val metrics a model stage logs (the sampler stages select on val/min_fde)
 MONITORS = ("val/ade", "val/fde", "val/loss", "val/min_fde", "val/min_ade")
 #: data.units: metres or image pixels

@@ -30,6 +30,14 @@ def velocities(pos: torch.Tensor) -> torch.Tensor:
     return vel
 
 
+def heading_frame(heading: torch.Tensor) -> torch.Tensor:
+    """Rotation (..., 2, 2) with columns e1 (along ``heading`` (..., 2); the x axis where it is
+    zero) and e2 (e1 turned by +90 degrees): an agent's heading frame."""
+    norm = heading.norm(dim=-1, keepdim=True)
+    e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
+    return torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)
+
+
 def _eye(n: int, device: torch.device) -> torch.Tensor:
     """Boolean identity built from ``arange`` (exports to ONNX with a dynamic N)."""
     r = torch.arange(n, device=device)

@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from ssagcn.models.scene_attention import SceneAttention, SceneInputs
-from ssagcn.models.graph import SparseAdjacency, social_graph, velocities
+from ssagcn.models.graph import SparseAdjacency, heading_frame, social_graph, velocities
 
 if TYPE_CHECKING:
     from ssagcn.config import GraphConfig, ModelConfig
@@ -89,6 +89,17 @@ class TemporalHead(nn.Module):
         return (self.out(h) * m).transpose(2, 3)  # (B, P, N, C)
 
 
+def to_world(g: Gaussian2D, frame: torch.Tensor) -> Gaussian2D:
+    """Gaussians given in each agent's heading ``frame`` (B, N, 2, 2), columns e1, e2, in world
+    axes: ``mu -> R mu`` and ``Sigma -> R Sigma R^T`` (sigma and rho of the rotated covariance)."""
+    R = frame[:, None]  # (B, 1, N, 2, 2)
+    L = R @ g.scale_tril()
+    cov = L @ L.transpose(-1, -2)
+    sx, sy = cov[..., 0, 0].sqrt(), cov[..., 1, 1].sqrt()
+    rho = (cov[..., 0, 1] / (sx * sy)).clamp(-0.999, 0.999)
+    return Gaussian2D((R @ g.mu.unsqueeze(-1)).squeeze(-1), torch.stack([sx, sy], -1), rho)
+
+
 class SSAGCN(nn.Module):
     """Social soft attention GCN. ``forward`` maps observed node features to Gaussian parameters in
     the target space (per-step displacement or offset from the last observation)."""
@@ -110,10 +121,14 @@ class SSAGCN(nn.Module):
         #: ssagcn.checkpoints.build_model from the config's sampler sections (ssagcn.sampling)
         self.sampler_heads = nn.ModuleDict()
 
-    def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None) -> torch.Tensor:
-        """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2), with a scene branch
-        followed by the scene attention C_i^t (B, T, N, scene_dim)."""
+    def node_features(self, obs: torch.Tensor, scene: SceneInputs | None = None,
+                      frame: torch.Tensor | None = None) -> torch.Tensor:
+        """Input of phi (Eq. 9): per-step displacement of each agent (B, T, N, 2) (in its heading
+        ``frame`` (B, N, 2, 2) where given), with a scene branch followed by the scene attention
+        C_i^t (B, T, N, scene_dim)."""
         feats = velocities(obs)
+        if frame is not None:
+            feats = torch.einsum("bnij,btni->btnj", frame, feats)  # R^T v: the agent's own axes
         if self.scene_att is not None:
             if scene is None:
                 raise ValueError(
@@ -137,7 +152,8 @@ class SSAGCN(nn.Module):
             adj = social_graph(obs, mask, self.graph_cfg)
         node = mask.to(obs.dtype)[:, None, :, None]
         scale = self.cfg.input_scale  # input scale hook (issue #5): data units per network unit
-        v = self.embed(self.node_features(obs if scale == 1.0 else obs / scale, scene)) * node
+        frame = heading_frame(obs[:, -1] - obs[:, 0]) if self.cfg.frame == "agent" else None  # (B, N, 2, 2)
+        v = self.embed(self.node_features(obs if scale == 1.0 else obs / scale, scene, frame)) * node
         v = self.gcn(v, adj) * node
         raw = self.proj(self.head(v, mask))
         mu = raw[..., 0:2]
@@ -148,6 +164,8 @@ class SSAGCN(nn.Module):
             sigma = sigma.clamp(max=self.cfg.sigma_max)
         sigma = sigma + self.cfg.sigma_min
         rho = 0.999 * torch.tanh(raw[..., 4])
+        if frame is not None:
+            return to_world(Gaussian2D(mu, sigma, rho), frame)
         return Gaussian2D(mu, sigma, rho)
 
     def to_positions(self, obs: torch.Tensor, values: torch.Tensor) -> torch.Tensor:

@@ -22,6 +22,7 @@ from typing import Callable
 import torch
 from scipy.stats import qmc
 
+from ssagcn.models.graph import heading_frame
 from ssagcn.models.ssagcn import Gaussian2D
 from ssagcn.sampling.base import REGISTRY, Sampler, register_sampler
 
@@ -78,14 +79,6 @@ SAMPLERS: dict[str, NoiseFn] = {
 }
 #: the noise samplers that draw in each agent's heading frame
 HEADING_FRAME = ("scene", "scene_halton")
-
-
-def heading_frame(heading: torch.Tensor) -> torch.Tensor:
-    """Rotation (..., 2, 2) with columns e1 (along ``heading`` (..., 2); the x axis where it is
-    zero) and e2 (e1 turned by +90 degrees)."""
-    norm = heading.norm(dim=-1, keepdim=True)
-    e1 = torch.where(norm > 1e-6, heading / norm.clamp_min(1e-6), torch.tensor([1.0, 0.0], dtype=heading.dtype))
-    return torch.stack([e1, torch.stack([-e1[..., 1], e1[..., 0]], -1)], -1)
 
 
 def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:

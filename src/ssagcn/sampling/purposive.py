@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
-from ssagcn.models.graph import velocities
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.sampling.base import Sampler, register_sampler
-from ssagcn.sampling.noise import heading_frame, heading_scale
+from ssagcn.models.graph import heading_frame, velocities
+from ssagcn.sampling.noise import heading_scale
 
 if TYPE_CHECKING:
     from ssagcn.config import Config
