@@ -1,4 +1,4 @@
-"""Scene-aware goal sampler (ssagcn.goal): weighted k-means and grid cells by hand, the mask lookup
+"""Scene-aware goal sampler (ssagcn.training.goal): weighted k-means and grid cells by hand, the mask lookup
 through the homography, the untrained heatmap's centre, errors, a tiny end-to-end stage (base
 weights frozen, deterministic evaluation equal to the val score), and the prediction API and
 streaming with a scene."""

@@ -1,4 +1,4 @@
-"""PNG figures (ssagcn.plots) and `ssagcn plot`."""
+"""PNG figures (ssagcn.evaluation.plots) and `ssagcn plot`."""
 
 import matplotlib.image as mpimg
 import numpy as np

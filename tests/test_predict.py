@@ -1,4 +1,4 @@
-"""The prediction API (ssagcn.predict) and `ssagcn predict`."""
+"""The prediction API (ssagcn.inference.predict) and `ssagcn predict`."""
 
 import csv
 import json

@@ -1,4 +1,4 @@
-"""Learned purposive sampler (NPSN-style, ssagcn.purposive): hand-computed sample geometry,
+"""Learned purposive sampler (NPSN-style, ssagcn.training.purposive): hand-computed sample geometry,
 rotation invariance of its inputs, the discrepancy term, errors, and a tiny end-to-end stage
 (base weights frozen, export loads, evaluation through the same predictor)."""
 

@@ -134,7 +134,7 @@ def test_paper_cells_follow_the_chosen_splits(tmp_path):
 
 
 def test_paper_figures_6_to_8(tmp_path):
-    """Fig. 6-8 from the shipped models, windows by the fixed rules of ssagcn.figures."""
+    """Fig. 6-8 from the shipped models, windows by the fixed rules of ssagcn.evaluation.figures."""
     import matplotlib.image as mpimg
 
     from ssagcn.evaluation.figures import FIG6_SIZES, first_window

@@ -1,4 +1,4 @@
-"""Online forecasting (ssagcn.streaming) against the offline prediction API."""
+"""Online forecasting (ssagcn.inference.streaming) against the offline prediction API."""
 
 import numpy as np
 import pytest

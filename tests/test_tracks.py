@@ -1,4 +1,4 @@
-"""The one track reader (ssagcn.tracks): every file layout a user may have gives the same rows,
+"""The one track reader (ssagcn.io.tracks): every file layout a user may have gives the same rows,
 property-tested with hypothesis; DataFrames by column name; string ids kept as given; errors name
 the source and the line or row."""
 

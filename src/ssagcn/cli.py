@@ -83,7 +83,7 @@ def _add_dataset_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _dataset(args: argparse.Namespace):
-    """The dataset ``--dataset`` names (:func:`ssagcn.datasets.build_dataset`); ``--split`` is an
+    """The dataset ``--dataset`` names (:func:`ssagcn.data.datasets.build_dataset`); ``--split`` is an
     error for a dataset without splits."""
     from ssagcn.data.datasets import DEFAULT_DATASET, build_dataset
 
@@ -465,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
     p.add_argument("--fill-gaps", action="store_true",
                    help="interpolate gaps of at most 2 steps between two observations inside the 8 observed steps")
-    p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.scene.Scene.from_folder), "
+    p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.data.scenes.Scene.from_folder), "
                                                  "read by the goal sampler")
     p.add_argument("--units", default=None, choices=("m", "px"),
                    help="what the input's positions are measured in; refused if the model works in other units")

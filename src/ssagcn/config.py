@@ -19,7 +19,7 @@ from ssagcn.sampling import get_sampler, list_samplers
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 #: every ETH/UCY recording: the train and val files of all five scenes, no held-out test scene
-#: (the model to use on a new scene; see ssagcn.data.split_files)
+#: (the model to use on a new scene; see ssagcn.data.windows.split_files)
 ALL_SCENES = "all"
 DEFAULT_DATA_ROOT = DATASET_DIR / "eth_ucy"
 DEFAULT_SCENE_ROOT = DATASET_DIR / "eth_ucy_scenes"
@@ -37,8 +37,8 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class DataConfig:
-    #: which files: "eth_ucy" (root/split/phase, leave-one-out), "sdd" (ssagcn.sdd) or "folder" (a
-    #: user's dataset folder, root/phase, see ssagcn.datasets)
+    #: which files: "eth_ucy" (root/split/phase, leave-one-out), "sdd" (ssagcn.data.datasets.sdd) or "folder" (a
+    #: user's dataset folder, root/phase, see ssagcn.data.datasets)
     dataset: str = "eth_ucy"
     split: str = "zara1"
     root: str = str(DEFAULT_DATA_ROOT)
@@ -51,10 +51,10 @@ class DataConfig:
     #: seconds between two observed steps (ETH/UCY and SDD: 0.4 s, 2.5 fps); the model's time step
     time_step: float = 0.4
     #: frame numbers per second of the files (0: one frame step is one model step); a folder
-    #: dataset's recordings with a shorter step than time_step are subsampled (ssagcn.datasets)
+    #: dataset's recordings with a shorter step than time_step are subsampled (ssagcn.data.datasets)
     fps: float = 0.0
     #: rotate each training scene by a uniform random angle (the adjacency is rotation invariant;
-    #: the scene branch reads the unrotated positions, see ssagcn.scene)
+    #: the scene branch reads the unrotated positions, see ssagcn.data.scenes)
     augment_rotate: bool = True
     #: semantic-mask classes counted as walkable when a binary map is made (SDD masks, classes 1-5;
     #: binary walkable.png masks ignore it)
@@ -66,7 +66,7 @@ class DataConfig:
     fit_val: bool = False
     #: SDD only, training windows: 0 = the release's 20-step chunks, each trajectory once (its
     #: windows); s > 0 = the chunks stitched back into the tracks they were cut from
-    #: (ssagcn.sdd.stitch_sdd_chunks) and cut every s steps, as ETH/UCY windows. Val and test
+    #: (ssagcn.data.datasets.sdd.stitch_sdd_chunks) and cut every s steps, as ETH/UCY windows. Val and test
     #: always keep the release's chunks, so the 2,829 test trajectories stay the evaluated set.
     sdd_train_stride: int = 0
 
@@ -109,7 +109,7 @@ class ModelConfig:
     scene: str = "none"
     #: size of the scene attention C_i^t (Eq. 8; the paper: 8); 0 exactly when scene is none
     scene_dim: int = 0
-    #: V_ph = CNN(I_scene) (Eq. 7): mask_cnn | efficientnet_lite0 | vgg19 (see ssagcn.encoders)
+    #: V_ph = CNN(I_scene) (Eq. 7): mask_cnn | efficientnet_lite0 | vgg19 (see ssagcn.models.encoders)
     scene_encoder: str = "efficientnet_lite0"
     #: what mask_cnn reads: mask | image | mask+image
     scene_inputs: str = "mask"
@@ -140,7 +140,7 @@ class ModelConfig:
     #: cap on the predicted sigma in data units (0: none); keeps inputs far outside the training
     #: distribution (SDD annotation jumps of hundreds of pixels) from producing sigma of 1e5+ px
     sigma_max: float = 0.0
-    # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.sdd) ---
+    # --- input scale hook (issue #5, SDD in pixels; used by ssagcn.data.datasets.sdd) ---
     #: data units per network unit: positions are divided by it on the way in, mu and sigma (before
     #: sigma_min, which stays in data units) multiplied by it on the way out, so the network sees
     #: displacements of order one whatever the data's unit (1 for metres; SDD pixels: 25 ~ 1 m)
@@ -181,7 +181,7 @@ class GoalConfig:
     #: e.g. the SDD mask classes 1-5; Scene.classes); empty: the binary walkable mask only
     classes: tuple[int, ...] = ()
     #: training only: the heatmap's target is the true endpoint's cell (0) or, with sigma > 0 (in
-    #: cells), a Gaussian around its exact z over the cells, a soft label (ssagcn.goal.goal_target)
+    #: cells), a Gaussian around its exact z over the cells, a soft label (ssagcn.training.goal.goal_target)
     label_sigma: float = 0.0
     #: extra dilated, residual convolutions of the heatmap (dilation 4, 8, ...), widening its view
     #: over the grid (ssagcn.sampling.goal.GoalHeatmap); 0: three layers, 9 cells across
@@ -191,10 +191,10 @@ class GoalConfig:
     #: sees an obstacle between the agent and a goal; 0: at the cell's point only
     path: int = 0
     #: training only: reflect each batch in the x axis with probability 1/2, the scene read at the
-    #: unreflected points (ssagcn.goal.mirror_batch)
+    #: unreflected points (ssagcn.training.goal.mirror_batch)
     augment_mirror: bool = False
     #: training only: play each batch backwards in time with probability 1/2
-    #: (ssagcn.goal.reverse_batch), the adjacency recomputed from the reversed observed steps
+    #: (ssagcn.training.goal.reverse_batch), the adjacency recomputed from the reversed observed steps
     augment_reverse: bool = False
 
 

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 class Batch:
     """Padded scenes: ``traj`` (B, T, N, 2) world positions, ``mask`` (B, N) real agents,
     ``adj`` (B, obs, N, N) or None, ``index`` the window ids, ``scene`` what the scene branch reads
-    (:class:`~ssagcn.scene.SceneInputs`: each window's scene and its own copy of the observed
+    (:class:`~ssagcn.models.scene_attention.SceneInputs`: each window's scene and its own copy of the observed
     world positions, which augmentation of ``traj`` leaves unchanged) or None. ``origin`` (B, 2)
     float64, when the batch was re-centred (``collate(centre=True)``): ``traj`` then holds
     positions relative to it, and ``traj + origin`` (in float64) are the world positions."""

@@ -9,7 +9,7 @@ its folder (its name without ``_train`` / ``_val``).
 :class:`SceneBank` holds, for the files of a window set, what the scene branch reads: the encoder input
 (trainable ``mask_cnn``) or the cached feature map V_ph (frozen pretrained encoders, Eq. 7: computed
 once per scene image and stored on disk), and the world -> feature-grid projection of each scene.
-:func:`ssagcn.data.collate` turns it into a batch's :class:`SceneInputs`.
+:func:`ssagcn.data.batches.collate` turns it into a batch's :class:`SceneInputs`.
 
 :class:`SceneAttention` is SceneAtt(V_ph, X_i^t) of Eq. 8. For every agent and observed step it lays
 a ``scene_grid x scene_grid`` grid of points around the agent, ``+-scene_radius`` world units, in the
@@ -19,12 +19,12 @@ map there (bilinear); and takes ``scene_heads`` soft attentions over the points,
 feature, a learned term per point (its position relative to the agent) and one per point scaled by
 the agent's speed. Each head returns its attended value and attended offset; with the feature at the
 agent's own position a linear map gives C_i^t (``scene_dim``, the paper's 8). phi of Eq. 9 then
-embeds [displacement, C_i^t] into the node feature (:class:`ssagcn.model.SSAGCN`), and the graph
+embeds [displacement, C_i^t] into the node feature (:class:`ssagcn.models.ssagcn.SSAGCN`), and the graph
 convolution shares it with the neighbours (Eq. 10).
 
 Rotation augmentation: ``SSAGCNModule.training_step`` rotates the world coordinates of each training
 scene, but the image does not rotate. :class:`SceneInputs` therefore carries its own copy of the
-observed positions, taken in :func:`ssagcn.data.collate` before any rotation, and the attention reads
+observed positions, taken in :func:`ssagcn.data.batches.collate` before any rotation, and the attention reads
 only those: motion features see rotated displacements, the scene lookup the true place in the image.
 Because the glimpse is laid out in the agent's heading frame, C_i^t describes the scene relative to
 the agent's motion, which is what a rotated motion frame can use.
@@ -354,7 +354,7 @@ def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None 
 
 
 def walkable_input(scene: Scene, size: int, classes: Sequence[int] = ()) -> torch.Tensor:
-    """(2 + len(classes), size, size) float32 maps of the goal sampler (:mod:`ssagcn.goal`): the
+    """(2 + len(classes), size, size) float32 maps of the goal sampler (:mod:`ssagcn.training.goal`): the
     walkable fraction (the mask, area-averaged), a channel of ones, which reads 0 outside the image,
     and the area fraction of each of ``classes`` in the scene's class map."""
     if scene.mask is None:

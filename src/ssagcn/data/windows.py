@@ -1,6 +1,6 @@
 """Trajectory files, 8 + 12 step windows and their on-disk cache (batches: :mod:`ssagcn.data.batches`).
 
-File format: one observation per line, ``frame pedestrian_id x y``, read by :mod:`ssagcn.tracks`
+File format: one observation per line, ``frame pedestrian_id x y``, read by :mod:`ssagcn.io.tracks`
 (the one reader of training, evaluation and prediction).
 
 Frame gaps: windows are cut over the *sorted unique frames* of a file, so a gap in the frame numbers
@@ -102,7 +102,7 @@ def build_windows(
 ) -> WindowSet:
     """Windows of all ``files`` (windows never span two files). Empty or short files give zero
     windows with a warning. ``cut(rows, file)`` replaces :func:`windows_from_tracks` for datasets
-    with another window rule (e.g. :mod:`ssagcn.sdd`)."""
+    with another window rule (e.g. :mod:`ssagcn.data.datasets.sdd`)."""
     cut = cut or (lambda rows, source: windows_from_tracks(rows, seq_len, min_peds))
     trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
     total = 0

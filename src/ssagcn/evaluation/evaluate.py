@@ -1,5 +1,5 @@
 """Evaluation of any predictor on a window set: K=1 and best-of-K (per-agent and joint, see
-:mod:`ssagcn.metrics`), over several seeds, with an optional dump of every prediction."""
+:mod:`ssagcn.evaluation.metrics`), over several seeds, with an optional dump of every prediction."""
 
 from __future__ import annotations
 

@@ -43,7 +43,7 @@ def first_window(ws: WindowSet, sizes: tuple[int, int], file_stem: str | None = 
 
 def window_forecast(ref: str, dataset: str, phase: str, window: int, split: str | None = None) -> dict[str, Any]:
     """One window forecast by model ``ref`` (K samples, seed 0), in the layout of
-    :func:`ssagcn.plots.load_window`."""
+    :func:`ssagcn.evaluation.plots.load_window`."""
     model, cfg, _ = load_model(ref)
     ds = build_dataset(dataset)
     cfg = ds.model_config(cfg)

@@ -69,8 +69,8 @@ def _unit_label(units: str | None) -> str:
 
 
 def world_to_pixel(points: np.ndarray, H: np.ndarray) -> np.ndarray:
-    """Map world points (..., 2) to pixel ``(u, v)`` with ``inv(H)`` (:func:`ssagcn.scene.world_to_pixel`);
-    ValueError if ``H`` is singular (:func:`ssagcn.scene.check_homography`) or a point maps to infinity."""
+    """Map world points (..., 2) to pixel ``(u, v)`` with ``inv(H)`` (:func:`ssagcn.data.scenes.world_to_pixel`);
+    ValueError if ``H`` is singular (:func:`ssagcn.data.scenes.check_homography`) or a point maps to infinity."""
     with np.errstate(divide="ignore", invalid="ignore"):
         px = scene_world_to_pixel(check_homography(H), np.asarray(points, dtype=np.float64))
     if not np.isfinite(px).all():

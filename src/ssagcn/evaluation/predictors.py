@@ -1,6 +1,6 @@
 """Predictors evaluated through the same code: the trained model and the constant-velocity baselines.
 
-A predictor maps a padded :class:`~ssagcn.data.Batch` to the mean prediction (B, P, N, 2) and,
+A predictor maps a padded :class:`~ssagcn.data.batches.Batch` to the mean prediction (B, P, N, 2) and,
 for ``k > 1``, K samples (K, B, P, N, 2), both in world coordinates.
 """
 

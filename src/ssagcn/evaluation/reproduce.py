@@ -108,7 +108,7 @@ TABLES: dict[str, list[str]] = {
     "fig5": [f"theta_{t:.2f}" for t in THETAS],
     "table7": ["wo_sen", "stgcnn_kernel"],
     "table3": [],  # SDD: checkpoints/sdd.pt, sdd_purposive.pt and sdd_goal.pt (see retrain_sdd)
-    # the qualitative figures (ssagcn.figures), from the shipped zara1, zara1_purposive, sdd and sdd_goal models
+    # the qualitative figures (ssagcn.evaluation.figures), from the shipped zara1, zara1_purposive, sdd and sdd_goal models
     "fig6": [],
     "fig7": [],
     "fig8": [],
@@ -422,7 +422,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
 
         log.info("figures 6-8: distributions, graphs, SDD on the scene")
         res = paper_figures(out_dir)
-        md = [header, "## Figures 6-8 (qualitative; windows chosen by the fixed rules of ssagcn.figures)\n",
+        md = [header, "## Figures 6-8 (qualitative; windows chosen by the fixed rules of ssagcn.evaluation.figures)\n",
               f"- Fig. 6 `fig6_distributions.png`: {res['fig6']['split']} test window {res['fig6']['window']} "
               f"({res['fig6']['file']}), models {', '.join(res['fig6']['models'])}, K={res['samples']}, seed {res['seed']}.",
               "- Fig. 7 `fig7_graph.png`: the same window's graph at the last observed step, the model's social soft "

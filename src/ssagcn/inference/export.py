@@ -55,7 +55,7 @@ from ssagcn.provenance import version
 ADJACENCY_MODES = ("inside", "input")
 #: how to feed large coordinates, stored in every exported file (``ssagcn.recentre``)
 RECENTRE = ("float32 inside: subtract a float64 centre per scene (e.g. the mean last observed position of its real "
-            "agents) from obs before casting to float32, and add it back to mu in float64 (ssagcn.export.onnx_forecast)")
+            "agents) from obs before casting to float32, and add it back to mu in float64 (ssagcn.inference.export.onnx_forecast)")
 FORMATS = ("torchscript", "onnx")
 OPSET = 17
 

@@ -115,11 +115,11 @@ def forecast_scene(
     """Forecast one scene of ``obs`` (n, T_obs, 2) world positions, all agents real.
 
     Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position and ``samples``
-    draws (n, K, P, 2), drawn as :class:`ssagcn.predictors.ModelPredictor` draws them. The ``goal``
+    draws (n, K, P, 2), drawn as :class:`ssagcn.evaluation.predictors.ModelPredictor` draws them. The ``goal``
     sampler reads the walkable maps of ``scene`` (:func:`goal_scene_bank`).
     """
     if get_sampler(sampler).needs_scene and samples > 0 and scene is None:
-        raise ValueError(f"sampler {sampler!r} reads the scene's walkable mask: pass the scene (a ssagcn.scene.Scene "
+        raise ValueError(f"sampler {sampler!r} reads the scene's walkable mask: pass the scene (a ssagcn.data.scenes.Scene "
                          "with a mask and homography, e.g. Scene.from_folder(...); --scene on the command line) "
                          "or choose another sampler")
     n, P = obs.shape[0], model.cfg.pred_len

@@ -50,7 +50,7 @@ class StreamForecast:
 class StreamingPredictor:
     """Keeps the last 8 positions of each live track and forecasts on every update.
 
-    ``model`` is a :class:`~ssagcn.predict.Predictor` (its configured sampler is the default) or a
+    ``model`` is a :class:`~ssagcn.inference.predict.Predictor` (its configured sampler is the default) or a
     bare :class:`SSAGCN` (default sampler: ``EvalConfig().sampler``). ``samples`` > 0 also draws K samples per
     track, from one generator seeded with ``seed`` at construction. ``capacity`` is the initial
     number of track slots; it doubles when needed. ``scene`` (walkable mask and homography) is what
@@ -85,7 +85,7 @@ class StreamingPredictor:
         if sampler is not None and not isinstance(sampler, str):
             raise TypeError(f"sampler must be a sampler name, got {type(sampler).__name__}")
         if scene is not None and not isinstance(scene, Scene):
-            raise TypeError(f"scene must be a ssagcn.scene.Scene, got {type(scene).__name__}")
+            raise TypeError(f"scene must be a ssagcn.data.scenes.Scene, got {type(scene).__name__}")
         self.samples = samples
         self.sampler = sampler or EvalConfig().sampler
         spec = get_sampler(self.sampler)  # an unknown name fails here, not at the first full history
@@ -93,7 +93,7 @@ class StreamingPredictor:
             spec.check(self.model, samples)
         self._scene = goal_scene_bank(self.model, scene) if spec.needs_scene and samples else None
         if spec.needs_scene and samples and self._scene is None:  # fail here too
-            raise ValueError(f"sampler {spec.name!r} reads the scene: pass scene=ssagcn.scene.Scene with a walkable "
+            raise ValueError(f"sampler {spec.name!r} reads the scene: pass scene=ssagcn.data.scenes.Scene with a walkable "
                              "mask and homography")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)

@@ -9,7 +9,7 @@
   ``ssagcn[scene]``), truncated after stage 5 (stride 16, 112 channels).
 - ``mask_cnn``: a small CNN over the walkable mask (and/or the image), trained with the model.
 
-Pretrained encoders are frozen: :class:`ssagcn.scene.SceneBank` runs them once per scene image and
+Pretrained encoders are frozen: :class:`ssagcn.data.scenes.SceneBank` runs them once per scene image and
 caches the feature map on disk. ``mask_cnn`` is part of the model and runs once per scene per batch.
 """
 

@@ -203,7 +203,7 @@ def adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.
 
 
 def build_graphs(ws, obs_len: int, cfg: GraphConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Adjacency of every window of a :class:`~ssagcn.data.WindowSet`, flattened, computed in one
+    """Adjacency of every window of a :class:`~ssagcn.data.windows.WindowSet`, flattened, computed in one
     batched call per distinct agent count (no padding, no per-window loop)."""
     sizes = ws.sizes
     graph_sizes = obs_len * sizes.astype(np.int64) ** 2
@@ -350,8 +350,8 @@ def nearest_of_each(i: torch.Tensor, j: torch.Tensor, d2: torch.Tensor, k: int) 
 
 
 def pair_weights(pos: torch.Tensor, i: torch.Tensor, j: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
-    """The kernel value ``a_ij`` of each pair, the formulas of :func:`ssagcn.graph.ssa_weights`
-    (Eq. 5), :func:`~ssagcn.graph.stgcnn_weights` and :func:`~ssagcn.graph.plain_weights` per pair
+    """The kernel value ``a_ij`` of each pair, the formulas of :func:`ssagcn.models.graph.ssa_weights`
+    (Eq. 5), :func:`~ssagcn.models.graph.stgcnn_weights` and :func:`~ssagcn.models.graph.plain_weights` per pair
     (all three are symmetric, so one value serves both directions), on x and y components."""
     if cfg.kernel == "plain":
         return torch.ones_like(i, dtype=pos.dtype)

@@ -1,6 +1,6 @@
 """The scene branch's network side (paper Sec. III-D, Eq. 7-10): the inputs it reads per batch
 (:class:`SceneInputs`) and the scene attention (:class:`SceneAttention`, Eq. 8). Pure torch: the
-files, images and feature caches that produce the inputs live in :mod:`ssagcn.scene`, so the
+files, images and feature caches that produce the inputs live in :mod:`ssagcn.data.scenes`, so the
 network imports no image or file I/O."""
 
 from __future__ import annotations

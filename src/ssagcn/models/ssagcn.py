@@ -133,7 +133,7 @@ class SSAGCN(nn.Module):
             if scene is None:
                 raise ValueError(
                     f"this model has a scene branch (model.scene={self.cfg.scene}); pass the batch's scene "
-                    "inputs (collate(..., scenes=ssagcn.scene.SceneBank.for_files(...)))"
+                    "inputs (collate(..., scenes=ssagcn.data.scenes.SceneBank.for_files(...)))"
                 )
             feats = torch.cat([feats, self.scene_att(scene)], -1)
         return feats
@@ -147,7 +147,7 @@ class SSAGCN(nn.Module):
     ) -> Gaussian2D:
         """``obs`` (B, T_obs, N, 2) world positions; ``adj`` (B, T_obs, N, N) or None to build it
         (dense or, per ``graph.neighbours``, a :class:`~ssagcn.models.graph.SparseAdjacency`);
-        ``scene`` the batch's :class:`~ssagcn.scene.SceneInputs` (models with a scene branch only)."""
+        ``scene`` the batch's :class:`~ssagcn.models.scene_attention.SceneInputs` (models with a scene branch only)."""
         if adj is None:
             adj = social_graph(obs, mask, self.graph_cfg)
         node = mask.to(obs.dtype)[:, None, :, None]

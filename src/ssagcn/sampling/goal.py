@@ -2,7 +2,7 @@
 Gaussian's heading-frame noise z, read with the scene's walkable mask at those points, reduced to K
 goals per agent by weighted k-means; each goal is applied like the purposive points, the same
 heading-frame quantile at every step. Its head (``goal.*`` settings) is trained by
-:mod:`ssagcn.goal` on a frozen model."""
+:mod:`ssagcn.training.goal` on a frozen model."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ class GoalHeatmap(nn.Module):
     its final Gaussian (z in [-box, box]^2). Per cell the input is its z,
     the standard-normal log density there (also added to the output, so the network learns the
     departure from the Gaussian) and the ``map_channels`` scene channels at that cell's world point
-    (:func:`ssagcn.scene.walkable_input`: walkable fraction, inside the image, and the fraction of
+    (:func:`ssagcn.data.scenes.walkable_input`: walkable fraction, inside the image, and the fraction of
     each of ``goal.classes``); the agent's purposive features
     (:func:`ssagcn.sampling.purposive.purposive_features`) scale and shift the first layer. Convolutions over
     the grid share what the mask means across cells and scenes; ``context`` more dilated layers
@@ -121,7 +121,7 @@ def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
     head = GOAL.head(model)
     if scene is None or scene.walkable is None:
         raise ValueError(f"sampler {GOAL.name!r} reads the scene's walkable mask; pass the batch's scene inputs "
-                         "(built from the model's config, e.g. ssagcn.scene.scene_bank or ssagcn.sdd.sdd_scene_bank)")
+                         "(built from the model's config, e.g. ssagcn.data.scenes.scene_bank or ssagcn.data.datasets.sdd.sdd_scene_bank)")
     want = head.map_channels
     if scene.walkable.shape[1] != want:
         raise ValueError(f"sampler {GOAL.name!r}: the scene inputs carry {scene.walkable.shape[1]} map channels but the "

@@ -3,7 +3,7 @@ Stochastic Human Trajectory Prediction", CVPR 2022; not in the SSAGCN paper): a 
 each agent's observed motion and predicted final Gaussian to K points ``u`` in the unit square;
 ``z = ndtri(u)`` is applied, like the ``scene`` samplers, in the agent's heading frame and shared by
 all predicted steps. Its head (``purposive.*`` settings) is trained by
-:mod:`ssagcn.purposive` on a frozen model."""
+:mod:`ssagcn.training.purposive` on a frozen model."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def purposive_features(
     """Input of :class:`PurposiveHead` (B, N, 2 * (obs_len - 1) + 4), in network
     units (over ``model.input_scale``) and in each agent's heading frame, so rotation invariant: the
     observed displacements, the length of ``heading`` (the predicted final offset, as
-    :func:`ssagcn.predictors.sample_positions` passes it), and the three entries of the
+    :func:`ssagcn.evaluation.predictors.sample_positions` passes it), and the three entries of the
     lower-triangular heading-frame factor of the final position under a shared draw (``M``
     (B, P, N, 2, 2) from :func:`heading_scale`, summed over steps for displacement targets), each
     through ``asinh``."""

@@ -1,5 +1,5 @@
 """Scene-aware goal sampling for a trained SSAGCN. Not part of the SSAGCN paper: an optional second
-training stage (like :mod:`ssagcn.purposive`), reported beside the paper's random sampling.
+training stage (like :mod:`ssagcn.training.purposive`), reported beside the paper's random sampling.
 
 The Gaussians stay those of the frozen model. Per agent, a G x G grid of cells covers the
 heading-frame noise z of its final Gaussian in [-box, box]^2 (``goal.box``); cell q stands for the final
@@ -108,7 +108,7 @@ def mirror_batch(batch: Batch) -> Batch:
 class GoalModule(SamplerStageModule):
     """Trains the :class:`~ssagcn.sampling.goal.GoalHeatmap` (or
     :class:`~ssagcn.sampling.goal.GoalEnsemble`) of ``model``; the rest of the SSAGCN is frozen
-    (loaded from the base checkpoint by :func:`ssagcn.purposive.train_sampler`)."""
+    (loaded from the base checkpoint by :func:`ssagcn.training.train_sampler`)."""
 
     SAMPLER = GOAL
 
@@ -151,7 +151,7 @@ def merge_command(paths: list[str | Path], export: str | Path) -> str:
 
 def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str, Any]]:
     """One model whose goal sampler is the ensemble of every heatmap in ``paths`` (mean probability,
-    as :class:`~ssagcn.model.GoalEnsemble`). The files must be goal-sampler runs on the same SSAGCN
+    as :class:`~ssagcn.sampling.goal.GoalEnsemble`). The files must be goal-sampler runs on the same SSAGCN
     (equal weights) with equal settings apart from ``goal.members`` and the stage's training seed,
     which must differ between runs (the first member of two runs with one seed is a near copy); the
     first file gives the config. Raises ValueError naming the file that does not fit."""

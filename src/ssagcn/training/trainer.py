@@ -178,11 +178,6 @@ class TrajectoryDataModule(L.LightningDataModule):
         global random state (which the rotations of a resumed run must find as they left it)."""
         return torch.Generator().manual_seed(self.cfg.train.seed)
 
-    def _generator(self) -> torch.Generator:
-        """A generator of the loader's own, so that making its iterator draws nothing from the
-        global random state (which the rotations of a resumed run must find as they left it)."""
-        return torch.Generator().manual_seed(self.cfg.train.seed)
-
     def train_dataloader(self):
         ds = WindowDataset(self.train_ws, self.cfg.data.obs_len, self.train_scenes)
         sampler = SizeBucketSampler(self.train_ws.sizes, self.cfg.train.batch_size, self.cfg.train.seed)

@@ -4,9 +4,9 @@ folder, given as a path wherever ``--dataset`` is read (:func:`build_dataset`). 
 the trainer and the evaluator only call the interface; adding a dataset is one class here.
 
 A dataset folder holds ``dataset.yaml`` and ``train/``, ``val/``, ``test/`` sub-folders of
-trajectory files (``.txt`` / ``.csv`` / ``.tsv``, any layout :mod:`ssagcn.tracks` reads), and
+trajectory files (``.txt`` / ``.csv`` / ``.tsv``, any layout :mod:`ssagcn.io.tracks` reads), and
 optionally ``scenes/<file stem>/`` (an image and/or a walkable mask with ``H.txt``, see
-:class:`ssagcn.scene.Scene`). ``dataset.yaml``:
+:class:`ssagcn.data.scenes.Scene`). ``dataset.yaml``:
 
 .. code-block:: yaml
 

@@ -18,7 +18,7 @@ same video present in all 20 of its frames; since every trajectory is exactly 20
 frame grid, those are exactly the agents with the same start frame. So "the window of target a"
 is the same set for every member of a (video, start frame) group, and the window set holds one
 window per group, in which *every* agent is a target. Each trajectory therefore appears in exactly
-one window, and the standard metrics (:class:`ssagcn.metrics.MetricAccumulator`, which averages
+one window, and the standard metrics (:class:`ssagcn.evaluation.metrics.MetricAccumulator`, which averages
 over all real agents of all windows) count each of the 2,829 test trajectories exactly once; no
 per-agent "evaluate this agent" flag is needed. The joint protocol picks one sample index per group.
 Agents whose trajectories only partly overlap the target's in time are not neighbours (they are not
@@ -29,7 +29,7 @@ track again (:func:`stitch_sdd_chunks`) and cuts the tracks every s steps, ETH/U
 
 Units: everything stays in pixels (files, windows, graphs, metrics, checkpoints). The network
 itself works in units of ``model.input_scale`` = 25 px (about 1 m), divided and multiplied back
-inside :class:`ssagcn.model.SSAGCN`, so a checkpoint takes and returns pixels; ``graph.min_distance``
+inside :class:`ssagcn.models.ssagcn.SSAGCN`, so a checkpoint takes and returns pixels; ``graph.min_distance``
 (1 px) and ``model.sigma_min`` (0.025 px) are in pixels (``configs/sdd.yaml``).
 
 Validation: the TrajNet release has no val split. ``val/`` holds 5 of the 30 train videos, moved
@@ -239,7 +239,7 @@ def load_sdd_windows(
     cache_dir: str | Path | None = None, use_cache: bool = True, stride: int = 0,
 ) -> WindowSet:
     """SDD windows (and, with ``graph_cfg``, their adjacency) of ``files``, cached on disk by
-    :func:`ssagcn.data.load_windows` with the SDD window rule in the key; ``stride`` > 0 cuts the
+    :func:`ssagcn.data.windows.load_windows` with the SDD window rule in the key; ``stride`` > 0 cuts the
     stitched tracks instead of the release's chunks (:func:`windows_from_stitched_sdd`)."""
     seq_len = data_cfg.obs_len + data_cfg.pred_len
     rule = {"sdd": CACHE_VERSION, "frame_step": FRAME_STEP}
@@ -288,7 +288,7 @@ def walkable_map(classes: np.ndarray, walkable: Sequence[int] = DEFAULT_WALKABLE
 
 def sdd_scene(root: str | Path, video: str, walkable: Sequence[int] = DEFAULT_WALKABLE,
               image: bool = True, mask: bool = True):
-    """A :class:`ssagcn.scene.Scene` of one video: identity homography (the data are pixels), the
+    """A :class:`ssagcn.data.scenes.Scene` of one video: identity homography (the data are pixels), the
     reference frame and/or the binary walkable map of the ``walkable`` mask classes, with the
     semantic class map itself as ``Scene.classes``."""
     from ssagcn.data.scenes import Scene, read_image
@@ -301,7 +301,7 @@ def sdd_scene(root: str | Path, video: str, walkable: Sequence[int] = DEFAULT_WA
 
 
 def sdd_scene_bank(files: Sequence[str | Path], cfg: Config, cache_dir: str | Path | None = None):
-    """The :class:`ssagcn.scene.SceneBank` of SDD video files for a model of ``cfg`` with a scene
+    """The :class:`ssagcn.data.scenes.SceneBank` of SDD video files for a model of ``cfg`` with a scene
     branch or a goal sampler (None without either): one scene per video, read from ``root/masks``
     and ``root/reference`` of the config's SDD root, walkable where ``data.walkable_classes`` (the
     mask only for a goal sampler on a model without a scene branch)."""
