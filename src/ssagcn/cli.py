@@ -204,6 +204,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
               resume=not args.no_resume, progress=_progress_bar(args), datamodule=TrajectoryDataModule(cfg, dataset=ds),
               export_path=args.output)
+    if "global_rank" in r:  # another rank of a multi-process run: rank 0 reports
+        return 0
     _print_json({k: v for k, v in r.items() if k != "trainer"})
     return 0
 
@@ -221,6 +223,8 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
     r = train_sampler(base, TrajectoryDataModule(cfg, dataset=ds), cfg, out, export_path=args.output, progress=_progress_bar(args),
                       accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
                       resume=not args.no_resume)
+    if "global_rank" in r:  # another rank of a multi-process run: rank 0 reports
+        return 0
     _print_json(r)
     return 0
 
@@ -309,13 +313,38 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _many_inputs(spec: str) -> bool:
+    """Whether ``--input`` names several recordings: a folder or a glob pattern."""
+    import glob
+
+    return Path(spec).is_dir() or (glob.has_magic(spec) and not Path(spec).is_file())
+
+
 def cmd_predict(args: argparse.Namespace) -> int:
     from ssagcn.inference.predict import Predictor
 
-    suffix = Path(args.output).suffix.lower()
-    if suffix not in (".csv", ".json"):
-        raise ConfigError(f"--output must end in .csv or .json, got {args.output!r}")
+    many = _many_inputs(args.input)
+    batch_only = [f for f, v in (("--format", args.format), ("--no-resume", args.no_resume), ("--devices", args.devices),
+                                 ("--strategy", args.strategy), ("--num-nodes", args.num_nodes)) if v]
+    if args.output is not None and args.out_dir is not None:
+        raise ConfigError("--output names one output file, --out-dir a folder of one output per input: give one")
+    if args.output is None and args.out_dir is None:
+        raise ConfigError(f"--input {args.input}: give --output FILE (one input) or --out-dir FOLDER")
+    if args.output is not None:
+        if many:
+            raise ConfigError(f"--input {args.input} names several recordings: write them with --out-dir, not --output")
+        if batch_only:
+            raise ConfigError(f"{batch_only[0]} applies with --out-dir (many recordings), not with --output")
+        suffix = Path(args.output).suffix.lower()
+        if suffix not in (".csv", ".json"):
+            raise ConfigError(f"--output must end in .csv or .json, got {args.output!r}")
+    elif Path(args.out_dir).exists() and not Path(args.out_dir).is_dir():
+        raise ConfigError(f"--out-dir {args.out_dir}: is a file, not a folder")
+    if args.num_nodes is not None and args.num_nodes < 1:
+        raise ConfigError(f"--num-nodes must be >= 1, got {args.num_nodes}")
     pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
+    if args.out_dir is not None:
+        return _predict_many(args, pred)
     scene = None
     if args.scene:
         from ssagcn.data.scenes import Scene
@@ -328,6 +357,33 @@ def cmd_predict(args: argparse.Namespace) -> int:
     print(fc.summary())
     log.info("written to %s", args.output)
     return 0
+
+
+def _predict_many(args: argparse.Namespace, pred) -> int:
+    """``predict --out-dir``: every recording of --input, in this process or on a Lightning engine
+    (--devices / --strategy / --num-nodes). Exit 0 when every input is written or was already,
+    1 when some failed (each reported; the others are written)."""
+    from ssagcn.inference.batch import PredictSettings, expand_inputs, predict_many, predict_many_distributed
+
+    inputs = expand_inputs(args.input)
+    settings = PredictSettings(samples=args.samples, sampler=args.sampler, seed=args.seed, frame_step=args.frame_step,
+                               fps=args.fps, fill_gaps=args.fill_gaps, scene=args.scene, units=args.units,
+                               allow_mismatch=args.allow_mismatch)
+    fmt, resume = args.format or "csv", not args.no_resume
+    if args.devices is None and args.strategy is None and args.num_nodes is None:
+        report = predict_many(pred, inputs, args.out_dir, fmt, settings, resume)
+    else:
+        _require_training()
+        report = predict_many_distributed(pred, inputs, args.out_dir, fmt, settings, resume,
+                                          devices=lightning_devices(args.devices or "1"),
+                                          strategy=args.strategy or "auto", num_nodes=args.num_nodes or 1)
+        if report is None:  # another rank: global rank 0 reports
+            return 0
+    for err in report.failed.values():
+        log.error("failed: %s", err)
+    print(report.summary())
+    log.info("written to %s", args.out_dir)
+    return 1 if report.failed else 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -454,9 +510,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("predict", help="forecast every pedestrian of a tracks file at its last frame")
     p.add_argument("--input", required=True,
                    help="tracks file: frame ped x y per line (.txt / .csv / .tsv; a header names the columns in any "
-                        "order; string ids are kept)")
+                        "order; string ids are kept); or, with --out-dir, a folder of them or a quoted glob "
+                        "('recordings/*.csv')")
     _add_model_args(p)
-    p.add_argument("--output", required=True, help="out.csv (one row per pedestrian and step) or out.json")
+    p.add_argument("--output", metavar="FILE", help="out.csv (one row per pedestrian and step) or out.json")
+    p.add_argument("--out-dir", metavar="FOLDER",
+                   help="one output per input, named after it (resumable: inputs whose output exists are skipped)")
+    p.add_argument("--format", default=None, choices=("csv", "json"), help="with --out-dir: csv (default) or json")
+    p.add_argument("--no-resume", action="store_true", help="with --out-dir: forecast every input again")
+    p.add_argument("--devices", default=None, help="with --out-dir: Lightning processes per machine, a count or "
+                                                   "'auto' (default: forecast in this process)")
+    p.add_argument("--strategy", default=None, help="with --out-dir: Lightning strategy, e.g. ddp")
+    p.add_argument("--num-nodes", type=int, default=None, help="with --out-dir: machines of a multi-node run")
     p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none; default 20)")
     _add_sampler_arg(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
@@ -597,6 +662,8 @@ QUIET_WARNINGS = (
     r".*does not have many workers.*",
     r".*The number of training batches .* is smaller than the logging interval.*",
     r".*`self.trainer` reference is not registered.*",
+    r".*Your `IterableDataset` has `__len__` defined.*",  # predict --out-dir --devices: one loader per rank, no workers
+    r".*predict returned None if it was on purpose.*",  # its steps write their outputs themselves
 )
 
 

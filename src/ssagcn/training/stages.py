@@ -150,6 +150,8 @@ def train_sampler(
     done = fit(module, datamodule, cfg, out_dir, accelerator, devices, strategy, resume, progress)
     if not isinstance(done, Fitted):
         return done
+    if not done.trainer.is_global_zero:  # as in train: global rank 0 exports and reports
+        return {"global_rank": done.trainer.global_rank}
     meta = {
         **{f"base_{k}": v for k, v in base_meta.items() if k in ("best_epoch", "best_score", "command")},
         "base_checkpoint": display_path(base_checkpoint),

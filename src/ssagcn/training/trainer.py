@@ -454,7 +454,9 @@ def train(
 ) -> dict[str, Any]:
     """Fit on train, select on ``cfg.train.monitor`` over val, and export the selected model.
 
-    Re-running with the same ``out_dir`` resumes from ``out_dir/checkpoints/last.ckpt``."""
+    Re-running with the same ``out_dir`` resumes from ``out_dir/checkpoints/last.ckpt``. In a
+    multi-process run (``strategy="ddp"``) global rank 0 exports and returns the summary; the other
+    ranks write nothing and return ``{"global_rank": k, "trainer": ...}``."""
     out_dir = Path(out_dir)
     heads = [s.enabling_key for s in learned_samplers() if s.has_head(cfg)]
     if heads:
@@ -466,6 +468,8 @@ def train(
                progress)
     if not isinstance(done, Fitted):
         return {**done, "trainer": None}
+    if not done.trainer.is_global_zero:
+        return {"global_rank": done.trainer.global_rank, "trainer": done.trainer}
     meta = {
         "monitor": cfg.train.monitor,
         **fit_meta(cfg),
