@@ -120,6 +120,8 @@ def plan(predictor: Predictor, inputs: list[Path], out_dir: Path, fmt: str, sett
     seen: dict[Path, Path] = {}
     for source in inputs:
         out = output_path(source, out_dir, fmt)
+        if out.name == MANIFEST:
+            raise ConfigError(f"--input: {source} would be written to {out}, the folder's manifest; rename it")
         if out in seen:
             raise ConfigError(f"--input: {seen[out]} and {source} would both be written to {out}; "
                               "give inputs of distinct names")
