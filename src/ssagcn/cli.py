@@ -62,6 +62,13 @@ def lightning_devices(value: str) -> int | str:
     return int(value) if str(value).isdigit() else value
 
 
+def _positive_int(value: str) -> int:
+    """``--num-nodes``: a count of at least 1."""
+    if not value.isdigit() or int(value) < 1:
+        raise argparse.ArgumentTypeError(f"expected a count >= 1, got {value!r}")
+    return int(value)
+
+
 def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "zara1") -> None:
     p.add_argument("--split", default=None, choices=(*SPLITS, ALL_SCENES),
                    help=f"ETH/UCY leave-one-out split, or '{ALL_SCENES}' (every scene; the new-scene model); "
@@ -108,6 +115,7 @@ def _add_training_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--accelerator", default="cpu", help="Lightning accelerator: cpu (default), gpu, auto ...")
     p.add_argument("--devices", default="1", help="Lightning devices: a count or 'auto' (default 1)")
     p.add_argument("--strategy", default="auto", help="Lightning strategy, e.g. ddp (default auto)")
+    p.add_argument("--num-nodes", type=_positive_int, default=1, help="machines of a multi-node run (default 1)")
     p.add_argument("--no-resume", action="store_true", help="start afresh even if OUT_DIR/checkpoints/last.ckpt exists")
     p.add_argument("--no-progress", action="store_true", help="no per-batch progress bar")
 
@@ -203,7 +211,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = Path(args.out_dir or f"runs/{cfg.data.split}")
     r = train(cfg, out, accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
               resume=not args.no_resume, progress=_progress_bar(args), datamodule=TrajectoryDataModule(cfg, dataset=ds),
-              export_path=args.output)
+              export_path=args.output, num_nodes=args.num_nodes)
     if "global_rank" in r:  # another rank of a multi-process run: rank 0 reports
         return 0
     _print_json({k: v for k, v in r.items() if k != "trainer"})
@@ -222,7 +230,7 @@ def cmd_train_sampler(args: argparse.Namespace) -> int:
     out = Path(args.out_dir or f"runs/{args.kind}_{cfg.data.split}")
     r = train_sampler(base, TrajectoryDataModule(cfg, dataset=ds), cfg, out, export_path=args.output, progress=_progress_bar(args),
                       accelerator=args.accelerator, devices=lightning_devices(args.devices), strategy=args.strategy,
-                      resume=not args.no_resume)
+                      resume=not args.no_resume, num_nodes=args.num_nodes)
     if "global_rank" in r:  # another rank of a multi-process run: rank 0 reports
         return 0
     _print_json(r)
@@ -340,8 +348,6 @@ def cmd_predict(args: argparse.Namespace) -> int:
             raise ConfigError(f"--output must end in .csv or .json, got {args.output!r}")
     elif Path(args.out_dir).exists() and not Path(args.out_dir).is_dir():
         raise ConfigError(f"--out-dir {args.out_dir}: is a file, not a folder")
-    if args.num_nodes is not None and args.num_nodes < 1:
-        raise ConfigError(f"--num-nodes must be >= 1, got {args.num_nodes}")
     pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
     if args.out_dir is not None:
         return _predict_many(args, pred)
@@ -521,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--devices", default=None, help="with --out-dir: Lightning processes per machine, a count or "
                                                    "'auto' (default: forecast in this process)")
     p.add_argument("--strategy", default=None, help="with --out-dir: Lightning strategy, e.g. ddp")
-    p.add_argument("--num-nodes", type=int, default=None, help="with --out-dir: machines of a multi-node run")
+    p.add_argument("--num-nodes", type=_positive_int, default=None, help="with --out-dir: machines of a multi-node run")
     p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none; default 20)")
     _add_sampler_arg(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")

@@ -128,6 +128,7 @@ def train_sampler(
     devices: int | str = 1,
     strategy: str = "auto",
     resume: bool = True,
+    num_nodes: int = 1,
 ) -> dict[str, Any]:
     """Train the head of the learned sampler ``cfg.eval.sampler`` (a config of :func:`stage_config`)
     on the frozen model of ``base_checkpoint`` through the trainer setup of
@@ -147,7 +148,7 @@ def train_sampler(
     missing, unexpected = module.model.load_state_dict(base.state_dict(), strict=False)
     if unexpected or any(not k.startswith("sampler_heads.") for k in missing):
         raise ValueError(f"{base_checkpoint}: weights do not fit the sampler stage's model")
-    done = fit(module, datamodule, cfg, out_dir, accelerator, devices, strategy, resume, progress)
+    done = fit(module, datamodule, cfg, out_dir, accelerator, devices, strategy, resume, progress, num_nodes)
     if not isinstance(done, Fitted):
         return done
     if not done.trainer.is_global_zero:  # as in train: global rank 0 exports and reports

@@ -385,12 +385,14 @@ def fit(
     strategy: str = "auto",
     resume: bool = True,
     progress: bool = True,
+    num_nodes: int = 1,
 ) -> Fitted | dict[str, Any]:
     """Fit ``module`` (the model or a sampler stage) with one trainer setup: CSV and TensorBoard logs
     under ``out_dir``, the val-best checkpoint on ``train.monitor``, ``last.ckpt`` after every epoch
     (a rerun resumes from it; a finished run returns its ``summary.json`` unchanged), atomic
     checkpoint writes, deterministic ops. The exported epoch (``train.select``: best or last) is
-    loaded into ``module``. Seed with ``train.seed`` before building ``module`` (its initial weights)."""
+    loaded into ``module``. Seed with ``train.seed`` before building ``module`` (its initial weights).
+    ``accelerator``, ``devices``, ``strategy`` and ``num_nodes`` are Lightning's (e.g. ``strategy="ddp"``)."""
     ckpt_dir = out_dir / "checkpoints"
     best_cb = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=cfg.train.monitor, mode="min",
                               enable_version_counter=False)
@@ -412,6 +414,7 @@ def fit(
         accelerator=accelerator,
         devices=devices,
         strategy=strategy,
+        num_nodes=num_nodes,
         gradient_clip_val=cfg.train.grad_clip or None,
         logger=[RunCSVLogger(out_dir, keep_through=start), TensorBoardLogger(out_dir, name="tb", version="")],
         callbacks=[best_cb, SaveLast(last), RandomState(), BatchSamplerEpoch(), *weight_averaging(cfg.train)],
@@ -451,6 +454,7 @@ def train(
     progress: bool = True,
     datamodule: TrajectoryDataModule | None = None,
     export_path: str | Path | None = None,
+    num_nodes: int = 1,
 ) -> dict[str, Any]:
     """Fit on train, select on ``cfg.train.monitor`` over val, and export the selected model.
 
@@ -465,7 +469,7 @@ def train(
     L.seed_everything(cfg.train.seed, workers=True, verbose=False)
     module = SSAGCNModule(cfg.to_dict())
     done = fit(module, datamodule or TrajectoryDataModule(cfg), cfg, out_dir, accelerator, devices, strategy, resume,
-               progress)
+               progress, num_nodes)
     if not isinstance(done, Fitted):
         return {**done, "trainer": None}
     if not done.trainer.is_global_zero:
