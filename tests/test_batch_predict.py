@@ -108,6 +108,9 @@ def test_cli_folder_glob_json_and_flag_errors(model, recordings, tmp_path, capsy
     (tmp_path / "o2").mkdir()
     (tmp_path / "o2" / "r0.csv").write_text("not ours\n")
     errors.append((["--input", str(recordings / "r0.txt"), "--out-dir", str(tmp_path / "o2")], f"no {MANIFEST}"))
+    (tmp_path / "o3").mkdir()
+    (tmp_path / "o3" / MANIFEST).write_text("{cut off")
+    errors.append((["--input", str(recordings / "r0.txt"), "--out-dir", str(tmp_path / "o3")], f"{MANIFEST} is not JSON"))
     for argv, message in errors:
         argv = ["predict", "--checkpoint", str(model), *argv]
         assert main(argv) == 2, argv

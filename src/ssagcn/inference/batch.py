@@ -129,7 +129,11 @@ def plan(predictor: Predictor, inputs: list[Path], out_dir: Path, fmt: str, sett
     manifest = _manifest(predictor, fmt, settings)
     path = out_dir / MANIFEST
     if resume and path.is_file():
-        old, now = _flat(json.loads(path.read_text())), _flat(manifest)
+        try:
+            old = _flat(json.loads(path.read_text()))
+        except ValueError:
+            raise ConfigError(f"--out-dir {out_dir}: {MANIFEST} is not JSON; --no-resume replaces it") from None
+        now = _flat(manifest)
         changed = [k for k in now if old.get(k) != now[k]]
         if changed:
             raise ConfigError(f"--out-dir {out_dir}: holds forecasts of another model or settings (changed: "
@@ -158,7 +162,8 @@ def predict_one(predictor: Predictor, source: Path, out: Path, fmt: str, setting
     return None
 
 
-def _scene(settings: PredictSettings):
+def _scene(settings: PredictSettings) -> Any:
+    """The scene folder of ``settings`` read (the goal sampler's walkable mask), or None."""
     if settings.scene is None:
         return None
     from ssagcn.data.scenes import Scene
