@@ -43,6 +43,43 @@ def test_weighted_kmeans_clusters_by_world_distance():
     torch.testing.assert_close(c, torch.tensor([[[1.5, 0.0], [0.0, 1.0]]]))
 
 
+def _lloyd_reference(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15) -> torch.Tensor:
+    """Farthest-first + Lloyd for one agent, with explicit distances (the unbatched algorithm)."""
+    chosen = [int(p.argmax())]
+    d = ((points - points[chosen[0]]) ** 2).sum(-1)
+    for _ in range(1, k):
+        chosen.append(int((p * d).argmax()))
+        d = torch.minimum(d, ((points - points[chosen[-1]]) ** 2).sum(-1))
+    cw, cz = points[chosen].clone(), z[chosen].clone()
+    mass = torch.zeros(k)
+    for _ in range(iters):
+        assign = ((points[:, None] - cw[None]) ** 2).sum(-1).argmin(1)
+        for c in range(k):
+            w = p * (assign == c)
+            mass[c] = w.sum()
+            if mass[c] > 1e-12:
+                cw[c], cz[c] = (w[:, None] * points).sum(0) / mass[c], (w[:, None] * z).sum(0) / mass[c]
+    return cz[mass.argsort(descending=True)]
+
+
+def test_weighted_kmeans_is_the_batched_lloyd_algorithm():
+    """On random heatmaps over 49 random cells (not a lattice, so no cell is equidistant from two
+    centres and tie-breaking plays no part) with a per-agent affine world map (pixel-sized
+    offsets), the batched k-means returns the unbatched algorithm's centres: shape (A, K, 2), K
+    distinct goals, the same result on every call."""
+    gen = torch.Generator().manual_seed(0)
+    z = (torch.rand(49, 2, generator=gen) - 0.5) * 5.2
+    p = torch.softmax(3 * torch.randn(4, 49, generator=gen), -1)
+    F_ = torch.randn(4, 2, 2, generator=gen) * 20
+    points = 1000 + torch.randn(4, 1, 2, generator=gen) * 300 + torch.einsum("aij,qj->aqi", F_, z)
+    out = weighted_kmeans(p, points, z, 6)
+    assert out.shape == (4, 6, 2)
+    assert torch.equal(out, weighted_kmeans(p, points, z, 6))
+    for a in range(4):
+        torch.testing.assert_close(out[a], _lloyd_reference(p[a], points[a], z, 6), atol=1e-4, rtol=0)
+        assert torch.cdist(out[a], out[a]).add(torch.eye(6)).min() > 1e-4  # K distinct goals
+
+
 def test_goal_cell_by_hand():
     """Grid of 5 x 5 cells over [-2, 2]^2 (z = -2, -1, 0, 1, 2 per axis), F = identity: the endpoint
     offset (1, -2) is cell (3, 0) = 15; (5, 0.4) is clamped to (2, 0.4), cell (4, 2) = 22."""
@@ -197,6 +234,27 @@ def test_untrained_heatmap_centre_is_the_mean():
     torch.testing.assert_close(one[0], g.mu, atol=1e-5, rtol=0)
     many = goal_gaussians(model, obs, g, 6, heading, _flat_scene(obs, mask), mask)
     assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
+
+
+def test_goal_samples_of_padded_agents_are_the_mean():
+    """A random heatmap, K = 6: a padded agent (mask False) gets z = 0 (its Gaussian mean at every
+    step), each real agent 6 different goals; the sampler is deterministic."""
+    torch.manual_seed(0)
+    model = SSAGCN(ModelConfig(target="displacement", goal_grid=9, goal_hidden=4, goal_refine=2))
+    gen = torch.Generator().manual_seed(1)
+    obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
+    g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,
+                   torch.rand(1, 12, 3, generator=gen) - 0.5)
+    mask = torch.tensor([[True, False, True]])
+    heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    with torch.no_grad():
+        s = goal_gaussians(model, obs, g, 6, heading, _flat_scene(obs, mask), mask)
+        again = goal_gaussians(model, obs, g, 6, heading, _flat_scene(obs, mask), mask)
+    assert s.shape == (6, 1, 12, 3, 2) and torch.equal(s, again)
+    torch.testing.assert_close(s[:, 0, :, 1], g.mu[0, :, 1].expand(6, -1, -1), atol=0, rtol=0)
+    for n in (0, 2):
+        end = s[:, 0, -1, n]
+        assert torch.cdist(end, end).add(torch.eye(6)).min() > 1e-5
 
 
 def test_ensemble_is_the_mean_probability_of_its_members():
@@ -517,8 +575,8 @@ from ssagcn import sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
-GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2604, "min_fde": 10.3680, "joint_ade": 7.3530,
-               "joint_fde": 14.2462}
+GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2381, "min_fde": 10.2202, "joint_ade": 7.3387,
+               "joint_fde": 14.0337}
 
 
 def _sdd_rows() -> np.ndarray:

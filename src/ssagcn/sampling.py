@@ -225,27 +225,34 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     clustered by the distance of their world ``points`` (A, Q, 2): farthest-first initialisation
     from the most likely cell (deterministic), then Lloyd iterations; the centres are sorted by
     their probability mass, largest first. Since ``points`` are an affine map of ``z`` per agent, a
-    centre's mean cell maps to its mean world point."""
+    centre's mean cell maps to its mean world point. Batched for speed: the points are centred per
+    agent, the nearest centre is the argmin of ``|c|^2 - 2 x.c`` (one batched matrix product) and the
+    sums are ``scatter_add`` over the cells' assignments (chosen on SDD val, docs/experiments.md)."""
     A, Q = p.shape
     rows = torch.arange(A, device=p.device)
-    first = p.argmax(1)
-    chosen = [first]
-    d = ((points - points[rows, first][:, None]) ** 2).sum(-1)
+    j = p.argmax(1)
+    chosen = [j]
+    d = ((points - points[rows, j][:, None]) ** 2).sum(-1)
     for _ in range(1, k):
         j = (p * d).argmax(1)
         chosen.append(j)
         d = torch.minimum(d, ((points - points[rows, j][:, None]) ** 2).sum(-1))
-    cw = torch.stack([points[rows, j] for j in chosen], 1)  # (A, K, 2) world centres
-    cz = torch.stack([z[j] for j in chosen], 1)  # (A, K, 2)
-    mass = torch.zeros(A, k, dtype=p.dtype, device=p.device)
+    idx = torch.stack(chosen, 1)[..., None].expand(-1, -1, 2)  # (A, K, 2)
+    zz = z.expand(A, -1, -1)
+    centre = points.mean(1, keepdim=True)
+    x = points - centre  # centred world points: small numbers for the expanded distance
+    cw = torch.gather(points, 1, idx) - centre
+    cz = torch.gather(zz, 1, idx)
+    px, pz = p[..., None] * x, p[..., None] * zz
+    mass = p.new_zeros(A, k)
     for _ in range(iters):
-        assign = torch.cdist(points, cw).argmin(-1)  # (A, Q)
-        w = torch.nn.functional.one_hot(assign, k).to(p.dtype) * p[..., None]  # (A, Q, K)
-        mass = w.sum(1)
+        assign = torch.baddbmm((cw**2).sum(-1)[:, None], x, cw.transpose(1, 2), alpha=-2).argmin(-1)  # (A, Q)
+        at = assign[..., None].expand(-1, -1, 2)
+        mass = p.new_zeros(A, k).scatter_add_(1, assign, p)
         keep = mass[..., None] > 1e-12
         safe = mass[..., None].clamp_min(1e-12)
-        cw = torch.where(keep, torch.einsum("aqk,aqd->akd", w, points) / safe, cw)
-        cz = torch.where(keep, torch.einsum("aqk,qd->akd", w, z) / safe, cz)
+        cw = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, px) / safe, cw)
+        cz = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, pz) / safe, cz)
     order = mass.argsort(1, descending=True)
     return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
 
