@@ -81,6 +81,14 @@ zara1_purposive:
   use: best-of-20 on split zara1 (not in the paper)
   source: {file: results/eth_ucy_purposive_test.json, split: zara1, row: ssagcn_purposive}
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.33], joint: [0.36, 0.78]}
+zara1_goal:
+  file: goal/zara1.pt
+  sha256: 2d0dd08d90c539e8d4dd2b800f67b5e4a352a2a637d0222eb130f1e6cee8dd6c
+  dataset: eth_ucy
+  trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  use: best-of-20 on split zara1 (not in the paper; only zara1 so far)
+  source: {file: results/eth_ucy_goal_test.json, split: zara1, row: ssagcn_goal}
+  test: {k1: [0.46, 1.03], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
 zara2_purposive:
   file: purposive/zara2.pt
   sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
