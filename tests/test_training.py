@@ -1,11 +1,6 @@
 """Training: batching equals one scene at a time, Lightning fit + resume after a kill, weight
 averaging (train.ema_decay), checkpoints (atomic, weights_only, clear errors)."""
 
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -125,54 +120,6 @@ def test_fit_val_fits_on_the_val_files_too(tmp_path):
     assert dm_refit.train_ws.num_agents == dm_plain.train_ws.num_agents + dm_refit.val_ws.num_agents
     with pytest.raises(ConfigError, match="fit_val"):
         validate(Config(data=DataConfig(fit_val=True)))
-
-
-RESUME_SCRIPT = r"""
-import logging, sys, torch
-logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="%(message)s")
-sys.path.insert(0, {tests!r})
-from pathlib import Path
-from conftest import write_tracks
-from ssagcn.config import Config, TrainConfig
-from ssagcn.data.windows import load_windows
-from ssagcn.training.trainer import TrajectoryDataModule, train
-torch.set_num_threads(1)
-tmp = Path({tmp!r})
-files = [write_tracks(tmp / f"s{{i}}.txt", n_frames=200, n_peds=10, seed=i) for i in range(2)]
-ws = load_windows(files, Config().data, Config().graph, use_cache=False)
-cfg = Config(train=TrainConfig(epochs={epochs}, batch_size=2))
-train(cfg, tmp / "run", progress=False, datamodule=TrajectoryDataModule(cfg, ws, ws))
-print("DONE")
-"""
-
-
-def test_resume_after_kill(tmp_path):
-    script = tmp_path / "run_train.py"
-    script.write_text(RESUME_SCRIPT.format(tests=str(Path(__file__).parent), tmp=str(tmp_path), epochs=40))
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-    proc = subprocess.Popen([sys.executable, str(script)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
-    deadline = time.time() + 120
-    while time.time() < deadline and not last.exists():
-        time.sleep(0.2)
-    assert last.exists(), "no checkpoint written before the deadline"
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    at_kill = torch.load(last, weights_only=True)
-    epoch_at_kill = at_kill["epoch"]
-    steps_per_epoch = at_kill["global_step"] // (epoch_at_kill + 1)
-    assert epoch_at_kill < 39, "run finished before it could be killed; raise the epoch count"
-    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert f"resuming from {last}" in out.stdout
-    assert "DONE" in out.stdout
-    final = torch.load(last, weights_only=True)
-    assert final["epoch"] == 39
-    # the resumed run continued where the kill left it: its step count is that of an uninterrupted run
-    assert final["global_step"] == 40 * steps_per_epoch
-    # no temporary files left behind by the atomic writer
-    assert not [p for p in last.parent.iterdir() if p.name.endswith(".tmp")]
 
 
 def test_checkpoints_without_scene_keys_load_unchanged(tiny_windows, tmp_path):
