@@ -88,6 +88,7 @@ zara1_goal:
   trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: best-of-20 on split zara1 (not in the paper; only zara1 so far)
   source: {file: results/eth_ucy_goal_test.json, split: zara1, row: ssagcn_goal}
+  val: {monitor: val/min_fde, score: 0.314, source: experiments/results/selection/eth_ucy_goal_val.md}
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
 zara2_purposive:
   file: purposive/zara2.pt
@@ -161,7 +162,7 @@ sdd_goal:
   use: the best SDD model for best-of-20; needs the walkable mask of the scene (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 17.09, source: experiments/results/selection/sdd_goal_stitch4_seeds2_3.md}
-  test: {k1: [18.22, 36.66], per_agent: [7.48, 11.55], joint: [9.49, 18.02]}
+  test: {k1: [18.22, 36.66], per_agent: [7.47, 11.50], joint: [9.53, 18.10]}
 sdd_scene:
   file: sdd_scene.pt
   sha256: 5dda7e6f3ea67a4c58a6cfd773816a28a93ce63a7223b97211eecd54e0966d3d
