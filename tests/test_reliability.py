@@ -2,6 +2,7 @@
 units and time step on every path, one-line messages for foreign files, the cache location, and
 ordinary file permissions."""
 
+import dataclasses
 import os
 import pickle
 from fractions import Fraction
@@ -13,7 +14,7 @@ from hypothesis import given, settings, strategies as st
 from ssagcn.checkpoints import CheckpointError, save_model
 from ssagcn.cli import main as cli_main
 from ssagcn.config import Config, ConfigError, DataConfig, check_compatible
-from ssagcn.limits import MEMORY_ENV, ResourceError, dense_forecast_bytes, memory_limit, parse_size
+from ssagcn.limits import MEMORY_ENV, ResourceError, forecast_bytes, memory_limit, parse_size
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.inference.predict import Predictor
 from ssagcn.inference.streaming import StreamingPredictor
@@ -51,18 +52,25 @@ def test_memory_sizes_parse_or_are_refused():
             parse_size(bad)
 
 
-def test_the_memory_estimate_grows_with_n_squared_and_k():
-    crowd = dense_forecast_bytes(8, 12, 1000, 0)
-    assert dense_forecast_bytes(8, 12, 2000, 0) > 3.9 * crowd and crowd > 1000 ** 2 * 8 * 4  # > one float32 graph
-    few = dense_forecast_bytes(8, 12, 10, 20)
-    assert dense_forecast_bytes(8, 12, 10, 20_000) > 500 * few
-    assert dense_forecast_bytes(8, 12, 10, 20, scenes=4) == 4 * few
+def test_the_memory_estimate_grows_with_n_squared_dense_linearly_sparse_and_with_k():
+    crowd = forecast_bytes(8, 12, 1000, 0)
+    assert forecast_bytes(8, 12, 2000, 0) > 3.9 * crowd and crowd > 1000 ** 2 * 8 * 4  # > one float32 graph
+    sparse = forecast_bytes(8, 12, 1000, 0, dense=False)
+    assert forecast_bytes(8, 12, 2000, 0, dense=False) == 2 * sparse and sparse < crowd / 5
+    few = forecast_bytes(8, 12, 10, 20)
+    assert forecast_bytes(8, 12, 10, 20_000) > 500 * few
+    assert forecast_bytes(8, 12, 10, 20, scenes=4) == 4 * few
 
 
 def test_a_crowd_too_large_is_refused_before_any_work(predictor, monkeypatch):
-    """10,000 pedestrians on the dense graph: refused with the estimate, the limit and the flag, and
-    the model never runs."""
+    """10,000 pedestrians on the dense graph (graph.neighbours=dense): refused with the estimate, the
+    limit and the flag, and the model never runs. The default graph (auto: sparse above 100 agents)
+    needs far less and passes the same limit."""
+    from ssagcn.limits import check_memory
+
     monkeypatch.setenv(MEMORY_ENV, "8G")
+    check_memory(forecast_bytes(8, 12, 10_000, 20, dense=False), "the sparse graph", "")  # within 8 GiB
+    monkeypatch.setattr(predictor.model, "graph_cfg", dataclasses.replace(predictor.model.graph_cfg, neighbours="dense"))
     monkeypatch.setattr(type(predictor.model), "forward", lambda *a, **k: pytest.fail("the model ran"))
     with pytest.raises(ResourceError, match=r"10000 pedestrian.* needs about 2\d(\.\d)? GiB .* limit of 8 GiB.*"
                                             r"--max-memory SIZE \(or SSAGCN_MAX_MEMORY=SIZE\)"):

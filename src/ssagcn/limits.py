@@ -76,15 +76,21 @@ def format_size(n: float) -> str:
     return f"{n / 1024:.3g} TiB"
 
 
-def dense_forecast_bytes(obs_len: int, pred_len: int, agents: int, samples: int, scenes: int = 1) -> int:
+#: bytes per agent and observed step of a sparse graph (graph.neighbours radius / knn): its candidate
+#: pairs, kept edges and their weights at crowd densities (measured: 10,000 agents peak below 0.5 GB)
+SPARSE_BYTES_PER_AGENT_STEP = 4096
+
+
+def forecast_bytes(obs_len: int, pred_len: int, agents: int, samples: int, scenes: int = 1,
+                   dense: bool = True) -> int:
     """Estimated peak memory of forecasting ``scenes`` scenes of ``agents`` pedestrians each with
-    ``samples`` draws on the dense graph: the per-step adjacency and its intermediates grow with
-    agents² (about 32 bytes per pair and observed step, measured on CPU), the samples with
-    agents x samples (about 24 bytes per coordinate: noise, float32 draws, float64 output). A
-    sparse graph bypasses the first term."""
-    pairs = obs_len * agents * agents * 32
+    ``samples`` draws: on the ``dense`` graph the per-step adjacency and its intermediates grow with
+    agents² (about 32 bytes per pair and observed step, measured on CPU), on a sparse one linearly
+    (:data:`SPARSE_BYTES_PER_AGENT_STEP`); the samples grow with agents x samples (about 24 bytes per
+    coordinate: noise, float32 draws, float64 output)."""
+    graph = obs_len * agents * (agents * 32 if dense else SPARSE_BYTES_PER_AGENT_STEP)
     draws = samples * agents * pred_len * 2 * 24
-    return scenes * (pairs + draws + agents * (obs_len + pred_len) * 2 * 64)
+    return scenes * (graph + draws + agents * (obs_len + pred_len) * 2 * 64)
 
 
 def check_memory(need: int, what: str, smaller: str) -> None:

@@ -15,7 +15,8 @@ from ssagcn.io.atomic import atomic_open
 from ssagcn.data.windows import WindowSet
 from ssagcn.data.batches import collate, size_sorted_chunks
 from ssagcn.evaluation.metrics import MetricAccumulator
-from ssagcn.limits import check_memory, dense_forecast_bytes
+from ssagcn.limits import check_memory, forecast_bytes
+from ssagcn.models.graph import uses_sparse
 from ssagcn.evaluation.predictors import Predictor
 from ssagcn.progress import progress
 from ssagcn.data.scenes import SceneBank
@@ -41,7 +42,9 @@ def evaluate(
     chunks = size_sorted_chunks(ws, batch_size)
     if chunks:  # the last chunk holds the largest windows
         n, pred_len = int(ws.sizes[chunks[-1]].max()), ws.traj.shape[1] - obs_len
-        check_memory(dense_forecast_bytes(obs_len, pred_len, n, k, len(chunks[-1])),
+        model = getattr(predictor, "model", None)  # the constant-velocity baselines build no graph
+        dense = model is not None and not uses_sparse(model.graph_cfg, n)
+        check_memory(forecast_bytes(obs_len, pred_len, n, k, len(chunks[-1]), dense=dense),
                      f"evaluating batches of {len(chunks[-1])} window(s) of up to {n} pedestrians with {k} sample(s)",
                      "evaluate fewer samples (--samples)")
     for chunk in progress(chunks, f"evaluating ({sampler}, seed {seed})"):

@@ -33,7 +33,8 @@ from ssagcn.resources import display_path
 from ssagcn.zoo import get_entry, list_models, resolve
 from ssagcn.io.tracks import Tracks, TrackSource, as_number, ped_label, read_tracks
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
-from ssagcn.limits import check_memory, dense_forecast_bytes
+from ssagcn.limits import check_memory, forecast_bytes
+from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import sample_positions
 from ssagcn.sampling import GOAL, get_sampler
 from ssagcn.data.scenes import Scene, SceneBank
@@ -126,8 +127,9 @@ def forecast_scene(
     if n == 0:
         return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
             np.zeros((0, samples, P, 2), np.float32)
-    check_memory(dense_forecast_bytes(model.cfg.obs_len, P, n, samples),
-                 f"forecasting {n} pedestrian(s) with {samples} sample(s) each (dense graph)",
+    dense = not uses_sparse(model.graph_cfg, n)
+    check_memory(forecast_bytes(model.cfg.obs_len, P, n, samples, dense=dense),
+                 f"forecasting {n} pedestrian(s) with {samples} sample(s) each ({'dense' if dense else 'sparse'} graph)",
                  "forecast fewer pedestrians at once or draw fewer samples (--samples)")
     obs = np.asarray(obs, dtype=np.float64)
     # compute in a frame centred on the agents' last positions, in float64 before any float32
