@@ -36,6 +36,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from bench_streaming import walkers
+
 from ssagcn.inference.predict import Predictor
 from ssagcn.inference.streaming import StreamingPredictor
 
@@ -67,18 +69,8 @@ print(json.dumps({{"seconds": seconds, "peak_mb": peak, "before_mb": before}}))
 
 
 def crowd(n: int, steps: int, seed: int = 0) -> np.ndarray:
-    """Positions (steps, n, 2) of ``n`` walkers at :data:`DENSITY` in a square, 1.3 m/s, turning slowly."""
-    rng = np.random.default_rng(seed)
-    side = np.sqrt(n / DENSITY)
-    pos = rng.uniform(0, side, (n, 2))
-    heading = rng.uniform(0, 2 * np.pi, n)
-    turn = rng.normal(0, 0.05, n)
-    out = np.empty((steps, n, 2))
-    for t in range(steps):
-        heading = heading + turn
-        pos = pos + 0.4 * 1.3 * np.stack([np.cos(heading), np.sin(heading)], -1) + rng.normal(0, 0.02, (n, 2))
-        out[t] = pos
-    return out
+    """Positions (steps, n, 2) of ``n`` walkers (:func:`bench_streaming.walkers`) at :data:`DENSITY`."""
+    return walkers(n, steps, seed, side=float(np.sqrt(n / DENSITY)))
 
 
 def stream(pred: Predictor, n: int, updates: int, warmup: int = 12) -> dict[str, float]:

@@ -24,10 +24,10 @@ from ssagcn.inference.streaming import StreamingPredictor
 TARGET_MS = 5.0
 
 
-def walkers(n: int, steps: int, seed: int = 0) -> np.ndarray:
-    """Positions (steps, n, 2): pedestrians in a 30 m square at 1.3 m/s, turning slowly."""
+def walkers(n: int, steps: int, seed: int = 0, side: float = 30.0) -> np.ndarray:
+    """Positions (steps, n, 2): pedestrians in a ``side`` m square at 1.3 m/s, turning slowly."""
     rng = np.random.default_rng(seed)
-    pos = rng.uniform(0, 30, (n, 2))
+    pos = rng.uniform(0, side, (n, 2))
     heading = rng.uniform(0, 2 * np.pi, n)
     turn = rng.normal(0, 0.05, n)
     out = np.empty((steps, n, 2))
