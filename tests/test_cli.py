@@ -143,3 +143,17 @@ def test_numbers_yaml_leaves_as_strings_are_read():
 def test_evaluate_output_is_a_json_file(tmp_path, capsys):
     assert main(["evaluate", "--split", "zara1", "--seed", "0", "--output", str(tmp_path / "x.md")]) == 2
     assert "ends in .json" in capsys.readouterr().err and not (tmp_path / "x.md").exists()
+
+
+def test_a_split_pattern_is_checked_on_the_splits_the_command_runs_over():
+    """--pretrained '{split}_goal' names a shipped model on zara1 and zara2 only: accepted with
+    --split zara1,zara2, refused (naming eth_goal) over all five splits."""
+    import argparse
+
+    from ssagcn.cli import _model_refs
+    from ssagcn.config import ConfigError
+
+    ns = argparse.Namespace(pretrained=["{split}_goal"], checkpoint=None, split=["zara1", "zara2"])
+    assert _model_refs(ns) == ["{split}_goal"]
+    with pytest.raises(ConfigError, match="--pretrained eth_goal: not a shipped model"):
+        _model_refs(argparse.Namespace(pretrained=["{split}_goal"], checkpoint=None, split=None))

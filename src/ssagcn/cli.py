@@ -133,7 +133,9 @@ def _model_refs(args: argparse.Namespace) -> list[str] | None:
     if args.pretrained:
         known = list_models()
         for ref in refs:
-            for name in [ref.replace("{split}", s) for s in SPLITS] if "{split}" in ref else [ref]:
+            splits = getattr(args, "split", None) or SPLITS  # the splits this command runs over
+            splits = list(splits) if isinstance(splits, (list, tuple)) else [splits]
+            for name in [ref.replace("{split}", s) for s in splits] if "{split}" in ref else [ref]:
                 if name not in known:
                     raise ConfigError(f"--pretrained {name}: not a shipped model; choose from {', '.join(known)}")
     return refs

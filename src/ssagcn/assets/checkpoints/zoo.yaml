@@ -86,10 +86,19 @@ zara1_goal:
   sha256: 2d0dd08d90c539e8d4dd2b800f67b5e4a352a2a637d0222eb130f1e6cee8dd6c
   dataset: eth_ucy
   trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
-  use: best-of-20 on split zara1 (not in the paper; only zara1 so far)
+  use: best-of-20 on split zara1 (not in the paper; zara1 and zara2 so far)
   source: {file: results/eth_ucy_goal_test.json, split: zara1, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.314, source: experiments/results/selection/eth_ucy_goal_val.md}
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
+zara2_goal:
+  file: goal/zara2.pt
+  sha256: a7370c77acf7e87ff34d09cc64b3b68578851f57bbfe1643e8b54815f7eda9b1
+  dataset: eth_ucy
+  trained_on: zara2's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  use: best-of-20 on split zara2 (not in the paper; zara1 and zara2 so far)
+  source: {file: results/eth_ucy_goal_test.json, split: zara2, row: ssagcn_goal}
+  val: {monitor: val/min_fde, score: 0.333, source: experiments/results/selection/eth_ucy_goal_val_zara2.md}
+  test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
 zara2_purposive:
   file: purposive/zara2.pt
   sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
