@@ -31,7 +31,8 @@ class ZooEntry:
     use: str
     test: dict[str, tuple[float, float]] | None
     source: dict[str, str] | None
-    #: the val score of a file whose meta holds none (``{"monitor", "score", "source"}``)
+    #: the val score of a file whose meta holds none (``{"monitor", "score"}``; how it was measured:
+    #: docs/experiments.md)
     val: dict[str, Any] | None = None
 
     @property

@@ -88,7 +88,7 @@ zara1_goal:
   trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: best-of-20 on split zara1 (not in the paper; zara1 and zara2 so far)
   source: {file: results/eth_ucy_goal_test.json, split: zara1, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.314, source: experiments/results/selection/eth_ucy_goal_val.md}
+  val: {monitor: val/min_fde, score: 0.314}
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
 zara2_goal:
   file: goal/zara2.pt
@@ -97,7 +97,7 @@ zara2_goal:
   trained_on: zara2's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: best-of-20 on split zara2 (not in the paper; zara1 and zara2 so far)
   source: {file: results/eth_ucy_goal_test.json, split: zara2, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.333, source: experiments/results/selection/eth_ucy_goal_val_zara2.md}
+  val: {monitor: val/min_fde, score: 0.333}
   test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
 zara2_purposive:
   file: purposive/zara2.pt
@@ -170,7 +170,7 @@ sdd_goal:
   trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
   use: the best SDD model for best-of-20; needs the walkable mask of the scene (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 17.09, source: experiments/results/selection/sdd_goal_stitch4_seeds2_3.md}
+  val: {monitor: val/min_fde, score: 17.09}
   test: {k1: [18.22, 36.66], per_agent: [7.47, 11.50], joint: [9.53, 18.10]}
 sdd_scene:
   file: sdd_scene.pt
