@@ -35,6 +35,10 @@ def test_registered_dataset_interface(name):
     for ref in ds.default_models.values():  # the shipped defaults exist and read this dataset
         _, dcfg, _ = load_model(ref.format(split=ds.default_split))
         ds.check_model(dcfg)
+    # the paper-faithful model is always a default row, and has no learned sampler
+    assert ds.paper_model in ds.default_models.values()
+    _, pcfg, _ = load_model(ds.paper_model.format(split=ds.default_split))
+    assert pcfg.goal.grid == pcfg.purposive.samples == 0 and pcfg.eval.point == "mean"
 
 
 def test_unknown_dataset_is_an_error(capsys):
@@ -47,7 +51,8 @@ def test_unknown_dataset_is_an_error(capsys):
 def test_sdd_saves_predictions(tmp_path, capsys):
     """--save-predictions works on every dataset (on SDD it used to write nothing, with exit 0)."""
     npz = tmp_path / "sdd_val.npz"
-    assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seed", "0", "--save-predictions", str(npz)]) == 0
+    assert main(["evaluate", "--dataset", "sdd", "--pretrained", "sdd", "--phase", "val", "--seed", "0",
+                 "--save-predictions", str(npz)]) == 0
     with np.load(npz) as z:
         meta = json.loads(str(z["meta"]))
         assert meta["units"] == "px" and meta["checkpoint"] == "sdd" and z["mean"].shape[0] == z["obs"].shape[0] > 0

@@ -160,3 +160,19 @@ def test_collate_centre_keeps_precision_far_from_the_origin(tiny_windows):
     world = far_b.world(far_b.traj.permute(0, 1, 2, 3))  # (B, T, N, 2) back to world positions
     n = int(far_b.mask[0].sum())
     np.testing.assert_allclose(world[0, :, :n].transpose(1, 0, 2), far.tracks(0), atol=1e-3, rtol=0)
+
+
+def test_results_rows_describe_every_set_sampler_step_and_the_paper_row():
+    """A results row names each `ssagcn set-sampler` step of its file, oldest first, its K=1 point,
+    and the paper-faithful row says so."""
+    from ssagcn.evaluation.benchmark import _describe
+
+    info = {"checkpoint": "goal.pt", "parameters": 10, "best_epoch": 3, "sampler_parameters": 5,
+            "sampler_settings": {"from": "b.pt", "set": {"eval.point": {"from": "mean", "to": "goal"}},
+                                 "earlier": {"from": "a.pt", "set": {"goal.refine": {"from": 1, "to": 3}}}}}
+    line = _describe("ssagcn_goal", info, "goal", "goal")
+    assert "from `a.pt`: goal.refine 1 -> 3; then from `b.pt`: eval.point mean -> goal" in line
+    assert line.endswith("its K=1 forecast is `eval.point=goal`.")
+    paper = _describe("ssagcn", {"checkpoint": "sdd", "parameters": 10, "best_epoch": 3, "paper_faithful": True},
+                      "scene_halton")
+    assert "the paper-faithful SSAGCN (no learned sampler)" in paper and "set-sampler" not in paper

@@ -260,6 +260,69 @@ def test_goal_samples_of_padded_agents_are_the_mean():
         assert torch.cdist(end, end).add(torch.eye(6)).min() > 1e-5
 
 
+def _random_goal_case(refine: int = 1, point: str = "expected"):
+    """A random goal head on 3 agents (the middle one padded) and its inputs."""
+    torch.manual_seed(0)
+    model = build_model(Config(model=ModelConfig(target="displacement"),
+                               goal=GoalConfig(grid=9, hidden=4, refine=refine, point=point)))
+    gen = torch.Generator().manual_seed(1)
+    obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
+    g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,
+                   torch.rand(1, 12, 3, generator=gen) - 0.5)
+    mask = torch.tensor([[True, False, True]])
+    heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    return model, obs, g, mask, heading, _flat_scene(obs, mask)
+
+
+@pytest.mark.parametrize("refine", [1, 3])
+def test_expected_goal_point_is_the_one_goal_sample(refine):
+    """eval.point=goal with goal.point=expected: the heatmap's probability-weighted mean z, which is
+    also the single weighted k-means centre, so the K=1 forecast equals the goal sampler's K=1
+    sample; a padded agent keeps its Gaussian mean."""
+    from ssagcn.sampling import goal_point
+
+    model, obs, g, mask, heading, scene = _random_goal_case(refine)
+    with torch.no_grad():
+        point = goal_point(model, obs, g, heading, scene, mask)
+        one = goal_gaussians(model, obs, g, 1, heading, scene, mask)[0]
+    torch.testing.assert_close(point, one, atol=1e-5, rtol=0)
+    torch.testing.assert_close(point[0, :, 1], g.mu[0, :, 1], atol=0, rtol=0)
+    assert (point[0, :, 0] - g.mu[0, :, 0]).abs().max() > 1e-4  # the random heatmap moves it
+
+
+def test_mode_goal_point_is_the_most_probable_cell():
+    """goal.point=mode: the agent's z is the heatmap's most probable cell, by hand from the logits:
+    the forecast is mu + M z_q at every step (M the heading-frame factors)."""
+    from ssagcn.sampling import goal_logits, goal_point
+
+    model, obs, g, mask, heading, scene = _random_goal_case(point="mode")
+    with torch.no_grad():
+        point = goal_point(model, obs, g, heading, scene, mask)
+        logits, M, _ = goal_logits(model, obs, g, heading, scene)
+    z = GOAL.head(model).z[logits[0, 0].argmax()]
+    torch.testing.assert_close(point[0, :, 0], g.mu[0, :, 0] + torch.einsum("pij,j->pi", M[0, :, 0], z))
+
+
+def test_goal_point_through_the_evaluator_and_its_errors(tmp_path):
+    """ModelPredictor(point="goal") returns the goal path as its K=1 forecast and the same samples;
+    eval.point is validated: an unknown name, a sampler without a point forecast, or goal on a
+    model without a goal head are refused."""
+    from ssagcn.sampling import point_positions
+
+    model, obs, g, mask, heading, scene = _random_goal_case()
+    mean = model.to_positions(obs, g.mu)
+    with torch.no_grad():
+        goal = point_positions(model, obs, g, mean, "goal", scene, mask)
+    assert torch.equal(point_positions(model, obs, g, mean, "mean", scene, mask), mean)
+    assert (goal - mean).abs().max() > 1e-4
+    for bad, message in ((Config(eval=dataclasses.replace(Config().eval, point="nope")), "eval.point must be one of"),
+                         (Config(eval=dataclasses.replace(Config().eval, point="halton")), "eval.point must be one of"),
+                         (Config(eval=dataclasses.replace(Config().eval, point="goal")), "needs a model trained"),
+                         (Config(goal=GoalConfig(grid=6, point="median")), "goal.point must be one of")):
+        with pytest.raises(ConfigError, match=message):
+            validate(bad)
+
+
 def test_ensemble_is_the_mean_probability_of_its_members():
     """GoalEnsemble: log of the members' mean softmax; with identical members, the member's own
     log-softmax (so K goals do not change); members start from different weights."""
@@ -578,8 +641,9 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
 import ssagcn.data.datasets.sdd as sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
-# checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels
-GOLDEN_GOAL = {"ade": 15.1468, "fde": 31.1498, "min_ade": 6.2381, "min_fde": 10.2202, "joint_ade": 7.3387,
+# checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels;
+# K=1 is its eval.point=goal forecast (the Gaussians' means gave 15.1468 / 31.1498)
+GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2381, "min_fde": 10.2202, "joint_ade": 7.3387,
                "joint_fde": 14.0337}
 
 
@@ -592,7 +656,7 @@ def _sdd_rows() -> np.ndarray:
 def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     model, mcfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
     base, _, _ = load_model(sdd.SDD_CHECKPOINT)
-    assert mcfg.eval.sampler == "goal" and mcfg.goal.refine == 3
+    assert mcfg.eval.sampler == "goal" and mcfg.goal.refine == 3 and mcfg.eval.point == "goal"
     assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
     assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [2, 3]  # one run per seed
     # trained on the stitched tracks (sdd.SDD_GOAL_TRAIN_SETTINGS), as `ssagcn reproduce --retrain` does
@@ -602,7 +666,9 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
     ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
     scenes = sdd.sdd_scene_bank(ws.files, mcfg)
-    metrics, _ = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, 20, "goal", 0, scenes=scenes)
+    assert (mcfg.eval.point, mcfg.goal.point) == ("goal", "expected")  # K=1 toward the expected goal
+    metrics, _ = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, 20, "goal", 0,
+                          scenes=scenes)
     for key, value in GOLDEN_GOAL.items():
         assert metrics[key] == pytest.approx(value, abs=2e-3), key
 
@@ -610,8 +676,8 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
 @pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
 def test_predict_api_and_streaming_read_the_scene():
     """Predictor and StreamingPredictor on checkpoints/sdd_goal.pt with coupa_1's scene: the same
-    goals from both and for every seed; without a scene the goal sampler is a clear error, and
-    another sampler needs none."""
+    goals from both and for every seed; without a scene the goal sampler (and the file's K=1 goal
+    forecast) is a clear error, and another sampler with the Gaussians' mean needs none."""
     from ssagcn.inference.predict import Predictor
     from ssagcn.inference.streaming import StreamingPredictor
 
@@ -624,13 +690,65 @@ def test_predict_api_and_streaming_read_the_scene():
     assert b.samples.shape[:2] == (2, 7)
     with pytest.raises(ValueError, match="walkable mask"):
         predictor.predict(rows, samples=20)
-    assert predictor.predict(rows, samples=20, sampler="scene_halton").samples.shape[:2] == (2, 20)
+    with pytest.raises(ValueError, match=r"K=1 forecast \(eval.point=goal\) reads the scene"):
+        predictor.predict(rows, samples=20, sampler="scene_halton")  # its K=1 forecast reads the scene too
+    plain = Predictor(predictor.model, dataclasses.replace(predictor.cfg, eval=dataclasses.replace(predictor.cfg.eval,
+                                                                                                  point="mean")))
+    assert plain.predict(rows, samples=20, sampler="scene_halton").samples.shape[:2] == (2, 20)
     stream = StreamingPredictor(predictor, samples=20, scene=scene)
     for f in range(8):
         out = stream.update(12 * f, rows[rows[:, 0] == 12 * f][:, 1:])
     np.testing.assert_allclose(out.samples, a.samples, atol=1e-4)
     with pytest.raises(ValueError, match="reads the scene: pass scene="):
         StreamingPredictor(predictor, samples=20)
+
+
+@pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
+def test_goal_point_in_the_prediction_api_streaming_and_files(tmp_path):
+    """With eval.point=goal the Forecast carries the K=1 goal path beside the Gaussians (point_x,
+    point_y in the CSV and JSON rows, "point" in the provenance), the same from streaming and equal
+    to the evaluator's K=1 forecast; it needs the scene even without samples."""
+    import json
+
+    import pandas as pd
+
+    from ssagcn.inference.predict import Predictor, goal_scene_bank
+    from ssagcn.inference.streaming import StreamingPredictor
+    from ssagcn.sampling import point_positions
+
+    model, cfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
+    assert cfg.eval.point == "goal"  # as shipped
+    predictor = Predictor(model, cfg, meta)
+    scene = sdd.sdd_scene(sdd.DEFAULT_SDD_ROOT, "coupa_1", image=False)
+    rows = _sdd_rows()
+    out = predictor.predict(rows, samples=0, scene=scene)
+    plain = Predictor(model, dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, point="mean")),
+                      meta).predict(rows, samples=0)
+    assert plain.point is None and out.point.shape == out.mean.shape == (2, 12, 2)
+    np.testing.assert_allclose(out.mean, plain.mean, atol=1e-3)  # px: with a scene it is not re-centred
+    assert np.abs(out.point - out.mean).max() > 1e-3
+    # the evaluator's K=1 forecast of the same observations
+    obs = torch.from_numpy(out.observed.transpose(1, 0, 2).astype(np.float32))[None]
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    bank = goal_scene_bank(model, scene)
+    with torch.no_grad():
+        g = model(obs, mask)
+        want = point_positions(model, obs, g, model.to_positions(obs, g.mu), "goal",
+                               bank.inputs(np.zeros(1, np.int64), obs, mask), mask)
+    np.testing.assert_allclose(out.point, want[0].permute(1, 0, 2).numpy(), atol=2e-3)  # px, float32 at ~400 px
+    table = pd.read_csv(out.to_csv(tmp_path / "f.csv"), comment="#")
+    np.testing.assert_allclose(table[["point_x", "point_y"]].to_numpy(), out.point.reshape(-1, 2), rtol=1e-6)
+    doc = json.loads(out.to_json(tmp_path / "f.json").read_text())
+    assert doc["point"] == "goal" and "point_x" in doc["predictions"][0]
+    assert "point_x" not in pd.read_csv(plain.to_csv(tmp_path / "p.csv"), comment="#").columns
+    with pytest.raises(ValueError, match=r"K=1 forecast \(eval.point=goal\) reads the scene"):
+        predictor.predict(rows, samples=0)
+    stream = StreamingPredictor(predictor, scene=scene)
+    for f in range(8):
+        update = stream.update(12 * f, rows[rows[:, 0] == 12 * f][:, 1:])
+    np.testing.assert_allclose(update.point, out.point, atol=1e-4)
+    with pytest.raises(ValueError, match="reads the scene: pass scene="):
+        StreamingPredictor(predictor)
 
 
 @pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")

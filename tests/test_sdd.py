@@ -225,6 +225,9 @@ def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
     assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seed", "0", "--output", str(out)]) == 0
     res = json.loads(out.read_text())["splits"]["sdd"]
     assert res["agents"] == 1578 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
+    # the default rows: the val-chosen best model (sdd_goal) first, then the paper-faithful sdd
+    assert list(res)[3:5] == ["ssagcn_goal", "ssagcn"] and res["ssagcn_goal"]["point"] == "goal"
+    assert res["ssagcn_goal"]["mean"]["min_fde"] < res["ssagcn"]["mean"]["min_fde"]
     md = out.with_suffix(".md").read_text()
     assert "Published K=20 per-agent numbers" in md and "| SSAGCN (paper) | 10.36 / 11.80 |" in md
 

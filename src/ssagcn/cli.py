@@ -405,6 +405,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     t = model.cfg.obs_len
     inputs = f"obs (B, {t}, N, 2), mask (B, N)" + (f", adj (B, {t}, N, N)" if args.adjacency == "input" else "")
     print(f"{args.format} model written to {path}: inputs {inputs}; outputs mu (world positions), sigma, rho")
+    if cfg.eval.point != "mean":
+        log.warning("note: the export gives the Gaussians only; this model's K=1 forecast (eval.point=%s) and its "
+                    "learned sampler are not exported", cfg.eval.point)
     return 0
 
 

@@ -190,6 +190,9 @@ class GoalConfig:
     #: way from the last observed position to each cell's point (fractions 1/(n+1) .. n/(n+1)), so it
     #: sees an obstacle between the agent and a goal; 0: at the cell's point only
     path: int = 0
+    #: test-time: the goal of the K=1 forecast with ``eval.point=goal`` (ssagcn.sampling.goal.goal_point):
+    #: "expected", the heatmap's probability-weighted mean goal, or "mode", its most probable cell
+    point: str = "expected"
     #: training only: reflect each batch in the x axis with probability 1/2, the scene read at the
     #: unreflected points (ssagcn.training.goal.mirror_batch)
     augment_mirror: bool = False
@@ -225,6 +228,9 @@ class TrainConfig:
 class EvalConfig:
     samples: int = 20
     sampler: str = "scene_halton"  # see ssagcn.sampling.SAMPLERS
+    #: the K=1 forecast: "mean", the Gaussians' means (the paper), or a sampler with a point
+    #: forecast (ssagcn.sampling.Sampler.point; "goal": the path to the goal heatmap's goal, goal.point)
+    point: str = "mean"
     seeds: tuple[int, ...] = (0, 1, 2)
 
 
@@ -501,9 +507,23 @@ def _validate_sampler(cfg: Config) -> None:
     if spec.section is not None and not spec.has_head(cfg):
         raise ConfigError(f"eval.sampler={spec.name} needs a model trained with that sampler (ssagcn train-sampler "
                           f"--kind {spec.name}); this config has no {spec.section} head ({spec.enabling_key}=0)")
+    points = ["mean"] + [n for n in list_samplers() if get_sampler(n).has_point]
+    if cfg.eval.point not in points:
+        raise ConfigError(f"eval.point must be one of {', '.join(points)}, got {cfg.eval.point!r}")
+    if cfg.eval.point != "mean":
+        spec = get_sampler(cfg.eval.point)
+        if spec.section is not None and not spec.has_head(cfg):
+            raise ConfigError(f"eval.point={spec.name} needs a model trained with that sampler (ssagcn train-sampler "
+                              f"--kind {spec.name}); this config has no {spec.section} head ({spec.enabling_key}=0)")
+
+
+#: goal.point
+GOAL_POINTS = ("expected", "mode")
 
 
 def _validate_goal(g: GoalConfig) -> None:
+    if g.point not in GOAL_POINTS:
+        raise ConfigError(f"goal.point must be one of {', '.join(GOAL_POINTS)}, got {g.point!r}")
     ok = (g.box > 0 and g.hidden >= 1 and g.temperature > 0 and g.refine >= 1 and g.map_size >= 8 and g.members >= 1
           and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0
           and len(set(g.classes)) == len(g.classes) and min(g.classes, default=0) >= 0)

@@ -26,7 +26,8 @@ from ssagcn.zoo import model_label
 METRICS = ("ade", "fde", "min_ade", "min_fde", "joint_ade", "joint_fde")
 
 PROTOCOLS = {
-    "k1": "K=1: the Gaussian mean (deterministic).",
+    "k1": "K=1: the model's one forecast (deterministic): the Gaussians' means, or where a row says so the path "
+    "toward its goal heatmap's goal (`eval.point=goal`).",
     "per_agent": "K=20 per-agent: min over 20 samples for each agent, ADE and FDE minimised separately "
     "(the paper's and Social-STGCNN's protocol).",
     "joint": "K=20 joint: per window the one sample index with the lowest mean ADE over its agents; "
@@ -136,13 +137,16 @@ def evaluate_dataset(
                 raise ConfigError(f"{ref}: its data settings give {ws.num_agents} {phase} agents on {split}, not the "
                                   f"{base.num_agents} of the split's own settings")
             use = sampler or mcfg.eval.sampler
-            res[name] = evaluate_seeds(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
+            res[name] = evaluate_seeds(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, samples, use, seeds, scenes)
             res[name]["sampler"] = use
+            res[name]["point"] = mcfg.eval.point
             out["models"].setdefault(name, {})[split] = {"checkpoint": model_label(ref), **meta,
-                                                         "units": mcfg.data.units, "time_step": mcfg.data.time_step}
+                                                         "units": mcfg.data.units, "time_step": mcfg.data.time_step,
+                                                         **({"paper_faithful": True} if pattern == dataset.paper_model
+                                                            else {})}
             if predictions is not None and i == 0:
                 path = Path(predictions) if len(splits) == 1 else Path(str(predictions).replace(".npz", f"_{split}.npz"))
-                metrics, preds = evaluate(ModelPredictor(model), ws, mcfg.data.obs_len, samples, use, seeds[0],
+                metrics, preds = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, samples, use, seeds[0],
                                           keep_predictions=True, scenes=scenes)
                 save_predictions(path, ws, mcfg.data.obs_len, preds, {
                     "split": split, "phase": phase, "checkpoint": model_label(ref), "sampler": use, "seed": seeds[0],
@@ -215,18 +219,27 @@ def paper_verdict(what: str, ours: float, paper: float, units: str) -> str:
     return f"{'beats' if ours < paper else 'does not beat'} its {what} ({ours:.2f} vs {paper:.2f} {units})"
 
 
-def _describe(name: str, info: dict[str, Any], sampler: str) -> str:
-    """One line on a results row: its file, size, how its epoch was chosen, its sampler."""
+def _describe(name: str, info: dict[str, Any], sampler: str, point: str = "mean") -> str:
+    """One line on a results row: its file, size, how its epoch was chosen, its sampler and K=1 point."""
     last = info.get("select") == "last"
     epoch = (f"the last epoch ({info.get('best_epoch', '?')}) of a fixed schedule" if last
              else f"selected on val at epoch {info.get('best_epoch', '?')}")
-    line = f"- `{name}`: `{info['checkpoint']}`, {info.get('parameters', '?')} parameters, {epoch}; sampler `{sampler}`"
+    line = f"- `{name}`: `{info['checkpoint']}`"
+    if info.get("paper_faithful"):
+        line += ", the paper-faithful SSAGCN (no learned sampler)"
+    line += f", {info.get('parameters', '?')} parameters, {epoch}; sampler `{sampler}`"
     if info.get("sampler_parameters"):
         line += (f" (a learned sampler, {info['sampler_parameters']} parameters, on top of the frozen "
                  f"`{info.get('base_checkpoint', '?')}`, trained on {info.get('fit', 'train')}; not in the paper)")
-    if info.get("sampler_settings"):
-        line += ("; test-time settings changed with `ssagcn set-sampler` from `" + info["sampler_settings"]["from"]
-                 + "`: " + ", ".join(f"{k} {v['from']} -> {v['to']}" for k, v in info["sampler_settings"]["set"].items()))
+    steps, record = [], info.get("sampler_settings")
+    while record:  # the newest set-sampler step first in the meta; printed oldest first
+        steps.insert(0, f"from `{record['from']}`: " + ", ".join(f"{k} {v['from']} -> {v['to']}"
+                                                          for k, v in record["set"].items()))
+        record = record.get("earlier")
+    if steps:
+        line += "; test-time settings changed with `ssagcn set-sampler` " + "; then ".join(steps)
+    if point != "mean":
+        line += f"; its K=1 forecast is `eval.point={point}`"
     if info.get("merged_from"):
         line += "; its heatmaps merged (`ssagcn merge-goal`) from " + ", ".join(
             f"`{m['checkpoint']}` ({m['members']})" for m in info["merged_from"])
@@ -243,7 +256,8 @@ def results_markdown(results: dict[str, Any]) -> str:
              "± is the largest std over seeds.", "", markdown_table(results), ""]
     for name, per_split in results["models"].items():
         split = next(iter(per_split))
-        lines.append(_describe(name, per_split[split], results["splits"][split][name]["sampler"]))
+        row = results["splits"][split][name]
+        lines.append(_describe(name, per_split[split], row["sampler"], row.get("point", "mean")))
     noise = results["splits"][splits[0]].get("cv_sampled", {}).get("noise")
     chosen = f" ({ {k: noise[k] for k in ('per_agent', 'joint')} })" if noise and len(splits) == 1 else ""
     lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K samples of a rotated and "

@@ -6,16 +6,13 @@ for ``k > 1``, K samples (K, B, P, N, 2), both in world coordinates.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import torch
 
 from ssagcn.data.batches import Batch
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.sampling import sample_positions
-
-if TYPE_CHECKING:
-    pass
+from ssagcn.sampling import point_positions, sample_positions
 
 Prediction = tuple[torch.Tensor, torch.Tensor | None]
 
@@ -27,11 +24,13 @@ class Predictor(Protocol):
 
 
 class ModelPredictor:
-    """A trained :class:`SSAGCN`; uses the batch's cached adjacency and scene inputs when present."""
+    """A trained :class:`SSAGCN`; uses the batch's cached adjacency and scene inputs when present. Its
+    K=1 forecast is ``point`` (a model config's ``eval.point``, :func:`ssagcn.sampling.point_positions`)."""
 
-    def __init__(self, model: SSAGCN, name: str = "ssagcn"):
+    def __init__(self, model: SSAGCN, name: str = "ssagcn", point: str = "mean"):
         self.model = model.eval()
         self.name = name
+        self.point = point
 
     @torch.no_grad()
     def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction:
@@ -40,7 +39,8 @@ class ModelPredictor:
         mean = self.model.to_positions(obs, g.mu)
         samples = (sample_positions(self.model, obs, g, mean, k, sampler, gen, batch.scene, batch.mask)
                    if k > 1 else None)
-        return mean, samples
+        point = point_positions(self.model, obs, g, mean, self.point, batch.scene, batch.mask)
+        return point, samples
 
 
 class ConstantVelocity:

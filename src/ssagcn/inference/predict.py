@@ -36,7 +36,7 @@ from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.limits import check_memory, forecast_bytes
 from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import sample_positions
-from ssagcn.sampling import GOAL, get_sampler
+from ssagcn.sampling import GOAL, get_sampler, point_positions
 from ssagcn.data.scenes import Scene, SceneBank
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
@@ -100,6 +100,11 @@ def position_spread(target: str, g: Gaussian2D) -> tuple[torch.Tensor, torch.Ten
     return torch.stack([sx, sy], -1), cov[..., 0, 1] / (sx * sy)
 
 
+def needs_scene_point(point: str) -> bool:
+    """Whether the K=1 forecast ``point`` (an ``eval.point``) reads the scene's walkable maps."""
+    return point != "mean" and get_sampler(point).needs_scene
+
+
 def goal_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
     """The walkable maps of ``scene`` for a model with a goal sampler (None for other models or no
     scene), built once and reused by :func:`forecast_scene`."""
@@ -111,22 +116,25 @@ def goal_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
 @torch.no_grad()
 def forecast_scene(
     model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator,
-    scene: SceneBank | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    scene: SceneBank | None = None, point: str = "mean",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Forecast one scene of ``obs`` (n, T_obs, 2) world positions, all agents real.
 
-    Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position and ``samples``
-    draws (n, K, P, 2), drawn as :class:`ssagcn.evaluation.predictors.ModelPredictor` draws them. The ``goal``
-    sampler reads the walkable maps of ``scene`` (:func:`goal_scene_bank`).
+    Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position's Gaussian,
+    ``samples`` draws (n, K, P, 2), drawn as :class:`ssagcn.evaluation.predictors.ModelPredictor` draws them,
+    and the K=1 forecast of ``point`` (n, P, 2; an ``eval.point``, ``mean`` itself for "mean"). The
+    ``goal`` sampler and point read the walkable maps of ``scene`` (:func:`goal_scene_bank`).
     """
-    if get_sampler(sampler).needs_scene and samples > 0 and scene is None:
-        raise ValueError(f"sampler {sampler!r} reads the scene's walkable mask: pass the scene (a ssagcn.data.scenes.Scene "
+    if scene is None and (get_sampler(sampler).needs_scene and samples > 0 or needs_scene_point(point)):
+        what = f"sampler {sampler!r}" if point == "mean" or samples > 0 and get_sampler(sampler).needs_scene \
+            else f"the model's K=1 forecast (eval.point={point})"
+        raise ValueError(f"{what} reads the scene's walkable mask: pass the scene (a ssagcn.data.scenes.Scene "
                          "with a mask and homography, e.g. Scene.from_folder(...); --scene on the command line) "
-                         "or choose another sampler")
+                         "or choose another sampler (ssagcn set-sampler --set eval.point=mean for the K=1 forecast)")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
-        return np.zeros((0, P, 2), np.float32), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32), \
-            np.zeros((0, samples, P, 2), np.float32)
+        empty = np.zeros((0, P, 2), np.float32)
+        return empty, empty.copy(), np.zeros((0, P), np.float32), np.zeros((0, samples, P, 2), np.float32), empty.copy()
     dense = not uses_sparse(model.graph_cfg, n)
     check_memory(forecast_bytes(model.cfg.obs_len, P, n, samples, dense=dense),
                  f"forecasting {n} pedestrian(s) with {samples} sample(s) each ({'dense' if dense else 'sparse'} graph)",
@@ -145,14 +153,16 @@ def forecast_scene(
     g = model(x, mask)
     mean = model.to_positions(x, g.mu)
     sigma, rho = position_spread(model.cfg.target, g)
+    inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
+    best = point_positions(model, x, g, mean, point, inputs, mask)
     if samples > 0:
-        inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
         draws = sample_positions(model, x, g, mean, samples, sampler, gen, inputs, mask)
         draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy().astype(np.float64) + centre
     else:
         draws_np = np.zeros((n, 0, P, 2), np.float64)
     mean_np = mean[0].permute(1, 0, 2).numpy().astype(np.float64) + centre
-    out = mean_np, sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np
+    point_np = mean_np if point == "mean" else best[0].permute(1, 0, 2).numpy().astype(np.float64) + centre
+    out = mean_np, sigma[0].permute(1, 0, 2).numpy(), rho[0].T.numpy(), draws_np, point_np
     if not all(np.isfinite(a).all() for a in out):  # never hand on (or write) NaN/inf
         raise ValueError(f"the model's forecast of these {n} pedestrian(s) is not finite (NaN or inf); the positions "
                          "are probably far outside what it was trained on")
@@ -184,6 +194,10 @@ class Forecast:
     seed: int = 0
     #: the original string ids when the input's ids were strings (``ped_ids`` index into it)
     labels: np.ndarray | None = None
+    #: the model's K=1 forecast (n, 12, 2) where it is not ``mean`` (``eval.point``, e.g. "goal":
+    #: the path toward the goal heatmap's goal); None: the K=1 forecast is ``mean``
+    point: np.ndarray | None = None
+    point_kind: str = "mean"
     #: what made it: the model (zoo name or file), its units and time step (seconds)
     model: str = ""
     units: str = "m"
@@ -192,7 +206,7 @@ class Forecast:
     def provenance(self) -> dict[str, Any]:
         """What every output file records: package version, model, units, time step, sampler, seed."""
         return {"ssagcn_version": version(), "model": self.model, "units": self.units,
-                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed}
+                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed, "point": self.point_kind}
 
     def ped_label(self, ped: float) -> int | float | str:
         """How outputs name pedestrian ``ped``: its string id as given, or the number."""
@@ -204,7 +218,8 @@ class Forecast:
         return self.last_frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
 
     def rows(self) -> list[dict[str, Any]]:
-        """One dict per (pedestrian, step): ped, step, frame, mean_x, mean_y, sigma_x, sigma_y, rho, samples (K x 2)."""
+        """One dict per (pedestrian, step): ped, step, frame, mean_x, mean_y, sigma_x, sigma_y, rho, samples
+        (K x 2), and point_x, point_y where the K=1 forecast is not the mean (:attr:`point`)."""
         out = []
         for i, ped in enumerate(self.ped_ids):
             for s, frame in enumerate(self.frames):
@@ -213,25 +228,30 @@ class Forecast:
                     "mean_x": float(self.mean[i, s, 0]), "mean_y": float(self.mean[i, s, 1]),
                     "sigma_x": float(self.sigma[i, s, 0]), "sigma_y": float(self.sigma[i, s, 1]),
                     "rho": float(self.rho[i, s]), "samples": self.samples[i, :, s].tolist(),
+                    **({} if self.point is None else {"point_x": float(self.point[i, s, 0]),
+                                                      "point_y": float(self.point[i, s, 1])}),
                 })
         return out
 
     def to_csv(self, path: str | Path) -> Path:
         """One row per (pedestrian, step): ``ped,step,frame,mean_x,mean_y,sigma_x,sigma_y,rho`` then
+        ``point_x,point_y`` where the K=1 forecast is not the mean (:attr:`point`), then
         ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
         ids and frames are written as integers.
         The first line is a ``#`` comment with :meth:`provenance` (``pandas.read_csv(path, comment="#")``)."""
         path = Path(path)
         k = self.samples.shape[1]
         header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
-        header += [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
+        extra = [] if self.point is None else ["point_x", "point_y"]
+        header += extra + [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
         with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
             fh.write("# " + json.dumps(self.provenance()) + "\n")
             w = csv.writer(fh)
             w.writerow(header)
             for r in self.rows():
                 flat = [v for xy in r["samples"] for v in xy]
-                w.writerow([r["ped"], r["step"], r["frame"]] + [repr(r[c]) for c in header[3:8]] + [repr(v) for v in flat])
+                w.writerow([r["ped"], r["step"], r["frame"]] + [repr(r[c]) for c in header[3:8] + extra]
+                           + [repr(v) for v in flat])
         return path
 
     def to_json(self, path: str | Path) -> Path:
@@ -381,10 +401,13 @@ class Predictor:
         obs = pos[keep]
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
-        bank = goal_scene_bank(self.model, scene) if get_sampler(use).needs_scene and samples > 0 else None
-        mean, sigma, rho, draws = forecast_scene(self.model, obs, samples, use, gen, bank)
+        point = self.cfg.eval.point
+        reads = get_sampler(use).needs_scene and samples > 0 or needs_scene_point(point)
+        bank = goal_scene_bank(self.model, scene) if reads else None
+        mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
             samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed, labels=table.labels,
             model=self.name, units=self.cfg.data.units, time_step=self.cfg.data.time_step,
+            point=None if point == "mean" else best, point_kind=point,
         )

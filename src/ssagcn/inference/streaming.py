@@ -22,7 +22,7 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, goal_scene_bank
+from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, goal_scene_bank, needs_scene_point
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE
 from ssagcn.data.scenes import Scene
@@ -35,7 +35,7 @@ _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", 
 @dataclass
 class StreamForecast:
     """Forecast of one update: ``ids`` (n,) in the order they were detected, ``mean``/``sigma``
-    (n, 12, 2) and ``rho`` (n, 12) of each future position, ``samples`` (n, K, 12, 2) or None."""
+    (n, 12, 2) and ``rho`` (n, 12) of each future position's Gaussian, ``samples`` (n, K, 12, 2) or None."""
 
     frame: float
     ids: np.ndarray
@@ -43,6 +43,8 @@ class StreamForecast:
     sigma: np.ndarray
     rho: np.ndarray
     samples: np.ndarray | None
+    #: the model's K=1 forecast (n, 12, 2) where it is not ``mean`` (a Predictor's ``eval.point``)
+    point: np.ndarray | None = None
     #: tracks with a full history that were not forecast, and why (their history was dropped)
     dropped: dict[float, str] = field(default_factory=dict)
 
@@ -72,9 +74,11 @@ class StreamingPredictor:
         time_step: float | None = None,
         allow_mismatch: bool = False,
     ):
+        point = "mean"
         if isinstance(model, Predictor):
             self.model = model.model
             sampler = sampler or model.cfg.eval.sampler
+            point = model.cfg.eval.point
             check_compatible(model.cfg.data, units, time_step, "the stream", "allow_mismatch=True", allow_mismatch)
         elif isinstance(model, SSAGCN):
             self.model = model.eval()
@@ -91,9 +95,12 @@ class StreamingPredictor:
         spec = get_sampler(self.sampler)  # an unknown name fails here, not at the first full history
         if samples:
             spec.check(self.model, samples)
-        self._scene = goal_scene_bank(self.model, scene) if spec.needs_scene and samples else None
-        if spec.needs_scene and samples and self._scene is None:  # fail here too
-            raise ValueError(f"sampler {spec.name!r} reads the scene: pass scene=ssagcn.data.scenes.Scene with a walkable "
+        self.point = point
+        reads = spec.needs_scene and samples or needs_scene_point(point)
+        self._scene = goal_scene_bank(self.model, scene) if reads else None
+        if reads and self._scene is None:  # fail here too
+            what = f"sampler {spec.name!r}" if spec.needs_scene and samples else f"the model's K=1 forecast (eval.point={point})"
+            raise ValueError(f"{what} reads the scene: pass scene=ssagcn.data.scenes.Scene with a walkable "
                              "mask and homography")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
@@ -222,9 +229,10 @@ class StreamingPredictor:
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
         ready, obs, dropped = self._drop_unusable(ready, obs)
-        mean, sigma, rho, draws = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen, self._scene)
+        mean, sigma, rho, draws, best = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen,
+                                                       self._scene, self.point)
         return StreamForecast(self._frame, self._ids[ready].copy(), mean, sigma, rho, draws if self.samples else None,
-                              dropped)
+                              None if self.point == "mean" else best, dropped)
 
     def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
         """Drop the tracks whose history lies more than ``MAX_EXTENT / 2`` from the median last

@@ -22,13 +22,15 @@ class Sampler:
     ``model.sampler_heads[section]`` (attached by :func:`ssagcn.checkpoints.build_model`) and is trained in
     a second stage on a frozen model (``ssagcn train-sampler --kind NAME``); ``enabling_key``: the
     setting that is non-zero exactly when a config has the head; ``needs_scene``: it reads the
-    scene's walkable maps; ``heading_frame``: it draws in each agent's heading frame."""
+    scene's walkable maps; ``heading_frame``: it draws in each agent's heading frame; ``has_point``:
+    it also gives a K=1 forecast (:meth:`point`, chosen with ``eval.point``)."""
 
     name: str = ""
     section: str | None = None
     enabling_key: str = ""
     needs_scene: bool = False
     heading_frame: bool = False
+    has_point: bool = False
 
     def has_head(self, cfg: Config) -> bool:
         """Whether ``cfg`` describes a model with this sampler's head (False for head-less samplers)."""
@@ -55,6 +57,12 @@ class Sampler:
         """K samples (K, B, P, N, 2) in the Gaussians' space; ``heading`` (B, N, 2) is each agent's
         predicted final offset, ``mask`` (B, N) its real agents."""
         raise NotImplementedError
+
+    def point(self, model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor,
+              scene: "SceneInputs | None", mask: torch.Tensor) -> torch.Tensor:
+        """The K=1 forecast (B, P, N, 2) in the Gaussians' space (samplers with ``has_point`` only)."""
+        raise ValueError(f"sampler {self.name!r} has no K=1 forecast; eval.point must be 'mean' or one of "
+                         f"{', '.join(n for n, s in REGISTRY.items() if s.has_point)}")
 
 
 REGISTRY: dict[str, Sampler] = {}
@@ -88,6 +96,20 @@ def sample_positions(
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
     return model.to_positions(obs, get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real))
+
+
+def point_positions(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, point: str,
+    scene: "SceneInputs | None" = None, mask: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """The K=1 forecast (B, P, N, 2) in world positions: ``mean`` (the Gaussians' means in world
+    positions) for ``point="mean"``, else the sampler ``point``'s (:meth:`Sampler.point`), oriented
+    like its samples along the predicted final offset."""
+    if point == "mean":
+        return mean
+    heading = mean[:, -1] - obs[:, -1]
+    real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
+    return model.to_positions(obs, get_sampler(point).point(model, obs, g, heading, scene, real))
 
 
 def learned_samplers() -> list[Sampler]:

@@ -233,12 +233,30 @@ def goal_gaussians(
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
 
+def goal_point(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs | None",
+    mask: torch.Tensor,
+) -> torch.Tensor:
+    """The K=1 forecast (B, P, N, 2) in the Gaussians' space toward one goal of the (tempered,
+    refined) heatmap: its probability-weighted mean z (``goal.point="expected"``) or its most
+    probable cell (``"mode"``), applied like a sample (the same heading-frame quantile at every
+    step). Padded agents get z = 0, the Gaussians' means."""
+    check_goal(model, scene)
+    logits, M, points = goal_logits(model, obs, g, heading, scene)
+    B, N, _ = logits.shape
+    head = GOAL.head(model)
+    p, _, cz = refine_heatmap(logits[mask] / head.cfg.temperature, points[mask], head.z, head.cfg.refine)
+    z = torch.zeros(B, N, 2, dtype=g.mu.dtype, device=g.mu.device)
+    z[mask] = (p @ cz).to(z.dtype) if head.cfg.point == "expected" else cz[p.argmax(-1)].to(z.dtype)
+    return g.mu + torch.einsum("bpnij,bnj->bpni", M, z)
+
+
 class GoalSampler(Sampler):
     """K goals per agent of the trained heatmap (:func:`goal_gaussians`); reads the walkable maps."""
 
     name = section = "goal"
     enabling_key = "goal.grid"
-    needs_scene = heading_frame = True
+    needs_scene = heading_frame = has_point = True
 
     def has_head(self, cfg: Config) -> bool:
         return cfg.goal.grid > 0
@@ -253,6 +271,9 @@ class GoalSampler(Sampler):
 
     def sample(self, model, obs, g, k, gen, heading, scene, mask):
         return goal_gaussians(model, obs, g, k, heading, scene, mask)
+
+    def point(self, model, obs, g, heading, scene, mask):
+        return goal_point(model, obs, g, heading, scene, mask)
 
 
 GOAL = register_sampler(GoalSampler())

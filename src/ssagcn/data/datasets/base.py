@@ -44,8 +44,12 @@ class Dataset(ABC):
     def default_split(self) -> str:
         """The split a command reads when none is given (a dataset without splits: itself)."""
         return self.name
-    #: the models evaluated when none is given: row name -> zoo name or file (``{split}``: each split)
+    #: the models evaluated when none is given: row name -> zoo name or file (``{split}``: each split);
+    #: the best val-chosen model first (the one ``--save-predictions`` saves), then the paper-faithful
+    #: :attr:`paper_model` (docs/experiments.md, "The best model as the default")
     default_models: dict[str, str] = {}
+    #: the paper-faithful SSAGCN among the shipped models (no learned sampler), labelled so in tables
+    paper_model: str = ""
     #: the sampled-CV noise chosen on val per split (``ssagcn select-cv-noise``); None: chosen on the
     #: val files whenever the dataset is evaluated
     cv_noise_file: Path | None = None

@@ -15,6 +15,7 @@ class EthUcy(Dataset):
     units, time_step = "m", 0.4
     has_splits = True
     default_models = {"ssagcn": "{split}"}
+    paper_model = "{split}"
     cv_noise_file = BASELINE_DIR / "eth_ucy_cv_noise.json"
     default_split = "zara1"
 

@@ -324,7 +324,10 @@ class StanfordDrone(Dataset):
 
     name = "sdd"
     units, time_step = "px", 0.4
-    default_models = {"ssagcn": "sdd"}
+    #: chosen on SDD val by the rule of docs/experiments.md: the goal sampler (val K=20 per-agent FDE
+    #: 17.09 px, against 22.99 for the paper-faithful model with scene_halton)
+    default_models = {"ssagcn_goal": "sdd_goal", "ssagcn": "sdd"}
+    paper_model = "sdd"
     cv_noise_file = SDD_CV_NOISE_FILE
     #: base.CV_*_GRID widened: on SDD val the best per-agent point of the ETH/UCY grid lies on its edge
     cv_grid = ((0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6), (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8))

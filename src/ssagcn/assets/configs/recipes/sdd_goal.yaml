@@ -11,3 +11,5 @@ seeds: [2, 3]
 #    given to the merged file (ssagcn set-sampler)
 sampler_settings:
   - goal.refine=3
+  - eval.point=goal        # K=1: the path toward the heatmap's expected goal (chosen on val, issue 21)
+  - goal.point=expected
