@@ -239,27 +239,6 @@ def test_untrained_heatmap_centre_is_the_mean():
     assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
 
 
-def test_goal_samples_of_padded_agents_are_the_mean():
-    """A random heatmap, K = 6: a padded agent (mask False) gets z = 0 (its Gaussian mean at every
-    step), each real agent 6 different goals; the sampler is deterministic."""
-    torch.manual_seed(0)
-    model = build_model(Config(model=ModelConfig(target="displacement"), goal=GoalConfig(grid=9, hidden=4, refine=2)))
-    gen = torch.Generator().manual_seed(1)
-    obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
-    g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,
-                   torch.rand(1, 12, 3, generator=gen) - 0.5)
-    mask = torch.tensor([[True, False, True]])
-    heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
-    with torch.no_grad():
-        s = goal_gaussians(model, obs, g, 6, heading, _flat_scene(obs, mask), mask)
-        again = goal_gaussians(model, obs, g, 6, heading, _flat_scene(obs, mask), mask)
-    assert s.shape == (6, 1, 12, 3, 2) and torch.equal(s, again)
-    torch.testing.assert_close(s[:, 0, :, 1], g.mu[0, :, 1].expand(6, -1, -1), atol=0, rtol=0)
-    for n in (0, 2):
-        end = s[:, 0, -1, n]
-        assert torch.cdist(end, end).add(torch.eye(6)).min() > 1e-5
-
-
 def _random_goal_case(refine: int = 1, point: str = "expected"):
     """A random goal head on 3 agents (the middle one padded) and its inputs."""
     torch.manual_seed(0)
@@ -272,6 +251,20 @@ def _random_goal_case(refine: int = 1, point: str = "expected"):
     mask = torch.tensor([[True, False, True]])
     heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
     return model, obs, g, mask, heading, _flat_scene(obs, mask)
+
+
+def test_goal_samples_of_padded_agents_are_the_mean():
+    """A random heatmap, K = 6: a padded agent (mask False) gets z = 0 (its Gaussian mean at every
+    step), each real agent 6 different goals; the sampler is deterministic."""
+    model, obs, g, mask, heading, scene = _random_goal_case(refine=2)
+    with torch.no_grad():
+        s = goal_gaussians(model, obs, g, 6, heading, scene, mask)
+        again = goal_gaussians(model, obs, g, 6, heading, scene, mask)
+    assert s.shape == (6, 1, 12, 3, 2) and torch.equal(s, again)
+    torch.testing.assert_close(s[:, 0, :, 1], g.mu[0, :, 1].expand(6, -1, -1), atol=0, rtol=0)
+    for n in (0, 2):
+        end = s[:, 0, -1, n]
+        assert torch.cdist(end, end).add(torch.eye(6)).min() > 1e-5
 
 
 @pytest.mark.parametrize("refine", [1, 3])
