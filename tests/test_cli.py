@@ -157,3 +157,15 @@ def test_a_split_pattern_is_checked_on_the_splits_the_command_runs_over():
     assert _model_refs(ns) == ["{split}_goal"]
     with pytest.raises(ConfigError, match="--pretrained eth_goal: not a shipped model"):
         _model_refs(argparse.Namespace(pretrained=["{split}_goal"], checkpoint=None, split=None))
+
+
+@pytest.mark.parametrize("argv", [["evaluate", "--bogus"], ["--debug", "evaluate", "--sampler", "nope"], [],
+                                  ["plot"], ["train", "--out", "x"]])
+def test_usage_errors_are_one_line_and_exit_2(argv, capsys):
+    """A usage error (unknown flag or value, missing command) is one line naming it, exit 2, no
+    usage block and no traceback, with --debug too."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count("\n") == 1 and err.startswith("ssagcn")
+    assert "error:" in err and "--help" in err and "usage:" not in err and "Traceback" not in err

@@ -490,19 +490,23 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    """Sub-command parsers: no abbreviated flags (``--out`` would be ambiguous), so a flag is spelled
-    the one way its help shows."""
+    """Every parser: no abbreviated flags (``--out`` would be ambiguous), so a flag is spelled the one
+    way its help shows; a usage error is one line on stderr and exit 2, like every other user error
+    (``--help`` shows the usage)."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
 
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
 
 def build_parser() -> argparse.ArgumentParser:
     from ssagcn.evaluation.reproduce import TABLES, VARIANTS
 
-    ap = argparse.ArgumentParser(prog="ssagcn", allow_abbrev=False, description="SSAGCN pedestrian trajectory "
-                                 "prediction (social soft attention graph convolution network)")
+    ap = _Parser(prog="ssagcn", description="SSAGCN pedestrian trajectory "
+                 "prediction (social soft attention graph convolution network)")
     ap.add_argument("--version", action="version", version=f"ssagcn {__version__}")
     ap.add_argument("-v", "--verbose", action="count", default=0, help="more status output (-vv: third-party too)")
     ap.add_argument("-q", "--quiet", action="store_true", help="only results and errors")
