@@ -273,3 +273,27 @@ def test_model_and_scene_must_be_what_they_say(predictor):
         StreamingPredictor("zara1")
     with pytest.raises(TypeError, match="scene must be"):
         StreamingPredictor(predictor, scene="walkable.png")
+
+
+def test_string_track_ids_give_the_numeric_stream_with_the_labels(predictor):
+    """Detections with string ids (e.g. a tracker's "ped-3") forecast exactly what the same stream
+    with numeric ids does, and every output names the tracks by their strings: ids, active_ids,
+    error messages. One kind of id per stream; a rejected update does not keep its new labels."""
+    frames = scene()
+    label = {i: f"ped-{i}" for i in range(1, 7)}
+    numeric, named = StreamingPredictor(predictor), StreamingPredictor(predictor)
+    for f, det in frames.items():
+        a = numeric.update(f, det)
+        b = named.update(f, [(label[int(i)], x, y) for i, x, y in det])
+        assert b.ids.tolist() == [label[int(i)] for i in a.ids]
+        np.testing.assert_allclose(b.mean, a.mean, atol=0)
+    assert sorted(named.active_ids.tolist()) == sorted(label[int(i)] for i in numeric.active_ids)
+    with pytest.raises(ValueError, match="one kind in every update"):
+        named.update(99, frames[0])
+    with pytest.raises(ValueError, match="all numbers or all strings"):
+        StreamingPredictor(predictor).update(0, [("a", 1.0, 2.0), (3, 1.0, 2.0)])
+    with pytest.raises(ValueError, match=r"track 'ped-2': NaN"):
+        named.update(100, [("ped-1", 1.0, 2.0), ("ped-2", float("nan"), 0.0), ("new", 0.0, 0.0)])
+    with pytest.raises(ValueError, match=r"duplicate track id\(s\) in one update: \['ped-1'\]"):
+        named.update(100, [("ped-1", 1.0, 2.0), ("ped-1", 1.5, 2.0)])
+    assert "new" not in named._code  # the rejected update's label is forgotten with the rest

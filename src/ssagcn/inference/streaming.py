@@ -29,13 +29,15 @@ from ssagcn.data.scenes import Scene
 
 log = logging.getLogger("ssagcn")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
-_STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame")
+_STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
+          "_id_kind")
 
 
 @dataclass
 class StreamForecast:
-    """Forecast of one update: ``ids`` (n,) in the order they were detected, ``mean``/``sigma``
-    (n, 12, 2) and ``rho`` (n, 12) of each future position's Gaussian, ``samples`` (n, K, 12, 2) or None."""
+    """Forecast of one update: ``ids`` (n,) in the order they were detected (numbers, or strings as
+    given), ``mean``/``sigma`` (n, 12, 2) and ``rho`` (n, 12) of each future position's Gaussian,
+    ``samples`` (n, K, 12, 2) or None."""
 
     frame: float
     ids: np.ndarray
@@ -113,11 +115,58 @@ class StreamingPredictor:
         self._last_seen = np.zeros(capacity, np.int64)  # update index of the last detection
         self._tick = -1
         self._frame: float | None = None
+        #: string track ids: each label's number (``_code``) and the labels in that order; None until
+        #: the first update with ids says whether they are numbers or strings (one kind per stream)
+        self._labels: list[str] | None = None
+        self._code: dict[str, int] = {}
+        self._id_kind: str | None = None
 
     @property
     def active_ids(self) -> np.ndarray:
-        """Ids of the live tracks, sorted."""
-        return np.sort(self._ids[self._active])
+        """Ids of the live tracks, sorted (strings where the stream's ids are strings)."""
+        return np.sort(self._as_given(self._ids[self._active]))
+
+    def _as_given(self, ids: np.ndarray) -> np.ndarray:
+        """Track numbers as the caller gave them: the numbers, or the string labels (object array)."""
+        if not self._labels:
+            return ids
+        return np.array([self._labels[int(i)] for i in ids], dtype=object)
+
+    def _name(self, track: float) -> str:
+        """How messages name a track."""
+        return repr(self._labels[int(track)]) if self._labels else f"{track:g}"
+
+    def _numbered(self, detections: Any) -> Any:
+        """``detections`` with string ids replaced by their numbers (a new label gets the next one;
+        restored with the rest of the state if the update fails). One kind of id per stream."""
+        rows = None
+        if isinstance(detections, np.ndarray) and detections.dtype.kind in "fiub":
+            kind = "number"
+        else:
+            try:
+                rows = [list(r) for r in detections]
+            except TypeError:
+                return detections  # not rows: np.asarray's check names the problem
+            kinds = {isinstance(r[0], str) for r in rows if len(r)}
+            if len(kinds) > 1:
+                raise ValueError("track ids must be all numbers or all strings; this update has both")
+            if not kinds:
+                return detections
+            kind = "string" if kinds.pop() else "number"
+        if self._id_kind is not None and self._id_kind != kind:
+            raise ValueError(f"track ids must be of one kind in every update: this stream's are {self._id_kind}s, "
+                             f"this update's {kind}s")
+        self._id_kind = kind
+        if rows is None or kind == "number":
+            return detections
+        self._labels = self._labels or []
+        for r in rows:
+            if r and r[0] not in self._code:
+                self._code[r[0]] = len(self._labels)
+                self._labels.append(r[0])
+            if r:
+                r[0] = self._code[r[0]]
+        return rows
 
     def _grow(self, need: int) -> None:
         cap = len(self._ids)
@@ -170,13 +219,26 @@ class StreamingPredictor:
         self._head[s] = (self._head[s] + n) % T
         self._count[s] = np.minimum(self._count[s] + n, T)
 
-    def update(self, frame: float, detections: np.ndarray | Sequence[Sequence[float]]) -> StreamForecast:
-        """Record one frame's detections ``(n, 3)`` rows of ``id, x, y`` and forecast the tracks
+    def update(self, frame: float, detections: np.ndarray | Sequence[Sequence[Any]]) -> StreamForecast:
+        """Record one frame's detections ``(n, 3)`` rows of ``id, x, y`` (ids numbers, or strings
+        such as a tracker's "ped-3": one kind per stream, kept in every output) and forecast the tracks
         detected now that have a full history. Raises ValueError (naming the track) on duplicate
         ids, NaN/inf, a coordinate out of range, a bad shape or a frame that does not increase; a
         rejected or failed update leaves the predictor as it was. A track whose history became
         unusable is dropped (``StreamForecast.dropped``, and a logged warning); the others are
         still forecast."""
+        saved = {k: getattr(self, k).copy() if isinstance(getattr(self, k), (np.ndarray, list, dict)) else getattr(self, k)
+                 for k in _STATE}
+        try:
+            return self._update(frame, detections)
+        except BaseException:  # a rejected update, or e.g. a scene too large for the memory limit: as if never called
+            for k, v in saved.items():
+                setattr(self, k, v)
+            raise
+
+    def _update(self, frame: float, detections: Any) -> StreamForecast:
+        """Validate and record one update (see :meth:`update`)."""
+        detections = self._numbered(detections)
         try:
             det = np.asarray(detections, dtype=np.float64)
         except (TypeError, ValueError):
@@ -188,31 +250,24 @@ class StreamingPredictor:
         bad = ~np.isfinite(det).all(axis=1)
         if bad.any():
             row = int(np.flatnonzero(bad)[0])
-            name = f"track {det[row, 0]:g}" if np.isfinite(det[row, 0]) else f"detection row {row} (its id)"
+            name = f"track {self._name(det[row, 0])}" if np.isfinite(det[row, 0]) else f"detection row {row} (its id)"
             raise ValueError(f"{name}: NaN or infinite value in {det[row].tolist()}; detections contain NaN or "
                              "infinite values; nothing was recorded for this update")
         ids, xy = det[:, 0], det[:, 1:]
         big = (np.abs(xy) > MAX_COORDINATE).any(axis=1)
         if big.any():
-            raise ValueError(f"track {ids[big][0]:g}: coordinate {np.abs(xy[big][0]).max():.3g} is beyond the accepted "
+            raise ValueError(f"track {self._name(ids[big][0])}: coordinate {np.abs(xy[big][0]).max():.3g} is beyond the accepted "
                              f"range (|x|, |y| <= {MAX_COORDINATE:g}); nothing was recorded for this update")
         uniq, counts = np.unique(ids, return_counts=True)
         if len(uniq) != len(ids):
-            raise ValueError(f"duplicate track id(s) in one update: {uniq[counts > 1].tolist()}")
+            raise ValueError(f"duplicate track id(s) in one update: {self._as_given(uniq[counts > 1]).tolist()}")
         try:
             frame = float(frame)
         except (TypeError, ValueError):
             raise ValueError(f"frame must be a number, got {frame!r}") from None
         if not np.isfinite(frame) or (self._frame is not None and frame <= self._frame):
             raise ValueError(f"frame must be finite and increase between updates; got {frame} after {self._frame}")
-        saved = {k: getattr(self, k).copy() if isinstance(getattr(self, k), np.ndarray) else getattr(self, k)
-                 for k in _STATE}
-        try:
-            return self._record(frame, ids, xy)
-        except BaseException:  # e.g. a scene too large for the memory limit: as if never called
-            for k, v in saved.items():
-                setattr(self, k, v)
-            raise
+        return self._record(frame, ids, xy)
 
     def _record(self, frame: float, ids: np.ndarray, xy: np.ndarray) -> StreamForecast:
         """Add one validated update and forecast (see :meth:`update`)."""
@@ -231,8 +286,9 @@ class StreamingPredictor:
         ready, obs, dropped = self._drop_unusable(ready, obs)
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen,
                                                        self._scene, self.point)
-        return StreamForecast(self._frame, self._ids[ready].copy(), mean, sigma, rho, draws if self.samples else None,
-                              None if self.point == "mean" else best, dropped)
+        dropped = {(self._labels[int(k)] if self._labels else k): v for k, v in dropped.items()}
+        return StreamForecast(self._frame, self._as_given(self._ids[ready].copy()), mean, sigma, rho,
+                              draws if self.samples else None, None if self.point == "mean" else best, dropped)
 
     def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
         """Drop the tracks whose history lies more than ``MAX_EXTENT / 2`` from the median last
@@ -249,7 +305,7 @@ class StreamingPredictor:
                    f"tracks (more than {MAX_EXTENT / 2:g}): dropped, it restarts with an empty history"
                    for i, s in zip(np.flatnonzero(far), ready[far])}
         for track, why in dropped.items():
-            log.warning("frame %g: track %g %s", self._frame, track, why)
+            log.warning("frame %g: track %s %s", self._frame, self._name(track), why)
         self._active[ready[far]] = False
         return ready[~far], obs[~far], dropped
 
