@@ -1,6 +1,9 @@
 """Cost of the scene-aware goal sampler, one thread, every ratio against a reference timed in the same run.
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_goal.py [--updates 60] [--json results/bench_goal.json]
+    OMP_NUM_THREADS=1 python benchmarks/bench_goal.py [--updates 60] [--checkpoint F,...] [--json results/bench_goal.json]
+
+``--checkpoint`` times other goal-sampler files (default the zoo model ``sdd_goal``), each against the
+same ``scene_halton`` reference, timed once per run with the first file's SSAGCN.
 
 1. Evaluating a split: K=20 samples for every agent of SDD val (1,578 trajectories, batches of 128
    size-sorted windows, collation excluded) from the zoo model ``sdd_goal``: the model's forward plus
@@ -40,9 +43,10 @@ PEDESTRIANS = 50
 PX_PER_M = 20.0
 
 
-def split_times() -> dict[str, float]:
-    """Seconds to sample SDD val per sampler (see the module docstring)."""
-    model, cfg, _ = load_model(SDD_GOAL_CHECKPOINT)
+def split_times(path: str, reference: bool = True) -> dict[str, float]:
+    """Seconds to sample SDD val per sampler with the goal file ``path`` (see the module docstring);
+    ``reference``: also ``scene_halton``."""
+    model, cfg, _ = load_model(path)
     ws = load_sdd(cfg, "val")
     bank = sdd_scene_bank(ws.files, cfg)
     T = cfg.data.obs_len
@@ -60,24 +64,25 @@ def split_times() -> dict[str, float]:
                     sample_positions(model, obs, g, mean, 20, sampler, torch.Generator().manual_seed(0), b.scene,
                                      b.mask)
 
-    rows = {"scene_halton": best_of(lambda: run("scene_halton"), REPEATS),
-            "heatmap network only (no k-means)": best_of(lambda: run(None), REPEATS)}
+    rows = {"scene_halton": best_of(lambda: run("scene_halton"), REPEATS)} if reference else {}
+    rows["heatmap network only (no k-means)"] = best_of(lambda: run(None), REPEATS)
     for r in (1, 3):
         GOAL.head(model).cfg = dataclasses.replace(cfg.goal, refine=r)
         rows[f"goal, r = {r}"] = best_of(lambda: run("goal"), REPEATS)
     return rows
 
 
-def stream_times(updates: int) -> dict[str, dict[str, float]]:
-    """p50 / p99 ms of one update at 50 pedestrians, goal (r = 3) and scene_halton, K=20."""
-    pred = Predictor.from_checkpoint(SDD_GOAL_CHECKPOINT)
+def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, dict[str, float]]:
+    """p50 / p99 ms of one update at 50 pedestrians, K=20: the goal sampler of ``path`` (its own
+    refinement) and, with ``reference``, scene_halton."""
+    pred = Predictor.from_checkpoint(path)
     scene = sdd_scene(DEFAULT_SDD_ROOT, "coupa_1", image=False)
     w, h = scene.size
     warmup = 12
     traj = walkers(PEDESTRIANS, warmup + updates) * PX_PER_M + np.array([w / 2 - 15 * PX_PER_M, h / 2 - 15 * PX_PER_M])
     ids = np.arange(PEDESTRIANS, dtype=np.float64)
     out = {}
-    for sampler in ("scene_halton", "goal"):
+    for sampler in ("scene_halton", "goal") if reference else ("goal",):
         stream = StreamingPredictor(pred, samples=20, sampler=sampler, scene=scene)
         times = []
         for t in range(len(traj)):
@@ -93,28 +98,40 @@ def stream_times(updates: int) -> dict[str, dict[str, float]]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--updates", type=int, default=60, help="timed streaming updates per sampler")
+    ap.add_argument("--checkpoint", default=str(SDD_GOAL_CHECKPOINT),
+                    help="goal-sampler model files, comma-separated (default: the zoo's sdd_goal)")
     ap.add_argument("--json")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    rows = split_times()
-    ref = rows["scene_halton"]
-    print(f"SDD val, K=20, one thread, best of {REPEATS}")
-    for name, t in rows.items():
-        print(f"  {name:34s} {t:7.3f} s   {t / ref:7.1f} x scene_halton")
-    ratio = rows["goal, r = 3"] / ref
-    print(f"target goal <= {SPLIT_TARGET:g}x scene_halton: {ratio:.1f}x ({'met' if ratio <= SPLIT_TARGET else 'NOT met'})")
-    stream = stream_times(args.updates)
-    print(f"StreamingPredictor.update, {PEDESTRIANS} pedestrians, K=20, {args.updates} updates, one thread")
-    for name, s in stream.items():
-        print(f"  {name:14s} p50 {s['p50_ms']:8.2f} ms   p99 {s['p99_ms']:8.2f} ms")
-    p99 = stream["goal"]["p99_ms"]
-    print(f"target goal p99 <= {STREAM_TARGET_MS:g} ms: {p99:.1f} ms ({'met' if p99 <= STREAM_TARGET_MS else 'NOT met'}); "
-          f"{p99 / stream['scene_halton']['p99_ms']:.1f}x scene_halton's p99")
+    files = args.checkpoint.split(",")
+    report = {}
+    for i, path in enumerate(files):
+        rows = split_times(path, reference=i == 0)
+        if i == 0:
+            ref = rows["scene_halton"]
+        print(f"{path}: SDD val, K=20, one thread, best of {REPEATS}")
+        for name, t in rows.items():
+            print(f"  {name:34s} {t:7.3f} s   {t / ref:7.1f} x scene_halton")
+        own = load_model(path)[1].goal.refine
+        ratio = rows[f"goal, r = {own}"] / ref if f"goal, r = {own}" in rows else float("nan")
+        print(f"target goal <= {SPLIT_TARGET:g}x scene_halton (its r = {own}): {ratio:.1f}x "
+              f"({'met' if ratio <= SPLIT_TARGET else 'NOT met'})")
+        stream = stream_times(path, args.updates, reference=i == 0)
+        if i == 0:
+            ref_stream = stream["scene_halton"]
+        print(f"StreamingPredictor.update, {PEDESTRIANS} pedestrians, K=20, {args.updates} updates, one thread")
+        for name, st in stream.items():
+            print(f"  {name:14s} p50 {st['p50_ms']:8.2f} ms   p99 {st['p99_ms']:8.2f} ms")
+        p99 = stream["goal"]["p99_ms"]
+        print(f"target goal p99 <= {STREAM_TARGET_MS:g} ms: {p99:.1f} ms ({'met' if p99 <= STREAM_TARGET_MS else 'NOT met'}); "
+              f"{p99 / ref_stream['p99_ms']:.1f}x scene_halton's p99")
+        report[path] = {"seconds": rows, "ratio_to_scene_halton": {k: v / ref for k, v in rows.items()},
+                        "refine": own, "streaming_50": stream}
     if args.json:
+        first = report[files[0]]
         with open(args.json, "w") as f:
-            json.dump({"seconds": rows, "ratio_to_scene_halton": {k: v / ref for k, v in rows.items()},
-                       "split_target_ratio": SPLIT_TARGET, "streaming_50": stream,
-                       "streaming_target_p99_ms": STREAM_TARGET_MS}, f, indent=1)
+            json.dump({**first, "split_target_ratio": SPLIT_TARGET, "streaming_target_p99_ms": STREAM_TARGET_MS,
+                       "models": report}, f, indent=1)
 
 
 if __name__ == "__main__":
