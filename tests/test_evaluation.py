@@ -68,6 +68,26 @@ def test_seeds_and_predictions_round_trip(tiny_windows, tmp_path):
     assert json.loads(str(z["meta"]))["seed"] == 3
     s = evaluate_seeds(pred, tiny_windows, 8, 20, "independent", [0, 1, 2])
     assert len(s["per_seed"]) == 3 and s["std"]["min_ade"] > 0 and s["std"]["ade"] == 0
+    assert "deterministic" not in s
+
+
+def test_a_deterministic_predictor_is_run_once_for_every_seed(tiny_windows, tmp_path, monkeypatch):
+    """K=1 (and a learned sampler's fixed points) does not depend on the seed: evaluate_seeds runs it
+    once and reports that run for each seed, equal to a run with any other seed."""
+    import ssagcn.evaluation.evaluate as ev
+    from ssagcn.checkpoints import load_model
+
+    pred = ModelPredictor(load_model(_model_file(tmp_path))[0])
+    assert pred.deterministic(1, "scene_halton") and not pred.deterministic(20, "scene_halton")
+    assert pred.deterministic(20, "goal") and pred.deterministic(20, "purposive")
+    assert ConstantVelocity(12).deterministic(20, "independent")
+    assert not ConstantVelocity(12, heading_std=0.1).deterministic(20, "independent")
+    calls = []
+    real = ev.evaluate
+    monkeypatch.setattr(ev, "evaluate", lambda *a, **kw: calls.append(a[5]) or real(*a, **kw))
+    s = ev.evaluate_seeds(pred, tiny_windows, 8, 1, "scene_halton", [0, 1, 2])
+    assert calls == [0] and s["deterministic"] and s["seeds"] == [0, 1, 2] and len(s["per_seed"]) == 3
+    assert s["std"]["ade"] == 0 and s["mean"] == pytest.approx(real(pred, tiny_windows, 8, 1, "scene_halton", 7)[0])
 
 
 def test_config_errors_and_layers(tmp_path):

@@ -74,14 +74,22 @@ def evaluate_seeds(
     predictor: Predictor, ws: WindowSet, obs_len: int, k: int, sampler: str, seeds: Sequence[int],
     scenes: SceneBank | None = None,
 ) -> dict[str, Any]:
-    """Mean and (population) standard deviation of every metric over ``seeds``."""
-    runs = [evaluate(predictor, ws, obs_len, k, sampler, s, scenes=scenes)[0] for s in seeds]
+    """Mean and (population) standard deviation of every metric over ``seeds``. A deterministic
+    predictor (:meth:`Predictor.deterministic`: K=1, or a learned sampler's fixed points) is run
+    once, its result standing for every seed (``"deterministic": True``, std 0)."""
+    deterministic = predictor.deterministic(k, sampler)
+    if deterministic and seeds:
+        once = evaluate(predictor, ws, obs_len, k, sampler, seeds[0], scenes=scenes)[0]
+        runs = [dict(once) for _ in seeds]
+    else:
+        runs = [evaluate(predictor, ws, obs_len, k, sampler, s, scenes=scenes)[0] for s in seeds]
     keys = runs[0].keys() if runs else []
     return {
         "seeds": list(seeds),
         "mean": {m: statistics.fmean(r[m] for r in runs) for m in keys},
         "std": {m: statistics.pstdev([r[m] for r in runs]) for m in keys},
         "per_seed": runs,
+        **({"deterministic": True} if deterministic else {}),
         "windows": len(ws),
         "agents": ws.num_agents,
     }

@@ -12,7 +12,7 @@ import torch
 
 from ssagcn.data.batches import Batch
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.sampling import point_positions, sample_positions
+from ssagcn.sampling import get_sampler, point_positions, sample_positions
 
 Prediction = tuple[torch.Tensor, torch.Tensor | None]
 
@@ -21,6 +21,10 @@ class Predictor(Protocol):
     name: str
 
     def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction: ...
+
+    def deterministic(self, k: int, sampler: str) -> bool:
+        """Whether :meth:`predict` ignores the generator (every seed gives the same result)."""
+        ...
 
 
 class ModelPredictor:
@@ -41,6 +45,9 @@ class ModelPredictor:
                    if k > 1 else None)
         point = point_positions(self.model, obs, g, mean, self.point, batch.scene, batch.mask)
         return point, samples
+
+    def deterministic(self, k: int, sampler: str) -> bool:
+        return k <= 1 or get_sampler(sampler).deterministic
 
 
 class ConstantVelocity:
@@ -70,3 +77,6 @@ class ConstantVelocity:
         rv = torch.stack([c * vx - s * vy, s * vx + c * vy], -1) * scale[..., None]  # (K, B, N, 2)
         samples = last[None, :, None] + steps[None] * rv[:, :, None]
         return mean, samples
+
+    def deterministic(self, k: int, sampler: str) -> bool:
+        return k <= 1 or self.heading_std == self.speed_std == 0

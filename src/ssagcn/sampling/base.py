@@ -23,7 +23,8 @@ class Sampler:
     a second stage on a frozen model (``ssagcn train-sampler --kind NAME``); ``enabling_key``: the
     setting that is non-zero exactly when a config has the head; ``needs_scene``: it reads the
     scene's walkable maps; ``heading_frame``: it draws in each agent's heading frame; ``has_point``:
-    it also gives a K=1 forecast (:meth:`point`, chosen with ``eval.point``)."""
+    it also gives a K=1 forecast (:meth:`point`, chosen with ``eval.point``); ``deterministic``: its
+    samples do not depend on the random generator (a learned sampler's fixed points)."""
 
     name: str = ""
     section: str | None = None
@@ -31,6 +32,7 @@ class Sampler:
     needs_scene: bool = False
     heading_frame: bool = False
     has_point: bool = False
+    deterministic: bool = False
 
     def has_head(self, cfg: Config) -> bool:
         """Whether ``cfg`` describes a model with this sampler's head (False for head-less samplers)."""

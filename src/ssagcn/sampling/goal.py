@@ -256,7 +256,7 @@ class GoalSampler(Sampler):
 
     name = section = "goal"
     enabling_key = "goal.grid"
-    needs_scene = heading_frame = has_point = True
+    needs_scene = heading_frame = has_point = deterministic = True
 
     def has_head(self, cfg: Config) -> bool:
         return cfg.goal.grid > 0

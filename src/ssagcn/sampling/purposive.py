@@ -85,7 +85,7 @@ class PurposiveSampler(Sampler):
 
     name = section = "purposive"
     enabling_key = "purposive.samples"
-    heading_frame = True
+    heading_frame = deterministic = True
 
     def has_head(self, cfg: Config) -> bool:
         return cfg.purposive.samples > 0
