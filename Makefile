@@ -1,5 +1,6 @@
-# `make run` evaluates the shipped models on the five ETH/UCY splits and prints the table (the full
-# results go to runs/make_run/, outside version control; results/eth_ucy_test.json is the committed run);
+# `make run` evaluates the default models on the five ETH/UCY splits (the val-chosen best, `{split}_goal`,
+# and the paper-faithful SSAGCN) and prints the table (the full results go to runs/make_run/, outside
+# version control; results/eth_ucy_test.json is the committed run);
 # `make test` runs the test suite. Both create .venv and install the package when needed.
 VENV ?= .venv
 PY := $(VENV)/bin/python

@@ -44,13 +44,13 @@ def test_version(capsys):
 
 def test_status_goes_to_stderr_and_quiet_hides_it(tmp_path, capsys):
     out = tmp_path / "r.json"
-    assert main(["evaluate", "--split", "zara1", "--seed", "0", "--output", str(out)]) == 0
+    assert main(["evaluate", "--split", "zara1", "--pretrained", "zara1", "--seed", "0", "--output", str(out)]) == 0
     captured = capsys.readouterr()
     assert "| ssagcn | K=1 |" in captured.out and f"written to {out}" in captured.err
     results = json.loads(out.read_text())
-    assert results["command"] == f"ssagcn evaluate --split zara1 --seed 0 --output {out}"
+    assert results["command"] == f"ssagcn evaluate --split zara1 --pretrained zara1 --seed 0 --output {out}"
     assert results["ssagcn_version"] == __version__ and results["models"]["ssagcn"]["zara1"]["units"] == "m"
-    assert main(["-q", "evaluate", "--split", "zara1", "--seed", "0", "--output", str(out)]) == 0
+    assert main(["-q", "evaluate", "--split", "zara1", "--pretrained", "zara1", "--seed", "0", "--output", str(out)]) == 0
     assert capsys.readouterr().err == ""
 
 
@@ -145,13 +145,18 @@ def test_evaluate_output_is_a_json_file(tmp_path, capsys):
     assert "ends in .json" in capsys.readouterr().err and not (tmp_path / "x.md").exists()
 
 
-def test_a_split_pattern_is_checked_on_the_splits_the_command_runs_over():
-    """--pretrained '{split}_goal' names a shipped model on zara1 and zara2 only: accepted with
-    --split zara1,zara2, refused (naming eth_goal) over all five splits."""
+def test_a_split_pattern_is_checked_on_the_splits_the_command_runs_over(monkeypatch):
+    """With goal models shipped for zara1 and zara2 only, --pretrained '{split}_goal' is accepted
+    with --split zara1,zara2 and refused (naming eth_goal) over all five splits."""
     import argparse
 
+    import ssagcn.cli as cli
     from ssagcn.cli import _model_refs
     from ssagcn.config import ConfigError
+    from ssagcn.zoo import list_models
+
+    shipped = [m for m in list_models() if m not in ("eth_goal", "hotel_goal", "univ_goal")]
+    monkeypatch.setattr(cli, "list_models", lambda: shipped)
 
     ns = argparse.Namespace(pretrained=["{split}_goal"], checkpoint=None, split=["zara1", "zara2"])
     assert _model_refs(ns) == ["{split}_goal"]

@@ -14,7 +14,7 @@ eth:
   sha256: 707aaead7fb63733092938f11a2cf6c0cd1a7e59ef82fd3ff56e38b80051c478
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (eth held out for test)
-  use: the benchmark model of split eth
+  use: the paper-faithful SSAGCN of split eth (the paper row of every ETH/UCY table)
   source: {file: results/eth_ucy_test.json, split: eth, row: ssagcn}
   test: {k1: [0.91, 1.95], per_agent: [0.47, 0.78], joint: [0.61, 1.25]}
 hotel:
@@ -22,7 +22,7 @@ hotel:
   sha256: 8b49ed59ecd5b1370747dd19399acd13903605036f3ec4e665cc85fd77d8d4dd
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (hotel held out for test)
-  use: the benchmark model of split hotel
+  use: the paper-faithful SSAGCN of split hotel (the paper row of every ETH/UCY table)
   source: {file: results/eth_ucy_test.json, split: hotel, row: ssagcn}
   test: {k1: [0.39, 0.74], per_agent: [0.17, 0.27], joint: [0.31, 0.58]}
 univ:
@@ -30,7 +30,7 @@ univ:
   sha256: a0e9a039490a2b725ee1e66a877b6b1451c5f7041ab7e116db73e71577fe6301
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (univ held out for test)
-  use: the benchmark model of split univ
+  use: the paper-faithful SSAGCN of split univ (the paper row of every ETH/UCY table)
   source: {file: results/eth_ucy_test.json, split: univ, row: ssagcn}
   test: {k1: [0.52, 1.14], per_agent: [0.24, 0.45], joint: [0.52, 1.13]}
 zara1:
@@ -38,7 +38,7 @@ zara1:
   sha256: 07e78aa0ac53b3cc06f895082102ae422c660de95bac86e64828938129ff68af
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (zara1 held out for test)
-  use: the benchmark model of split zara1
+  use: the paper-faithful SSAGCN of split zara1 (the paper row of every ETH/UCY table)
   source: {file: results/eth_ucy_test.json, split: zara1, row: ssagcn}
   test: {k1: [0.46, 1.03], per_agent: [0.21, 0.39], joint: [0.38, 0.82]}
 zara2:
@@ -46,7 +46,7 @@ zara2:
   sha256: 679e57cc3bd5717d9ac9a5a4b5272ac739f789d206aa87b1940496d36e647331
   dataset: eth_ucy
   trained_on: leave-one-out, the train files of the other four scenes (zara2 held out for test)
-  use: the benchmark model of split zara2
+  use: the paper-faithful SSAGCN of split zara2 (the paper row of every ETH/UCY table)
   source: {file: results/eth_ucy_test.json, split: zara2, row: ssagcn}
   test: {k1: [0.33, 0.73], per_agent: [0.17, 0.34], joint: [0.32, 0.72]}
 eth_purposive:
@@ -81,24 +81,51 @@ zara1_purposive:
   use: best-of-20 on split zara1 (not in the paper)
   source: {file: results/eth_ucy_purposive_test.json, split: zara1, row: ssagcn_purposive}
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.33], joint: [0.36, 0.78]}
+eth_goal:
+  file: goal/eth.pt
+  sha256: 14f18d93d9999234f036051b8ae67bf06c4da40447d6fc28c55ddc9035165320
+  dataset: eth_ucy
+  trained_on: eth's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  use: the best model of split eth (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
+  source: {file: results/eth_ucy_test.json, split: eth, row: ssagcn_goal}
+  val: {monitor: val/min_fde, score: 0.309}
+  test: {k1: [0.77, 1.46], per_agent: [0.41, 0.59], joint: [0.59, 1.16]}
+hotel_goal:
+  file: goal/hotel.pt
+  sha256: 3a080db0f7151616555f61b39e1bac86e63420995e76749dfefcd94dd8b3e544
+  dataset: eth_ucy
+  trained_on: hotel's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  use: the best model of split hotel (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
+  source: {file: results/eth_ucy_test.json, split: hotel, row: ssagcn_goal}
+  val: {monitor: val/min_fde, score: 0.319}
+  test: {k1: [0.36, 0.67], per_agent: [0.14, 0.20], joint: [0.26, 0.48]}
+univ_goal:
+  file: goal/univ.pt
+  sha256: d753b43b797f62d3807303cfb76fa4b098adf6949a13fdd7de591e5d84578b51
+  dataset: eth_ucy
+  trained_on: univ's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  use: the best model of split univ (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
+  source: {file: results/eth_ucy_test.json, split: univ, row: ssagcn_goal}
+  val: {monitor: val/min_fde, score: 0.280}
+  test: {k1: [0.51, 1.12], per_agent: [0.22, 0.39], joint: [0.52, 1.14]}
 zara1_goal:
   file: goal/zara1.pt
-  sha256: 2d0dd08d90c539e8d4dd2b800f67b5e4a352a2a637d0222eb130f1e6cee8dd6c
+  sha256: f6730796a7f44f403b7b78a94282a674ad184525de7299f035aaaae131fea951
   dataset: eth_ucy
   trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
-  use: best-of-20 on split zara1 (not in the paper; zara1 and zara2 so far)
-  source: {file: results/eth_ucy_goal_test.json, split: zara1, row: ssagcn_goal}
+  use: the best model of split zara1 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
+  source: {file: results/eth_ucy_test.json, split: zara1, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.314}
-  test: {k1: [0.46, 1.03], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
+  test: {k1: [0.42, 0.93], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
 zara2_goal:
   file: goal/zara2.pt
-  sha256: a7370c77acf7e87ff34d09cc64b3b68578851f57bbfe1643e8b54815f7eda9b1
+  sha256: f909adb732a2c4ae9b525d47f4f30bdc213886748ffb8e7079c1f096b565b1c4
   dataset: eth_ucy
   trained_on: zara2's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
-  use: best-of-20 on split zara2 (not in the paper; zara1 and zara2 so far)
-  source: {file: results/eth_ucy_goal_test.json, split: zara2, row: ssagcn_goal}
+  use: the best model of split zara2 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
+  source: {file: results/eth_ucy_test.json, split: zara2, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.333}
-  test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
+  test: {k1: [0.32, 0.69], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
 zara2_purposive:
   file: purposive/zara2.pt
   sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
@@ -152,7 +179,7 @@ sdd:
   sha256: 0fac8d09233c5d5abba13594d74c7acbb57d51fabdb449693e9a83efb0af51ae
   dataset: sdd
   trained_on: Stanford Drone Dataset, TrajNet train videos (val videos held out for selection)
-  use: the paper-faithful SSAGCN on SDD, in pixels
+  use: the paper-faithful SSAGCN on SDD, in pixels (the paper row of every SDD table)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn}
   test: {k1: [18.22, 36.66], per_agent: [9.27, 16.22], joint: [11.47, 23.01]}
 sdd_purposive:
@@ -168,7 +195,7 @@ sdd_goal:
   sha256: ebe39a8418a8707643500a4bd24e1ea3df0dbbf5d5414070aec7efb3ab4c146a
   dataset: sdd
   trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
-  use: the best SDD model (val-chosen; the default of `ssagcn evaluate --dataset sdd`); needs the walkable mask of the scene (--scene)
+  use: the best SDD model (val-chosen, the default of ssagcn evaluate --dataset sdd; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 17.09}
   test: {k1: [17.38, 34.26], per_agent: [7.47, 11.50], joint: [9.53, 18.10]}
