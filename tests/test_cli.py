@@ -174,3 +174,5 @@ def test_usage_errors_are_one_line_and_exit_2(argv, capsys):
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and err.count("\n") == 1 and err.startswith("ssagcn")
     assert "error:" in err and "--help" in err and "usage:" not in err and "Traceback" not in err
+    if argv == ["evaluate", "--bogus"]:  # named by the command whose --help lists its flags
+        assert err.startswith("ssagcn evaluate: error: unrecognized arguments: --bogus (see ssagcn evaluate --help)")
