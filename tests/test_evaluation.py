@@ -188,11 +188,12 @@ def test_results_rows_describe_every_set_sampler_step_and_the_paper_row():
     from ssagcn.evaluation.benchmark import _describe
 
     info = {"checkpoint": "goal.pt", "parameters": 10, "best_epoch": 3, "sampler_parameters": 5,
-            "sampler_settings": {"from": "b.pt", "set": {"eval.point": {"from": "mean", "to": "goal"}},
+            "sampler_settings": {"from": "b.pt", "set": {"eval.point": {"from": "mean", "to": "goal"},
+                                                         "goal.point": {"from": "expected", "to": "expected"}},
                                  "earlier": {"from": "a.pt", "set": {"goal.refine": {"from": 1, "to": 3}}}}}
     line = _describe("ssagcn_goal", info, "goal", "goal")
     assert "from `a.pt`: goal.refine 1 -> 3; then from `b.pt`: eval.point mean -> goal" in line
-    assert line.endswith("its K=1 forecast is `eval.point=goal`.")
+    assert line.endswith("its K=1 forecast is `eval.point=goal`.") and "goal.point" not in line  # no-op not listed
     paper = _describe("ssagcn", {"checkpoint": "sdd", "parameters": 10, "best_epoch": 3, "paper_faithful": True},
                       "scene_halton")
     assert "the paper-faithful SSAGCN (no learned sampler)" in paper and "set-sampler" not in paper

@@ -233,8 +233,9 @@ def _describe(name: str, info: dict[str, Any], sampler: str, point: str = "mean"
                  f"`{info.get('base_checkpoint', '?')}`, trained on {info.get('fit', 'train')}; not in the paper)")
     steps, record = [], info.get("sampler_settings")
     while record:  # the newest set-sampler step first in the meta; printed oldest first
-        steps.insert(0, f"from `{record['from']}`: " + ", ".join(f"{k} {v['from']} -> {v['to']}"
-                                                          for k, v in record["set"].items()))
+        changes = [f"{k} {v['from']} -> {v['to']}" for k, v in record["set"].items() if v["from"] != v["to"]]
+        if changes:  # a setting given its current value changed nothing
+            steps.insert(0, f"from `{record['from']}`: " + ", ".join(changes))
         record = record.get("earlier")
     if steps:
         line += "; test-time settings changed with `ssagcn set-sampler` " + "; then ".join(steps)

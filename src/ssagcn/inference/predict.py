@@ -126,11 +126,11 @@ def forecast_scene(
     ``goal`` sampler and point read the walkable maps of ``scene`` (:func:`goal_scene_bank`).
     """
     if scene is None and (get_sampler(sampler).needs_scene and samples > 0 or needs_scene_point(point)):
-        what = f"sampler {sampler!r}" if point == "mean" or samples > 0 and get_sampler(sampler).needs_scene \
-            else f"the model's K=1 forecast (eval.point={point})"
-        raise ValueError(f"{what} reads the scene's walkable mask: pass the scene (a ssagcn.data.scenes.Scene "
-                         "with a mask and homography, e.g. Scene.from_folder(...); --scene on the command line) "
-                         "or choose another sampler (ssagcn set-sampler --set eval.point=mean for the K=1 forecast)")
+        sampled = point == "mean" or samples > 0 and get_sampler(sampler).needs_scene
+        what = f"sampler {sampler!r}" if sampled else f"the model's K=1 forecast (eval.point={point})"
+        instead = "choose another sampler" if sampled else "make a copy without it (ssagcn set-sampler --set eval.point=mean)"
+        raise ValueError(f"{what} reads the scene's walkable mask: pass the scene (--scene FOLDER with walkable.png "
+                         f"and H.txt; in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
         empty = np.zeros((0, P, 2), np.float32)
@@ -270,7 +270,7 @@ class Forecast:
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
         lines = [f"forecast {len(self.ped_ids)} pedestrian(s) at frame {self.last_frame:g} "
-                 f"({self.mean.shape[1]} steps of {self.frame_step:g} frames, {self.samples.shape[1]} samples)"]
+                 f"({self.mean.shape[1]} steps of {self.frame_step:g} frame(s), {self.samples.shape[1]} samples)"]
         if self.skipped:
             lines.append(f"skipped {len(self.skipped)}:")
             lines += [f"  ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())]

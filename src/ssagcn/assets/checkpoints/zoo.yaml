@@ -81,6 +81,14 @@ zara1_purposive:
   use: best-of-20 on split zara1 (not in the paper)
   source: {file: results/eth_ucy_purposive_test.json, split: zara1, row: ssagcn_purposive}
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.33], joint: [0.36, 0.78]}
+zara2_purposive:
+  file: purposive/zara2.pt
+  sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
+  dataset: eth_ucy
+  trained_on: zara2's model (frozen) + a learned purposive sampler on the same train files
+  use: best-of-20 on split zara2 (not in the paper)
+  source: {file: results/eth_ucy_purposive_test.json, split: zara2, row: ssagcn_purposive}
+  test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.29, 0.65]}
 eth_goal:
   file: goal/eth.pt
   sha256: 14f18d93d9999234f036051b8ae67bf06c4da40447d6fc28c55ddc9035165320
@@ -126,14 +134,6 @@ zara2_goal:
   source: {file: results/eth_ucy_test.json, split: zara2, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.333}
   test: {k1: [0.32, 0.69], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
-zara2_purposive:
-  file: purposive/zara2.pt
-  sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
-  dataset: eth_ucy
-  trained_on: zara2's model (frozen) + a learned purposive sampler on the same train files
-  use: best-of-20 on split zara2 (not in the paper)
-  source: {file: results/eth_ucy_purposive_test.json, split: zara2, row: ssagcn_purposive}
-  test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.29, 0.65]}
 eth_scene:
   file: scene/eth.pt
   sha256: 7eff0332b80584f00573aff9be8ab353afbaee191edb2e722e80ea4e0923d279
