@@ -14,9 +14,8 @@ class EthUcy(Dataset):
     name = "eth_ucy"
     units, time_step = "m", 0.4
     has_splits = True
-    #: chosen on val by the rule of docs/experiments.md (experiments/results/selection/eth_ucy_goal_select.md):
-    #: the goal sampler (mean val K=20 per-agent FDE 0.311 m, purposive 0.325, the paper-faithful
-    #: model with scene_halton 0.382), then the paper-faithful model
+    #: the val-chosen best family (docs/experiments.md, "The best model as the default"), then the
+    #: paper-faithful model
     default_models = {"ssagcn_goal": "{split}_goal", "ssagcn": "{split}"}
     paper_model = "{split}"
     cv_noise_file = BASELINE_DIR / "eth_ucy_cv_noise.json"

@@ -324,8 +324,8 @@ class StanfordDrone(Dataset):
 
     name = "sdd"
     units, time_step = "px", 0.4
-    #: chosen on SDD val by the rule of docs/experiments.md: the goal sampler (val K=20 per-agent FDE
-    #: 17.09 px, against 22.99 for the paper-faithful model with scene_halton)
+    #: the val-chosen best family (docs/experiments.md, "The best model as the default"), then the
+    #: paper-faithful model
     default_models = {"ssagcn_goal": "sdd_goal", "ssagcn": "sdd"}
     paper_model = "sdd"
     cv_noise_file = SDD_CV_NOISE_FILE
