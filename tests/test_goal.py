@@ -283,6 +283,26 @@ def test_expected_goal_point_is_the_one_goal_sample(refine):
     assert (point[0, :, 0] - g.mu[0, :, 0]).abs().max() > 1e-4  # the random heatmap moves it
 
 
+def test_samples_and_point_share_one_heatmap_and_equal_the_separate_calls(monkeypatch):
+    """forecast_positions with eval.point = the sampler = goal runs the heatmap network once and gives
+    exactly the separate sample_positions and point_positions results."""
+    import ssagcn.sampling.goal as goal_module
+    from ssagcn.sampling import forecast_positions, point_positions, sample_positions
+
+    model, obs, g, mask, heading, scene = _random_goal_case(refine=2)
+    mean = model.to_positions(obs, g.mu)
+    gen = torch.Generator()
+    with torch.no_grad():
+        want = (point_positions(model, obs, g, mean, "goal", scene, mask),
+                sample_positions(model, obs, g, mean, 5, "goal", gen, scene, mask))
+        calls = []
+        real = goal_module.goal_logits
+        monkeypatch.setattr(goal_module, "goal_logits", lambda *a, **k: calls.append(1) or real(*a, **k))
+        point, samples = forecast_positions(model, obs, g, mean, 5, "goal", "goal", gen, scene, mask)
+    assert len(calls) == 1
+    assert torch.equal(point, want[0]) and torch.equal(samples, want[1])
+
+
 def test_mode_goal_point_is_the_most_probable_cell():
     """goal.point=mode: the agent's z is the heatmap's most probable cell, by hand from the logits:
     the forecast is mu + M z_q at every step (M the heading-frame factors)."""

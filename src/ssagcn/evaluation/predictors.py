@@ -12,7 +12,7 @@ import torch
 
 from ssagcn.data.batches import Batch
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.sampling import get_sampler, point_positions, sample_positions
+from ssagcn.sampling import forecast_positions, get_sampler
 
 Prediction = tuple[torch.Tensor, torch.Tensor | None]
 
@@ -29,7 +29,7 @@ class Predictor(Protocol):
 
 class ModelPredictor:
     """A trained :class:`SSAGCN`; uses the batch's cached adjacency and scene inputs when present. Its
-    K=1 forecast is ``point`` (a model config's ``eval.point``, :func:`ssagcn.sampling.point_positions`)."""
+    K=1 forecast is ``point`` (a model config's ``eval.point``, :func:`ssagcn.sampling.forecast_positions`)."""
 
     def __init__(self, model: SSAGCN, name: str = "ssagcn", point: str = "mean"):
         self.model = model.eval()
@@ -41,10 +41,8 @@ class ModelPredictor:
         obs = batch.traj[:, :obs_len]
         g = self.model(obs, batch.mask, batch.adj, batch.scene)
         mean = self.model.to_positions(obs, g.mu)
-        samples = (sample_positions(self.model, obs, g, mean, k, sampler, gen, batch.scene, batch.mask)
-                   if k > 1 else None)
-        point = point_positions(self.model, obs, g, mean, self.point, batch.scene, batch.mask)
-        return point, samples
+        return forecast_positions(self.model, obs, g, mean, k if k > 1 else 0, sampler, self.point, gen,
+                                  batch.scene, batch.mask)
 
     def deterministic(self, k: int, sampler: str) -> bool:
         return k <= 1 or get_sampler(sampler).deterministic

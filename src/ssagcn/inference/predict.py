@@ -35,8 +35,7 @@ from ssagcn.io.tracks import Tracks, TrackSource, as_number, ped_label, read_tra
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.limits import check_memory, forecast_bytes
 from ssagcn.models.graph import uses_sparse
-from ssagcn.sampling import sample_positions
-from ssagcn.sampling import GOAL, get_sampler, point_positions
+from ssagcn.sampling import GOAL, forecast_positions, get_sampler
 from ssagcn.data.scenes import Scene, SceneBank
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
@@ -154,9 +153,8 @@ def forecast_scene(
     mean = model.to_positions(x, g.mu)
     sigma, rho = position_spread(model.cfg.target, g)
     inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
-    best = point_positions(model, x, g, mean, point, inputs, mask)
-    if samples > 0:
-        draws = sample_positions(model, x, g, mean, samples, sampler, gen, inputs, mask)
+    best, draws = forecast_positions(model, x, g, mean, samples, sampler, point, gen, inputs, mask)
+    if draws is not None:
         draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy().astype(np.float64) + centre
     else:
         draws_np = np.zeros((n, 0, P, 2), np.float64)

@@ -66,6 +66,12 @@ class Sampler:
         raise ValueError(f"sampler {self.name!r} has no K=1 forecast; eval.point must be 'mean' or one of "
                          f"{', '.join(n for n, s in REGISTRY.items() if s.has_point)}")
 
+    def sample_and_point(self, model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, gen: torch.Generator,
+                         heading: torch.Tensor, scene: "SceneInputs | None", mask: torch.Tensor
+                         ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`sample` and :meth:`point` of the same inputs (a sampler overrides it to share the work)."""
+        return self.sample(model, obs, g, k, gen, heading, scene, mask), self.point(model, obs, g, heading, scene, mask)
+
 
 REGISTRY: dict[str, Sampler] = {}
 
@@ -98,6 +104,22 @@ def sample_positions(
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
     return model.to_positions(obs, get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real))
+
+
+def forecast_positions(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, point: str,
+    gen: torch.Generator, scene: "SceneInputs | None" = None, mask: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """The K=1 forecast (:func:`point_positions`) and, for ``k`` > 0, K samples
+    (:func:`sample_positions`), in world positions; when both come from the same sampler it computes
+    what they share once (:meth:`Sampler.sample_and_point`)."""
+    if k <= 0 or point != sampler:
+        samples = sample_positions(model, obs, g, mean, k, sampler, gen, scene, mask) if k > 0 else None
+        return point_positions(model, obs, g, mean, point, scene, mask), samples
+    heading = mean[:, -1] - obs[:, -1]
+    real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
+    samples, best = get_sampler(sampler).sample_and_point(model, obs, g, k, gen, heading, scene, real)
+    return model.to_positions(obs, best), model.to_positions(obs, samples)
 
 
 def point_positions(

@@ -213,21 +213,34 @@ def refine_heatmap(logits: torch.Tensor, points: torch.Tensor, z: torch.Tensor, 
     return p, fine(points), fine(z[None])[0]
 
 
-def goal_gaussians(
-    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor, scene: "SceneInputs | None",
+Heatmap = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+
+
+def goal_heatmap(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs | None",
     mask: torch.Tensor,
-) -> torch.Tensor:
-    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
-    weighted k-means centres (:func:`weighted_kmeans`) of its heatmap, sharpened by
-    the head's ``goal.temperature`` and refined ``goal.refine`` times
-    (:func:`refine_heatmap`), each the same heading-frame quantile at every step; sample k is an
-    agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
+) -> Heatmap:
+    """What the goal sampler and its K=1 point read, computed once: the heading-frame factors ``M``
+    (B, P, N, 2, 2) and, for the real agents of ``mask`` (A of them), the heatmap sharpened by the
+    head's ``goal.temperature`` and refined ``goal.refine`` times (:func:`refine_heatmap`):
+    probabilities (A, Q'), the cells' world points (A, Q', 2) and their noise z (Q', 2)."""
     check_goal(model, scene)
     logits, M, points = goal_logits(model, obs, g, heading, scene)
-    B, N, _ = logits.shape
     head = GOAL.head(model)
-    tempered = logits[mask] / head.cfg.temperature  # (A, Q), real agents only
-    p, cells, cz = refine_heatmap(tempered, points[mask], head.z, head.cfg.refine)
+    p, cells, cz = refine_heatmap(logits[mask] / head.cfg.temperature, points[mask], head.z, head.cfg.refine)
+    return M, p, cells, cz
+
+
+def goal_gaussians(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, k: int, heading: torch.Tensor, scene: "SceneInputs | None",
+    mask: torch.Tensor, heatmap: Heatmap | None = None,
+) -> torch.Tensor:
+    """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
+    weighted k-means centres (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
+    ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
+    agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
+    M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
+    B, N = mask.shape
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
     z[mask] = weighted_kmeans(p, cells, cz, k)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
@@ -235,19 +248,16 @@ def goal_gaussians(
 
 def goal_point(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs | None",
-    mask: torch.Tensor,
+    mask: torch.Tensor, heatmap: Heatmap | None = None,
 ) -> torch.Tensor:
-    """The K=1 forecast (B, P, N, 2) in the Gaussians' space toward one goal of the (tempered,
-    refined) heatmap: its probability-weighted mean z (``goal.point="expected"``) or its most
-    probable cell (``"mode"``), applied like a sample (the same heading-frame quantile at every
-    step). Padded agents get z = 0, the Gaussians' means."""
-    check_goal(model, scene)
-    logits, M, points = goal_logits(model, obs, g, heading, scene)
-    B, N, _ = logits.shape
-    head = GOAL.head(model)
-    p, _, cz = refine_heatmap(logits[mask] / head.cfg.temperature, points[mask], head.z, head.cfg.refine)
+    """The K=1 forecast (B, P, N, 2) in the Gaussians' space toward one goal of the heatmap
+    (:func:`goal_heatmap`, or ``heatmap`` if given): its probability-weighted mean z
+    (``goal.point="expected"``) or its most probable cell (``"mode"``), applied like a sample (the
+    same heading-frame quantile at every step). Padded agents get z = 0, the Gaussians' means."""
+    M, p, _, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
+    B, N = mask.shape
     z = torch.zeros(B, N, 2, dtype=g.mu.dtype, device=g.mu.device)
-    z[mask] = (p @ cz).to(z.dtype) if head.cfg.point == "expected" else cz[p.argmax(-1)].to(z.dtype)
+    z[mask] = (p @ cz).to(z.dtype) if GOAL.head(model).cfg.point == "expected" else cz[p.argmax(-1)].to(z.dtype)
     return g.mu + torch.einsum("bpnij,bnj->bpni", M, z)
 
 
@@ -274,6 +284,11 @@ class GoalSampler(Sampler):
 
     def point(self, model, obs, g, heading, scene, mask):
         return goal_point(model, obs, g, heading, scene, mask)
+
+    def sample_and_point(self, model, obs, g, k, gen, heading, scene, mask):
+        heatmap = goal_heatmap(model, obs, g, heading, scene, mask)  # the network once for both
+        return (goal_gaussians(model, obs, g, k, heading, scene, mask, heatmap),
+                goal_point(model, obs, g, heading, scene, mask, heatmap))
 
 
 GOAL = register_sampler(GoalSampler())
