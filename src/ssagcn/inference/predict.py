@@ -99,9 +99,14 @@ def position_spread(target: str, g: Gaussian2D) -> tuple[torch.Tensor, torch.Ten
     return torch.stack([sx, sy], -1), cov[..., 0, 1] / (sx * sy)
 
 
-def needs_scene_point(point: str) -> bool:
-    """Whether the K=1 forecast ``point`` (an ``eval.point``) reads the scene's walkable maps."""
-    return point != "mean" and get_sampler(point).needs_scene
+def scene_reader(sampler: str, samples: int, point: str) -> str | None:
+    """What of a forecast reads the scene's walkable maps, for messages: ``samples`` > 0 draws of
+    ``sampler`` or the K=1 forecast ``point`` (an ``eval.point``); None if nothing does."""
+    if samples > 0 and get_sampler(sampler).needs_scene:
+        return f"sampler {sampler!r}"
+    if point != "mean" and get_sampler(point).needs_scene:
+        return f"the model's K=1 forecast (eval.point={point})"
+    return None
 
 
 def goal_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
@@ -124,10 +129,10 @@ def forecast_scene(
     and the K=1 forecast of ``point`` (n, P, 2; an ``eval.point``, ``mean`` itself for "mean"). The
     ``goal`` sampler and point read the walkable maps of ``scene`` (:func:`goal_scene_bank`).
     """
-    if scene is None and (get_sampler(sampler).needs_scene and samples > 0 or needs_scene_point(point)):
-        sampled = point == "mean" or samples > 0 and get_sampler(sampler).needs_scene
-        what = f"sampler {sampler!r}" if sampled else f"the model's K=1 forecast (eval.point={point})"
-        instead = "choose another sampler" if sampled else "make a copy without it (ssagcn set-sampler --set eval.point=mean)"
+    what = scene_reader(sampler, samples, point)
+    if scene is None and what:
+        instead = ("choose another sampler" if what.startswith("sampler")
+                   else "make a copy without it (ssagcn set-sampler --set eval.point=mean)")
         raise ValueError(f"{what} reads the scene's walkable mask: pass the scene (--scene FOLDER with walkable.png "
                          f"and H.txt; in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
@@ -400,8 +405,7 @@ class Predictor:
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
-        reads = get_sampler(use).needs_scene and samples > 0 or needs_scene_point(point)
-        bank = goal_scene_bank(self.model, scene) if reads else None
+        bank = goal_scene_bank(self.model, scene) if scene_reader(use, samples, point) else None
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,

@@ -22,7 +22,7 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, goal_scene_bank, needs_scene_point
+from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, goal_scene_bank, scene_reader
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE
 from ssagcn.data.scenes import Scene
@@ -98,10 +98,9 @@ class StreamingPredictor:
         if samples:
             spec.check(self.model, samples)
         self.point = point
-        reads = spec.needs_scene and samples or needs_scene_point(point)
-        self._scene = goal_scene_bank(self.model, scene) if reads else None
-        if reads and self._scene is None:  # fail here too
-            what = f"sampler {spec.name!r}" if spec.needs_scene and samples else f"the model's K=1 forecast (eval.point={point})"
+        what = scene_reader(self.sampler, samples, point)
+        self._scene = goal_scene_bank(self.model, scene) if what else None
+        if what and self._scene is None:  # fail here too
             raise ValueError(f"{what} reads the scene: pass scene=ssagcn.data.scenes.Scene with a walkable "
                              "mask and homography")
         self.max_missing = max_missing
