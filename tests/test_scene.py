@@ -215,6 +215,43 @@ def test_scene_attention_shapes_variants_and_position(tmp_path):
     torch.testing.assert_close(out[:, :, [0, 2]], c_full[:, :, [0, 2]])
 
 
+def _corridor(metres_per_px: float, extent: float) -> Scene:
+    """A camera looking straight down at ``extent`` x ``extent`` m of ground, walkable only on the
+    corridor 7.5 m <= y <= 12.5 m, at ``metres_per_px``."""
+    n = round(extent / metres_per_px)
+    y = (np.arange(n) + 0.5) * metres_per_px
+    mask = np.broadcast_to(((y >= 7.5) & (y <= 12.5))[:, None], (n, n)).copy()  # row v is y
+    H = np.array([[metres_per_px, 0, 0.5 * metres_per_px], [0, metres_per_px, 0.5 * metres_per_px], [0, 0, 1]])
+    return Scene(H, mask=mask)
+
+
+def test_walkable_encoder_reads_the_mask_in_metres_whatever_the_camera():
+    # the same corridor seen by a close camera (0.05 m/px, 20 m of ground) and a far one (0.1 m/px,
+    # 40 m): the mask_cnn features are in pixels and differ; the walkable attention reads the ground
+    # at points in metres in the heading frame, so it gives the same scene attention in both
+    cfg = ModelConfig(scene="full", scene_dim=8, scene_encoder="walkable", scene_size=128)
+    torch.manual_seed(0)
+    att = SSAGCN(cfg, GraphConfig()).scene_att
+    assert scene_parameters(SSAGCN(cfg, GraphConfig())) == count_parameters(att) + 5 * 8
+    assert att.proj.in_channels == 1 and att.encoder is not None and not list(att.encoder.parameters())
+    # agents 1 m off the corridor's edges (1.6 m per cell of the far map at most 0.31 m), heading +x or +y
+    pos = torch.stack([_walk([3.0, 11.0], [0.4, 0.0]), _walk([5.0, 9.0], [0.3, 0.0]), _walk([9.0, 8.5], [0.0, 0.1])], 1)[None]
+    outs = []
+    for mpp, extent in ((0.05, 20.0), (0.1, 40.0)):
+        bank = SceneBank.from_scenes(["a.txt"], [_corridor(mpp, extent)], [0], cfg, use_cache=False)
+        assert bank.maps.shape == (1, 1, 128, 128) and set(bank.maps.unique().tolist()) <= {-1.0, 0.0, 1.0}
+        outs.append(att(bank.inputs(np.zeros(1, np.int64), pos, torch.ones(1, 3, dtype=torch.bool))))
+    torch.testing.assert_close(outs[0], outs[1], atol=1e-5, rtol=1e-5)
+    # and it reads the scene: an agent heading along the corridor differs from one heading across it
+    assert not torch.allclose(outs[0][0, -1, 0], outs[0][0, -1, 2], atol=1e-3)
+
+
+def test_scene_inputs_applies_to_mask_cnn_only():
+    with pytest.raises(ConfigError, match="applies to scene_encoder mask_cnn only"):
+        load_config(CONFIG_DIR / "zara1.yaml", ["model.scene_encoder=walkable", "model.scene_inputs=image"],
+                    layers=[CONFIG_DIR / "presets" / "scene.yaml"])
+
+
 def test_scene_parameters_are_reported_separately():
     base = SSAGCN(ModelConfig(), GraphConfig())
     model = SSAGCN(ModelConfig(**SCENE_MODEL), GraphConfig())

@@ -109,7 +109,8 @@ class ModelConfig:
     scene: str = "none"
     #: size of the scene attention C_i^t (Eq. 8; the paper: 8); 0 exactly when scene is none
     scene_dim: int = 0
-    #: V_ph = CNN(I_scene) (Eq. 7): mask_cnn | efficientnet_lite0 | vgg19 (see ssagcn.models.encoders)
+    #: V_ph = CNN(I_scene) (Eq. 7): mask_cnn | efficientnet_lite0 | vgg19 | walkable (the mask itself;
+    #: see ssagcn.models.encoders)
     scene_encoder: str = "efficientnet_lite0"
     #: what mask_cnn reads: mask | image | mask+image
     scene_inputs: str = "mask"
@@ -545,5 +546,8 @@ def _validate_scene(m: ModelConfig) -> None:
         raise ConfigError(f"model.scene_encoder must be one of {sorted(ENCODERS)}, got {m.scene_encoder!r}")
     if m.scene_inputs not in MASK_CNN_INPUTS:
         raise ConfigError(f"model.scene_inputs must be one of {sorted(MASK_CNN_INPUTS)}, got {m.scene_inputs!r}")
+    if m.scene_inputs != "mask" and m.scene_encoder != "mask_cnn":
+        raise ConfigError(f"model.scene_inputs={m.scene_inputs} applies to scene_encoder mask_cnn only; "
+                          f"{m.scene_encoder} reads its own input (drop the setting)")
     if m.scene_size < 32 or m.scene_hidden < 1 or m.scene_grid < 2 or m.scene_heads < 1 or m.scene_radius <= 0:
         raise ConfigError("need model.scene_size >= 32, scene_hidden >= 1, scene_grid >= 2, scene_heads >= 1, scene_radius > 0")
