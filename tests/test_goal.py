@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 import torch
 
+import ssagcn.sampling.goal
+
 from ssagcn.checkpoints import build_model, load_model, save_model
 from ssagcn.config import (Config, ConfigError, DataConfig, GoalConfig, GraphConfig, ModelConfig, PurposiveConfig,
                            TrainConfig, validate)
@@ -78,6 +80,9 @@ def test_weighted_kmeans_is_the_batched_lloyd_algorithm():
     out = weighted_kmeans(p, points, z, 6)
     assert out.shape == (4, 6, 2)
     assert torch.equal(out, weighted_kmeans(p, points, z, 6))
+    with pytest.MonkeyPatch.context() as mp:  # blocks of agents give each agent the same centres
+        mp.setattr(ssagcn.sampling.goal, "KMEANS_BLOCK", 3)
+        assert torch.equal(weighted_kmeans(p, points, z, 6), out)
     for a in range(4):
         torch.testing.assert_close(out[a], _lloyd_reference(p[a], points[a], z, 6), atol=1e-4, rtol=0)
         assert torch.cdist(out[a], out[a]).add(torch.eye(6)).min() > 1e-4  # K distinct goals
@@ -239,11 +244,11 @@ def test_untrained_heatmap_centre_is_the_mean():
     assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
 
 
-def _random_goal_case(refine: int = 1, point: str = "expected"):
+def _random_goal_case(refine: int = 1, point: str = "expected", members: int = 1):
     """A random goal head on 3 agents (the middle one padded) and its inputs."""
     torch.manual_seed(0)
     model = build_model(Config(model=ModelConfig(target="displacement"),
-                               goal=GoalConfig(grid=9, hidden=4, refine=refine, point=point)))
+                               goal=GoalConfig(grid=9, hidden=4, refine=refine, point=point, members=members)))
     gen = torch.Generator().manual_seed(1)
     obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
     g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,
@@ -301,6 +306,22 @@ def test_samples_and_point_share_one_heatmap_and_equal_the_separate_calls(monkey
         point, samples = forecast_positions(model, obs, g, mean, 5, "goal", "goal", gen, scene, mask)
     assert len(calls) == 1
     assert torch.equal(point, want[0]) and torch.equal(samples, want[1])
+
+
+@pytest.mark.parametrize("members", [1, 2])
+def test_goal_logits_of_the_real_agents_only_equal_the_padded_batch(members):
+    """goal_logits(mask=...) runs the network on the real agents only; its logits (per member too)
+    and points are those of the whole padded batch at the mask, in mask order, and M is unchanged."""
+    from ssagcn.sampling import goal_logits
+
+    model, obs, g, mask, heading, scene = _random_goal_case(members=members)
+    for per_member in (False, True):
+        with torch.no_grad():
+            full, M_full, points_full = goal_logits(model, obs, g, heading, scene, per_member=per_member)
+            real, M, points = goal_logits(model, obs, g, heading, scene, per_member=per_member, mask=mask)
+        assert real.shape == (*full.shape[:-3], int(mask.sum()), full.shape[-1])
+        torch.testing.assert_close(real, full[..., mask, :], atol=1e-5, rtol=1e-5)
+        assert torch.equal(M, M_full) and torch.equal(points, points_full[mask])
 
 
 def test_mode_goal_point_is_the_most_probable_cell():
@@ -656,8 +677,10 @@ import ssagcn.data.datasets.sdd as sdd  # noqa: E402
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels;
 # K=1 is its eval.point=goal forecast (the Gaussians' means gave 15.1468 / 31.1498)
-GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2381, "min_fde": 10.2202, "joint_ade": 7.3387,
-               "joint_fde": 14.0337}
+#: (the heatmap network's channels-last convolutions moved the float rounding: min_fde was 10.2202,
+#: joint 7.3387 / 14.0337 on these two videos; on all of SDD val the K=20 FDE moved by 0.0003 px)
+GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2381, "min_fde": 10.2228, "joint_ade": 7.3291,
+               "joint_fde": 14.0173}
 
 
 def _sdd_rows() -> np.ndarray:

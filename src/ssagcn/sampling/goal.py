@@ -57,10 +57,13 @@ class GoalHeatmap(nn.Module):
         self.out = nn.Conv2d(hidden, 1, 1)
 
     def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
-        """``features`` (B, N, F), ``maps`` (B, N, map_channels * (1 + path), G * G) -> logits (B, N, G * G)."""
+        """``features`` (B, N, F), ``maps`` (B, N, map_channels * (1 + path), G * G) -> logits (B, N, G * G).
+        The grid runs channels-last (twice as fast on CPU as channels-first, the same numbers to
+        float rounding)."""
         B, N, _ = features.shape
         G = self.grid
         x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
+        x = x.contiguous(memory_format=torch.channels_last)
         scale, shift = self.film(features).reshape(B * N, 2 * self.hidden, 1, 1).chunk(2, 1)
         h = torch.relu(self.conv1(x) * (1 + scale) + shift)
         h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
@@ -131,14 +134,16 @@ def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
 
 def goal_logits(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs",
-    per_member: bool = False,
+    per_member: bool = False, mask: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The goal heatmap's logits (B, N, Q) over the cells z_q of the head's ``z`` (Q, 2) (with
     ``per_member``: each ensemble member's, (E, B, N, Q)), the heading-frame factors ``M``
     (B, P, N, 2, 2) and the cells' world points (B, N, Q, 2): cell q is the final position
     ``obs[:, -1] + heading + F z_q`` (``heading`` the predicted final offset, ``F`` from
     :func:`final_factor`), whose walkable-mask values the heatmap reads (with the head's ``path``
-    = n > 0 also at the points ``obs[:, -1] + i / (n + 1) (point - obs[:, -1])``, i = 1 .. n)."""
+    = n > 0 also at the points ``obs[:, -1] + i / (n + 1) (point - obs[:, -1])``, i = 1 .. n).
+    With ``mask`` (B, N), the network runs for its real agents only (A of them): logits (A, Q) or
+    (E, A, Q) and points (A, Q, 2), in the order of ``mask.nonzero()``; ``M`` stays (B, P, N, 2, 2)."""
     head = GOAL.head(model)
     M = heading_scale(g, heading)
     points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), head.z)
@@ -146,8 +151,17 @@ def goal_logits(
     last = obs[:, -1][:, :, None]
     maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
                                                     for i in range(1, n + 1)], 2)
-    inputs = (purposive_features(model, obs, g, M, heading), maps)
-    return (head.member_logits(*inputs) if per_member else head(*inputs)), M, points
+    features = purposive_features(model, obs, g, M, heading)
+    if mask is not None:  # (1, A, ...): padded agents cost nothing
+        features, maps, points = features[mask][None], maps[mask][None], points[mask]
+    logits = head.member_logits(features, maps) if per_member else head(features, maps)
+    if mask is not None:
+        logits = logits[:, 0] if per_member else logits[0]
+    return logits, M, points
+
+
+#: agents per block of :func:`weighted_kmeans`: a block's (agents, cells, K) distances stay in cache
+KMEANS_BLOCK = 8
 
 
 def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15) -> torch.Tensor:
@@ -157,7 +171,12 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     their probability mass, largest first. Since ``points`` are an affine map of ``z`` per agent, a
     centre's mean cell maps to its mean world point. Batched for speed: the points are centred per
     agent, the nearest centre is the argmin of ``|c|^2 - 2 x.c`` (one batched matrix product) and the
-    sums are ``scatter_add`` over the cells' assignments (chosen on SDD val, docs/experiments.md)."""
+    sums are ``scatter_add`` over the cells' assignments (chosen on SDD val, docs/experiments.md);
+    agents are clustered in blocks of :data:`KMEANS_BLOCK` (each agent's result does not depend on
+    the others)."""
+    if len(p) > KMEANS_BLOCK:
+        return torch.cat([weighted_kmeans(p[i : i + KMEANS_BLOCK], points[i : i + KMEANS_BLOCK], z, k, iters)
+                          for i in range(0, len(p), KMEANS_BLOCK)])
     A, Q = p.shape
     rows = torch.arange(A, device=p.device)
     j = p.argmax(1)
@@ -225,9 +244,9 @@ def goal_heatmap(
     head's ``goal.temperature`` and refined ``goal.refine`` times (:func:`refine_heatmap`):
     probabilities (A, Q'), the cells' world points (A, Q', 2) and their noise z (Q', 2)."""
     check_goal(model, scene)
-    logits, M, points = goal_logits(model, obs, g, heading, scene)
+    logits, M, points = goal_logits(model, obs, g, heading, scene, mask=mask)
     head = GOAL.head(model)
-    p, cells, cz = refine_heatmap(logits[mask] / head.cfg.temperature, points[mask], head.z, head.cfg.refine)
+    p, cells, cz = refine_heatmap(logits / head.cfg.temperature, points, head.z, head.cfg.refine)
     return M, p, cells, cz
 
 

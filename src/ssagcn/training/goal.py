@@ -122,10 +122,11 @@ class GoalModule(SamplerStageModule):
         with torch.no_grad():
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
             heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
-        logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True)  # (E, B, N, Q)
+        logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True,
+                                   mask=batch.mask)  # (E, A, Q), the real agents
         label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
         target = label(self.model, M, obs, heading, future)[batch.mask]
-        loss = torch.stack([F.cross_entropy(member[batch.mask], target) for member in logits]).mean()
+        loss = torch.stack([F.cross_entropy(member, target) for member in logits]).mean()
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 
