@@ -4,9 +4,10 @@
 
 Forward time of the model over the univ test split (947 windows, up to 57 agents, batches of 128
 size-sorted windows, collation excluded) without scene and with the scene attention (Eq. 8) at every
-observed step (``full``) or at the last one (``last``), for the trainable ``mask_cnn`` (run inside the
-forward, once per scene per batch) and the frozen ``efficientnet_lite0`` (V_ph computed once per scene
-and cached on disk: the first and the cached build of the scene bank are timed too). Weights are
+observed step (``full``) or at the last one (``last``), for ``walkable`` (the preset's: the mask itself,
+no network), the trainable ``mask_cnn`` (run inside the forward, once per scene per batch) and the
+frozen ``efficientnet_lite0`` (V_ph computed once per scene and cached on disk: the first and the
+cached build of the scene bank are timed too). Weights are
 freshly initialised: the cost does not depend on their values. Target: scene / no-scene <= 2.
 """
 
@@ -25,7 +26,7 @@ from ssagcn.data.datasets import load_split
 from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
 from ssagcn.data.scenes import SceneBank
 
-ENCODERS = ("mask_cnn", "efficientnet_lite0")
+ENCODERS = ("walkable", "mask_cnn", "efficientnet_lite0")
 REPEATS = 7
 
 

@@ -136,44 +136,44 @@ zara2_goal:
   test: {k1: [0.32, 0.69], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
 eth_scene:
   file: scene/eth.pt
-  sha256: 7eff0332b80584f00573aff9be8ab353afbaee191edb2e722e80ea4e0923d279
+  sha256: 7aede7389913438ddfa549659121e58a04e0dd00de3486f73bcc23e87cfef5d2
   dataset: eth_ucy
-  trained_on: leave-one-out like eth, with the paper's scene branch (Eq. 7-10)
-  use: paper Table 1 (needs scene images; evaluate only)
+  trained_on: leave-one-out like eth, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
+  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
   source: {file: results/eth_ucy_scene_test.json, split: eth, row: ssagcn_scene}
-  test: {k1: [0.95, 1.98], per_agent: [0.48, 0.84], joint: [0.66, 1.35]}
+  test: {k1: [0.95, 2.03], per_agent: [0.50, 0.86], joint: [0.64, 1.34]}
 hotel_scene:
   file: scene/hotel.pt
-  sha256: 1583364b014063dfcc5c70e2335638694d41fbba8303d3f119798e91fe7c480c
+  sha256: e5e81266faa1703dd14979bd6ec7736b388dc1c6ff684f671f62b3aa2323918e
   dataset: eth_ucy
-  trained_on: leave-one-out like hotel, with the paper's scene branch (Eq. 7-10)
-  use: paper Table 1 (needs scene images; evaluate only)
+  trained_on: leave-one-out like hotel, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
+  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
   source: {file: results/eth_ucy_scene_test.json, split: hotel, row: ssagcn_scene}
-  test: {k1: [0.42, 0.80], per_agent: [0.20, 0.35], joint: [0.34, 0.66]}
+  test: {k1: [0.40, 0.75], per_agent: [0.17, 0.28], joint: [0.30, 0.58]}
 univ_scene:
   file: scene/univ.pt
-  sha256: 0a9abdab3f03f2fcc3477bcf4a98a48f74012a0c016ce48f6f2fbb2737a02e70
+  sha256: b8ee81b2d96f585bb8eccb2024c7a7f26b44ed0355ed0d00c148905189413ced
   dataset: eth_ucy
-  trained_on: leave-one-out like univ, with the paper's scene branch (Eq. 7-10)
-  use: paper Table 1 (needs scene images; evaluate only)
+  trained_on: leave-one-out like univ, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
+  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
   source: {file: results/eth_ucy_scene_test.json, split: univ, row: ssagcn_scene}
-  test: {k1: [0.54, 1.15], per_agent: [0.29, 0.55], joint: [0.55, 1.17]}
+  test: {k1: [0.52, 1.14], per_agent: [0.24, 0.44], joint: [0.52, 1.13]}
 zara1_scene:
   file: scene/zara1.pt
-  sha256: bb0ef954771b8b3a0add9f1e8c819267e5b3756d625845b354e37ae0efdc1305
+  sha256: 339ff4e919d3a44e144803b3c8eaff1492f8dc77863757635103c3ba66e74d50
   dataset: eth_ucy
-  trained_on: leave-one-out like zara1, with the paper's scene branch (Eq. 7-10)
-  use: paper Table 1 (needs scene images; evaluate only)
+  trained_on: leave-one-out like zara1, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
+  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
   source: {file: results/eth_ucy_scene_test.json, split: zara1, row: ssagcn_scene}
-  test: {k1: [0.54, 1.19], per_agent: [0.24, 0.46], joint: [0.39, 0.82]}
+  test: {k1: [0.45, 1.00], per_agent: [0.20, 0.39], joint: [0.37, 0.78]}
 zara2_scene:
   file: scene/zara2.pt
-  sha256: ccc4b9f9d00b3421936d837de1cef618bcfdf2dfb520ce894882d539d48dac2d
+  sha256: 4aa78c310fdf8169d99586fd3d54dd58a5af8e68a4b3a18d4b610ee6b98f7040
   dataset: eth_ucy
-  trained_on: leave-one-out like zara2, with the paper's scene branch (Eq. 7-10)
-  use: paper Table 1 (needs scene images; evaluate only)
+  trained_on: leave-one-out like zara2, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
+  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
   source: {file: results/eth_ucy_scene_test.json, split: zara2, row: ssagcn_scene}
-  test: {k1: [0.34, 0.74], per_agent: [0.18, 0.34], joint: [0.32, 0.68]}
+  test: {k1: [0.33, 0.73], per_agent: [0.17, 0.33], joint: [0.32, 0.70]}
 sdd:
   file: sdd.pt
   sha256: 0fac8d09233c5d5abba13594d74c7acbb57d51fabdb449693e9a83efb0af51ae

@@ -8,7 +8,8 @@ model:
   scene: full
   scene_dim: 8
   # frozen ImageNet EfficientNet-Lite0 over the video's reference frame
-  # (datasets/sdd/reference/<video>_reference.jpg), the preset's encoder (chosen on zara1 val,
+  # (datasets/sdd/reference/<video>_reference.jpg), the ETH/UCY preset's encoder when sdd_scene.pt
+  # was trained (chosen then on zara1 val; the preset now reads the walkable mask,
   # docs/experiments.md). It reads the RGB image only, so the walkable classes of
   # the semantic mask (ssagcn.sdd.DEFAULT_WALKABLE) do not enter this model.
   scene_encoder: efficientnet_lite0
