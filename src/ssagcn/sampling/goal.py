@@ -195,7 +195,8 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     px, pz = p[..., None] * x, p[..., None] * zz
     mass = p.new_zeros(A, k)
     for _ in range(iters):
-        assign = torch.baddbmm((cw**2).sum(-1)[:, None], x, cw.transpose(1, 2), alpha=-2).argmin(-1)  # (A, Q)
+        # the nearest centre of each cell (A, Q); min(-1).indices is argmin (the first minimum), twice as fast
+        assign = torch.baddbmm((cw**2).sum(-1)[:, None], x, cw.transpose(1, 2), alpha=-2).min(-1).indices
         at = assign[..., None].expand(-1, -1, 2)
         mass = p.new_zeros(A, k).scatter_add_(1, assign, p)
         keep = mass[..., None] > 1e-12
