@@ -13,8 +13,9 @@ same ``scene_halton`` reference, timed once per run with the first file's SSAGCN
    replacement). Best of 3; target: goal at most 10x ``scene_halton``.
 2. Streaming: ``StreamingPredictor.update`` with K=20 samples at 50 pedestrians (synthetic walkers
    of bench_streaming.py, 20 px per metre, inside coupa_1's image, whose mask the sampler reads),
-   p50 / p99 over ``--updates`` updates after a warm-up of 8 + 4, for the goal sampler (r = 3) and,
-   in the same run, ``scene_halton`` (the reference). Target: goal p99 <= 20 ms.
+   p50 / p99 over ``--updates`` updates after a warm-up of 8 + 4, for the goal sampler (r = 3, its
+   K=1 toward the goal as the file says) and, in the same run, ``scene_halton`` with the Gaussians'
+   mean as K=1 (the reference). Target: goal p99 <= 20 ms.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ def split_times(path: str, reference: bool = True) -> dict[str, float]:
                 g = model(obs, b.mask, b.adj, b.scene)
                 mean = model.to_positions(obs, g.mu)
                 if sampler is None:
-                    goal_logits(model, obs, g, mean[:, -1] - obs[:, -1], b.scene)
+                    goal_logits(model, obs, g, mean[:, -1] - obs[:, -1], b.scene, mask=b.mask)
                 else:
                     sample_positions(model, obs, g, mean, 20, sampler, torch.Generator().manual_seed(0), b.scene,
                                      b.mask)
@@ -76,6 +77,10 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
     """p50 / p99 ms of one update at 50 pedestrians, K=20: the goal sampler of ``path`` (its own
     refinement) and, with ``reference``, scene_halton."""
     pred = Predictor.from_checkpoint(path)
+    # the reference forecasts like the paper: scene_halton draws and the Gaussians' mean as K=1
+    # (the file's own eval.point=goal would run the heatmap network for the reference too)
+    plain = Predictor(pred.model, dataclasses.replace(pred.cfg, eval=dataclasses.replace(pred.cfg.eval, point="mean")),
+                      pred.meta, pred.name)
     scene = sdd_scene(DEFAULT_SDD_ROOT, "coupa_1", image=False)
     w, h = scene.size
     warmup = 12
@@ -83,7 +88,8 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
     ids = np.arange(PEDESTRIANS, dtype=np.float64)
     out = {}
     for sampler in ("scene_halton", "goal") if reference else ("goal",):
-        stream = StreamingPredictor(pred, samples=20, sampler=sampler, scene=scene)
+        stream = StreamingPredictor(plain if sampler == "scene_halton" else pred, samples=20, sampler=sampler,
+                                    scene=scene)
         times = []
         for t in range(len(traj)):
             t0 = time.perf_counter()
