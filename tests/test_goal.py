@@ -724,7 +724,7 @@ def test_predict_api_and_streaming_read_the_scene():
     b = predictor.predict(rows, samples=7, seed=1, scene=scene)
     assert a.sampler == "goal" and a.samples.shape[:2] == (2, 20) and np.isfinite(a.samples).all()
     assert b.samples.shape[:2] == (2, 7)
-    with pytest.raises(ValueError, match="walkable mask"):
+    with pytest.raises(ValueError, match=r"sampler .goal. reads the scene: pass the scene \(--scene FOLDER with walkable.png"):
         predictor.predict(rows, samples=20)
     with pytest.raises(ValueError, match=r"K=1 forecast \(eval.point=goal\) reads the scene"):
         predictor.predict(rows, samples=20, sampler="scene_halton")  # its K=1 forecast reads the scene too
@@ -748,7 +748,7 @@ def test_goal_point_in_the_prediction_api_streaming_and_files(tmp_path):
 
     import pandas as pd
 
-    from ssagcn.inference.predict import Predictor, goal_scene_bank
+    from ssagcn.inference.predict import Predictor, forecast_scene_bank
     from ssagcn.inference.streaming import StreamingPredictor
     from ssagcn.sampling import point_positions
 
@@ -766,7 +766,7 @@ def test_goal_point_in_the_prediction_api_streaming_and_files(tmp_path):
     # the evaluator's K=1 forecast of the same observations
     obs = torch.from_numpy(out.observed.transpose(1, 0, 2).astype(np.float32))[None]
     mask = torch.ones(1, 2, dtype=torch.bool)
-    bank = goal_scene_bank(model, scene)
+    bank = forecast_scene_bank(model, scene)
     with torch.no_grad():
         g = model(obs, mask)
         want = point_positions(model, obs, g, model.to_positions(obs, g.mu), "goal",

@@ -290,3 +290,62 @@ def test_short_training_with_a_scene_model(tiny_windows, tiny_scenes, tmp_path):
     assert np.isfinite(list(metrics.values())).all()
     with pytest.raises(ValueError, match="has a scene branch"):
         evaluate(ModelPredictor(model), tiny_windows, 8, 1, "independent", 0)
+
+
+def test_prediction_api_and_streaming_with_the_shipped_scene_model():
+    """The zoo's zara1_scene (the walkable encoder) forecasts raw tracks with the scene folder: the
+    Forecast equals the model's own forward with the scene inputs of the same observations, the
+    same from streaming; without the scene both refuse with a message naming the scene branch."""
+    from ssagcn.data.scenes import Scene as SceneCls
+    from ssagcn.inference.predict import Predictor, forecast_scene_bank
+    from ssagcn.inference.streaming import StreamingPredictor
+
+    predictor = Predictor.from_pretrained("zara1_scene")
+    assert predictor.cfg.model.scene_encoder == "walkable"
+    scene = SceneCls.from_folder(DEFAULT_SCENE_ROOT / "crowds_zara01")
+    # two pedestrians walking along the pavement of zara01 (metres, 0.4 s steps)
+    rows = np.array([[10 * f, p, 2.0 + 0.5 * f + 3 * p, 4.0 + 0.05 * f * p] for p in (1, 2) for f in range(8)])
+    out = predictor.predict(rows, samples=3, scene=scene)
+    assert out.mean.shape == (2, 12, 2) and out.samples.shape == (2, 3, 12, 2)
+    obs = torch.from_numpy(out.observed.transpose(1, 0, 2).astype(np.float32))[None]
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    bank = forecast_scene_bank(predictor.model, scene)
+    with torch.no_grad():
+        g = predictor.model(obs, mask, None, bank.inputs(np.zeros(1, np.int64), obs, mask))
+    want = predictor.model.to_positions(obs, g.mu)[0].permute(1, 0, 2).numpy()
+    np.testing.assert_allclose(out.mean, want, atol=1e-5)
+    # the mask matters: the same camera with every pixel walkable gives another forecast
+    open_ground = SceneCls(scene.homography, mask=np.ones_like(scene.mask))
+    assert np.abs(predictor.predict(rows, samples=0, scene=open_ground).mean - out.mean).max() > 1e-3
+    with pytest.raises(ValueError, match=r"the model's scene branch \(model.scene_encoder=walkable\) reads the scene"):
+        predictor.predict(rows, samples=0)
+    stream = StreamingPredictor(predictor, scene=scene)
+    for f in range(8):
+        update = stream.update(10 * f, rows[rows[:, 0] == 10 * f][:, 1:])
+    np.testing.assert_allclose(update.mean, out.mean, atol=1e-5)
+    with pytest.raises(ValueError, match="scene branch .* reads the scene: pass scene="):
+        StreamingPredictor(predictor)
+
+
+def test_a_scene_nothing_reads_is_refused(tmp_path, capsys):
+    """A scene passed to a forecast that reads none (no scene branch, a sampler without scene, the
+    Gaussians' mean as K=1) is an error, not ignored: predict, streaming and the CLI flag."""
+    from ssagcn.cli import main
+    from ssagcn.data.scenes import Scene as SceneCls
+    from ssagcn.inference.predict import Predictor
+    from ssagcn.inference.streaming import StreamingPredictor
+
+    predictor = Predictor.from_pretrained("zara1")
+    scene = SceneCls.from_folder(DEFAULT_SCENE_ROOT / "crowds_zara01")
+    rows = np.array([[10 * f, 1, 2.0 + 0.5 * f, 4.0] for f in range(8)])
+    assert predictor.predict(rows, samples=2).mean.shape == (1, 12, 2)
+    with pytest.raises(ValueError, match="a scene was given but nothing of this forecast reads it"):
+        predictor.predict(rows, samples=2, scene=scene)
+    with pytest.raises(ValueError, match="nothing of this stream reads it"):
+        StreamingPredictor(predictor, samples=2, scene=scene)
+    np.savetxt(tmp_path / "tracks.txt", rows)
+    code = main(["predict", "--pretrained", "zara1", "--scene", str(DEFAULT_SCENE_ROOT / "crowds_zara01"),
+                 "--input", str(tmp_path / "tracks.txt"), "--output", str(tmp_path / "out.csv")])
+    err = capsys.readouterr().err
+    assert code == 2 and "nothing of this forecast reads it" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out.csv").exists()

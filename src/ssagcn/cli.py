@@ -546,7 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fill-gaps", action="store_true",
                    help="interpolate gaps of at most 2 steps between two observations inside the 8 observed steps")
     p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.data.scenes.Scene.from_folder), "
-                                                 "read by the goal sampler")
+                                                 "read by a model's scene branch and by the goal sampler (an error for a forecast that reads no scene)")
     p.add_argument("--units", default=None, choices=("m", "px"),
                    help="what the input's positions are measured in; refused if the model works in other units")
     p.add_argument("--allow-mismatch", action="store_true", help="forecast even if --units differs from the model's")

@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
-from ssagcn.checkpoints import CheckpointError, load_model
+from ssagcn.checkpoints import load_model
 from ssagcn.config import Config, check_compatible
 from ssagcn.io.atomic import atomic_open, atomic_write_text
 from ssagcn.provenance import version
@@ -99,9 +99,12 @@ def position_spread(target: str, g: Gaussian2D) -> tuple[torch.Tensor, torch.Ten
     return torch.stack([sx, sy], -1), cov[..., 0, 1] / (sx * sy)
 
 
-def scene_reader(sampler: str, samples: int, point: str) -> str | None:
-    """What of a forecast reads the scene's walkable maps, for messages: ``samples`` > 0 draws of
-    ``sampler`` or the K=1 forecast ``point`` (an ``eval.point``); None if nothing does."""
+def scene_reader(model: SSAGCN, sampler: str, samples: int, point: str) -> str | None:
+    """What of a forecast reads the scene, for messages: the model's scene branch (Eq. 7-10),
+    ``samples`` > 0 draws of ``sampler`` or the K=1 forecast ``point`` (an ``eval.point``); None if
+    nothing does."""
+    if model.cfg.scene_dim:
+        return f"the model's scene branch (model.scene_encoder={model.cfg.scene_encoder})"
     if samples > 0 and get_sampler(sampler).needs_scene:
         return f"sampler {sampler!r}"
     if point != "mean" and get_sampler(point).needs_scene:
@@ -109,12 +112,14 @@ def scene_reader(sampler: str, samples: int, point: str) -> str | None:
     return None
 
 
-def goal_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
-    """The walkable maps of ``scene`` for a model with a goal sampler (None for other models or no
-    scene), built once and reused by :func:`forecast_scene`."""
-    if scene is None or GOAL.section not in model.sampler_heads:
+def forecast_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
+    """What ``model`` reads of ``scene``: its scene branch's maps and / or its goal sampler's walkable
+    maps (None without a scene, or for a model that reads neither), built once and reused by
+    :func:`forecast_scene`."""
+    goal = GOAL.head(model).cfg if GOAL.section in model.sampler_heads else None
+    if scene is None or (goal is None and not model.cfg.scene_dim):
         return None
-    return SceneBank.from_scenes([scene.name or "scene"], [scene], [0], model.cfg, goal=GOAL.head(model).cfg)
+    return SceneBank.from_scenes([scene.name or "scene"], [scene], [0], model.cfg, goal=goal)
 
 
 @torch.no_grad()
@@ -126,14 +131,15 @@ def forecast_scene(
 
     Returns mean (n, P, 2), sigma (n, P, 2), rho (n, P) of each future position's Gaussian,
     ``samples`` draws (n, K, P, 2), drawn as :class:`ssagcn.evaluation.predictors.ModelPredictor` draws them,
-    and the K=1 forecast of ``point`` (n, P, 2; an ``eval.point``, ``mean`` itself for "mean"). The
-    ``goal`` sampler and point read the walkable maps of ``scene`` (:func:`goal_scene_bank`).
+    and the K=1 forecast of ``point`` (n, P, 2; an ``eval.point``, ``mean`` itself for "mean"). A
+    model's scene branch, the ``goal`` sampler and point read ``scene`` (:func:`forecast_scene_bank`).
     """
-    what = scene_reader(sampler, samples, point)
+    what = scene_reader(model, sampler, samples, point)
     if scene is None and what:
-        instead = ("choose another sampler" if what.startswith("sampler")
+        instead = ("use a model without a scene branch" if what.startswith("the model's scene")
+                   else "choose another sampler" if what.startswith("sampler")
                    else "make a copy without it (ssagcn set-sampler --set eval.point=mean)")
-        raise ValueError(f"{what} reads the scene's walkable mask: pass the scene (--scene FOLDER with walkable.png "
+        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with walkable.png "
                          f"and H.txt; in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
@@ -154,10 +160,10 @@ def forecast_scene(
                          f"than {MAX_EXTENT:g} cannot be computed exactly in float32: forecast far-apart groups separately")
     x = torch.from_numpy(np.ascontiguousarray((obs - centre).transpose(1, 0, 2), dtype=np.float32))[None]
     mask = torch.ones(1, n, dtype=torch.bool)
-    g = model(x, mask)
+    inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
+    g = model(x, mask, None, inputs if model.cfg.scene_dim else None)
     mean = model.to_positions(x, g.mu)
     sigma, rho = position_spread(model.cfg.target, g)
-    inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
     best, draws = forecast_positions(model, x, g, mean, samples, sampler, point, gen, inputs, mask)
     if draws is not None:
         draws_np = draws[:, 0].permute(2, 0, 1, 3).numpy().astype(np.float64) + centre
@@ -322,8 +328,6 @@ class Predictor:
     """A trained :class:`SSAGCN` with its config, forecasting from raw ``frame ped x y`` tracks."""
 
     def __init__(self, model: SSAGCN, cfg: Config, meta: dict[str, Any] | None = None, name: str = ""):
-        if model.cfg.scene_dim:
-            raise CheckpointError("this model needs scene inputs, which the prediction API does not provide yet")
         self.model = model.eval()
         self.cfg = cfg
         self.meta = meta or {}
@@ -405,7 +409,11 @@ class Predictor:
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
-        bank = goal_scene_bank(self.model, scene) if scene_reader(use, samples, point) else None
+        what = scene_reader(self.model, use, samples, point)
+        if scene is not None and what is None:
+            raise ValueError(f"a scene was given but nothing of this forecast reads it (no scene branch, sampler {use!r}, "
+                             f"K=1 forecast {point!r}): drop the scene (--scene), or use a model or sampler that reads it")
+        bank = forecast_scene_bank(self.model, scene) if what else None
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,

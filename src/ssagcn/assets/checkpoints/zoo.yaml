@@ -139,7 +139,7 @@ eth_scene:
   sha256: 7aede7389913438ddfa549659121e58a04e0dd00de3486f73bcc23e87cfef5d2
   dataset: eth_ucy
   trained_on: leave-one-out like eth, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
-  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
+  use: paper Table 1; reads the scene's walkable mask (--scene FOLDER)
   source: {file: results/eth_ucy_scene_test.json, split: eth, row: ssagcn_scene}
   test: {k1: [0.95, 2.03], per_agent: [0.50, 0.86], joint: [0.64, 1.34]}
 hotel_scene:
@@ -147,7 +147,7 @@ hotel_scene:
   sha256: e5e81266faa1703dd14979bd6ec7736b388dc1c6ff684f671f62b3aa2323918e
   dataset: eth_ucy
   trained_on: leave-one-out like hotel, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
-  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
+  use: paper Table 1; reads the scene's walkable mask (--scene FOLDER)
   source: {file: results/eth_ucy_scene_test.json, split: hotel, row: ssagcn_scene}
   test: {k1: [0.40, 0.75], per_agent: [0.17, 0.28], joint: [0.30, 0.58]}
 univ_scene:
@@ -155,7 +155,7 @@ univ_scene:
   sha256: b8ee81b2d96f585bb8eccb2024c7a7f26b44ed0355ed0d00c148905189413ced
   dataset: eth_ucy
   trained_on: leave-one-out like univ, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
-  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
+  use: paper Table 1; reads the scene's walkable mask (--scene FOLDER)
   source: {file: results/eth_ucy_scene_test.json, split: univ, row: ssagcn_scene}
   test: {k1: [0.52, 1.14], per_agent: [0.24, 0.44], joint: [0.52, 1.13]}
 zara1_scene:
@@ -163,7 +163,7 @@ zara1_scene:
   sha256: 339ff4e919d3a44e144803b3c8eaff1492f8dc77863757635103c3ba66e74d50
   dataset: eth_ucy
   trained_on: leave-one-out like zara1, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
-  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
+  use: paper Table 1; reads the scene's walkable mask (--scene FOLDER)
   source: {file: results/eth_ucy_scene_test.json, split: zara1, row: ssagcn_scene}
   test: {k1: [0.45, 1.00], per_agent: [0.20, 0.39], joint: [0.37, 0.78]}
 zara2_scene:
@@ -171,7 +171,7 @@ zara2_scene:
   sha256: 4aa78c310fdf8169d99586fd3d54dd58a5af8e68a4b3a18d4b610ee6b98f7040
   dataset: eth_ucy
   trained_on: leave-one-out like zara2, with the paper's scene branch (Eq. 7-10) reading the walkable mask in metres
-  use: paper Table 1 (needs the scene's walkable mask; evaluate only)
+  use: paper Table 1; reads the scene's walkable mask (--scene FOLDER)
   source: {file: results/eth_ucy_scene_test.json, split: zara2, row: ssagcn_scene}
   test: {k1: [0.33, 0.73], per_agent: [0.17, 0.33], joint: [0.32, 0.70]}
 sdd:
@@ -204,6 +204,6 @@ sdd_scene:
   sha256: 5dda7e6f3ea67a4c58a6cfd773816a28a93ce63a7223b97211eecd54e0966d3d
   dataset: sdd
   trained_on: like sdd, with the paper's scene branch (Eq. 7-10) on the reference images
-  use: SDD with the scene branch (needs scene images; evaluate only)
+  use: SDD with the scene branch; reads the scene's reference image (--scene FOLDER with reference.png; the scene extra)
   source: {file: results/sdd_scene_test.json, split: sdd, row: ssagcn_scene}
   test: {k1: [17.93, 36.01], per_agent: [9.45, 16.66], joint: [11.58, 23.15]}
