@@ -30,6 +30,7 @@ import torch
 
 from bench_streaming import walkers
 from ssagcn.checkpoints import load_model
+from ssagcn.resources import display_path
 from ssagcn.data.batches import collate, size_sorted_chunks
 from ssagcn.inference.predict import Predictor
 from ssagcn.sampling import GOAL, goal_logits, sample_positions
@@ -115,7 +116,7 @@ def main() -> None:
         rows = split_times(path, reference=i == 0)
         if i == 0:
             ref = rows["scene_halton"]
-        print(f"{path}: SDD val, K=20, one thread, best of {REPEATS}")
+        print(f"{display_path(path)}: SDD val, K=20, one thread, best of {REPEATS}")
         for name, t in rows.items():
             print(f"  {name:34s} {t:7.3f} s   {t / ref:7.1f} x scene_halton")
         own = load_model(path)[1].goal.refine
@@ -131,10 +132,10 @@ def main() -> None:
         p99 = stream["goal"]["p99_ms"]
         print(f"target goal p99 <= {STREAM_TARGET_MS:g} ms: {p99:.1f} ms ({'met' if p99 <= STREAM_TARGET_MS else 'NOT met'}); "
               f"{p99 / ref_stream['p99_ms']:.1f}x scene_halton's p99")
-        report[path] = {"seconds": rows, "ratio_to_scene_halton": {k: v / ref for k, v in rows.items()},
+        report[display_path(path)] = {"seconds": rows, "ratio_to_scene_halton": {k: v / ref for k, v in rows.items()},
                         "refine": own, "streaming_50": stream}
     if args.json:
-        first = report[files[0]]
+        first = report[display_path(files[0])]
         with open(args.json, "w") as f:
             json.dump({**first, "split_target_ratio": SPLIT_TARGET, "streaming_target_p99_ms": STREAM_TARGET_MS,
                        "models": report}, f, indent=1)

@@ -456,6 +456,9 @@ def test_clear_errors(tmp_path):
     (no_mask / "walkable.png").unlink()
     with pytest.raises(ValueError, match="needs a walkable mask"):
         SceneBank.from_scenes(["f"], [Scene.from_folder(no_mask)], [0], ModelConfig(), goal=GoalConfig(grid=4))
+    walkable = ModelConfig(scene="full", scene_dim=8, scene_encoder="walkable", scene_size=32)
+    with pytest.raises(ValueError, match="scene branch reads a walkable mask, and the scene has none"):
+        SceneBank.from_scenes(["f"], [Scene.from_folder(no_mask)], [0], walkable)
 
 
 def test_mirror_batch_reads_the_mask_at_the_true_points(tiny_windows):

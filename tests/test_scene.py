@@ -87,6 +87,12 @@ def test_scene_files_and_clear_errors(tmp_path):
 
     with pytest.raises(SceneError, match="scene folder not found"):
         Scene.from_folder(tmp_path / "nowhere")
+    with pytest.raises(SceneError, match="is a file; a scene is the folder"):
+        Scene.from_folder(good / "walkable.png")
+    Image.fromarray(np.zeros((48, 64), np.uint8)).save(tmp_path / "closed.png")
+    with pytest.raises(SceneError, match="has no walkable pixel"):
+        Scene.from_files(good / "H.txt", mask=tmp_path / "closed.png")
+    assert repr(scene) == "Scene(name='good', size=64x48, image, mask)"
     (tmp_path / "noH").mkdir()
     with pytest.raises(SceneError, match="missing H.txt"):
         Scene.from_folder(tmp_path / "noH")

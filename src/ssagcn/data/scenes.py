@@ -125,6 +125,11 @@ class Scene:
     name: str = ""
     classes: np.ndarray | None = None
 
+    def __repr__(self) -> str:  # the arrays are summarised, not printed
+        parts = [f"name={self.name!r}", "size={}x{}".format(*self.size)]
+        parts += [what for what, a in (("image", self.image), ("mask", self.mask), ("classes", self.classes)) if a is not None]
+        return f"Scene({', '.join(parts)})"
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "homography", check_homography(self.homography, self.name or "scene"))
         if self.image is None and self.mask is None:
@@ -197,6 +202,9 @@ class Scene:
         """``folder/{reference.png, walkable.png, H.txt}`` and an optional ``classes.png``; the image or
         the mask may be absent."""
         folder = Path(folder)
+        if folder.is_file():
+            raise SceneError(f"{folder} is a file; a scene is the folder that holds {MASK_NAME} and/or "
+                             f"{IMAGE_NAMES[0]} with {HOMOGRAPHY_NAME}")
         if not folder.is_dir():
             raise SceneError(f"scene folder not found: {folder}")
         H = folder / HOMOGRAPHY_NAME
@@ -251,6 +259,8 @@ def read_mask(path: str | Path) -> np.ndarray:
     if not (values <= {0, 1} or values <= {0, 255}):
         raise SceneError(f"{path}: walkable mask is not binary (values {sorted(values)[:6]}; "
                          "expected 0 = obstacle and 1 or 255 = walkable)")
+    if not a.any():
+        raise SceneError(f"{path}: the walkable mask has no walkable pixel (all 0); 0 = obstacle, 1 or 255 = walkable")
     return a > 0
 
 
@@ -298,7 +308,8 @@ def encoder_input(scene: Scene, kind: str, size: int, standardise_image: bool) -
     parts = []
     if "mask" in kind:
         if scene.mask is None:
-            raise SceneError(f"{scene.name}: model.scene_inputs={kind} needs a walkable mask ({MASK_NAME})")
+            raise SceneError(f"{scene.name}: this model's scene branch reads a walkable mask, and the scene has none "
+                             f"(add {MASK_NAME}: 0 = obstacle, 1 or 255 = walkable)")
         m = torch.from_numpy(scene.mask.astype(np.float32))[None, None] * 2 - 1
         parts.append(F.interpolate(m, size=(size, size), mode="area")[0])
     if "image" in kind:

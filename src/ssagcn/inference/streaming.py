@@ -104,8 +104,8 @@ class StreamingPredictor:
                              f"{self.sampler!r}, K=1 forecast {point!r}): drop scene=, or use a model or sampler that reads it")
         self._scene = forecast_scene_bank(self.model, scene) if what else None
         if what and self._scene is None:  # fail here too
-            raise ValueError(f"{what} reads the scene: pass scene=ssagcn.data.scenes.Scene with a walkable "
-                             "mask and homography")
+            raise ValueError(f"{what} reads the scene: pass scene=ssagcn.Scene.from_folder(FOLDER) (walkable.png "
+                             "and H.txt)")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
