@@ -323,8 +323,11 @@ def test_prediction_api_and_streaming_with_the_shipped_scene_model():
     # the mask matters: the same camera with every pixel walkable gives another forecast
     open_ground = SceneCls(scene.homography, mask=np.ones_like(scene.mask))
     assert np.abs(predictor.predict(rows, samples=0, scene=open_ground).mean - out.mean).max() > 1e-3
-    with pytest.raises(ValueError, match=r"the model's scene branch \(model.scene_encoder=walkable\) reads the scene"):
+    with pytest.raises(ValueError, match=r"the model's scene branch \(model.scene_encoder=walkable\) reads the scene: "
+                                         r"pass the scene \(--scene FOLDER with walkable.png"):
         predictor.predict(rows, samples=0)
+    with pytest.raises(ValueError, match=r"scene_encoder=efficientnet_lite0\) reads the scene: .* with reference.png"):
+        Predictor.from_pretrained("sdd_scene").predict(rows, samples=0)
     stream = StreamingPredictor(predictor, scene=scene)
     for f in range(8):
         update = stream.update(10 * f, rows[rows[:, 0] == 10 * f][:, 1:])

@@ -34,6 +34,7 @@ from ssagcn.zoo import get_entry, list_models, resolve
 from ssagcn.io.tracks import Tracks, TrackSource, as_number, ped_label, read_tracks
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.limits import check_memory, forecast_bytes
+from ssagcn.models.encoders import ENCODERS
 from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import GOAL, forecast_positions, get_sampler
 from ssagcn.data.scenes import Scene, SceneBank
@@ -139,7 +140,9 @@ def forecast_scene(
         instead = ("use a model without a scene branch" if what.startswith("the model's scene")
                    else "choose another sampler" if what.startswith("sampler")
                    else "make a copy without it (ssagcn set-sampler --set eval.point=mean)")
-        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with walkable.png "
+        reads_image = model.cfg.scene_dim and "image" in ENCODERS[model.cfg.scene_encoder].inputs(model.cfg)
+        files = "reference.png" if reads_image else "walkable.png"
+        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with {files} "
                          f"and H.txt; in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
