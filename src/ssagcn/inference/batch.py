@@ -268,6 +268,9 @@ def predict_many_distributed(predictor: Predictor, inputs: list[Path], out_dir: 
         gathered: list[dict[Path, str]] = [{} for _ in range(trainer.world_size)]
         torch.distributed.all_gather_object(gathered, errors)
         errors = {k: v for part in gathered for k, v in part.items()}
+        # leave no process group behind: torn down at interpreter exit, its gloo threads can abort the
+        # process ("terminate called without an active exception", exit -6) after the work is done
+        torch.distributed.destroy_process_group()
     if not trainer.is_global_zero:
         return None
     log.info("forecast %d input(s) on %d process(es)", len(todo), trainer.world_size)
