@@ -350,7 +350,7 @@ def test_a_scene_nothing_reads_is_refused(tmp_path, capsys):
     assert predictor.predict(rows, samples=2).mean.shape == (1, 12, 2)
     with pytest.raises(ValueError, match="a scene was given but nothing of this forecast reads it"):
         predictor.predict(rows, samples=2, scene=scene)
-    with pytest.raises(ValueError, match="nothing of this stream reads it"):
+    with pytest.raises(ValueError, match="a scene was given but nothing of this forecast reads it"):
         StreamingPredictor(predictor, samples=2, scene=scene)
     np.savetxt(tmp_path / "tracks.txt", rows)
     code = main(["predict", "--pretrained", "zara1", "--scene", str(DEFAULT_SCENE_ROOT / "crowds_zara01"),

@@ -123,6 +123,17 @@ def forecast_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
     return SceneBank.from_scenes([scene.name or "scene"], [scene], [0], model.cfg, goal=goal)
 
 
+def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples: int, point: str) -> SceneBank | None:
+    """:func:`forecast_scene_bank` for a forecast of ``samples`` draws of ``sampler`` and the K=1
+    ``point``: None where nothing of it reads the scene (:func:`scene_reader`); ValueError for a
+    ``scene`` that nothing reads (it would be ignored)."""
+    what = scene_reader(model, sampler, samples, point)
+    if scene is not None and what is None:
+        raise ValueError(f"a scene was given but nothing of this forecast reads it (no scene branch, sampler {sampler!r}, "
+                         f"K=1 forecast {point!r}): drop the scene (--scene, scene=), or use a model or sampler that reads it")
+    return forecast_scene_bank(model, scene) if what else None
+
+
 @torch.no_grad()
 def forecast_scene(
     model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator,
@@ -412,11 +423,7 @@ class Predictor:
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
-        what = scene_reader(self.model, use, samples, point)
-        if scene is not None and what is None:
-            raise ValueError(f"a scene was given but nothing of this forecast reads it (no scene branch, sampler {use!r}, "
-                             f"K=1 forecast {point!r}): drop the scene (--scene), or use a model or sampler that reads it")
-        bank = forecast_scene_bank(self.model, scene) if what else None
+        bank = reading_scene_bank(self.model, scene, use, samples, point)
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,

@@ -22,7 +22,7 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, forecast_scene_bank, scene_reader
+from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, reading_scene_bank, scene_reader
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE
 from ssagcn.data.scenes import Scene
@@ -98,11 +98,8 @@ class StreamingPredictor:
         if samples:
             spec.check(self.model, samples)
         self.point = point
+        self._scene = reading_scene_bank(self.model, scene, self.sampler, samples, point)
         what = scene_reader(self.model, self.sampler, samples, point)
-        if scene is not None and what is None:
-            raise ValueError(f"a scene was given but nothing of this stream reads it (no scene branch, sampler "
-                             f"{self.sampler!r}, K=1 forecast {point!r}): drop scene=, or use a model or sampler that reads it")
-        self._scene = forecast_scene_bank(self.model, scene) if what else None
         if what and self._scene is None:  # fail here too
             raise ValueError(f"{what} reads the scene: pass scene=ssagcn.Scene.from_folder(FOLDER) (walkable.png "
                              "and H.txt)")
