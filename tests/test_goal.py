@@ -244,11 +244,12 @@ def test_untrained_heatmap_centre_is_the_mean():
     assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
 
 
-def _random_goal_case(refine: int = 1, point: str = "expected", members: int = 1):
+def _random_goal_case(refine: int = 1, point: str = "expected", members: int = 1, order: str = "mass"):
     """A random goal head on 3 agents (the middle one padded) and its inputs."""
     torch.manual_seed(0)
     model = build_model(Config(model=ModelConfig(target="displacement"),
-                               goal=GoalConfig(grid=9, hidden=4, refine=refine, point=point, members=members)))
+                               goal=GoalConfig(grid=9, hidden=4, refine=refine, point=point, members=members,
+                                               order=order)))
     gen = torch.Generator().manual_seed(1)
     obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
     g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,
@@ -270,6 +271,47 @@ def test_goal_samples_of_padded_agents_are_the_mean():
     for n in (0, 2):
         end = s[:, 0, -1, n]
         assert torch.cdist(end, end).add(torch.eye(6)).min() > 1e-5
+
+
+def test_order_goals_by_hand():
+    """Goals (mass order) (0.5, 0), (-1, 2), (1, -1), (-1, 0.5): "along" sorts by z_1, the tie at
+    -1 kept in mass order: (-1, 2), (-1, 0.5), (0.5, 0), (1, -1); "across" sorts by z_2: (1, -1),
+    (0.5, 0), (-1, 0.5), (-1, 2); "mass" keeps them. An unknown order is a config error."""
+    from ssagcn.config import validate
+    from ssagcn.sampling.goal import order_goals
+
+    goals = torch.tensor([[[0.5, 0.0], [-1.0, 2.0], [1.0, -1.0], [-1.0, 0.5]]])
+    assert order_goals(goals, "along").tolist() == [[[-1.0, 2.0], [-1.0, 0.5], [0.5, 0.0], [1.0, -1.0]]]
+    assert order_goals(goals, "across").tolist() == [[[1.0, -1.0], [0.5, 0.0], [-1.0, 0.5], [-1.0, 2.0]]]
+    assert torch.equal(order_goals(goals, "mass"), goals)
+    with pytest.raises(ConfigError, match="goal.order must be one of mass, along, across"):
+        validate(Config(goal=GoalConfig(grid=4, order="speed")))
+
+
+@pytest.mark.parametrize("order", ["along", "across"])
+def test_goal_order_renumbers_the_same_goals(order):
+    """goal.order renumbers each agent's K goals and changes nothing else: per agent the samples are
+    a permutation of the mass-ordered ones (so per-agent best-of-K is unchanged), numbered by the
+    heading-frame coordinate of their final offset; the K=1 point is the same."""
+    from ssagcn.sampling import goal_point
+    from ssagcn.sampling import heading_scale
+
+    forecasts = {}
+    for o in ("mass", order):
+        model, obs, g, mask, heading, scene = _random_goal_case(refine=2, order=o)
+        with torch.no_grad():
+            forecasts[o] = (goal_gaussians(model, obs, g, 6, heading, scene, mask),
+                            goal_point(model, obs, g, heading, scene, mask))
+    (by_mass, point), (renumbered, same_point) = forecasts["mass"], forecasts[order]
+    assert torch.equal(point, same_point) and not torch.equal(by_mass, renumbered)
+    Minv = torch.linalg.inv(heading_scale(g, heading)[0, -1])  # (N, 2, 2): the last step's offset -> z
+    axis = {"along": 0, "across": 1}[order]
+    for n in (0, 2):
+        z_mass = torch.einsum("ij,kj->ki", Minv[n], by_mass[:, 0, -1, n] - g.mu[0, -1, n])
+        z_new = torch.einsum("ij,kj->ki", Minv[n], renumbered[:, 0, -1, n] - g.mu[0, -1, n])
+        assert (z_new[1:, axis] >= z_new[:-1, axis] - 1e-6).all()  # numbered by the coordinate
+        perm = z_mass[:, axis].argsort(dim=0, stable=True)
+        torch.testing.assert_close(renumbered[:, 0, :, n], by_mass[perm, 0, :, n], atol=0, rtol=0)
 
 
 @pytest.mark.parametrize("refine", [1, 3])

@@ -194,6 +194,11 @@ class GoalConfig:
     #: test-time: the goal of the K=1 forecast with ``eval.point=goal`` (ssagcn.sampling.goal.goal_point):
     #: "expected", the heatmap's probability-weighted mean goal, or "mode", its most probable cell
     point: str = "expected"
+    #: test-time: how the K goals of each agent are numbered (ssagcn.sampling.goal.order_goals):
+    #: "mass", the most likely first; "along" / "across", by their heading-frame noise z_1 (along the
+    #: heading, slowest first) / z_2 (across it), ascending. Joint best-of-K pairs the agents' goals
+    #: of one number; the set of goals, so per-agent best-of-K and K=1, does not depend on it
+    order: str = "mass"
     #: training only: reflect each batch in the x axis with probability 1/2, the scene read at the
     #: unreflected points (ssagcn.training.goal.mirror_batch)
     augment_mirror: bool = False
@@ -520,11 +525,15 @@ def _validate_sampler(cfg: Config) -> None:
 
 #: goal.point
 GOAL_POINTS = ("expected", "mode")
+#: goal.order
+GOAL_ORDERS = ("mass", "along", "across")
 
 
 def _validate_goal(g: GoalConfig) -> None:
     if g.point not in GOAL_POINTS:
         raise ConfigError(f"goal.point must be one of {', '.join(GOAL_POINTS)}, got {g.point!r}")
+    if g.order not in GOAL_ORDERS:
+        raise ConfigError(f"goal.order must be one of {', '.join(GOAL_ORDERS)}, got {g.order!r}")
     ok = (g.box > 0 and g.hidden >= 1 and g.temperature > 0 and g.refine >= 1 and g.map_size >= 8 and g.members >= 1
           and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0
           and len(set(g.classes)) == len(g.classes) and min(g.classes, default=0) >= 0)

@@ -207,6 +207,22 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
 
 
+#: goal.order -> the coordinate of z that numbers the goals (ssagcn.config.GOAL_ORDERS; "mass": none)
+ORDER_AXIS = {"along": 0, "across": 1}
+
+
+def order_goals(goals: torch.Tensor, order: str) -> torch.Tensor:
+    """The K goals (A, K, 2) of :func:`weighted_kmeans` (largest mass first) renumbered by
+    ``order``: "mass" keeps them; "along" / "across" sorts each agent's goals by their z_1 (along
+    the heading) / z_2 (across it), ascending, ties kept in mass order (a stable sort). Joint
+    best-of-K takes one number for every agent of a window, so it pairs the agents' goals of
+    equal rank (e.g. each agent's slowest goal); the set of goals does not change."""
+    if order == "mass":
+        return goals
+    idx = goals[..., ORDER_AXIS[order]].argsort(dim=1, stable=True)
+    return torch.gather(goals, 1, idx[..., None].expand(-1, -1, 2))
+
+
 def refine_heatmap(logits: torch.Tensor, points: torch.Tensor, z: torch.Tensor, factor: int
                    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The heatmap on a grid ``factor`` times finer: the log-probabilities (``logits`` (A, G * G) up
@@ -262,7 +278,7 @@ def goal_gaussians(
     M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
-    z[mask] = weighted_kmeans(p, cells, cz, k)
+    z[mask] = order_goals(weighted_kmeans(p, cells, cz, k), GOAL.head(model).cfg.order)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
 
