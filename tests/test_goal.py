@@ -724,8 +724,9 @@ GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 # K=1 is its eval.point=goal forecast (the Gaussians' means gave 15.1468 / 31.1498)
 #: (the heatmap network's channels-last convolutions moved the float rounding: min_fde was 10.2202,
 #: joint 7.3387 / 14.0337 on these two videos; on all of SDD val the K=20 FDE moved by 0.0003 px)
-GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2381, "min_fde": 10.2228, "joint_ade": 7.3291,
-               "joint_fde": 14.0173}
+#: joint with the file's goal.order=across; it was 7.3291 / 14.0173 with the goals in mass order
+GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2381, "min_fde": 10.2228, "joint_ade": 7.4418,
+               "joint_fde": 14.3847}
 
 
 def _sdd_rows() -> np.ndarray:
@@ -738,6 +739,7 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     model, mcfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
     base, _, _ = load_model(sdd.SDD_CHECKPOINT)
     assert mcfg.eval.sampler == "goal" and mcfg.goal.refine == 3 and mcfg.eval.point == "goal"
+    assert mcfg.goal.order == "across"  # chosen on val (docs/experiments.md)
     assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
     assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [2, 3]  # one run per seed
     # trained on the stitched tracks (sdd.SDD_GOAL_TRAIN_SETTINGS), as `ssagcn reproduce --retrain` does

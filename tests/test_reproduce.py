@@ -108,8 +108,9 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
         assert (gcfg.data.sdd_train_stride, gcfg.train.batch_size, gcfg.train.epochs) == (4, 64, 10)
         runs.append(kw["export_path"])
     shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")
-    assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("goal.refine=3", "eval.point=goal", "goal.point=expected")
-    assert (scfg.goal.refine, scfg.eval.point, scfg.goal.point) == (3, "goal", "expected")
+    assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("goal.refine=3", "eval.point=goal", "goal.point=expected",
+                                             "goal.order=across")
+    assert (scfg.goal.refine, scfg.eval.point, scfg.goal.point, scfg.goal.order) == (3, "goal", "expected", "across")
     assert scfg.goal.members == len(seeds) and "merge-goal" in smeta["sampler_settings"]["source_command"]
     for member, path in zip(GOAL.head(shipped).members, runs):
         trained = load_model(path)[0]

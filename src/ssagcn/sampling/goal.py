@@ -274,7 +274,8 @@ def goal_gaussians(
     """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
     weighted k-means centres (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
     ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
-    agent's k-th most likely goal. Padded agents (``mask`` (B, N) False) get z = 0."""
+    agent's k-th goal in the head's ``goal.order`` (:func:`order_goals`; "mass": its k-th most
+    likely). Padded agents (``mask`` (B, N) False) get z = 0."""
     M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)

@@ -192,13 +192,13 @@ sdd_purposive:
   test: {k1: [18.22, 36.66], per_agent: [8.02, 12.82], joint: [10.37, 20.24]}
 sdd_goal:
   file: sdd_goal.pt
-  sha256: ebe39a8418a8707643500a4bd24e1ea3df0dbbf5d5414070aec7efb3ab4c146a
+  sha256: d54a441aa3ed834555e752d7458c21a998c6176ecb9acd1ab47a04e0749e26bd
   dataset: sdd
   trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
   use: the best SDD model (val-chosen, the default of ssagcn evaluate --dataset sdd; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 17.09}
-  test: {k1: [17.38, 34.26], per_agent: [7.47, 11.50], joint: [9.53, 18.10]}
+  test: {k1: [17.38, 34.26], per_agent: [7.47, 11.50], joint: [9.74, 18.78]}
 sdd_scene:
   file: sdd_scene.pt
   sha256: 5dda7e6f3ea67a4c58a6cfd773816a28a93ce63a7223b97211eecd54e0966d3d

@@ -13,3 +13,4 @@ sampler_settings:
   - goal.refine=3
   - eval.point=goal        # K=1: the path toward the heatmap's expected goal (chosen on val, issue 21)
   - goal.point=expected
+  - goal.order=across     # joint best-of-20: the goals numbered across the heading (chosen on val, issue 21)
