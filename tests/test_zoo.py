@@ -12,8 +12,10 @@ from ssagcn import load_model
 from ssagcn.checkpoints import CheckpointError
 from ssagcn.cli import main as cli_main
 from ssagcn import zoo
+from ssagcn.sampling import learned_samplers
 
 REPO = Path(__file__).resolve().parents[1]
+LEARNED = {s.name for s in learned_samplers()}
 PROTOCOL_KEYS = {"k1": ("ade", "fde"), "per_agent": ("min_ade", "min_fde"), "joint": ("joint_ade", "joint_fde")}
 
 
@@ -27,6 +29,18 @@ def test_every_zoo_model_loads_by_name_and_records_units(name):
     row = zoo.describe(name)
     assert row["units"] == expected_units and row["sampler"] == cfg.eval.sampler
     assert row["file"].startswith("ssagcn/assets/checkpoints/")
+
+
+@pytest.mark.parametrize("name", [n for n in zoo.list_models() if zoo.describe(n)["sampler"] in LEARNED])
+def test_every_learned_sampler_records_the_monitor_it_was_selected_on(name):
+    """A learned-sampler file's config says what its stage chose the epoch on: its meta's monitor
+    (the zoo's val.monitor for a merged file), a metric the stage logs. A config that said the base's
+    val/ade (older files did) made `ssagcn merge-goal` refuse to merge it with a new run."""
+    from ssagcn.training.stages import STAGE_MONITORS
+
+    _, cfg, meta = load_model(name)
+    monitor = meta.get("monitor") or zoo.get_entry(name).val["monitor"]
+    assert cfg.train.monitor == monitor and monitor in STAGE_MONITORS
 
 
 @pytest.mark.parametrize("name", [n for n in zoo.list_models() if zoo.get_entry(n).test])

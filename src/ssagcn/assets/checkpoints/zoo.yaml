@@ -51,7 +51,7 @@ zara2:
   test: {k1: [0.33, 0.73], per_agent: [0.17, 0.34], joint: [0.32, 0.72]}
 eth_purposive:
   file: purposive/eth.pt
-  sha256: 746a25219845009e7462bb07d5c39948ebf268a60085a08e6e517294b5b0b6a6
+  sha256: e4d6c86a1c56925a6bbbdf37d4f9e4e4c04f3f2eeba7da3e9cbb6c4a4e7a4993
   dataset: eth_ucy
   trained_on: eth's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split eth (not in the paper)
@@ -59,7 +59,7 @@ eth_purposive:
   test: {k1: [0.91, 1.95], per_agent: [0.44, 0.69], joint: [0.58, 1.11]}
 hotel_purposive:
   file: purposive/hotel.pt
-  sha256: 0da8e3f1ebd11fa07b736d7967b26d16f263cf0e82dfb4607194f421821a7dae
+  sha256: c20fc705b04fecb9c74a97c5ce36bb6747acf18445b7b3abab00162cb1df6460
   dataset: eth_ucy
   trained_on: hotel's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split hotel (not in the paper)
@@ -67,7 +67,7 @@ hotel_purposive:
   test: {k1: [0.39, 0.74], per_agent: [0.14, 0.20], joint: [0.28, 0.51]}
 univ_purposive:
   file: purposive/univ.pt
-  sha256: 7551e76142e437c34f5d9263ea988dda2c4cf4b7b7fc9e7b2995ef885156f25e
+  sha256: de76fe5a00594dc35e256f071241eb24569ffe39f997cde67d0ce8f3573502de
   dataset: eth_ucy
   trained_on: univ's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split univ (not in the paper)
@@ -75,7 +75,7 @@ univ_purposive:
   test: {k1: [0.52, 1.14], per_agent: [0.23, 0.41], joint: [0.51, 1.12]}
 zara1_purposive:
   file: purposive/zara1.pt
-  sha256: ce9d5ff96e960cfe1cd34d96ca8594e6abe2512f16e37cbdeb79e5c08eae99ab
+  sha256: 557ab07da12618f43031033afba337d78bb5e34c2e090af7e7120e453fabcda5
   dataset: eth_ucy
   trained_on: zara1's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split zara1 (not in the paper)
@@ -83,7 +83,7 @@ zara1_purposive:
   test: {k1: [0.46, 1.03], per_agent: [0.18, 0.33], joint: [0.36, 0.78]}
 zara2_purposive:
   file: purposive/zara2.pt
-  sha256: d3c1cb615f1eeee5772c73910cb8aac479060335a923f4f10d33207eabd7b8f2
+  sha256: 23e44a90285886ccdc3a44890281b6cb82440ddc6674c12307a07508e0633d9f
   dataset: eth_ucy
   trained_on: zara2's model (frozen) + a learned purposive sampler on the same train files
   use: best-of-20 on split zara2 (not in the paper)
@@ -118,7 +118,7 @@ univ_goal:
   test: {k1: [0.51, 1.12], per_agent: [0.22, 0.39], joint: [0.52, 1.14]}
 zara1_goal:
   file: goal/zara1.pt
-  sha256: f6730796a7f44f403b7b78a94282a674ad184525de7299f035aaaae131fea951
+  sha256: ad68f549de17b4db0df5fcf340091069d83d0a4f24e2362c60aa5506f68cc24a
   dataset: eth_ucy
   trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: the best model of split zara1 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
@@ -184,7 +184,7 @@ sdd:
   test: {k1: [18.22, 36.66], per_agent: [9.27, 16.22], joint: [11.47, 23.01]}
 sdd_purposive:
   file: sdd_purposive.pt
-  sha256: ce26029d1c475d3a3fd4cd97965f5ea68d43fce8506ae6253bd7c5b851f26de9
+  sha256: 48d962f713fbdabe3d9dacadcb9dd4136937359bcb276c46aef4b1bfc4c2a24f
   dataset: sdd
   trained_on: sdd's model (frozen) + a learned purposive sampler on the same train videos
   use: best-of-20 on SDD without a scene map (not in the paper)
@@ -192,7 +192,7 @@ sdd_purposive:
   test: {k1: [18.22, 36.66], per_agent: [8.02, 12.82], joint: [10.37, 20.24]}
 sdd_goal:
   file: sdd_goal.pt
-  sha256: d54a441aa3ed834555e752d7458c21a998c6176ecb9acd1ab47a04e0749e26bd
+  sha256: 55ce322e22dc0f777f158daf0af95cd68ec27cbe85eb357033930532270e80ad
   dataset: sdd
   trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
   use: the best SDD model (val-chosen, the default of ssagcn evaluate --dataset sdd; not in the paper); needs the scene's walkable mask (--scene)
