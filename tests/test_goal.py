@@ -697,6 +697,9 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
     assert bmeta["best_epoch"] == ameta["best_epoch"] and "set-sampler" in bmeta["command"]
     assert bmeta["sampler_settings"]["source_command"] == ameta.get("command")
     assert '"goal.refine"' in capsys.readouterr().out
+    # a key set twice: the last value wins, and "from" is still the file's own value
+    _, twice, tmeta = with_sampler_settings(tmp_path / "a.pt", ["goal.order=along", "goal.order=across"])
+    assert twice.goal.order == "across" and tmeta["sampler_settings"]["set"]["goal.order"] == {"from": "mass", "to": "across"}
     with pytest.raises(ConfigError, match="not a test-time setting"):
         with_sampler_settings(tmp_path / "a.pt", ["goal.box=3.0"])
     with pytest.raises(ConfigError, match="goal.refine >= 1"):

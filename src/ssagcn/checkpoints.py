@@ -126,7 +126,7 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
                               "(retrain for anything else)")
         if section != "eval" and section not in model.sampler_heads:
             raise ConfigError(f"{path}: {name} needs a model with a {section} sampler; this one has none")
-        changed[name] = {"from": raw[section][key], "to": value}
+        changed[name] = {"from": changed.get(name, {"from": raw[section][key]})["from"], "to": value}
         raw = deep_merge(raw, override)
     new = Config.from_dict(raw)
     validate(new)
