@@ -123,6 +123,13 @@ def forecast_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:
     return SceneBank.from_scenes([scene.name or "scene"], [scene], [0], model.cfg, goal=goal)
 
 
+def scene_files(model: SSAGCN) -> str:
+    """The files a scene folder needs for what of ``model`` reads it: the reference image for a
+    scene branch that reads the image, else the walkable mask, each with the homography."""
+    reads_image = model.cfg.scene_dim and "image" in ENCODERS[model.cfg.scene_encoder].inputs(model.cfg)
+    return f"{'reference.png' if reads_image else 'walkable.png'} and H.txt"
+
+
 def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples: int, point: str) -> SceneBank | None:
     """:func:`forecast_scene_bank` for a forecast of ``samples`` draws of ``sampler`` and the K=1
     ``point``: None where nothing of it reads the scene (:func:`scene_reader`); ValueError for a
@@ -151,10 +158,8 @@ def forecast_scene(
         instead = ("use a model without a scene branch" if what.startswith("the model's scene")
                    else "choose another sampler" if what.startswith("sampler")
                    else "make a copy without it (ssagcn set-sampler --set eval.point=mean)")
-        reads_image = model.cfg.scene_dim and "image" in ENCODERS[model.cfg.scene_encoder].inputs(model.cfg)
-        files = "reference.png" if reads_image else "walkable.png"
-        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with {files} "
-                         f"and H.txt; in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
+        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with {scene_files(model)}; "
+                         f"in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
         empty = np.zeros((0, P, 2), np.float32)

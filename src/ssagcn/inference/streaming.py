@@ -22,7 +22,8 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import MAX_EXTENT, Predictor, forecast_scene, reading_scene_bank, scene_reader
+from ssagcn.inference.predict import (MAX_EXTENT, Predictor, forecast_scene, reading_scene_bank, scene_files,
+                                      scene_reader)
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE
 from ssagcn.data.scenes import Scene
@@ -101,8 +102,8 @@ class StreamingPredictor:
         self._scene = reading_scene_bank(self.model, scene, self.sampler, samples, point)
         what = scene_reader(self.model, self.sampler, samples, point)
         if what and self._scene is None:  # fail here too
-            raise ValueError(f"{what} reads the scene: pass scene=ssagcn.Scene.from_folder(FOLDER) (walkable.png "
-                             "and H.txt)")
+            raise ValueError(f"{what} reads the scene: pass scene=ssagcn.Scene.from_folder(FOLDER) "
+                             f"({scene_files(self.model)})")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
