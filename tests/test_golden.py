@@ -6,12 +6,14 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 
 from ssagcn.resources import CHECKPOINT_DIR
 
 REPO = Path(__file__).resolve().parents[1]
 from ssagcn.checkpoints import load_model
 from ssagcn.data.datasets import load_split
+from ssagcn.data.scenes import scene_bank
 from ssagcn.evaluation.evaluate import evaluate
 from ssagcn.evaluation.predictors import ModelPredictor
 
@@ -52,3 +54,31 @@ def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
     seed0 = results["splits"]["zara1"]["ssagcn_purposive"]["per_seed"][0]
     for key, value in seed0.items():
         assert metrics[key] == pytest.approx(value, abs=6e-4), key
+
+
+
+# zara1's test split, checkpoints/goal/zara1.pt (the default of split zara1: the goal sampler at
+# refinement 3, K=1 toward the expected goal), K=20, seed 0, windows loaded as `ssagcn evaluate` does
+# (graphs built per batch; precomputed ones differ in float rounding, which moves the k-means and
+# the joint numbers by up to 0.004 m)
+GOLDEN_GOAL_ZARA1 = {"ade": 0.4217, "fde": 0.9292, "min_ade": 0.1778, "min_fde": 0.3142, "joint_ade": 0.3571,
+                     "joint_fde": 0.7645}
+
+
+def test_shipped_goal_zara1_golden_values_and_results_file(tmp_path):
+    """The default ETH/UCY model (SSAGCN + goal sampler reading the walkable mask through the
+    homography) on its held-out camera: golden values, the same in results/eth_ucy_test.json, and
+    its SSAGCN is zara1.pt untouched."""
+    model, cfg, meta = load_model(CHECKPOINT_DIR / "goal" / "zara1.pt")
+    base, _, _ = load_model(CHECKPOINT_DIR / "zara1.pt")
+    assert (cfg.eval.sampler, cfg.eval.point, cfg.goal.refine) == ("goal", "goal", 3)
+    for k, v in base.state_dict().items():
+        assert torch.equal(model.state_dict()[k], v), k
+    ws = load_split(cfg.data, "test", cache_dir=tmp_path)
+    metrics, _ = evaluate(ModelPredictor(model, point=cfg.eval.point), ws, cfg.data.obs_len, 20, "goal", 0,
+                          scenes=scene_bank(ws.files, cfg))
+    results = json.loads((REPO / "results" / "eth_ucy_test.json").read_text())
+    seed0 = results["splits"]["zara1"]["ssagcn_goal"]["per_seed"][0]
+    for key, value in GOLDEN_GOAL_ZARA1.items():
+        assert metrics[key] == pytest.approx(value, abs=6e-4), key
+        assert seed0[key] == pytest.approx(value, abs=6e-4), key
