@@ -379,6 +379,58 @@ def test_mode_goal_point_is_the_most_probable_cell():
     torch.testing.assert_close(point[0, :, 0], g.mu[0, :, 0] + torch.einsum("pij,j->pi", M[0, :, 0], z))
 
 
+def test_heatmap_median_by_hand_and_its_properties():
+    """heatmap_median, hand-worked: on a line the weighted median cell (not the mean); the Fermat
+    point of an equilateral triangle (its centre); one cell with most of the mass is the median
+    (Weiszfeld's majority rule). Properties: the weighted distance sum is not above the mean's, and
+    translating or rotating the world points moves the median alike (z fixed)."""
+    from ssagcn.sampling.goal import heatmap_median
+
+    line = torch.tensor([[[0.0, 0.0], [1.0, 0.0], [10.0, 0.0]]])
+    z = line[0] / 10  # any affine map of the points: the answer is read in z
+    p = torch.tensor([[0.4, 0.35, 0.25]])
+    torch.testing.assert_close(heatmap_median(p, line, z, iters=200), z[1:2], atol=1e-4, rtol=0)  # mean: 2.85
+    tri = torch.tensor([[[0.0, 0.0], [2.0, 0.0], [1.0, 3**0.5]]])
+    torch.testing.assert_close(heatmap_median(torch.full((1, 3), 1 / 3), tri, tri[0]),
+                               torch.tensor([[1.0, 3**0.5 / 3]]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(heatmap_median(torch.tensor([[0.6, 0.2, 0.2]]), tri, tri[0], iters=200), tri[0, :1],
+                               atol=1e-3, rtol=0)
+
+    gen = torch.Generator().manual_seed(0)
+    zq = torch.randn(40, 2, generator=gen, dtype=torch.float64)
+    pw = torch.softmax(torch.randn(5, 40, generator=gen, dtype=torch.float64), -1)
+    A = torch.tensor([[1.0, 0.5], [0.0, 2.0]], dtype=torch.float64)  # world point = 7 + A z
+    pts = (7.0 + zq @ A.T)[None].expand(5, -1, -1)
+    cost = lambda x: (pw * (pts - x[:, None]).norm(dim=-1)).sum(-1)  # noqa: E731
+    med = heatmap_median(pw, pts, zq, iters=100)
+    world, expected = 7.0 + med @ A.T, torch.einsum("aq,aqi->ai", pw, pts)
+    assert (cost(world) <= cost(expected) + 1e-12).all() and (cost(world) < cost(expected) - 1e-4).any()
+    for dx in (-0.05, 0.0, 0.05):  # a minimum of the convex cost
+        for dy in (-0.03, 0.03):
+            assert (cost(world) <= cost(world + torch.tensor([dx, dy], dtype=torch.float64)) + 1e-9).all()
+    c, s_ = np.cos(0.7), np.sin(0.7)
+    R = torch.tensor([[c, -s_], [s_, c]], dtype=torch.float64)
+    moved = heatmap_median(pw, pts @ R.T + torch.tensor([1e4, -3e3], dtype=torch.float64), zq, iters=100)
+    torch.testing.assert_close(moved, med, atol=1e-6, rtol=0)
+
+
+def test_median_goal_point_is_mu_plus_M_times_the_heatmap_median():
+    """goal.point=median: the agent's z is heatmap_median of its refined heatmap, applied at every
+    step as mu + M z; padded agents keep their Gaussian mean; it differs from the expected point."""
+    from ssagcn.sampling import goal_point
+    from ssagcn.sampling.goal import goal_heatmap, heatmap_median
+
+    model, obs, g, mask, heading, scene = _random_goal_case(refine=2, point="median")
+    with torch.no_grad():
+        point = goal_point(model, obs, g, heading, scene, mask)
+        M, p, cells, cz = goal_heatmap(model, obs, g, heading, scene, mask)
+    z = heatmap_median(p, cells, cz)
+    torch.testing.assert_close(point[0, :, 0], g.mu[0, :, 0] + torch.einsum("pij,j->pi", M[0, :, 0], z[0]),
+                               atol=1e-5, rtol=0)
+    torch.testing.assert_close(point[0, :, 1], g.mu[0, :, 1], atol=0, rtol=0)
+    assert (z - p @ cz).abs().max() > 1e-4
+
+
 def test_goal_point_through_the_evaluator_and_its_errors(tmp_path):
     """ModelPredictor(point="goal") returns the goal path as its K=1 forecast and the same samples;
     eval.point is validated: an unknown name, a sampler without a point forecast, or goal on a
@@ -394,7 +446,7 @@ def test_goal_point_through_the_evaluator_and_its_errors(tmp_path):
     for bad, message in ((Config(eval=dataclasses.replace(Config().eval, point="nope")), "eval.point must be one of"),
                          (Config(eval=dataclasses.replace(Config().eval, point="halton")), "eval.point must be one of"),
                          (Config(eval=dataclasses.replace(Config().eval, point="goal")), "needs a model trained"),
-                         (Config(goal=GoalConfig(grid=6, point="median")), "goal.point must be one of")):
+                         (Config(goal=GoalConfig(grid=6, point="centre")), "goal.point must be one of expected, median, mode")):
         with pytest.raises(ConfigError, match=message):
             validate(bad)
 

@@ -192,7 +192,8 @@ class GoalConfig:
     #: sees an obstacle between the agent and a goal; 0: at the cell's point only
     path: int = 0
     #: test-time: the goal of the K=1 forecast with ``eval.point=goal`` (ssagcn.sampling.goal.goal_point):
-    #: "expected", the heatmap's probability-weighted mean goal, or "mode", its most probable cell
+    #: "expected", the heatmap's probability-weighted mean goal, "median", its geometric median (the
+    #: least expected Euclidean distance), or "mode", its most probable cell
     point: str = "expected"
     #: test-time: how the K goals of each agent are numbered (ssagcn.sampling.goal.order_goals):
     #: "mass", the most likely first; "along" / "across", by their heading-frame noise z_1 (along the
@@ -524,7 +525,7 @@ def _validate_sampler(cfg: Config) -> None:
 
 
 #: goal.point
-GOAL_POINTS = ("expected", "mode")
+GOAL_POINTS = ("expected", "median", "mode")
 #: goal.order
 GOAL_ORDERS = ("mass", "along", "across")
 

@@ -283,18 +283,44 @@ def goal_gaussians(
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
 
+def heatmap_median(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, iters: int = 30) -> torch.Tensor:
+    """The geometric median of each agent's heatmap, as noise z (A, 2): the point that minimises
+    the ``p``-weighted sum of Euclidean distances to the cells' world ``points`` (A, Q, 2), so the
+    expected distance of a forecast to an endpoint drawn from the heatmap. Weiszfeld's iterations
+    from the expected point (``iters`` fixed; deterministic), in coordinates re-centred on it in
+    float64 before float32. Each iteration is a weighted mean of the cells, so the world point and
+    its z are the same weighted mean of the ``points`` and of the cells' ``z`` (Q, 2) (a cell's
+    world point is affine in its z)."""
+    start = torch.einsum("aq,aqi->ai", p.double(), points.double())
+    dx, dy = (points.double() - start[:, None]).to(p.dtype).unbind(-1)
+    x = y = p.new_zeros(len(p), 1)
+    scale = dx.abs().amax(-1, keepdim=True) + dy.abs().amax(-1, keepdim=True) + 1e-30
+    for _ in range(iters):
+        w = p / torch.hypot(dx - x, dy - y).clamp_min(1e-6 * scale)
+        w = w / w.sum(-1, keepdim=True)
+        x, y = (w * dx).sum(-1, keepdim=True), (w * dy).sum(-1, keepdim=True)
+    return w @ z.to(w.dtype)
+
+
 def goal_point(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs | None",
     mask: torch.Tensor, heatmap: Heatmap | None = None,
 ) -> torch.Tensor:
     """The K=1 forecast (B, P, N, 2) in the Gaussians' space toward one goal of the heatmap
     (:func:`goal_heatmap`, or ``heatmap`` if given): its probability-weighted mean z
-    (``goal.point="expected"``) or its most probable cell (``"mode"``), applied like a sample (the
-    same heading-frame quantile at every step). Padded agents get z = 0, the Gaussians' means."""
-    M, p, _, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
+    (``goal.point="expected"``), its geometric median (``"median"``, :func:`heatmap_median`) or its
+    most probable cell (``"mode"``), applied like a sample (the same heading-frame quantile at every
+    step). Padded agents get z = 0, the Gaussians' means."""
+    M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, 2, dtype=g.mu.dtype, device=g.mu.device)
-    z[mask] = (p @ cz).to(z.dtype) if GOAL.head(model).cfg.point == "expected" else cz[p.argmax(-1)].to(z.dtype)
+    which = GOAL.head(model).cfg.point
+    if which == "expected":
+        z[mask] = (p @ cz).to(z.dtype)
+    elif which == "median":
+        z[mask] = heatmap_median(p, cells, cz).to(z.dtype)
+    else:
+        z[mask] = cz[p.argmax(-1)].to(z.dtype)
     return g.mu + torch.einsum("bpnij,bnj->bpni", M, z)
 
 
