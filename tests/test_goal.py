@@ -907,3 +907,13 @@ def test_cli_predict_with_a_scene_folder(tmp_path, capsys):
     assert main(["predict", "--input", str(tracks), "--checkpoint", str(sdd.SDD_GOAL_CHECKPOINT), "--scene", str(folder),
                  "--output", str(out)]) == 0
     assert out.is_file() and "written to" in capsys.readouterr().err
+
+
+def test_the_config_names_every_goal_point_and_order_the_sampler_implements():
+    """config.GOAL_POINTS / GOAL_ORDERS (what validation accepts) are exactly what the sampler
+    implements (GOAL_POINT; ORDER_AXIS plus "mass"), so no accepted value falls through."""
+    from ssagcn.config import GOAL_ORDERS, GOAL_POINTS
+    from ssagcn.sampling.goal import GOAL_POINT, ORDER_AXIS
+
+    assert set(GOAL_POINT) == set(GOAL_POINTS)
+    assert set(ORDER_AXIS) | {"mass"} == set(GOAL_ORDERS)

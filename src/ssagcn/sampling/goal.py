@@ -314,14 +314,17 @@ def goal_point(
     M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, 2, dtype=g.mu.dtype, device=g.mu.device)
-    which = GOAL.head(model).cfg.point
-    if which == "expected":
-        z[mask] = (p @ cz).to(z.dtype)
-    elif which == "median":
-        z[mask] = heatmap_median(p, cells, cz).to(z.dtype)
-    else:
-        z[mask] = cz[p.argmax(-1)].to(z.dtype)
+    z[mask] = GOAL_POINT[GOAL.head(model).cfg.point](p, cells, cz).to(z.dtype)
     return g.mu + torch.einsum("bpnij,bnj->bpni", M, z)
+
+
+#: goal.point -> the goal z (A, 2) of heatmaps ``p`` (A, Q) over cells with world points (A, Q, 2)
+#: and noise z (Q, 2) (ssagcn.config.GOAL_POINTS)
+GOAL_POINT = {
+    "expected": lambda p, points, z: p @ z,
+    "median": heatmap_median,
+    "mode": lambda p, points, z: z[p.argmax(-1)],
+}
 
 
 class GoalSampler(Sampler):
