@@ -56,7 +56,6 @@ def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
         assert metrics[key] == pytest.approx(value, abs=6e-4), key
 
 
-
 # zara1's test split, checkpoints/goal/zara1.pt (the default of split zara1: the goal sampler at
 # refinement 3, K=1 toward the expected goal), K=20, seed 0, windows loaded as `ssagcn evaluate` does
 # (graphs built per batch; precomputed ones differ in float rounding, which moves the k-means and
@@ -69,7 +68,7 @@ def test_shipped_goal_zara1_golden_values_and_results_file(tmp_path):
     """The default ETH/UCY model (SSAGCN + goal sampler reading the walkable mask through the
     homography) on its held-out camera: golden values, the same in results/eth_ucy_test.json, and
     its SSAGCN is zara1.pt untouched."""
-    model, cfg, meta = load_model(CHECKPOINT_DIR / "goal" / "zara1.pt")
+    model, cfg, _ = load_model(CHECKPOINT_DIR / "goal" / "zara1.pt")
     base, _, _ = load_model(CHECKPOINT_DIR / "zara1.pt")
     assert (cfg.eval.sampler, cfg.eval.point, cfg.goal.refine) == ("goal", "goal", 3)
     for k, v in base.state_dict().items():
