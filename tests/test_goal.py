@@ -917,3 +917,42 @@ def test_the_config_names_every_goal_point_and_order_the_sampler_implements():
 
     assert set(GOAL_POINT) == set(GOAL_POINTS)
     assert set(ORDER_AXIS) | {"mass"} == set(GOAL_ORDERS)
+
+
+def test_a_shipped_scene_by_name(tmp_path, capsys):
+    """predict --scene NAME: a scene the model's dataset ships (ETH/UCY: the scene folders; SDD: the
+    videos, read with the model's walkable classes), the same as its folder or sdd_scene; an
+    existing folder of that name comes first; an unknown name lists the shipped ones (exit 2)."""
+    from ssagcn.cli import main
+    from ssagcn.config import DEFAULT_SCENE_ROOT
+    from ssagcn.data.scenes import Scene, SceneError
+    from ssagcn.inference.predict import read_scene
+    from ssagcn.zoo import resolve
+
+    _, zcfg, _ = load_model(resolve("zara1_goal"))
+    by_name, by_folder = read_scene("crowds_zara01", zcfg), Scene.from_folder(DEFAULT_SCENE_ROOT / "crowds_zara01")
+    assert np.array_equal(by_name.mask, by_folder.mask) and np.array_equal(by_name.homography, by_folder.homography)
+    _, scfg, _ = load_model(sdd.SDD_GOAL_CHECKPOINT)
+    coupa = read_scene("coupa_1", scfg)
+    want = sdd.sdd_scene(sdd.DEFAULT_SDD_ROOT, "coupa_1", scfg.data.walkable_classes, image=False)
+    assert np.array_equal(coupa.mask, want.mask) and np.array_equal(coupa.classes, want.classes) and coupa.image is None
+    with pytest.raises(SceneError, match=r"scene folder not found: zara1; or name a scene the dataset eth_ucy ships: "
+                                         r"biwi_eth, .*crowds_zara01"):
+        read_scene("zara1", zcfg)
+    with pytest.raises(SceneError, match="not found: crowds_zara01x; or name a scene the dataset sdd ships: bookstore_0"):
+        read_scene("crowds_zara01x", scfg)
+
+    tracks = tmp_path / "tracks.csv"
+    tracks.write_text("frame,ped_id,x,y\n" + "".join(f"{10 * f},{p},{1 + 0.5 * f + p},{5 + 0.1 * f * p}\n"
+                                                     for f in range(8) for p in (1, 2)))
+    outs = []
+    for scene in ("crowds_zara01", str(DEFAULT_SCENE_ROOT / "crowds_zara01")):
+        outs.append(tmp_path / f"out{len(outs)}.csv")
+        assert main(["predict", "--pretrained", "zara1_goal", "--input", str(tracks), "--scene", scene,
+                     "--output", str(outs[-1])]) == 0
+    assert outs[0].read_text().splitlines()[1:] == outs[1].read_text().splitlines()[1:]
+    capsys.readouterr()
+    assert main(["predict", "--pretrained", "zara1_goal", "--input", str(tracks), "--scene", "zara1",
+                 "--output", str(tmp_path / "no.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "crowds_zara01" in err[0] and not (tmp_path / "no.csv").exists()

@@ -18,7 +18,7 @@ from ssagcn.provenance import VERSION as __version__
 #: layer over one of these (docs/usage.md, "The Python API behind each command")
 _API = {
     "Forecast": "inference.predict", "Predictor": "inference.predict", "StreamingPredictor": "inference.streaming",
-    "Scene": "data.scenes", "load_model": "checkpoints", "save_model": "checkpoints", "build_model": "checkpoints",
+    "Scene": "data.scenes", "read_scene": "inference.predict", "load_model": "checkpoints", "save_model": "checkpoints", "build_model": "checkpoints",
     "with_sampler_settings": "checkpoints", "list_models": "zoo", "list_samplers": "sampling",
     "build_dataset": "data.datasets", "list_datasets": "data.datasets",
     "evaluate_dataset": "evaluation.benchmark", "select_dataset_cv_noise": "evaluation.benchmark",
@@ -32,7 +32,7 @@ __all__ = [
     "__version__",
     "Forecast", "Predictor", "Scene", "StreamingPredictor", "build_dataset", "build_model", "evaluate_dataset",
     "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
-    "plot_curves", "plot_graph", "plot_predictions", "reproduce", "results_markdown", "save_model",
+    "plot_curves", "plot_graph", "plot_predictions", "read_scene", "reproduce", "results_markdown", "save_model",
     "select_dataset_cv_noise", "stage_config", "train", "train_sampler", "with_sampler_settings",
 ]
 
@@ -44,7 +44,7 @@ if TYPE_CHECKING:
     from ssagcn.evaluation.plots import plot_curves, plot_graph, plot_predictions
     from ssagcn.evaluation.reproduce import reproduce
     from ssagcn.inference.export import export_model
-    from ssagcn.inference.predict import Forecast, Predictor
+    from ssagcn.inference.predict import Forecast, Predictor, read_scene
     from ssagcn.inference.streaming import StreamingPredictor
     from ssagcn.sampling import list_samplers
     from ssagcn.training import stage_config, train, train_sampler

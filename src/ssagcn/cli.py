@@ -355,9 +355,9 @@ def cmd_predict(args: argparse.Namespace) -> int:
         return _predict_many(args, pred)
     scene = None
     if args.scene:
-        from ssagcn.data.scenes import Scene
+        from ssagcn.inference.predict import read_scene
 
-        scene = Scene.from_folder(args.scene)
+        scene = read_scene(args.scene, pred.cfg)
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
                       frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene,
                       units=args.units, allow_mismatch=args.allow_mismatch)
@@ -545,7 +545,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
     p.add_argument("--fill-gaps", action="store_true",
                    help="interpolate gaps of at most 2 steps between two observations inside the 8 observed steps")
-    p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.data.scenes.Scene.from_folder), "
+    p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.data.scenes.Scene.from_folder) "
+                                                 "or the name of a scene the model's dataset ships (e.g. crowds_zara01, coupa_1), "
                                                  "read by a model's scene branch and by the goal sampler (an error for a forecast that reads no scene)")
     p.add_argument("--units", default=None, choices=("m", "px"),
                    help="what the input's positions are measured in; refused if the model works in other units")

@@ -22,7 +22,7 @@ from typing import Any
 import torch
 
 from ssagcn.config import ConfigError
-from ssagcn.inference.predict import Predictor
+from ssagcn.inference.predict import Predictor, read_scene
 from ssagcn.io.atomic import atomic_write_text, remove_partial_writes
 from ssagcn.progress import progress
 from ssagcn.provenance import version
@@ -57,7 +57,8 @@ def expand_inputs(spec: str | Path) -> list[Path]:
 
 @dataclass(frozen=True)
 class PredictSettings:
-    """The :meth:`Predictor.predict` settings applied to every input (``scene`` a scene folder)."""
+    """The :meth:`Predictor.predict` settings applied to every input (``scene`` a scene folder or a
+    shipped scene's name, :func:`ssagcn.inference.predict.read_scene`)."""
 
     samples: int = 20
     sampler: str | None = None
@@ -162,13 +163,11 @@ def predict_one(predictor: Predictor, source: Path, out: Path, fmt: str, setting
     return None
 
 
-def _scene(settings: PredictSettings) -> Any:
-    """The scene folder of ``settings`` read (the goal sampler's walkable mask), or None."""
+def _scene(predictor: Predictor, settings: PredictSettings) -> Any:
+    """The scene ``settings`` names, read for ``predictor``'s model (:func:`read_scene`), or None."""
     if settings.scene is None:
         return None
-    from ssagcn.data.scenes import Scene
-
-    return Scene.from_folder(settings.scene)
+    return read_scene(settings.scene, predictor.cfg)
 
 
 def _report(inputs: list[Path], out_dir: Path, fmt: str, skipped: list[Path], errors: dict[Path, str]) -> BatchReport:
@@ -188,7 +187,7 @@ def predict_many(predictor: Predictor, inputs: list[Path], out_dir: str | Path, 
     todo, skipped = plan(predictor, inputs, out_dir, fmt, settings, resume)
     if skipped:
         log.info("%d input(s) already forecast in %s: skipped", len(skipped), out_dir)
-    scene = _scene(settings)
+    scene = _scene(predictor, settings)
     errors = {}
     for source in progress(todo, "forecasting recordings"):
         err = predict_one(predictor, source, output_path(source, out_dir, fmt), fmt, settings, scene)
@@ -225,7 +224,7 @@ def _lightning_module(predictor: Predictor, todo: list[Path], out_dir: Path, fmt
             self.scene = None
 
         def setup(self, stage: str) -> None:
-            self.scene = _scene(settings)
+            self.scene = _scene(predictor, settings)
 
         def predict_dataloader(self):
             shard = _Shard(len(todo), self.global_rank, self.trainer.world_size)

@@ -37,7 +37,8 @@ from ssagcn.limits import check_memory, forecast_bytes
 from ssagcn.models.encoders import ENCODERS
 from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import GOAL, forecast_positions, get_sampler
-from ssagcn.data.scenes import Scene, SceneBank
+from ssagcn.data.datasets import dataset_of
+from ssagcn.data.scenes import Scene, SceneBank, SceneError
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
 #: the largest distance (data units) of an observed position from the scene's centre that is
@@ -111,6 +112,20 @@ def scene_reader(model: SSAGCN, sampler: str, samples: int, point: str) -> str |
     if point != "mean" and get_sampler(point).needs_scene:
         return f"the model's K=1 forecast (eval.point={point})"
     return None
+
+
+def read_scene(value: str | Path, cfg: Config) -> Scene:
+    """The scene that ``predict --scene VALUE`` names for a model of ``cfg``: a scene folder
+    (:meth:`Scene.from_folder`) or, where no such folder exists, a scene the model's dataset ships
+    (:meth:`ssagcn.data.datasets.Dataset.scene`, e.g. ``crowds_zara01`` or ``coupa_1``)."""
+    if Path(value).exists():
+        return Scene.from_folder(value)
+    dataset = dataset_of(cfg.data)
+    names = dataset.scene_names(cfg)
+    if str(value) not in names:
+        shipped = f"; or name a scene {dataset.source} ships: {', '.join(names)}" if names else ""
+        raise SceneError(f"scene folder not found: {value}{shipped}")
+    return dataset.scene(str(value), cfg)
 
 
 def forecast_scene_bank(model: SSAGCN, scene: Scene | None) -> SceneBank | None:

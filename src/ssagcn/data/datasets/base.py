@@ -15,7 +15,7 @@ from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, check_co
 from ssagcn.data.windows import WindowSet, load_windows, window_rule
 
 if TYPE_CHECKING:
-    from ssagcn.data.scenes import SceneBank
+    from ssagcn.data.scenes import Scene, SceneBank
 
 #: the trajectory file endings a dataset folder's phase folders may hold
 TRACK_SUFFIXES = (".txt", ".csv", ".tsv")
@@ -107,6 +107,15 @@ class Dataset(ABC):
         from ssagcn.data.scenes import scene_bank
 
         return scene_bank(files, cfg)
+
+    def scene_names(self, cfg: Config) -> list[str]:
+        """The shipped scenes a user may name instead of a scene folder (``predict --scene NAME``)
+        for a model of ``cfg`` (default: none)."""
+        return []
+
+    def scene(self, name: str, cfg: Config) -> Scene:
+        """The shipped scene ``name`` (one of :meth:`scene_names`) as a model of ``cfg`` reads it."""
+        raise ConfigError(f"{self.source} ships no scenes (asked for {name!r})")
 
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and

@@ -46,7 +46,7 @@ import numpy as np
 import yaml
 
 from ssagcn.resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
-from ssagcn.config import CONFIG_DIR, Config, DataConfig, GraphConfig, load_config
+from ssagcn.config import CONFIG_DIR, Config, ConfigError, DataConfig, GraphConfig, load_config
 from ssagcn.data.datasets.base import Dataset, fit_phases, register_dataset
 from ssagcn.io.tracks import DataFormatError
 from ssagcn.data.windows import WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks
@@ -343,6 +343,15 @@ class StanfordDrone(Dataset):
 
     def scenes(self, files, cfg):
         return sdd_scene_bank(files, cfg)
+
+    def scene_names(self, cfg):
+        masks = sdd_root(cfg.data) / "masks"
+        return sorted(f.name.removesuffix("_mask.png") for f in masks.glob("*_mask.png")) if masks.is_dir() else []
+
+    def scene(self, name, cfg):
+        if name not in self.scene_names(cfg):
+            raise ConfigError(f"{name!r} is not a scene of {self.source} ({', '.join(self.scene_names(cfg))})")
+        return sdd_scene(sdd_root(cfg.data), name, cfg.data.walkable_classes, image=bool(cfg.model.scene_dim))
 
     def windows(self, cfg, phase):
         ws = load_sdd(cfg, phase)  # the model's own data and graph settings (cached graphs)
