@@ -173,8 +173,9 @@ def forecast_scene(
         instead = ("use a model without a scene branch" if what.startswith("the model's scene")
                    else "choose another sampler" if what.startswith("sampler")
                    else "make a copy without it (ssagcn set-sampler --set eval.point=mean)")
-        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with {scene_files(model)}; "
-                         f"in Python scene=ssagcn.Scene.from_folder(FOLDER)), or {instead}")
+        raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with {scene_files(model)}, or the "
+                         f"name of a shipped scene; in Python scene=ssagcn.Scene.from_folder(FOLDER) or "
+                         f"ssagcn.read_scene(NAME, cfg)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
     if n == 0:
         empty = np.zeros((0, P, 2), np.float32)
