@@ -877,7 +877,8 @@ def test_goal_point_in_the_prediction_api_streaming_and_files(tmp_path):
     table = pd.read_csv(out.to_csv(tmp_path / "f.csv"), comment="#")
     np.testing.assert_allclose(table[["point_x", "point_y"]].to_numpy(), out.point.reshape(-1, 2), rtol=1e-6)
     doc = json.loads(out.to_json(tmp_path / "f.json").read_text())
-    assert doc["point"] == "goal" and "point_x" in doc["predictions"][0]
+    assert doc["point"] == "goal" and doc["goal_point"] == "expected" and "point_x" in doc["predictions"][0]
+    assert "goal_point" not in plain.provenance()  # the Gaussians' mean: no goal to name
     assert "point_x" not in pd.read_csv(plain.to_csv(tmp_path / "p.csv"), comment="#").columns
     with pytest.raises(ValueError, match=r"K=1 forecast \(eval.point=goal\) reads the scene"):
         predictor.predict(rows, samples=0)

@@ -242,15 +242,19 @@ class Forecast:
     #: the path toward the goal heatmap's goal); None: the K=1 forecast is ``mean``
     point: np.ndarray | None = None
     point_kind: str = "mean"
+    #: which goal of the heatmap the K=1 forecast goes toward (``goal.point``) when ``point_kind`` is "goal"
+    goal_point: str = ""
     #: what made it: the model (zoo name or file), its units and time step (seconds)
     model: str = ""
     units: str = "m"
     time_step: float = 0.4
 
     def provenance(self) -> dict[str, Any]:
-        """What every output file records: package version, model, units, time step, sampler, seed."""
+        """What every output file records: package version, model, units, time step, sampler, seed, the
+        K=1 forecast (and for "goal" which goal of the heatmap)."""
         return {"ssagcn_version": version(), "model": self.model, "units": self.units,
-                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed, "point": self.point_kind}
+                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed, "point": self.point_kind,
+                **({"goal_point": self.goal_point} if self.point_kind == "goal" else {})}
 
     def ped_label(self, ped: float) -> int | float | str:
         """How outputs name pedestrian ``ped``: its string id as given, or the number."""
@@ -451,4 +455,5 @@ class Predictor:
             samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed, labels=table.labels,
             model=self.name, units=self.cfg.data.units, time_step=self.cfg.data.time_step,
             point=None if point == "mean" else best, point_kind=point,
+            goal_point=self.cfg.goal.point if point == "goal" else "",
         )
