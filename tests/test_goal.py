@@ -942,6 +942,9 @@ def test_a_shipped_scene_by_name(tmp_path, capsys):
         read_scene("zara1", zcfg)
     with pytest.raises(SceneError, match="not found: crowds_zara01x; or name a scene the dataset sdd ships: bookstore_0"):
         read_scene("crowds_zara01x", scfg)
+    mine = dataclasses.replace(zcfg, data=dataclasses.replace(zcfg.data, dataset="folder", root=str(tmp_path / "gone")))
+    with pytest.raises(SceneError, match=r"^scene folder not found: my_scene$"):  # a user's dataset: its folder need not be here
+        read_scene("my_scene", mine)
 
     tracks = tmp_path / "tracks.csv"
     tracks.write_text("frame,ped_id,x,y\n" + "".join(f"{10 * f},{p},{1 + 0.5 * f + p},{5 + 0.1 * f * p}\n"

@@ -37,7 +37,7 @@ from ssagcn.limits import check_memory, forecast_bytes
 from ssagcn.models.encoders import ENCODERS
 from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import GOAL, forecast_positions, get_sampler
-from ssagcn.data.datasets import dataset_of
+from ssagcn.data.datasets import dataset_class
 from ssagcn.data.scenes import Scene, SceneBank, SceneError
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
@@ -120,10 +120,10 @@ def read_scene(value: str | Path, cfg: Config) -> Scene:
     (:meth:`ssagcn.data.datasets.Dataset.scene`, e.g. ``crowds_zara01`` or ``coupa_1``)."""
     if Path(value).exists():
         return Scene.from_folder(value)
-    dataset = dataset_of(cfg.data)
+    dataset = dataset_class(cfg.data.dataset)  # the class: a user's dataset folder need not be here
     names = dataset.scene_names(cfg)
     if str(value) not in names:
-        shipped = f"; or name a scene {dataset.source} ships: {', '.join(names)}" if names else ""
+        shipped = f"; or name a scene the dataset {dataset.name} ships: {', '.join(names)}" if names else ""
         raise SceneError(f"scene folder not found: {value}{shipped}")
     return dataset.scene(str(value), cfg)
 

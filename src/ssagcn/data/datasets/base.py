@@ -108,14 +108,16 @@ class Dataset(ABC):
 
         return scene_bank(files, cfg)
 
-    def scene_names(self, cfg: Config) -> list[str]:
+    @classmethod
+    def scene_names(cls, cfg: Config) -> list[str]:
         """The shipped scenes a user may name instead of a scene folder (``predict --scene NAME``)
         for a model of ``cfg`` (default: none)."""
         return []
 
-    def scene(self, name: str, cfg: Config) -> Scene:
+    @classmethod
+    def scene(cls, name: str, cfg: Config) -> Scene:
         """The shipped scene ``name`` (one of :meth:`scene_names`) as a model of ``cfg`` reads it."""
-        raise ConfigError(f"{self.source} ships no scenes (asked for {name!r})")
+        raise ConfigError(f"the dataset {cls.name} ships no scenes (asked for {name!r})")
 
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and

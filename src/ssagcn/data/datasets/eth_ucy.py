@@ -34,17 +34,19 @@ class EthUcy(Dataset):
             return load_config(config, list(sets), split=split, layers=list(layers))
         return load_config(CONFIG_DIR / f"{split or self.default_split}.yaml", list(sets), layers=list(layers))
 
-    def scene_names(self, cfg):
+    @classmethod
+    def scene_names(cls, cfg):
         from ssagcn.data.scenes import HOMOGRAPHY_NAME
 
         root = Path(cfg.data.scene_root)
         return sorted(f.parent.name for f in root.glob(f"*/{HOMOGRAPHY_NAME}")) if root.is_dir() else []
 
-    def scene(self, name, cfg):
+    @classmethod
+    def scene(cls, name, cfg):
         from ssagcn.data.scenes import Scene
 
-        if name not in self.scene_names(cfg):
-            raise ConfigError(f"{name!r} is not a scene of {self.source} ({', '.join(self.scene_names(cfg))})")
+        if name not in cls.scene_names(cfg):
+            raise ConfigError(f"{name!r} is not a scene of the dataset {cls.name} ({', '.join(cls.scene_names(cfg))})")
         return Scene.from_folder(Path(cfg.data.scene_root) / name)
 
     def splits_of(self, splits):

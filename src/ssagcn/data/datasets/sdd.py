@@ -344,13 +344,15 @@ class StanfordDrone(Dataset):
     def scenes(self, files, cfg):
         return sdd_scene_bank(files, cfg)
 
-    def scene_names(self, cfg):
+    @classmethod
+    def scene_names(cls, cfg):
         masks = sdd_root(cfg.data) / "masks"
         return sorted(f.name.removesuffix("_mask.png") for f in masks.glob("*_mask.png")) if masks.is_dir() else []
 
-    def scene(self, name, cfg):
-        if name not in self.scene_names(cfg):
-            raise ConfigError(f"{name!r} is not a scene of {self.source} ({', '.join(self.scene_names(cfg))})")
+    @classmethod
+    def scene(cls, name, cfg):
+        if name not in cls.scene_names(cfg):
+            raise ConfigError(f"{name!r} is not a scene of the dataset {cls.name} ({', '.join(cls.scene_names(cfg))})")
         return sdd_scene(sdd_root(cfg.data), name, cfg.data.walkable_classes, image=bool(cfg.model.scene_dim))
 
     def windows(self, cfg, phase):
