@@ -116,7 +116,8 @@ class Dataset(ABC):
 
     @classmethod
     def scene(cls, name: str, cfg: Config) -> Scene:
-        """The shipped scene ``name`` (one of :meth:`scene_names`) as a model of ``cfg`` reads it."""
+        """The shipped scene ``name`` (one of :meth:`scene_names`, which
+        :func:`ssagcn.inference.predict.read_scene` checks) as a model of ``cfg`` reads it."""
         raise ConfigError(f"the dataset {cls.name} ships no scenes (asked for {name!r})")
 
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:

@@ -45,8 +45,6 @@ class EthUcy(Dataset):
     def scene(cls, name, cfg):
         from ssagcn.data.scenes import Scene
 
-        if name not in cls.scene_names(cfg):
-            raise ConfigError(f"{name!r} is not a scene of the dataset {cls.name} ({', '.join(cls.scene_names(cfg))})")
         return Scene.from_folder(Path(cfg.data.scene_root) / name)
 
     def splits_of(self, splits):

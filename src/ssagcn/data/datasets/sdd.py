@@ -46,7 +46,7 @@ import numpy as np
 import yaml
 
 from ssagcn.resources import ASSETS, BASELINE_DIR, CHECKPOINT_DIR, DATASET_DIR
-from ssagcn.config import CONFIG_DIR, Config, ConfigError, DataConfig, GraphConfig, load_config
+from ssagcn.config import CONFIG_DIR, Config, DataConfig, GraphConfig, load_config
 from ssagcn.data.datasets.base import Dataset, fit_phases, register_dataset
 from ssagcn.io.tracks import DataFormatError
 from ssagcn.data.windows import WindowSet, build_windows, load_windows, trajectory_files, windows_from_tracks
@@ -351,8 +351,6 @@ class StanfordDrone(Dataset):
 
     @classmethod
     def scene(cls, name, cfg):
-        if name not in cls.scene_names(cfg):
-            raise ConfigError(f"{name!r} is not a scene of the dataset {cls.name} ({', '.join(cls.scene_names(cfg))})")
         return sdd_scene(sdd_root(cfg.data), name, cfg.data.walkable_classes, image=bool(cfg.model.scene_dim))
 
     def windows(self, cfg, phase):
