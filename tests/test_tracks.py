@@ -82,6 +82,9 @@ def test_string_ids_are_kept_and_shown_in_the_outputs(tmp_path):
     assert tracks.labels.tolist() == names and [tracks.label(p) for p in (0, 1, 2)] == names
     fc = Predictor.from_pretrained("zara1").predict(path, samples=2)
     assert sorted({r["ped"] for r in fc.rows()}) == names
+    assert fc.ids == names  # in ped_ids order (sorted indices into labels)
+    numbered = Predictor.from_pretrained("zara1").predict([[f * 10, p, p + 0.4 * f, 0.0] for f in range(8) for p in (7, 3)])
+    assert numbered.ids == [3, 7] and all(type(i) is int for i in numbered.ids)
     doc = fc.to_json(tmp_path / "f.json").read_text(encoding="utf-8")
     assert '"ped": "zo\\u00eb"' in doc or '"ped": "zoë"' in doc
 

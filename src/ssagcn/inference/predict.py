@@ -261,6 +261,12 @@ class Forecast:
         return ped_label(ped, self.labels)
 
     @property
+    def ids(self) -> list[int | float | str]:
+        """Each pedestrian's id as the input gave it and the output files write it (``ped_ids`` holds
+        numbers: the ids themselves, or indices into ``labels`` for string ids)."""
+        return [self.ped_label(p) for p in self.ped_ids]
+
+    @property
     def frames(self) -> np.ndarray:
         """Frame number of each future step (12,)."""
         return self.last_frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
