@@ -960,3 +960,34 @@ def test_a_shipped_scene_by_name(tmp_path, capsys):
                  "--output", str(tmp_path / "no.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "crowds_zara01" in err[0] and not (tmp_path / "no.csv").exists()
+
+
+@pytest.mark.parametrize("angle,shift", [(0.9, (3.0, -2.0)), (2.5, (-40.0, 15.0))])
+def test_agent_frame_goal_model_is_rotation_and_translation_equivariant(angle, shift):
+    """An agent-frame SSAGCN with a goal sampler: rotating and translating the tracks and the
+    scene's homography alike (the mask is the same image) rotates and translates the forecast (the
+    Gaussians' means, the K=1 goal path and the K goals, to 1e-4 m): the heatmap reads heading-frame
+    features and the mask at the cells' world points through the homography, and the k-means
+    clusters by world distances."""
+    from ssagcn.inference.predict import Predictor
+
+    torch.manual_seed(0)
+    cfg = Config(model=ModelConfig(frame="agent", target="displacement"),
+                 goal=GoalConfig(grid=9, hidden=4, refine=2), eval=dataclasses.replace(Config().eval, point="goal"))
+    model = build_model(cfg).eval()
+    rng = np.random.default_rng(0)
+    mask = (rng.random((60, 80)) > 0.35).astype(np.uint8)
+    H = np.diag([0.25, 0.25, 1.0])  # pixels -> metres
+    rows = np.array([[10 * f, p, 3 + 0.4 * f * (1 + 0.3 * p), 4 + 0.2 * f * p - p] for f in range(8) for p in (1, 2, 3)])
+    c, s_ = np.cos(angle), np.sin(angle)
+    A = np.array([[c, -s_, shift[0]], [s_, c, shift[1]], [0.0, 0.0, 1.0]])
+    moved = rows.copy()
+    moved[:, 2:4] = rows[:, 2:4] @ A[:2, :2].T + A[:2, 2]
+    predictor = Predictor(model, cfg)
+    a = predictor.predict(rows, samples=6, scene=Scene(H, mask=mask))
+    b = predictor.predict(moved, samples=6, scene=Scene(A @ H, mask=mask))
+    move = lambda x: x @ A[:2, :2].T + A[:2, 2]  # noqa: E731
+    np.testing.assert_allclose(b.mean, move(a.mean), atol=1e-4)
+    np.testing.assert_allclose(b.point, move(a.point), atol=1e-4)
+    np.testing.assert_allclose(b.samples, move(a.samples), atol=1e-4)
+    assert np.abs(a.point - a.mean).max() > 1e-3  # the heatmap moves the K=1 forecast
