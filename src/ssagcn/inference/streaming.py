@@ -103,7 +103,7 @@ class StreamingPredictor:
         what = scene_reader(self.model, self.sampler, samples, point)
         if what and self._scene is None:  # fail here too
             raise ValueError(f"{what} reads the scene: pass scene=ssagcn.Scene.from_folder(FOLDER) "
-                             f"({scene_files(self.model)})")
+                             f"({scene_files(self.model)}) or scene=ssagcn.read_scene(NAME, cfg) for a shipped scene")
         self.max_missing = max_missing
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
