@@ -60,17 +60,17 @@ def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
 # refinement 3, K=1 toward the expected goal), K=20, seed 0, windows loaded as `ssagcn evaluate` does
 # (graphs built per batch; precomputed ones differ in float rounding, which moves the k-means and
 # the joint numbers by up to 0.004 m)
-GOLDEN_GOAL_ZARA1 = {"ade": 0.4217, "fde": 0.9292, "min_ade": 0.1778, "min_fde": 0.3142, "joint_ade": 0.3571,
-                     "joint_fde": 0.7645}
+GOLDEN_GOAL_ZARA1 = {"ade": 0.4204, "fde": 0.9082, "min_ade": 0.1835, "min_fde": 0.3161, "joint_ade": 0.3623,
+                     "joint_fde": 0.7653}
 
 
 def test_shipped_goal_zara1_golden_values_and_results_file(tmp_path):
     """The default ETH/UCY model (SSAGCN + goal sampler reading the walkable mask through the
     homography) on its held-out camera: golden values, the same in results/eth_ucy_test.json, and
-    its SSAGCN is zara1.pt untouched."""
+    its SSAGCN is the agent-frame model it was trained on (experiments/checkpoints/frame/agent), untouched."""
     model, cfg, _ = load_model(CHECKPOINT_DIR / "goal" / "zara1.pt")
-    base, _, _ = load_model(CHECKPOINT_DIR / "zara1.pt")
-    assert (cfg.eval.sampler, cfg.eval.point, cfg.goal.refine) == ("goal", "goal", 3)
+    base, _, _ = load_model(REPO / "experiments" / "checkpoints" / "frame" / "agent" / "zara1.pt")
+    assert (cfg.eval.sampler, cfg.eval.point, cfg.goal.refine, cfg.model.frame) == ("goal", "goal", 3, "agent")
     for k, v in base.state_dict().items():
         assert torch.equal(model.state_dict()[k], v), k
     ws = load_split(cfg.data, "test", cache_dir=tmp_path)

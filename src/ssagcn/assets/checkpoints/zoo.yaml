@@ -91,49 +91,49 @@ zara2_purposive:
   test: {k1: [0.33, 0.73], per_agent: [0.13, 0.24], joint: [0.29, 0.65]}
 eth_goal:
   file: goal/eth.pt
-  sha256: 14f18d93d9999234f036051b8ae67bf06c4da40447d6fc28c55ddc9035165320
+  sha256: e440ef3111bfc0c561a25e797d19aa2ed2b01c941267664cacb7512268df6ef0
   dataset: eth_ucy
-  trained_on: eth's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  trained_on: eth's agent-frame model (heading-frame inputs, frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: the best model of split eth (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: eth, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.309}
-  test: {k1: [0.77, 1.46], per_agent: [0.41, 0.59], joint: [0.59, 1.16]}
+  val: {monitor: val/min_fde, score: 0.307}
+  test: {k1: [0.92, 1.94], per_agent: [0.45, 0.73], joint: [0.61, 1.23]}
 hotel_goal:
   file: goal/hotel.pt
-  sha256: 3a080db0f7151616555f61b39e1bac86e63420995e76749dfefcd94dd8b3e544
+  sha256: d32f81e8afdd992ff73e8018363c4517acc4fc656339e2cd494228e521c26c17
   dataset: eth_ucy
-  trained_on: hotel's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  trained_on: hotel's agent-frame model (heading-frame inputs, frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: the best model of split hotel (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: hotel, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.319}
-  test: {k1: [0.36, 0.67], per_agent: [0.14, 0.20], joint: [0.26, 0.48]}
+  val: {monitor: val/min_fde, score: 0.321}
+  test: {k1: [0.34, 0.63], per_agent: [0.13, 0.19], joint: [0.25, 0.45]}
 univ_goal:
   file: goal/univ.pt
-  sha256: d753b43b797f62d3807303cfb76fa4b098adf6949a13fdd7de591e5d84578b51
+  sha256: 83d7a5acf5ba4a339ab2b87a8f66960f99f784904f3db8a30870af021de095ec
   dataset: eth_ucy
-  trained_on: univ's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  trained_on: univ's agent-frame model (heading-frame inputs, frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: the best model of split univ (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: univ, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.280}
-  test: {k1: [0.51, 1.12], per_agent: [0.22, 0.39], joint: [0.52, 1.14]}
+  val: {monitor: val/min_fde, score: 0.277}
+  test: {k1: [0.52, 1.13], per_agent: [0.22, 0.39], joint: [0.52, 1.15]}
 zara1_goal:
   file: goal/zara1.pt
-  sha256: ad68f549de17b4db0df5fcf340091069d83d0a4f24e2362c60aa5506f68cc24a
+  sha256: 43f70a42ec45ee5235b22990705224538a0510d549f1d80a62b51ebfab70a518
   dataset: eth_ucy
-  trained_on: zara1's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  trained_on: zara1's agent-frame model (heading-frame inputs, frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: the best model of split zara1 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: zara1, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.314}
-  test: {k1: [0.42, 0.93], per_agent: [0.18, 0.31], joint: [0.36, 0.76]}
+  val: {monitor: val/min_fde, score: 0.318}
+  test: {k1: [0.42, 0.91], per_agent: [0.18, 0.32], joint: [0.36, 0.77]}
 zara2_goal:
   file: goal/zara2.pt
-  sha256: f909adb732a2c4ae9b525d47f4f30bdc213886748ffb8e7079c1f096b565b1c4
+  sha256: 104f101dffff546043b9538385c616e92c0041f994cbc5c12ad510e41a4736b7
   dataset: eth_ucy
-  trained_on: zara2's model (frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
+  trained_on: zara2's agent-frame model (heading-frame inputs, frozen) + a scene-aware goal sampler on the same train files, reading each camera's walkable mask
   use: the best model of split zara2 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: zara2, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 0.333}
-  test: {k1: [0.32, 0.69], per_agent: [0.13, 0.24], joint: [0.28, 0.62]}
+  val: {monitor: val/min_fde, score: 0.328}
+  test: {k1: [0.32, 0.71], per_agent: [0.14, 0.24], joint: [0.27, 0.60]}
 eth_scene:
   file: scene/eth.pt
   sha256: 7aede7389913438ddfa549659121e58a04e0dd00de3486f73bcc23e87cfef5d2
