@@ -4,10 +4,13 @@ weights frozen, deterministic evaluation equal to the val score), and the predic
 streaming with a scene."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import ssagcn.sampling.goal
 
@@ -22,7 +25,7 @@ from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.evaluation.predictors import ModelPredictor
 from ssagcn.training import stage_config, train_sampler
 from ssagcn.sampling import GOAL, goal_gaussians
-from ssagcn.sampling.goal import weighted_kmeans
+from ssagcn.sampling.goal import cell_spread, weighted_kmeans
 from ssagcn.data.scenes import Scene, SceneBank, scene_bank
 from ssagcn.models.scene_attention import SceneInputs
 from ssagcn.training.trainer import TrajectoryDataModule
@@ -37,6 +40,67 @@ def test_weighted_kmeans_by_hand():
     p = torch.tensor([[0.1, 0.1, 0.2, 0.4, 0.2]])
     torch.testing.assert_close(weighted_kmeans(p, 10 * z[None], z, 2), torch.tensor([[[11.0, 0.0], [0.5, 0.0]]]))
     torch.testing.assert_close(weighted_kmeans(p, 10 * z[None], z, 1), (p[0, :, None] * z).sum(0)[None, None])
+
+
+def test_weighted_kmedians_by_hand():
+    """k-medians (goal.cluster=median) moves each centre to its cells' weighted geometric median.
+    K=1 on 0, 1, 10 (equal masses): the median 1, where the mean is 11 / 3. K=2 on 0, 1, 2, 10, 11, 30
+    (masses .1 .3 .1 .2 .2 .1): farthest-first starts at 1 and 30; {0, 1, 2, 10, 11} stays nearer 1
+    through the first (mean) step, centre 5.22, and its weighted median is 2 (cumulative .1 .4 .5 of .9)."""
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [10.0, 0.0]])
+    p = torch.full((1, 3), 1 / 3)
+    torch.testing.assert_close(weighted_kmeans(p, z[None], z, 1, cluster="median"), torch.tensor([[[1.0, 0.0]]]))
+    torch.testing.assert_close(weighted_kmeans(p, z[None], z, 1), torch.tensor([[[11 / 3, 0.0]]]))
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [10.0, 0.0], [11.0, 0.0], [30.0, 0.0]])
+    p = torch.tensor([[0.1, 0.3, 0.1, 0.2, 0.2, 0.1]])
+    torch.testing.assert_close(weighted_kmeans(p, z[None], z, 2, cluster="median"),
+                               torch.tensor([[[2.0, 0.0], [30.0, 0.0]]]), atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="cluster must be"):
+        weighted_kmeans(p, z[None], z, 2, cluster="medoid")
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 6.3), st.floats(-50.0, 50.0))
+def test_kmedians_lowers_the_expected_distance_and_is_rigid_invariant(seed, angle, shift):
+    """On a random heatmap over a random 6 x 6 grid's world points: one k-medians centre has an
+    expected distance to the cells no larger than the k-means centre's, the plain distance without
+    ``spread`` and the distance smoothed by the cells' extent with it (Weiszfeld steps descend from
+    the mean); and rotating and translating the world points leaves the centres' z unchanged."""
+    gen = torch.Generator().manual_seed(seed)
+    t = torch.linspace(-2.0, 2.0, 6)
+    z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)
+    A = torch.randn(2, 2, generator=gen, dtype=torch.float64)
+    world = (z.double() @ A.T + 3.0)[None]
+    p = torch.softmax(2 * torch.randn(1, 36, generator=gen, dtype=torch.float64), -1)
+    spread = cell_spread(world)
+
+    def expected_distance(c: torch.Tensor, s: torch.Tensor | float) -> float:
+        d2 = ((world[0] - (c.double() @ A.T + 3.0)) ** 2).sum(-1)
+        return float((p[0] * (d2 + s).sqrt()).sum())
+
+    mean = weighted_kmeans(p, world, z.double(), 1)[0, 0]
+    for s in (None, spread):
+        med = weighted_kmeans(p, world, z.double(), 1, cluster="median", spread=s)[0, 0]
+        s = 0.0 if s is None else s
+        assert expected_distance(med, s) <= expected_distance(mean, s) + 1e-9
+    R = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]], dtype=torch.float64)
+    moved = world @ R.T + shift
+    for k in (1, 3):
+        torch.testing.assert_close(weighted_kmeans(p, moved, z.double(), k, cluster="median", spread=cell_spread(moved)),
+                                   weighted_kmeans(p, world, z.double(), k, cluster="median", spread=spread),
+                                   atol=1e-6, rtol=0)
+
+
+def test_cell_spread_of_a_grid():
+    """A square grid of step h: a cell is an h x h square, mean squared distance to its centre h^2 / 6;
+    sheared by the world map, (|u|^2 + |v|^2) / 12 of its two steps."""
+    t = torch.linspace(-1.0, 1.0, 5)  # step 0.5
+    z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)
+    torch.testing.assert_close(cell_spread(3 * z[None]), torch.tensor([1.5**2 / 6]))
+    shear = torch.tensor([[1.0, 2.0], [0.0, 1.0]])
+    torch.testing.assert_close(cell_spread((z @ shear.T)[None]), torch.tensor([(0.5**2 * 5 + 0.5**2) / 12]))
+    with pytest.raises(ValueError, match="square grid"):
+        cell_spread(torch.zeros(1, 5, 2))
 
 
 def test_weighted_kmeans_clusters_by_world_distance():
@@ -911,13 +975,16 @@ def test_cli_predict_with_a_scene_folder(tmp_path, capsys):
 
 
 def test_the_config_names_every_goal_point_and_order_the_sampler_implements():
-    """config.GOAL_POINTS / GOAL_ORDERS (what validation accepts) are exactly what the sampler
+    """config.GOAL_POINTS / GOAL_ORDERS / GOAL_CLUSTERS (what validation accepts) are exactly what the sampler
     implements (GOAL_POINT; ORDER_AXIS plus "mass"), so no accepted value falls through."""
-    from ssagcn.config import GOAL_ORDERS, GOAL_POINTS
+    from ssagcn.config import GOAL_CLUSTERS, GOAL_ORDERS, GOAL_POINTS
     from ssagcn.sampling.goal import GOAL_POINT, ORDER_AXIS
 
     assert set(GOAL_POINT) == set(GOAL_POINTS)
     assert set(ORDER_AXIS) | {"mass"} == set(GOAL_ORDERS)
+    z = torch.eye(2)
+    for cluster in GOAL_CLUSTERS:  # every accepted goal.cluster is one weighted_kmeans implements
+        assert weighted_kmeans(torch.full((1, 2), 0.5), z[None], z, 1, cluster=cluster).shape == (1, 1, 2)
 
 
 def test_a_shipped_scene_by_name(tmp_path, capsys):

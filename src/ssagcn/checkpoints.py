@@ -105,7 +105,7 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
 
 
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
-TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "eval.sampler", "eval.samples", "eval.point")
+TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "eval.sampler", "eval.samples", "eval.point")
 
 
 def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:

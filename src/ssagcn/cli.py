@@ -597,7 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (weights unchanged)")
     _add_model_args(p)
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="a test-time setting: one of goal.temperature, goal.refine, goal.point, goal.order, eval.sampler, "
+                   help="a test-time setting: one of goal.temperature, goal.refine, goal.point, goal.order, goal.cluster, eval.sampler, "
                         "eval.samples, eval.point (repeatable)")
     p.add_argument("--output", required=True, metavar="FILE", help="where to write the model")
     p.set_defaults(func=cmd_set_sampler)

@@ -200,6 +200,10 @@ class GoalConfig:
     #: heading, slowest first) / z_2 (across it), ascending. Joint best-of-K pairs the agents' goals
     #: of one number; the set of goals, so per-agent best-of-K and K=1, does not depend on it
     order: str = "mass"
+    #: test-time: how the K goals are placed (ssagcn.sampling.goal.weighted_kmeans): "mean", weighted
+    #: k-means (the least expected squared distance to the nearest goal), or "median", weighted
+    #: k-medians (Weiszfeld steps: the least expected distance, what best-of-K FDE measures)
+    cluster: str = "mean"
     #: training only: reflect each batch in the x axis with probability 1/2, the scene read at the
     #: unreflected points (ssagcn.training.goal.mirror_batch)
     augment_mirror: bool = False
@@ -528,6 +532,8 @@ def _validate_sampler(cfg: Config) -> None:
 GOAL_POINTS = ("expected", "median", "mode")
 #: goal.order
 GOAL_ORDERS = ("mass", "along", "across")
+#: goal.cluster
+GOAL_CLUSTERS = ("mean", "median")
 
 
 def _validate_goal(g: GoalConfig) -> None:
@@ -535,6 +541,8 @@ def _validate_goal(g: GoalConfig) -> None:
         raise ConfigError(f"goal.point must be one of {', '.join(GOAL_POINTS)}, got {g.point!r}")
     if g.order not in GOAL_ORDERS:
         raise ConfigError(f"goal.order must be one of {', '.join(GOAL_ORDERS)}, got {g.order!r}")
+    if g.cluster not in GOAL_CLUSTERS:
+        raise ConfigError(f"goal.cluster must be one of {', '.join(GOAL_CLUSTERS)}, got {g.cluster!r}")
     ok = (g.box > 0 and g.hidden >= 1 and g.temperature > 0 and g.refine >= 1 and g.map_size >= 8 and g.members >= 1
           and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0
           and len(set(g.classes)) == len(g.classes) and min(g.classes, default=0) >= 0)

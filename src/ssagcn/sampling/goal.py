@@ -164,18 +164,28 @@ def goal_logits(
 KMEANS_BLOCK = 8
 
 
-def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15) -> torch.Tensor:
+def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15,
+                    cluster: str = "mean", spread: torch.Tensor | None = None) -> torch.Tensor:
     """K centres per agent, as noise z (A, K, 2), of the cells ``z`` (Q, 2) weighted by ``p`` (A, Q),
     clustered by the distance of their world ``points`` (A, Q, 2): farthest-first initialisation
     from the most likely cell (deterministic), then Lloyd iterations; the centres are sorted by
-    their probability mass, largest first. Since ``points`` are an affine map of ``z`` per agent, a
-    centre's mean cell maps to its mean world point. Batched for speed: the points are centred per
-    agent, the nearest centre is the argmin of ``|c|^2 - 2 x.c`` (one batched matrix product) and the
-    sums are ``scatter_add`` over the cells' assignments (chosen on SDD val, docs/experiments.md);
-    agents are clustered in blocks of :data:`KMEANS_BLOCK` (each agent's result does not depend on
-    the others)."""
+    their probability mass, largest first. ``cluster="mean"``: k-means, each centre moved to the mean
+    of its cells (the least expected squared distance to the nearest centre); ``"median"``: k-medians,
+    after a first mean step each centre takes one Weiszfeld step toward its cells' geometric median
+    per iteration (weights p / d, the least expected distance, what best-of-K FDE measures), with d
+    the distance to the cell's own centre smoothed by the cell's extent ``spread`` (A,), the mean
+    squared distance of a cell's area to its centre (:func:`cell_spread`; 0 if not given).
+
+    Since ``points`` are an affine map of ``z`` per agent, a centre's weighted mean of cells maps to
+    the same weighted mean of world points. Batched for speed: the points are centred per agent,
+    the nearest centre is the argmin of ``|c|^2 - 2 x.c`` (one batched matrix product) and the sums
+    are ``scatter_add`` over the cells' assignments (chosen on SDD val, docs/experiments.md); agents
+    are clustered in blocks of :data:`KMEANS_BLOCK` (each agent's result does not depend on the others)."""
+    if cluster not in ("mean", "median"):
+        raise ValueError(f"cluster must be 'mean' or 'median', got {cluster!r}")
     if len(p) > KMEANS_BLOCK:
-        return torch.cat([weighted_kmeans(p[i : i + KMEANS_BLOCK], points[i : i + KMEANS_BLOCK], z, k, iters)
+        return torch.cat([weighted_kmeans(p[i : i + KMEANS_BLOCK], points[i : i + KMEANS_BLOCK], z, k, iters, cluster,
+                                          None if spread is None else spread[i : i + KMEANS_BLOCK])
                           for i in range(0, len(p), KMEANS_BLOCK)])
     A, Q = p.shape
     rows = torch.arange(A, device=p.device)
@@ -193,18 +203,35 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     cw = torch.gather(points, 1, idx) - centre
     cz = torch.gather(zz, 1, idx)
     px, pz = p[..., None] * x, p[..., None] * zz
+    smooth = (p.new_zeros(A) if spread is None else spread.to(p.dtype))[:, None].clamp_min(1e-12)
     mass = p.new_zeros(A, k)
-    for _ in range(iters):
+    for it in range(iters):
         # the nearest centre of each cell (A, Q); min(-1).indices is argmin (the first minimum), twice as fast
         assign = torch.baddbmm((cw**2).sum(-1)[:, None], x, cw.transpose(1, 2), alpha=-2).min(-1).indices
         at = assign[..., None].expand(-1, -1, 2)
         mass = p.new_zeros(A, k).scatter_add_(1, assign, p)
+        if cluster == "median" and it > 0:  # Weiszfeld: weights p / d to the cell's own centre
+            w = p / (((x - torch.gather(cw, 1, at)) ** 2).sum(-1) + smooth).sqrt()
+            wx, wz, wsum = w[..., None] * x, w[..., None] * zz, p.new_zeros(A, k).scatter_add_(1, assign, w)
+        else:
+            wx, wz, wsum = px, pz, mass
         keep = mass[..., None] > 1e-12
-        safe = mass[..., None].clamp_min(1e-12)
-        cw = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, px) / safe, cw)
-        cz = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, pz) / safe, cz)
+        safe = wsum[..., None].clamp_min(1e-30)
+        cw = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, wx) / safe, cw)
+        cz = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, wz) / safe, cz)
     order = mass.argsort(1, descending=True)
     return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
+
+
+def cell_spread(points: torch.Tensor) -> torch.Tensor:
+    """(A,): the mean squared distance of a uniform grid cell's area to its centre, in world units,
+    from the cells' world ``points`` (A, S * S, 2) on an S x S grid (cell q = i * S + j; a cell is
+    the parallelogram of the steps to its grid neighbours u, v, so the value is (|u|^2 + |v|^2) / 12)."""
+    S = round(points.shape[1] ** 0.5)
+    if S * S != points.shape[1] or S < 2:
+        raise ValueError(f"{points.shape[1]} cells are not a square grid of at least 2 x 2")
+    u, v = points[:, 1] - points[:, 0], points[:, S] - points[:, 0]
+    return ((u**2).sum(-1) + (v**2).sum(-1)) / 12
 
 
 #: goal.order -> the coordinate of z that numbers the goals (ssagcn.config.GOAL_ORDERS; "mass": none)
@@ -272,14 +299,16 @@ def goal_gaussians(
     mask: torch.Tensor, heatmap: Heatmap | None = None,
 ) -> torch.Tensor:
     """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
-    weighted k-means centres (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
+    weighted k-means (or, ``goal.cluster="median"``, k-medians) centres (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
     ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
     agent's k-th goal in the head's ``goal.order`` (:func:`order_goals`; "mass": its k-th most
     likely). Padded agents (``mask`` (B, N) False) get z = 0."""
     M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
-    z[mask] = order_goals(weighted_kmeans(p, cells, cz, k), GOAL.head(model).cfg.order)
+    cfg = GOAL.head(model).cfg
+    spread = cell_spread(cells) if cfg.cluster == "median" else None
+    z[mask] = order_goals(weighted_kmeans(p, cells, cz, k, cluster=cfg.cluster, spread=spread), cfg.order)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
 
