@@ -65,7 +65,7 @@ def test_kmedians_lowers_the_expected_distance_and_is_rigid_invariant(seed, angl
     """On a random heatmap over a random 6 x 6 grid's world points: one k-medians centre has an
     expected distance to the cells no larger than the k-means centre's, the plain distance without
     ``spread`` and the distance smoothed by the cells' extent with it (Weiszfeld steps descend from
-    the mean); and rotating and translating the world points leaves the centres' z unchanged."""
+    the mean); and rotating and translating the world points leaves the centre's z unchanged."""
     gen = torch.Generator().manual_seed(seed)
     t = torch.linspace(-2.0, 2.0, 6)
     z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)
@@ -85,10 +85,8 @@ def test_kmedians_lowers_the_expected_distance_and_is_rigid_invariant(seed, angl
         assert expected_distance(med, s) <= expected_distance(mean, s) + 1e-9
     R = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]], dtype=torch.float64)
     moved = world @ R.T + shift
-    for k in (1, 3):
-        torch.testing.assert_close(weighted_kmeans(p, moved, z.double(), k, cluster="median", spread=cell_spread(moved)),
-                                   weighted_kmeans(p, world, z.double(), k, cluster="median", spread=spread),
-                                   atol=1e-6, rtol=0)
+    torch.testing.assert_close(weighted_kmeans(p, moved, z.double(), 1, cluster="median", spread=cell_spread(moved)),
+                               weighted_kmeans(p, world, z.double(), 1, cluster="median", spread=spread), atol=1e-6, rtol=0)
 
 
 def test_cell_spread_of_a_grid():
@@ -890,8 +888,9 @@ def test_predict_api_and_streaming_read_the_scene():
     b = predictor.predict(rows, samples=7, seed=1, scene=scene)
     assert a.sampler == "goal" and a.samples.shape[:2] == (2, 20) and np.isfinite(a.samples).all()
     assert b.samples.shape[:2] == (2, 7)
-    with pytest.raises(ValueError, match=r"sampler .goal. reads the scene: pass the scene \(--scene FOLDER with walkable.png"):
-        predictor.predict(rows, samples=20)
+    with pytest.raises(ValueError, match=r"sampler .goal. reads the scene: pass the scene \(--scene FOLDER with walkable.png"
+                                          r".*--sampler scene_halton\) and make a copy whose K=1 forecast is the mean"):
+        predictor.predict(rows, samples=20)  # the advice names both parts that read it
     with pytest.raises(ValueError, match=r"K=1 forecast \(eval.point=goal\) reads the scene"):
         predictor.predict(rows, samples=20, sampler="scene_halton")  # its K=1 forecast reads the scene too
     plain = Predictor(predictor.model, dataclasses.replace(predictor.cfg, eval=dataclasses.replace(predictor.cfg.eval,

@@ -59,7 +59,7 @@ def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
 # zara1's test split, checkpoints/goal/zara1.pt (the default of split zara1: the goal sampler at
 # refinement 3, K=1 toward the expected goal), K=20, seed 0, windows loaded as `ssagcn evaluate` does
 # (graphs built per batch; precomputed ones differ in float rounding, which moves the k-means and
-# the joint numbers by up to 0.004 m)
+# the joint numbers by up to 0.01 m: experiments/scripts/goal_graph_rounding.py)
 GOLDEN_GOAL_ZARA1 = {"ade": 0.4204, "fde": 0.9082, "min_ade": 0.1835, "min_fde": 0.3161, "joint_ade": 0.3623,
                      "joint_fde": 0.7653}
 

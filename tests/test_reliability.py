@@ -132,7 +132,7 @@ def test_one_check_refuses_other_units_or_time_step_unless_allowed():
 
 def test_predict_refuses_tracks_of_other_units_unless_told(predictor, tmp_path, capsys):
     data = walkers(3)
-    with pytest.raises(ConfigError, match=r"units 'm' but the tracks says 'px'.*allow_mismatch=True"):
+    with pytest.raises(ConfigError, match=r"units 'm' but --units / units= for the tracks says 'px'.*allow_mismatch=True"):
         predictor.predict(data, samples=2, units="px")
     assert len(predictor.predict(data, samples=2, units="px", allow_mismatch=True).ped_ids) == 3
     assert len(predictor.predict(data, samples=2, units="m").ped_ids) == 3
@@ -140,7 +140,7 @@ def test_predict_refuses_tracks_of_other_units_unless_told(predictor, tmp_path, 
     np.savetxt(tracks, data)
     argv = ["predict", "--pretrained", "zara1", "--input", str(tracks), "--output", str(tmp_path / "o.json")]
     assert cli_main([*argv, "--units", "px"]) == 2
-    assert "t.txt says 'px'" in _one_error_line(capsys.readouterr().err)
+    assert "--units / units= for " in (line := _one_error_line(capsys.readouterr().err)) and "t.txt says 'px'" in line
     assert cli_main([*argv, "--units", "px", "--allow-mismatch"]) == 0
 
 

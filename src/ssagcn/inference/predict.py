@@ -170,9 +170,14 @@ def forecast_scene(
     """
     what = scene_reader(model, sampler, samples, point)
     if scene is None and what:
-        instead = ("use a model without a scene branch" if what.startswith("the model's scene")
-                   else "choose another sampler" if what.startswith("sampler")
-                   else "make a copy without it (ssagcn set-sampler --set eval.point=mean)")
+        if what.startswith("the model's scene"):
+            instead = "use a model without a scene branch"
+        else:  # every part that reads the scene, so that following the advice works
+            fixes = (["choose a sampler that reads none (--sampler scene_halton)"]
+                     if samples > 0 and get_sampler(sampler).needs_scene else [])
+            if point != "mean" and get_sampler(point).needs_scene:
+                fixes.append("make a copy whose K=1 forecast is the mean (ssagcn set-sampler --set eval.point=mean)")
+            instead = " and ".join(fixes)
         raise ValueError(f"{what} reads the scene: pass the scene (--scene FOLDER with {scene_files(model)}, or the "
                          f"name of a shipped scene; in Python scene=ssagcn.Scene.from_folder(FOLDER) or "
                          f"ssagcn.read_scene(NAME, cfg)), or {instead}")
@@ -420,7 +425,8 @@ class Predictor:
             raise ValueError(f"samples must be >= 0, got {samples}")
         source = tracks.source if isinstance(tracks, Tracks) else display_path(tracks) if isinstance(tracks, (str, Path)) \
             else "the tracks"
-        check_compatible(self.cfg.data, units, None, source, "--allow-mismatch / allow_mismatch=True", allow_mismatch)
+        check_compatible(self.cfg.data, units, None, f"--units / units= for {source}", "--allow-mismatch / allow_mismatch=True",
+                         allow_mismatch)
         table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
         data = table.data
         try:
