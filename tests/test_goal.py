@@ -65,7 +65,8 @@ def test_kmedians_lowers_the_expected_distance_and_is_rigid_invariant(seed, angl
     """On a random heatmap over a random 6 x 6 grid's world points: one k-medians centre has an
     expected distance to the cells no larger than the k-means centre's, the plain distance without
     ``spread`` and the distance smoothed by the cells' extent with it (Weiszfeld steps descend from
-    the mean); and rotating and translating the world points leaves the centre's z unchanged."""
+    the mean); and rotating and translating the world points leaves the centres' z unchanged, for
+    k-means too (the grid's exact ties go to the lower-numbered centre, whatever the rounding)."""
     gen = torch.Generator().manual_seed(seed)
     t = torch.linspace(-2.0, 2.0, 6)
     z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)
@@ -85,8 +86,26 @@ def test_kmedians_lowers_the_expected_distance_and_is_rigid_invariant(seed, angl
         assert expected_distance(med, s) <= expected_distance(mean, s) + 1e-9
     R = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]], dtype=torch.float64)
     moved = world @ R.T + shift
-    torch.testing.assert_close(weighted_kmeans(p, moved, z.double(), 1, cluster="median", spread=cell_spread(moved)),
-                               weighted_kmeans(p, world, z.double(), 1, cluster="median", spread=spread), atol=1e-6, rtol=0)
+    for k, cluster in ((1, "median"), (3, "median"), (3, "mean")):
+        torch.testing.assert_close(weighted_kmeans(p, moved, z.double(), k, cluster=cluster, spread=cell_spread(moved)),
+                                   weighted_kmeans(p, world, z.double(), k, cluster=cluster, spread=spread),
+                                   atol=1e-6, rtol=0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0.0, 6.3), st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(0.01, 1000.0))
+def test_a_tie_goes_to_the_lower_numbered_centre_whatever_the_rounding(angle, sx, sy, scale):
+    """Three cells on a line, equal masses: farthest-first starts at the first and the last, and the
+    middle cell is exactly as far from both; it joins centre 0 (the lower number), so the goals are
+    z = 0.5 (mass 2/3) and z = 2, for every rotation, scale and shift (up to 5 times the cells'
+    extent) of the world points in float32, where rounding alone would otherwise decide
+    (KMEANS_TIE_BIAS)."""
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    R = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    world = (scale * (z @ R.T + torch.tensor([sx, sy])))[None]
+    for cluster in ("mean", "median"):
+        torch.testing.assert_close(weighted_kmeans(torch.full((1, 3), 1 / 3), world, z, 2, cluster=cluster),
+                                   torch.tensor([[[0.5, 0.0], [2.0, 0.0]]]))
 
 
 def test_cell_spread_of_a_grid():

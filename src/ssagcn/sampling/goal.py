@@ -162,6 +162,11 @@ def goal_logits(
 
 #: agents per block of :func:`weighted_kmeans`: a block's (agents, cells, K) distances stay in cache
 KMEANS_BLOCK = 8
+#: :func:`weighted_kmeans` adds k x this x r^2 to centre k's squared distances (r: an agent's largest
+#: cell distance from its mean, so the bias is rotation and translation invariant), so that an exact
+#: tie goes to the lower-numbered centre whatever the float rounding, for coordinates up to about 10 r
+#: (docs/experiments.md, "Breaking the k-means' ties by centre number")
+KMEANS_TIE_BIAS = 1e-5
 
 
 def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15,
@@ -174,7 +179,10 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     after a first mean step each centre takes one Weiszfeld step toward its cells' geometric median
     per iteration (weights p / d, the least expected distance, what best-of-K FDE measures), with d
     the distance to the cell's own centre smoothed by the cell's extent ``spread`` (A,), the mean
-    squared distance of a cell's area to its centre (:func:`cell_spread`; 0 if not given).
+    squared distance of a cell's area to its centre (:func:`cell_spread`; 0 if not given). Lloyd starts
+    on cells of a regular grid, where a cell midway between two centres is exactly as far from both;
+    such ties go to the lower-numbered centre (:data:`KMEANS_TIE_BIAS`), so that inputs that differ
+    in their last bits (a rotated or shifted scene) give the same goals.
 
     Since ``points`` are an affine map of ``z`` per agent, a centre's weighted mean of cells maps to
     the same weighted mean of world points. Batched for speed: the points are centred per agent,
@@ -204,10 +212,11 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     cz = torch.gather(zz, 1, idx)
     px, pz = p[..., None] * x, p[..., None] * zz
     smooth = (p.new_zeros(A) if spread is None else spread.to(p.dtype))[:, None].clamp_min(1e-12)
+    tie = KMEANS_TIE_BIAS * (x**2).sum(-1).amax(-1, keepdim=True) * torch.arange(k, dtype=p.dtype, device=p.device)
     mass = p.new_zeros(A, k)
     for it in range(iters):
-        # the nearest centre of each cell (A, Q); min(-1).indices is argmin (the first minimum), twice as fast
-        assign = torch.baddbmm((cw**2).sum(-1)[:, None], x, cw.transpose(1, 2), alpha=-2).min(-1).indices
+        # the nearest centre of each cell (A, Q), ties to the lower number; min(-1).indices is argmin, twice as fast
+        assign = torch.baddbmm(((cw**2).sum(-1) + tie)[:, None], x, cw.transpose(1, 2), alpha=-2).min(-1).indices
         at = assign[..., None].expand(-1, -1, 2)
         mass = p.new_zeros(A, k).scatter_add_(1, assign, p)
         if cluster == "median" and it > 0:  # Weiszfeld: weights p / d to the cell's own centre
