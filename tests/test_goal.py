@@ -861,8 +861,10 @@ GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 #: (the heatmap network's channels-last convolutions moved the float rounding: min_fde was 10.2202,
 #: joint 7.3387 / 14.0337 on these two videos; on all of SDD val the K=20 FDE moved by 0.0003 px)
 #: joint with the file's goal.order=across; it was 7.3291 / 14.0173 with the goals in mass order
-GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2381, "min_fde": 10.2228, "joint_ade": 7.4418,
-               "joint_fde": 14.3847}
+#: (K=20 before the k-means' exact ties went to the lower-numbered centre: 6.2381 / 10.2228, joint
+#: 7.4418 / 14.3847)
+GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2123, "min_fde": 10.2613, "joint_ade": 7.3860,
+               "joint_fde": 14.0747}
 
 
 def _sdd_rows() -> np.ndarray:

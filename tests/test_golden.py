@@ -60,8 +60,8 @@ def test_shipped_purposive_zara1_matches_its_results_file(tmp_path):
 # refinement 3, K=1 toward the expected goal), K=20, seed 0, windows loaded as `ssagcn evaluate` does
 # (graphs built per batch; precomputed ones differ in float rounding, which moves the k-means and
 # the joint numbers by up to 0.01 m: experiments/scripts/goal_graph_rounding.py)
-GOLDEN_GOAL_ZARA1 = {"ade": 0.4204, "fde": 0.9082, "min_ade": 0.1835, "min_fde": 0.3161, "joint_ade": 0.3623,
-                     "joint_fde": 0.7653}
+GOLDEN_GOAL_ZARA1 = {"ade": 0.4204, "fde": 0.9082, "min_ade": 0.1834, "min_fde": 0.3157, "joint_ade": 0.3599,
+                     "joint_fde": 0.7621}
 
 
 def test_shipped_goal_zara1_golden_values_and_results_file(tmp_path):

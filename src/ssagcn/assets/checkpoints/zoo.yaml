@@ -97,7 +97,7 @@ eth_goal:
   use: the best model of split eth (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: eth, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.307}
-  test: {k1: [0.92, 1.94], per_agent: [0.45, 0.73], joint: [0.61, 1.23]}
+  test: {k1: [0.92, 1.94], per_agent: [0.45, 0.73], joint: [0.62, 1.25]}
 hotel_goal:
   file: goal/hotel.pt
   sha256: d32f81e8afdd992ff73e8018363c4517acc4fc656339e2cd494228e521c26c17
@@ -106,7 +106,7 @@ hotel_goal:
   use: the best model of split hotel (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: hotel, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.321}
-  test: {k1: [0.34, 0.63], per_agent: [0.13, 0.19], joint: [0.25, 0.45]}
+  test: {k1: [0.34, 0.63], per_agent: [0.13, 0.19], joint: [0.25, 0.46]}
 univ_goal:
   file: goal/univ.pt
   sha256: 83d7a5acf5ba4a339ab2b87a8f66960f99f784904f3db8a30870af021de095ec
@@ -115,7 +115,7 @@ univ_goal:
   use: the best model of split univ (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: univ, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.277}
-  test: {k1: [0.52, 1.13], per_agent: [0.22, 0.39], joint: [0.52, 1.15]}
+  test: {k1: [0.52, 1.13], per_agent: [0.22, 0.39], joint: [0.52, 1.14]}
 zara1_goal:
   file: goal/zara1.pt
   sha256: 43f70a42ec45ee5235b22990705224538a0510d549f1d80a62b51ebfab70a518
@@ -124,7 +124,7 @@ zara1_goal:
   use: the best model of split zara1 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: zara1, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.318}
-  test: {k1: [0.42, 0.91], per_agent: [0.18, 0.32], joint: [0.36, 0.77]}
+  test: {k1: [0.42, 0.91], per_agent: [0.18, 0.32], joint: [0.36, 0.76]}
 zara2_goal:
   file: goal/zara2.pt
   sha256: 104f101dffff546043b9538385c616e92c0041f994cbc5c12ad510e41a4736b7
@@ -133,7 +133,7 @@ zara2_goal:
   use: the best model of split zara2 (val-chosen, the default of ssagcn evaluate; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/eth_ucy_test.json, split: zara2, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 0.328}
-  test: {k1: [0.32, 0.71], per_agent: [0.14, 0.24], joint: [0.27, 0.60]}
+  test: {k1: [0.32, 0.71], per_agent: [0.14, 0.24], joint: [0.28, 0.60]}
 eth_scene:
   file: scene/eth.pt
   sha256: 7aede7389913438ddfa549659121e58a04e0dd00de3486f73bcc23e87cfef5d2
@@ -198,7 +198,7 @@ sdd_goal:
   use: the best SDD model (val-chosen, the default of ssagcn evaluate --dataset sdd; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
   val: {monitor: val/min_fde, score: 17.09}
-  test: {k1: [17.38, 34.26], per_agent: [7.47, 11.50], joint: [9.74, 18.78]}
+  test: {k1: [17.38, 34.26], per_agent: [7.46, 11.50], joint: [9.69, 18.66]}
 sdd_scene:
   file: sdd_scene.pt
   sha256: 5dda7e6f3ea67a4c58a6cfd773816a28a93ce63a7223b97211eecd54e0966d3d
