@@ -89,8 +89,9 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
     ids = np.arange(PEDESTRIANS, dtype=np.float64)
     out = {}
     for sampler in ("scene_halton", "goal") if reference else ("goal",):
+        reads_scene = sampler == "goal"  # a scene nothing reads is refused (ssagcn.inference.predict)
         stream = StreamingPredictor(plain if sampler == "scene_halton" else pred, samples=20, sampler=sampler,
-                                    scene=scene)
+                                    scene=scene if reads_scene else None)
         times = []
         for t in range(len(traj)):
             t0 = time.perf_counter()

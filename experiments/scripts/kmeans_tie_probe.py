@@ -6,7 +6,8 @@ they are and once with their world points moved rigidly (rotated by 0.7 rad abou
 rotated and shifted by (100, -50) m, or shifted by 1 mm), in float32 as the sampler computes. In exact
 arithmetic the goals' z would not change. Reported: the share of agents whose goal set moves by
 more than 1 mm (the K goals matched one to one by least world distance) and by more than 1 cm,
-the largest such move, and the share whose goals are renumbered (same set, other order).
+the largest such move, and the share whose goals are renumbered (same set, other order); then
+the time of the k-means on these heatmaps with and without the tie rule (best of 3, one thread).
 
     OMP_NUM_THREADS=1 python experiments/scripts/kmeans_tie_probe.py [--batches 4]
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import math
 import tempfile
+import time
 
 import numpy as np
 import torch
@@ -101,6 +103,17 @@ def main() -> None:
         w, r = np.concatenate(worst), np.concatenate(renum)
         print(f"{name}: goal set moved > 1 mm for {np.mean(w > 1e-3):.1%} of agents, > 1 cm for "
               f"{np.mean(w > 1e-2):.1%} (largest {w.max():.3f} m); renumbered {np.mean(r):.1%}")
+    shipped = goal.KMEANS_TIE_BIAS
+    for bias in (shipped, 0.0):
+        goal.KMEANS_TIE_BIAS = bias
+        best = math.inf
+        for _ in range(3):
+            start = time.perf_counter()
+            for p, points, z in heatmaps:
+                goal.weighted_kmeans(p, points, z, 20)
+            best = min(best, time.perf_counter() - start)
+        print(f"k-means time, KMEANS_TIE_BIAS={bias:g}: {best:.3f} s")
+    goal.KMEANS_TIE_BIAS = shipped
 
 
 if __name__ == "__main__":
