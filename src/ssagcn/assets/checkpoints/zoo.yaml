@@ -3,6 +3,9 @@
 # test: headline numbers of the file on its held-out test split, copied from `source` (the results
 # file, with the command that made it); the same test checks them against that file.
 # Units, time step, sampler and the val score the model was selected on are read from the file itself.
+# val: for a file whose test-time settings were changed afterwards (set-sampler, merge-goal) the val
+# score of the file as shipped, from the selection run that chose it (docs/experiments.md); its own
+# meta keeps the stage's training-loop score (e.g. a goal stage's at refinement 1), a different number.
 eth_ucy:
   file: eth_ucy.pt
   sha256: 2edcab72cc3f2fd639395eacbb1e11d216e1a9663680b8d888e560d973d317fb
