@@ -192,6 +192,8 @@ def test_results_rows_describe_every_set_sampler_step_and_the_paper_row():
                                                          "goal.point": {"from": "expected", "to": "expected"}},
                                  "earlier": {"from": "a.pt", "set": {"goal.refine": {"from": 1, "to": 3}}}}}
     line = _describe("ssagcn_goal", info, "goal", "goal")
+    assert "an SSAGCN of 10 parameters" in line and "a learned sampler of 5 parameters" in line
+    assert "its stage selected on val at epoch 3" in line  # the epoch is the stage's, not the SSAGCN's
     assert "from `a.pt`: goal.refine 1 -> 3; then from `b.pt`: eval.point mean -> goal" in line
     assert line.endswith("its K=1 forecast is `eval.point=goal`.") and "goal.point" not in line  # no-op not listed
     paper = _describe("ssagcn", {"checkpoint": "sdd", "parameters": 10, "best_epoch": 3, "paper_faithful": True},

@@ -227,10 +227,13 @@ def _describe(name: str, info: dict[str, Any], sampler: str, point: str = "mean"
     line = f"- `{name}`: `{info['checkpoint']}`"
     if info.get("paper_faithful"):
         line += ", the paper-faithful SSAGCN (no learned sampler)"
-    line += f", {info.get('parameters', '?')} parameters, {epoch}; sampler `{sampler}`"
-    if info.get("sampler_parameters"):
-        line += (f" (a learned sampler, {info['sampler_parameters']} parameters, on top of the frozen "
-                 f"`{info.get('base_checkpoint', '?')}`, trained on {info.get('fit', 'train')}; not in the paper)")
+    if info.get("sampler_parameters"):  # the epoch is the sampler stage's; the SSAGCN is the frozen base's
+        line += (f", an SSAGCN of {info.get('parameters', '?')} parameters (the frozen "
+                 f"`{info.get('base_checkpoint', '?')}`); sampler `{sampler}`, a learned sampler of "
+                 f"{info['sampler_parameters']} parameters trained on {info.get('fit', 'train')}, its stage {epoch} "
+                 "(not in the paper)")
+    else:
+        line += f", {info.get('parameters', '?')} parameters, {epoch}; sampler `{sampler}`"
     steps, record = [], info.get("sampler_settings")
     while record:  # the newest set-sampler step first in the meta; printed oldest first
         changes = [f"{k} {v['from']} -> {v['to']}" for k, v in record["set"].items() if v["from"] != v["to"]]
