@@ -12,7 +12,7 @@ import torch
 
 from ssagcn.resources import ASSETS
 from ssagcn.zoo import resolve
-from ssagcn.config import Config, ConfigError, deep_merge, display_path, parse_override, validate
+from ssagcn.config import TEST_TIME_KEYS, Config, ConfigError, deep_merge, display_path, parse_override, validate
 from ssagcn.provenance import version as _version
 from ssagcn.io.torchio import CheckpointError, atomic_torch_save, read_checkpoint
 from ssagcn.models.ssagcn import SSAGCN
@@ -104,13 +104,9 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
     return model.eval(), cfg, meta
 
 
-#: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
-TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "eval.sampler", "eval.samples", "eval.point")
-
-
 def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:
     """The model of ``path`` with test-time settings changed (``section.key=value`` of
-    :data:`TEST_TIME_KEYS`), its weights untouched; the meta records the source file and its command,
+    :data:`ssagcn.config.TEST_TIME_KEYS`), its weights untouched; the meta records the source file and its command,
     the new and the previous values (the meta's val score was measured with the previous ones)."""
     if not overrides:
         raise ConfigError("set-sampler needs at least one --set SECTION.KEY=VALUE")

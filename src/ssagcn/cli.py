@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ssagcn import __version__
-from ssagcn.config import ALL_SCENES, CONFIG_DIR, SPLITS, ConfigError, load_config
+from ssagcn.config import ALL_SCENES, CONFIG_DIR, SPLITS, TEST_TIME_KEYS, ConfigError, load_config
 from ssagcn.resources import PRESET_DIR
 from ssagcn.io.tracks import ped_label
 from ssagcn.sampling import learned_samplers, list_samplers
@@ -597,8 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (weights unchanged)")
     _add_model_args(p)
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="a test-time setting: one of goal.temperature, goal.refine, goal.point, goal.order, goal.cluster, eval.sampler, "
-                        "eval.samples, eval.point (repeatable)")
+                   help=f"a test-time setting: one of {', '.join(TEST_TIME_KEYS)} (repeatable)")
     p.add_argument("--output", required=True, metavar="FILE", help="where to write the model")
     p.set_defaults(func=cmd_set_sampler)
 

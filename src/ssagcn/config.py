@@ -534,6 +534,9 @@ GOAL_POINTS = ("expected", "median", "mode")
 GOAL_ORDERS = ("mass", "along", "across")
 #: goal.cluster
 GOAL_CLUSTERS = ("mean", "median")
+#: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
+TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "eval.sampler",
+                  "eval.samples", "eval.point")
 
 
 def _validate_goal(g: GoalConfig) -> None:
