@@ -752,6 +752,105 @@ def test_stage_select_last_exports_the_last_epoch(tiny_windows, tiny_scenes, tmp
     assert m["min_fde"] == pytest.approx(meta["best_score"], rel=1e-4)
 
 
+def _kl(teacher: SSAGCN, student: SSAGCN, batch, T: int = 8) -> float:
+    """Mean KL(teacher || student) of the two heatmaps over the real agents of ``batch``."""
+    from ssagcn.sampling import goal_logits
+
+    obs = batch.traj[:, :T]
+    with torch.no_grad():
+        g = student(obs, batch.mask, batch.adj, batch.scene)
+        heading = student.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+        t = torch.log_softmax(goal_logits(teacher, obs, g, heading, batch.scene, mask=batch.mask)[0], -1)
+        s = torch.log_softmax(goal_logits(student, obs, g, heading, batch.scene, mask=batch.mask)[0], -1)
+    return float((t.exp() * (t - s)).sum(-1).mean())
+
+
+def test_distillation_learns_the_teachers_heatmap(tiny_windows, tiny_scenes, tmp_path):
+    """goal.teacher: the stage's loss is the cross-entropy of the student's heatmap against the
+    teacher's (an ensemble's mean probability over the same cells; checked on a batch by hand), so
+    training takes the narrow student toward the teacher (lower KL than its untrained start) and
+    keeps the SSAGCN frozen; a teacher without a goal sampler, over other cells, on another SSAGCN
+    or beside goal.label_sigma is refused by name."""
+    import lightning as L
+    from ssagcn.sampling import goal_logits
+    from ssagcn.training.goal import GoalModule
+
+    torch.manual_seed(0)
+    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
+    base = SSAGCN(base_cfg.model, base_cfg.graph)
+    save_model(base, base_cfg, tmp_path / "base.pt")
+    tcfg = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=8", "goal.hidden=8", "goal.members=2"],
+                        kind="goal")
+    teacher = _goal_run(tmp_path / "teacher.pt", base, tcfg, 2, tcfg.train.seed)
+    with torch.no_grad():  # a heatmap far from the untrained student's near-Gaussian one
+        for member in GOAL.head(teacher).members:
+            member.out.weight.mul_(40)
+    save_model(teacher, tcfg, tmp_path / "teacher.pt")
+    cfg = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=8", "goal.hidden=4", "train.epochs=3",
+                                     "train.lr=0.03", f"goal.teacher={tmp_path / 'teacher.pt'}"], kind="goal")
+    scenes = scene_bank(tiny_windows.files, cfg)
+    batch = collate(tiny_windows, list(range(len(tiny_windows))), 8, scenes)
+
+    L.seed_everything(cfg.train.seed, verbose=False)  # the stage's own start (train_sampler seeds the same way)
+    start = GoalModule(cfg.to_dict())
+    start.model.load_state_dict(base.state_dict(), strict=False)
+    obs = batch.traj[:, :8]
+    with torch.no_grad():
+        loss = start.training_step(batch, 0)
+        g = start.model(obs, batch.mask, batch.adj, batch.scene)
+        heading = start.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+        mean_p = torch.stack([torch.softmax(m, -1) for m in goal_logits(teacher, obs, g, heading, batch.scene,
+                                                                      per_member=True, mask=batch.mask)[0]]).mean(0)
+        student = goal_logits(start.model, obs, g, heading, batch.scene, mask=batch.mask)[0]
+    torch.testing.assert_close(loss, -(mean_p * torch.log_softmax(student, -1)).sum(-1).mean(), rtol=1e-5, atol=1e-6)
+
+    r = train_sampler(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg,
+                      tmp_path / "run", progress=False)
+    model, mcfg, _ = load_model(r["model"])
+    assert mcfg.goal.teacher == str(tmp_path / "teacher.pt") and GOAL.head(model).hidden == 4
+    for k, v in base.state_dict().items():
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    before, after = _kl(teacher, start.model, batch), _kl(teacher, model, batch)
+    assert after < 0.7 * before, (before, after)
+
+    plain = tmp_path / "plain.pt"
+    save_model(base, base_cfg, plain)
+    _goal_run(tmp_path / "grid6.pt", base, dataclasses.replace(tcfg, goal=dataclasses.replace(tcfg.goal, grid=6)), 1, 0)
+    for bad, message in ((plain, "has no goal sampler"), (tmp_path / "grid6.pt", "goal.grid")):
+        with pytest.raises(ValueError, match=message):
+            GoalModule(dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, teacher=str(bad))).to_dict())
+    torch.manual_seed(1)
+    _goal_run(tmp_path / "elsewhere.pt", SSAGCN(base_cfg.model, base_cfg.graph), tcfg, 1, 0)
+    far = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=8", "goal.hidden=4",
+                                     f"goal.teacher={tmp_path / 'elsewhere.pt'}"], kind="goal")
+    with pytest.raises(ValueError, match="SSAGCN weights differ"):
+        train_sampler(tmp_path / "base.pt", TrajectoryDataModule(far, tiny_windows, tiny_windows), far,
+                      tmp_path / "run_far", progress=False)
+    with pytest.raises(ConfigError, match="two targets"):
+        validate(dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, label_sigma=1.0)))
+
+
+def test_goal_iters_sets_the_kmeans_lloyd_iterations(monkeypatch):
+    """goal.iters (test-time): goal_gaussians runs the k-means for that many Lloyd iterations; the
+    default is 15, and one iteration gives other goals on this heatmap; below 1 is refused."""
+    import ssagcn.sampling.goal as goal_module
+
+    model, obs, g, mask, heading, scene = _random_goal_case(refine=2)
+    head = GOAL.head(model)
+    assert head.cfg.iters == 15
+    seen = []
+    real = goal_module.weighted_kmeans
+    monkeypatch.setattr(goal_module, "weighted_kmeans", lambda *a, **k: seen.append(a[4]) or real(*a, **k))
+    with torch.no_grad():
+        default = goal_gaussians(model, obs, g, 6, heading, scene, mask)
+        head.cfg = dataclasses.replace(head.cfg, iters=1)
+        one = goal_gaussians(model, obs, g, 6, heading, scene, mask)
+    assert seen == [15, 1]
+    assert not torch.allclose(default, one, atol=1e-4)
+    with pytest.raises(ConfigError, match="goal.iters >= 1"):
+        validate(Config(goal=GoalConfig(grid=4, iters=0)))
+
+
 def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:
     """Write a goal-sampler model file: ``base``'s SSAGCN weights and a fresh heatmap of ``members``."""
     cfg = dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, members=members),

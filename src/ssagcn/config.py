@@ -204,6 +204,12 @@ class GoalConfig:
     #: k-means (the least expected squared distance to the nearest goal), or "median", weighted
     #: k-medians (Weiszfeld steps: the least expected distance, what best-of-K FDE measures)
     cluster: str = "mean"
+    #: test-time: Lloyd iterations of the k-means that places the K goals (ssagcn.sampling.goal.weighted_kmeans)
+    iters: int = 15
+    #: training only: a goal-sampler model (file or zoo name) on the same SSAGCN with the same cells
+    #: whose heatmap is the target instead of the true endpoint's cell (distillation into a smaller
+    #: heatmap, ssagcn.training.goal.teacher_target); empty: the true endpoint
+    teacher: str = ""
     #: training only: reflect each batch in the x axis with probability 1/2, the scene read at the
     #: unreflected points (ssagcn.training.goal.mirror_batch)
     augment_mirror: bool = False
@@ -535,8 +541,8 @@ GOAL_ORDERS = ("mass", "along", "across")
 #: goal.cluster
 GOAL_CLUSTERS = ("mean", "median")
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
-TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "eval.sampler",
-                  "eval.samples", "eval.point")
+TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "goal.iters",
+                  "eval.sampler", "eval.samples", "eval.point")
 
 
 def _validate_goal(g: GoalConfig) -> None:
@@ -547,12 +553,14 @@ def _validate_goal(g: GoalConfig) -> None:
     if g.cluster not in GOAL_CLUSTERS:
         raise ConfigError(f"goal.cluster must be one of {', '.join(GOAL_CLUSTERS)}, got {g.cluster!r}")
     ok = (g.box > 0 and g.hidden >= 1 and g.temperature > 0 and g.refine >= 1 and g.map_size >= 8 and g.members >= 1
-          and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0
+          and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0 and g.iters >= 1
           and len(set(g.classes)) == len(g.classes) and min(g.classes, default=0) >= 0)
     if g.grid < 0 or g.grid == 1 or (g.grid and not ok):
         raise ConfigError("a goal sampler needs goal.grid >= 2, goal.box > 0, goal.hidden >= 1, goal.temperature > 0, "
                           "goal.refine >= 1, goal.map_size >= 8, goal.members >= 1, goal.label_sigma >= 0, "
-                          "goal.context >= 0, goal.path >= 0 and distinct goal.classes >= 0 (goal.grid 0: none)")
+                          "goal.context >= 0, goal.path >= 0, goal.iters >= 1 and distinct goal.classes >= 0 (goal.grid 0: none)")
+    if g.teacher and g.label_sigma > 0:
+        raise ConfigError("goal.teacher and goal.label_sigma > 0 are two targets of the heatmap; set one")
 
 
 def _validate_scene(m: ModelConfig) -> None:

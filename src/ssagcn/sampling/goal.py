@@ -308,7 +308,8 @@ def goal_gaussians(
     mask: torch.Tensor, heatmap: Heatmap | None = None,
 ) -> torch.Tensor:
     """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
-    weighted k-means (or, ``goal.cluster="median"``, k-medians) centres (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
+    weighted k-means (or, ``goal.cluster="median"``, k-medians) centres after ``goal.iters`` Lloyd
+    iterations (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
     ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
     agent's k-th goal in the head's ``goal.order`` (:func:`order_goals`; "mass": its k-th most
     likely). Padded agents (``mask`` (B, N) False) get z = 0."""
@@ -317,7 +318,7 @@ def goal_gaussians(
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
     cfg = GOAL.head(model).cfg
     spread = cell_spread(cells) if cfg.cluster == "median" else None
-    z[mask] = order_goals(weighted_kmeans(p, cells, cz, k, cluster=cfg.cluster, spread=spread), cfg.order)
+    z[mask] = order_goals(weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread), cfg.order)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
 

@@ -9,7 +9,9 @@ with ``goal.classes`` also those semantic classes' fractions, ``Scene.classes``)
 agent's observed motion and Gaussian (:func:`ssagcn.sampling.purposive.purposive_features`); it is trained
 with the cross-entropy of the cell of the true endpoint (z clamped to the box), as Y-Net's goal
 heatmaps are (Mangalam et al., ICCV 2021), or with ``goal.label_sigma`` > 0 of a Gaussian
-soft label around it (:func:`goal_target`). At test time the heatmap, sharpened by
+soft label around it (:func:`goal_target`), or with ``goal.teacher`` of another goal model's heatmap
+over the same cells (:func:`teacher_target`: distillation, e.g. of a wide ensemble into one narrow,
+fast network; Hinton et al., 2015). At test time the heatmap, sharpened by
 ``goal.temperature`` and interpolated ``goal.refine`` times finer (both chosen on val, set on a
 trained file with ``ssagcn set-sampler``), is reduced to K goals by weighted k-means
 (:func:`ssagcn.sampling.goal.weighted_kmeans`, deterministic), the counterpart of Y-Net's test-time
@@ -40,7 +42,8 @@ from ssagcn.checkpoints import build_model, load_model
 from ssagcn.config import Config, GraphConfig, display_path
 from ssagcn.data.batches import Batch
 from ssagcn.models.graph import adjacency
-from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.models.scene_attention import SceneInputs
+from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.sampling import sample_positions
 from ssagcn.training.stages import SamplerStageModule, register_stage
 from ssagcn.sampling import GOAL, GoalEnsemble, GoalHeatmap, final_factor, goal_logits
@@ -74,6 +77,44 @@ def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torc
     h = 2 * head.box / (head.grid - 1)
     d2 = ((z[..., None, :] - head.z) ** 2).sum(-1)  # (B, N, Q)
     return torch.softmax(-d2 / (2 * (head.cfg.label_sigma * h) ** 2), -1)
+
+
+#: the settings a ``goal.teacher`` must share with the stage, so that its heatmap covers the same
+#: cells and reads the same scene channels there
+TEACHER_KEYS = ("grid", "box", "classes", "path", "map_size")
+
+
+def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
+    """``model``'s weights without its learned samplers' heads."""
+    return {k: v for k, v in model.state_dict().items() if not k.startswith("sampler_heads.")}
+
+
+def load_teacher(cfg: Config) -> SSAGCN:
+    """The frozen model of ``cfg.goal.teacher`` (a file or zoo name); ValueError unless it has a
+    goal sampler over the same cells (:data:`TEACHER_KEYS`) on an SSAGCN of the same settings (its
+    weights are compared with the base model's when the stage starts)."""
+    name = cfg.goal.teacher
+    teacher, tcfg, _ = load_model(name)
+    if GOAL.section not in teacher.sampler_heads:
+        raise ValueError(f"goal.teacher={name}: has no goal sampler to distil; name a model trained with "
+                         "`ssagcn train-sampler --kind goal`")
+    diff = [f"goal.{k}" for k in TEACHER_KEYS if getattr(tcfg.goal, k) != getattr(cfg.goal, k)]
+    diff += [sec for sec in ("model", "graph") if getattr(tcfg, sec) != getattr(cfg, sec)]
+    if diff:
+        raise ValueError(f"goal.teacher={name}: its {', '.join(diff)} settings differ from the stage's; distil a "
+                         "teacher trained on the same base model with the same cells")
+    for p in teacher.parameters():
+        p.requires_grad_(False)
+    return teacher.eval()
+
+
+def teacher_target(teacher: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: SceneInputs,
+                   mask: torch.Tensor) -> torch.Tensor:
+    """The heatmap's target (A, Q) with ``goal.teacher``: the teacher's probabilities over the
+    cells (an ensemble's mean probability; temperature 1, unrefined) for the real agents of ``mask``,
+    from the same Gaussians ``g`` (the teacher's SSAGCN is the stage's)."""
+    with torch.no_grad():
+        return torch.softmax(goal_logits(teacher, obs, g, heading, scene, mask=mask)[0], -1)
 
 
 def reverse_batch(batch: Batch, obs_len: int, graph_cfg: GraphConfig) -> Batch:
@@ -112,6 +153,23 @@ class GoalModule(SamplerStageModule):
 
     SAMPLER = GOAL
 
+    def __init__(self, config: dict[str, Any]):
+        super().__init__(config)
+        self.teacher = load_teacher(self.cfg) if self.cfg.goal.teacher else None
+
+    def on_fit_start(self) -> None:
+        if self.teacher is None:
+            return
+        mine, theirs = ssagcn_state(self.model), ssagcn_state(self.teacher)
+        if any(not torch.equal(v, theirs[k].to(v.device)) for k, v in mine.items()):
+            raise ValueError(f"goal.teacher={self.cfg.goal.teacher}: its SSAGCN weights differ from the base model's; "
+                             "distil a teacher trained on this base model")
+
+    def on_train_epoch_start(self) -> None:
+        super().on_train_epoch_start()
+        if self.teacher is not None:
+            self.teacher.eval()
+
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor:
         T = self.cfg.data.obs_len
         if self.cfg.goal.augment_mirror and torch.rand(()) < 0.5:
@@ -124,8 +182,11 @@ class GoalModule(SamplerStageModule):
             heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
         logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True,
                                    mask=batch.mask)  # (E, A, Q), the real agents
-        label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
-        target = label(self.model, M, obs, heading, future)[batch.mask]
+        if self.teacher is not None:
+            target = teacher_target(self.teacher, obs, g, heading, batch.scene, batch.mask)
+        else:
+            label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
+            target = label(self.model, M, obs, heading, future)[batch.mask]
         loss = torch.stack([F.cross_entropy(member, target) for member in logits]).mean()
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
@@ -166,9 +227,6 @@ def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str
         d["goal"].pop("members")
         d["train"].pop("seed")
         return d
-
-    def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
-        return {k: v for k, v in model.state_dict().items() if not k.startswith("sampler_heads.")}
 
     base_settings, base_state = settings(base_cfg), ssagcn_state(base_model)
     members: list[GoalHeatmap] = []
