@@ -162,7 +162,7 @@ def test_weighted_kmeans_is_the_batched_lloyd_algorithm():
     assert out.shape == (4, 6, 2)
     assert torch.equal(out, weighted_kmeans(p, points, z, 6))
     with pytest.MonkeyPatch.context() as mp:  # blocks of agents give each agent the same centres
-        mp.setattr(ssagcn.sampling.goal, "KMEANS_BLOCK", 3)
+        mp.setattr(ssagcn.sampling.goal, "KMEANS_BLOCK_CELLS", 3 * 49)
         assert torch.equal(weighted_kmeans(p, points, z, 6), out)
     for a in range(4):
         torch.testing.assert_close(out[a], _lloyd_reference(p[a], points[a], z, 6), atol=1e-4, rtol=0)

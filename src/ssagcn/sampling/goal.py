@@ -160,8 +160,9 @@ def goal_logits(
     return logits, M, points
 
 
-#: agents per block of :func:`weighted_kmeans`: a block's (agents, cells, K) distances stay in cache
-KMEANS_BLOCK = 8
+#: cells (agents x cells per agent) per block of :func:`weighted_kmeans`, so that a block's
+#: (agents, K, cells) distances stay in cache: 8 agents of a 70 x 70 refined heatmap, 69 of 24 x 24
+KMEANS_BLOCK_CELLS = 40_000
 #: :func:`weighted_kmeans` adds k x this x r^2 to centre k's squared distances (r: an agent's largest
 #: cell distance from its mean, so the bias is rotation and translation invariant), so that an exact
 #: tie goes to the lower-numbered centre whatever the float rounding, for coordinates up to about 10 r
@@ -188,13 +189,14 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     the same weighted mean of world points. Batched for speed: the points are centred per agent,
     the nearest centre is the argmin of ``|c|^2 - 2 x.c`` (one batched matrix product) and the sums
     are ``scatter_add`` over the cells' assignments (chosen on SDD val, docs/experiments.md); agents
-    are clustered in blocks of :data:`KMEANS_BLOCK` (each agent's result does not depend on the others)."""
+    are clustered in blocks of :data:`KMEANS_BLOCK_CELLS` cells (each agent's result does not depend on the others)."""
     if cluster not in ("mean", "median"):
         raise ValueError(f"cluster must be 'mean' or 'median', got {cluster!r}")
-    if len(p) > KMEANS_BLOCK:
-        return torch.cat([weighted_kmeans(p[i : i + KMEANS_BLOCK], points[i : i + KMEANS_BLOCK], z, k, iters, cluster,
-                                          None if spread is None else spread[i : i + KMEANS_BLOCK])
-                          for i in range(0, len(p), KMEANS_BLOCK)])
+    block = max(1, KMEANS_BLOCK_CELLS // p.shape[1])
+    if len(p) > block:
+        return torch.cat([weighted_kmeans(p[i : i + block], points[i : i + block], z, k, iters, cluster,
+                                          None if spread is None else spread[i : i + block])
+                          for i in range(0, len(p), block)])
     A, Q = p.shape
     rows = torch.arange(A, device=p.device)
     j = p.argmax(1)
@@ -208,6 +210,7 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     zz = z.expand(A, -1, -1)
     centre = points.mean(1, keepdim=True)
     x = points - centre  # centred world points: small numbers for the expanded distance
+    xt = x.transpose(1, 2).contiguous()
     cw = torch.gather(points, 1, idx) - centre
     cz = torch.gather(zz, 1, idx)
     px, pz = p[..., None] * x, p[..., None] * zz
@@ -215,8 +218,9 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     tie = KMEANS_TIE_BIAS * (x**2).sum(-1).amax(-1, keepdim=True) * torch.arange(k, dtype=p.dtype, device=p.device)
     mass = p.new_zeros(A, k)
     for it in range(iters):
-        # the nearest centre of each cell (A, Q), ties to the lower number; min(-1).indices is argmin, twice as fast
-        assign = torch.baddbmm(((cw**2).sum(-1) + tie)[:, None], x, cw.transpose(1, 2), alpha=-2).min(-1).indices
+        # the nearest centre of each cell (A, Q), ties to the lower number: distances laid out (A, K, Q), so
+        # that the min runs across rows (vectorised); min().indices is argmin, twice as fast
+        assign = torch.baddbmm(((cw**2).sum(-1) + tie)[..., None], cw, xt, alpha=-2).min(1).indices
         at = assign[..., None].expand(-1, -1, 2)
         mass = p.new_zeros(A, k).scatter_add_(1, assign, p)
         if cluster == "median" and it > 0:  # Weiszfeld: weights p / d to the cell's own centre
