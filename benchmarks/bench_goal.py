@@ -2,8 +2,8 @@
 
     OMP_NUM_THREADS=1 python benchmarks/bench_goal.py [--updates 60] [--checkpoint F,...] [--json results/bench_goal.json]
 
-``--checkpoint`` times other goal-sampler files (default the zoo model ``sdd_goal``), each against the
-same ``scene_halton`` reference, timed once per run with the first file's SSAGCN.
+``--checkpoint`` names the goal-sampler files (default the zoo models ``sdd_goal`` and ``sdd_goal_fast``),
+each timed against the same ``scene_halton`` reference, timed once per run with the first file's SSAGCN.
 
 1. Evaluating a split: K=20 samples for every agent of SDD val (1,578 trajectories, batches of 128
    size-sorted windows, collation excluded) from the zoo model ``sdd_goal``: the model's forward plus
@@ -36,6 +36,7 @@ from ssagcn.inference.predict import Predictor
 from ssagcn.sampling import GOAL, goal_logits, sample_positions
 from ssagcn.data.datasets.sdd import (DEFAULT_SDD_ROOT, SDD_GOAL_CHECKPOINT, load_sdd, sdd_scene, sdd_scene_bank)
 from ssagcn.inference.streaming import StreamingPredictor
+from ssagcn.zoo import resolve
 from timing import best_of
 
 REPEATS = 3
@@ -106,8 +107,8 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--updates", type=int, default=60, help="timed streaming updates per sampler")
-    ap.add_argument("--checkpoint", default=str(SDD_GOAL_CHECKPOINT),
-                    help="goal-sampler model files, comma-separated (default: the zoo's sdd_goal)")
+    ap.add_argument("--checkpoint", default=f"{SDD_GOAL_CHECKPOINT},{resolve('sdd_goal_fast')}",
+                    help="goal-sampler model files, comma-separated (default: the zoo's sdd_goal and sdd_goal_fast)")
     ap.add_argument("--json")
     args = ap.parse_args()
     torch.set_num_threads(1)

@@ -993,6 +993,31 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
         assert metrics[key] == pytest.approx(value, abs=2e-3), key
 
 
+# zoo sdd_goal_fast (one width-32 heatmap distilled from sdd_goal) on GOLDEN_VIDEOS, as GOLDEN_GOAL
+GOLDEN_GOAL_FAST = {"ade": 14.3551, "fde": 29.0085, "min_ade": 6.3567, "min_fde": 10.4461, "joint_ade": 7.7678,
+                    "joint_fde": 15.3065}
+
+
+def test_shipped_fast_goal_model_is_a_distilled_narrow_heatmap_with_golden_values(tmp_path):
+    """zoo sdd_goal_fast: sdd.pt's SSAGCN untouched, one width-32 heatmap trained on sdd_goal's
+    heatmap (goal.teacher) over the same cells, sdd_goal's test-time settings; golden values."""
+    model, mcfg, meta = load_model("sdd_goal_fast")
+    teacher, tcfg, _ = load_model("sdd_goal")
+    base, _, _ = load_model(sdd.SDD_CHECKPOINT)
+    assert (mcfg.goal.teacher, mcfg.goal.hidden, mcfg.goal.members) == ("sdd_goal", 32, 1)
+    assert all(getattr(mcfg.goal, k) == getattr(tcfg.goal, k) for k in ("grid", "box", "classes", "path", "map_size"))
+    assert (mcfg.goal.refine, mcfg.goal.iters, mcfg.goal.order, mcfg.eval.point) == (3, 15, "across", "goal")
+    for k, v in base.state_dict().items():
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    assert sum(p.numel() for p in GOAL.head(model).parameters()) * 7 < sum(p.numel() for p in GOAL.head(teacher).parameters())
+    files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
+    ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
+    metrics, _ = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, 20, "goal", 0,
+                          scenes=sdd.sdd_scene_bank(ws.files, mcfg))
+    for key, value in GOLDEN_GOAL_FAST.items():
+        assert metrics[key] == pytest.approx(value, abs=2e-3), key
+
+
 @pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
 def test_predict_api_and_streaming_read_the_scene():
     """Predictor and StreamingPredictor on checkpoints/sdd_goal.pt with coupa_1's scene: the same

@@ -200,8 +200,17 @@ sdd_goal:
   trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
   use: the best SDD model (val-chosen, the default of ssagcn evaluate --dataset sdd; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 17.09}
+  val: {monitor: val/min_fde, score: 17.15}
   test: {k1: [17.38, 34.26], per_agent: [7.46, 11.50], joint: [9.69, 18.66]}
+sdd_goal_fast:
+  file: sdd_goal_fast.pt
+  sha256: 1ecc5cd3b0db61d85d08697aa7d4a873f383d52d28ee99ccebb0051f60ec1e20
+  dataset: sdd
+  trained_on: sdd's model (frozen) + one narrow heatmap (width 32) that learned sdd_goal's heatmap (goal.teacher=sdd_goal, seed 2) on the train videos' stitched tracks
+  use: a lighter sdd_goal (chosen on val by the rule in docs/experiments.md; 1.4x faster, 0.26 px worse per-agent FDE on test); needs the scene's walkable mask (--scene)
+  source: {file: results/sdd_goal_fast_test.json, split: sdd, row: ssagcn_goal_fast}
+  val: {monitor: val/min_fde, score: 17.32}
+  test: {k1: [17.60, 34.63], per_agent: [7.57, 11.76], joint: [9.91, 19.04]}
 sdd_scene:
   file: sdd_scene.pt
   sha256: 5dda7e6f3ea67a4c58a6cfd773816a28a93ce63a7223b97211eecd54e0966d3d
