@@ -424,8 +424,8 @@ def test_samples_and_point_share_one_heatmap_and_equal_the_separate_calls(monkey
         want = (point_positions(model, obs, g, mean, "goal", scene, mask),
                 sample_positions(model, obs, g, mean, 5, "goal", gen, scene, mask))
         calls = []
-        real = goal_module.goal_logits
-        monkeypatch.setattr(goal_module, "goal_logits", lambda *a, **k: calls.append(1) or real(*a, **k))
+        real = goal_module.goal_inputs
+        monkeypatch.setattr(goal_module, "goal_inputs", lambda *a, **k: calls.append(1) or real(*a, **k))
         point, samples = forecast_positions(model, obs, g, mean, 5, "goal", "goal", gen, scene, mask)
     assert len(calls) == 1
     assert torch.equal(point, want[0]) and torch.equal(samples, want[1])
@@ -504,7 +504,7 @@ def test_median_goal_point_is_mu_plus_M_times_the_heatmap_median():
     model, obs, g, mask, heading, scene = _random_goal_case(refine=2, point="median")
     with torch.no_grad():
         point = goal_point(model, obs, g, heading, scene, mask)
-        M, p, cells, cz = goal_heatmap(model, obs, g, heading, scene, mask)
+        M, p, cells, cz, _ = goal_heatmap(model, obs, g, heading, scene, mask)
     z = heatmap_median(p, cells, cz)
     torch.testing.assert_close(point[0, :, 0], g.mu[0, :, 0] + torch.einsum("pij,j->pi", M[0, :, 0], z[0]),
                                atol=1e-5, rtol=0)
@@ -849,6 +849,142 @@ def test_goal_iters_sets_the_kmeans_lloyd_iterations(monkeypatch):
     assert not torch.allclose(default, one, atol=1e-4)
     with pytest.raises(ConfigError, match="goal.iters >= 1"):
         validate(Config(goal=GoalConfig(grid=4, iters=0)))
+
+
+def test_slot_prior_starts_the_learned_goals_apart_on_a_spiral():
+    """slot_prior: map s peaks at the cell nearest point s of the sunflower spiral (radius
+    SLOT_RADIUS, r_s = R sqrt((s + 1/2) / S)), the S points are distinct, and the bump is a Gaussian
+    in z (log ratio of two cells by hand)."""
+    from ssagcn.sampling.goal import SLOT_RADIUS, SLOT_WIDTH, slot_prior
+
+    t = torch.linspace(-2.6, 2.6, 27)
+    z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)
+    prior = slot_prior(z, 6)
+    peaks = z[prior.argmax(-1)]
+    r = SLOT_RADIUS * torch.sqrt((torch.arange(6) + 0.5) / 6)
+    torch.testing.assert_close(peaks.norm(dim=-1), r, atol=0.15, rtol=0)
+    assert torch.cdist(peaks, peaks).add(torch.eye(6) * 9).min() > 0.3
+    centre0 = r[0] * torch.tensor([1.0, 0.0])  # point 0 lies at angle 0
+    width = SLOT_WIDTH * SLOT_RADIUS / math.sqrt(6)
+    a, b = 0, 100
+    want = (((z[b] - centre0) ** 2).sum() - ((z[a] - centre0) ** 2).sum()) / (2 * width**2)
+    torch.testing.assert_close(prior[0, a] - prior[0, b], want, atol=1e-5, rtol=0)
+
+
+def test_learned_goals_by_hand():
+    """learned_goals: a placement map sharp on one cell puts its goal there (the cell's z; the
+    world point the same mean), and the goals come largest heatmap mass first."""
+    from ssagcn.sampling.goal import learned_goals
+
+    z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    points = 10 * z[None] + 5  # world = 10 z + 5
+    p = torch.tensor([[0.1, 0.1, 0.2, 0.6]])
+    slot_logits = torch.full((1, 2, 4), -1e4)
+    slot_logits[0, 0, 0], slot_logits[0, 1, 3] = 0.0, 0.0  # goal 0 on cell 0, goal 1 on cell 3
+    goals = learned_goals(p, points, z, slot_logits)
+    # cells 0, 1 are nearest goal 0 (mass 0.2), cells 2, 3 goal 1 (mass 0.8): goal 1 comes first
+    torch.testing.assert_close(goals, torch.tensor([[[3.0, 0.0], [0.0, 0.0]]]))
+    slot_logits[0, 0] = 0.0  # a flat map: its goal is the mean cell
+    torch.testing.assert_close(learned_goals(p, points, z, slot_logits)[0, 1], torch.tensor([1.5, 0.0]))
+
+
+def test_placement_distortion_by_hand():
+    """placement_distortion: 1 for one goal at the heatmap's mean, 0 for a goal on every cell with
+    mass, and by hand for two goals on a line (no refinement)."""
+    from ssagcn.training.goal import placement_distortion
+
+    t = torch.tensor([0.0, 1.0])
+    z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)  # 2 x 2 cells
+    points = 3 * z[None]
+    p = torch.tensor([[0.5, 0.0, 0.5, 0.0]])  # mass at world (0, 0) and (3, 0)
+    mean_map = torch.log(torch.tensor([[[0.5, 1e-9, 0.5, 1e-9]]]))  # one goal at (1.5, 0), the mean
+    torch.testing.assert_close(placement_distortion(p, points, z, mean_map, 1), torch.tensor(1.0), atol=1e-6, rtol=0)
+    on_cells = torch.full((1, 2, 4), -1e4)
+    on_cells[0, 0, 0], on_cells[0, 1, 2] = 0.0, 0.0
+    torch.testing.assert_close(placement_distortion(p, points, z, on_cells, 1), torch.tensor(0.0), atol=1e-6, rtol=0)
+    # goals at (0, 0) and (1.5, 0): the cell at (3, 0) is 1.5 from its nearest, half the mass; variance 2.25
+    half = torch.full((1, 2, 4), -1e4)
+    half[0, 0, 0] = 0.0
+    half[0, 1, 0], half[0, 1, 2] = 0.0, 0.0
+    torch.testing.assert_close(placement_distortion(p, points, z, half, 1), torch.tensor(0.5 * 2.25 / 2.25),
+                               atol=1e-6, rtol=0)
+
+
+def test_learned_placement_is_the_sampler_and_its_errors():
+    """goal.place=learned: the goal sampler's K samples are the network's learned goals in the
+    file's goal order (no k-means), the K=1 point is unchanged, K other than goal.slots and
+    unsupported settings are refused by name."""
+    import ssagcn.sampling.goal as goal_module
+    from ssagcn.sampling.goal import goal_inputs, learned_goals, order_goals
+
+    _, obs, g, mask, heading, scene = _random_goal_case()
+    torch.manual_seed(0)
+    cfg = Config(model=ModelConfig(target="displacement"),
+                 goal=GoalConfig(grid=9, hidden=4, slots=5, place="learned", refine=2, order="across"))
+    model = build_model(cfg)
+    head = GOAL.head(model)
+    with torch.no_grad():
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(goal_module, "weighted_kmeans", lambda *a, **k: pytest.fail("the k-means ran"))
+            s = goal_gaussians(model, obs, g, 5, heading, scene, mask)
+        features, maps, M, points = goal_inputs(model, obs, g, heading, scene, mask)
+        logits, slot_logits = head.forward_all(features, maps)
+        goals = order_goals(learned_goals(torch.softmax(logits[0], -1), points, head.z, slot_logits[0]), "across")
+        want = g.mu[0][:, mask[0]][None] + torch.einsum("pnij,knj->kpni", M[0][:, mask[0]], goals.permute(1, 0, 2))
+        torch.testing.assert_close(s[:, 0][:, :, mask[0]], want, atol=1e-5, rtol=0)
+        point = goal_module.goal_point(model, obs, g, heading, scene, mask)
+        head.cfg = dataclasses.replace(head.cfg, place="kmeans")
+        torch.testing.assert_close(goal_module.goal_point(model, obs, g, heading, scene, mask), point)
+        assert not torch.allclose(goal_gaussians(model, obs, g, 5, heading, scene, mask), s, atol=1e-3)
+        head.cfg = dataclasses.replace(head.cfg, place="learned")
+        with pytest.raises(ValueError, match="goal.slots=5 learned goals, not 20"):
+            goal_gaussians(model, obs, g, 20, heading, scene, mask)
+        with pytest.raises(ValueError, match="not 3"):
+            GOAL.check(model, 3)
+    for bad, message in ((GoalConfig(grid=4, slots=3, members=2), "one network"),
+                         (GoalConfig(grid=4, place="learned"), "needs a heatmap trained with goal.slots"),
+                         (GoalConfig(grid=4, slots=3, place="nope"), "goal.place must be one of")):
+        with pytest.raises(ConfigError, match=message):
+            validate(Config(goal=bad))
+
+
+def test_stage_with_learned_placement_lowers_the_distortion_and_merge_refuses_it(tiny_windows, tiny_scenes, tmp_path):
+    """goal.slots in the stage: the goals of the exported (last) network quantise its heatmap
+    better than the goals of its untrained start do (lower placement_distortion on the training
+    windows, on the same heatmap); merge-goal refuses such a file."""
+    import lightning as L
+    from ssagcn.sampling.goal import goal_inputs
+    from ssagcn.training.goal import GoalModule, merge_goal_models, placement_distortion
+
+    overrides = ["train.epochs=3", "train.lr=0.03", "train.select=last", "goal.slots=5", "goal.place=learned",
+                 "goal.refine=2"]
+    base, r = _train_tiny_goal(tiny_windows, tiny_scenes, tmp_path, overrides)
+    model, mcfg, _ = load_model(r["model"])
+    cfg = stage_config(Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4)),
+                       5, ["train.batch_size=4", "goal.grid=8", *overrides], kind="goal")
+    L.seed_everything(cfg.train.seed, verbose=False)
+    start = GoalModule(cfg.to_dict()).model
+    start.load_state_dict(base.state_dict(), strict=False)
+    batch = collate(tiny_windows, list(range(len(tiny_windows))), 8, scene_bank(tiny_windows.files, mcfg))
+    obs = batch.traj[:, :8]
+
+    def outputs(m):
+        with torch.no_grad():
+            g = m(obs, batch.mask, batch.adj, batch.scene)
+            heading = m.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+            features, maps, _, points = goal_inputs(m, obs, g, heading, batch.scene, batch.mask)
+            logits, slot_logits = GOAL.head(m).forward_all(features, maps)
+            return torch.softmax(logits[0], -1), points, slot_logits[0]
+
+    p, points, trained = outputs(model)
+    untrained = outputs(start)[2]
+    z = GOAL.head(model).z
+    assert placement_distortion(p, points, z, trained, 2) < 0.8 * placement_distortion(p, points, z, untrained, 2)
+    _, samples = ModelPredictor(model).predict(batch, 8, 5, "goal", torch.Generator())
+    assert samples.shape[0] == 5 and torch.isfinite(samples).all()
+    save_model(model, dataclasses.replace(mcfg, train=dataclasses.replace(mcfg.train, seed=9)), tmp_path / "b.pt")
+    with pytest.raises(ValueError, match="places its own goals"):
+        merge_goal_models([r["model"], tmp_path / "b.pt"])
 
 
 def _goal_run(path, base: SSAGCN, cfg: Config, members: int, seed: int) -> SSAGCN:

@@ -206,6 +206,13 @@ class GoalConfig:
     cluster: str = "mean"
     #: test-time: Lloyd iterations of the k-means that places the K goals (ssagcn.sampling.goal.weighted_kmeans)
     iters: int = 15
+    #: the heatmap network also places this many goals itself (a learned, amortised k-means: one
+    #: map over the cells per goal, the goal its softmax-weighted mean cell; ssagcn.sampling.goal.GoalHeatmap),
+    #: trained on the k-means distortion of the (teacher's) refined heatmap; one network only; 0: none
+    slots: int = 0
+    #: test-time: how the K goals are placed: "kmeans" (weighted_kmeans on the heatmap, any K) or
+    #: "learned" (the network's goal.slots goals; K must be goal.slots)
+    place: str = "kmeans"
     #: training only: a goal-sampler model (file or zoo name) on the same SSAGCN with the same cells
     #: whose heatmap is the target instead of the true endpoint's cell (distillation into a smaller
     #: heatmap, ssagcn.training.goal.teacher_target); empty: the true endpoint
@@ -465,6 +472,9 @@ def validate(cfg: Config) -> None:
     _validate_goal(cfg.goal)
     if cfg.purposive.samples < 0 or cfg.purposive.hidden < 1:
         raise ConfigError("purposive.samples must be >= 0 (0: none) and purposive.hidden >= 1")
+    if cfg.goal.place == "learned" and cfg.eval.samples != cfg.goal.slots:
+        raise ConfigError(f"goal.place=learned places goal.slots={cfg.goal.slots} goals, so eval.samples must be "
+                          f"{cfg.goal.slots} (got {cfg.eval.samples})")
     if cfg.goal.grid and cfg.purposive.samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
 
@@ -540,9 +550,11 @@ GOAL_POINTS = ("expected", "median", "mode")
 GOAL_ORDERS = ("mass", "along", "across")
 #: goal.cluster
 GOAL_CLUSTERS = ("mean", "median")
+#: goal.place
+GOAL_PLACES = ("kmeans", "learned")
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
 TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "goal.iters",
-                  "eval.sampler", "eval.samples", "eval.point")
+                  "goal.place", "eval.sampler", "eval.samples", "eval.point")
 
 
 def _validate_goal(g: GoalConfig) -> None:
@@ -559,6 +571,13 @@ def _validate_goal(g: GoalConfig) -> None:
         raise ConfigError("a goal sampler needs goal.grid >= 2, goal.box > 0, goal.hidden >= 1, goal.temperature > 0, "
                           "goal.refine >= 1, goal.map_size >= 8, goal.members >= 1, goal.label_sigma >= 0, "
                           "goal.context >= 0, goal.path >= 0, goal.iters >= 1 and distinct goal.classes >= 0 (goal.grid 0: none)")
+    if g.place not in GOAL_PLACES:
+        raise ConfigError(f"goal.place must be one of {', '.join(GOAL_PLACES)}, got {g.place!r}")
+    if g.slots < 0 or (g.slots and g.members > 1):
+        raise ConfigError(f"goal.slots={g.slots}: learned goal placement needs goal.slots >= 0 and one network "
+                          f"(goal.members=1, got {g.members})")
+    if g.place == "learned" and not g.slots:
+        raise ConfigError("goal.place=learned needs a heatmap trained with goal.slots > 0; use goal.place=kmeans")
     if g.teacher and g.label_sigma > 0:
         raise ConfigError("goal.teacher and goal.label_sigma > 0 are two targets of the heatmap; set one")
 

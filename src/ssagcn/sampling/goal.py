@@ -23,6 +23,23 @@ if TYPE_CHECKING:
     from ssagcn.models.scene_attention import SceneInputs
 
 
+#: radius (in z) of the sunflower spiral that the learned goals start around, and the width of
+#: each start bump relative to the spacing of the spiral's points
+SLOT_RADIUS, SLOT_WIDTH = 2.0, 1.0
+
+
+def slot_prior(z: torch.Tensor, slots: int) -> torch.Tensor:
+    """(S, Q): the start logits of the S placement maps over the cells ``z`` (Q, 2): a Gaussian bump
+    of width ``SLOT_WIDTH * SLOT_RADIUS / sqrt(S)`` around point s of a sunflower spiral of radius
+    ``SLOT_RADIUS`` (r_s = R sqrt((s + 1/2) / S), angle s times the golden angle), evenly spread."""
+    s = torch.arange(slots, dtype=z.dtype)
+    r = SLOT_RADIUS * torch.sqrt((s + 0.5) / slots)
+    angle = s * math.pi * (3 - math.sqrt(5))
+    centres = torch.stack([r * torch.cos(angle), r * torch.sin(angle)], -1)
+    width = SLOT_WIDTH * SLOT_RADIUS / math.sqrt(slots)
+    return -((z[None] - centres[:, None]) ** 2).sum(-1) / (2 * width**2)
+
+
 class GoalHeatmap(nn.Module):
     """Logits (B, N, G * G) of an agent's endpoint over a G x G grid of the heading-frame noise z of
     its final Gaussian (z in [-box, box]^2). Per cell the input is its z,
@@ -34,12 +51,18 @@ class GoalHeatmap(nn.Module):
     the grid share what the mask means across cells and scenes; ``context`` more dilated layers
     (dilation 4, 8, ...) widen their receptive field from 9 cells to 9 + 8 + 16 + ... cells. With
     ``path`` > 0 each cell also gets the scene channels at ``path`` points on the way to it
-    (:func:`goal_logits`), ``map_channels * (1 + path)`` map inputs in all."""
+    (:func:`goal_logits`), ``map_channels * (1 + path)`` map inputs in all.
+
+    With ``slots`` = S > 0 the network also places S goals itself (``goal.place=learned``, a learned
+    k-means): a 1 x 1 convolution of the last hidden layer gives S maps over the cells, each started
+    from a bump around its own point of a sunflower spiral in z (:func:`slot_prior`, so that the
+    goals start apart), and goal s is the mean cell under the softmax of map s (:meth:`forward_all`)."""
 
     def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2, context: int = 0,
-                 path: int = 0):
+                 path: int = 0, slots: int = 0):
         super().__init__()
         self.grid, self.box, self.hidden, self.map_channels, self.path = grid, box, hidden, map_channels, path
+        self.slots = slots
         t = torch.linspace(-box, box, grid)
         z = torch.stack(torch.meshgrid(t, t, indexing="ij"), -1).reshape(-1, 2)  # cell q = i * G + j
         prior = -0.5 * (z**2).sum(-1)
@@ -55,11 +78,19 @@ class GoalHeatmap(nn.Module):
         self.context = nn.ModuleList([nn.Conv2d(hidden, hidden, 3, padding=2 ** (i + 2), dilation=2 ** (i + 2))
                                       for i in range(context)])
         self.out = nn.Conv2d(hidden, 1, 1)
+        if slots:
+            self.slot_out = nn.Conv2d(hidden, slots, 1)
+            self.register_buffer("slot_prior", slot_prior(z, slots), persistent=False)
 
     def forward(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
         """``features`` (B, N, F), ``maps`` (B, N, map_channels * (1 + path), G * G) -> logits (B, N, G * G).
         The grid runs channels-last (twice as fast on CPU as channels-first, the same numbers to
         float rounding)."""
+        return self.forward_all(features, maps)[0]
+
+    def forward_all(self, features: torch.Tensor, maps: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The logits (B, N, G * G) of :meth:`forward` and, with ``slots`` = S, the S placement maps'
+        logits (B, N, S, G * G) from the same hidden layer (else None)."""
         B, N, _ = features.shape
         G = self.grid
         x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
@@ -69,7 +100,10 @@ class GoalHeatmap(nn.Module):
         h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
         for conv in self.context:
             h = h + torch.relu(conv(h))
-        return self.out(h).reshape(B, N, G * G) + self.prior
+        logits = self.out(h).reshape(B, N, G * G) + self.prior
+        if not self.slots:
+            return logits, None
+        return logits, self.slot_out(h).reshape(B, N, self.slots, G * G) + self.slot_prior
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
         """(1, B, N, G * G): the logits as one member (see :class:`GoalEnsemble`)."""
@@ -108,7 +142,7 @@ def build_goal_head(cfg: GoalConfig, obs_len: int) -> GoalHead:
         head: GoalHead = GoalEnsemble(obs_len, cfg.grid, cfg.box, cfg.hidden, cfg.members, channels, cfg.context,
                                       cfg.path)
     else:
-        head = GoalHeatmap(obs_len, cfg.grid, cfg.box, cfg.hidden, channels, cfg.context, cfg.path)
+        head = GoalHeatmap(obs_len, cfg.grid, cfg.box, cfg.hidden, channels, cfg.context, cfg.path, cfg.slots)
     head.cfg = cfg
     return head
 
@@ -132,6 +166,27 @@ def check_goal(model: SSAGCN, scene: "SceneInputs | None") -> None:
                          "this model's config")
 
 
+def goal_inputs(
+    model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs",
+    mask: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """What the goal heatmap network reads and where its cells lie: the agents' features (B, N, F),
+    the scene channels at the cells (B, N, C, Q), the heading-frame factors ``M`` (B, P, N, 2, 2) and
+    the cells' world points (B, N, Q, 2), as :func:`goal_logits` describes; with ``mask`` (B, N)
+    the real agents only: (1, A, F), (1, A, C, Q), ``M`` unchanged and (A, Q, 2)."""
+    head = GOAL.head(model)
+    M = heading_scale(g, heading)
+    points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), head.z)
+    n = head.path
+    last = obs[:, -1][:, :, None]
+    maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
+                                                    for i in range(1, n + 1)], 2)
+    features = purposive_features(model, obs, g, M, heading)
+    if mask is not None:  # (1, A, ...): padded agents cost nothing
+        features, maps, points = features[mask][None], maps[mask][None], points[mask]
+    return features, maps, M, points
+
+
 def goal_logits(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: "SceneInputs",
     per_member: bool = False, mask: torch.Tensor | None = None,
@@ -145,19 +200,34 @@ def goal_logits(
     With ``mask`` (B, N), the network runs for its real agents only (A of them): logits (A, Q) or
     (E, A, Q) and points (A, Q, 2), in the order of ``mask.nonzero()``; ``M`` stays (B, P, N, 2, 2)."""
     head = GOAL.head(model)
-    M = heading_scale(g, heading)
-    points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), head.z)
-    n = head.path
-    last = obs[:, -1][:, :, None]
-    maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
-                                                    for i in range(1, n + 1)], 2)
-    features = purposive_features(model, obs, g, M, heading)
-    if mask is not None:  # (1, A, ...): padded agents cost nothing
-        features, maps, points = features[mask][None], maps[mask][None], points[mask]
+    features, maps, M, points = goal_inputs(model, obs, g, heading, scene, mask)
     logits = head.member_logits(features, maps) if per_member else head(features, maps)
     if mask is not None:
         logits = logits[:, 0] if per_member else logits[0]
     return logits, M, points
+
+
+def learned_goals(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor
+                  ) -> torch.Tensor:
+    """The S learned goals (A, S, 2), as noise z, of the placement maps ``slot_logits`` (A, S, Q) over
+    the cells ``z`` (Q, 2): goal s is the mean cell under the softmax of map s (its world point the
+    same mean of the cells' ``points`` (A, Q, 2)); sorted, like :func:`weighted_kmeans`, by the
+    heatmap mass ``p`` (A, Q) of the cells nearest to each in world distance, largest first."""
+    w = torch.softmax(slot_logits, -1)
+    goals, world = w @ z, w @ points
+    nearest = torch.cdist(points, world).min(-1).indices
+    mass = p.new_zeros(goals.shape[:2]).scatter_add_(1, nearest, p)
+    order = mass.argsort(1, descending=True)
+    return torch.gather(goals, 1, order[..., None].expand(-1, -1, 2))
+
+
+def check_goal_samples(model: SSAGCN, k: int) -> None:
+    """ValueError unless the goal sampler of ``model`` can place ``k`` goals (any K with
+    ``goal.place=kmeans``, exactly ``goal.slots`` with ``learned``)."""
+    cfg = GOAL.head(model).cfg
+    if cfg.place == "learned" and k != cfg.slots:
+        raise ValueError(f"the goal sampler places goal.slots={cfg.slots} learned goals, not {k}: ask for {cfg.slots} "
+                         "samples, or place them by k-means (ssagcn set-sampler --set goal.place=kmeans)")
 
 
 #: cells (agents x cells per agent) per block of :func:`weighted_kmeans`, so that a block's
@@ -289,7 +359,7 @@ def refine_heatmap(logits: torch.Tensor, points: torch.Tensor, z: torch.Tensor, 
     return p, fine(points), fine(z[None])[0]
 
 
-Heatmap = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+Heatmap = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, "torch.Tensor | None"]
 
 
 def goal_heatmap(
@@ -299,12 +369,16 @@ def goal_heatmap(
     """What the goal sampler and its K=1 point read, computed once: the heading-frame factors ``M``
     (B, P, N, 2, 2) and, for the real agents of ``mask`` (A of them), the heatmap sharpened by the
     head's ``goal.temperature`` and refined ``goal.refine`` times (:func:`refine_heatmap`):
-    probabilities (A, Q'), the cells' world points (A, Q', 2) and their noise z (Q', 2)."""
+    probabilities (A, Q'), the cells' world points (A, Q', 2) and their noise z (Q', 2); with
+    ``goal.place=learned`` also the network's goals (A, S, 2) (:func:`learned_goals`, else None)."""
     check_goal(model, scene)
-    logits, M, points = goal_logits(model, obs, g, heading, scene, mask=mask)
     head = GOAL.head(model)
-    p, cells, cz = refine_heatmap(logits / head.cfg.temperature, points, head.z, head.cfg.refine)
-    return M, p, cells, cz
+    features, maps, M, points = goal_inputs(model, obs, g, heading, scene, mask)
+    logits, slot_logits = head.forward_all(features, maps) if head.cfg.place == "learned" else (head(features, maps), None)
+    logits = logits[0] / head.cfg.temperature
+    goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1), points, head.z, slot_logits[0])
+    p, cells, cz = refine_heatmap(logits, points, head.z, head.cfg.refine)
+    return M, p, cells, cz, goals
 
 
 def goal_gaussians(
@@ -313,16 +387,21 @@ def goal_gaussians(
 ) -> torch.Tensor:
     """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
     weighted k-means (or, ``goal.cluster="median"``, k-medians) centres after ``goal.iters`` Lloyd
-    iterations (:func:`weighted_kmeans`) of its heatmap (:func:`goal_heatmap`, or
+    iterations (:func:`weighted_kmeans`), or with ``goal.place=learned`` the network's own goals, of its heatmap (:func:`goal_heatmap`, or
     ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
     agent's k-th goal in the head's ``goal.order`` (:func:`order_goals`; "mass": its k-th most
     likely). Padded agents (``mask`` (B, N) False) get z = 0."""
-    M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
+    check_goal_samples(model, k)
+    M, p, cells, cz, learned = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
     cfg = GOAL.head(model).cfg
-    spread = cell_spread(cells) if cfg.cluster == "median" else None
-    z[mask] = order_goals(weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread), cfg.order)
+    if learned is not None:
+        goals = learned
+    else:
+        spread = cell_spread(cells) if cfg.cluster == "median" else None
+        goals = weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread)
+    z[mask] = order_goals(goals, cfg.order).to(z.dtype)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
 
@@ -354,7 +433,7 @@ def goal_point(
     (``goal.point="expected"``), its geometric median (``"median"``, :func:`heatmap_median`) or its
     most probable cell (``"mode"``), applied like a sample (the same heading-frame quantile at every
     step). Padded agents get z = 0, the Gaussians' means."""
-    M, p, cells, cz = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
+    M, p, cells, cz, _ = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, 2, dtype=g.mu.dtype, device=g.mu.device)
     z[mask] = GOAL_POINT[GOAL.head(model).cfg.point](p, cells, cz).to(z.dtype)
@@ -385,6 +464,7 @@ class GoalSampler(Sampler):
 
     def check(self, model, k, scene=None):
         self.head(model)
+        check_goal_samples(model, k)
         if scene is not None:
             check_goal(model, scene)
 

@@ -47,6 +47,7 @@ from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.sampling import sample_positions
 from ssagcn.training.stages import SamplerStageModule, register_stage
 from ssagcn.sampling import GOAL, GoalEnsemble, GoalHeatmap, final_factor, goal_logits
+from ssagcn.sampling.goal import goal_inputs, refine_heatmap
 
 
 def endpoint_noise(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
@@ -117,6 +118,22 @@ def teacher_target(teacher: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: t
         return torch.softmax(goal_logits(teacher, obs, g, heading, scene, mask=mask)[0], -1)
 
 
+def placement_distortion(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
+                         refine: int) -> torch.Tensor:
+    """The training loss of the learned goals (``goal.slots``): the weighted k-means objective of
+    the goals of ``slot_logits`` (A, S, Q) on the heatmap ``p`` (A, Q) (the teacher's, or the
+    network's own, detached) refined ``refine`` times, i.e. the expected squared world distance
+    from a cell of the refined heatmap to its nearest goal, over the heatmap's own variance
+    (scale free: 1 for one goal at the mean, 0 for goals on every cell), averaged over the agents.
+    This is what :func:`ssagcn.sampling.goal.weighted_kmeans` lowers by Lloyd iterations."""
+    fine_p, fine_points, _ = refine_heatmap(torch.log(p.clamp_min(1e-30)), points, z, refine)
+    goals = torch.softmax(slot_logits, -1) @ points  # (A, S, 2) world
+    nearest = ((fine_points[:, :, None] - goals[:, None]) ** 2).sum(-1).min(-1).values  # (A, Q')
+    mean = (fine_p[..., None] * fine_points).sum(1, keepdim=True)
+    variance = (fine_p * ((fine_points - mean) ** 2).sum(-1)).sum(-1)
+    return ((fine_p * nearest).sum(-1) / variance.clamp_min(1e-12)).mean()
+
+
 def reverse_batch(batch: Batch, obs_len: int, graph_cfg: GraphConfig) -> Batch:
     """``batch`` played backwards in time: every window's agents walk their steps from the last
     to the first, so the first ``obs_len`` steps observed are the original last ones and the
@@ -180,14 +197,22 @@ class GoalModule(SamplerStageModule):
         with torch.no_grad():
             g = self.model(obs, batch.mask, batch.adj, batch.scene)
             heading = self.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
-        logits, M, _ = goal_logits(self.model, obs, g, heading, batch.scene, per_member=True,
-                                   mask=batch.mask)  # (E, A, Q), the real agents
+        features, maps, M, points = goal_inputs(self.model, obs, g, heading, batch.scene, batch.mask)
+        if self.cfg.goal.slots:  # one network: its heatmap (1, A, Q) and its placement maps (1, A, S, Q)
+            logits, slot_logits = self.head.forward_all(features, maps)
+        else:
+            logits, slot_logits = self.head.member_logits(features, maps)[:, 0], None  # (E, A, Q), the real agents
         if self.teacher is not None:
             target = teacher_target(self.teacher, obs, g, heading, batch.scene, batch.mask)
         else:
             label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
             target = label(self.model, M, obs, heading, future)[batch.mask]
         loss = torch.stack([F.cross_entropy(member, target) for member in logits]).mean()
+        if slot_logits is not None:
+            p = target if self.teacher is not None else torch.softmax(logits[0], -1).detach()
+            distortion = placement_distortion(p, points, self.head.z, slot_logits[0], self.cfg.goal.refine)
+            self.log("train/distortion", distortion, prog_bar=True, batch_size=batch.traj.shape[0])
+            loss = loss + distortion
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
         return loss
 
@@ -234,6 +259,9 @@ def merge_goal_models(paths: list[str | Path]) -> tuple[SSAGCN, Config, dict[str
     for path, (model, cfg, meta) in zip(paths, loaded):
         if GOAL.section not in model.sampler_heads:
             raise ValueError(f"{path}: has no goal sampler (train one with `ssagcn train-sampler --kind goal`)")
+        if cfg.goal.slots:
+            raise ValueError(f"{path}: its network places its own goals (goal.slots={cfg.goal.slots}), which an "
+                             "ensemble cannot average; merge heatmaps without learned placement")
         own = settings(cfg)
         if own != base_settings:
             diff = sorted(f"{sec}.{k}" for sec, d in own.items() for k, v in d.items() if base_settings[sec].get(k) != v)
