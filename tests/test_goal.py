@@ -881,11 +881,33 @@ def test_learned_goals_by_hand():
     p = torch.tensor([[0.1, 0.1, 0.2, 0.6]])
     slot_logits = torch.full((1, 2, 4), -1e4)
     slot_logits[0, 0, 0], slot_logits[0, 1, 3] = 0.0, 0.0  # goal 0 on cell 0, goal 1 on cell 3
-    goals = learned_goals(p, points, z, slot_logits)
+    goals, world = learned_goals(p, points, z, slot_logits)
     # cells 0, 1 are nearest goal 0 (mass 0.2), cells 2, 3 goal 1 (mass 0.8): goal 1 comes first
     torch.testing.assert_close(goals, torch.tensor([[[3.0, 0.0], [0.0, 0.0]]]))
+    torch.testing.assert_close(world, 10 * goals + 5)
     slot_logits[0, 0] = 0.0  # a flat map: its goal is the mean cell
-    torch.testing.assert_close(learned_goals(p, points, z, slot_logits)[0, 1], torch.tensor([1.5, 0.0]))
+    torch.testing.assert_close(learned_goals(p, points, z, slot_logits)[0][0, 1], torch.tensor([1.5, 0.0]))
+
+
+def test_kmeans_from_given_centres():
+    """weighted_kmeans(init=...): Lloyd from a converged k-means' own centres stays there (a fixed
+    point), and from other centres it runs Lloyd from them (one iteration by hand)."""
+    gen = torch.Generator().manual_seed(0)
+    z = (torch.rand(49, 2, generator=gen) - 0.5) * 5.2
+    p = torch.softmax(3 * torch.randn(2, 49, generator=gen), -1)
+    F_ = torch.randn(2, 2, 2, generator=gen) * 20
+    offset = torch.randn(2, 1, 2, generator=gen) * 30
+    points = offset + torch.einsum("aij,qj->aqi", F_, z)
+    done = weighted_kmeans(p, points, z, 4, iters=60)
+    world = offset + torch.einsum("aij,akj->aki", F_, done)
+    torch.testing.assert_close(weighted_kmeans(p, points, z, 4, iters=3, init=(done, world)), done, atol=1e-5, rtol=0)
+    start = z[None, :2].expand(2, -1, -1)  # two centres on cells 0 and 1
+    one = weighted_kmeans(p, points, z, 2, iters=1, init=(start, offset + torch.einsum("aij,akj->aki", F_, start)))
+    for a in range(2):
+        near = ((points[a, :, None] - points[a, None, :2]) ** 2).sum(-1).argmin(-1)
+        want = torch.stack([(p[a, near == c, None] * z[near == c]).sum(0) / p[a, near == c].sum() for c in (0, 1)])
+        mass = torch.stack([p[a, near == c].sum() for c in (0, 1)])
+        torch.testing.assert_close(one[a], want[mass.argsort(descending=True)], atol=1e-5, rtol=0)
 
 
 def test_placement_distortion_by_hand():
@@ -929,13 +951,20 @@ def test_learned_placement_is_the_sampler_and_its_errors():
             s = goal_gaussians(model, obs, g, 5, heading, scene, mask)
         features, maps, M, points = goal_inputs(model, obs, g, heading, scene, mask)
         logits, slot_logits = head.forward_all(features, maps)
-        goals = order_goals(learned_goals(torch.softmax(logits[0], -1), points, head.z, slot_logits[0]), "across")
+        learned = learned_goals(torch.softmax(logits[0], -1), points, head.z, slot_logits[0])
+        goals = order_goals(learned[0], "across")
         want = g.mu[0][:, mask[0]][None] + torch.einsum("pnij,knj->kpni", M[0][:, mask[0]], goals.permute(1, 0, 2))
         torch.testing.assert_close(s[:, 0][:, :, mask[0]], want, atol=1e-5, rtol=0)
         point = goal_module.goal_point(model, obs, g, heading, scene, mask)
         head.cfg = dataclasses.replace(head.cfg, place="kmeans")
         torch.testing.assert_close(goal_module.goal_point(model, obs, g, heading, scene, mask), point)
         assert not torch.allclose(goal_gaussians(model, obs, g, 5, heading, scene, mask), s, atol=1e-3)
+        head.cfg = dataclasses.replace(head.cfg, place="learned_lloyd", iters=2)  # Lloyd from the learned goals
+        _, p, cells, cz, _ = goal_module.goal_heatmap(model, obs, g, heading, scene, mask)
+        lloyd = order_goals(weighted_kmeans(p, cells, cz, 5, 2, init=learned), "across")
+        want = g.mu[0][:, mask[0]][None] + torch.einsum("pnij,knj->kpni", M[0][:, mask[0]], lloyd.permute(1, 0, 2))
+        torch.testing.assert_close(goal_gaussians(model, obs, g, 5, heading, scene, mask)[:, 0][:, :, mask[0]], want,
+                                   atol=1e-5, rtol=0)
         head.cfg = dataclasses.replace(head.cfg, place="learned")
         with pytest.raises(ValueError, match="goal.slots=5 learned goals, not 20"):
             goal_gaussians(model, obs, g, 20, heading, scene, mask)

@@ -210,8 +210,9 @@ class GoalConfig:
     #: map over the cells per goal, the goal its softmax-weighted mean cell; ssagcn.sampling.goal.GoalHeatmap),
     #: trained on the k-means distortion of the (teacher's) refined heatmap; one network only; 0: none
     slots: int = 0
-    #: test-time: how the K goals are placed: "kmeans" (weighted_kmeans on the heatmap, any K) or
-    #: "learned" (the network's goal.slots goals; K must be goal.slots)
+    #: test-time: how the K goals are placed: "kmeans" (weighted_kmeans on the heatmap, any K),
+    #: "learned" (the network's goal.slots goals; K must be goal.slots) or "learned_lloyd" (goal.iters
+    #: Lloyd iterations of the k-means started from the network's goals)
     place: str = "kmeans"
     #: training only: a goal-sampler model (file or zoo name) on the same SSAGCN with the same cells
     #: whose heatmap is the target instead of the true endpoint's cell (distillation into a smaller
@@ -472,8 +473,8 @@ def validate(cfg: Config) -> None:
     _validate_goal(cfg.goal)
     if cfg.purposive.samples < 0 or cfg.purposive.hidden < 1:
         raise ConfigError("purposive.samples must be >= 0 (0: none) and purposive.hidden >= 1")
-    if cfg.goal.place == "learned" and cfg.eval.samples != cfg.goal.slots:
-        raise ConfigError(f"goal.place=learned places goal.slots={cfg.goal.slots} goals, so eval.samples must be "
+    if cfg.goal.place != "kmeans" and cfg.eval.samples != cfg.goal.slots:
+        raise ConfigError(f"goal.place={cfg.goal.place} places goal.slots={cfg.goal.slots} goals, so eval.samples must be "
                           f"{cfg.goal.slots} (got {cfg.eval.samples})")
     if cfg.goal.grid and cfg.purposive.samples:
         raise ConfigError("a model has either a purposive sampler or a goal sampler, not both")
@@ -551,7 +552,7 @@ GOAL_ORDERS = ("mass", "along", "across")
 #: goal.cluster
 GOAL_CLUSTERS = ("mean", "median")
 #: goal.place
-GOAL_PLACES = ("kmeans", "learned")
+GOAL_PLACES = ("kmeans", "learned", "learned_lloyd")
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
 TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "goal.iters",
                   "goal.place", "eval.sampler", "eval.samples", "eval.point")
@@ -576,8 +577,8 @@ def _validate_goal(g: GoalConfig) -> None:
     if g.slots < 0 or (g.slots and g.members > 1):
         raise ConfigError(f"goal.slots={g.slots}: learned goal placement needs goal.slots >= 0 and one network "
                           f"(goal.members=1, got {g.members})")
-    if g.place == "learned" and not g.slots:
-        raise ConfigError("goal.place=learned needs a heatmap trained with goal.slots > 0; use goal.place=kmeans")
+    if g.place != "kmeans" and not g.slots:
+        raise ConfigError(f"goal.place={g.place} needs a heatmap trained with goal.slots > 0; use goal.place=kmeans")
     if g.teacher and g.label_sigma > 0:
         raise ConfigError("goal.teacher and goal.label_sigma > 0 are two targets of the heatmap; set one")
 

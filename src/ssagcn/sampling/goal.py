@@ -208,24 +208,29 @@ def goal_logits(
 
 
 def learned_goals(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor
-                  ) -> torch.Tensor:
-    """The S learned goals (A, S, 2), as noise z, of the placement maps ``slot_logits`` (A, S, Q) over
-    the cells ``z`` (Q, 2): goal s is the mean cell under the softmax of map s (its world point the
-    same mean of the cells' ``points`` (A, Q, 2)); sorted, like :func:`weighted_kmeans`, by the
-    heatmap mass ``p`` (A, Q) of the cells nearest to each in world distance, largest first."""
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The S learned goals of the placement maps ``slot_logits`` (A, S, Q) over the cells ``z``
+    (Q, 2): as noise z (A, S, 2) and as world points (A, S, 2). Goal s is the mean cell under the
+    softmax of map s (its world point the same mean of the cells' ``points`` (A, Q, 2)); sorted,
+    like :func:`weighted_kmeans`, by the heatmap mass ``p`` (A, Q) of the cells nearest to each in
+    world distance, largest first."""
     w = torch.softmax(slot_logits, -1)
     goals, world = w @ z, w @ points
     nearest = torch.cdist(points, world).min(-1).indices
     mass = p.new_zeros(goals.shape[:2]).scatter_add_(1, nearest, p)
-    order = mass.argsort(1, descending=True)
-    return torch.gather(goals, 1, order[..., None].expand(-1, -1, 2))
+    order = mass.argsort(1, descending=True)[..., None].expand(-1, -1, 2)
+    return torch.gather(goals, 1, order), torch.gather(world, 1, order)
+
+
+#: the goal.place values that read the network's own goals (ssagcn.config.GOAL_PLACES)
+LEARNED_PLACES = ("learned", "learned_lloyd")
 
 
 def check_goal_samples(model: SSAGCN, k: int) -> None:
     """ValueError unless the goal sampler of ``model`` can place ``k`` goals (any K with
-    ``goal.place=kmeans``, exactly ``goal.slots`` with ``learned``)."""
+    ``goal.place=kmeans``, exactly ``goal.slots`` with the learned placements)."""
     cfg = GOAL.head(model).cfg
-    if cfg.place == "learned" and k != cfg.slots:
+    if cfg.place in LEARNED_PLACES and k != cfg.slots:
         raise ValueError(f"the goal sampler places goal.slots={cfg.slots} learned goals, not {k}: ask for {cfg.slots} "
                          "samples, or place them by k-means (ssagcn set-sampler --set goal.place=kmeans)")
 
@@ -241,7 +246,8 @@ KMEANS_TIE_BIAS = 1e-5
 
 
 def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15,
-                    cluster: str = "mean", spread: torch.Tensor | None = None) -> torch.Tensor:
+                    cluster: str = "mean", spread: torch.Tensor | None = None,
+                    init: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
     """K centres per agent, as noise z (A, K, 2), of the cells ``z`` (Q, 2) weighted by ``p`` (A, Q),
     clustered by the distance of their world ``points`` (A, Q, 2): farthest-first initialisation
     from the most likely cell (deterministic), then Lloyd iterations; the centres are sorted by
@@ -253,7 +259,9 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     squared distance of a cell's area to its centre (:func:`cell_spread`; 0 if not given). Lloyd starts
     on cells of a regular grid, where a cell midway between two centres is exactly as far from both;
     such ties go to the lower-numbered centre (:data:`KMEANS_TIE_BIAS`), so that inputs that differ
-    in their last bits (a rotated or shifted scene) give the same goals.
+    in their last bits (a rotated or shifted scene) give the same goals. ``init``: the K start
+    centres as noise z and world points ((A, K, 2) each, e.g. :func:`learned_goals`) instead of the
+    farthest-first cells.
 
     Since ``points`` are an affine map of ``z`` per agent, a centre's weighted mean of cells maps to
     the same weighted mean of world points. Batched for speed: the points are centred per agent,
@@ -265,24 +273,28 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     block = max(1, KMEANS_BLOCK_CELLS // p.shape[1])
     if len(p) > block:
         return torch.cat([weighted_kmeans(p[i : i + block], points[i : i + block], z, k, iters, cluster,
-                                          None if spread is None else spread[i : i + block])
+                                          None if spread is None else spread[i : i + block],
+                                          None if init is None else (init[0][i : i + block], init[1][i : i + block]))
                           for i in range(0, len(p), block)])
     A, Q = p.shape
-    rows = torch.arange(A, device=p.device)
-    j = p.argmax(1)
-    chosen = [j]
-    d = ((points - points[rows, j][:, None]) ** 2).sum(-1)
-    for _ in range(1, k):
-        j = (p * d).argmax(1)
-        chosen.append(j)
-        d = torch.minimum(d, ((points - points[rows, j][:, None]) ** 2).sum(-1))
-    idx = torch.stack(chosen, 1)[..., None].expand(-1, -1, 2)  # (A, K, 2)
     zz = z.expand(A, -1, -1)
     centre = points.mean(1, keepdim=True)
     x = points - centre  # centred world points: small numbers for the expanded distance
     xt = x.transpose(1, 2).contiguous()
-    cw = torch.gather(points, 1, idx) - centre
-    cz = torch.gather(zz, 1, idx)
+    if init is None:
+        rows = torch.arange(A, device=p.device)
+        j = p.argmax(1)
+        chosen = [j]
+        d = ((points - points[rows, j][:, None]) ** 2).sum(-1)
+        for _ in range(1, k):
+            j = (p * d).argmax(1)
+            chosen.append(j)
+            d = torch.minimum(d, ((points - points[rows, j][:, None]) ** 2).sum(-1))
+        idx = torch.stack(chosen, 1)[..., None].expand(-1, -1, 2)  # (A, K, 2)
+        cw = torch.gather(points, 1, idx) - centre
+        cz = torch.gather(zz, 1, idx)
+    else:
+        cz, cw = init[0].to(p.dtype), init[1].to(p.dtype) - centre
     px, pz = p[..., None] * x, p[..., None] * zz
     smooth = (p.new_zeros(A) if spread is None else spread.to(p.dtype))[:, None].clamp_min(1e-12)
     tie = KMEANS_TIE_BIAS * (x**2).sum(-1).amax(-1, keepdim=True) * torch.arange(k, dtype=p.dtype, device=p.device)
@@ -370,11 +382,13 @@ def goal_heatmap(
     (B, P, N, 2, 2) and, for the real agents of ``mask`` (A of them), the heatmap sharpened by the
     head's ``goal.temperature`` and refined ``goal.refine`` times (:func:`refine_heatmap`):
     probabilities (A, Q'), the cells' world points (A, Q', 2) and their noise z (Q', 2); with
-    ``goal.place=learned`` also the network's goals (A, S, 2) (:func:`learned_goals`, else None)."""
+    ``goal.place`` learned or learned_lloyd also the network's goals, z and world points (A, S, 2)
+    each (:func:`learned_goals`, else None)."""
     check_goal(model, scene)
     head = GOAL.head(model)
     features, maps, M, points = goal_inputs(model, obs, g, heading, scene, mask)
-    logits, slot_logits = head.forward_all(features, maps) if head.cfg.place == "learned" else (head(features, maps), None)
+    learned = head.cfg.place in LEARNED_PLACES
+    logits, slot_logits = head.forward_all(features, maps) if learned else (head(features, maps), None)
     logits = logits[0] / head.cfg.temperature
     goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1), points, head.z, slot_logits[0])
     p, cells, cz = refine_heatmap(logits, points, head.z, head.cfg.refine)
@@ -387,7 +401,8 @@ def goal_gaussians(
 ) -> torch.Tensor:
     """K samples (K, B, P, N, 2) in the Gaussians' space from the model's goal sampler: the K
     weighted k-means (or, ``goal.cluster="median"``, k-medians) centres after ``goal.iters`` Lloyd
-    iterations (:func:`weighted_kmeans`), or with ``goal.place=learned`` the network's own goals, of its heatmap (:func:`goal_heatmap`, or
+    iterations (:func:`weighted_kmeans`; with ``goal.place=learned_lloyd`` started from the network's
+    goals), or with ``goal.place=learned`` the network's own goals, of its heatmap (:func:`goal_heatmap`, or
     ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
     agent's k-th goal in the head's ``goal.order`` (:func:`order_goals`; "mass": its k-th most
     likely). Padded agents (``mask`` (B, N) False) get z = 0."""
@@ -396,11 +411,12 @@ def goal_gaussians(
     B, N = mask.shape
     z = torch.zeros(B, N, k, 2, dtype=g.mu.dtype, device=g.mu.device)
     cfg = GOAL.head(model).cfg
-    if learned is not None:
-        goals = learned
-    else:
+    if cfg.place == "learned":
+        goals = learned[0]
+    else:  # k-means, from the farthest-first cells or (learned_lloyd) from the network's goals
         spread = cell_spread(cells) if cfg.cluster == "median" else None
-        goals = weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread)
+        goals = weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread,
+                                init=learned if cfg.place == "learned_lloyd" else None)
     z[mask] = order_goals(goals, cfg.order).to(z.dtype)
     return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
 
