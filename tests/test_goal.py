@@ -847,7 +847,7 @@ def test_goal_iters_sets_the_kmeans_lloyd_iterations(monkeypatch):
         one = goal_gaussians(model, obs, g, 6, heading, scene, mask)
     assert seen == [15, 1]
     assert not torch.allclose(default, one, atol=1e-4)
-    with pytest.raises(ConfigError, match="goal.iters >= 1"):
+    with pytest.raises(ConfigError, match=r"goal.iters \(the k-means. Lloyd iterations\) must be >= 1, got 0"):
         validate(Config(goal=GoalConfig(grid=4, iters=0)))
 
 

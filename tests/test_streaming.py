@@ -275,6 +275,22 @@ def test_model_and_scene_must_be_what_they_say(predictor):
         StreamingPredictor(predictor, scene="walkable.png")
 
 
+def test_integer_track_ids_come_back_as_integers(predictor):
+    """Ids given as integers (Python ints in rows, or an integer array) come back as int64 in
+    out.ids and active_ids, with the same forecasts as float ids; float ids stay float64."""
+    frames = scene()
+    as_float, as_rows, as_array = (StreamingPredictor(predictor) for _ in range(3))
+    for f, det in frames.items():
+        a = as_float.update(f, det)
+        b = as_rows.update(f, [(int(i), x, y) for i, x, y in det])
+        c = as_array.update(f, det.astype(np.int64))  # whole-number positions in the array: the same scene
+        assert a.ids.dtype == np.float64 and b.ids.dtype == np.int64
+        assert b.ids.tolist() == [int(i) for i in a.ids]
+        np.testing.assert_allclose(b.mean, a.mean, atol=0)
+        assert c.ids.dtype == np.int64
+    assert as_rows.active_ids.dtype == np.int64 and as_float.active_ids.dtype == np.float64
+
+
 def test_string_track_ids_give_the_numeric_stream_with_the_labels(predictor):
     """Detections with string ids (e.g. a tracker's "ped-3") forecast exactly what the same stream
     with numeric ids does, and every output names the tracks by their strings: ids, active_ids,

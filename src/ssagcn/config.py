@@ -566,12 +566,14 @@ def _validate_goal(g: GoalConfig) -> None:
     if g.cluster not in GOAL_CLUSTERS:
         raise ConfigError(f"goal.cluster must be one of {', '.join(GOAL_CLUSTERS)}, got {g.cluster!r}")
     ok = (g.box > 0 and g.hidden >= 1 and g.temperature > 0 and g.refine >= 1 and g.map_size >= 8 and g.members >= 1
-          and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0 and g.iters >= 1
+          and g.label_sigma >= 0 and g.context >= 0 and g.path >= 0
           and len(set(g.classes)) == len(g.classes) and min(g.classes, default=0) >= 0)
     if g.grid < 0 or g.grid == 1 or (g.grid and not ok):
         raise ConfigError("a goal sampler needs goal.grid >= 2, goal.box > 0, goal.hidden >= 1, goal.temperature > 0, "
                           "goal.refine >= 1, goal.map_size >= 8, goal.members >= 1, goal.label_sigma >= 0, "
-                          "goal.context >= 0, goal.path >= 0, goal.iters >= 1 and distinct goal.classes >= 0 (goal.grid 0: none)")
+                          "goal.context >= 0, goal.path >= 0 and distinct goal.classes >= 0 (goal.grid=0 means no goal sampler)")
+    if g.iters < 1:
+        raise ConfigError(f"goal.iters (the k-means' Lloyd iterations) must be >= 1, got {g.iters}")
     if g.place not in GOAL_PLACES:
         raise ConfigError(f"goal.place must be one of {', '.join(GOAL_PLACES)}, got {g.place!r}")
     if g.slots < 0 or (g.slots and g.members > 1):

@@ -31,7 +31,7 @@ from ssagcn.data.scenes import Scene
 log = logging.getLogger("ssagcn")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
-          "_id_kind")
+          "_id_kind", "_integer_ids")
 
 
 @dataclass
@@ -120,6 +120,9 @@ class StreamingPredictor:
         self._labels: list[str] | None = None
         self._code: dict[str, int] = {}
         self._id_kind: str | None = None
+        #: numeric ids given as integers (an integer array, or Python / numpy ints) in every update so
+        #: far: they come back as int64 rather than as the float64 slots they are kept in
+        self._integer_ids: bool | None = None
 
     @property
     def active_ids(self) -> np.ndarray:
@@ -128,9 +131,9 @@ class StreamingPredictor:
 
     def _as_given(self, ids: np.ndarray) -> np.ndarray:
         """Track numbers as the caller gave them: the numbers, or the string labels (object array)."""
-        if not self._labels:
-            return ids
-        return np.array([self._labels[int(i)] for i in ids], dtype=object)
+        if self._labels:
+            return np.array([self._labels[int(i)] for i in ids], dtype=object)
+        return ids.astype(np.int64) if self._integer_ids else ids
 
     def _name(self, track: float) -> str:
         """How messages name a track."""
@@ -141,7 +144,7 @@ class StreamingPredictor:
         restored with the rest of the state if the update fails). One kind of id per stream."""
         rows = None
         if isinstance(detections, np.ndarray) and detections.dtype.kind in "fiub":
-            kind = "number"
+            kind, integer = "number", detections.dtype.kind in "iu"
         else:
             try:
                 rows = [list(r) for r in detections]
@@ -153,10 +156,13 @@ class StreamingPredictor:
             if not kinds:
                 return detections
             kind = "string" if kinds.pop() else "number"
+            integer = all(isinstance(r[0], (int, np.integer)) and not isinstance(r[0], bool) for r in rows if len(r))
         if self._id_kind is not None and self._id_kind != kind:
             raise ValueError(f"track ids must be of one kind in every update: this stream's are {self._id_kind}s, "
                              f"this update's {kind}s")
         self._id_kind = kind
+        if kind == "number":
+            self._integer_ids = integer if self._integer_ids is None else self._integer_ids and integer
         if rows is None or kind == "number":
             return detections
         self._labels = self._labels or []
