@@ -163,7 +163,8 @@ class GoalConfig:
     """The scene-aware goal sampler's head (not in the paper, :mod:`ssagcn.sampling.goal`), trained
     in a second stage on a frozen model (``ssagcn train-sampler --kind goal``): a heatmap over a
     grid x grid grid of the final Gaussian's heading-frame noise z in [-box, box]^2, read with the
-    walkable mask at those points; K goals per agent by weighted k-means on the heatmap."""
+    walkable mask at those points; K goals per agent by weighted k-means on the heatmap (or, with
+    ``slots`` and ``place``, placed by the network)."""
 
     #: cells per side (0: no goal sampler)
     grid: int = 0

@@ -24,6 +24,8 @@ would change nothing); with ``goal.augment_mirror`` it reflects half of them, a 
 the same scene, with the mask still read at the true points (:func:`mirror_batch`); with
 ``goal.augment_reverse`` it plays half of them backwards in time (:func:`reverse_batch`), new
 start-goal pairs on the same paths.
+With ``goal.slots`` the network also learns to place the goals itself, on the k-means objective of
+the (teacher's) refined heatmap (:func:`placement_distortion`).
 :func:`merge_goal_models` joins the heatmaps of several such runs on one SSAGCN into one larger
 ensemble (``ssagcn merge-goal``).
 """
