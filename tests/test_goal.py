@@ -932,6 +932,26 @@ def test_placement_distortion_by_hand():
                                atol=1e-6, rtol=0)
 
 
+def test_a_flat_placement_map_gives_the_heatmaps_mean_goal():
+    """The placement maps add the heatmap's logits: with the maps' own part zeroed (no learned
+    region, no spiral start) every learned goal is the heatmap's expected goal p @ z."""
+    from ssagcn.sampling.goal import goal_inputs, learned_goals
+
+    _, obs, g, mask, heading, scene = _random_goal_case()
+    torch.manual_seed(0)
+    model = build_model(Config(model=ModelConfig(target="displacement"), goal=GoalConfig(grid=9, hidden=4, slots=3)))
+    head = GOAL.head(model)
+    with torch.no_grad():
+        head.slot_out.weight.zero_()
+        head.slot_out.bias.zero_()
+        head.slot_prior.zero_()
+        features, maps, _, points = goal_inputs(model, obs, g, heading, scene, mask)
+        logits, slot_logits = head.forward_all(features, maps)
+        p = torch.softmax(logits[0], -1)
+        goals = learned_goals(p, points, head.z, slot_logits[0])[0]
+    torch.testing.assert_close(goals, (p @ head.z)[:, None].expand(-1, 3, -1), atol=1e-5, rtol=0)
+
+
 def test_learned_placement_is_the_sampler_and_its_errors():
     """goal.place=learned: the goal sampler's K samples are the network's learned goals in the
     file's goal order (no k-means), the K=1 point is unchanged, K other than goal.slots and

@@ -56,7 +56,9 @@ class GoalHeatmap(nn.Module):
     With ``slots`` = S > 0 the network also places S goals itself (``goal.place=learned``, a learned
     k-means): a 1 x 1 convolution of the last hidden layer gives S maps over the cells, each started
     from a bump around its own point of a sunflower spiral in z (:func:`slot_prior`, so that the
-    goals start apart), and goal s is the mean cell under the softmax of map s (:meth:`forward_all`)."""
+    goals start apart) and added to the heatmap's logits, and goal s is the mean cell under the
+    softmax of map s (:meth:`forward_all`): the heatmap's mean over the region map s selects, as a
+    k-means centre is the mean over its cell."""
 
     def __init__(self, obs_len: int, grid: int, box: float, hidden: int, map_channels: int = 2, context: int = 0,
                  path: int = 0, slots: int = 0):
@@ -103,7 +105,9 @@ class GoalHeatmap(nn.Module):
         logits = self.out(h).reshape(B, N, G * G) + self.prior
         if not self.slots:
             return logits, None
-        return logits, self.slot_out(h).reshape(B, N, self.slots, G * G) + self.slot_prior
+        # each placement map adds the heatmap's own logits: goal s is the heatmap's mean over the
+        # region its map selects (Lloyd's centre where the region is the goal's Voronoi cell)
+        return logits, self.slot_out(h).reshape(B, N, self.slots, G * G) + self.slot_prior + logits[:, :, None]
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
         """(1, B, N, G * G): the logits as one member (see :class:`GoalEnsemble`)."""
