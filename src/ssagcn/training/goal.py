@@ -44,11 +44,10 @@ from ssagcn.checkpoints import build_model, load_model
 from ssagcn.config import Config, GraphConfig, display_path
 from ssagcn.data.batches import Batch
 from ssagcn.models.graph import adjacency
-from ssagcn.models.scene_attention import SceneInputs
-from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import sample_positions
 from ssagcn.training.stages import SamplerStageModule, register_stage
-from ssagcn.sampling import GOAL, GoalEnsemble, GoalHeatmap, final_factor, goal_logits
+from ssagcn.sampling import GOAL, GoalEnsemble, GoalHeatmap, final_factor
 from ssagcn.sampling.goal import goal_inputs, refine_heatmap
 
 
@@ -111,13 +110,13 @@ def load_teacher(cfg: Config) -> SSAGCN:
     return teacher.eval()
 
 
-def teacher_target(teacher: SSAGCN, obs: torch.Tensor, g: Gaussian2D, heading: torch.Tensor, scene: SceneInputs,
-                   mask: torch.Tensor) -> torch.Tensor:
+def teacher_target(teacher: SSAGCN, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
     """The heatmap's target (A, Q) with ``goal.teacher``: the teacher's probabilities over the
-    cells (an ensemble's mean probability; temperature 1, unrefined) for the real agents of ``mask``,
-    from the same Gaussians ``g`` (the teacher's SSAGCN is the stage's)."""
+    cells (an ensemble's mean probability; temperature 1, unrefined) from the student's own inputs
+    ``features`` (1, A, F) and ``maps`` (1, A, C, Q) of :func:`ssagcn.sampling.goal.goal_inputs`,
+    which are the teacher's too (:func:`load_teacher`: same cells, SSAGCN and settings)."""
     with torch.no_grad():
-        return torch.softmax(goal_logits(teacher, obs, g, heading, scene, mask=mask)[0], -1)
+        return torch.softmax(GOAL.head(teacher)(features, maps)[0], -1)
 
 
 def placement_distortion(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
@@ -205,7 +204,7 @@ class GoalModule(SamplerStageModule):
         else:
             logits, slot_logits = self.head.member_logits(features, maps)[:, 0], None  # (E, A, Q), the real agents
         if self.teacher is not None:
-            target = teacher_target(self.teacher, obs, g, heading, batch.scene, batch.mask)
+            target = teacher_target(self.teacher, features, maps)
         else:
             label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
             target = label(self.model, M, obs, heading, future)[batch.mask]
