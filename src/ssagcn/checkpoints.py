@@ -134,5 +134,5 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
               "earlier": meta.get("sampler_settings")}
     meta = {**meta, "sampler_settings": {k: v for k, v in record.items() if v is not None}}
     for section, head in model.sampler_heads.items():  # a head holds its section's settings
-        head.cfg = getattr(new, section)
+        get_sampler(section).configure(head, new)
     return model, new, meta

@@ -254,7 +254,10 @@ def cmd_set_sampler(args: argparse.Namespace) -> int:
     from ssagcn.checkpoints import save_model, with_sampler_settings
 
     source = _one_model(args)
+    from ssagcn.training.goal import fit_set_bridge
+
     model, cfg, meta = with_sampler_settings(source, args.set)
+    meta = fit_set_bridge(model, cfg, meta)
     meta["command"] = _command_line(args)
     save_model(model, cfg, args.output, meta)
     _print_json({"model": args.output, "set": meta["sampler_settings"]["set"]})
@@ -594,7 +597,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", required=True, metavar="FILE", help="where to write the merged model")
     p.set_defaults(func=cmd_merge_goal)
 
-    p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (weights unchanged)")
+    p = sub.add_parser("set-sampler", help="change a trained model's test-time sampler settings (network weights unchanged; "
+                       "goal.bridge=conditional fits the bridge on the model's training data)")
     _add_model_args(p)
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help=f"a test-time setting: one of {', '.join(TEST_TIME_KEYS)} (repeatable)")

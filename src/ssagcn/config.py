@@ -215,6 +215,11 @@ class GoalConfig:
     #: "learned" (the network's goal.slots goals; K must be goal.slots) or "learned_lloyd" (goal.iters
     #: Lloyd iterations of the k-means started from the network's goals)
     place: str = "kmeans"
+    #: test-time: how a goal becomes a path (ssagcn.sampling.goal.goal_values): "quantile", the goal's
+    #: heading-frame quantile at every step; "conditional", each step's least-squares conditional
+    #: mean given the goal, fitted on the model's training data (ssagcn.training.goal.fit_goal_bridge;
+    #: ``ssagcn set-sampler --set goal.bridge=conditional`` fits it). The endpoint is the goal either way
+    bridge: str = "quantile"
     #: training only: a goal-sampler model (file or zoo name) on the same SSAGCN with the same cells
     #: whose heatmap is the target instead of the true endpoint's cell (distillation into a smaller
     #: heatmap, ssagcn.training.goal.teacher_target); empty: the true endpoint
@@ -554,9 +559,10 @@ GOAL_ORDERS = ("mass", "along", "across")
 GOAL_CLUSTERS = ("mean", "median")
 #: goal.place
 GOAL_PLACES = ("kmeans", "learned", "learned_lloyd")
+GOAL_BRIDGES = ("quantile", "conditional")
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
 TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "goal.iters",
-                  "goal.place", "eval.sampler", "eval.samples", "eval.point")
+                  "goal.place", "goal.bridge", "eval.sampler", "eval.samples", "eval.point")
 
 
 def _validate_goal(g: GoalConfig) -> None:
@@ -577,6 +583,8 @@ def _validate_goal(g: GoalConfig) -> None:
         raise ConfigError(f"goal.iters (the k-means' Lloyd iterations) must be >= 1, got {g.iters}")
     if g.place not in GOAL_PLACES:
         raise ConfigError(f"goal.place must be one of {', '.join(GOAL_PLACES)}, got {g.place!r}")
+    if g.bridge not in GOAL_BRIDGES:
+        raise ConfigError(f"goal.bridge must be one of {', '.join(GOAL_BRIDGES)}, got {g.bridge!r}")
     if g.slots < 0 or (g.slots and g.members > 1):
         raise ConfigError(f"goal.slots={g.slots}: learned goal placement needs goal.slots >= 0 and one network "
                           f"(goal.members=1, got {g.members})")

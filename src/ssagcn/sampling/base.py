@@ -42,6 +42,10 @@ class Sampler:
         """The untrained head of ``cfg``'s settings (samplers with a ``section`` only)."""
         raise TypeError(f"sampler {self.name!r} has no trained head")
 
+    def configure(self, head: nn.Module, cfg: Config) -> None:
+        """Give a built ``head`` the test-time settings of ``cfg`` (``ssagcn set-sampler``)."""
+        head.cfg = getattr(cfg, self.section)
+
     def head(self, model: SSAGCN) -> nn.Module:
         """``model``'s head of this sampler; ValueError naming the command that trains one."""
         if self.section is None or self.section not in model.sampler_heads:

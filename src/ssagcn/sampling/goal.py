@@ -138,9 +138,10 @@ class GoalEnsemble(nn.Module):
 GoalHead = GoalHeatmap | GoalEnsemble
 
 
-def build_goal_head(cfg: GoalConfig, obs_len: int) -> GoalHead:
+def build_goal_head(cfg: GoalConfig, obs_len: int, pred_len: int) -> GoalHead:
     """The untrained head of ``cfg`` (one heatmap, or an ensemble of ``cfg.members``); its ``cfg``
-    holds the settings, the test-time ones (temperature, refine) included."""
+    holds the settings, the test-time ones (temperature, refine) included. With
+    ``goal.bridge=conditional`` it also holds the unfitted bridge (:func:`set_bridge`)."""
     channels = 2 + len(cfg.classes)
     if cfg.members > 1:
         head: GoalHead = GoalEnsemble(obs_len, cfg.grid, cfg.box, cfg.hidden, cfg.members, channels, cfg.context,
@@ -148,7 +149,53 @@ def build_goal_head(cfg: GoalConfig, obs_len: int) -> GoalHead:
     else:
         head = GoalHeatmap(obs_len, cfg.grid, cfg.box, cfg.hidden, channels, cfg.context, cfg.path, cfg.slots)
     head.cfg = cfg
+    conform_bridge(head, pred_len)
     return head
+
+
+def conform_bridge(head: GoalHead, pred_len: int) -> None:
+    """Give ``head`` the bridge buffer its ``cfg.bridge`` needs: for "conditional" an unfitted one
+    (NaN, until :func:`set_bridge`) if it has none, for "quantile" none."""
+    has = "bridge" in head._buffers
+    if head.cfg.bridge == "conditional" and not has:
+        set_bridge(head, torch.full((pred_len, 3, 2), float("nan")))
+    elif head.cfg.bridge != "conditional" and has:
+        del head._buffers["bridge"]
+
+
+def set_bridge(head: GoalHead, weights: torch.Tensor) -> None:
+    """Store the fitted bridge ``weights`` (P, 3, 2) in ``head`` (saved with its weights): step t's
+    position quantile is ``w_t = z @ weights[t, :2] + weights[t, 2]`` for a goal z (:func:`goal_values`)."""
+    head.register_buffer("bridge", weights.detach().to(torch.float32).clone(), persistent=True)
+
+
+def position_factor(model: SSAGCN, M: torch.Tensor) -> torch.Tensor:
+    """(B, P, N, 2, 2): step t's position offset from its mean under a shared draw z is ``S_t z``
+    (``M`` cumulated over the steps for displacement targets, ``M`` itself for offsets); its last
+    step is :func:`final_factor`."""
+    return M.cumsum(1) if model.cfg.target == "displacement" else M
+
+
+def goal_values(model: SSAGCN, g: Gaussian2D, M: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """Goals ``z`` (K, B, N, 2) (heading-frame noise of the final Gaussian) as paths (K, B, P, N, 2)
+    in the Gaussians' space, each ending at its goal. ``goal.bridge="quantile"``: the same quantile
+    of every step's Gaussian, ``mu_t + M_t z``. ``"conditional"``: step t's position is
+    ``mean_t + S_t w_t`` (:func:`position_factor`) with ``w_t = z A_t + b_t`` the least-squares
+    conditional mean of its quantile given the goal's, fitted on the training data
+    (:func:`ssagcn.training.goal.fit_goal_bridge`; ``A_P = I``, ``b_P = 0``), a Gaussian bridge
+    from the observed past to the goal."""
+    head = GOAL.head(model)
+    if head.cfg.bridge != "conditional":
+        return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbnj->kbpni", M, z)
+    W = head.bridge
+    if not torch.isfinite(W).all():
+        raise ValueError("goal.bridge=conditional but the bridge is not fitted: fit it on the model's training data "
+                         "(ssagcn set-sampler --set goal.bridge=conditional, or ssagcn.training.goal.fit_goal_bridge)")
+    w = torch.einsum("kbni,pij->kbpnj", z, W[:, :2].to(z.dtype)) + W[:, 2].to(z.dtype)[:, None]
+    D = torch.einsum("bpnij,kbpnj->kbpni", position_factor(model, M), w)
+    if model.cfg.target == "displacement":
+        D = torch.diff(D, dim=-3, prepend=torch.zeros_like(D[..., :1, :, :]))
+    return g.mu.unsqueeze(0) + D
 
 
 def final_factor(model: SSAGCN, M: torch.Tensor) -> torch.Tensor:
@@ -407,7 +454,7 @@ def goal_gaussians(
     weighted k-means (or, ``goal.cluster="median"``, k-medians) centres after ``goal.iters`` Lloyd
     iterations (:func:`weighted_kmeans`; with ``goal.place=learned_lloyd`` started from the network's
     goals), or with ``goal.place=learned`` the network's own goals, of its heatmap (:func:`goal_heatmap`, or
-    ``heatmap`` if given), each the same heading-frame quantile at every step; sample k is an
+    ``heatmap`` if given), each a path to its goal (:func:`goal_values`, ``goal.bridge``); sample k is an
     agent's k-th goal in the head's ``goal.order`` (:func:`order_goals`; "mass": its k-th most
     likely). Padded agents (``mask`` (B, N) False) get z = 0."""
     check_goal_samples(model, k)
@@ -422,7 +469,7 @@ def goal_gaussians(
         goals = weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread,
                                 init=learned if cfg.place == "learned_lloyd" else None)
     z[mask] = order_goals(goals, cfg.order).to(z.dtype)
-    return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", M, z.permute(2, 0, 1, 3)[:, :, None])
+    return goal_values(model, g, M, z.permute(2, 0, 1, 3))
 
 
 def heatmap_median(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, iters: int = 30) -> torch.Tensor:
@@ -451,13 +498,12 @@ def goal_point(
     """The K=1 forecast (B, P, N, 2) in the Gaussians' space toward one goal of the heatmap
     (:func:`goal_heatmap`, or ``heatmap`` if given): its probability-weighted mean z
     (``goal.point="expected"``), its geometric median (``"median"``, :func:`heatmap_median`) or its
-    most probable cell (``"mode"``), applied like a sample (the same heading-frame quantile at every
-    step). Padded agents get z = 0, the Gaussians' means."""
+    most probable cell (``"mode"``), applied like a sample (:func:`goal_values`). Padded agents get z = 0."""
     M, p, cells, cz, _ = heatmap or goal_heatmap(model, obs, g, heading, scene, mask)
     B, N = mask.shape
     z = torch.zeros(B, N, 2, dtype=g.mu.dtype, device=g.mu.device)
     z[mask] = GOAL_POINT[GOAL.head(model).cfg.point](p, cells, cz).to(z.dtype)
-    return g.mu + torch.einsum("bpnij,bnj->bpni", M, z)
+    return goal_values(model, g, M, z[None])[0]
 
 
 #: goal.point -> the goal z (A, 2) of heatmaps ``p`` (A, Q) over cells with world points (A, Q, 2)
@@ -480,7 +526,11 @@ class GoalSampler(Sampler):
         return cfg.goal.grid > 0
 
     def build_head(self, cfg: Config) -> GoalHead:
-        return build_goal_head(cfg.goal, cfg.model.obs_len)
+        return build_goal_head(cfg.goal, cfg.model.obs_len, cfg.model.pred_len)
+
+    def configure(self, head, cfg):
+        head.cfg = cfg.goal
+        conform_bridge(head, cfg.model.pred_len)
 
     def check(self, model, k, scene=None):
         self.head(model)
