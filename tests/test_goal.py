@@ -325,12 +325,13 @@ def test_untrained_heatmap_centre_is_the_mean():
     assert many.shape == (6, 2, 12, 3, 2) and torch.isfinite(many).all()
 
 
-def _random_goal_case(refine: int = 1, point: str = "expected", members: int = 1, order: str = "mass"):
+def _random_goal_case(refine: int = 1, point: str = "expected", members: int = 1, order: str = "mass",
+                      target: str = "displacement", bridge: str = "quantile"):
     """A random goal head on 3 agents (the middle one padded) and its inputs."""
     torch.manual_seed(0)
-    model = build_model(Config(model=ModelConfig(target="displacement"),
+    model = build_model(Config(model=ModelConfig(target=target),
                                goal=GoalConfig(grid=9, hidden=4, refine=refine, point=point, members=members,
-                                               order=order)))
+                                               order=order, bridge=bridge)))
     gen = torch.Generator().manual_seed(1)
     obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
     g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,

@@ -13,24 +13,17 @@ from ssagcn.checkpoints import build_model, load_model, save_model, with_sampler
 from ssagcn.io.torchio import CheckpointError
 from ssagcn.config import Config, ConfigError, DataConfig, GoalConfig, ModelConfig
 from ssagcn.data.batches import collate
-from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
+from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import GOAL, goal_gaussians
 from ssagcn.sampling.goal import goal_point, goal_values, position_factor, set_bridge
 from ssagcn.sampling.noise import heading_scale
 from ssagcn.training.goal import fit_goal_bridge, merge_goal_models
-from tests.test_goal import _flat_scene, _goal_run, _train_tiny_goal
+from tests.test_goal import _flat_scene, _goal_run, _random_goal_case, _train_tiny_goal
 
 
 def _case(target: str, bridge: str = "quantile"):
-    """A random goal head on 3 agents (the middle one padded), its inputs and M."""
-    torch.manual_seed(0)
-    model = build_model(Config(model=ModelConfig(target=target), goal=GoalConfig(grid=9, hidden=4, bridge=bridge)))
-    gen = torch.Generator().manual_seed(1)
-    obs = torch.cumsum(torch.randn(1, 8, 3, 2, generator=gen) * 0.3 + 0.4, 1)
-    g = Gaussian2D(torch.randn(1, 12, 3, 2, generator=gen) * 0.1 + 0.4, torch.rand(1, 12, 3, 2, generator=gen) + 0.1,
-                   torch.rand(1, 12, 3, generator=gen) - 0.5)
-    mask = torch.tensor([[True, False, True]])
-    heading = model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    """:func:`tests.test_goal._random_goal_case` with ``target`` and ``bridge``, and its M."""
+    model, obs, g, mask, heading, _ = _random_goal_case(target=target, bridge=bridge)
     return model, obs, g, mask, heading, heading_scale(g, heading)
 
 
