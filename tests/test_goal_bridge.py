@@ -17,7 +17,8 @@ from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import GOAL, goal_gaussians
 from ssagcn.sampling.goal import goal_point, goal_values, position_factor, set_bridge
 from ssagcn.sampling.noise import heading_scale
-from ssagcn.training.goal import fit_goal_bridge, merge_goal_models
+from ssagcn.sampling.bridge import fit_goal_bridge
+from ssagcn.training.goal import merge_goal_models
 from tests.test_goal import _flat_scene, _goal_run, _random_goal_case, _train_tiny_goal
 
 
@@ -110,7 +111,10 @@ def test_set_sampler_fits_the_bridge_and_switches_it_off(tmp_path, capsys):
     assert bcfg.goal.bridge == "conditional" and ccfg.goal.bridge == "quantile"
     assert torch.isfinite(GOAL.head(b).bridge).all() and bmeta["goal_bridge"]["agents"] > 1000
     assert bmeta["sampler_settings"]["set"]["goal.bridge"] == {"from": "quantile", "to": "conditional"}
-    assert "bridge" not in dict(GOAL.head(c).named_buffers())
+    assert "bridge" not in dict(GOAL.head(c).named_buffers()) and "goal_bridge" not in load_model(tmp_path / "c.pt")[2]
+    kept, _, kmeta = with_sampler_settings(tmp_path / "b.pt", ["goal.refine=2"])  # no refit, the fit kept
+    assert kmeta["goal_bridge"] == bmeta["goal_bridge"]
+    torch.testing.assert_close(GOAL.head(kept).bridge, GOAL.head(b).bridge, atol=0, rtol=0)
     for k, v in a.state_dict().items():
         torch.testing.assert_close(b.state_dict()[k], v, atol=0, rtol=0)
     gen = torch.Generator().manual_seed(3)
@@ -138,12 +142,13 @@ def test_the_goal_stage_fits_the_bridge(tiny_windows, tiny_scenes, tmp_path):
 
 
 def test_bridge_errors(tmp_path):
-    """An unfitted bridge (the API's with_sampler_settings alone), an unknown value and merging a
-    file with a bridge are refused with what to do."""
+    """An unfitted bridge, an unknown value, loading a file saved with an unfitted bridge and
+    merging a file with a bridge are refused with what to do."""
     cfg = Config(goal=GoalConfig(grid=6, box=2.0, hidden=4))
     base = SSAGCN(cfg.model, cfg.graph)
-    _goal_run(tmp_path / "a.pt", base, cfg, 1, 0)
-    model, _, _ = with_sampler_settings(tmp_path / "a.pt", ["goal.bridge=conditional"])
+    model = _goal_run(tmp_path / "a.pt", base, cfg, 1, 0)
+    bridged = dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, bridge="conditional"))
+    GOAL.configure(GOAL.head(model), bridged)  # the setting without its fit
     obs = torch.cumsum(torch.ones(1, 8, 2, 2) * 0.4, 1)
     mask = torch.ones(1, 2, dtype=torch.bool)
     with torch.no_grad():
@@ -153,12 +158,28 @@ def test_bridge_errors(tmp_path):
         goal_gaussians(model, obs, g, 3, heading, _flat_scene(obs, mask), mask)
     with pytest.raises(ConfigError, match="goal.bridge must be one of"):
         with_sampler_settings(tmp_path / "a.pt", ["goal.bridge=linear"])
-    bridged = dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, bridge="conditional"))
-    m = _goal_run(tmp_path / "b.pt", base, bridged, 1, 1)  # saved with its bridge unfitted (NaN)
-    with pytest.raises(CheckpointError, match="NaN"):
+    save_model(model, bridged, tmp_path / "b.pt")
+    with pytest.raises(CheckpointError, match="NaN.*unfitted goal bridge: ssagcn set-sampler"):
         load_model(tmp_path / "b.pt")
-    set_bridge(GOAL.head(m), torch.eye(3, 2).expand(12, 3, 2))
-    save_model(m, bridged, tmp_path / "b.pt", {"best_epoch": 1, "best_score": 1.0, "fit": "train", "select": "best"})
+    set_bridge(GOAL.head(model), torch.eye(3, 2).expand(12, 3, 2))
+    save_model(model, bridged, tmp_path / "b.pt", {"best_epoch": 1, "best_score": 1.0, "fit": "train", "select": "best"})
     _goal_run(tmp_path / "c.pt", base, cfg, 1, 2)
     with pytest.raises(ValueError, match="goal.bridge=conditional; merge files with goal.bridge=quantile"):
         merge_goal_models([tmp_path / "c.pt", tmp_path / "b.pt"])
+
+
+def test_set_sampler_needs_no_train_extra(tmp_path):
+    """set-sampler, the bridge's fit included, runs where Lightning is not installed (a plain
+    ``pip install .``), on a shipped file."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "b.pt"
+    code = ("import sys; sys.modules['lightning'] = None; from ssagcn.cli import main; "
+            f"sys.exit(main(['-q', 'set-sampler', '--pretrained', 'zara1_goal', '--set', 'goal.bridge=conditional', "
+            f"'--output', {str(out)!r}]))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    model, cfg, meta = load_model(out)
+    assert cfg.goal.bridge == "conditional" and meta["goal_bridge"]["agents"] > 1000
+    assert torch.isfinite(GOAL.head(model).bridge).all()

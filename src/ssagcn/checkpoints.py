@@ -17,6 +17,8 @@ from ssagcn.provenance import version as _version
 from ssagcn.io.torchio import CheckpointError, atomic_torch_save, read_checkpoint
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import get_sampler, learned_samplers
+from ssagcn.sampling.bridge import fit_goal_bridge
+from ssagcn.data.datasets import dataset_of
 
 #: v2: the learned samplers' heads in ``sampler_heads`` with their own config sections (v1 held
 #: them as ``model.purposive`` / ``model.goal`` with ``model.purposive_*`` / ``model.goal_*`` settings)
@@ -99,19 +101,23 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
         )
     bad = [k for k, v in state.items() if v.is_floating_point() and not torch.isfinite(v).all()]
     if bad:
-        raise CheckpointError(f"{path}: weights contain NaN/inf ({bad[:5]})")
+        unfitted = " (an unfitted goal bridge: ssagcn set-sampler --set goal.bridge=conditional fits it)" \
+            if any(k.endswith("goal.bridge") for k in bad) else ""
+        raise CheckpointError(f"{path}: weights contain NaN/inf ({bad[:5]}){unfitted}")
     model.load_state_dict(state)
     return model.eval(), cfg, meta
 
 
 def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:
     """The model of ``path`` with test-time settings changed (``section.key=value`` of
-    :data:`ssagcn.config.TEST_TIME_KEYS`), its weights untouched; the meta records the source file and its command,
-    the new and the previous values (the meta's val score was measured with the previous ones)."""
+    :data:`ssagcn.config.TEST_TIME_KEYS`), its network weights untouched; the meta records the source file and its
+    command, the new and the previous values (the meta's val score was measured with the previous ones).
+    Setting ``goal.bridge=conditional`` fits the bridge on the model's training windows
+    (:func:`ssagcn.sampling.bridge.fit_goal_bridge`, recorded as the meta's ``goal_bridge``)."""
     if not overrides:
         raise ConfigError("set-sampler needs at least one --set SECTION.KEY=VALUE")
     model, cfg, meta = load_model(path)
-    raw, changed = cfg.to_dict(), {}
+    raw, changed, raw_meta_bridge = cfg.to_dict(), {}, meta.get("goal_bridge")
     for text in overrides:
         override = parse_override(text)
         (section, values), = override.items()
@@ -135,4 +141,16 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
     meta = {**meta, "sampler_settings": {k: v for k, v in record.items() if v is not None}}
     for section, head in model.sampler_heads.items():  # a head holds its section's settings
         get_sampler(section).configure(head, new)
+    meta.pop("goal_bridge", None)
+    if new.goal.bridge == "conditional":
+        meta["goal_bridge"] = _refit_bridge(model, new, "goal.bridge" in changed, raw_meta_bridge)
     return model, new, meta
+
+
+def _refit_bridge(model: SSAGCN, cfg: Config, asked: bool, fitted: dict[str, Any] | None) -> dict[str, Any]:
+    """The goal bridge's fit record: kept from the file unless ``goal.bridge`` was set, then fitted
+    again on the training windows of ``cfg``'s data (the files the model was trained on)."""
+    if fitted is not None and not asked:
+        return fitted
+    ws, scenes = dataset_of(cfg.data).fit_windows(cfg)
+    return {**fit_goal_bridge(model, ws, cfg.data.obs_len, scenes), "files": len(ws.files)}

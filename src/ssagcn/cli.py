@@ -254,10 +254,7 @@ def cmd_set_sampler(args: argparse.Namespace) -> int:
     from ssagcn.checkpoints import save_model, with_sampler_settings
 
     source = _one_model(args)
-    from ssagcn.training.goal import fit_set_bridge
-
     model, cfg, meta = with_sampler_settings(source, args.set)
-    meta = fit_set_bridge(model, cfg, meta)
     meta["command"] = _command_line(args)
     save_model(model, cfg, args.output, meta)
     _print_json({"model": args.output, "set": meta["sampler_settings"]["set"]})

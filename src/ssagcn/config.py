@@ -217,7 +217,7 @@ class GoalConfig:
     place: str = "kmeans"
     #: test-time: how a goal becomes a path (ssagcn.sampling.goal.goal_values): "quantile", the goal's
     #: heading-frame quantile at every step; "conditional", each step's least-squares conditional
-    #: mean given the goal, fitted on the model's training data (ssagcn.training.goal.fit_goal_bridge;
+    #: mean given the goal, fitted on the model's training data (ssagcn.sampling.bridge.fit_goal_bridge;
     #: ``ssagcn set-sampler --set goal.bridge=conditional`` fits it). The endpoint is the goal either way
     bridge: str = "quantile"
     #: training only: a goal-sampler model (file or zoo name) on the same SSAGCN with the same cells

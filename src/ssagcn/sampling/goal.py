@@ -182,7 +182,7 @@ def goal_values(model: SSAGCN, g: Gaussian2D, M: torch.Tensor, z: torch.Tensor) 
     of every step's Gaussian, ``mu_t + M_t z``. ``"conditional"``: step t's position is
     ``mean_t + S_t w_t`` (:func:`position_factor`) with ``w_t = z A_t + b_t`` the least-squares
     conditional mean of its quantile given the goal's, fitted on the training data
-    (:func:`ssagcn.training.goal.fit_goal_bridge`; ``A_P = I``, ``b_P = 0``), a Gaussian bridge
+    (:func:`ssagcn.sampling.bridge.fit_goal_bridge`; ``A_P = I``, ``b_P = 0``), a Gaussian bridge
     from the observed past to the goal."""
     head = GOAL.head(model)
     if head.cfg.bridge != "conditional":
@@ -190,7 +190,7 @@ def goal_values(model: SSAGCN, g: Gaussian2D, M: torch.Tensor, z: torch.Tensor) 
     W = head.bridge
     if not torch.isfinite(W).all():
         raise ValueError("goal.bridge=conditional but the bridge is not fitted: fit it on the model's training data "
-                         "(ssagcn set-sampler --set goal.bridge=conditional, or ssagcn.training.goal.fit_goal_bridge)")
+                         "(ssagcn set-sampler --set goal.bridge=conditional, or ssagcn.sampling.bridge.fit_goal_bridge)")
     w = torch.einsum("kbni,pij->kbpnj", z, W[:, :2].to(z.dtype)) + W[:, 2].to(z.dtype)[:, None]
     D = torch.einsum("bpnij,kbpnj->kbpni", position_factor(model, M), w)
     if model.cfg.target == "displacement":

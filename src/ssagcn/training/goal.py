@@ -42,17 +42,14 @@ import torch.nn.functional as F
 
 from ssagcn.checkpoints import build_model, load_model
 from ssagcn.config import Config, GraphConfig, display_path
-from ssagcn.data.batches import Batch, collate, size_sorted_chunks
-from ssagcn.data.datasets import dataset_of
-from ssagcn.data.scenes import SceneBank
-from ssagcn.data.windows import WindowSet
+from ssagcn.data.batches import Batch
 from ssagcn.models.graph import adjacency
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import sample_positions
 from ssagcn.training.stages import SamplerStageModule, register_stage
 from ssagcn.sampling import GOAL, GoalEnsemble, GoalHeatmap, final_factor
-from ssagcn.sampling.goal import goal_inputs, position_factor, refine_heatmap, set_bridge
-from ssagcn.sampling.noise import heading_scale
+from ssagcn.sampling.bridge import fit_goal_bridge
+from ssagcn.sampling.goal import goal_inputs, refine_heatmap
 
 
 def endpoint_noise(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torch.Tensor,
@@ -88,61 +85,6 @@ def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torc
 #: the settings a ``goal.teacher`` must share with the stage, so that its heatmap covers the same
 #: cells and reads the same scene channels there
 TEACHER_KEYS = ("grid", "box", "classes", "path", "map_size")
-
-
-def fit_goal_bridge(model: SSAGCN, ws: WindowSet, obs_len: int, scenes: SceneBank | None = None,
-                    batch_size: int = 128) -> dict[str, Any]:
-    """Fit the goal sampler's conditional bridge (``goal.bridge=conditional``,
-    :func:`ssagcn.sampling.goal.goal_values`) on the windows ``ws`` (the model's training data) and
-    store it in its head. For every real agent, its true future's position quantiles
-    ``w_t = S_t^-1 (x_t - mean_t)`` (:func:`~ssagcn.sampling.goal.position_factor`) are regressed on
-    its endpoint's, ``z = w_P``, with an intercept, by least squares in float64: ``w_t ~ z A_t + b_t``,
-    the conditional mean of a jointly Gaussian path given its end. The last step is fixed to
-    ``A_P = I``, ``b_P = 0`` (the path ends at its goal; the fit gives that up to rounding). Only the
-    frozen SSAGCN runs (``scenes`` are passed on only if it reads them). Returns the fit's agent count
-    and per-step mean gains (for the file's meta)."""
-    head = GOAL.head(model)
-    xtx = torch.zeros(3, 3, dtype=torch.float64)
-    xty = torch.zeros(3, model.cfg.pred_len * 2, dtype=torch.float64)
-    agents, device = 0, next(model.parameters()).device
-    was_training = model.training
-    model.eval()
-    with torch.no_grad():
-        for chunk in size_sorted_chunks(ws, batch_size):
-            b = collate(ws, chunk, obs_len, scenes if model.scene_att is not None else None,
-                        centre=model.scene_att is None).to(device)
-            obs, future = b.traj[:, :obs_len], b.traj[:, obs_len:]
-            g = model(obs, b.mask, b.adj, b.scene)
-            mean = model.to_positions(obs, g.mu)
-            S = position_factor(model, heading_scale(g, mean[:, -1] - obs[:, -1]))
-            w = torch.linalg.solve(S.double(), (future - mean).double().unsqueeze(-1)).squeeze(-1)  # (B, P, N, 2)
-            w = w.permute(0, 2, 1, 3)[b.mask].cpu()  # (A, P, 2)
-            x = torch.cat([w[:, -1], torch.ones_like(w[:, -1, :1])], 1)  # (A, 3)
-            xtx += x.T @ x
-            xty += x.T @ w.reshape(len(w), -1)
-            agents += len(w)
-    model.train(was_training)
-    if agents < 3:
-        raise ValueError(f"goal.bridge=conditional: the fit needs at least 3 agents, the training data has {agents}")
-    weights = torch.linalg.solve(xtx, xty).reshape(3, -1, 2).permute(1, 0, 2)  # (P, 3, 2)
-    weights[-1] = torch.eye(3, 2, dtype=weights.dtype)
-    set_bridge(head, weights)
-    gains = weights[:, :2].diagonal(dim1=-2, dim2=-1)
-    return {"agents": agents, "gain_along": [round(float(v), 4) for v in gains[:, 0]],
-            "gain_across": [round(float(v), 4) for v in gains[:, 1]]}
-
-
-def fit_set_bridge(model: SSAGCN, cfg: Config, meta: dict[str, Any]) -> dict[str, Any]:
-    """After :func:`ssagcn.checkpoints.with_sampler_settings`: where it set ``goal.bridge=conditional``,
-    fit the bridge (:func:`fit_goal_bridge`) on the training windows of ``cfg``'s data
-    (:meth:`ssagcn.data.datasets.Dataset.fit_windows`, the files the model was trained on) and
-    record the fit in the returned meta; otherwise ``meta`` unchanged."""
-    change = meta.get("sampler_settings", {}).get("set", {}).get("goal.bridge")
-    if change is None or cfg.goal.bridge != "conditional":
-        return meta
-    ws, scenes = dataset_of(cfg.data).fit_windows(cfg)
-    fitted = fit_goal_bridge(model, ws, cfg.data.obs_len, scenes)
-    return {**meta, "goal_bridge": {**fitted, "files": len(ws.files)}}
 
 
 def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
