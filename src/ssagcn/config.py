@@ -207,6 +207,11 @@ class GoalConfig:
     cluster: str = "mean"
     #: test-time: Lloyd iterations of the k-means that places the K goals (ssagcn.sampling.goal.weighted_kmeans)
     iters: int = 15
+    #: test-time: the k-means runs on the refined cells pooled in pool x pool blocks (each block's
+    #: mass and mass-weighted mean, ssagcn.sampling.goal.pool_cells: pool^2 times fewer cells), then
+    #: ``polish`` Lloyd iterations on the cells themselves; 1: on the cells (k-means only)
+    pool: int = 1
+    polish: int = 0
     #: the heatmap network also places this many goals itself (a learned, amortised k-means: one
     #: map over the cells per goal, the goal its softmax-weighted mean cell; ssagcn.sampling.goal.GoalHeatmap),
     #: trained on the k-means distortion of the (teacher's) refined heatmap; one network only; 0: none
@@ -562,7 +567,7 @@ GOAL_PLACES = ("kmeans", "learned", "learned_lloyd")
 GOAL_BRIDGES = ("quantile", "conditional")
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
 TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "goal.iters",
-                  "goal.place", "goal.bridge", "eval.sampler", "eval.samples", "eval.point")
+                  "goal.pool", "goal.polish", "goal.place", "goal.bridge", "eval.sampler", "eval.samples", "eval.point")
 
 
 def _validate_goal(g: GoalConfig) -> None:
@@ -581,6 +586,13 @@ def _validate_goal(g: GoalConfig) -> None:
                           "goal.context >= 0, goal.path >= 0 and distinct goal.classes >= 0 (goal.grid=0 means no goal sampler)")
     if g.iters < 1:
         raise ConfigError(f"goal.iters (the k-means' Lloyd iterations) must be >= 1, got {g.iters}")
+    if g.pool < 1 or g.polish < 0:
+        raise ConfigError(f"goal.pool must be >= 1 and goal.polish >= 0, got {g.pool} and {g.polish}")
+    if g.polish and g.pool == 1:
+        raise ConfigError(f"goal.polish={g.polish} applies only to pooled cells (goal.pool > 1); "
+                          "for more iterations on the cells set goal.iters")
+    if g.pool > 1 and g.cluster != "mean":
+        raise ConfigError(f"goal.pool={g.pool} pools the cells for the k-means; goal.cluster={g.cluster} does not pool")
     if g.place not in GOAL_PLACES:
         raise ConfigError(f"goal.place must be one of {', '.join(GOAL_PLACES)}, got {g.place!r}")
     if g.bridge not in GOAL_BRIDGES:

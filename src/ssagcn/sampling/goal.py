@@ -296,9 +296,36 @@ KMEANS_BLOCK_CELLS = 40_000
 KMEANS_TIE_BIAS = 1e-5
 
 
+def pool_cells(p: torch.Tensor, points: torch.Tensor, zz: torch.Tensor, pool: int
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The cells of a square S x S grid (cell q = i * S + j) pooled in ``pool`` x ``pool`` blocks
+    (the last row and column of blocks may be narrower): each block's mass (A, Qb), and its
+    mass-weighted mean of the world points ``points`` and of the noise ``zz`` ((A, Qb, 2) each; a block
+    without mass takes its cells' plain mean). The weighted k-means objective of the cells, for
+    centres that take whole blocks, is that of the pooled cells plus a constant (each block's own
+    spread), so Lloyd's algorithm on the pooled cells is exact for such assignments."""
+    A, Q = p.shape
+    S = round(Q**0.5)
+    if S * S != Q:
+        raise ValueError(f"pooling needs a square grid of cells, got {Q}")
+    rows = torch.arange(S, device=p.device) // pool
+    n = int(rows[-1]) + 1
+    index = (rows[:, None] * n + rows[None, :]).reshape(-1)
+    mass = p.new_zeros(A, n * n).index_add_(1, index, p)
+    count = p.new_zeros(n * n).index_add_(0, index, p.new_ones(Q))
+
+    def pooled(v: torch.Tensor) -> torch.Tensor:
+        weighted = v.new_zeros(A, n * n, 2).index_add_(1, index, p[..., None] * v)
+        plain = v.new_zeros(A, n * n, 2).index_add_(1, index, v) / count[:, None]
+        return torch.where(mass[..., None] > 0, weighted / mass[..., None].clamp_min(1e-30), plain)
+
+    return mass, pooled(points), pooled(zz)
+
+
 def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: int, iters: int = 15,
                     cluster: str = "mean", spread: torch.Tensor | None = None,
-                    init: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+                    init: tuple[torch.Tensor, torch.Tensor] | None = None, pool: int = 1,
+                    polish: int = 0) -> torch.Tensor:
     """K centres per agent, as noise z (A, K, 2), of the cells ``z`` (Q, 2) weighted by ``p`` (A, Q),
     clustered by the distance of their world ``points`` (A, Q, 2): farthest-first initialisation
     from the most likely cell (deterministic), then Lloyd iterations; the centres are sorted by
@@ -312,7 +339,10 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     such ties go to the lower-numbered centre (:data:`KMEANS_TIE_BIAS`), so that inputs that differ
     in their last bits (a rotated or shifted scene) give the same goals. ``init``: the K start
     centres as noise z and world points ((A, K, 2) each, e.g. :func:`learned_goals`) instead of the
-    farthest-first cells.
+    farthest-first cells. With ``pool`` > 1 (k-means only; the cells a square grid) the start and
+    the ``iters`` iterations run on the cells pooled in ``pool`` x ``pool`` blocks
+    (:func:`pool_cells`), ``pool``^2 times fewer, and ``polish`` more iterations on the cells
+    themselves follow.
 
     Since ``points`` are an affine map of ``z`` per agent, a centre's weighted mean of cells maps to
     the same weighted mean of world points. Batched for speed: the points are centred per agent,
@@ -321,50 +351,58 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     are clustered in blocks of :data:`KMEANS_BLOCK_CELLS` cells (each agent's result does not depend on the others)."""
     if cluster not in ("mean", "median"):
         raise ValueError(f"cluster must be 'mean' or 'median', got {cluster!r}")
+    if pool < 1 or polish < 0 or (pool > 1 and cluster != "mean"):
+        raise ValueError(f"pool={pool}, polish={polish}, cluster={cluster!r}: pooling needs pool >= 1, polish >= 0 "
+                         "and the k-means (cluster='mean')")
     block = max(1, KMEANS_BLOCK_CELLS // p.shape[1])
     if len(p) > block:
         return torch.cat([weighted_kmeans(p[i : i + block], points[i : i + block], z, k, iters, cluster,
                                           None if spread is None else spread[i : i + block],
-                                          None if init is None else (init[0][i : i + block], init[1][i : i + block]))
+                                          None if init is None else (init[0][i : i + block], init[1][i : i + block]),
+                                          pool, polish)
                           for i in range(0, len(p), block)])
     A, Q = p.shape
     zz = z.expand(A, -1, -1)
     centre = points.mean(1, keepdim=True)
     x = points - centre  # centred world points: small numbers for the expanded distance
-    xt = x.transpose(1, 2).contiguous()
+    tie = KMEANS_TIE_BIAS * (x**2).sum(-1).amax(-1, keepdim=True) * torch.arange(k, dtype=p.dtype, device=p.device)
+    stages = [(p, points, zz, iters)] if pool == 1 else [(*pool_cells(p, points, zz, pool), iters),
+                                                        (p, points, zz, polish)]
     if init is None:
+        cp, cpoints, cz0 = stages[0][:3]
         rows = torch.arange(A, device=p.device)
-        j = p.argmax(1)
+        j = cp.argmax(1)
         chosen = [j]
-        d = ((points - points[rows, j][:, None]) ** 2).sum(-1)
+        d = ((cpoints - cpoints[rows, j][:, None]) ** 2).sum(-1)
         for _ in range(1, k):
-            j = (p * d).argmax(1)
+            j = (cp * d).argmax(1)
             chosen.append(j)
-            d = torch.minimum(d, ((points - points[rows, j][:, None]) ** 2).sum(-1))
+            d = torch.minimum(d, ((cpoints - cpoints[rows, j][:, None]) ** 2).sum(-1))
         idx = torch.stack(chosen, 1)[..., None].expand(-1, -1, 2)  # (A, K, 2)
-        cw = torch.gather(points, 1, idx) - centre
-        cz = torch.gather(zz, 1, idx)
+        cw, cz = torch.gather(cpoints, 1, idx) - centre, torch.gather(cz0, 1, idx)
     else:
         cz, cw = init[0].to(p.dtype), init[1].to(p.dtype) - centre
-    px, pz = p[..., None] * x, p[..., None] * zz
     smooth = (p.new_zeros(A) if spread is None else spread.to(p.dtype))[:, None].clamp_min(1e-12)
-    tie = KMEANS_TIE_BIAS * (x**2).sum(-1).amax(-1, keepdim=True) * torch.arange(k, dtype=p.dtype, device=p.device)
     mass = p.new_zeros(A, k)
-    for it in range(iters):
-        # the nearest centre of each cell (A, Q), ties to the lower number: distances laid out (A, K, Q), so
-        # that the min runs across rows (vectorised); min().indices is argmin, twice as fast
-        assign = torch.baddbmm(((cw**2).sum(-1) + tie)[..., None], cw, xt, alpha=-2).min(1).indices
-        at = assign[..., None].expand(-1, -1, 2)
-        mass = p.new_zeros(A, k).scatter_add_(1, assign, p)
-        if cluster == "median" and it > 0:  # Weiszfeld: weights p / d to the cell's own centre
-            w = p / (((x - torch.gather(cw, 1, at)) ** 2).sum(-1) + smooth).sqrt()
-            wx, wz, wsum = w[..., None] * x, w[..., None] * zz, p.new_zeros(A, k).scatter_add_(1, assign, w)
-        else:
-            wx, wz, wsum = px, pz, mass
-        keep = mass[..., None] > 1e-12
-        safe = wsum[..., None].clamp_min(1e-30)
-        cw = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, wx) / safe, cw)
-        cz = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, wz) / safe, cz)
+    for sp, spoints, sz, steps in stages:
+        sx = x if spoints is points else spoints - centre
+        xt = sx.transpose(1, 2).contiguous()
+        px, pz = sp[..., None] * sx, sp[..., None] * sz
+        for it in range(steps):
+            # the nearest centre of each cell (A, Q), ties to the lower number: distances laid out (A, K, Q), so
+            # that the min runs across rows (vectorised); min().indices is argmin, twice as fast
+            assign = torch.baddbmm(((cw**2).sum(-1) + tie)[..., None], cw, xt, alpha=-2).min(1).indices
+            at = assign[..., None].expand(-1, -1, 2)
+            mass = p.new_zeros(A, k).scatter_add_(1, assign, sp)
+            if cluster == "median" and it > 0:  # Weiszfeld: weights p / d to the cell's own centre
+                w = sp / (((sx - torch.gather(cw, 1, at)) ** 2).sum(-1) + smooth).sqrt()
+                wx, wz, wsum = w[..., None] * sx, w[..., None] * sz, p.new_zeros(A, k).scatter_add_(1, assign, w)
+            else:
+                wx, wz, wsum = px, pz, mass
+            keep = mass[..., None] > 1e-12
+            safe = wsum[..., None].clamp_min(1e-30)
+            cw = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, wx) / safe, cw)
+            cz = torch.where(keep, p.new_zeros(A, k, 2).scatter_add_(1, at, wz) / safe, cz)
     order = mass.argsort(1, descending=True)
     return torch.gather(cz, 1, order[..., None].expand(-1, -1, 2))
 
@@ -467,7 +505,8 @@ def goal_gaussians(
     else:  # k-means, from the farthest-first cells or (learned_lloyd) from the network's goals
         spread = cell_spread(cells) if cfg.cluster == "median" else None
         goals = weighted_kmeans(p, cells, cz, k, cfg.iters, cfg.cluster, spread,
-                                init=learned if cfg.place == "learned_lloyd" else None)
+                                init=learned if cfg.place == "learned_lloyd" else None, pool=cfg.pool,
+                                polish=cfg.polish)
     z[mask] = order_goals(goals, cfg.order).to(z.dtype)
     return goal_values(model, g, M, z.permute(2, 0, 1, 3))
 
