@@ -1148,8 +1148,10 @@ GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
 #: joint with the file's goal.order=across; it was 7.3291 / 14.0173 with the goals in mass order
 #: (K=20 before the k-means' exact ties went to the lower-numbered centre: 6.2381 / 10.2228, joint
 #: 7.4418 / 14.3847)
-GOLDEN_GOAL = {"ade": 14.1184, "fde": 28.4949, "min_ade": 6.2123, "min_fde": 10.2613, "joint_ade": 7.3860,
-               "joint_fde": 14.0747}
+#: (the two-member file of seeds 2 and 3 before the four-member one of 2026-12-17: 14.1184 / 28.4949,
+#: K=20 6.2123 / 10.2613, joint 7.3860 / 14.0747)
+GOLDEN_GOAL = {"ade": 14.2301, "fde": 28.7071, "min_ade": 6.1775, "min_fde": 10.1483, "joint_ade": 7.4301,
+               "joint_fde": 14.2003}
 
 
 def _sdd_rows() -> np.ndarray:
@@ -1164,7 +1166,7 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     assert mcfg.eval.sampler == "goal" and mcfg.goal.refine == 3 and mcfg.eval.point == "goal"
     assert mcfg.goal.order == "across"  # chosen on val (docs/experiments.md)
     assert meta["base_checkpoint"].endswith("checkpoints/sdd.pt")
-    assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [2, 3]  # one run per seed
+    assert [s["seed"] for s in meta["merged_from"]] == list(sdd.SDD_GOAL_SEEDS) == [0, 1, 2, 3]  # one run per seed
     # trained on the stitched tracks (sdd.SDD_GOAL_TRAIN_SETTINGS), as `ssagcn reproduce --retrain` does
     assert (mcfg.data.sdd_train_stride, mcfg.train.batch_size, mcfg.train.epochs) == (4, 64, 10)
     for k, v in base.state_dict().items():  # the sampler stage did not touch the SSAGCN
@@ -1186,7 +1188,8 @@ GOLDEN_GOAL_FAST = {"ade": 14.3551, "fde": 29.0085, "min_ade": 6.3567, "min_fde"
 
 def test_shipped_fast_goal_model_is_a_distilled_narrow_heatmap_with_golden_values(tmp_path):
     """zoo sdd_goal_fast: sdd.pt's SSAGCN untouched, one width-32 heatmap trained on sdd_goal's
-    heatmap (goal.teacher) over the same cells, sdd_goal's test-time settings; golden values."""
+    heatmap (goal.teacher; the two-member file of that time, four members since 2026-12-17) over the
+    same cells, sdd_goal's test-time settings; golden values."""
     model, mcfg, meta = load_model("sdd_goal_fast")
     teacher, tcfg, _ = load_model("sdd_goal")
     base, _, _ = load_model(sdd.SDD_CHECKPOINT)

@@ -156,11 +156,11 @@ def build_goal_head(cfg: GoalConfig, obs_len: int, pred_len: int) -> GoalHead:
 def conform_bridge(head: GoalHead, pred_len: int) -> None:
     """Give ``head`` the bridge buffer its ``cfg.bridge`` needs: for "conditional" an unfitted one
     (NaN, until :func:`set_bridge`) if it has none, for "quantile" none."""
-    has = "bridge" in head._buffers
+    has = "bridge" in dict(head.named_buffers(recurse=False))
     if head.cfg.bridge == "conditional" and not has:
         set_bridge(head, torch.full((pred_len, 3, 2), float("nan")))
     elif head.cfg.bridge != "conditional" and has:
-        del head._buffers["bridge"]
+        delattr(head, "bridge")
 
 
 def set_bridge(head: GoalHead, weights: torch.Tensor) -> None:
@@ -385,6 +385,8 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
     smooth = (p.new_zeros(A) if spread is None else spread.to(p.dtype))[:, None].clamp_min(1e-12)
     mass = p.new_zeros(A, k)
     for sp, spoints, sz, steps in stages:
+        if not steps:
+            continue
         sx = x if spoints is points else spoints - centre
         xt = sx.transpose(1, 2).contiguous()
         px, pz = sp[..., None] * sx, sp[..., None] * sz

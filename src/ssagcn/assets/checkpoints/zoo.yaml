@@ -195,13 +195,13 @@ sdd_purposive:
   test: {k1: [18.22, 36.66], per_agent: [8.02, 12.82], joint: [10.37, 20.24]}
 sdd_goal:
   file: sdd_goal.pt
-  sha256: 55ce322e22dc0f777f158daf0af95cd68ec27cbe85eb357033930532270e80ad
+  sha256: 96f5fd44c9c8f04a18008036902a3d53aab82ca36c18a2c2e2262a9e0d293ad3
   dataset: sdd
-  trained_on: sdd's model (frozen) + a scene-aware goal sampler (two heatmaps, seeds 2 and 3) on the train videos' stitched tracks
+  trained_on: sdd's model (frozen) + a scene-aware goal sampler (four heatmaps, seeds 0-3) on the train videos' stitched tracks
   use: the best SDD model (val-chosen, the default of ssagcn evaluate --dataset sdd; not in the paper); needs the scene's walkable mask (--scene)
   source: {file: results/reproduce/table3.json, split: sdd, row: ssagcn_goal}
-  val: {monitor: val/min_fde, score: 17.15}
-  test: {k1: [17.38, 34.26], per_agent: [7.46, 11.50], joint: [9.69, 18.66]}
+  val: {monitor: val/min_fde, score: 16.87}
+  test: {k1: [17.51, 34.48], per_agent: [7.45, 11.53], joint: [9.70, 18.52]}
 sdd_goal_fast:
   file: sdd_goal_fast.pt
   sha256: 1ecc5cd3b0db61d85d08697aa7d4a873f383d52d28ee99ccebb0051f60ec1e20

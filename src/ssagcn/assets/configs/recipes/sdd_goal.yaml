@@ -6,7 +6,7 @@ set:
   - data.sdd_train_stride=4   # windows every 4 steps of the train chunks stitched back into tracks
   - train.batch_size=64
   - train.epochs=10
-seeds: [2, 3]
+seeds: [0, 1, 2, 3]   # four heatmaps (chosen on val over the pair 2 + 3, docs/experiments.md, "SDD: larger ensembles")
 # 2. the runs' heatmaps joined into one ensemble (ssagcn merge-goal), then the test-time settings
 #    given to the merged file (ssagcn set-sampler)
 sampler_settings:
