@@ -97,3 +97,6 @@ def test_pool_settings_errors():
     p, points, z, _ = _case(0)
     with pytest.raises(ValueError, match="pooling needs"):
         weighted_kmeans(p, points, z, 3, cluster="median", pool=2)
+    with pytest.raises(ValueError, match="goal.pool=5 leaves 9 pooled cells of the 144, fewer than the 10 goals"):
+        weighted_kmeans(p, points, z, 10, pool=5)  # a 12 x 12 grid in blocks of 5: 3 x 3
+    assert weighted_kmeans(p, points, z, 9, pool=5).shape == (3, 9, 2)

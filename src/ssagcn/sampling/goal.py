@@ -362,6 +362,9 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
                                           pool, polish)
                           for i in range(0, len(p), block)])
     A, Q = p.shape
+    if pool > 1 and (math.ceil(round(Q**0.5) / pool)) ** 2 < k:
+        raise ValueError(f"goal.pool={pool} leaves {math.ceil(round(Q**0.5) / pool) ** 2} pooled cells of the "
+                         f"{Q}, fewer than the {k} goals; use a smaller goal.pool")
     zz = z.expand(A, -1, -1)
     centre = points.mean(1, keepdim=True)
     x = points - centre  # centred world points: small numbers for the expanded distance
