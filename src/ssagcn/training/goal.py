@@ -43,6 +43,7 @@ import torch.nn.functional as F
 from ssagcn.checkpoints import build_model, load_model
 from ssagcn.config import Config, GraphConfig, display_path
 from ssagcn.data.batches import Batch
+from ssagcn.data.datasets import dataset_of
 from ssagcn.models.graph import adjacency
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import sample_positions
@@ -179,7 +180,9 @@ class GoalModule(SamplerStageModule):
     def on_fit_start(self) -> None:
         if self.cfg.goal.bridge == "conditional":  # the frozen SSAGCN's, so fitted once before the heatmap trains
             dm = self.trainer.datamodule
-            fit_goal_bridge(self.model, dm.train_ws, self.cfg.data.obs_len, dm.train_scenes)
+            ws, scenes = ((dm.train_ws, dm.train_scenes) if hasattr(dm, "train_ws")  # a TrajectoryDataModule
+                          else dataset_of(self.cfg.data).fit_windows(self.cfg))
+            fit_goal_bridge(self.model, ws, self.cfg.data.obs_len, scenes)
         if self.teacher is None:
             return
         mine, theirs = ssagcn_state(self.model), ssagcn_state(self.teacher)
