@@ -117,7 +117,7 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
     if not overrides:
         raise ConfigError("set-sampler needs at least one --set SECTION.KEY=VALUE")
     model, cfg, meta = load_model(path)
-    raw, changed, raw_meta_bridge = cfg.to_dict(), {}, meta.get("goal_bridge")
+    raw, changed = cfg.to_dict(), {}
     for text in overrides:
         override = parse_override(text)
         (section, values), = override.items()
@@ -141,9 +141,9 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
     meta = {**meta, "sampler_settings": {k: v for k, v in record.items() if v is not None}}
     for section, head in model.sampler_heads.items():  # a head holds its section's settings
         get_sampler(section).configure(head, new)
-    meta.pop("goal_bridge", None)
+    fitted = meta.pop("goal_bridge", None)
     if new.goal.bridge == "conditional":
-        meta["goal_bridge"] = _refit_bridge(model, new, "goal.bridge" in changed, raw_meta_bridge)
+        meta["goal_bridge"] = _refit_bridge(model, new, "goal.bridge" in changed, fitted)
     return model, new, meta
 
 

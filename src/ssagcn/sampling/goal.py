@@ -362,15 +362,15 @@ def weighted_kmeans(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, k: i
                                           pool, polish)
                           for i in range(0, len(p), block)])
     A, Q = p.shape
-    if pool > 1 and (math.ceil(round(Q**0.5) / pool)) ** 2 < k:
-        raise ValueError(f"goal.pool={pool} leaves {math.ceil(round(Q**0.5) / pool) ** 2} pooled cells of the "
-                         f"{Q}, fewer than the {k} goals; use a smaller goal.pool")
     zz = z.expand(A, -1, -1)
     centre = points.mean(1, keepdim=True)
     x = points - centre  # centred world points: small numbers for the expanded distance
     tie = KMEANS_TIE_BIAS * (x**2).sum(-1).amax(-1, keepdim=True) * torch.arange(k, dtype=p.dtype, device=p.device)
     stages = [(p, points, zz, iters)] if pool == 1 else [(*pool_cells(p, points, zz, pool), iters),
                                                         (p, points, zz, polish)]
+    if pool > 1 and stages[0][0].shape[1] < k:
+        raise ValueError(f"goal.pool={pool} leaves {stages[0][0].shape[1]} pooled cells of the {Q}, fewer than the "
+                         f"{k} goals; use a smaller goal.pool")
     if init is None:
         cp, cpoints, cz0 = stages[0][:3]
         rows = torch.arange(A, device=p.device)
