@@ -766,11 +766,71 @@ def _kl(teacher: SSAGCN, student: SSAGCN, batch, T: int = 8) -> float:
     return float((t.exp() * (t - s)).sum(-1).mean())
 
 
+def test_teacher_of_another_grid_is_read_at_the_students_cells_by_hand():
+    """teacher_target with a teacher of grid G and a student of grid 2G - 1 over the same box: the
+    student's cell centres are the teacher's and the midpoints between them, so (up to the
+    normalisation) the target's log-probabilities are the teacher's at the shared cells and the
+    mean of the two or four neighbours' in between; with the same grid it is the teacher's softmax."""
+    from ssagcn.training.goal import teacher_target
+
+    torch.manual_seed(0)
+    cfg = Config(goal=GoalConfig(grid=4, hidden=4))
+    teacher = build_model(cfg)
+    features, maps = torch.randn(1, 3, 18), torch.rand(1, 3, 2, 16)
+    logp = torch.log_softmax(GOAL.head(teacher)(features, maps)[0], -1).reshape(3, 4, 4)
+    torch.testing.assert_close(teacher_target(teacher, features, maps, 4), logp.reshape(3, 16).exp())
+    q = teacher_target(teacher, features, maps, 7).log().reshape(3, 7, 7)
+    shift = (q[:, ::2, ::2] - logp).mean((1, 2), keepdim=True)
+    torch.testing.assert_close(q[:, ::2, ::2], logp + shift, atol=1e-5, rtol=0)
+    torch.testing.assert_close(q[:, 1::2, ::2], (logp[:, :-1] + logp[:, 1:]) / 2 + shift, atol=1e-5, rtol=0)
+    torch.testing.assert_close(q[:, ::2, 1::2], (logp[:, :, :-1] + logp[:, :, 1:]) / 2 + shift, atol=1e-5, rtol=0)
+    corners = (logp[:, :-1, :-1] + logp[:, 1:, :-1] + logp[:, :-1, 1:] + logp[:, 1:, 1:]) / 4
+    torch.testing.assert_close(q[:, 1::2, 1::2], corners + shift, atol=1e-5, rtol=0)
+    assert torch.allclose(q.exp().sum((1, 2)), torch.ones(3))
+
+
+def test_distillation_from_a_teacher_of_another_grid(tiny_windows, tiny_scenes, tmp_path):
+    """A student of grid 5 learns from a teacher of grid 8: the stage's loss is the cross-entropy
+    against the teacher's heatmap, read with the mask at the teacher's own cells, at the student's
+    cells (teacher_target), and the trained file keeps its own grid."""
+    import lightning as L
+    from ssagcn.sampling import goal_logits
+    from ssagcn.sampling.goal import goal_inputs
+    from ssagcn.training.goal import GoalModule, teacher_target
+
+    torch.manual_seed(0)
+    base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
+    base = SSAGCN(base_cfg.model, base_cfg.graph)
+    save_model(base, base_cfg, tmp_path / "base.pt")
+    tcfg = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=8", "goal.hidden=8"], kind="goal")
+    teacher = _goal_run(tmp_path / "teacher.pt", base, tcfg, 1, tcfg.train.seed)
+    cfg = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=5", "goal.hidden=4", "train.epochs=1",
+                                     f"goal.teacher={tmp_path / 'teacher.pt'}"], kind="goal")
+    batch = collate(tiny_windows, list(range(len(tiny_windows))), 8, scene_bank(tiny_windows.files, cfg))
+    L.seed_everything(cfg.train.seed, verbose=False)
+    stage = GoalModule(cfg.to_dict())
+    stage.model.load_state_dict(base.state_dict(), strict=False)
+    obs = batch.traj[:, :8]
+    with torch.no_grad():
+        loss = stage.training_step(batch, 0)
+        g = stage.model(obs, batch.mask, batch.adj, batch.scene)
+        heading = stage.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+        features, tmaps = goal_inputs(teacher, obs, g, heading, batch.scene, batch.mask)[:2]
+        target = teacher_target(teacher, features, tmaps, 5)
+        student = goal_logits(stage.model, obs, g, heading, batch.scene, mask=batch.mask)[0]
+    assert target.shape == student.shape == (int(batch.mask.sum()), 25)
+    torch.testing.assert_close(loss, -(target * torch.log_softmax(student, -1)).sum(-1).mean(), rtol=1e-5, atol=1e-6)
+    r = train_sampler(tmp_path / "base.pt", TrajectoryDataModule(cfg, tiny_windows, tiny_windows), cfg,
+                      tmp_path / "run", progress=False)
+    model, mcfg, _ = load_model(r["model"])
+    assert mcfg.goal.grid == GOAL.head(model).grid == 5
+
+
 def test_distillation_learns_the_teachers_heatmap(tiny_windows, tiny_scenes, tmp_path):
     """goal.teacher: the stage's loss is the cross-entropy of the student's heatmap against the
     teacher's (an ensemble's mean probability over the same cells; checked on a batch by hand), so
     training takes the narrow student toward the teacher (lower KL than its untrained start) and
-    keeps the SSAGCN frozen; a teacher without a goal sampler, over other cells, on another SSAGCN
+    keeps the SSAGCN frozen; a teacher without a goal sampler, over another box, on another SSAGCN
     or beside goal.label_sigma is refused by name."""
     import lightning as L
     from ssagcn.sampling import goal_logits
@@ -816,8 +876,8 @@ def test_distillation_learns_the_teachers_heatmap(tiny_windows, tiny_scenes, tmp
 
     plain = tmp_path / "plain.pt"
     save_model(base, base_cfg, plain)
-    _goal_run(tmp_path / "grid6.pt", base, dataclasses.replace(tcfg, goal=dataclasses.replace(tcfg.goal, grid=6)), 1, 0)
-    for bad, message in ((plain, "has no goal sampler"), (tmp_path / "grid6.pt", "goal.grid")):
+    _goal_run(tmp_path / "box2.pt", base, dataclasses.replace(tcfg, goal=dataclasses.replace(tcfg.goal, box=2.0)), 1, 0)
+    for bad, message in ((plain, "has no goal sampler"), (tmp_path / "box2.pt", "goal.box")):
         with pytest.raises(ValueError, match=message):
             GoalModule(dataclasses.replace(cfg, goal=dataclasses.replace(cfg.goal, teacher=str(bad))).to_dict())
     torch.manual_seed(1)
@@ -874,7 +934,8 @@ def test_slot_prior_starts_the_learned_goals_apart_on_a_spiral():
 
 def test_learned_goals_by_hand():
     """learned_goals: a placement map sharp on one cell puts its goal there (the cell's z; the
-    world point the same mean), and the goals come largest heatmap mass first."""
+    world point the same mean), and the goals come largest heatmap mass first (unranked: in their
+    maps' order, without world points)."""
     from ssagcn.sampling.goal import learned_goals
 
     z = torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
@@ -886,6 +947,9 @@ def test_learned_goals_by_hand():
     # cells 0, 1 are nearest goal 0 (mass 0.2), cells 2, 3 goal 1 (mass 0.8): goal 1 comes first
     torch.testing.assert_close(goals, torch.tensor([[[3.0, 0.0], [0.0, 0.0]]]))
     torch.testing.assert_close(world, 10 * goals + 5)
+    unranked, no_world = learned_goals(p, points, z, slot_logits, ranked=False)  # the maps' own numbers
+    torch.testing.assert_close(unranked, torch.tensor([[[0.0, 0.0], [3.0, 0.0]]]))
+    assert no_world is None
     slot_logits[0, 0] = 0.0  # a flat map: its goal is the mean cell
     torch.testing.assert_close(learned_goals(p, points, z, slot_logits)[0][0, 1], torch.tensor([1.5, 0.0]))
 
@@ -976,6 +1040,11 @@ def test_learned_placement_is_the_sampler_and_its_errors():
         goals = order_goals(learned[0], "across")
         want = g.mu[0][:, mask[0]][None] + torch.einsum("pnij,knj->kpni", M[0][:, mask[0]], goals.permute(1, 0, 2))
         torch.testing.assert_close(s[:, 0][:, :, mask[0]], want, atol=1e-5, rtol=0)
+        head.cfg = dataclasses.replace(head.cfg, order="mass")  # the goals ranked by their heatmap mass
+        want = g.mu[0][:, mask[0]][None] + torch.einsum("pnij,knj->kpni", M[0][:, mask[0]], learned[0].permute(1, 0, 2))
+        torch.testing.assert_close(goal_gaussians(model, obs, g, 5, heading, scene, mask)[:, 0][:, :, mask[0]], want,
+                                   atol=1e-5, rtol=0)
+        head.cfg = dataclasses.replace(head.cfg, order="across")
         point = goal_module.goal_point(model, obs, g, heading, scene, mask)
         head.cfg = dataclasses.replace(head.cfg, place="kmeans")
         torch.testing.assert_close(goal_module.goal_point(model, obs, g, heading, scene, mask), point)
@@ -1141,6 +1210,11 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
 import ssagcn.data.datasets.sdd as sdd  # noqa: E402
 
 GOLDEN_VIDEOS = ("coupa_1", "gates_2", "hyang_3", "quad_2")
+#: px: the joint protocol picks one sample number per window by its summed ADE, so a k-means that ends
+#: in another local optimum for one agent, as float rounding on another CPU can make it, moves the
+#: window's pick (0.0025 px of joint FDE for sdd_goal_fast on an AMD EPYC against the machine that
+#: recorded the values); the per-agent and K=1 values stay within 2e-3
+GOLDEN_JOINT_TOL = 1e-2
 # checkpoints/sdd_goal.pt (sdd.pt + its goal sampler) on GOLDEN_VIDEOS, K=20 (deterministic), pixels;
 # K=1 is its eval.point=goal forecast (the Gaussians' means gave 15.1468 / 31.1498)
 #: (the heatmap network's channels-last convolutions moved the float rounding: min_fde was 10.2202,
@@ -1178,7 +1252,7 @@ def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     metrics, _ = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, 20, "goal", 0,
                           scenes=scenes)
     for key, value in GOLDEN_GOAL.items():
-        assert metrics[key] == pytest.approx(value, abs=2e-3), key
+        assert metrics[key] == pytest.approx(value, abs=GOLDEN_JOINT_TOL if key.startswith("joint") else 2e-3), key
 
 
 # zoo sdd_goal_fast (one width-32 heatmap distilled from sdd_goal) on GOLDEN_VIDEOS, as GOLDEN_GOAL
@@ -1204,7 +1278,7 @@ def test_shipped_fast_goal_model_is_a_distilled_narrow_heatmap_with_golden_value
     metrics, _ = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, 20, "goal", 0,
                           scenes=sdd.sdd_scene_bank(ws.files, mcfg))
     for key, value in GOLDEN_GOAL_FAST.items():
-        assert metrics[key] == pytest.approx(value, abs=2e-3), key
+        assert metrics[key] == pytest.approx(value, abs=GOLDEN_JOINT_TOL if key.startswith("joint") else 2e-3), key
 
 
 @pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")

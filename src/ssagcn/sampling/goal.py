@@ -258,15 +258,20 @@ def goal_logits(
     return logits, M, points
 
 
-def learned_goals(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor
-                  ) -> tuple[torch.Tensor, torch.Tensor]:
+def learned_goals(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
+                  ranked: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
     """The S learned goals of the placement maps ``slot_logits`` (A, S, Q) over the cells ``z``
     (Q, 2): as noise z (A, S, 2) and as world points (A, S, 2). Goal s is the mean cell under the
     softmax of map s (its world point the same mean of the cells' ``points`` (A, Q, 2)); sorted,
     like :func:`weighted_kmeans`, by the heatmap mass ``p`` (A, Q) of the cells nearest to each in
-    world distance, largest first."""
+    world distance, largest first. With ``ranked`` False (for a ``goal.order`` that renumbers the
+    goals anyway) they keep their maps' numbers and no world points are made (None): the same
+    goals, without the per-cell nearest-goal search."""
     w = torch.softmax(slot_logits, -1)
-    goals, world = w @ z, w @ points
+    goals = w @ z
+    if not ranked:
+        return goals, None
+    world = w @ points
     nearest = torch.cdist(points, world).min(-1).indices
     mass = p.new_zeros(goals.shape[:2]).scatter_add_(1, nearest, p)
     order = mass.argsort(1, descending=True)[..., None].expand(-1, -1, 2)
@@ -484,7 +489,11 @@ def goal_heatmap(
     learned = head.cfg.place in LEARNED_PLACES
     logits, slot_logits = head.forward_all(features, maps) if learned else (head(features, maps), None)
     logits = logits[0] / head.cfg.temperature
-    goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1), points, head.z, slot_logits[0])
+    # the goals' mass ranking is needed by the k-means started from them (its ties go to the lower
+    # number) and by goal.order=mass; another order renumbers them
+    ranked = head.cfg.place == "learned_lloyd" or head.cfg.order == "mass"
+    goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1), points, head.z, slot_logits[0],
+                                                           ranked)
     p, cells, cz = refine_heatmap(logits, points, head.z, head.cfg.refine)
     return M, p, cells, cz, goals
 

@@ -84,8 +84,8 @@ def goal_target(model: SSAGCN, M: torch.Tensor, obs: torch.Tensor, heading: torc
 
 
 #: the settings a ``goal.teacher`` must share with the stage, so that its heatmap covers the same
-#: cells and reads the same scene channels there
-TEACHER_KEYS = ("grid", "box", "classes", "path", "map_size")
+#: box and reads the same scene channels (its grid may differ: :func:`teacher_target`)
+TEACHER_KEYS = ("box", "classes", "path", "map_size")
 
 
 def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
@@ -95,8 +95,9 @@ def ssagcn_state(model: SSAGCN) -> dict[str, torch.Tensor]:
 
 def load_teacher(cfg: Config) -> SSAGCN:
     """The frozen model of ``cfg.goal.teacher`` (a file or zoo name); ValueError unless it has a
-    goal sampler over the same cells (:data:`TEACHER_KEYS`) on an SSAGCN of the same settings (its
-    weights are compared with the base model's when the stage starts)."""
+    goal sampler over the same box and scene inputs (:data:`TEACHER_KEYS`; its grid may differ) on
+    an SSAGCN of the same settings (its weights are compared with the base model's when the stage
+    starts)."""
     name = cfg.goal.teacher
     teacher, tcfg, _ = load_model(name)
     if GOAL.section not in teacher.sampler_heads:
@@ -112,13 +113,21 @@ def load_teacher(cfg: Config) -> SSAGCN:
     return teacher.eval()
 
 
-def teacher_target(teacher: SSAGCN, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
-    """The heatmap's target (A, Q) with ``goal.teacher``: the teacher's probabilities over the
-    cells (an ensemble's mean probability; temperature 1, unrefined) from the student's own inputs
-    ``features`` (1, A, F) and ``maps`` (1, A, C, Q) of :func:`ssagcn.sampling.goal.goal_inputs`,
-    which are the teacher's too (:func:`load_teacher`: same cells, SSAGCN and settings)."""
+def teacher_target(teacher: SSAGCN, features: torch.Tensor, maps: torch.Tensor, grid: int) -> torch.Tensor:
+    """The heatmap's target (A, grid * grid) with ``goal.teacher``: the teacher's probabilities over
+    its cells (an ensemble's mean probability; temperature 1, unrefined) from the agents' ``features``
+    (1, A, F) and the scene channels at the teacher's cells ``maps`` (1, A, C, Q) of
+    :func:`ssagcn.sampling.goal.goal_inputs` (the student's own where the grids agree:
+    :func:`load_teacher` checks the rest). A teacher of another grid over the same box is read at the
+    student's ``grid`` x ``grid`` cell centres: its log-probabilities interpolated bilinearly
+    between its cell centres (the corner cells coincide), renormalised."""
     with torch.no_grad():
-        return torch.softmax(GOAL.head(teacher)(features, maps)[0], -1)
+        logp = GOAL.head(teacher)(features, maps)[0]
+        own = GOAL.head(teacher).grid
+        if own != grid:
+            logp = F.interpolate(torch.log_softmax(logp, -1).reshape(-1, 1, own, own), size=(grid, grid),
+                                 mode="bilinear", align_corners=True).reshape(len(logp), grid * grid)
+        return torch.softmax(logp, -1)
 
 
 def placement_distortion(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
@@ -210,8 +219,10 @@ class GoalModule(SamplerStageModule):
             logits, slot_logits = self.head.forward_all(features, maps)
         else:
             logits, slot_logits = self.head.member_logits(features, maps)[:, 0], None  # (E, A, Q), the real agents
-        if self.teacher is not None:
-            target = teacher_target(self.teacher, features, maps)
+        if self.teacher is not None:  # the teacher reads the mask at its own cells where its grid differs
+            tmaps = (maps if GOAL.head(self.teacher).grid == self.cfg.goal.grid
+                     else goal_inputs(self.teacher, obs, g, heading, batch.scene, batch.mask)[1])
+            target = teacher_target(self.teacher, features, tmaps, self.cfg.goal.grid)
         else:
             label = goal_target if self.cfg.goal.label_sigma > 0 else goal_cell
             target = label(self.model, M, obs, heading, future)[batch.mask]
