@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python benchmarks/bench_goal.py [--updates 60] [--checkpoint F,...] [--json results/bench_goal.json]
 
-``--checkpoint`` names the goal-sampler files (default the zoo models ``sdd_goal`` and ``sdd_goal_fast``),
+``--checkpoint`` names the goal-sampler files (default the zoo models ``sdd_goal``, ``sdd_goal_fast`` and ``sdd_goal_rt``),
 each timed against the same ``scene_halton`` reference, timed once per run with the first file's SSAGCN.
 
 1. Evaluating a split: K=20 samples for every agent of SDD val (1,578 trajectories, batches of 128
@@ -107,8 +107,9 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--updates", type=int, default=60, help="timed streaming updates per sampler")
-    ap.add_argument("--checkpoint", default=f"{SDD_GOAL_CHECKPOINT},{resolve('sdd_goal_fast')}",
-                    help="goal-sampler model files, comma-separated (default: the zoo's sdd_goal and sdd_goal_fast)")
+    ap.add_argument("--checkpoint", default=f"{SDD_GOAL_CHECKPOINT},{resolve('sdd_goal_fast')},{resolve('sdd_goal_rt')}",
+                    help="goal-sampler model files, comma-separated (default: the zoo's sdd_goal, sdd_goal_fast and "
+                         "sdd_goal_rt)")
     ap.add_argument("--json")
     args = ap.parse_args()
     torch.set_num_threads(1)

@@ -1233,6 +1233,39 @@ def _sdd_rows() -> np.ndarray:
     return np.array([[12 * f, p, 300.0 + 8 * f + 40 * p, 400.0 + 2 * f * p] for p in (1, 2) for f in range(8)])
 
 
+# zoo sdd_goal_rt (a width-16, 16 x 16 heatmap placing its own 20 goals) on GOLDEN_VIDEOS, as GOLDEN_GOAL
+GOLDEN_GOAL_RT = {"ade": 14.5754, "fde": 29.4705, "min_ade": 6.7629, "min_fde": 11.437, "joint_ade": 7.6853,
+                  "joint_fde": 14.785}
+
+
+def test_shipped_realtime_goal_model_places_its_own_goals_with_golden_values(tmp_path):
+    """zoo sdd_goal_rt: sdd.pt's SSAGCN untouched, one width-16 heatmap on a 16 x 16 grid distilled
+    from sdd_goal_fast (a teacher of another grid over the same box), its 20 goals placed by the
+    network (no k-means runs), the K=1 toward the expected goal at r = 1; golden values; any K but 20
+    is refused by name."""
+    import ssagcn.sampling.goal as goal_module
+
+    model, mcfg, _ = load_model("sdd_goal_rt")
+    _, tcfg, _ = load_model("sdd_goal_fast")
+    base, _, _ = load_model(sdd.SDD_CHECKPOINT)
+    assert (mcfg.goal.teacher, mcfg.goal.hidden, mcfg.goal.grid, mcfg.goal.members) == ("sdd_goal_fast", 16, 16, 1)
+    assert (mcfg.goal.box, mcfg.goal.classes, mcfg.goal.path) == (tcfg.goal.box, tcfg.goal.classes, tcfg.goal.path)
+    assert (mcfg.goal.slots, mcfg.goal.place, mcfg.goal.refine, mcfg.goal.order, mcfg.eval.point) == (
+        20, "learned", 1, "across", "goal")
+    for k, v in base.state_dict().items():
+        torch.testing.assert_close(model.state_dict()[k], v, atol=0, rtol=0)
+    files = [f for f in sdd.sdd_files(sdd.DEFAULT_SDD_ROOT, "test") if sdd.video_name(f) in GOLDEN_VIDEOS]
+    ws = sdd.load_sdd_windows(files, mcfg.data, mcfg.graph, cache_dir=tmp_path)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(goal_module, "weighted_kmeans", lambda *a, **k: pytest.fail("the k-means ran"))
+        metrics, _ = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, 20, "goal", 0,
+                              scenes=sdd.sdd_scene_bank(ws.files, mcfg))
+    for key, value in GOLDEN_GOAL_RT.items():
+        assert metrics[key] == pytest.approx(value, abs=GOLDEN_JOINT_TOL if key.startswith("joint") else 2e-3), key
+    with pytest.raises(ValueError, match="goal.slots=20 learned goals, not 5"):
+        GOAL.check(model, 5)
+
+
 @pytest.mark.skipif(not sdd.SDD_GOAL_CHECKPOINT.is_file(), reason="checkpoints/sdd_goal.pt not shipped")
 def test_shipped_goal_checkpoint_golden_values_and_frozen_base(tmp_path):
     model, mcfg, meta = load_model(sdd.SDD_GOAL_CHECKPOINT)
