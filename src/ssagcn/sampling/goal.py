@@ -288,7 +288,8 @@ def check_goal_samples(model: SSAGCN, k: int) -> None:
     cfg = GOAL.head(model).cfg
     if cfg.place in LEARNED_PLACES and k != cfg.slots:
         raise ValueError(f"the goal sampler places goal.slots={cfg.slots} learned goals, not {k}: ask for {cfg.slots} "
-                         "samples, or place them by k-means (ssagcn set-sampler --set goal.place=kmeans)")
+                         "samples, or place them by k-means for any K (ssagcn set-sampler --checkpoint FILE --set "
+                         "goal.place=kmeans --output NEW)")
 
 
 #: cells (agents x cells per agent) per block of :func:`weighted_kmeans`, so that a block's

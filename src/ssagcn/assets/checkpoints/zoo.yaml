@@ -207,7 +207,7 @@ sdd_goal_fast:
   sha256: 1ecc5cd3b0db61d85d08697aa7d4a873f383d52d28ee99ccebb0051f60ec1e20
   dataset: sdd
   trained_on: sdd's model (frozen) + one narrow heatmap (width 32) that learned the heatmap of the two-member sdd_goal of its time (goal.teacher=sdd_goal, seed 2) on the train videos' stitched tracks
-  use: a lighter sdd_goal (chosen on val by the rule in docs/experiments.md; 1.9x faster than today's four-member sdd_goal on SDD val, 0.23 px worse per-agent FDE on test); needs the scene's walkable mask (--scene)
+  use: a lighter sdd_goal (chosen on val by the rule in docs/experiments.md; 1.9-2.3x faster than the four-member sdd_goal on SDD val in two benchmark runs, 0.23 px worse per-agent FDE on test); needs the scene's walkable mask (--scene)
   source: {file: results/sdd_goal_fast_test.json, split: sdd, row: ssagcn_goal_fast}
   val: {monitor: val/min_fde, score: 17.32}
   test: {k1: [17.60, 34.63], per_agent: [7.57, 11.76], joint: [9.91, 19.04]}
