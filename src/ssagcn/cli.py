@@ -537,7 +537,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                    "'auto' (default: forecast in this process)")
     p.add_argument("--strategy", default=None, help="with --out-dir: Lightning strategy, e.g. ddp")
     p.add_argument("--num-nodes", type=_positive_int, default=None, help="with --out-dir: machines of a multi-node run")
-    p.add_argument("--samples", type=int, default=20, help="samples per pedestrian (0: none; default 20)")
+    p.add_argument("--samples", type=int, default=20,
+                   help="samples per pedestrian (0: none; default 20; a goal model whose network places its goals, "
+                        "e.g. sdd_goal_rt, takes 0 or exactly its goal.slots)")
     _add_sampler_arg(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
     p.add_argument("--fps", type=float, default=None,
