@@ -766,6 +766,24 @@ def _kl(teacher: SSAGCN, student: SSAGCN, batch, T: int = 8) -> float:
     return float((t.exp() * (t - s)).sum(-1).mean())
 
 
+def _first_step(cfg: Config, base: SSAGCN, batch) -> tuple:
+    """A goal stage of ``cfg`` started on ``base`` as train_sampler starts it, its loss on ``batch``
+    before any update, and the frozen SSAGCN's Gaussians and heading there: (stage, loss, obs, g,
+    heading)."""
+    import lightning as L
+    from ssagcn.training.goal import GoalModule
+
+    L.seed_everything(cfg.train.seed, verbose=False)  # the stage's own start (train_sampler seeds the same way)
+    stage = GoalModule(cfg.to_dict())
+    stage.model.load_state_dict(base.state_dict(), strict=False)
+    obs = batch.traj[:, :8]
+    with torch.no_grad():
+        loss = stage.training_step(batch, 0)
+        g = stage.model(obs, batch.mask, batch.adj, batch.scene)
+        heading = stage.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
+    return stage, loss, obs, g, heading
+
+
 def test_teacher_of_another_grid_is_read_at_the_students_cells_by_hand():
     """teacher_target with a teacher of grid G and a student of grid 2G - 1 over the same box: the
     student's cell centres are the teacher's and the midpoints between them, so (up to the
@@ -793,10 +811,9 @@ def test_distillation_from_a_teacher_of_another_grid(tiny_windows, tiny_scenes, 
     """A student of grid 5 learns from a teacher of grid 8: the stage's loss is the cross-entropy
     against the teacher's heatmap, read with the mask at the teacher's own cells, at the student's
     cells (teacher_target), and the trained file keeps its own grid."""
-    import lightning as L
     from ssagcn.sampling import goal_logits
     from ssagcn.sampling.goal import goal_inputs
-    from ssagcn.training.goal import GoalModule, teacher_target
+    from ssagcn.training.goal import teacher_target
 
     torch.manual_seed(0)
     base_cfg = Config(data=DataConfig(scene_root=str(tiny_scenes)), train=TrainConfig(epochs=1, batch_size=4))
@@ -807,14 +824,8 @@ def test_distillation_from_a_teacher_of_another_grid(tiny_windows, tiny_scenes, 
     cfg = stage_config(base_cfg, 5, ["train.batch_size=4", "goal.grid=5", "goal.hidden=4", "train.epochs=1",
                                      f"goal.teacher={tmp_path / 'teacher.pt'}"], kind="goal")
     batch = collate(tiny_windows, list(range(len(tiny_windows))), 8, scene_bank(tiny_windows.files, cfg))
-    L.seed_everything(cfg.train.seed, verbose=False)
-    stage = GoalModule(cfg.to_dict())
-    stage.model.load_state_dict(base.state_dict(), strict=False)
-    obs = batch.traj[:, :8]
+    stage, loss, obs, g, heading = _first_step(cfg, base, batch)
     with torch.no_grad():
-        loss = stage.training_step(batch, 0)
-        g = stage.model(obs, batch.mask, batch.adj, batch.scene)
-        heading = stage.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
         features, tmaps = goal_inputs(teacher, obs, g, heading, batch.scene, batch.mask)[:2]
         target = teacher_target(teacher, features, tmaps, 5)
         student = goal_logits(stage.model, obs, g, heading, batch.scene, mask=batch.mask)[0]
@@ -832,7 +843,6 @@ def test_distillation_learns_the_teachers_heatmap(tiny_windows, tiny_scenes, tmp
     training takes the narrow student toward the teacher (lower KL than its untrained start) and
     keeps the SSAGCN frozen; a teacher without a goal sampler, over another box, on another SSAGCN
     or beside goal.label_sigma is refused by name."""
-    import lightning as L
     from ssagcn.sampling import goal_logits
     from ssagcn.training.goal import GoalModule
 
@@ -852,14 +862,8 @@ def test_distillation_learns_the_teachers_heatmap(tiny_windows, tiny_scenes, tmp
     scenes = scene_bank(tiny_windows.files, cfg)
     batch = collate(tiny_windows, list(range(len(tiny_windows))), 8, scenes)
 
-    L.seed_everything(cfg.train.seed, verbose=False)  # the stage's own start (train_sampler seeds the same way)
-    start = GoalModule(cfg.to_dict())
-    start.model.load_state_dict(base.state_dict(), strict=False)
-    obs = batch.traj[:, :8]
+    start, loss, obs, g, heading = _first_step(cfg, base, batch)
     with torch.no_grad():
-        loss = start.training_step(batch, 0)
-        g = start.model(obs, batch.mask, batch.adj, batch.scene)
-        heading = start.model.to_positions(obs, g.mu)[:, -1] - obs[:, -1]
         mean_p = torch.stack([torch.softmax(m, -1) for m in goal_logits(teacher, obs, g, heading, batch.scene,
                                                                       per_member=True, mask=batch.mask)[0]]).mean(0)
         student = goal_logits(start.model, obs, g, heading, batch.scene, mask=batch.mask)[0]
