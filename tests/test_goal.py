@@ -951,7 +951,7 @@ def test_learned_goals_by_hand():
     # cells 0, 1 are nearest goal 0 (mass 0.2), cells 2, 3 goal 1 (mass 0.8): goal 1 comes first
     torch.testing.assert_close(goals, torch.tensor([[[3.0, 0.0], [0.0, 0.0]]]))
     torch.testing.assert_close(world, 10 * goals + 5)
-    unranked, no_world = learned_goals(p, points, z, slot_logits, ranked=False)  # the maps' own numbers
+    unranked, no_world = learned_goals(None, points, z, slot_logits, ranked=False)  # the maps' own numbers
     torch.testing.assert_close(unranked, torch.tensor([[[0.0, 0.0], [3.0, 0.0]]]))
     assert no_world is None
     slot_logits[0, 0] = 0.0  # a flat map: its goal is the mean cell

@@ -258,7 +258,7 @@ def goal_logits(
     return logits, M, points
 
 
-def learned_goals(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
+def learned_goals(p: torch.Tensor | None, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
                   ranked: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
     """The S learned goals of the placement maps ``slot_logits`` (A, S, Q) over the cells ``z``
     (Q, 2): as noise z (A, S, 2) and as world points (A, S, 2). Goal s is the mean cell under the
@@ -266,7 +266,7 @@ def learned_goals(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, slot_l
     like :func:`weighted_kmeans`, by the heatmap mass ``p`` (A, Q) of the cells nearest to each in
     world distance, largest first. With ``ranked`` False (for a ``goal.order`` that renumbers the
     goals anyway) they keep their maps' numbers and no world points are made (None): the same
-    goals, without the per-cell nearest-goal search."""
+    goals, without the per-cell nearest-goal search (``p`` is then not read and may be None)."""
     w = torch.softmax(slot_logits, -1)
     goals = w @ z
     if not ranked:
@@ -493,8 +493,8 @@ def goal_heatmap(
     # the goals' mass ranking is needed by the k-means started from them (its ties go to the lower
     # number) and by goal.order=mass; another order renumbers them
     ranked = head.cfg.place == "learned_lloyd" or head.cfg.order == "mass"
-    goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1), points, head.z, slot_logits[0],
-                                                           ranked)
+    goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1) if ranked else None, points,
+                                                           head.z, slot_logits[0], ranked)
     p, cells, cz = refine_heatmap(logits, points, head.z, head.cfg.refine)
     return M, p, cells, cz, goals
 
