@@ -215,6 +215,24 @@ def test_walkable_lookup_goes_through_the_homography(tmp_path):
     torch.testing.assert_close(v[0, 0], torch.tensor([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
 
 
+def test_scene_inputs_carry_only_the_windows_scenes(tmp_path):
+    """SceneBank.inputs for windows of two files of different scenes: windows of the second scene
+    only get that scene's maps alone (index 0); windows of both get every scene, numbered as in the
+    bank, and read each window's own mask."""
+    scenes = [Scene.from_folder(write_scene(tmp_path / "a", metres_per_pixel=0.5)),
+              Scene.from_folder(write_scene(tmp_path / "b", metres_per_pixel=0.25))]
+    bank = SceneBank.from_scenes(["a.txt", "b.txt"], scenes, [0, 1], ModelConfig(), goal=GoalConfig(grid=4, map_size=64))
+    pos, mask = torch.zeros(2, 8, 1, 2), torch.ones(2, 1, dtype=torch.bool)
+    second = bank.inputs(np.array([1, 1]), pos, mask)
+    assert torch.equal(second.walkable, bank.walkable[1:]) and torch.equal(second.world_to_grid, bank.world_to_grid[1:])
+    assert second.index.tolist() == [0, 0]
+    both = bank.inputs(np.array([1, 0]), pos, mask)
+    assert torch.equal(both.walkable, bank.walkable) and both.index.tolist() == [1, 0]
+    # world (14, 0) is pixel 60 of scene a (walkable) and pixel 120 of scene b (off its 64 px image)
+    v = both.walkable_at(torch.tensor([14.0, 0.0]).expand(2, 1, 1, 2))
+    torch.testing.assert_close(v[:, 0, :, 0], torch.tensor([[0.0, 0.0], [1.0, 1.0]]))
+
+
 def test_class_channels_are_area_fractions_read_through_the_homography(tmp_path):
     """A 4 x 4 px class map (identity homography), labels by quadrant: top-left 1, top-right 2,
     bottom-left 1 and 3 in a checkerboard, bottom-right 0; with goal.classes (3, 1) and 2 x 2 maps the
@@ -438,14 +456,50 @@ def test_goal_logits_of_the_real_agents_only_equal_the_padded_batch(members):
     and points are those of the whole padded batch at the mask, in mask order, and M is unchanged."""
     from ssagcn.sampling import goal_logits
 
-    model, obs, g, mask, heading, scene = _random_goal_case(members=members)
-    for per_member in (False, True):
-        with torch.no_grad():
-            full, M_full, points_full = goal_logits(model, obs, g, heading, scene, per_member=per_member)
-            real, M, points = goal_logits(model, obs, g, heading, scene, per_member=per_member, mask=mask)
-        assert real.shape == (*full.shape[:-3], int(mask.sum()), full.shape[-1])
-        torch.testing.assert_close(real, full[..., mask, :], atol=1e-5, rtol=1e-5)
-        assert torch.equal(M, M_full) and torch.equal(points, points_full[mask])
+    model, obs, g, padded, heading, scene = _random_goal_case(members=members)
+    for mask in (padded, torch.ones_like(padded)):  # with all agents real the network reads them in place
+        for per_member in (False, True):
+            with torch.no_grad():
+                full, M_full, points_full = goal_logits(model, obs, g, heading, scene, per_member=per_member)
+                real, M, points = goal_logits(model, obs, g, heading, scene, per_member=per_member, mask=mask)
+            assert real.shape == (*full.shape[:-3], int(mask.sum()), full.shape[-1])
+            torch.testing.assert_close(real, full[..., mask, :], atol=1e-5, rtol=1e-5)
+            assert torch.equal(M, M_full) and torch.equal(points, points_full[mask])
+
+
+@pytest.mark.parametrize("slots, context, path", [(0, 0, 0), (5, 1, 1)])
+def test_heatmap_network_is_its_plain_formulation(slots, context, path):
+    """GoalHeatmap.forward_all (channels-last, conv1 split into its constant coordinate part and
+    the scene part, one product for both 1 x 1 outputs) equals the network written out plainly:
+    conv1 over [coords, maps], the FiLM scale and shift, conv2, conv3, the residual context layers,
+    then the heatmap's 1 x 1 output plus the prior and the placement maps plus their spiral prior
+    and the heatmap's logits."""
+    import torch.nn.functional as F
+
+    from ssagcn.sampling.goal import GoalHeatmap
+
+    torch.manual_seed(0)
+    head = GoalHeatmap(8, 7, 2.5, 6, map_channels=3, context=context, path=path, slots=slots)
+    B, N, G = 2, 3, 7
+    features = torch.randn(B, N, head.film[0].in_features)
+    maps = torch.rand(B, N, 3 * (1 + path), G * G)
+    with torch.no_grad():
+        logits, slot_logits = head.forward_all(features, maps)
+        x = torch.cat([head.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
+        scale, shift = head.film(features).reshape(B * N, 12, 1, 1).chunk(2, 1)
+        h = F.relu(head.conv1(x) * (1 + scale) + shift)
+        h = F.relu(head.conv3(F.relu(head.conv2(h))))
+        for conv in head.context:
+            h = h + F.relu(conv(h))
+        want = head.out(h).reshape(B, N, G * G) + head.prior
+        torch.testing.assert_close(logits, want, atol=1e-5, rtol=1e-5)
+        if slots:
+            want_slots = head.slot_out(h).reshape(B, N, slots, G * G) + head.slot_prior + want[:, :, None]
+            torch.testing.assert_close(slot_logits, want_slots, atol=1e-5, rtol=1e-5)
+            assert slot_logits.is_contiguous()  # the softmax over the cells reads it in place
+        else:
+            assert slot_logits is None
+        torch.testing.assert_close(head(features, maps), want, atol=1e-5, rtol=1e-5)
 
 
 def test_mode_goal_point_is_the_most_probable_cell():

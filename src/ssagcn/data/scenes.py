@@ -439,8 +439,11 @@ class SceneBank:
     def inputs(self, file_index: np.ndarray, positions: torch.Tensor, mask: torch.Tensor) -> SceneInputs:
         """:class:`SceneInputs` for windows of files ``file_index`` (B,), with only their scenes."""
         used, index = np.unique(self.file_scene[np.asarray(file_index, np.int64)], return_inverse=True)
+        index = torch.from_numpy(index.reshape(-1))
+        if len(used) == len(self.names):  # every scene (``used`` is sorted): the bank's own maps, not a copy
+            return SceneInputs(self.maps, self.world_to_grid, index, positions, mask, self.walkable)
         sel = torch.from_numpy(used)
-        return SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)), positions, mask,
+        return SceneInputs(self.maps[sel], self.world_to_grid[sel], index, positions, mask,
                            None if self.walkable is None else self.walkable[sel])
 
 

@@ -94,20 +94,34 @@ class GoalHeatmap(nn.Module):
         """The logits (B, N, G * G) of :meth:`forward` and, with ``slots`` = S, the S placement maps'
         logits (B, N, S, G * G) from the same hidden layer (else None)."""
         B, N, _ = features.shape
-        G = self.grid
-        x = torch.cat([self.coords.expand(B * N, -1, -1, -1), maps.reshape(B * N, -1, G, G)], 1)
-        x = x.contiguous(memory_format=torch.channels_last)
-        scale, shift = self.film(features).reshape(B * N, 2 * self.hidden, 1, 1).chunk(2, 1)
-        h = torch.relu(self.conv1(x) * (1 + scale) + shift)
+        G, C = self.grid, self.hidden
+        # channels-last throughout: h (B N, C, G, G) is stored as its view hv (B N, G, G, C), so that
+        # the per-agent scale and shift and the 1 x 1 outputs run over contiguous channels. conv1
+        # is linear in its input channels: the 3 coordinate channels, the same for every agent, are
+        # convolved once; only the scene channels run per agent
+        weight = self.conv1.weight
+        x = maps.reshape(B * N, -1, G, G).contiguous(memory_format=torch.channels_last)
+        h = F.conv2d(x, weight[:, 3:], None, padding=1)
+        base = F.conv2d(self.coords[None], weight[:, :3], self.conv1.bias, padding=1)
+        scale, shift = self.film(features).reshape(B * N, 1, 1, 2 * C).chunk(2, -1)
+        hv = h.permute(0, 2, 3, 1)
+        hv = torch.addcmul(shift, hv + base.permute(0, 2, 3, 1), 1 + scale).relu_()
+        h = hv.permute(0, 3, 1, 2)
         h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
         for conv in self.context:
             h = h + torch.relu(conv(h))
-        logits = self.out(h).reshape(B, N, G * G) + self.prior
+        hv = h.permute(0, 2, 3, 1).reshape(B * N, G * G, C)
         if not self.slots:
-            return logits, None
+            return (hv @ self.out.weight.reshape(C, 1)).reshape(B, N, G * G) + (self.out.bias + self.prior), None
+        # the heatmap and the placement maps read the same hidden layer: one 1 x 1 map of it, a
+        # batched product whose output (B N, 1 + S, G G) has the cells contiguous (for the softmax)
+        weight = torch.cat([self.out.weight, self.slot_out.weight]).reshape(1 + self.slots, C)
+        bias = torch.cat([self.out.bias, self.slot_out.bias])[:, None]
+        both = torch.baddbmm(bias, weight.expand(B * N, -1, -1), hv.transpose(1, 2)).reshape(B, N, 1 + self.slots, G * G)
+        logits = both[:, :, 0] + self.prior
         # each placement map adds the heatmap's own logits: goal s is the heatmap's mean over the
         # region its map selects (Lloyd's centre where the region is the goal's Voronoi cell)
-        return logits, self.slot_out(h).reshape(B, N, self.slots, G * G) + self.slot_prior + logits[:, :, None]
+        return logits, both[:, :, 1:] + (self.slot_prior + logits[:, :, None])
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
         """(1, B, N, G * G): the logits as one member (see :class:`GoalEnsemble`)."""
@@ -233,8 +247,11 @@ def goal_inputs(
     maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
                                                     for i in range(1, n + 1)], 2)
     features = purposive_features(model, obs, g, M, heading)
-    if mask is not None:  # (1, A, ...): padded agents cost nothing
+    if mask is not None and not bool(mask.all()):  # (1, A, ...): padded agents cost nothing
         features, maps, points = features[mask][None], maps[mask][None], points[mask]
+    elif mask is not None:  # every agent is real (B = 1 or all full): the same tensors, not copies
+        A = mask.numel()
+        features, maps, points = features.reshape(1, A, -1), maps.reshape(1, A, *maps.shape[2:]), points.reshape(A, -1, 2)
     return features, maps, M, points
 
 
@@ -258,6 +275,12 @@ def goal_logits(
     return logits, M, points
 
 
+def cell_mean(w: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """``w @ z``: the means (..., 2) of the cells ``z`` (Q, 2) under the weights ``w`` (..., Q),
+    computed as ``(z^T w^T)^T``, which the CPU's BLAS runs several times faster for two columns."""
+    return (z.T.to(w.dtype) @ w.reshape(-1, w.shape[-1]).T).T.reshape(*w.shape[:-1], 2)
+
+
 def learned_goals(p: torch.Tensor | None, points: torch.Tensor, z: torch.Tensor, slot_logits: torch.Tensor,
                   ranked: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
     """The S learned goals of the placement maps ``slot_logits`` (A, S, Q) over the cells ``z``
@@ -268,7 +291,7 @@ def learned_goals(p: torch.Tensor | None, points: torch.Tensor, z: torch.Tensor,
     goals anyway) they keep their maps' numbers and no world points are made (None): the same
     goals, without the per-cell nearest-goal search (``p`` is then not read and may be None)."""
     w = torch.softmax(slot_logits, -1)
-    goals = w @ z
+    goals = cell_mean(w, z)
     if not ranked:
         return goals, None
     world = w @ points
@@ -542,7 +565,7 @@ def heatmap_median(p: torch.Tensor, points: torch.Tensor, z: torch.Tensor, iters
         w = p / torch.hypot(dx - x, dy - y).clamp_min(1e-6 * scale)
         w = w / w.sum(-1, keepdim=True)
         x, y = (w * dx).sum(-1, keepdim=True), (w * dy).sum(-1, keepdim=True)
-    return w @ z.to(w.dtype)
+    return cell_mean(w, z)
 
 
 def goal_point(
@@ -563,7 +586,7 @@ def goal_point(
 #: goal.point -> the goal z (A, 2) of heatmaps ``p`` (A, Q) over cells with world points (A, Q, 2)
 #: and noise z (Q, 2) (ssagcn.config.GOAL_POINTS)
 GOAL_POINT = {
-    "expected": lambda p, points, z: p @ z,
+    "expected": lambda p, points, z: cell_mean(p, z),
     "median": heatmap_median,
     "mode": lambda p, points, z: z[p.argmax(-1)],
 }
