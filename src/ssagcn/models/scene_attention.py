@@ -47,17 +47,20 @@ class SceneInputs:
             raise ValueError("these scene inputs carry no walkable maps; build them for a model with a goal sampler")
         B, N, Q, _ = points.shape
         C = self.walkable.shape[1]
-        out = points.new_zeros(B, N, C, Q)
-        for s in self.index.unique().tolist():
-            rows = (self.index == s).nonzero()[:, 0]
-            p = points[rows]
-            G = self.world_to_grid[s]
-            w = G[2, 0] * p[..., 0] + G[2, 1] * p[..., 1] + G[2, 2]
-            uv = torch.stack([(G[0, 0] * p[..., 0] + G[0, 1] * p[..., 1] + G[0, 2]),
-                              (G[1, 0] * p[..., 0] + G[1, 1] * p[..., 1] + G[1, 2])], -1)
-            uv = torch.where(w[..., None] > 1e-9, uv / w.clamp_min(1e-9)[..., None], torch.full_like(uv, 2.0))
-            v = F.grid_sample(self.walkable[s : s + 1], uv.clamp(-2.0, 2.0).reshape(1, -1, 1, 2), align_corners=False)
-            out[rows] = v.reshape(C, len(rows), N, Q).permute(1, 2, 0, 3)
+        scenes = self.index.unique().tolist()
+        out = None if len(scenes) == 1 else points.new_zeros(B, N, C, Q)  # one scene: no gather, no scatter
+        for s in scenes:
+            rows = None if out is None else (self.index == s).nonzero()[:, 0]
+            p = points if rows is None else points[rows]
+            G = self.world_to_grid[s].to(points.dtype)
+            h = torch.addmm(G[:, 2], p.reshape(-1, 2), G[:, :2].T)  # homogeneous image coordinates (n, 3)
+            w = h[:, 2:]
+            uv = torch.where(w > 1e-9, h[:, :2] / w.clamp_min(1e-9), 2.0).clamp_(-2.0, 2.0)
+            v = F.grid_sample(self.walkable[s : s + 1].to(points.dtype), uv.reshape(1, -1, 1, 2), align_corners=False)
+            v = v.reshape(C, len(p), N, Q).permute(1, 2, 0, 3)
+            if out is None:
+                return v
+            out[rows] = v
         return out
 
 
