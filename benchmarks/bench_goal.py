@@ -13,9 +13,10 @@ each timed against the same ``scene_halton`` reference, timed once per run with 
    replacement). Best of 3; target: goal at most 10x ``scene_halton``.
 2. Streaming: ``StreamingPredictor.update`` with K=20 samples at 50 pedestrians (synthetic walkers
    of bench_streaming.py, 20 px per metre, inside coupa_1's image, whose mask the sampler reads),
-   p50 / p99 over ``--updates`` updates after a warm-up of 8 + 4, for the goal sampler (r = 3, its
-   K=1 toward the goal as the file says) and, in the same run, ``scene_halton`` with the Gaussians'
-   mean as K=1 (the reference). Target: goal p99 <= 20 ms.
+   p50 / p99 over ``--updates`` updates after a warm-up of 8 + 4, for the goal sampler (its own
+   settings, K=1 toward the goal as the file says) and ``scene_halton`` with the Gaussians' mean as
+   K=1 (the reference), the two updated alternately, so that the median per-update ratio holds on
+   a shared machine. Target: goal p99 <= 20 ms.
 """
 
 from __future__ import annotations
@@ -77,7 +78,9 @@ def split_times(path: str, reference: bool = True) -> dict[str, float]:
 
 def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, dict[str, float]]:
     """p50 / p99 ms of one update at 50 pedestrians, K=20: the goal sampler of ``path`` (its own
-    refinement) and, with ``reference``, scene_halton."""
+    refinement) and, with ``reference``, scene_halton, the two streams updated alternately (which
+    goes first alternates too), so that a drift of the machine's speed falls on both alike; with
+    the reference also ``ratio_p50``, the median over updates of goal / reference."""
     pred = Predictor.from_checkpoint(path)
     # the reference forecasts like the paper: scene_halton draws and the Gaussians' mean as K=1
     # (the file's own eval.point=goal would run the heatmap network for the reference too)
@@ -88,19 +91,22 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
     warmup = 12
     traj = walkers(PEDESTRIANS, warmup + updates) * PX_PER_M + np.array([w / 2 - 15 * PX_PER_M, h / 2 - 15 * PX_PER_M])
     ids = np.arange(PEDESTRIANS, dtype=np.float64)
-    out = {}
-    for sampler in ("scene_halton", "goal") if reference else ("goal",):
-        reads_scene = sampler == "goal"  # a scene nothing reads is refused (ssagcn.inference.predict)
-        stream = StreamingPredictor(plain if sampler == "scene_halton" else pred, samples=20, sampler=sampler,
-                                    scene=scene if reads_scene else None)
-        times = []
-        for t in range(len(traj)):
+    # a scene nothing reads is refused (ssagcn.inference.predict): the reference gets none
+    streams = {"goal": StreamingPredictor(pred, samples=20, sampler="goal", scene=scene)}
+    if reference:
+        streams = {"scene_halton": StreamingPredictor(plain, samples=20, sampler="scene_halton"), **streams}
+    times: dict[str, list[float]] = {name: [] for name in streams}
+    for t in range(len(traj)):
+        for name in list(streams)[:: 1 if t % 2 else -1]:
             t0 = time.perf_counter()
-            stream.update(t, np.column_stack([ids, traj[t]]))
+            streams[name].update(t, np.column_stack([ids, traj[t]]))
             if t >= warmup:
-                times.append((time.perf_counter() - t0) * 1e3)
-        out[sampler] = {"p50_ms": float(np.percentile(times, 50)), "p99_ms": float(np.percentile(times, 99)),
-                        "updates": updates}
+                times[name].append((time.perf_counter() - t0) * 1e3)
+    out: dict[str, dict[str, float]] = {
+        name: {"p50_ms": float(np.percentile(v, 50)), "p99_ms": float(np.percentile(v, 99)), "updates": updates}
+        for name, v in times.items()}
+    if reference:
+        out["goal"]["ratio_p50"] = float(np.median(np.array(times["goal"]) / np.array(times["scene_halton"])))
     return out
 
 
@@ -126,15 +132,14 @@ def main() -> None:
         ratio = rows[f"goal, r = {own}"] / ref if f"goal, r = {own}" in rows else float("nan")
         print(f"target goal <= {SPLIT_TARGET:g}x scene_halton (its r = {own}): {ratio:.1f}x "
               f"({'met' if ratio <= SPLIT_TARGET else 'NOT met'})")
-        stream = stream_times(path, args.updates, reference=i == 0)
-        if i == 0:
-            ref_stream = stream["scene_halton"]
-        print(f"StreamingPredictor.update, {PEDESTRIANS} pedestrians, K=20, {args.updates} updates, one thread")
+        stream = stream_times(path, args.updates)
+        print(f"StreamingPredictor.update, {PEDESTRIANS} pedestrians, K=20, {args.updates} updates, one thread, "
+              "goal and scene_halton alternating")
         for name, st in stream.items():
             print(f"  {name:14s} p50 {st['p50_ms']:8.2f} ms   p99 {st['p99_ms']:8.2f} ms")
         p99 = stream["goal"]["p99_ms"]
         print(f"target goal p99 <= {STREAM_TARGET_MS:g} ms: {p99:.1f} ms ({'met' if p99 <= STREAM_TARGET_MS else 'NOT met'}); "
-              f"{p99 / ref_stream['p99_ms']:.1f}x scene_halton's p99")
+              f"{stream['goal']['ratio_p50']:.2f}x scene_halton per update (median)")
         report[display_path(path)] = {"seconds": rows, "ratio_to_scene_halton": {k: v / ref for k, v in rows.items()},
                         "refine": own, "streaming_50": stream}
     if args.json:
