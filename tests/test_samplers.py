@@ -53,3 +53,49 @@ def test_unknown_sampler_is_refused_at_every_entry():
 
     with pytest.raises(ValueError, match="unknown sampler"):  # at construction, not at the 8th update
         StreamingPredictor(Predictor.from_pretrained("zara1"), samples=4, sampler="bogus")
+
+
+def test_halton_noise_by_hand_and_unchanged_by_use():
+    """halton_noise: the first Halton points in bases 2 and 3, (0, 0), (1/2, 1/3), (1/4, 2/3),
+    (3/4, 1/9), shifted by one uniform draw per agent (Cranley-Patterson, modulo 1) and mapped
+    through the normal quantile; the points are built once per K and no draw changes them."""
+    import torch
+
+    from ssagcn.sampling.noise import _halton_points, halton_noise
+
+    points = torch.tensor([[0.0, 0.0], [1 / 2, 1 / 3], [1 / 4, 2 / 3], [3 / 4, 1 / 9]])
+    for _ in range(2):  # the second call reads the cached points
+        z = halton_noise((4, 2, 3, 5), torch.Generator().manual_seed(7), torch.device("cpu"))
+        shift = torch.rand(1, 2, 1, 5, 2, generator=torch.Generator().manual_seed(7))
+        u = torch.remainder(points[:, None, None, None] + shift, 1.0).clamp(1e-6, 1 - 1e-6)
+        assert z.shape == (4, 2, 3, 5, 2)
+        torch.testing.assert_close(z, torch.special.ndtri(u).expand(4, 2, 3, 5, 2), atol=1e-5, rtol=0)
+    torch.testing.assert_close(_halton_points(4), points, atol=1e-7, rtol=0)
+    torch.testing.assert_close(_halton_points(2), points[:2], atol=1e-7, rtol=0)
+
+
+def test_heading_scale_factors_the_covariance_across_the_heading():
+    """heading_scale: M M^T is the covariance, M's second column is perpendicular to the heading
+    (its first has a positive component along it), a zero heading takes the x axis, and |rho|
+    near 1 stays finite; the rotation case by hand: heading +y, sigma (2, 1), rho 0 gives
+    M = [[0, -2], [1, 0]] (along the heading sigma_y, across it sigma_x)."""
+    import torch
+
+    from ssagcn.models.ssagcn import Gaussian2D
+    from ssagcn.sampling.noise import heading_scale
+
+    gen = torch.Generator().manual_seed(0)
+    g = Gaussian2D(torch.randn(2, 3, 4, 2, generator=gen), torch.rand(2, 3, 4, 2, generator=gen) + 0.1,
+                   torch.tensor([-0.999999, -0.5, 0.0, 0.999999]).expand(2, 3, 4))
+    heading = torch.randn(2, 4, 2, generator=gen)
+    heading[1, 2] = 0.0
+    M = heading_scale(g, heading)
+    L = g.scale_tril()
+    torch.testing.assert_close(M @ M.transpose(-1, -2), L @ L.transpose(-1, -2), atol=1e-5, rtol=1e-5)
+    e1 = torch.nn.functional.normalize(heading, dim=-1)[:, None]
+    e1[1, :, 2] = torch.tensor([1.0, 0.0])
+    torch.testing.assert_close((M[..., 1] * e1).sum(-1), torch.zeros(2, 3, 4), atol=1e-5, rtol=0)
+    assert ((M[..., 0] * e1).sum(-1) > 0).all() and torch.isfinite(M).all()
+    one = Gaussian2D(torch.zeros(1, 1, 1, 2), torch.tensor([2.0, 1.0]).reshape(1, 1, 1, 2), torch.zeros(1, 1, 1))
+    torch.testing.assert_close(heading_scale(one, torch.tensor([[[0.0, 3.0]]]))[0, 0, 0],
+                               torch.tensor([[0.0, -2.0], [1.0, 0.0]]))

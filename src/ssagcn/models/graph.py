@@ -66,14 +66,19 @@ def ssa_weights(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torc
     speed off -> unit speeds; direction off -> cosines of 1; distance off -> no 1/l factor.
     """
     vel = velocities(pos)
-    diff = pos[..., None, :, :] - pos[..., :, None, :]  # (..., T, i, j, 2) = p_j - p_i
-    dist = diff.norm(dim=-1)
+    # the pairs' offsets p_j - p_i (..., T, i, j) per coordinate: elementwise over contiguous
+    # (i, j) planes, twice as fast on CPU as over a trailing axis of 2
+    dx = pos[..., None, :, 0] - pos[..., :, None, 0]
+    dy = pos[..., None, :, 1] - pos[..., :, None, 1]
+    dist = torch.sqrt(dx * dx + dy * dy)
     scale = dist.clamp_min(cfg.min_distance) if cfg.use_distance else torch.ones_like(dist)
     if cfg.use_speed and cfg.use_direction:
         # |u_i| cos(alpha) + |u_j| cos(beta) = (u_i - u_j) . (p_j - p_i) / l  (0 when l = 0)
-        closing = ((vel[..., :, None, :] - vel[..., None, :, :]) * diff).sum(-1)
+        vx, vy = vel[..., 0], vel[..., 1]
+        closing = (vx[..., :, None] - vx[..., None, :]) * dx + (vy[..., :, None] - vy[..., None, :]) * dy
         a = (closing / (dist.clamp_min(_EPS) * scale)).clamp_min(0.0)
         return torch.where(_pair_mask(mask, pos.shape[-3]), a, torch.zeros_like(a))
+    diff = torch.stack([dx, dy], -1)  # (..., T, i, j, 2)
     unit = torch.where(dist[..., None] > _EPS, diff / dist.clamp_min(_EPS)[..., None], torch.zeros_like(diff))
     speed = vel.norm(dim=-1)  # (..., T, N)
     if cfg.use_direction:

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import torch
@@ -53,9 +54,15 @@ def sobol_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> tor
     return _qmc_noise(base, shape, gen, device)
 
 
+@functools.lru_cache(maxsize=16)
+def _halton_points(k: int) -> torch.Tensor:
+    """The first ``k`` points of the unscrambled 2-D Halton sequence (fixed, so built once per K:
+    scipy's constructor costs more than a 50-agent forward's sampling). Read only."""
+    return torch.from_numpy(qmc.Halton(d=2, scramble=False).random(k)).float()
+
+
 def halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
-    base = torch.from_numpy(qmc.Halton(d=2, scramble=False).random(shape[0])).float()
-    return _qmc_noise(base, shape, gen, device)
+    return _qmc_noise(_halton_points(shape[0]), shape, gen, device)
 
 
 def scene_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
@@ -88,13 +95,19 @@ def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
     ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
     computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
     which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
-    R = heading_frame(heading)[:, None]  # (B, 1, N, 2, 2), columns e1, e2
-    A = R.transpose(-1, -2) @ g.scale_tril()
-    a, b, c, d = A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1]
+    # elementwise over (B, P, N): R = [[c, -s], [s, c]] (e1 = (c, s), the x axis where heading is
+    # zero, as heading_frame), L = [[sx, 0], [rho sy, sqrt(1 - rho^2) sy]]
+    norm = heading.norm(dim=-1)
+    along = norm > 1e-6
+    c = torch.where(along, heading[..., 0] / norm.clamp_min(1e-6), 1.0)[:, None]  # (B, 1, N)
+    s = torch.where(along, heading[..., 1] / norm.clamp_min(1e-6), 0.0)[:, None]
+    sx, sy, rho = g.sigma[..., 0], g.sigma[..., 1], g.rho
+    l21, l22 = rho * sy, sy * torch.sqrt(1 - rho**2)
+    a, b, c_, d = c * sx + s * l21, s * l22, c * l21 - s * sx, c * l22  # A = R^T L
     r = torch.sqrt(a**2 + b**2)  # > 0: sigma >= sigma_min
-    C = torch.stack([torch.stack([r, torch.zeros_like(r)], -1),
-                     torch.stack([(c * a + d * b) / r, (a * d - b * c).abs() / r], -1)], -2)
-    return R @ C
+    c10, c11 = (c_ * a + d * b) / r, (a * d - b * c_).abs() / r  # C = [[r, 0], [c10, c11]]
+    return torch.stack([torch.stack([c * r - s * c10, -s * c11], -1),
+                        torch.stack([s * r + c * c10, c * c11], -1)], -2)  # M = R C
 
 
 class NoiseSampler(Sampler):
