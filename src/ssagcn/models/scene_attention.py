@@ -52,11 +52,11 @@ class SceneInputs:
         for s in scenes:
             rows = None if out is None else (self.index == s).nonzero()[:, 0]
             p = points if rows is None else points[rows]
-            G = self.world_to_grid[s].to(points.dtype)
+            G = self.world_to_grid[s]
             h = torch.addmm(G[:, 2], p.reshape(-1, 2), G[:, :2].T)  # homogeneous image coordinates (n, 3)
             w = h[:, 2:]
             uv = torch.where(w > 1e-9, h[:, :2] / w.clamp_min(1e-9), 2.0).clamp_(-2.0, 2.0)
-            v = F.grid_sample(self.walkable[s : s + 1].to(points.dtype), uv.reshape(1, -1, 1, 2), align_corners=False)
+            v = F.grid_sample(self.walkable[s : s + 1], uv.reshape(1, -1, 1, 2), align_corners=False)
             v = v.reshape(C, len(p), N, Q).permute(1, 2, 0, 3)
             if out is None:
                 return v

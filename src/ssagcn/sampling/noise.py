@@ -95,12 +95,10 @@ def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
     ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
     computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
     which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
-    # elementwise over (B, P, N): R = [[c, -s], [s, c]] (e1 = (c, s), the x axis where heading is
-    # zero, as heading_frame), L = [[sx, 0], [rho sy, sqrt(1 - rho^2) sy]]
-    norm = heading.norm(dim=-1)
-    along = norm > 1e-6
-    c = torch.where(along, heading[..., 0] / norm.clamp_min(1e-6), 1.0)[:, None]  # (B, 1, N)
-    s = torch.where(along, heading[..., 1] / norm.clamp_min(1e-6), 0.0)[:, None]
+    # elementwise over (B, P, N): R = [[c, -s], [s, c]] (its first column e1 = (c, s)),
+    # L = [[sx, 0], [rho sy, sqrt(1 - rho^2) sy]]
+    e1 = heading_frame(heading)[:, None, :, :, 0]  # (B, 1, N, 2)
+    c, s = e1[..., 0], e1[..., 1]
     sx, sy, rho = g.sigma[..., 0], g.sigma[..., 1], g.rho
     l21, l22 = rho * sy, sy * torch.sqrt(1 - rho**2)
     a, b, c_, d = c * sx + s * l21, s * l22, c * l21 - s * sx, c * l22  # A = R^T L
