@@ -45,24 +45,26 @@ class SceneInputs:
         scene, bilinear; 0 outside the image (and behind the horizon of a perspective homography)."""
         if self.walkable is None:
             raise ValueError("these scene inputs carry no walkable maps; build them for a model with a goal sampler")
-        B, N, Q, _ = points.shape
-        C = self.walkable.shape[1]
         scenes = self.index.unique().tolist()
-        out = None if len(scenes) == 1 else points.new_zeros(B, N, C, Q)  # one scene: no gather, no scatter
+        if len(scenes) == 1:  # one scene: no gather, no scatter
+            return self._walkable_in(scenes[0], points)
+        B, N, Q, _ = points.shape
+        out = points.new_zeros(B, N, self.walkable.shape[1], Q)
         for s in scenes:
-            rows = None if out is None else (self.index == s).nonzero()[:, 0]
-            p = points if rows is None else points[rows]
-            G = self.world_to_grid[s]
-            h = torch.addmm(G[:, 2], p.reshape(-1, 2), G[:, :2].T)  # homogeneous image coordinates (n, 3)
-            w = h[:, 2:]
-            uv = torch.where(w > 1e-9, h[:, :2] / w.clamp_min(1e-9), 2.0).clamp_(-2.0, 2.0)
-            v = F.grid_sample(self.walkable[s : s + 1], uv.reshape(1, -1, 1, 2), align_corners=False)
-            v = v.reshape(C, len(p), N, Q).permute(1, 2, 0, 3)
-            if out is None:
-                return v
-            out[rows] = v
+            rows = (self.index == s).nonzero()[:, 0]
+            out[rows] = self._walkable_in(s, points[rows])
         return out
 
+    def _walkable_in(self, s: int, points: torch.Tensor) -> torch.Tensor:
+        """The ``walkable`` channels (n, N, C, Q) of scene ``s`` at its windows' world ``points``
+        (n, N, Q, 2), through its homography (one product for the homogeneous coordinates)."""
+        n, N, Q, _ = points.shape
+        G = self.world_to_grid[s]
+        h = torch.addmm(G[:, 2], points.reshape(-1, 2), G[:, :2].T)  # homogeneous image coordinates (n N Q, 3)
+        w = h[:, 2:]
+        uv = torch.where(w > 1e-9, h[:, :2] / w.clamp_min(1e-9), 2.0).clamp_(-2.0, 2.0)
+        v = F.grid_sample(self.walkable[s : s + 1], uv.reshape(1, -1, 1, 2), align_corners=False)
+        return v.reshape(-1, n, N, Q).permute(1, 2, 0, 3)
 
 
 class SceneAttention(nn.Module):
