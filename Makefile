@@ -1,7 +1,7 @@
 # `make run` evaluates the default models on the five ETH/UCY splits (the val-chosen best, `{split}_goal`,
 # and the paper-faithful SSAGCN) and prints the table (the full results go to runs/make_run/, outside
 # version control; results/eth_ucy_test.json is the committed run);
-# `make test` runs the test suite. Both create .venv and install the package when needed.
+# `make test` runs the test suite, a worker per core. Both create .venv and install the package when needed.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export OMP_NUM_THREADS ?= 1
@@ -20,8 +20,10 @@ install: $(VENV)/.installed
 run: install
 	$(VENV)/bin/ssagcn evaluate --output runs/make_run/eth_ucy_test.json
 
+# one worker per core (pytest-xdist), each test file on one worker: its module fixtures are built
+# once and its tests run in order, as in a plain `pytest` (which runs them all in one process)
 test: install
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadfile
 
 bench: install
 	$(PY) benchmarks/bench_core.py --json results/bench_core.json

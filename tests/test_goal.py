@@ -1102,7 +1102,10 @@ def test_learned_placement_is_the_sampler_and_its_errors():
         want = g.mu[0][:, mask[0]][None] + torch.einsum("pnij,knj->kpni", M[0][:, mask[0]], learned[0].permute(1, 0, 2))
         torch.testing.assert_close(goal_gaussians(model, obs, g, 5, heading, scene, mask)[:, 0][:, :, mask[0]], want,
                                    atol=1e-5, rtol=0)
-        head.cfg = dataclasses.replace(head.cfg, order="across")
+        head.cfg = dataclasses.replace(head.cfg, refine=1)  # the ranking reads the coarse heatmap at any refine
+        torch.testing.assert_close(goal_gaussians(model, obs, g, 5, heading, scene, mask)[:, 0][:, :, mask[0]], want,
+                                   atol=1e-5, rtol=0)
+        head.cfg = dataclasses.replace(head.cfg, order="across", refine=2)
         point = goal_module.goal_point(model, obs, g, heading, scene, mask)
         head.cfg = dataclasses.replace(head.cfg, place="kmeans")
         torch.testing.assert_close(goal_module.goal_point(model, obs, g, heading, scene, mask), point)

@@ -216,15 +216,22 @@ def test_shipped_checkpoint_works_in_pixels():
     assert sdd.sdd_root(mcfg.data) == ROOT
 
 
-def test_cli_evaluate_sdd_on_val(tmp_path, capsys):
+def test_cli_evaluate_sdd_on_val(tmp_path, capsys, monkeypatch):
+    """The default rows of ``ssagcn evaluate --dataset sdd`` on nexus_4, one of the five val videos (the
+    whole of val costs 40 s here; its window count is checked by the datamodule test below)."""
     if not CHECKPOINT.is_file():
         pytest.skip("checkpoints/sdd.pt not shipped yet")
     from ssagcn.cli import main
 
+    every = sdd.sdd_files
+    monkeypatch.setattr(sdd, "sdd_files", lambda root, phase, verify=True: [
+        f for f in every(root, phase, verify) if phase != "val" or f.stem == "nexus_4"])
     out = tmp_path / "sdd_val.json"
     assert main(["evaluate", "--dataset", "sdd", "--phase", "val", "--seed", "0", "--output", str(out)]) == 0
     res = json.loads(out.read_text())["splits"]["sdd"]
-    assert res["agents"] == 1578 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
+    want = sdd.load_sdd_windows(sdd.sdd_files(ROOT, "val"), load_config(sdd.SDD_CONFIG).data, None,
+                                cache_dir=tmp_path).num_agents
+    assert res["agents"] == want > 0 and np.isfinite(res["ssagcn"]["mean"]["min_ade"])
     # the default rows: the val-chosen best model (sdd_goal) first, then the paper-faithful sdd
     assert list(res)[3:5] == ["ssagcn_goal", "ssagcn"] and res["ssagcn_goal"]["point"] == "goal"
     assert res["ssagcn_goal"]["mean"]["min_fde"] < res["ssagcn"]["mean"]["min_fde"]

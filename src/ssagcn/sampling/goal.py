@@ -516,10 +516,12 @@ def goal_heatmap(
     # the goals' mass ranking is needed by the k-means started from them (its ties go to the lower
     # number) and by goal.order=mass; another order renumbers them
     ranked = head.cfg.place == "learned_lloyd" or head.cfg.order == "mass"
-    goals = None if slot_logits is None else learned_goals(torch.softmax(logits, -1) if ranked else None, points,
-                                                           head.z, slot_logits[0], ranked)
     p, cells, cz = refine_heatmap(logits, points, head.z, head.cfg.refine)
-    return M, p, cells, cz, goals
+    if slot_logits is None:
+        return M, p, cells, cz, None
+    # unrefined (r = 1), the heatmap is already the coarse one that ranks the goals
+    mass = (p if head.cfg.refine == 1 else torch.softmax(logits, -1)) if ranked else None
+    return M, p, cells, cz, learned_goals(mass, points, head.z, slot_logits[0], ranked)
 
 
 def goal_gaussians(
