@@ -4,87 +4,96 @@ epochs, while it writes a checkpoint or the metrics) and run again ends with the
 bit for bit on CPU."""
 
 import json
+import logging
+import multiprocessing
 import os
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
-#: trains 3 epochs on tiny data; KILL_AT (an environment variable read by this script only) makes
-#: the process SIGKILL itself at one point of epoch 1
-SCRIPT = """
-import logging, os, signal, sys
-logging.getLogger("ssagcn").addHandler(logging.StreamHandler())
-logging.getLogger("ssagcn").setLevel(logging.INFO)
-sys.path.insert(0, {tests!r})
-from pathlib import Path
-from conftest import write_tracks
 import ssagcn.training.trainer as T
-from ssagcn.io.atomic import atomic_open
+from conftest import write_tracks
 from ssagcn.config import Config, TrainConfig
 from ssagcn.data.windows import load_windows
+from ssagcn.io.atomic import atomic_open
 
-def die():
-    os.kill(os.getpid(), signal.SIGKILL)
 
-where = os.environ.get("KILL_AT", "")
-if where == "mid-epoch":
-    step = T.SSAGCNModule.training_step
-    def training_step(self, batch, batch_idx):
-        if self.current_epoch == 1 and batch_idx == 2:
-            die()
-        return step(self, batch, batch_idx)
-    T.SSAGCNModule.training_step = training_step
-elif where == "between-epochs":
-    end = T.SaveLast.on_train_epoch_end
-    def on_train_epoch_end(self, trainer, module):
-        end(self, trainer, module)
-        if trainer.current_epoch == 1:
-            die()
-    T.SaveLast.on_train_epoch_end = on_train_epoch_end
-elif where == "checkpoint-write":
-    save = T.atomic_torch_save
-    def atomic_torch_save(obj, path):
-        if Path(path).name == "last.ckpt" and obj["epoch"] == 1:
-            with atomic_open(path, "wb") as fh:
-                fh.write(b"half a checkpoint")
-                fh.flush()
+def _train(kill_at: str) -> None:
+    """Train 3 epochs on tiny data in the current folder, logging to ``log.txt``; ``kill_at``
+    makes the process SIGKILL itself at one point of epoch 1. Runs in a forked child only: its
+    patches die with it."""
+    logging.getLogger("ssagcn").addHandler(logging.FileHandler("log.txt"))
+    logging.getLogger("ssagcn").setLevel(logging.INFO)
+
+    def die():
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    if kill_at == "mid-epoch":
+        step = T.SSAGCNModule.training_step
+
+        def training_step(self, batch, batch_idx):
+            if self.current_epoch == 1 and batch_idx == 2:
                 die()
-        save(obj, path)
-    T.atomic_torch_save = atomic_torch_save
-elif where == "metrics-write":
-    save_rows = T._RunCSVWriter.save
-    def save(self):
-        if any(float(r.get("epoch", 0)) == 1 for r in self.metrics):
-            with atomic_open(self.metrics_file_path, "w") as fh:
-                fh.write("epoch,st")
-                fh.flush()
+            return step(self, batch, batch_idx)
+        T.SSAGCNModule.training_step = training_step
+    elif kill_at == "between-epochs":
+        end = T.SaveLast.on_train_epoch_end
+
+        def on_train_epoch_end(self, trainer, module):
+            end(self, trainer, module)
+            if trainer.current_epoch == 1:
                 die()
-        save_rows(self)
-    T._RunCSVWriter.save = save
+        T.SaveLast.on_train_epoch_end = on_train_epoch_end
+    elif kill_at == "checkpoint-write":
+        save = T.atomic_torch_save
 
-data = Path("data")
-data.mkdir(exist_ok=True)
-files = [write_tracks(data / f"s{{i}}.txt", n_frames=30, n_peds=4, seed=i) for i in range(2)]
-ws = load_windows(files, Config().data, Config().graph, use_cache=False)
-cfg = Config(train=TrainConfig(epochs=3, batch_size=4))
-T.train(cfg, "run", progress=False, datamodule=T.TrajectoryDataModule(cfg, ws, ws))
-print("DONE")
-"""
+        def atomic_torch_save(obj, path):
+            if Path(path).name == "last.ckpt" and obj["epoch"] == 1:
+                with atomic_open(path, "wb") as fh:
+                    fh.write(b"half a checkpoint")
+                    fh.flush()
+                    die()
+            save(obj, path)
+        T.atomic_torch_save = atomic_torch_save
+    elif kill_at == "metrics-write":
+        save_rows = T._RunCSVWriter.save
 
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+        def save_metrics(self):
+            if any(float(r.get("epoch", 0)) == 1 for r in self.metrics):
+                with atomic_open(self.metrics_file_path, "w") as fh:
+                    fh.write("epoch,st")
+                    fh.flush()
+                    die()
+            save_rows(self)
+        T._RunCSVWriter.save = save_metrics
+    data = Path("data")
+    data.mkdir(exist_ok=True)
+    files = [write_tracks(data / f"s{i}.txt", n_frames=30, n_peds=4, seed=i) for i in range(2)]
+    ws = load_windows(files, Config().data, Config().graph, use_cache=False)
+    cfg = Config(train=TrainConfig(epochs=3, batch_size=4))
+    T.train(cfg, "run", progress=False, datamodule=T.TrajectoryDataModule(cfg, ws, ws))
 
 
-def _run(folder: Path, kill_at: str = "") -> subprocess.CompletedProcess:
+def _in_folder(folder: Path, kill_at: str) -> None:
+    os.chdir(folder)
+    _train(kill_at)
+
+
+def _run(folder: Path, kill_at: str = "") -> tuple[int, str]:
+    """The exit code (negative: killed by that signal) and the log of a training process in
+    ``folder``: a fork of this one, which has torch and Lightning imported already (a fresh
+    interpreter spends most of such a run importing them), so the kill ends a real process."""
     folder.mkdir(parents=True, exist_ok=True)
-    script = folder.parent / "train_script.py"
-    if not script.exists():
-        script.write_text(SCRIPT.format(tests=str(Path(__file__).parent)))
-    return subprocess.run([sys.executable, str(script)], cwd=folder, env={**ENV, "KILL_AT": kill_at},
-                          capture_output=True, text=True, timeout=300)
+    child = multiprocessing.get_context("fork").Process(target=_in_folder, args=(folder, kill_at))
+    child.start()
+    child.join(300)
+    if child.is_alive():
+        child.kill()
+        pytest.fail(f"the training process in {folder} ran past 300 s")
+    log = folder / "log.txt"
+    return child.exitcode, log.read_text() if log.exists() else ""
 
 
 def _outputs(run: Path) -> dict:
@@ -109,8 +118,8 @@ def _same_tensors(a: dict, b: dict) -> bool:
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("resume")
-    out = _run(root / "plain")
-    assert out.returncode == 0, out.stdout + out.stderr
+    code, log = _run(root / "plain")
+    assert code == 0, log
     return _outputs(root / "plain" / "run")
 
 
@@ -121,12 +130,12 @@ KILLS = [("mid-epoch", 1), ("between-epochs", 2), ("checkpoint-write", 1), ("met
 @pytest.mark.parametrize("kill_at, finished", KILLS)
 def test_a_killed_and_resumed_run_ends_as_an_uninterrupted_one(uninterrupted, tmp_path, kill_at, finished):
     folder = tmp_path / kill_at
-    killed = _run(folder, kill_at)
-    assert killed.returncode == -signal.SIGKILL, killed.stdout + killed.stderr
+    code, log = _run(folder, kill_at)
+    assert code == -signal.SIGKILL, log
     assert not (folder / "run" / "model.pt").exists()
-    resumed = _run(folder)
-    assert resumed.returncode == 0 and "DONE" in resumed.stdout, resumed.stdout + resumed.stderr
-    assert "resuming from" in resumed.stderr and f"(epoch {finished} of 3)" in resumed.stderr, resumed.stderr
+    code, log = _run(folder)
+    assert code == 0 and (folder / "run" / "model.pt").is_file(), log
+    assert "resuming from" in log and f"(epoch {finished} of 3)" in log, log
     got = _outputs(folder / "run")
     for key in ("model", "last", "best", "optimizer"):
         assert _same_tensors(got[key], uninterrupted[key]), key

@@ -74,6 +74,23 @@ def test_halton_noise_by_hand_and_unchanged_by_use():
     torch.testing.assert_close(_halton_points(2), points[:2], atol=1e-7, rtol=0)
 
 
+def test_radical_inverse_by_hand_and_as_scipy_draws_halton():
+    """radical_inverse mirrors i's digits: base 2, i = 6 = 110_2 -> 0.011_2 = 3/8; base 3, i = 5 =
+    12_3 -> 0.21_3 = 7/9. The Halton points equal scipy's unscrambled ones to the last bit of float32
+    (scipy, the `plot` extra, is no longer imported by sampling: its import cost 1.6 s per command)."""
+    import torch
+
+    from ssagcn.sampling.noise import _halton_points, radical_inverse
+
+    assert radical_inverse(7, 2)[6] == 3 / 8 and radical_inverse(6, 3)[5] == pytest.approx(7 / 9, abs=1e-15)
+    np.testing.assert_array_equal(radical_inverse(4, 2), [0, 1 / 2, 1 / 4, 3 / 4])
+    assert radical_inverse(0, 5).shape == (0,)
+    qmc = pytest.importorskip("scipy.stats").qmc
+    for k in (1, 20, 1000):
+        want = torch.from_numpy(qmc.Halton(d=2, scramble=False).random(k)).float()
+        assert torch.equal(_halton_points(k), want), k
+
+
 def test_heading_scale_factors_the_covariance_across_the_heading():
     """heading_scale: M M^T is the covariance, M's second column is perpendicular to the heading
     (its first has a positive component along it), a zero heading takes the x axis, and |rho|

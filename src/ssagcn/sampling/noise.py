@@ -20,8 +20,8 @@ from __future__ import annotations
 import functools
 from typing import Callable
 
+import numpy as np
 import torch
-from scipy.stats import qmc
 
 from ssagcn.models.graph import heading_frame
 from ssagcn.models.ssagcn import Gaussian2D
@@ -54,11 +54,25 @@ def sobol_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> tor
     return _qmc_noise(base, shape, gen, device)
 
 
+def radical_inverse(k: int, base: int) -> np.ndarray:
+    """The van der Corput sequence in ``base``: point i (i = 0 .. k - 1) is i's base-``base``
+    digits mirrored about the radix point (i = sum d_j b^j -> sum d_j b^(-j-1)), in float64."""
+    i = np.arange(k, dtype=np.int64)
+    out = np.zeros(k)
+    scale = 1.0 / base
+    while i.any():
+        i, digit = np.divmod(i, base)
+        out += digit * scale
+        scale /= base
+    return out
+
+
 @functools.lru_cache(maxsize=16)
 def _halton_points(k: int) -> torch.Tensor:
-    """The first ``k`` points of the unscrambled 2-D Halton sequence (fixed, so built once per K:
-    scipy's constructor costs more than a 50-agent forward's sampling). Read only."""
-    return torch.from_numpy(qmc.Halton(d=2, scramble=False).random(k)).float()
+    """The first ``k`` points (k, 2) of the unscrambled 2-D Halton sequence, the radical inverses
+    in bases 2 and 3, starting at (0, 0) as scipy's ``qmc.Halton(d=2, scramble=False)`` does (fixed,
+    so built once per K). Read only."""
+    return torch.from_numpy(np.stack([radical_inverse(k, 2), radical_inverse(k, 3)], -1)).float()
 
 
 def halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
