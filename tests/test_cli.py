@@ -96,12 +96,13 @@ def test_user_config_inherits_the_shipped_base(tmp_path):
     assert _config_from_args(args).data.split == "site"  # the file's own split, no default overrides it
 
 
-def test_a_missing_optional_extra_is_one_line(monkeypatch, tmp_path, capsys):
+@pytest.mark.parametrize("missing", ["matplotlib", "scipy.stats"])
+def test_a_missing_optional_extra_is_one_line(monkeypatch, tmp_path, capsys, missing):
     monkeypatch.delitem(sys.modules, "ssagcn.evaluation.plots", raising=False)
-    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if the plot extra were not installed
+    monkeypatch.setitem(sys.modules, missing, None)  # as if the plot extra were not installed
     assert main(["plot", "curves", "--run", str(tmp_path), "--output", str(tmp_path / "c.png")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["ssagcn: error: this needs matplotlib, which comes with the 'plot' extra: pip install 'ssagcn[plot]'"]
+    assert err == [f"ssagcn: error: this needs {missing}, which comes with the 'plot' extra: pip install 'ssagcn[plot]'"]
 
 
 def test_output_location_is_checked_before_the_work(tmp_path, capsys):
