@@ -134,6 +134,23 @@ def test_cli_plots(predictions, scene_files, tmp_path, monkeypatch):
     assert cli_main(["plot", "predictions", "--predictions", str(predictions), "--window", "-1", "--output", str(out)]) == 2
 
 
+def test_a_file_that_is_not_a_predictions_file_is_one_line(predictions, tmp_path, capsys):
+    """A tracks file, or an .npz of other arrays, given as --predictions: exit 2, one line saying
+    which files plot reads (not numpy's advice to unpickle it)."""
+    tracks = tmp_path / "tracks.txt"
+    tracks.write_text("0 1 2.0 3.0\n")
+    other = tmp_path / "other.npz"
+    np.savez(other, obs=np.zeros(3))
+    for bad, tail in ((tracks, "(or, to plot predictions, the .json / .csv of `ssagcn predict`)"),
+                      (other, "it lacks file_index, files, future, mean, meta, ped_ids, window_offsets")):
+        for kind in ("predictions", "graph"):
+            assert cli_main(["plot", kind, "--predictions", str(bad), "--output", str(tmp_path / "x.png")]) == 2
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and err[0].startswith(f"ssagcn: error: {bad}: not a predictions file") \
+                and err[0].endswith(tail), err
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_figure_formats_dpi_and_metadata(predictions, tmp_path):
     from ssagcn import __version__
 

@@ -118,6 +118,25 @@ def test_single_pedestrian(predictor):
     assert np.isfinite(fc.mean).all() and (fc.sigma > 0).all()
 
 
+def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor):
+    """A metres model given tracks whose median speed is beyond 10 m/s (pixels, most likely) says
+    so in the forecast's notes; units="m" vouches for them, and walking tracks get no note. By hand:
+    one pedestrian moving (3, 4) per 0.4 s step, 5 / 0.4 = 12.5 units/s; (0.3, 0.4) is 1.25 m/s."""
+    from ssagcn.inference.predict import speed_note
+
+    rows = np.array([[f * 10, 1, 3.0 * f, 4.0 * f] for f in range(8)])
+    fast = predictor.predict(rows, samples=0)
+    assert [n for n in fast.notes if "12.5 units/s" in n and "pixel model" in n] and "note: the pedestrians move" in \
+        fast.summary()
+    assert predictor.predict(rows, samples=0, units="m").notes == []
+    np.testing.assert_array_equal(predictor.predict(rows, samples=0, units="m").mean, fast.mean)  # only a note
+    walking = rows.copy()
+    walking[:, 2:] /= 10
+    assert predictor.predict(walking, samples=0).notes == []
+    px = Config.from_dict({"data": {"units": "px"}})
+    assert speed_note(rows[:, 2:][None], px) == "" and speed_note(np.zeros((0, 8, 2)), predictor.cfg) == ""
+
+
 def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):
     fast = walkers(n_peds=3, n_frames=21, step=1)  # frames 0..20 at 5 fps
     slow = fast[(fast[:, 0].max() - fast[:, 0]) % 2 == 0]  # every 2nd frame counted back from the last

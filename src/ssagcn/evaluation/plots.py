@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -81,10 +82,22 @@ def world_to_pixel(points: np.ndarray, H: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- predictions
 
 
+#: the arrays of a predictions file that :func:`load_window` reads
+PREDICTION_KEYS = ("window_offsets", "obs", "future", "mean", "ped_ids", "files", "file_index", "meta")
+
+
 def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
     """One window of a predictions file from ``ssagcn evaluate --save-predictions``: obs (n, 8, 2),
-    future (n, 12, 2), mean (n, 12, 2), samples (n, K, 12, 2) when saved, ped_ids, file, meta."""
+    future (n, 12, 2), mean (n, 12, 2), samples (n, K, 12, 2) when saved, ped_ids, file, meta.
+    ValueError for any other file."""
+    what = ("not a predictions file: give the .npz of `ssagcn evaluate --save-predictions` (or, to plot "
+            "predictions, the .json / .csv of `ssagcn predict`)")
+    if not zipfile.is_zipfile(npz):
+        raise ValueError(f"{npz}: {what}")
     with np.load(npz) as z:
+        missing = sorted(set(PREDICTION_KEYS) - set(z.files))
+        if missing:
+            raise ValueError(f"{npz}: {what}; it lacks {', '.join(missing)}")
         offsets = z["window_offsets"]
         n_windows = len(offsets) - 1
         if not 0 <= window < n_windows:

@@ -48,6 +48,22 @@ MAX_EXTENT = 1e5
 LARGE_SCENE = 1000
 log = logging.getLogger("ssagcn")
 MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
+#: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
+#: without ``units`` that move faster are most likely in pixels (a note says so)
+MAX_MEDIAN_SPEED = 10.0
+
+
+def speed_note(obs: np.ndarray, cfg: Config) -> str:
+    """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
+    pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED`, else ""."""
+    if cfg.data.units != "m" or not len(obs):
+        return ""
+    speed = float(np.median(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1))) / cfg.data.time_step
+    if speed <= MAX_MEDIAN_SPEED:
+        return ""
+    return (f"the pedestrians move a median {speed:.3g} units/s, beyond any walking pace for this model in metres: "
+            "if the tracks are in pixels, convert them to metres or use a pixel model (e.g. sdd_goal_rt); "
+            "units='m' (--units m) says they are metres and drops this note")
 
 
 
@@ -457,6 +473,8 @@ class Predictor:
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
         obs = pos[keep]
+        if units is None and (note := speed_note(obs, self.cfg)):
+            notes.append(note)
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
