@@ -10,7 +10,7 @@ from ssagcn.cli import main as cli_main
 from ssagcn.config import Config
 from ssagcn.evaluation.evaluate import evaluate, save_predictions
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.evaluation.plots import (STGCNN_GRAPH, graph_weights, load_window, plot_curves, plot_graph, plot_predictions, read_homography, read_metrics, world_to_pixel)
+from ssagcn.evaluation.plots import (STGCNN_GRAPH, draw_window, graph_weights, load_window, plot_curves, plot_graph, plot_predictions, read_homography, read_metrics, world_to_pixel)
 from ssagcn.evaluation.predictors import ModelPredictor
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -182,3 +182,16 @@ def test_plot_reads_the_outputs_of_predict(tmp_path):
         assert cli_main(["plot", "predictions", "--predictions", str(path), "--output", str(tmp_path / "p.png")]) == 0
         assert_png(tmp_path / "p.png")
     assert cli_main(["plot", "predictions", "--predictions", str(js), "--window", "1", "--output", str(tmp_path / "p.png")]) == 2
+    assert "point" not in a and "point" not in b  # zara1's K=1 forecast is its mean
+    # a goal model's K=1 forecast (toward the heatmap's goal) is read from both files and drawn
+    from ssagcn.inference.predict import read_scene
+
+    goal = Predictor.from_pretrained("zara1_goal")
+    fc = goal.predict(np.asarray(rows, dtype=float), samples=20, scene=read_scene("crowds_zara01", goal.cfg))
+    assert fc.point is not None and not np.allclose(fc.point, fc.mean)
+    for path in (fc.to_json(tmp_path / "g.json"), fc.to_csv(tmp_path / "g.csv")):
+        np.testing.assert_allclose(load_forecast(path)["point"], fc.point, atol=1e-6)
+        fig = Figure()
+        ax = fig.add_subplot()
+        draw_window(ax, load_forecast(path), "m")
+        assert [t.get_text() for t in ax.legend().get_texts()][-1] == "K=1 forecast"

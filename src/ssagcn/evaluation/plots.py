@@ -114,7 +114,8 @@ def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
 def load_forecast(path: str | Path) -> dict[str, Any]:
     """A forecast written by ``ssagcn predict`` (.json or .csv), in the layout of :func:`load_window`:
     mean (n, 12, 2), samples (n, K, 12, 2), ped_ids; obs (n, 8, 2) from a .json (a .csv holds no
-    observed steps); meta (its provenance) and file."""
+    observed steps); point (n, 12, 2), the K=1 forecast, where the file has one apart from the mean;
+    meta (its provenance) and file."""
     path = Path(path)
     if path.suffix.lower() == ".json":
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -143,6 +144,11 @@ def load_forecast(path: str | Path) -> dict[str, Any]:
         samples[i, :, s] = np.asarray(draws, dtype=np.float64).reshape(k, 2)
     out: dict[str, Any] = {"mean": mean, "samples": samples, "ped_ids": np.array(peds), "meta": json.dumps(meta),
                            "file": str(path)}
+    if "point_x" in rows[0]:  # the K=1 forecast, where it is not the mean (e.g. toward the heatmap's goal)
+        point = np.zeros_like(mean)
+        for r in rows:
+            point[index[str(r["ped"])], int(r["step"]) - 1] = float(r["point_x"]), float(r["point_y"])
+        out["point"] = point
     if observed and all(p in observed for p in peds):
         out["obs"] = np.asarray([observed[p] for p in peds], dtype=np.float64)
     return out
@@ -171,9 +177,10 @@ def _density(ax, agents: np.ndarray, grid: int = 150) -> None:
 def draw_window(ax, w: dict[str, Any], units: str | None, scene_image: str | Path | None = None,
                 homography: str | Path | np.ndarray | None = None) -> None:
     """Draw one window (the layout of :func:`load_window`) on ``ax``: observed (blue dashed), ground
-    truth (red dashed), mean (green), the samples' density; over ``scene_image`` in pixels (cropped to
-    the agents) when given with its ``homography``, else in the data's ``units``."""
-    mean = w["mean"]
+    truth (red dashed), mean (green), the K=1 forecast where it is not the mean (``point``, orange),
+    the samples' density; over ``scene_image`` in pixels (cropped to the agents) when given with its
+    ``homography``, else in the data's ``units``."""
+    mean, point = w["mean"], w.get("point")
     obs, fut, samples = w.get("obs"), w.get("future"), w.get("samples")
     unit = _unit_label(units)
     project = lambda p: p  # noqa: E731
@@ -190,20 +197,24 @@ def draw_window(ax, w: dict[str, Any], units: str | None, scene_image: str | Pat
         ax.set_ylabel(f"y ({unit})")
     if samples is not None and samples.size:
         _density(ax, project(samples.reshape(len(samples), -1, 2)))
-    drawn = [project(mean.reshape(-1, 2))]
+    drawn = [project(mean.reshape(-1, 2))] + ([] if point is None else [project(point.reshape(-1, 2))])
     for i in range(len(mean)):
         m = project(mean[i])
+        k1 = None if point is None else project(point[i])
         if obs is not None:
             o = project(obs[i])
             drawn.append(o)
             ax.plot(o[:, 0], o[:, 1], "b--", lw=1.5, zorder=3, label="observed" if i == 0 else None)
             ax.plot(*o[-1:].T, "o", color="blue", ms=4, zorder=5)
             m = np.concatenate([o[-1:], m])
+            k1 = None if k1 is None else np.concatenate([o[-1:], k1])
             if fut is not None:
                 f = np.concatenate([o[-1:], project(fut[i])])
                 drawn.append(f)
                 ax.plot(*f.T, "r--", lw=1.5, zorder=3, label="ground truth" if i == 0 else None)
         ax.plot(*m.T, "-", color="green", lw=2, zorder=4, label="mean" if i == 0 else None)
+        if k1 is not None:
+            ax.plot(*k1.T, "-", color="darkorange", lw=2, zorder=4, label="K=1 forecast" if i == 0 else None)
     if scene_image is not None:  # the agents with a margin, inside the image
         pts = np.concatenate(drawn)
         lo, hi = pts.min(0), pts.max(0)
@@ -222,8 +233,8 @@ def plot_predictions(
     homography: str | Path | np.ndarray | None = None,
     dpi: int = DEFAULT_DPI,
 ) -> Path:
-    """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green) and the
-    density of the samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
+    """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green), the K=1
+    forecast where a predict output has one apart from the mean (orange) and the density of the samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
     of ``ssagcn predict`` (.json / .csv; ``window`` must be 0). Over the scene image in pixel
     coordinates when ``scene_image`` and ``homography`` are given (cropped to the agents), else in the
     data's units with equal aspect (y pointing down for pixels, as in an image)."""
