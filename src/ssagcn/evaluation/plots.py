@@ -234,7 +234,8 @@ def plot_predictions(
     dpi: int = DEFAULT_DPI,
 ) -> Path:
     """Observed tracks (blue dashed), ground truth (red dashed), mean forecast (green), the K=1
-    forecast where a predict output has one apart from the mean (orange) and the density of the samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
+    forecast where a predict output has one apart from the mean (orange) and the density of the
+    samples: one window of an ``evaluate --save-predictions`` .npz, or the forecast
     of ``ssagcn predict`` (.json / .csv; ``window`` must be 0). Over the scene image in pixel
     coordinates when ``scene_image`` and ``homography`` are given (cropped to the agents), else in the
     data's units with equal aspect (y pointing down for pixels, as in an image)."""

@@ -66,7 +66,6 @@ def speed_note(obs: np.ndarray, cfg: Config) -> str:
             "units='m' (--units m) says they are metres and drops this note")
 
 
-
 # ----------------------------------------------------------------------------- reading tracks
 
 
