@@ -135,19 +135,20 @@ def load_forecast(path: str | Path) -> dict[str, Any]:
     k = len(rows[0]["samples"]) if isinstance(rows[0].get("samples"), list) else \
         sum(1 for c in rows[0] if c.startswith("sample_") and c.endswith("_x"))
     mean, samples = np.zeros((len(peds), steps, 2)), np.zeros((len(peds), k, steps, 2))
+    # the K=1 forecast, where it is not the mean (e.g. toward the heatmap's goal)
+    point = np.zeros_like(mean) if "point_x" in rows[0] else None
     index = {p: i for i, p in enumerate(peds)}
     for r in rows:
         i, s = index[str(r["ped"])], int(r["step"]) - 1
         mean[i, s] = float(r["mean_x"]), float(r["mean_y"])
+        if point is not None:
+            point[i, s] = float(r["point_x"]), float(r["point_y"])
         draws = r["samples"] if isinstance(r.get("samples"), list) else \
             [(float(r[f"sample_{j}_x"]), float(r[f"sample_{j}_y"])) for j in range(k)]
         samples[i, :, s] = np.asarray(draws, dtype=np.float64).reshape(k, 2)
     out: dict[str, Any] = {"mean": mean, "samples": samples, "ped_ids": np.array(peds), "meta": json.dumps(meta),
                            "file": str(path)}
-    if "point_x" in rows[0]:  # the K=1 forecast, where it is not the mean (e.g. toward the heatmap's goal)
-        point = np.zeros_like(mean)
-        for r in rows:
-            point[index[str(r["ped"])], int(r["step"]) - 1] = float(r["point_x"]), float(r["point_y"])
+    if point is not None:
         out["point"] = point
     if observed and all(p in observed for p in peds):
         out["obs"] = np.asarray([observed[p] for p in peds], dtype=np.float64)
