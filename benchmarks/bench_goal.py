@@ -16,7 +16,9 @@ each timed against the same ``scene_halton`` reference, timed once per run with 
    p50 / p99 over ``--updates`` updates after a warm-up of 8 + 4, for the goal sampler (its own
    settings, K=1 toward the goal as the file says) and ``scene_halton`` with the Gaussians' mean as
    K=1 (the reference), the two updated alternately, so that the median per-update ratio holds on
-   a shared machine. Target: goal p99 <= 20 ms.
+   a shared machine. Target: goal p99 <= 20 ms. Each update's CPU time (``time.process_time``) is
+   recorded too: on a shared machine the wall clock also counts the time other processes hold the
+   core, the CPU time only this process's own work.
 """
 
 from __future__ import annotations
@@ -80,7 +82,8 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
     """p50 / p99 ms of one update at 50 pedestrians, K=20: the goal sampler of ``path`` (its own
     refinement) and, with ``reference``, scene_halton, the two streams updated alternately (which
     goes first alternates too), so that a drift of the machine's speed falls on both alike; with
-    the reference also ``ratio_p50``, the median over updates of goal / reference."""
+    the reference also ``ratio_p50``, the median over updates of goal / reference. ``cpu_p99_ms``:
+    the p99 of each update's CPU time."""
     pred = Predictor.from_checkpoint(path)
     # the reference forecasts like the paper: scene_halton draws and the Gaussians' mean as K=1
     # (the file's own eval.point=goal would run the heatmap network for the reference too)
@@ -96,14 +99,17 @@ def stream_times(path: str, updates: int, reference: bool = True) -> dict[str, d
     if reference:
         streams = {"scene_halton": StreamingPredictor(plain, samples=20, sampler="scene_halton"), **streams}
     times: dict[str, list[float]] = {name: [] for name in streams}
+    cpu: dict[str, list[float]] = {name: [] for name in streams}
     for t in range(len(traj)):
         for name in list(streams)[:: 1 if t % 2 else -1]:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             streams[name].update(t, np.column_stack([ids, traj[t]]))
             if t >= warmup:
                 times[name].append((time.perf_counter() - t0) * 1e3)
+                cpu[name].append((time.process_time() - c0) * 1e3)
     out: dict[str, dict[str, float]] = {
-        name: {"p50_ms": float(np.percentile(v, 50)), "p99_ms": float(np.percentile(v, 99)), "updates": updates}
+        name: {"p50_ms": float(np.percentile(v, 50)), "p99_ms": float(np.percentile(v, 99)),
+               "cpu_p99_ms": float(np.percentile(cpu[name], 99)), "updates": updates}
         for name, v in times.items()}
     if reference:
         out["goal"]["ratio_p50"] = float(np.median(np.array(times["goal"]) / np.array(times["scene_halton"])))
@@ -136,7 +142,8 @@ def main() -> None:
         print(f"StreamingPredictor.update, {PEDESTRIANS} pedestrians, K=20, {args.updates} updates, one thread, "
               "goal and scene_halton alternating")
         for name, st in stream.items():
-            print(f"  {name:14s} p50 {st['p50_ms']:8.2f} ms   p99 {st['p99_ms']:8.2f} ms")
+            print(f"  {name:14s} p50 {st['p50_ms']:8.2f} ms   p99 {st['p99_ms']:8.2f} ms   "
+                  f"(p99 of CPU time {st['cpu_p99_ms']:8.2f} ms)")
         p99 = stream["goal"]["p99_ms"]
         print(f"target goal p99 <= {STREAM_TARGET_MS:g} ms: {p99:.1f} ms ({'met' if p99 <= STREAM_TARGET_MS else 'NOT met'}); "
               f"{stream['goal']['ratio_p50']:.2f}x scene_halton per update (median)")

@@ -27,6 +27,6 @@ def test_goal_benchmark_streaming_part(monkeypatch):
     rt = str(bench_goal.resolve("sdd_goal_rt"))  # the cheapest goal model: a 4-member sdd_goal update takes 1 s
     times = bench_goal.stream_times(rt, updates=2)
     assert set(times) == {"scene_halton", "goal"}
-    assert all(t["updates"] == 2 and 0 < t["p50_ms"] <= t["p99_ms"] for t in times.values())
+    assert all(t["updates"] == 2 and 0 < t["p50_ms"] <= t["p99_ms"] and t["cpu_p99_ms"] > 0 for t in times.values())
     assert times["goal"]["ratio_p50"] > 0 and "ratio_p50" not in times["scene_halton"]
     assert set(bench_goal.stream_times(rt, updates=2, reference=False)) == {"goal"}
