@@ -91,6 +91,41 @@ def test_radical_inverse_by_hand_and_as_scipy_draws_halton():
         assert torch.equal(_halton_points(k), want), k
 
 
+def test_halton_points_first_built_in_a_forecast_serve_autograd_later():
+    """A forecast runs under torch.inference_mode; the Halton points it caches must stay ordinary
+    tensors, or a later training step that multiplies them by a tensor needing gradients fails
+    ("Inference tensors cannot be saved for backward")."""
+    import torch
+
+    from ssagcn.sampling.noise import _halton_points
+
+    _halton_points.cache_clear()
+    with torch.inference_mode():
+        inside = _halton_points(7)
+    assert not inside.is_inference() and _halton_points(7) is inside
+    weight = torch.ones(2, requires_grad=True)
+    (inside * weight).sum().backward()
+    torch.testing.assert_close(weight.grad, inside.sum(0))
+
+
+def test_evaluation_predictor_runs_without_autograd_bookkeeping():
+    """ModelPredictor.predict runs under torch.inference_mode, as forecast_scene does (the cheaper
+    of torch's no-autograd modes, docs/speed.md): what it returns is an inference tensor."""
+    import torch
+
+    from ssagcn.config import load_config
+    from ssagcn.checkpoints import build_model
+    from ssagcn.data.batches import Batch
+    from ssagcn.evaluation.predictors import ModelPredictor
+
+    cfg = load_config(split="zara1")
+    model = build_model(cfg)
+    traj = torch.cumsum(torch.full((1, 20, 3, 2), 0.4), 1)
+    batch = Batch(traj=traj, mask=torch.ones(1, 3, dtype=torch.bool), adj=None, index=torch.zeros(1, dtype=torch.long))
+    mean, samples = ModelPredictor(model).predict(batch, 8, 20, "scene_halton", torch.Generator().manual_seed(0))
+    assert mean.is_inference() and samples.is_inference() and samples.shape == (20, 1, 12, 3, 2)
+
+
 def test_heading_scale_factors_the_covariance_across_the_heading():
     """heading_scale: M M^T is the covariance, M's second column is perpendicular to the heading
     (its first has a positive component along it), a zero heading takes the x axis, and |rho|

@@ -36,7 +36,7 @@ class ModelPredictor:
         self.name = name
         self.point = point
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def predict(self, batch: Batch, obs_len: int, k: int, sampler: str, gen: torch.Generator) -> Prediction:
         obs = batch.traj[:, :obs_len]
         g = self.model(obs, batch.mask, batch.adj, batch.scene)

@@ -171,7 +171,7 @@ def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples
     return forecast_scene_bank(model, scene) if what else None
 
 
-@torch.no_grad()
+@torch.inference_mode()  # no autograd bookkeeping at all: about 6 % of a streaming update (docs/speed.md)
 def forecast_scene(
     model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator,
     scene: SceneBank | None = None, point: str = "mean",

@@ -71,8 +71,10 @@ def radical_inverse(k: int, base: int) -> np.ndarray:
 def _halton_points(k: int) -> torch.Tensor:
     """The first ``k`` points (k, 2) of the unscrambled 2-D Halton sequence, the radical inverses
     in bases 2 and 3, starting at (0, 0) as scipy's ``qmc.Halton(d=2, scramble=False)`` does (fixed,
-    so built once per K). Read only."""
-    return torch.from_numpy(np.stack([radical_inverse(k, 2), radical_inverse(k, 3)], -1)).float()
+    so built once per K). Read only; an ordinary tensor even when first asked for under
+    ``torch.inference_mode`` (the forecast's), so that autograd may read it later."""
+    with torch.inference_mode(False):
+        return torch.from_numpy(np.stack([radical_inverse(k, 2), radical_inverse(k, 3)], -1)).float()
 
 
 def halton_noise(shape: Shape, gen: torch.Generator, device: torch.device) -> torch.Tensor:
