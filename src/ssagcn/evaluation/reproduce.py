@@ -262,8 +262,8 @@ def inference_time(model_file: Path, split: str, k: int = 20, repeat: int = 3) -
     batches = [collate(ws, c, cfg.data.obs_len) for c in size_sorted_chunks(ws, 128)]
     pred = ModelPredictor(model)
 
-    def forward() -> None:
-        with torch.no_grad():
+    def forward() -> None:  # in the no-autograd mode of the sampled run (ModelPredictor)
+        with torch.inference_mode():
             for b in batches:
                 model(b.traj[:, : cfg.data.obs_len], b.mask)
 
