@@ -8,7 +8,7 @@ predictions and of their combinations, from ``ssagcn evaluate --save-predictions
 the model's K=1 forecast (its ``eval.point``) and ``samples`` its 20 goal paths in the model's goal
 order (ETH/UCY: largest heatmap mass first). Rows: each model alone; ``mean of both``: the K=1
 forecasts averaged, and for best-of-20 (a) ``10 + 10``: the first 10 paths of each model, (b)
-``index-averaged``: path k of the two models averaged. Per-agent and joint best-of-20 as in
+``index-averaged``: path k of the two models averaged. Per-agent and joint best-of-20 by
 :mod:`ssagcn.evaluation.metrics`.
 """
 
@@ -20,28 +20,27 @@ import statistics
 from pathlib import Path
 
 import numpy as np
+import torch
+
+from ssagcn.evaluation.metrics import MetricAccumulator
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 
 
-def k1(point: np.ndarray, future: np.ndarray) -> tuple[float, float]:
-    """Mean ADE and FDE of ``point`` (M, P, 2) against ``future`` (M, P, 2)."""
-    d = np.linalg.norm(point - future, axis=-1)
-    return float(d.mean()), float(d[:, -1].mean())
+def as_batch(x: np.ndarray) -> torch.Tensor:
+    """One window's agents ``x`` (n, ..., P, 2) laid out as a batch holds them: (..., 1, P, n, 2)."""
+    return torch.from_numpy(np.ascontiguousarray(np.moveaxis(x, 0, -2))).float().unsqueeze(-4)
 
 
-def best_of(samples: np.ndarray, future: np.ndarray, offsets: np.ndarray) -> dict[str, float]:
-    """Per-agent minADE / minFDE (each minimised on its own) and joint ADE / FDE (per window the one
-    sample index of the lowest mean ADE over its agents) of ``samples`` (M, K, P, 2)."""
-    d = np.linalg.norm(samples - future[:, None], axis=-1)  # (M, K, P)
-    ade, fde = d.mean(-1), d[..., -1]  # (M, K)
-    joint_ade, joint_fde = [], []
+def metrics(point: np.ndarray, samples: np.ndarray, future: np.ndarray, offsets: np.ndarray) -> dict[str, float]:
+    """K=1 ADE / FDE of ``point`` (M, P, 2) and per-agent and joint best-of-K of ``samples``
+    (M, K, P, 2) against ``future`` (M, P, 2), window by window (``offsets``), by the package's own
+    :class:`~ssagcn.evaluation.metrics.MetricAccumulator`."""
+    acc = MetricAccumulator()
     for a, b in zip(offsets[:-1], offsets[1:]):
-        k = int(ade[a:b].mean(0).argmin())
-        joint_ade.append(ade[a:b, k])
-        joint_fde.append(fde[a:b, k])
-    return {"min_ade": float(ade.min(1).mean()), "min_fde": float(fde.min(1).mean()),
-            "joint_ade": float(np.concatenate(joint_ade).mean()), "joint_fde": float(np.concatenate(joint_fde).mean())}
+        real = torch.ones(1, b - a, dtype=torch.bool)
+        acc.update(as_batch(point[a:b]), as_batch(samples[a:b]), as_batch(future[a:b]), real)
+    return acc.compute()
 
 
 def split_rows(agent: dict, world: dict) -> dict[str, dict[str, float]]:
@@ -60,8 +59,7 @@ def split_rows(agent: dict, world: dict) -> dict[str, dict[str, float]]:
         ("mean of both, (b) index-averaged", (agent["mean"] + world["mean"]) / 2,
          (agent["samples"] + world["samples"]) / 2),
     ):
-        ade, fde = k1(point, future)
-        rows[name] = {"ade": ade, "fde": fde, **best_of(samples, future, offsets)}
+        rows[name] = metrics(point, samples, future, offsets)
     return rows
 
 

@@ -46,7 +46,6 @@ def main() -> None:
     warmup = 12
     traj = walkers(50, warmup + args.updates) * 20.0 + np.array([w / 2 - 300, h / 2 - 300])
     ids = np.arange(50, dtype=np.float64)
-    runs = {}
     for label, make in (("goal", lambda: streaming.StreamingPredictor(pred, samples=20, sampler="goal", scene=scene)),
                         ("scene_halton", lambda: streaming.StreamingPredictor(plain, samples=20, sampler="scene_halton"))):
         streams = {"no_grad": make(), "inference_mode": make()}
@@ -63,7 +62,6 @@ def main() -> None:
         a, b = np.array(times["no_grad"]), np.array(times["inference_mode"])
         diff = max(float(np.abs(last["no_grad"].mean - last["inference_mode"].mean).max()),
                    float(np.abs(last["no_grad"].samples - last["inference_mode"].samples).max()))
-        runs[label] = (a, b, diff)
         print(f"{args.model}, {label}, 50 pedestrians, K=20, {args.updates} updates: no_grad p50 {np.median(a):.2f} "
               f"p99 {np.percentile(a, 99):.2f} ms | inference_mode p50 {np.median(b):.2f} p99 {np.percentile(b, 99):.2f} ms"
               f" | median ratio {np.median(b / a):.3f} | largest forecast difference {diff:.3g} px")
