@@ -128,8 +128,9 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     fast = predictor.predict(rows, samples=0)
     assert [n for n in fast.notes if "12.5 units/s" in n and "pixel model" in n] and "note: the pedestrians move" in \
         fast.summary()
-    assert predictor.predict(rows, samples=0, units="m").notes == []
-    np.testing.assert_array_equal(predictor.predict(rows, samples=0, units="m").mean, fast.mean)  # only a note
+    vouched = predictor.predict(rows, samples=0, units="m")
+    assert vouched.notes == []
+    np.testing.assert_array_equal(vouched.mean, fast.mean)  # only a note
     walking = rows.copy()
     walking[:, 2:] /= 10
     assert predictor.predict(walking, samples=0).notes == []
