@@ -291,6 +291,18 @@ def test_integer_track_ids_come_back_as_integers(predictor):
     assert as_rows.active_ids.dtype == np.int64 and as_float.active_ids.dtype == np.float64
 
 
+def test_integer_ids_beyond_float64_are_refused_not_merged(predictor):
+    """Two integer ids beyond 2^53 that float64 would make one track: refused (rows or an integer
+    array), the state unchanged; 2^53 itself is exact and accepted."""
+    sp = StreamingPredictor(predictor)
+    for det in ([(2**53 + 1, 0.0, 0.0), (2**53, 5.0, 5.0)], np.array([[2**53 + 1, 0, 0], [2**53, 5, 5]])):
+        with pytest.raises(ValueError, match=r"row 0: track id 9007199254740993 is beyond 2\^53"):
+            sp.update(0, det)
+    assert sp.active_ids.size == 0
+    sp.update(0, [(2**53, 0.0, 0.0)])
+    assert sp.active_ids.tolist() == [2**53]
+
+
 def test_string_track_ids_give_the_numeric_stream_with_the_labels(predictor):
     """Detections with string ids (e.g. a tracker's "ped-3") forecast exactly what the same stream
     with numeric ids does, and every output names the tracks by their strings: ids, active_ids,

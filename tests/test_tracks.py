@@ -116,3 +116,55 @@ def test_coordinates_beyond_the_accepted_range_are_refused(tmp_path):
     with pytest.raises(DataFormatError, match=r"utm\.txt:2: coordinate 4.1e\+19 is beyond the accepted range"):
         read_tracks(path)
     assert read_tracks([[0, 1, 412345.5, 5412345.5]]).data.shape == (1, 4)  # UTM-like values are fine
+
+
+@pytest.mark.parametrize("text, error", [
+    # a tab file's empty cell (white space runs are one separator) is not read as the next column's value
+    ("frame\tped\tx\ty\tconf\n0\t1\t1.5\t2.0\t0.9\n10\t1\t\t2.1\t0.8\n", r"t\.txt:3: 4 cells where the header \(line 1\) has 5"),
+    # a row with more (or fewer) cells than the header would shift or drop columns
+    ("frame ped x y\n0 ped 3 0.0 5.0\n", r"t\.txt:2: 5 cells where the header \(line 1\) has 4"),
+    ("frame,ped,x,y\n0,1,1,2\n10,1,5,3,7\n", r"t\.txt:3: 5 cells where the header \(line 1\) has 4"),
+    ("frame,ped,x,y\n0,1,1,2\n10,1,5\n", r"t\.txt:3: 3 cells where the header"),
+    # a missing id would merge unassigned detections into one track
+    ("frame,ped,x,y\n0,,0.0,0.0\n10,,5.0,8.0\n", r"t\.txt:2: the pedestrian id is missing"),
+    # two spellings of one number: one pedestrian written two ways, or two that would merge
+    ("frame,ped,x,y\n0,7.0,1,2\n10,7,5,3\n", r"t\.txt:3: pedestrian id '7' is the number of id '7\.0' \(line 2\)"),
+])
+def test_malformed_rows_are_refused_by_line(tmp_path, text, error):
+    path = tmp_path / "t.txt"
+    path.write_text(text)
+    with pytest.raises(DataFormatError, match=error):
+        read_tracks(path)
+
+
+def test_ids_a_number_would_change_stay_text(tmp_path):
+    path = tmp_path / "ids.csv"
+    path.write_text("frame,ped,x,y\n0,007,1,2\n10,7,5,3\n0,9007199254740993,0,0\n0,9007199254740992,9,9\n")
+    tracks = read_tracks(path)
+    assert tracks.labels.tolist() == ["007", "7", "9007199254740992", "9007199254740993"]
+    assert [tracks.label(p) for p in tracks.data[:, 1]] == ["007", "7", "9007199254740993", "9007199254740992"]
+    # integers beyond 2^53 given as numbers cannot be told apart in float64: refused, not merged
+    with pytest.raises(DataFormatError, match=r"row 0: pedestrian id 9007199254740993 is beyond 2\^53"):
+        read_tracks([[0, 2**53 + 1, 0.0, 0.0], [0, 2**53, 5.0, 5.0]])
+    assert read_tracks([[0, 2**53, 0.0, 0.0]]).data[0, 1] == 2.0**53  # exact: accepted
+    # a trailing separator shifts nothing
+    trailing = tmp_path / "trailing.csv"
+    trailing.write_text("frame,ped,x,y,\n0,1,1.5,2,\n")
+    np.testing.assert_array_equal(read_tracks(trailing).data, [[0, 1, 1.5, 2]])
+
+
+def test_comments_only_before_the_first_row(tmp_path):
+    path = tmp_path / "hash.csv"
+    path.write_text("# written by a tracker\nped,frame,x,y\n#1,0,1,2\n#2,0,3,3\np3,0,4,4\n")
+    tracks = read_tracks(path)
+    assert tracks.labels.tolist() == ["#1", "#2", "p3"] and len(tracks.data) == 3
+
+
+def test_a_dataframe_is_refused_where_a_file_header_would_be():
+    with pytest.raises(DataFormatError, match=r"columns \['id', 'track_id'\] all name the ped column"):
+        read_tracks(pd.DataFrame({"frame": [0], "id": [1], "track_id": [2], "x": [0.0], "y": [0.0]}))
+    with pytest.raises(DataFormatError, match=r"columns \['x', 'X'\] all name the x column"):
+        read_tracks(pd.DataFrame({"frame": [0], "ped": [1], "x": [0.0], "X": [1.0], "y": [0.0]}))
+    for missing in (pd.array([1, None], dtype="Int64"), ["a", None]):
+        with pytest.raises(DataFormatError, match=r"DataFrame: row 1: the pedestrian id is missing"):
+            read_tracks(pd.DataFrame({"frame": [0, 1], "ped": missing, "x": [0.0, 1.0], "y": [0.0, 1.0]}))

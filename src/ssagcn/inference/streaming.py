@@ -25,7 +25,7 @@ from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.inference.predict import (MAX_EXTENT, Predictor, forecast_scene, reading_scene_bank, scene_files,
                                       scene_reader)
 from ssagcn.sampling import get_sampler
-from ssagcn.io.tracks import MAX_COORDINATE
+from ssagcn.io.tracks import MAX_COORDINATE, beyond_exact
 from ssagcn.data.scenes import Scene
 
 log = logging.getLogger("ssagcn")
@@ -162,6 +162,10 @@ class StreamingPredictor:
                              f"this update's {kind}s")
         self._id_kind = kind
         if kind == "number":
+            big = beyond_exact(detections if rows is None else rows, column=0) if integer else None
+            if big is not None:
+                raise ValueError(f"detection row {big[0]}: track id {big[1]} is beyond 2^53, which float64 cannot hold "
+                                 "exactly (nearby ids would merge); pass the ids as strings")
             self._integer_ids = integer if self._integer_ids is None else self._integer_ids and integer
         if rows is None or kind == "number":
             return detections

@@ -1,21 +1,29 @@
 """The one track reader: ``frame ped x y`` observations from a file, an array or a DataFrame, for
 training, evaluation and prediction alike.
 
-Files: ``.txt`` / ``.csv`` / ``.tsv`` (or any other name), separated by whitespace, commas, tabs or
-semicolons, with or without a header line, UTF-8 with or without a byte-order mark, LF or CRLF line
-ends; ``#`` starts a comment line. A header names the columns, in any order, extra columns ignored:
-``frame``, ``x``, ``y`` and the pedestrian id as ``ped`` (or ``id``, ``ped_id``, ``agent_id``,
-``track_id``). Without a header the first four columns are ``frame ped x y``.
+Files: ``.txt`` / ``.csv`` / ``.tsv`` (or any other name), separated by commas, semicolons or runs
+of white space (tabs and spaces), with or without a header line,
+UTF-8 with or without a byte-order mark, LF or CRLF line ends; lines starting with ``#`` are
+comments, except after a header whose first column is the id, where ``#`` may start an id ("#3")
+and only the lines before the header are comments. A header names the columns, in any order,
+extra columns ignored: ``frame``, ``x``, ``y`` and the pedestrian id as ``ped`` (or ``id``,
+``ped_id``, ``agent_id``, ``track_id``). Without a header the first four columns are
+``frame ped x y``. Every row has as many cells as the header (or the first row), trailing empty
+cells aside: a cell lost or added would shift the columns.
 
 Pedestrian ids may be numbers or strings: string ids are numbered in sorted order for the model and
-kept as given in :attr:`Tracks.labels` (outputs show them). Every error names the source and the
-line (or row) and what is wrong.
+kept as given in :attr:`Tracks.labels` (outputs show them). Numeric ids are kept as text too where a
+number would change them (a leading zero, ``007``, or an integer beyond 2^53); two spellings of one
+number (``7`` and ``7.0``) and a missing id are errors. Every error names the source and the line
+(or row) and what is wrong.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -28,6 +36,11 @@ COLUMNS = ("frame", "ped", "x", "y")
 MAX_COORDINATE = 1e9
 #: header names accepted for the pedestrian id column
 PED_ALIASES = ("ped", "id", "ped_id", "pedestrian", "pedestrian_id", "agent_id", "track_id")
+#: ids as float64 are exact up to this magnitude
+EXACT_ID = 2**53
+#: an id text that a number would change: a leading zero ("007") or an integer too large for float64
+_LEADING_ZERO = re.compile(r"[+-]?0\d+")
+_INTEGER = re.compile(r"[+-]?\d+")
 
 
 class DataFormatError(ValueError):
@@ -79,6 +92,11 @@ def read_tracks(source: TrackSource, name: str | None = None, allow_empty: bool 
             raise DataFormatError(f"{where}: tracks must be (M, 4) rows of frame ped x y, got shape {numeric.shape}")
         if len(numeric) == 0:
             raise DataFormatError(f"{where}: no observations")
+        big = beyond_exact(numeric if numeric.dtype.kind in "iu" else source)
+        if big is not None:
+            raise DataFormatError(f"{where}: row {big[0]}: pedestrian id {big[1]} is beyond 2^53, which float64 cannot "
+                                  "hold exactly (nearby ids would merge); pass the ids as strings")
+        numeric = numeric.astype(np.float64, copy=False)
         return _validated(numeric, None, list(range(len(numeric))), [list(r) for r in numeric[:0]], where, "row")
     try:
         arr = np.asarray(source, dtype=object)
@@ -100,38 +118,43 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
     except UnicodeDecodeError as err:
         line = raw[: err.start].count(b"\n") + 1
         raise DataFormatError(f"{path}:{line}: not UTF-8 text (byte {err.start}); save the file as UTF-8") from None
-    rows: list[list[str]] = []
-    lines: list[int] = []
-    delimiter: str | None = None  # None: any run of spaces and tabs
-    first = True
-    for lineno, line in enumerate(io.StringIO(text, newline=None), 1):
-        stripped = line.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        if first:
-            delimiter, first = _delimiter(stripped), False
-        cells = stripped.split() if delimiter is None else next(csv.reader([stripped], delimiter=delimiter))
-        rows.append([c.strip() for c in cells])
-        lines.append(lineno)
-    if not rows:
+    entries = [(lineno, line.strip()) for lineno, line in enumerate(io.StringIO(text, newline=None), 1) if line.strip()]
+    while entries and entries[0][1].startswith("#"):  # leading comments
+        entries.pop(0)
+    if not entries:
         if allow_empty:
             return Tracks(np.zeros((0, 4)), None, str(path))
         raise DataFormatError(f"{path}: no observations")
+    delimiter = _delimiter(entries[0][1])
+
+    def split(line: str) -> list[str]:
+        if delimiter is None:  # an empty cell vanishes here, so the row's width gives it away
+            cells = line.split()
+        else:
+            cells = [c.strip() for c in next(csv.reader([line], delimiter=delimiter))]
+        while len(cells) > 1 and not cells[-1]:  # a trailing separator shifts nothing
+            cells.pop()
+        return cells
+
+    first = split(entries[0][1])
+    # after a header whose first column is the id, "#" may start an id ("#3"): such lines are data
+    hash_starts_ids = first[0].lower() in PED_ALIASES and any(c.lower() in ("frame", "x", "y") for c in first)
+    kept = [(n, t) for n, t in entries if hash_starts_ids or not t.startswith("#")]
+    rows, lines = [first] + [split(t) for _, t in kept[1:]], [n for n, _ in kept]
     columns = [0, 1, 2, 3]
     header = any(c.strip().lower() in ("frame", "x", "y") for c in rows[0])
+    width, first_line = len(rows[0]), lines[0]
     if header:
         columns = _header_columns(rows[0], f"{path}:{lines[0]}")
         rows, lines = rows[1:], lines[1:]
         if not rows:
             raise DataFormatError(f"{path}: a header and no observations")
-    width = None if header else len(rows[0])
     for cells, lineno in zip(rows, lines):
-        if width is not None and len(cells) != width:
-            raise DataFormatError(f"{path}:{lineno}: expected {width} columns (frame ped x y), got {len(cells)}: "
-                                  f"{' '.join(cells)!r}")
-        if width is None and len(cells) <= max(columns):
-            raise DataFormatError(f"{path}:{lineno}: expected at least {max(columns) + 1} columns, got {len(cells)}")
-    if width is not None and width != 4:
+        if len(cells) != width:
+            what = f"the header (line {first_line}) has {width}" if header else f"line {first_line} has {width}"
+            raise DataFormatError(f"{path}:{lineno}: {len(cells)} cells where {what}: {' '.join(cells)!r}; every row "
+                                  "needs one cell per column (a lost or extra cell would shift the columns)")
+    if not header and width != 4:
         raise DataFormatError(f"{path}:{lines[0]}: expected 4 columns (frame ped x y), got {width}: "
                               f"{' '.join(rows[0])!r}; add a header line naming frame, ped, x, y")
     picked = [[cells[c] for c in columns] for cells in rows]
@@ -162,17 +185,59 @@ def _header_columns(cells: Sequence[str], where: str) -> list[int]:
 
 
 def _from_frame(df: Any, where: str) -> Tracks:
-    lower = {str(c).strip().lower(): c for c in df.columns}
+    names = [str(c).strip().lower() for c in df.columns]
     picked = []
     for key in COLUMNS:
         options = PED_ALIASES if key == "ped" else (key,)
-        found = [lower[o] for o in options if o in lower]
+        found = [c for c, n in zip(df.columns, names) if n in options]
         if not found:
             raise DataFormatError(f"{where}: no column {key!r} (columns: {list(df.columns)}); the DataFrame is read "
                                   "by column name: frame, ped (or id, agent_id, track_id), x, y")
+        if len(found) > 1:  # as a file's header: which one is meant is not for the reader to guess
+            raise DataFormatError(f"{where}: columns {found} all name the {key} column; keep one (e.g. "
+                                  f"df.drop(columns=[...]))")
         picked.append(found[0])
     cells = df[picked].to_numpy(dtype=object).tolist()
     return _from_cells(cells, list(range(len(cells))), where, "row")
+
+
+def _missing(value: Any) -> bool:
+    """An id cell that holds no id: empty text, None, NaN, or pandas' NA / NaT."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return True
+    if type(value).__name__ in ("NAType", "NaTType"):
+        return True
+    return isinstance(value, str) and value.strip() == ""
+
+
+def _ids_as_text(ids: Any) -> bool:
+    """True where numeric-looking ids must stay text, because a number would change them: an id
+    written with a leading zero ("007": a label, and "7" may be another person) or an integer
+    beyond 2^53 (float64 would merge neighbours)."""
+    for v in ids:
+        if isinstance(v, str):
+            t = v.strip()
+            if _LEADING_ZERO.fullmatch(t) or (_INTEGER.fullmatch(t) and abs(int(t)) > EXACT_ID):
+                return True
+        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool) and abs(int(v)) > EXACT_ID:
+            return True
+    return False
+
+
+def _check_spellings(ids: list[Any], values: np.ndarray, at: Any) -> None:
+    """DataFormatError where two different texts of the ids are one number ("7" and "7.0"): the same
+    pedestrian written two ways, or two pedestrians that a number would merge."""
+    if not all(isinstance(v, str) for v in ids):  # numbers as given (an array or DataFrame): nothing to compare
+        return
+    texts, first = np.unique(np.array([v.strip() for v in ids]), return_index=True)  # each distinct text once
+    numbers = values[first]
+    order = np.argsort(numbers, kind="stable")
+    clash = np.nonzero(numbers[order][1:] == numbers[order][:-1])[0]
+    if len(clash):
+        a, b = sorted((int(first[order[clash[0]]]), int(first[order[clash[0] + 1]])))
+        raise DataFormatError(f"{at(b)}: pedestrian id {ids[b].strip()!r} is the number of id {ids[a].strip()!r} "
+                              f"({at(a, False)}); write each id one way, or make the ids text (e.g. 'p7') if they are "
+                              "different pedestrians")
 
 
 def _is_number(text: Any) -> bool:
@@ -183,15 +248,31 @@ def _is_number(text: Any) -> bool:
     return True
 
 
+def beyond_exact(rows: Any, column: int = 1) -> tuple[int, int] | None:
+    """(row, id) of the first integer id (in ``column``) of ``rows`` (an integer array, or rows of
+    cells) beyond 2^53, which float64 cannot hold exactly; else None."""
+    if isinstance(rows, np.ndarray):
+        if rows.dtype.kind not in "iu" or rows.ndim != 2 or not len(rows):
+            return None
+        i = int(np.argmax(np.abs(rows[:, column].astype(np.float64))))
+        return (i, int(rows[i, column])) if abs(int(rows[i, column])) > EXACT_ID else None
+    for i, r in enumerate(rows):
+        v = r[column] if len(r) > column else None
+        if isinstance(v, (int, np.integer)) and not isinstance(v, bool) and abs(int(v)) > EXACT_ID:
+            return i, int(v)
+    return None
+
+
 def _numeric_array(source: Any) -> np.ndarray | None:
-    """``source`` as a float64 array when it is an array (or nested rows) of numbers, else None."""
+    """``source`` as an array of numbers (float64, or integers as given, for the id check) when it is
+    an array (or nested rows) of numbers, else None."""
     if isinstance(source, np.ndarray) and source.dtype.kind in "fiub":
-        return source.astype(np.float64, copy=False)
+        return source if source.dtype.kind in "iu" else source.astype(np.float64, copy=False)
     try:
         arr = np.asarray(source)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return None
-    return arr.astype(np.float64) if arr.dtype.kind in "fiu" else None
+    return arr if arr.dtype.kind in "iu" else arr.astype(np.float64) if arr.dtype.kind == "f" else None
 
 
 def _from_cells(cells: list[list[Any]], where_rows: list[int], source: str, unit: str) -> Tracks:
@@ -199,17 +280,35 @@ def _from_cells(cells: list[list[Any]], where_rows: list[int], source: str, unit
     pedestrian twice in a frame."""
     if not cells:
         raise DataFormatError(f"{source}: no observations")
-    try:  # the fast path: every cell a number (converted by numpy at once)
-        data = np.array(cells, dtype=np.float64)
-    except (TypeError, ValueError):
-        data = None
-    if data is not None and data.shape == (len(cells), 4):
-        return _validated(data, None, where_rows, cells, source, unit)
+
+    def at(i: int, named: bool = True) -> str:
+        """Where row i is, for messages (``named``: with the source)."""
+        if not named:
+            return f"{unit} {where_rows[i]}"
+        return f"{source}:{where_rows[i]}" if unit == "line" else f"{source}: {unit} {where_rows[i]}"
+
     ids = [r[1] for r in cells]
-    numeric_ids = all(_is_number(i) for i in ids)
+    try:
+        distinct: Any = set(ids)
+    except TypeError:  # unhashable cells: checked one by one
+        distinct = ids
+    if any(_missing(v) for v in distinct):
+        i = next(i for i, v in enumerate(ids) if _missing(v))
+        raise DataFormatError(f"{at(i)}: the pedestrian id is missing ({ids[i]!r}); every observation needs the id of "
+                              "its track (drop unassigned detections)")
+    as_text = _ids_as_text(distinct)
+    if not as_text:
+        try:  # the fast path: every cell a number (converted by numpy at once)
+            data = np.array(cells, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            data = None
+        if data is not None and data.shape == (len(cells), 4):
+            _check_spellings(ids, data[:, 1], at)
+            return _validated(data, None, where_rows, cells, source, unit)
     labels = None
-    if numeric_ids:
+    if not as_text and all(_is_number(i) for i in ids):
         ped = np.array([float(i) for i in ids], dtype=np.float64)
+        _check_spellings(ids, ped, at)
     else:
         text_ids = np.array([str(i).strip() for i in ids])
         labels, codes = np.unique(text_ids, return_inverse=True)
