@@ -153,7 +153,7 @@ def test_ids_a_number_would_change_stay_text(tmp_path):
     np.testing.assert_array_equal(read_tracks(trailing).data, [[0, 1, 1.5, 2]])
 
 
-def test_comments_only_before_the_first_row(tmp_path):
+def test_a_hash_starts_an_id_after_an_id_first_header(tmp_path):
     path = tmp_path / "hash.csv"
     path.write_text("# written by a tracker\nped,frame,x,y\n#1,0,1,2\n#2,0,3,3\np3,0,4,4\n")
     tracks = read_tracks(path)
