@@ -16,6 +16,7 @@ from ssagcn.cli import main
 from ssagcn.config import CONFIG_DIR, ConfigError, load_config
 from ssagcn.inference.batch import MANIFEST, PredictSettings, expand_inputs, predict_many
 from ssagcn.inference.predict import Predictor
+from ssagcn.io.checksums import sha256_file
 from ssagcn.io.tracks import read_tracks
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.resources import DATASET_DIR
@@ -61,6 +62,7 @@ def test_one_output_per_input_resumed_and_failures_reported(model, recordings, t
     for i in range(3):  # each output is that input's forecast, as one `predict` writes it
         fc = pred.predict(recordings / f"r{i}.txt", samples=3, seed=1)
         assert len(fc.ped_ids) > 0
+        fc.input_sha256 = sha256_file(recordings / f"r{i}.txt")  # what lets a resumed run see a changed input
         assert (out / f"r{i}.csv").read_bytes() == fc.to_csv(tmp_path / "one.csv").read_bytes()
     # a rerun skips the finished inputs and writes the missing one only
     (out / "r1.csv").unlink()

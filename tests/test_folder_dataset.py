@@ -108,3 +108,42 @@ def test_subsampling_to_the_model_time_step():
     assert len(subsample_phases(rows, fps=12.5, time_step=0.4, where="x.csv")) == 1  # already 0.4 s
     with pytest.raises(ConfigError, match="x.csv: its time step is 0.12 s"):
         subsample_phases(rows, fps=125 / 3, time_step=0.4, where="x.csv")
+
+
+def test_best_of_k_rows_are_named_by_their_k(site, tmp_path, capsys):
+    """--samples K labels the best-of-K rows and protocols K (not 20); K=0 gives the K=1 rows only
+    (no sampled baseline); K=1 and negative K are refused before any work."""
+    out = tmp_path / "k3.json"
+    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--seed", "0", "--samples", "3",
+                 "--output", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "| ssagcn | K=3 per-agent |" in table and "| cv_sampled | K=3 joint |" in table and "K=20 " not in table
+    res = json.loads(out.read_text())
+    assert res["protocols"]["per_agent"].startswith("K=3 per-agent: min over 3 samples") and res["samples"] == 3
+    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--seed", "0", "--samples", "0"]) == 0
+    table = capsys.readouterr().out
+    assert "| ssagcn | K=1 |" in table and "per-agent" not in table and "cv_sampled" not in table
+    for k in ("1", "-1"):
+        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", k]) == 2
+        assert "K of best-of-K is 0 (the K=1 rows only) or at least 2" in capsys.readouterr().err
+
+
+def test_phases_without_windows_are_refused_naming_them(site, tmp_path, capsys):
+    """A test/ (evaluate), val/ (the CV noise, training's epoch choice) or train/ folder whose files
+    give no window of 20 steps: one line naming the phase, exit 2, and no run folder is made."""
+    import shutil
+
+    short = np.array([[10 * k, p, 0.5 * k, 2.0 * p] for k in range(15) for p in range(3)], dtype=float)
+    for phase in ("test", "val", "train"):
+        root = tmp_path / phase / "site"
+        shutil.copytree(site, root)
+        for f in (root / phase).iterdir():
+            write_csv(short, f)
+        if phase == "train":
+            run = tmp_path / "run"
+            assert main(["train", "--dataset", str(root), "--set", "train.epochs=1", "--out-dir", str(run)]) == 2
+            assert not run.exists()
+        else:
+            assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara1", "--seed", "0"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert err.startswith(f"ssagcn: error: site: its {phase} files (1) give no window of 8 + 12 consecutive steps"), err

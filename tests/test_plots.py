@@ -116,7 +116,11 @@ def test_curves_from_a_run_folder(tmp_path):
     np.testing.assert_allclose(m["val/ade"], [1.0, 0.9, 0.8, 0.7])
     assert_png(plot_curves(tmp_path / "run", tmp_path / "c.png"))
     assert cli_main(["plot", "curves", "--run", str(tmp_path / "run"), "--output", str(tmp_path / "c2.png")]) == 0
-    (logs / "metrics.csv").write_text("epoch,step,train/loss\n0,1,2\n")
+    # a run of fewer than 10 optimiser steps logs no train/loss: its val curves are plotted
+    (logs / "metrics.csv").write_text("epoch,step,val/ade,val/fde,val/loss\n0,3,1.0,2.0,3.0\n1,7,0.9,1.8,2.5\n")
+    assert np.isnan(read_metrics(tmp_path / "run")["train/loss"]).all()
+    assert cli_main(["plot", "curves", "--run", str(tmp_path / "run"), "--output", str(tmp_path / "c4.png")]) == 0
+    (logs / "metrics.csv").write_text("epoch,step,lr\n0,1,2\n")
     assert cli_main(["plot", "curves", "--run", str(tmp_path / "run"), "--output", str(tmp_path / "c3.png")]) == 2
     assert cli_main(["plot", "curves", "--run", str(tmp_path / "none"), "--output", str(tmp_path / "c3.png")]) == 2
 

@@ -187,7 +187,8 @@ def test_csv_and_json_round_trip(predictor, tmp_path):
     with open(fc.to_csv(tmp_path / "f.csv")) as fh:
         provenance = json.loads(fh.readline().removeprefix("# "))
         rows = list(csv.DictReader(fh))
-    assert provenance == {**fc.provenance(), "units": "m", "time_step": 0.4, "seed": 0}
+    assert provenance == {**fc.provenance(), "units": "m", "time_step": 0.4, "seed": 0, "notes": [],
+                          "skipped": [{"ped": 2, "reason": "only 6 of 8 observed steps"}]}  # as the JSON file's
     assert provenance["ssagcn_version"] and provenance["sampler"] == fc.sampler
     assert len(rows) == 3 * 12
     assert rows[0]["ped"] == "1" and rows[0]["frame"] == str(int(fc.frames[0]))  # integers stay integers

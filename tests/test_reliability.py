@@ -275,3 +275,151 @@ def test_every_row_of_the_robustness_table_names_a_real_test():
     assert len(rows) >= 30 and all("`tests/" in row for row in rows)
     for path, name in refs:
         assert re.search(rf"^def {name}\(", (root / path).read_text(), re.MULTILINE), f"{path}::{name}"
+
+
+# ----------------------------------------------------------------------------- inputs that gave a wrong answer or a traceback
+
+
+def _tracks_file(path, rows) -> str:
+    np.savetxt(path, rows, fmt="%.15g", delimiter=",", header="frame,ped,x,y", comments="")
+    return str(path)
+
+
+def test_unix_time_frames_are_one_grid_and_write_back_on_it(predictor, tmp_path, capsys):
+    """Frames that are Unix times 0.4 s apart (float64 noise of about 1e-7 in their differences):
+    every pedestrian is forecast, as with frames 0, 0.4, ...; the output frames are written on the
+    input's decimals."""
+    rows = walkers(3)
+    rows[:, 0] = rows[:, 0] * 0.4
+    shifted = rows.copy()
+    shifted[:, 0] += 1_700_000_000.0
+    a, b = predictor.predict(rows, samples=0), predictor.predict(shifted, samples=0)
+    assert len(b.ped_ids) == 3 and b.frame_step == 0.4
+    np.testing.assert_allclose(b.mean, a.mean, atol=0)
+    np.testing.assert_array_equal(b.frames, np.round(1_700_000_000.0 + 0.4 * np.arange(8, 20), 1))
+    out = tmp_path / "f.csv"
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", _tracks_file(tmp_path / "t.csv", shifted),
+                     "--output", str(out), "--samples", "0"]) == 0
+    frames = [line.split(",")[2] for line in out.read_text().splitlines()[2:14]]
+    assert frames == [f"{1_700_000_000 + 0.4 * k:.1f}".rstrip("0").rstrip(".") for k in range(8, 20)]
+
+
+def test_nothing_to_forecast_is_an_error_on_the_command_line(tmp_path, capsys):
+    """A file in which no pedestrian reaches the last frame with 8 steps (a frame step that does
+    not fit, a last frame off the grid) writes nothing and exits 2 with the reasons; the API
+    returns the empty forecast with them."""
+    rows = walkers(2)
+    rows = np.vstack([rows[:, :], [[7.5, 9, 0.0, 0.0]]])  # a last frame off the grid of the others
+    out = tmp_path / "f.csv"
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", _tracks_file(tmp_path / "t.csv", rows),
+                     "--output", str(out), "--samples", "0"]) == 2
+    err = _one_error_line(capsys.readouterr().err)
+    assert "no pedestrian has the 8 consecutive steps that end at the last frame (7.5" in err and "nothing was written" in err
+    assert not out.exists()
+    assert len(Predictor.from_pretrained("zara1").predict(rows, samples=0).ped_ids) == 0
+    for bad in ("inf", "nan", "0"):
+        assert cli_main(["predict", "--pretrained", "zara1", "--input", str(tmp_path / "t.csv"), "--output", str(out),
+                         "--frame-step", bad]) == 2
+        assert "frame_step must be a finite number > 0" in _one_error_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"samples": 2.5}, "samples must be a whole number"), ({"samples": "3"}, "samples must be a whole number"),
+    ({"seed": 1.7}, "seed must be a whole number"), ({"seed": 2**64}, "seed must be at most 2\\^63 - 1"),
+    ({"fps": "25"}, "fps must be a finite number > 0"), ({"fps": True}, "fps must be a finite number > 0"),
+    ({"fill_gaps": "no"}, "fill_gaps must be True or False"), ({"units": "meters"}, "units must be one of m, px"),
+    ({"units": "feet", "allow_mismatch": True}, "units must be one of m, px"),
+    ({"allow_mismatch": True}, "allow_mismatch=True applies with the units"),
+    ({"samples": 0, "sampler": "halton"}, "samples=0 asks for none"),
+])
+def test_predict_arguments_are_checked_by_name(predictor, kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        predictor.predict(walkers(2), **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"units": "feet", "allow_mismatch": True}, "units must be one of m, px"),
+    ({"time_step": float("nan")}, "time_step must be a number of seconds > 0"),
+    ({"time_step": -1.0, "allow_mismatch": True}, "time_step must be a number of seconds > 0"),
+    ({"allow_mismatch": True}, "applies with the units"),
+])
+def test_streaming_units_and_rate_are_checked_even_when_allowed(predictor, kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        StreamingPredictor(predictor, **kwargs)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--samples", "0", "--seed", "3"], "--seed fixes the samples, and --samples 0 asks for none"),
+    (["--samples", "0", "--sampler", "halton"], "samples=0 asks for none"),
+    (["--allow-mismatch"], "--allow-mismatch / allow_mismatch=True applies with the units"),
+    (["--seed", "99999999999999999999"], "seed must be at most 2^63 - 1"),
+])
+def test_predict_flags_that_do_not_apply_are_errors(tmp_path, capsys, extra, message):
+    src = _tracks_file(tmp_path / "t.csv", walkers(2))
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", src, "--output", str(tmp_path / "o.csv"), *extra]) == 2
+    assert message in _one_error_line(capsys.readouterr().err)
+
+
+def test_an_output_never_replaces_its_input(tmp_path, capsys):
+    src = _tracks_file(tmp_path / "t.csv", walkers(2))
+    before = (tmp_path / "t.csv").read_bytes()
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", src, "--output", src]) == 2
+    assert "is the --input file" in _one_error_line(capsys.readouterr().err)
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", str(tmp_path), "--out-dir", str(tmp_path),
+                     "--no-resume"]) == 2
+    assert "would replace it" in _one_error_line(capsys.readouterr().err)
+    assert (tmp_path / "t.csv").read_bytes() == before
+
+
+def test_unwritable_places_are_one_line_before_or_after_the_work(tmp_path, capsys, monkeypatch):
+    """An --out-dir that cannot be written is refused before the work; an OSError at write time
+    (here a full disk) is one line naming the file asked for, not its hidden temporary."""
+    src = _tracks_file(tmp_path / "t.csv", walkers(2))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", src, "--out-dir", str(blocker / "out")]) == 2
+    assert "--out-dir" in _one_error_line(capsys.readouterr().err)
+    import errno
+    import tempfile
+
+    real = tempfile.mkstemp
+
+    def full(*args, **kwargs):
+        if ".ssagcn-probe." in kwargs.get("prefix", ""):
+            return real(*args, **kwargs)
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(tempfile, "mkstemp", full)
+    out = tmp_path / "o.csv"
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", src, "--output", str(out)]) == 2
+    err = _one_error_line(capsys.readouterr().err)
+    assert f"{out}: cannot write it (No space left on device)" in err and ".tmp" not in err
+
+
+def test_the_export_file_name_says_its_format(tmp_path, capsys):
+    assert cli_main(["export", "--pretrained", "zara1", "--format", "torchscript", "--output", str(tmp_path / "m.onnx")]) == 2
+    assert "an onnx file ends in .onnx" in _one_error_line(capsys.readouterr().err)
+    assert not (tmp_path / "m.onnx").exists()
+
+
+def test_a_resumed_batch_redoes_an_input_that_changed(tmp_path, capsys):
+    """``predict --out-dir`` records each input's SHA-256 in its output: a rerun skips the unchanged
+    inputs and forecasts again the one that changed; a failed input leaves no stale output."""
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    for name in ("a", "b"):
+        _tracks_file(folder / f"{name}.csv", walkers(2))
+    out = tmp_path / "out"
+    args = ["predict", "--pretrained", "zara1", "--input", str(folder), "--out-dir", str(out), "--samples", "0"]
+    assert cli_main(args) == 0
+    old = (out / "a.csv").read_text()
+    moved = walkers(2)
+    moved[:, 2] += 100.0
+    _tracks_file(folder / "a.csv", moved)
+    assert cli_main(args) == 0
+    assert "1 written, 1 skipped" in capsys.readouterr().out
+    new = (out / "a.csv").read_text()
+    assert new != old and float(new.splitlines()[2].split(",")[3]) > 100
+    (folder / "a.csv").write_text("frame,ped,x,y\n0,1,2\n")  # now malformed
+    assert cli_main(args + ["--no-resume"]) == 1
+    assert not (out / "a.csv").exists() and (out / "b.csv").exists()

@@ -350,6 +350,12 @@ def cmd_predict(args: argparse.Namespace) -> int:
             raise ConfigError(f"--output must end in .csv or .json, got {args.output!r}")
     elif Path(args.out_dir).exists() and not Path(args.out_dir).is_dir():
         raise ConfigError(f"--out-dir {args.out_dir}: is a file, not a folder")
+    if args.output is not None and Path(args.input).is_file() and Path(args.output).resolve() == Path(args.input).resolve():
+        raise ConfigError(f"--output {args.output} is the --input file: the forecast would replace the recording; "
+                          "give another --output")
+    if args.seed is not None and args.samples == 0:
+        raise ConfigError("--seed fixes the samples, and --samples 0 asks for none: drop --seed, or give --samples")
+    args.seed = 0 if args.seed is None else args.seed
     pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
     if args.out_dir is not None:
         return _predict_many(args, pred)
@@ -360,7 +366,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
         scene = read_scene(args.scene, pred.cfg)
     fc = pred.predict(args.input, samples=args.samples, sampler=args.sampler, seed=args.seed,
                       frame_step=args.frame_step, fps=args.fps, fill_gaps=args.fill_gaps, scene=scene,
-                      units=args.units, allow_mismatch=args.allow_mismatch)
+                      units=args.units, allow_mismatch=args.allow_mismatch).require_pedestrians(args.input)
     (fc.to_csv if suffix == ".csv" else fc.to_json)(args.output)
     print(fc.summary())
     log.info("written to %s", args.output)
@@ -398,6 +404,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     from ssagcn.checkpoints import load_model
     from ssagcn.inference.export import export_model
 
+    if (Path(args.output).suffix.lower() == ".onnx") != (args.format == "onnx"):  # the name would say the other format
+        raise ConfigError(f"--output {args.output}: an onnx file ends in .onnx, a torchscript one does not (e.g. .pt); "
+                          "name the file for --format")
     ref = _one_model(args)
     model, cfg, _ = load_model(ref)
     source = {"model": ref, "units": cfg.data.units, "time_step": cfg.data.time_step}
@@ -541,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="samples per pedestrian (0: none; default 20; a goal model whose network places its goals, "
                         "e.g. sdd_goal_rt, takes 0 or exactly its goal.slots)")
     _add_sampler_arg(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the samples (default 0)")
     p.add_argument("--fps", type=float, default=None,
                    help="frame numbers per second of the input (default: one frame step is one model step)")
     p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
@@ -688,9 +697,11 @@ QUIET_WARNINGS = (
 
 #: -v count of this invocation (Lightning's loggers are set when it is imported, see _require_training)
 _VERBOSITY = 0
+#: --debug (or SSAGCN_DEBUG): tracebacks and warnings with their source
+_DEBUG = False
 
 
-def configure_output(verbose: int, quiet: bool) -> None:
+def configure_output(verbose: int, quiet: bool, debug: bool = False) -> None:
     """Logging for the command line: ssagcn's status lines at INFO (DEBUG with -v), third-party
     chatter (Lightning's tips, device lines) only with -vv, known warnings silenced."""
     level = logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO
@@ -699,11 +710,20 @@ def configure_output(verbose: int, quiet: bool) -> None:
     log.handlers[:] = [handler]
     log.setLevel(level)
     log.propagate = False
-    global _VERBOSITY
-    _VERBOSITY = verbose
+    global _VERBOSITY, _DEBUG
+    _VERBOSITY, _DEBUG = verbose, debug
     if verbose < 2:
         for pattern in QUIET_WARNINGS:
             warnings.filterwarnings("ignore", message=pattern)
+    warnings.showwarning = _show_warning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning on the command line: one line, like the errors (the source line only with --debug)."""
+    if _DEBUG:
+        print(warnings.formatwarning(message, category, filename, lineno, line), end="", file=file or sys.stderr)
+    else:
+        print(f"ssagcn: warning: {message}", file=file or sys.stderr)
 
 
 #: flags that name an output file, checked before a command does any work
@@ -720,18 +740,20 @@ def main(argv: list[str] | None = None) -> int:
     from ssagcn.provenance import set_command
 
     set_command(argv)
-    configure_output(args.verbose, args.quiet)
+    configure_output(args.verbose, args.quiet, bool(args.debug or os.environ.get("SSAGCN_DEBUG")))
     from ssagcn.checkpoints import CheckpointError
     from ssagcn.io.checksums import ChecksumError
     from ssagcn.models.encoders import EncoderError
     from ssagcn.data.scenes import SceneError
 
     try:
-        from ssagcn.io.atomic import check_writable
+        from ssagcn.io.atomic import check_writable, check_writable_folder
 
         for flag in OUTPUT_FLAGS:
             if getattr(args, flag, None):
                 check_writable(getattr(args, flag), "--" + flag.replace("_", "-"))
+        if getattr(args, "out_dir", None):
+            check_writable_folder(args.out_dir, "--out-dir")
         if args.threads is not None:
             if args.threads < 1:
                 raise ConfigError(f"--threads must be >= 1, got {args.threads}")
@@ -747,6 +769,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug or os.environ.get("SSAGCN_DEBUG"):
             raise
         print(f"ssagcn: error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # the environment: an unwritable or vanished path, a full disk
+        if args.debug or os.environ.get("SSAGCN_DEBUG"):
+            raise
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"ssagcn: error: {where}{err.strerror or err}; check the path, its permissions and the free space",
+              file=sys.stderr)
         return 2
     except MemoryError:
         if args.debug:

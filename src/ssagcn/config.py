@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -503,13 +504,51 @@ DATASET_KINDS = ("eth_ucy", "sdd", "folder")
 SELECT = ("best", "last")
 
 
+def whole_number(value: Any, name: str, minimum: int | None = None) -> int:
+    """``value`` as an int (an integral number, not a bool), at least ``minimum``; else ConfigError
+    naming it (the one check of every count and seed an API or flag takes)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
+            or not float(value).is_integer():
+        raise ConfigError(f"{name} must be a whole number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"{name} must be >= {minimum}, got {value!r}")
+    return int(value)
+
+
+#: seeds are taken by torch.Generator.manual_seed (64-bit)
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(value: Any, name: str = "seed") -> int:
+    """``value`` as a seed: a whole number from 0 to 2^63 - 1; else ConfigError naming it."""
+    seed = whole_number(value, name, 0)
+    if seed > MAX_SEED:
+        raise ConfigError(f"{name} must be at most 2^63 - 1, got {value!r}")
+    return seed
+
+
+def positive_number(value: Any, name: str) -> float:
+    """``value`` as a finite float > 0 (not a bool); else ConfigError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0 < float(value) < math.inf:
+        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
 def check_compatible(model: DataConfig, units: str | None, time_step: float | None, data: str,
                      override: str | None = None, allow: bool = False) -> None:
     """The one check that data suits a model: the units and time step ``model`` (a trained model's
     data config) was trained on must be those of ``data`` (a description for the message; None:
     not known, not checked). A mismatch is a ConfigError unless ``allow``; ``override`` names the
     flag or argument that allows it, if there is one."""
+    if units is not None and units not in UNITS:
+        raise ConfigError(f"units must be one of {', '.join(UNITS)} (metres or image pixels), got {units!r}")
+    if time_step is not None and (isinstance(time_step, bool) or not isinstance(time_step, numbers.Real)
+                                  or not 0 < float(time_step) < math.inf):
+        raise ConfigError(f"time_step must be a number of seconds > 0, got {time_step!r}")
     if allow:
+        if units is None and time_step is None and override:
+            raise ConfigError(f"{override} applies with the units (or time step) of the data given, which would "
+                              "otherwise be refused: give them, or drop it")
         return
     for key, want in (("units", units), ("time_step", time_step)):
         have = getattr(model, key)

@@ -32,6 +32,7 @@ the agent's motion, which is what a rotated motion frame can use.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import re
@@ -104,8 +105,15 @@ def check_homography(H: np.ndarray, where: str = "homography") -> np.ndarray:
         raise SceneError(f"{where}: a homography is 3x3, got shape {H.shape}")
     if not np.isfinite(H).all():
         raise SceneError(f"{where}: homography has NaN or infinite entries")
-    if not np.linalg.cond(H) < MAX_CONDITION:
-        raise SceneError(f"{where}: homography is singular (condition number {np.linalg.cond(H):.3g}); "
+    # conditioned with the world frame moved to the image origin's world point: a homography into UTM
+    # coordinates (a translation of 1e6-1e7) is as regular as the same camera's in a local frame
+    origin = H[:, 2]
+    shift = np.eye(3)
+    if abs(origin[2]) > 1e-12 * np.abs(H).max():
+        shift[:2, 2] = -origin[:2] / origin[2]
+    cond = np.linalg.cond(shift @ H)
+    if not cond < MAX_CONDITION:
+        raise SceneError(f"{where}: homography is singular (condition number {cond:.3g}); "
                          "it must map pixels to world one-to-one")
     return H
 
@@ -248,11 +256,13 @@ def read_image(path: str | Path) -> np.ndarray:
 
 
 def read_mask(path: str | Path) -> np.ndarray:
-    """(h, w) bool, True = walkable, from values {0, 1} or {0, 255}."""
+    """(h, w) bool, True = walkable, from values {0, 1} or {0, 255} (grey, grey + alpha, grey RGB(A), or
+    a palette of such colours)."""
     with open_picture(path) as im:
-        a = np.asarray(im)
-    if a.ndim == 3:
-        if not (a[..., :3] == a[..., :1]).all():
+        # a palette picture's pixels are indices into its colours (index 0 may be white): read the colours
+        a = np.asarray(im.convert("RGBA") if im.mode in ("P", "PA") else im)
+    if a.ndim == 3:  # grey + alpha, RGB or RGBA: the grey (colour) channels; alpha is not read
+        if a.shape[-1] >= 3 and not (a[..., :3] == a[..., :1]).all():
             raise SceneError(f"{path}: a walkable mask has one channel (grey values), got colours")
         a = a[..., 0]
     values = set(np.unique(a).tolist())
@@ -390,6 +400,19 @@ class SceneBank:
     maps: torch.Tensor
     world_to_grid: torch.Tensor
     walkable: torch.Tensor | None = None
+    #: ``world_to_grid`` in float64, for :meth:`recentred`
+    world_to_grid64: np.ndarray | None = None
+
+    def recentred(self, centre: np.ndarray) -> "SceneBank":
+        """The same scenes read in world coordinates moved by ``-centre`` (2,): ``world_to_grid``
+        composed with that translation in float64 before float32, so that a forecast re-centred on its
+        agents (e.g. UTM coordinates) reads each map where the world point is."""
+        if self.world_to_grid64 is None:
+            raise ValueError("this scene bank keeps no float64 world_to_grid to re-centre")
+        T = np.eye(3)
+        T[:2, 2] = np.asarray(centre, np.float64)
+        G = self.world_to_grid64 @ T
+        return dataclasses.replace(self, world_to_grid=torch.from_numpy(G).float(), world_to_grid64=G)
 
     @classmethod
     def from_scenes(
@@ -410,11 +433,11 @@ class SceneBank:
             maps = [torch.zeros(0, 1, 1) for _ in scenes]
         walkable = (torch.stack([walkable_input(s, goal.map_size, goal.classes) for s in scenes])
                     if goal is not None and goal.grid else None)
+        G = np.stack([s.world_to_grid() for s in scenes])
         return cls(
             files=[str(f) for f in files], names=[s.name for s in scenes], file_scene=np.asarray(file_scene, np.int64),
-            maps=torch.stack(maps).float(),
-            world_to_grid=torch.from_numpy(np.stack([s.world_to_grid() for s in scenes])).float(),
-            walkable=walkable,
+            maps=torch.stack(maps).float(), world_to_grid=torch.from_numpy(G).float(), walkable=walkable,
+            world_to_grid64=G,
         )
 
     @classmethod

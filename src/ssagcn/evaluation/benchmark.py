@@ -25,14 +25,25 @@ from ssagcn.zoo import model_label
 
 METRICS = ("ade", "fde", "min_ade", "min_fde", "joint_ade", "joint_fde")
 
-PROTOCOLS = {
-    "k1": "K=1: the model's one forecast (deterministic): the Gaussians' means, or where a row says so the path "
-    "toward its goal heatmap's goal (`eval.point=goal`).",
-    "per_agent": "K=20 per-agent: min over 20 samples for each agent, ADE and FDE minimised separately "
-    "(the paper's and Social-STGCNN's protocol).",
-    "joint": "K=20 joint: per window the one sample index with the lowest mean ADE over its agents; "
-    "ADE and FDE of that sample.",
-}
+def protocols(k: int) -> dict[str, str]:
+    """What each row of a results table measures, for best-of-``k`` (0: the K=1 rows only)."""
+    out = {"k1": "K=1: the model's one forecast (deterministic): the Gaussians' means, or where a row says so the path "
+           "toward its goal heatmap's goal (`eval.point=goal`)."}
+    if k:
+        out["per_agent"] = (f"K={k} per-agent: min over {k} samples for each agent, ADE and FDE minimised separately "
+                            "(the paper's and Social-STGCNN's protocol, with K=20).")
+        out["joint"] = (f"K={k} joint: per window the one sample index with the lowest mean ADE over its agents; "
+                        "ADE and FDE of that sample.")
+    return out
+
+
+def check_samples(samples: Any) -> int:
+    """``samples`` as K of best-of-K: 0 (the K=1 rows only) or at least 2 (ConfigError otherwise: a best
+    of one sample is one random draw, and a negative K is no K)."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0 or samples == 1:
+        raise ConfigError(f"--samples {samples!r}: K of best-of-K is 0 (the K=1 rows only) or at least 2 (the "
+                          "papers' protocol: 20)")
+    return samples
 
 
 def select_cv_noise(
@@ -41,6 +52,12 @@ def select_cv_noise(
 ) -> dict[str, Any]:
     """Grid-search the sampled constant-velocity noise on a val split, separately for the per-agent
     and the joint protocol (lowest ADE, then FDE)."""
+    if len(val) == 0:
+        raise ConfigError("the val files give no window to choose the constant-velocity noise on; add val recordings "
+                          f"with tracks of at least {obs_len + pred_len} steps")
+    check_samples(k)
+    if k == 0:
+        raise ConfigError("choosing the constant-velocity noise needs best-of-K samples (K >= 2, e.g. 20)")
     grid = []
     for h in heading_grid:
         for s in speed_grid:
@@ -62,6 +79,8 @@ def select_dataset_cv_noise(dataset: Dataset, splits: Sequence[str] | None = Non
     for split in progress(dataset.splits_of(splits), "select-cv-noise"):
         cfg = dataset.split_config(split)
         val, _ = dataset.windows(cfg, "val")
+        if len(val) == 0:
+            raise dataset.no_windows("val", val, cfg.data, " (the constant-velocity noise is chosen on them)")
         r = select_cv_noise(val, cfg.data.obs_len, cfg.data.pred_len, k, seed, *dataset.cv_grid)
         out[split] = {"per_agent": r["per_agent"], "joint": r["joint"], "phase": "val", "samples": k, "seed": seed,
                       "grid": r["grid"]}
@@ -105,6 +124,7 @@ def evaluate_dataset(
     units or another time step is refused) with its own sampler unless ``sampler`` is given. With
     ``predictions`` (a ``.npz`` path), every track, mean and sample of the first model and seed is
     saved too (one file per split, ``_<split>`` added, when there are several)."""
+    samples = check_samples(samples)
     models = models or dict(dataset.default_models)
     if not models:
         raise ConfigError(f"evaluating {dataset.source} needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
@@ -116,7 +136,7 @@ def evaluate_dataset(
                               "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
     out: dict[str, Any] = {"ssagcn_version": version(), "dataset": dataset.name, "units": dataset.units,
                            "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds), "samples": samples,
-                           "protocols": PROTOCOLS, "splits": {}, "models": {}}
+                           "protocols": protocols(samples), "splits": {}, "models": {}}
     if dataset.paper_k20:
         out["paper_k20"] = {k: list(v) for k, v in dataset.paper_k20.items()}
         out["paper_row"] = dataset.paper_row
@@ -128,6 +148,8 @@ def evaluate_dataset(
     for split in splits:
         cfg = dataset.split_config(split)
         base, _ = dataset.windows(cfg, phase)
+        if len(base) == 0:
+            raise dataset.no_windows(phase, base, cfg.data)
         res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "files": len(base.files)}
         for i, (name, pattern) in enumerate(models.items()):
             ref = pattern.format(split=split)
@@ -152,7 +174,7 @@ def evaluate_dataset(
                     "split": split, "phase": phase, "checkpoint": model_label(ref), "sampler": use, "seed": seeds[0],
                     "samples": samples, "metrics": metrics, "units": mcfg.data.units,
                     "time_step": mcfg.data.time_step, "ssagcn_version": version()})
-        res.update(cv_baselines(base, cfg.data, samples, seeds, _cv_noise(dataset, split, samples)))
+        res.update(cv_baselines(base, cfg.data, samples, seeds, _cv_noise(dataset, split, samples) if samples else None))
         out["splits"][split] = res
     first = out["splits"][splits[0]]
     names = [n for n in first if isinstance(first[n], dict) and "mean" in first[n]]
@@ -195,13 +217,14 @@ def _cell(res: dict[str, Any] | None, a: str, f: str) -> str:
 
 def markdown_table(results: dict[str, Any], names: Sequence[str] | None = None) -> str:
     """One row per (model, protocol), one column per split plus the average."""
+    k = results.get("samples", 20)
     splits = list(results["splits"])
     first = results["splits"][splits[0]]
     names = names or [n for n in first if isinstance(first[n], dict) and "mean" in first[n]]
     cols = splits + (["avg"] if results.get("average") else [])
     lines = ["| model | protocol | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
     for name in names:
-        for proto, a, f in (("K=1", "ade", "fde"), ("K=20 per-agent", "min_ade", "min_fde"), ("K=20 joint", "joint_ade", "joint_fde")):
+        for proto, a, f in (("K=1", "ade", "fde"), (f"K={k} per-agent", "min_ade", "min_fde"), (f"K={k} joint", "joint_ade", "joint_fde")):
             cells = [_cell(results["splits"][s].get(name), a, f) for s in splits]
             if results.get("average"):
                 cells.append(_cell(results["average"].get(name), a, f))
@@ -264,11 +287,12 @@ def results_markdown(results: dict[str, Any]) -> str:
         lines.append(_describe(name, per_split[split], row["sampler"], row.get("point", "mean")))
     noise = results["splits"][splits[0]].get("cv_sampled", {}).get("noise")
     chosen = f" ({ {k: noise[k] for k in ('per_agent', 'joint')} })" if noise and len(splits) == 1 else ""
-    lines.append("- `cv`: constant velocity from the last observed step. `cv_sampled`: K samples of a rotated and "
-                 f"rescaled last velocity, its noise chosen on val per protocol{chosen}.")
+    sampled = ("" if noise is None else " `cv_sampled`: K samples of a rotated and rescaled last velocity, its noise "
+               f"chosen on val per protocol{chosen}.")
+    lines.append(f"- `cv`: constant velocity from the last observed step.{sampled}")
     lines += [f"- {v}" for v in results["protocols"].values()]
     paper = results.get("paper_k20")
-    if paper and len(splits) == 1:
+    if paper and len(splits) == 1 and results.get("samples", 20) == 20:  # the papers' numbers are best-of-20
         res = results["splits"][splits[0]]
         lines += ["", "Published K=20 per-agent numbers (each paper's own):", "", "| model | ADE / FDE |", "|---|---|"]
         lines += [f"| {k} | {a:.2f} / {f:.2f} |" for k, (a, f) in paper.items()]

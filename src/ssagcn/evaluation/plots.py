@@ -342,7 +342,7 @@ CURVE_COLUMNS = ("epoch", "train/loss", "val/loss", "val/ade", "val/fde")
 
 def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
     """Per epoch from a Lightning CSVLogger file: ``epoch``, mean ``train/loss`` and the last logged
-    ``val/loss``, ``val/ade``, ``val/fde`` (NaN where missing). ``path`` is the CSV or a run folder
+    ``val/loss``, ``val/ade``, ``val/fde`` (NaN where missing, a column not logged at all included). ``path`` is the CSV or a run folder
     holding ``logs/metrics.csv``."""
     path = Path(path)
     if path.is_dir():
@@ -351,9 +351,10 @@ def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
         raise FileNotFoundError(f"no metrics file {path}")
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
-        missing = [c for c in CURVE_COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise ValueError(f"{path}: missing column(s) {missing}; got {reader.fieldnames}")
+        have = reader.fieldnames or []
+        # train/loss is logged every 10 optimiser steps: a run of fewer steps has only the val columns
+        if "epoch" not in have or not any(c in have for c in CURVE_COLUMNS[1:]):
+            raise ValueError(f"{path}: needs an epoch column and one of {list(CURVE_COLUMNS[1:])}; got {have}")
         rows = list(reader)
     if not rows:
         raise ValueError(f"{path}: no rows")

@@ -4,8 +4,9 @@
 over processes (and machines) with Lightning's ``Trainer.predict`` (e.g. ``strategy="ddp"``), each
 rank taking every ``world_size``-th input. Both are resumable: the folder's manifest
 (``ssagcn_predict.json``) records the model (a SHA-256 of its config and weights) and the settings,
-outputs are written atomically (one that exists is complete), so a rerun with the same model and
-settings skips the inputs whose output exists. An input that fails (unreadable, malformed, a time
+outputs are written atomically (one that exists is complete) and record their input's SHA-256,
+so a rerun with the same model and settings skips the inputs whose output exists and was made
+from the input as it is now (a scene folder's files are in the manifest's fingerprint too). An input that fails (unreadable, malformed, a time
 step the model cannot use) is reported and the others are still forecast.
 """
 
@@ -24,6 +25,7 @@ import torch
 from ssagcn.config import ConfigError
 from ssagcn.inference.predict import Predictor, read_scene
 from ssagcn.io.atomic import atomic_write_text, remove_partial_writes
+from ssagcn.io.checksums import sha256_file
 from ssagcn.progress import progress
 from ssagcn.provenance import version
 
@@ -99,9 +101,19 @@ def model_fingerprint(predictor: Predictor) -> str:
     return h.hexdigest()
 
 
+def folder_fingerprint(folder: Path) -> str:
+    """SHA-256 of the names and bytes of every file in ``folder`` (e.g. a scene's mask and homography)."""
+    h = hashlib.sha256()
+    for f in sorted(p for p in folder.rglob("*") if p.is_file()):
+        h.update(str(f.relative_to(folder)).encode() + b"\0" + sha256_file(f).encode())
+    return h.hexdigest()
+
+
 def _manifest(predictor: Predictor, fmt: str, settings: PredictSettings) -> dict[str, Any]:
+    scene = Path(settings.scene) if settings.scene is not None else None
     return {"ssagcn_version": version(), "model": predictor.name, "model_sha256": model_fingerprint(predictor),
-            "format": fmt, "settings": asdict(settings)}
+            "format": fmt, "settings": asdict(settings),
+            **({"scene_sha256": folder_fingerprint(scene)} if scene is not None and scene.is_dir() else {})}
 
 
 def _flat(manifest: dict[str, Any]) -> dict[str, Any]:
@@ -121,6 +133,9 @@ def plan(predictor: Predictor, inputs: list[Path], out_dir: Path, fmt: str, sett
     seen: dict[Path, Path] = {}
     for source in inputs:
         out = output_path(source, out_dir, fmt)
+        if out.resolve() == source.resolve():
+            raise ConfigError(f"--out-dir {out_dir}: the forecast of {source} would replace it (same name and folder); "
+                              "give another --out-dir")
         if out.name == MANIFEST:
             raise ConfigError(f"--input: {source} would be written to {out}, the folder's manifest; rename it")
         if out in seen:
@@ -146,8 +161,23 @@ def plan(predictor: Predictor, inputs: list[Path], out_dir: Path, fmt: str, sett
                               "--no-resume replaces it, or give another --out-dir")
     remove_partial_writes(out_dir)
     atomic_write_text(path, json.dumps(manifest, indent=1, allow_nan=False))
-    done = [o for o in seen if resume and o.is_file()]
+    # an output counts as done where it records the SHA-256 of its input as it is now
+    done = [o for o, src in seen.items() if resume and o.is_file() and recorded_input(o) == sha256_file(src)]
     return [s for o, s in seen.items() if o not in done], done
+
+
+def recorded_input(output: Path) -> str | None:
+    """The input SHA-256 an output file records (:attr:`Forecast.input_sha256`), or None."""
+    try:
+        if output.suffix.lower() == ".json":
+            doc = json.loads(output.read_text(encoding="utf-8"))
+        else:
+            with open(output, encoding="utf-8") as fh:
+                first = fh.readline()
+            doc = json.loads(first[1:]) if first.startswith("#") else {}
+    except (OSError, ValueError):
+        return None
+    return doc.get("input_sha256") if isinstance(doc, dict) else None
 
 
 def predict_one(predictor: Predictor, source: Path, out: Path, fmt: str, settings: PredictSettings,
@@ -156,9 +186,11 @@ def predict_one(predictor: Predictor, source: Path, out: Path, fmt: str, setting
     kwargs = asdict(settings)
     kwargs["scene"] = scene
     try:
-        fc = predictor.predict(source, **kwargs)
+        fc = predictor.predict(source, **kwargs).require_pedestrians(str(source))
+        fc.input_sha256 = sha256_file(source)
         (fc.to_csv if fmt == "csv" else fc.to_json)(out)
     except (ValueError, OSError) as err:  # a bad input: reported, the others go on
+        out.unlink(missing_ok=True)  # an earlier forecast of it is not of the input as it is now
         return str(err) if str(source) in str(err) else f"{source}: {err}"
     return None
 

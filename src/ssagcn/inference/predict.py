@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -26,7 +27,7 @@ import numpy as np
 import torch
 
 from ssagcn.checkpoints import load_model
-from ssagcn.config import Config, check_compatible
+from ssagcn.config import Config, ConfigError, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.io.atomic import atomic_open, atomic_write_text
 from ssagcn.provenance import version
 from ssagcn.resources import display_path
@@ -69,13 +70,28 @@ def speed_note(obs: np.ndarray, cfg: Config) -> str:
 # ----------------------------------------------------------------------------- reading tracks
 
 
+def frame_tolerance(frames: np.ndarray) -> float:
+    """How far apart two frame numbers may be and still be one frame: the float64 noise of numbers
+    as large as ``frames`` (e.g. Unix times, whose differences carry about 1e-7 s of it), at least 1e-9."""
+    return max(1e-9, 64 * float(np.spacing(np.abs(frames).max()))) if len(frames) else 1e-9
+
+
+def decimals(value: float, tol: float) -> int | None:
+    """The fewest decimals (0 to 9) that write ``value`` to within ``tol``, or None."""
+    return next((d for d in range(10) if abs(round(value, d) - value) <= tol), None)
+
+
 def infer_frame_step(frames: np.ndarray) -> float:
-    """Most common positive difference of the sorted unique frame numbers."""
-    diffs = np.round(np.diff(np.unique(frames)), 9)  # float frame numbers: ignore rounding noise
+    """Most common positive difference of the sorted unique frame numbers, differences within
+    :func:`frame_tolerance` of each other counted as one (their mean)."""
+    diffs = np.sort(np.diff(np.unique(frames)))
     if len(diffs) == 0:
         raise ValueError("cannot infer the frame step from a single frame; give it (--frame-step, or frame_step=)")
-    values, counts = np.unique(diffs, return_counts=True)
-    return float(values[np.argmax(counts)])
+    tol = frame_tolerance(frames)
+    groups = np.split(diffs, np.flatnonzero(np.diff(diffs) > tol) + 1)
+    step = float(max(groups, key=len).mean())
+    d = decimals(step, tol)  # 0.4 rather than the 0.40000009536743164 of two Unix times
+    return step if d is None else round(step, d)
 
 
 def model_step_frames(frame_step: float, fps: float | None, model_dt: float = MODEL_DT) -> tuple[int, str | None]:
@@ -171,6 +187,51 @@ def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples
     return forecast_scene_bank(model, scene) if what else None
 
 
+#: a scene is refused where fewer of the observed positions fall inside its image (through its
+#: homography): every shipped recording has at least 99 % inside its own scene's image
+MIN_INSIDE = 0.5
+#: a note where fewer of the observed positions inside the image lie on walkable pixels (shipped
+#: recordings: 97-100 % on ETH/UCY, 7-100 % on SDD's coarser masks)
+MIN_WALKABLE = 0.5
+
+
+def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None]:
+    """The shares of the observed positions ``obs`` (n, T, 2; world coordinates) of the bank's one
+    scene that fall inside its image through its homography, and of those the share on walkable
+    pixels of its mask (None without the goal sampler's walkable maps)."""
+    pts = torch.from_numpy(np.ascontiguousarray(obs.reshape(-1, 2), dtype=np.float32))
+    G = bank.world_to_grid[0]
+    h = pts @ G[:, :2].T + G[:, 2]
+    w = h[:, 2]
+    uv = h[:, :2] / w.clamp_min(1e-9)[:, None]
+    inside = (w > 1e-9) & (uv.abs() <= 1).all(-1)
+    share = float(inside.float().mean())
+    if bank.walkable is None or not bool(inside.any()):
+        return share, None
+    scene = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 1, 1, 2), torch.ones(1, 1, dtype=torch.bool))
+    walk = scene.walkable_at(pts[inside][None, None])[0, 0, 0]
+    return share, float((walk > 0.5).float().mean())
+
+
+def check_scene_fit(bank: SceneBank | None, obs: np.ndarray) -> str:
+    """ValueError where the scene does not fit the tracks (fewer than :data:`MIN_INSIDE` of the
+    observed positions inside its image: a homography of another camera, inverted, or in other
+    units); a note (else "") where few of them lie on walkable pixels (a mask of another camera, or
+    inverted)."""
+    if bank is None or not len(obs):
+        return ""
+    inside, walkable = scene_fit(bank, obs)
+    name = bank.names[0]
+    if inside < MIN_INSIDE:
+        raise ValueError(f"scene {name}: only {inside:.0%} of the observed positions fall inside its image through its "
+                         "homography (H.txt maps image pixels to the tracks' world coordinates): it is probably another "
+                         "camera's, inverted (world to pixels), or in other units than the tracks; nothing was forecast")
+    if walkable is not None and walkable < MIN_WALKABLE:
+        return (f"scene {name}: only {walkable:.0%} of the observed positions lie on walkable pixels of its mask: check "
+                "that walkable.png (0 obstacle, 1 or 255 walkable) is this camera's and not inverted")
+    return ""
+
+
 @torch.inference_mode()  # no autograd bookkeeping at all: about 6 % of a streaming update (docs/speed.md)
 def forecast_scene(
     model: SSAGCN, obs: np.ndarray, samples: int, sampler: str, gen: torch.Generator,
@@ -207,15 +268,15 @@ def forecast_scene(
     obs = np.asarray(obs, dtype=np.float64)
     # compute in a frame centred on the agents' last positions, in float64 before any float32
     # tensor exists, so that large absolute coordinates (e.g. UTM) lose no precision; the model is
-    # translation invariant. A scene is read in its own world frame, so with one there is no shift.
-    centre = np.zeros(2) if scene is not None else obs[:, -1].mean(axis=0)
+    # translation invariant, and a scene is read through its homography moved by the same centre
+    centre = obs[:, -1].mean(axis=0)
     extent = float(np.abs(obs - centre).max())
     if extent > MAX_EXTENT:
         raise ValueError(f"the pedestrians of one forecast lie up to {extent:.3g} units apart from their centre; more "
                          f"than {MAX_EXTENT:g} cannot be computed exactly in float32: forecast far-apart groups separately")
     x = torch.from_numpy(np.ascontiguousarray((obs - centre).transpose(1, 0, 2), dtype=np.float32))[None]
     mask = torch.ones(1, n, dtype=torch.bool)
-    inputs = None if scene is None else scene.inputs(np.zeros(1, np.int64), x, mask)
+    inputs = None if scene is None else scene.recentred(centre).inputs(np.zeros(1, np.int64), x, mask)
     g = model(x, mask, None, inputs if model.cfg.scene_dim else None)
     mean = model.to_positions(x, g.mu)
     sigma, rho = position_spread(model.cfg.target, g)
@@ -268,13 +329,17 @@ class Forecast:
     model: str = ""
     units: str = "m"
     time_step: float = 0.4
+    #: SHA-256 of the file forecast, where the forecast was made from one (``predict --out-dir``
+    #: records it, so that a resumed run redoes an input that changed)
+    input_sha256: str = ""
 
     def provenance(self) -> dict[str, Any]:
         """What every output file records: package version, model, units, time step, sampler, seed, the
-        K=1 forecast (and for "goal" which goal of the heatmap)."""
+        K=1 forecast (and for "goal" which goal of the heatmap), and the input's SHA-256 where known."""
         return {"ssagcn_version": version(), "model": self.model, "units": self.units,
                 "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed, "point": self.point_kind,
-                **({"goal_point": self.goal_point} if self.point_kind == "goal" else {})}
+                **({"goal_point": self.goal_point} if self.point_kind == "goal" else {}),
+                **({"input_sha256": self.input_sha256} if self.input_sha256 else {})}
 
     def ped_label(self, ped: float) -> int | float | str:
         """How outputs name pedestrian ``ped``: its string id as given, or the number."""
@@ -288,8 +353,12 @@ class Forecast:
 
     @property
     def frames(self) -> np.ndarray:
-        """Frame number of each future step (12,)."""
-        return self.last_frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
+        """Frame number of each future step (12,), on the decimals of the last frame and the step
+        (3.2, not the 3.2000000000000006 of 0.8 + 6 * 0.4)."""
+        frames = self.last_frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
+        tol = frame_tolerance(np.array([self.last_frame, self.frame_step]))
+        places = [decimals(self.last_frame, tol), decimals(self.frame_step, tol)]
+        return frames if None in places else np.round(frames, max(places))
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per (pedestrian, step): ped, step, frame, mean_x, mean_y, sigma_x, sigma_y, rho, samples
@@ -312,14 +381,16 @@ class Forecast:
         ``point_x,point_y`` where the K=1 forecast is not the mean (:attr:`point`), then
         ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
         ids and frames are written as integers.
-        The first line is a ``#`` comment with :meth:`provenance` (``pandas.read_csv(path, comment="#")``)."""
+        The first line is a ``#`` comment with :meth:`provenance`, the notes and the skipped pedestrians
+        with their reasons (``pandas.read_csv(path, comment="#")``)."""
         path = Path(path)
         k = self.samples.shape[1]
         header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
         extra = [] if self.point is None else ["point_x", "point_y"]
         header += extra + [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
         with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
-            fh.write("# " + json.dumps(self.provenance()) + "\n")
+            skipped = [{"ped": self.ped_label(p), "reason": r} for p, r in sorted(self.skipped.items())]
+            fh.write("# " + json.dumps({**self.provenance(), "notes": self.notes, "skipped": skipped}) + "\n")
             w = csv.writer(fh)
             w.writerow(header)
             for r in self.rows():
@@ -340,6 +411,18 @@ class Forecast:
             "observed": [{"ped": self.ped_label(p), "xy": self.observed[i].tolist()} for i, p in enumerate(self.ped_ids)],
         }
         return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
+
+    def require_pedestrians(self, source: str) -> "Forecast":
+        """Self, or ValueError when no pedestrian was forecast (an output file would hold a header
+        only): what a command line writes for ``source`` must forecast someone. The message gives
+        the first reasons."""
+        if len(self.ped_ids):
+            return self
+        why = "; ".join(f"ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())[:3])
+        more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
+        raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end at the last frame "
+                         f"({self.last_frame:g}, steps of {self.frame_step:g}): {why or 'none observed'}{more}; nothing "
+                         "was written (check the frame step, --frame-step, and that every track reaches the last frame)")
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
@@ -436,8 +519,18 @@ class Predictor:
         (:func:`ssagcn.config.check_compatible`) unless ``allow_mismatch``. Raises DataFormatError
         for malformed tracks, ValueError (ConfigError) for a time step or units the model cannot use.
         """
-        if samples < 0:
-            raise ValueError(f"samples must be >= 0, got {samples}")
+        samples, seed = whole_number(samples, "samples", 0), check_seed(seed)
+        if frame_step is not None:
+            frame_step = positive_number(frame_step, "frame_step")
+        if fps is not None:
+            fps = positive_number(fps, "fps")
+        if not isinstance(fill_gaps, (bool, np.bool_)):
+            raise ConfigError(f"fill_gaps must be True or False, got {fill_gaps!r}")
+        if sampler is not None and not isinstance(sampler, str):
+            raise ConfigError(f"sampler must be a sampler name, got {type(sampler).__name__}")
+        if sampler is not None and samples == 0:
+            raise ConfigError(f"sampler {sampler!r} draws samples, and samples=0 asks for none: give samples > 0 "
+                              "(--samples), or drop the sampler (--sampler)")
         source = tracks.source if isinstance(tracks, Tracks) else display_path(tracks) if isinstance(tracks, (str, Path)) \
             else "the tracks"
         check_compatible(self.cfg.data, units, None, f"--units / units= for {source}", "--allow-mismatch / allow_mismatch=True",
@@ -448,7 +541,7 @@ class Predictor:
             step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
         except ValueError as err:
             raise ValueError(f"{table.source}: {err}") from None
-        if not step > 0:
+        if not 0 < step < math.inf:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
         r, note = model_step_frames(step, fps, self.cfg.data.time_step)
         notes = [note] if note else []
@@ -457,7 +550,7 @@ class Predictor:
         last = float(data[:, 0].max())
         k = (last - data[:, 0]) / mstep  # model steps before the last frame
         k_int = np.rint(k)
-        on_grid = (np.abs(k - k_int) <= 1e-6) & (k_int < T)
+        on_grid = (np.abs(k - k_int) <= 1e-6 + frame_tolerance(data[:, 0]) / mstep) & (k_int < T)
         win = data[on_grid]
         t_idx = (T - 1 - k_int[on_grid]).astype(np.int64)
         peds, p_idx = np.unique(win[:, 1], return_inverse=True)
@@ -478,6 +571,8 @@ class Predictor:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
         bank = reading_scene_bank(self.model, scene, use, samples, point)
+        if note := check_scene_fit(bank, obs):
+            notes.append(note)
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,

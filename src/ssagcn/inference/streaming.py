@@ -13,17 +13,16 @@ forecast in it.
 from __future__ import annotations
 
 import logging
-import numbers
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 import torch
 
-from ssagcn.config import EvalConfig, check_compatible
+from ssagcn.config import EvalConfig, check_compatible, check_seed, whole_number
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import (MAX_EXTENT, Predictor, forecast_scene, reading_scene_bank, scene_files,
-                                      scene_reader)
+from ssagcn.inference.predict import (MAX_EXTENT, Predictor, check_scene_fit, forecast_scene, reading_scene_bank,
+                                      scene_files, scene_reader)
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE, beyond_exact
 from ssagcn.data.scenes import Scene
@@ -87,8 +86,8 @@ class StreamingPredictor:
             self.model = model.eval()
         else:
             raise TypeError(f"model must be a ssagcn Predictor or SSAGCN, got {type(model).__name__}")
-        samples, seed = _whole(samples, "samples", 0), _whole(seed, "seed", None)
-        max_missing, capacity = _whole(max_missing, "max_missing", 0), _whole(capacity, "capacity", 1)
+        samples, seed = whole_number(samples, "samples", 0), check_seed(seed)
+        max_missing, capacity = whole_number(max_missing, "max_missing", 0), whole_number(capacity, "capacity", 1)
         if sampler is not None and not isinstance(sampler, str):
             raise TypeError(f"sampler must be a sampler name, got {type(sampler).__name__}")
         if scene is not None and not isinstance(scene, Scene):
@@ -115,6 +114,8 @@ class StreamingPredictor:
         self._last_seen = np.zeros(capacity, np.int64)  # update index of the last detection
         self._tick = -1
         self._frame: float | None = None
+        #: whether the note that few observed positions lie on walkable pixels was logged (once per stream)
+        self._scene_noted = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
         #: the first update with ids says whether they are numbers or strings (one kind per stream)
         self._labels: list[str] | None = None
@@ -294,6 +295,10 @@ class StreamingPredictor:
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
         ready, obs, dropped = self._drop_unusable(ready, obs)
+        note = check_scene_fit(self._scene, obs)
+        if note and not self._scene_noted:
+            log.warning("%s", note)
+            self._scene_noted = True
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen,
                                                        self._scene, self.point)
         dropped = {(self._labels[int(k)] if self._labels else k): v for k, v in dropped.items()}
@@ -318,12 +323,3 @@ class StreamingPredictor:
             log.warning("frame %g: track %s %s", self._frame, self._name(track), why)
         self._active[ready[far]] = False
         return ready[~far], obs[~far], dropped
-
-
-def _whole(value: Any, name: str, minimum: int | None) -> int:
-    """``value`` as an int (an integral number, not a bool), at least ``minimum``; else ValueError naming it."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not float(value).is_integer():
-        raise ValueError(f"{name} must be a whole number, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
-    return int(value)

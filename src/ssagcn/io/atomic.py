@@ -21,8 +21,11 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes whole files: mode 'w' or 'wb', got {mode!r}")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
+    except OSError as err:  # named by the file asked for, not by its hidden temporary
+        raise OSError(err.errno, f"cannot write it ({err.strerror})", str(path)) from None
     try:
         umask = os.umask(0)
         os.umask(umask)
@@ -68,6 +71,33 @@ def check_writable(path: str | Path, flag: str = "--output") -> Path:
         parent = parent.parent
     if not parent.is_dir():
         raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{flag} {path}: cannot write in {parent}")
+    _probe(parent, f"{flag} {path}")
     return path
+
+
+def check_writable_folder(path: str | Path, flag: str = "--out-dir") -> Path:
+    """Check, before any work, that the folder ``path`` exists or can be made, and can be written
+    in. Raises ValueError naming the flag and the path."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag} {path}: is a file, not a folder")
+    parent = path
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
+    _probe(parent, f"{flag} {path}")
+    return path
+
+
+def _probe(folder: Path, what: str) -> None:
+    """ValueError naming ``what`` unless a file can be made in ``folder`` (tried: permission bits do
+    not tell a read-only mount or a virtual file system)."""
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{what}: cannot write in {folder}")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".ssagcn-probe.", suffix=TMP_SUFFIX)
+    except OSError as err:
+        raise ValueError(f"{what}: cannot write in {folder} ({err.strerror})") from None
+    os.close(fd)
+    os.remove(tmp)

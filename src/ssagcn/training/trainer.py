@@ -404,6 +404,7 @@ def fit(
         for folder in (out_dir, ckpt_dir, out_dir / "logs"):
             remove_partial_writes(folder)
         log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
+    datamodule.setup("fit")  # read (or refuse) the data before the trainer makes the run's folders
     trainer = L.Trainer(
         max_epochs=cfg.train.epochs,
         accelerator=accelerator,

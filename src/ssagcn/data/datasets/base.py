@@ -128,14 +128,28 @@ class Dataset(ABC):
 
     def fit_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
         """The windows a model of ``cfg`` is trained on (the files of :func:`fit_phases`, with their
-        graphs) and their scenes."""
-        ws = load_phases(cfg.data, fit_phases(cfg.data), cfg.graph)
+        graphs) and their scenes; ConfigError where there are none."""
+        phases = fit_phases(cfg.data)
+        ws = load_phases(cfg.data, phases, cfg.graph)
+        if len(ws) == 0:
+            raise self.no_windows("+".join(phases), ws, cfg.data)
         return ws, self.scenes(ws.files, cfg)
 
     def val_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
-        """The windows training validates on (with their graphs) and their scenes."""
+        """The windows training validates on (with their graphs) and their scenes; ConfigError where
+        there are none and the epoch is chosen on them (``train.select=best``)."""
         ws = load_split(cfg.data, "val", cfg.graph)
+        if len(ws) == 0 and cfg.train.select != "last":
+            raise self.no_windows("val", ws, cfg.data, " (the epoch is chosen on them; or train a fixed schedule, "
+                                                       "--set train.select=last)")
         return ws, self.scenes(ws.files, cfg)
+
+    def no_windows(self, phase: str, ws: WindowSet, data: DataConfig, why: str = "") -> ConfigError:
+        """The error for ``phase`` files (read with ``data``) that give no window."""
+        where = self.name + (f" split {data.split}" if self.has_splits and data.split else "")
+        return ConfigError(f"{where}: its {phase} files ({len(ws.files)}) give no window of {data.obs_len} + "
+                           f"{data.pred_len} consecutive steps with at least {data.min_peds} pedestrian(s) present "
+                           f"throughout{why}; add {phase} recordings with tracks that long (or lower data.min_peds)")
 
 
 def fit_phases(data_cfg: DataConfig) -> tuple[str, ...]:
