@@ -1559,3 +1559,87 @@ def test_agent_frame_goal_model_is_rotation_and_translation_equivariant(angle, s
     np.testing.assert_allclose(b.point, move(a.point), atol=1e-4)
     np.testing.assert_allclose(b.samples, move(a.samples), atol=1e-4)
     assert np.abs(a.point - a.mean).max() > 1e-3  # the heatmap moves the K=1 forecast
+
+
+def _zara_scene_copy(root, name, homography=None, mask=None):
+    """A copy of the shipped crowds_zara01 scene folder, with another ``homography`` (3x3) or ``mask`` picture."""
+    import shutil
+
+    from ssagcn.config import DEFAULT_SCENE_ROOT
+
+    folder = root / name
+    shutil.copytree(DEFAULT_SCENE_ROOT / "crowds_zara01", folder)
+    if homography is not None:
+        np.savetxt(folder / "H.txt", homography, fmt="%.17g")
+    if mask is not None:
+        (folder / "walkable.png").unlink()
+        mask.save(folder / "walkable.png")
+    return folder
+
+
+def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
+    """The goal model with crowds_zara01 and a zara1 recording: a homography into UTM (the same
+    camera moved by (5e5, 5e6)) with the moved tracks gives the moved forecast to 5 mm, samples and
+    the K=1 goal included (the forecast is re-centred, the homography moved by the same centre); a
+    palette or grey+alpha copy of the mask reads as the mask; a homography that puts the tracks
+    outside the image (another camera's) is refused, naming the scene, in predict and in a stream;
+    an inverted mask or homography gives a note (and one logged warning in a stream)."""
+    import logging
+
+    from PIL import Image
+
+    from ssagcn.config import DEFAULT_SCENE_ROOT
+    from ssagcn.data.scenes import Scene, read_mask
+    from ssagcn.inference.predict import Predictor, read_scene
+    from ssagcn.inference.streaming import StreamingPredictor
+    from ssagcn.io.tracks import read_tracks
+    from ssagcn.resources import DATASET_DIR
+
+    pred = Predictor.from_pretrained("zara1_goal")
+    rows = read_tracks(DATASET_DIR / "eth_ucy" / "zara1" / "test" / "crowds_zara01.txt").data
+    rows = rows[rows[:, 0] <= rows[0, 0] + 190]  # 20 frames
+    ok = read_scene("crowds_zara01", pred.cfg)
+    base = pred.predict(rows, samples=5, scene=ok)
+    assert len(base.ped_ids) > 0 and not base.notes
+    shift = np.array([5e5, 5e6])
+    moved_rows = rows.copy()
+    moved_rows[:, 2:] += shift
+    T = np.eye(3)
+    T[:2, 2] = shift
+    utm = Scene.from_folder(_zara_scene_copy(tmp_path, "utm", homography=T @ ok.homography))
+    moved = pred.predict(moved_rows, samples=5, scene=utm)
+    for a, b in ((base.mean, moved.mean), (base.samples, moved.samples), (base.point, moved.point)):
+        np.testing.assert_allclose(b - shift, a, atol=5e-3)
+
+    grey = np.asarray(Image.open(DEFAULT_SCENE_ROOT / "crowds_zara01" / "walkable.png"))
+    palette = Image.fromarray((grey > 0).astype(np.uint8), "P")
+    palette.putpalette([255, 255, 255, 0, 0, 0])  # index 0 white, index 1 black: the picture is the inverse
+    inverse = _zara_scene_copy(tmp_path, "palette", mask=palette)
+    assert np.array_equal(read_mask(inverse / "walkable.png"), grey == 0)
+    alpha = Image.fromarray(np.stack([grey, np.full_like(grey, 255)], -1), "LA")
+    assert np.array_equal(read_mask(_zara_scene_copy(tmp_path, "la", mask=alpha) / "walkable.png"), grey > 0)
+
+    noted = pred.predict(rows, samples=5, scene=Scene.from_folder(inverse))
+    assert any("of the observed positions lie on walkable pixels" in n for n in noted.notes)
+    # world to pixels instead of pixels to world: the tracks land in the image's corner, off its walkable pixels
+    inverted = Scene.from_folder(_zara_scene_copy(tmp_path, "inverted_h", homography=np.linalg.inv(ok.homography)))
+    assert any("walkable pixels" in n for n in pred.predict(rows, samples=5, scene=inverted).notes)
+    far = np.eye(3)
+    far[:2, 2] = 100.0  # another camera's: 100 m away
+    wrong = Scene.from_folder(_zara_scene_copy(tmp_path, "elsewhere", homography=far @ ok.homography))
+    with pytest.raises(ValueError, match=r"scene elsewhere: only 0% of the observed positions fall inside its image"):
+        pred.predict(rows, samples=5, scene=wrong)
+    frames = sorted(set(rows[:, 0]))
+    for scene, fails in ((wrong, True), (Scene.from_folder(inverse), False)):
+        sp = StreamingPredictor(pred, samples=20, scene=scene)
+        with caplog.at_level(logging.WARNING, logger="ssagcn"):
+            caplog.clear()
+            for f in frames[:8]:
+                det = rows[rows[:, 0] == f][:, 1:]
+                if fails and f == frames[7]:
+                    with pytest.raises(ValueError, match="fall inside its image"):
+                        sp.update(f, det)
+                else:
+                    sp.update(f, det)
+            if not fails:
+                assert sum("walkable pixels" in r.getMessage() for r in caplog.records) == 1
