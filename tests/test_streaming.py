@@ -89,6 +89,37 @@ def test_missed_updates_are_interpolated_within_max_missing(predictor):
     assert 1.0 not in sp.active_ids  # missed twice > max_missing
 
 
+def test_the_frames_say_when_updates_were_missed(predictor):
+    """An update whose frame comes k steps after the last (frames 0, 10, ..., 60, then 90) counts
+    k - 1 missed updates: the same forecasts as a stream that was given those updates empty (the
+    tracks interpolated within max_missing, restarted beyond it), not a forecast from a history
+    squeezed into consecutive steps. A frame a fraction of a step off is refused, the state kept;
+    frame_step= says the step where the first two updates are not one step apart."""
+    frames = scene()
+    for max_missing, forecast in ((2, True), (1, False)):
+        gappy, filled = StreamingPredictor(predictor, max_missing=max_missing), StreamingPredictor(predictor, max_missing=max_missing)
+        for f in range(7):
+            gappy.update(10 * f, frames[f])
+            filled.update(10 * f, frames[f])
+        filled.update(70, np.zeros((0, 3)))
+        filled.update(80, np.zeros((0, 3)))
+        a, b = gappy.update(90, frames[9]), filled.update(90, frames[9])
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_allclose(a.mean, b.mean, atol=0)
+        assert (len(a.ids) > 0) == forecast
+    before = gappy.active_ids.copy()
+    with pytest.raises(ValueError, match=r"frame 105 comes 1.5 model steps of 10 frame units after frame 90"):
+        gappy.update(105, frames[10])
+    np.testing.assert_array_equal(gappy.active_ids, before)
+    gappy.update(100, frames[10])
+    told = StreamingPredictor(predictor, frame_step=10)
+    told.update(0, frames[0])
+    told.update(20, frames[2])  # one missed update, not a step of 20
+    told.update(30, frames[3])
+    with pytest.raises(ValueError, match="frame_step must be a finite number > 0"):
+        StreamingPredictor(predictor, frame_step=0)
+
+
 def test_samples_and_bare_model(predictor):
     sp = StreamingPredictor(predictor.model, samples=5, seed=3)
     assert sp.sampler == EvalConfig().sampler == "scene_halton"

@@ -7,7 +7,9 @@ costs a few vectorised numpy operations and one forward pass, independent of how
 A track not detected in an update is kept for ``max_missing`` further updates (default 0: it is
 dropped at once and restarts with an empty history if its id comes back); if it reappears within
 that time, the missed positions are linearly interpolated. Tracks missing in an update are not
-forecast in it.
+forecast in it. The frame numbers say when updates were missed: each update comes a whole number
+k of model steps after the last (``frame_step`` frame units per step, by default the first two
+updates' difference, within a quarter step), and k - 1 updates count as missed.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from ssagcn.config import EvalConfig, check_compatible, check_seed, whole_number
+from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.inference.predict import (MAX_EXTENT, Predictor, check_scene_fit, forecast_scene, reading_scene_bank,
                                       scene_files, scene_reader)
@@ -30,7 +32,9 @@ from ssagcn.data.scenes import Scene
 log = logging.getLogger("ssagcn")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
-          "_id_kind", "_integer_ids")
+          "_id_kind", "_integer_ids", "_step")
+#: how far (in model steps) an update's frame may lie from a whole number of steps after the last
+STEP_TOLERANCE = 0.25
 
 
 @dataclass
@@ -60,7 +64,8 @@ class StreamingPredictor:
     number of track slots; it doubles when needed. ``scene`` (walkable mask and homography) is what
     the ``goal`` sampler reads. ``units`` ("m" or "px") and ``time_step`` (seconds between
     updates), if given, must be the model's (a Predictor knows them; a bare SSAGCN does not) unless
-    ``allow_mismatch``.
+    ``allow_mismatch``. ``frame_step``: the frame units of one model step (default: the difference
+    of the first two updates' frames); an update k steps after the last counts k - 1 missed updates.
     """
 
     def __init__(
@@ -75,6 +80,7 @@ class StreamingPredictor:
         units: str | None = None,
         time_step: float | None = None,
         allow_mismatch: bool = False,
+        frame_step: float | None = None,
     ):
         point = "mean"
         if isinstance(model, Predictor):
@@ -114,6 +120,8 @@ class StreamingPredictor:
         self._last_seen = np.zeros(capacity, np.int64)  # update index of the last detection
         self._tick = -1
         self._frame: float | None = None
+        #: frame units per model step: given, or the first two updates' difference
+        self._step: float | None = None if frame_step is None else positive_number(frame_step, "frame_step")
         #: whether the note that few observed positions lie on walkable pixels was logged (once per stream)
         self._scene_noted = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
@@ -278,12 +286,31 @@ class StreamingPredictor:
             raise ValueError(f"frame must be a number, got {frame!r}") from None
         if not np.isfinite(frame) or (self._frame is not None and frame <= self._frame):
             raise ValueError(f"frame must be finite and increase between updates; got {frame} after {self._frame}")
-        return self._record(frame, ids, xy)
+        return self._record(frame, ids, xy, self._steps_since(frame))
 
-    def _record(self, frame: float, ids: np.ndarray, xy: np.ndarray) -> StreamForecast:
-        """Add one validated update and forecast (see :meth:`update`)."""
+    def _steps_since(self, frame: float) -> int:
+        """How many model steps ``frame`` comes after the last update (1 for the first update; the
+        step is learned from the first two updates unless ``frame_step`` was given)."""
+        if self._frame is None:
+            return 1
+        diff = frame - self._frame
+        if self._step is None:
+            self._step = diff
+        r = diff / self._step
+        k = round(r)
+        if k < 1 or abs(r - k) > STEP_TOLERANCE:
+            raise ValueError(f"frame {frame:g} comes {r:.3g} model steps of {self._step:g} frame units after frame "
+                             f"{self._frame:g}; updates come a whole number of steps apart (give frame_step= if the "
+                             "first two updates were not one step apart)")
+        return k
+
+    def _record(self, frame: float, ids: np.ndarray, xy: np.ndarray, steps: int = 1) -> StreamForecast:
+        """Add one validated update ``steps`` model steps after the last (``steps - 1`` missed) and
+        forecast (see :meth:`update`)."""
         self._frame = float(frame)
-        self._tick += 1
+        self._tick += steps
+        # tracks unseen for more than max_missing updates end, as they would had each missed update been made
+        self._active &= (self._tick - self._last_seen - 1) <= self.max_missing
         slots = self._slots(ids)
         self._fill_missed(slots, xy)
         T = self.obs_len
