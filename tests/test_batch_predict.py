@@ -94,7 +94,7 @@ def test_cli_folder_glob_json_and_flag_errors(model, recordings, tmp_path, capsy
     (recordings / "zz.txt").write_text("0 1 0 0\n")
     (tmp_path / "ssagcn_predict.csv").write_text("0 1 0 0\n")
     errors = [
-        (["--input", str(recordings), "--output", str(tmp_path / "a.csv")], "names several recordings"),
+        (["--input", str(recordings), "--output", str(tmp_path / "a.csv")], "is a folder of recordings: write them with --out-dir"),
         (["--input", str(recordings / "r0.txt"), "--output", str(tmp_path / "a.csv"), "--format", "json"],
          "--format applies with --out-dir"),
         (["--input", str(recordings / "r0.txt"), "--output", str(tmp_path / "a.csv"), "--devices", "2"],

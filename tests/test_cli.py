@@ -1,6 +1,7 @@
 """The command line's conventions: lists as repeated or comma-separated flags, one spelling per
 idea, --version, logging to stderr with -q / -v, --threads, and exit 2 with one line for user errors."""
 
+import contextlib
 import json
 import sys
 
@@ -177,3 +178,36 @@ def test_usage_errors_are_one_line_and_exit_2(argv, capsys):
     assert "error:" in err and "--help" in err and "usage:" not in err and "Traceback" not in err
     if argv == ["evaluate", "--bogus"]:  # named by the command whose --help lists its flags
         assert err.startswith("ssagcn evaluate: error: unrecognized arguments: --bogus (see ssagcn evaluate --help)")
+
+
+def test_small_mistakes_get_messages_that_say_what_to_do(tmp_path, capsys):
+    """A folder as --checkpoint, a missing predictions file, a JSON file as tracks, several models
+    without --name, a global flag after the command, a key twice in dataset.yaml, a dataset.yaml
+    that is a list: one line each, exit 2, saying what is wrong."""
+    tracks = tmp_path / "t.csv"
+    tracks.write_text("frame,ped,x,y\n" + "".join(f"{f},{p},{0.4 * f},{p}\n" for f in range(8) for p in (1, 2)))
+    (tmp_path / "f.json").write_text("{}")
+    data = tmp_path / "d"
+    data.mkdir()
+    cases = [
+        (["predict", "--checkpoint", str(tmp_path), "--input", str(tracks), "--output", str(tmp_path / "o.csv")],
+         "is a folder, not a file"),
+        (["plot", "predictions", "--predictions", str(tmp_path / "nope.npz"), "--window", "0", "--output",
+          str(tmp_path / "p.png")], "predictions file not found"),
+        (["predict", "--pretrained", "zara1", "--input", str(tmp_path / "f.json"), "--output", str(tmp_path / "o.csv")],
+         "tracks are a table of frame ped x y (.txt / .csv / .tsv), not a .json file"),
+        (["evaluate", "--split", "zara1", "--pretrained", "zara1,zara1_goal"], "no --name for 2 models"),
+        (["predict", "--pretrained", "zara1", "--input", str(tracks), "--output", str(tmp_path / "o.csv"),
+          "--max-memory", "16G"], "--max-memory is a flag of ssagcn itself: put it before the command"),
+    ]
+    for argv, message in cases:
+        with pytest.raises(SystemExit) if "--max-memory" in argv else contextlib.nullcontext():
+            assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err, (argv, err)
+    for text, message in (("units: m\nfps: 10\nfps: 25\n", "key 'fps' is given twice (line 3, column 1)"),
+                          ("[]\n", "must be a mapping")):
+        (data / "dataset.yaml").write_text(text)
+        assert main(["evaluate", "--dataset", str(data), "--pretrained", "zara1"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1, err

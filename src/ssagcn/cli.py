@@ -301,7 +301,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     refs = _model_refs(args)
     names = args.name or (["ssagcn"] if not refs or len(refs) == 1 else None)
     if refs and (names is None or len(names) != len(refs)):
-        raise ConfigError(f"--name gives {0 if names is None else len(names)} row label(s) for {len(refs)} models: "
+        given = "no --name" if names is None else f"--name gives {len(names)} row label(s)"
+        raise ConfigError(f"{given} for {len(refs)} models: "
                           "give one --name per model")
     if args.output and Path(args.output).suffix.lower() != ".json":
         raise ConfigError(f"--output {args.output}: the results file ends in .json (a .md table is written beside it)")
@@ -342,7 +343,9 @@ def cmd_predict(args: argparse.Namespace) -> int:
         raise ConfigError(f"--input {args.input}: give --output FILE (one input) or --out-dir FOLDER")
     if args.output is not None:
         if many:
-            raise ConfigError(f"--input {args.input} names several recordings: write them with --out-dir, not --output")
+            what = "is a folder" if Path(args.input).is_dir() else "is a pattern"
+            raise ConfigError(f"--input {args.input} {what} of recordings: write them with --out-dir FOLDER (one "
+                              "output each), not --output")
         if batch_only:
             raise ConfigError(f"{batch_only[0]} applies with --out-dir (many recordings), not with --output")
         suffix = Path(args.output).suffix.lower()
@@ -736,6 +739,11 @@ def main(argv: list[str] | None = None) -> int:
     args, unknown = parser.parse_known_args(argv)
     if unknown:  # named by the command's own parser, whose --help lists its flags
         commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+        top = {o for a in parser._actions for o in a.option_strings}
+        misplaced = [u.split("=")[0] for u in unknown if u.split("=")[0] in top]
+        if misplaced:  # a global flag after the command
+            commands[args.command].error(f"{misplaced[0]} is a flag of ssagcn itself: put it before the command "
+                                         f"(ssagcn {misplaced[0]} ... {args.command} ...)")
         commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     from ssagcn.provenance import set_command
 

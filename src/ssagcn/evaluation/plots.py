@@ -92,6 +92,8 @@ def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
     ValueError for any other file."""
     what = ("not a predictions file: give the .npz of `ssagcn evaluate --save-predictions` (or, to plot "
             "predictions, the .json / .csv of `ssagcn predict`)")
+    if not Path(npz).is_file():
+        raise FileNotFoundError(f"predictions file not found: {npz}")
     if not zipfile.is_zipfile(npz):
         raise ValueError(f"{npz}: {what}")
     with np.load(npz) as z:

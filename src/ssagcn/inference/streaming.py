@@ -152,6 +152,9 @@ class StreamingPredictor:
         """``detections`` with string ids replaced by their numbers (a new label gets the next one;
         restored with the rest of the state if the update fails). One kind of id per stream."""
         rows = None
+        if hasattr(detections, "columns") and hasattr(detections, "to_numpy"):  # iterating one gives its column names
+            raise ValueError("detections must be (n, 3) rows of id, x, y; from a DataFrame pass "
+                             "df[['id', 'x', 'y']].to_numpy() (or .values.tolist() for string ids)")
         if isinstance(detections, np.ndarray) and detections.dtype.kind in "fiub":
             kind, integer = "number", detections.dtype.kind in "iu"
         else:

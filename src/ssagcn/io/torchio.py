@@ -26,6 +26,8 @@ def safe_torch_load(path: str | Path, error: type[Exception], missing: str, unre
     """``torch.load(weights_only=True)`` on CPU; a missing or unreadable file raises ``error`` with
     ``"{missing}: {path}"`` / ``"{path}: {unreadable} (...)"``."""
     path = Path(path)
+    if path.is_dir():
+        raise error(f"{path}: is a folder, not a file (give the .pt inside it, e.g. {path / 'model.pt'})")
     if not path.is_file():
         raise error(f"{missing}: {path}")
     try:
@@ -43,7 +45,9 @@ def _load_failure(err: Exception) -> str:
     if isinstance(err, pickle.UnpicklingError) or "weights_only" in text:
         return "not a torch file of plain tensors: truncated, corrupt, or holding pickled objects, which are never loaded"
     first = text.strip().splitlines()[0] if text.strip() else ""
-    return f"{type(err).__name__}: {first[:200]}" if first else type(err).__name__
+    why = f"{type(err).__name__}: {first[:200]}" if first else type(err).__name__
+    # a cut-off or overwritten file fails inside torch's zip reader with an OS-level message
+    return f"truncated or corrupt: {why}" if isinstance(err, (OSError, EOFError, RuntimeError)) else why
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:

@@ -112,6 +112,9 @@ def read_tracks(source: TrackSource, name: str | None = None, allow_empty: bool 
 def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
     if not path.is_file():
         raise FileNotFoundError(f"tracks file not found: {path}")
+    if path.suffix.lower() in (".json", ".npz", ".pt", ".png", ".jpg"):
+        raise DataFormatError(f"{path}: tracks are a table of frame ped x y (.txt / .csv / .tsv), not a "
+                              f"{path.suffix.lower()} file")
     raw = path.read_bytes()
     try:
         text = raw.decode("utf-8-sig")
