@@ -6,8 +6,9 @@ rank taking every ``world_size``-th input. Both are resumable: the folder's mani
 (``ssagcn_predict.json``) records the model (a SHA-256 of its config and weights) and the settings,
 outputs are written atomically (one that exists is complete) and record their input's SHA-256,
 so a rerun with the same model and settings skips the inputs whose output exists and was made
-from the input as it is now (a scene folder's files are in the manifest's fingerprint too). An input that fails (unreadable, malformed, a time
-step the model cannot use) is reported and the others are still forecast.
+from the input as it is now (a scene folder's files are in the manifest's fingerprint too). An
+input that fails (unreadable, malformed, a time step the model cannot use, nobody to forecast)
+is reported and the others are still forecast.
 """
 
 from __future__ import annotations

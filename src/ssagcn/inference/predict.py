@@ -198,8 +198,11 @@ MIN_WALKABLE = 0.5
 def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None]:
     """The shares of the observed positions ``obs`` (n, T, 2; world coordinates) of the bank's one
     scene that fall inside its image through its homography, and of those the share on walkable
-    pixels of its mask (None without the goal sampler's walkable maps)."""
-    pts = torch.from_numpy(np.ascontiguousarray(obs.reshape(-1, 2), dtype=np.float32))
+    pixels of its mask (None without the goal sampler's walkable maps). Read, as the forecast reads
+    the scene, in a frame centred on the agents in float64 before float32."""
+    centre = obs[:, -1].mean(axis=0)
+    bank = bank.recentred(centre)
+    pts = torch.from_numpy(np.ascontiguousarray((obs - centre).reshape(-1, 2), dtype=np.float32))
     G = bank.world_to_grid[0]
     h = pts @ G[:, :2].T + G[:, 2]
     w = h[:, 2]

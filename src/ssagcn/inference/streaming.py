@@ -32,7 +32,7 @@ from ssagcn.data.scenes import Scene
 log = logging.getLogger("ssagcn")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
-          "_id_kind", "_integer_ids", "_step")
+          "_id_kind", "_integer_ids", "_step", "_scene_checked")
 #: how far (in model steps) an update's frame may lie from a whole number of steps after the last
 STEP_TOLERANCE = 0.25
 
@@ -122,8 +122,8 @@ class StreamingPredictor:
         self._frame: float | None = None
         #: frame units per model step: given, or the first two updates' difference
         self._step: float | None = None if frame_step is None else positive_number(frame_step, "frame_step")
-        #: whether the note that few observed positions lie on walkable pixels was logged (once per stream)
-        self._scene_noted = False
+        #: whether the scene was checked against the tracks (at the first forecast, :func:`check_scene_fit`)
+        self._scene_checked = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
         #: the first update with ids says whether they are numbers or strings (one kind per stream)
         self._labels: list[str] | None = None
@@ -325,10 +325,11 @@ class StreamingPredictor:
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
         ready, obs, dropped = self._drop_unusable(ready, obs)
-        note = check_scene_fit(self._scene, obs)
-        if note and not self._scene_noted:
-            log.warning("%s", note)
-            self._scene_noted = True
+        if not self._scene_checked and len(obs):  # once, at the first forecast: a wrong scene is wrong from the start
+            note = check_scene_fit(self._scene, obs)
+            if note:
+                log.warning("%s", note)
+            self._scene_checked = True
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen,
                                                        self._scene, self.point)
         dropped = {(self._labels[int(k)] if self._labels else k): v for k, v in dropped.items()}
