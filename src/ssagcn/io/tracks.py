@@ -323,9 +323,7 @@ def _from_cells(cells: list[list[Any]], where_rows: list[int], source: str, unit
             try:
                 data[i, k] = float(r[col])
             except (TypeError, ValueError):
-                raise DataFormatError(f"{source}:{where_rows[i]}: {COLUMNS[col]} is not a number: {r[col]!r}"
-                                      if unit == "line" else f"{source}: {unit} {where_rows[i]}: {COLUMNS[col]} is not "
-                                      f"a number: {r[col]!r}") from None
+                raise DataFormatError(f"{at(i)}: {COLUMNS[col]} is not a number: {r[col]!r}") from None
     return _validated(data, labels, where_rows, cells, source, unit)
 
 
