@@ -120,9 +120,12 @@ def test_best_of_k_rows_are_named_by_their_k(site, tmp_path, capsys):
     assert "| ssagcn | K=3 per-agent |" in table and "| cv_sampled | K=3 joint |" in table and "K=20 " not in table
     res = json.loads(out.read_text())
     assert res["protocols"]["per_agent"].startswith("K=3 per-agent: min over 3 samples") and res["samples"] == 3
-    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--seed", "0", "--samples", "0"]) == 0
+    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 0
     table = capsys.readouterr().out
     assert "| ssagcn | K=1 |" in table and "per-agent" not in table and "cv_sampled" not in table
+    for flag in (["--seed", "0"], ["--sampler", "halton"]):  # they apply to samples, and K=0 draws none
+        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0", *flag]) == 2
+        assert f"{flag[0]} applies to the samples, and --samples 0 asks for none" in capsys.readouterr().err
     for k in ("1", "-1"):
         assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", k]) == 2
         assert "K of best-of-K is 0 (the K=1 rows only) or at least 2" in capsys.readouterr().err

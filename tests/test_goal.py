@@ -1582,8 +1582,9 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
     camera moved by (5e5, 5e6)) with the moved tracks gives the moved forecast to 5 mm, samples and
     the K=1 goal included (the forecast is re-centred, the homography moved by the same centre); a
     palette or grey+alpha copy of the mask reads as the mask; a homography that puts the tracks
-    outside the image (another camera's) is refused, naming the scene, in predict and in a stream;
-    an inverted mask or homography gives a note (and one logged warning in a stream)."""
+    outside the image (another camera's) or an inverted one (the tracks barely move in the image)
+    is refused, naming the scene, in predict and in a stream; an inverted mask gives a note (and
+    one logged warning in a stream)."""
     import logging
 
     from PIL import Image
@@ -1621,9 +1622,12 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
 
     noted = pred.predict(rows, samples=5, scene=Scene.from_folder(inverse))
     assert any("of the observed positions lie on walkable pixels" in n for n in noted.notes)
-    # world to pixels instead of pixels to world: the tracks land in the image's corner, off its walkable pixels
+    # world to pixels instead of pixels to world: the tracks crawl through the image's corner (and
+    # the scene-branch model, which reads no walkable maps, is refused alike)
     inverted = Scene.from_folder(_zara_scene_copy(tmp_path, "inverted_h", homography=np.linalg.inv(ok.homography)))
-    assert any("walkable pixels" in n for n in pred.predict(rows, samples=5, scene=inverted).notes)
+    for model in (pred, Predictor.from_pretrained("zara1_scene")):
+        with pytest.raises(ValueError, match=r"scene inverted_h: the tracks move a median .* of the image's size per step"):
+            model.predict(rows, samples=5, scene=inverted)
     far = np.eye(3)
     far[:2, 2] = 100.0  # another camera's: 100 m away
     wrong = Scene.from_folder(_zara_scene_copy(tmp_path, "elsewhere", homography=far @ ok.homography))

@@ -308,6 +308,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise ConfigError(f"--output {args.output}: the results file ends in .json (a .md table is written beside it)")
     if args.save_predictions and Path(args.save_predictions).suffix.lower() != ".npz":
         raise ConfigError(f"--save-predictions {args.save_predictions}: the predictions file ends in .npz")
+    if args.samples == 0 and (args.sampler or args.seed):
+        flag = "--sampler" if args.sampler else "--seed"
+        raise ConfigError(f"{flag} applies to the samples, and --samples 0 asks for none (the K=1 rows only): drop "
+                          f"{flag}, or give --samples")
     ds = _dataset(args)
     seeds = args.seed or [0, 1, 2]
     models = dict(zip(names, refs)) if refs else None

@@ -383,7 +383,10 @@ def plot_curves(run: str | Path, out: str | Path, dpi: int = DEFAULT_DPI) -> Pat
     e = m["epoch"]
     for col, style in (("train/loss", "-"), ("val/loss", "o-")):
         ok = ~np.isnan(m[col])
-        ax1.plot(e[ok], m[col][ok], style, ms=3, label=col)
+        if ok.any():
+            ax1.plot(e[ok], m[col][ok], style, ms=3, label=col)
+        else:  # train/loss is logged every 10 optimiser steps
+            ax1.plot([], [], style, label=f"{col}: not logged (a run of fewer than 10 steps)")
     ax1.set_xlabel("epoch")
     ax1.set_ylabel("Gaussian NLL")
     ax1.set_title("loss")

@@ -195,40 +195,55 @@ MIN_INSIDE = 0.5
 MIN_WALKABLE = 0.5
 
 
-def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None]:
-    """The shares of the observed positions ``obs`` (n, T, 2; world coordinates) of the bank's one
-    scene that fall inside its image through its homography, and of those the share on walkable
-    pixels of its mask (None without the goal sampler's walkable maps). Read, as the forecast reads
-    the scene, in a frame centred on the agents in float64 before float32."""
+#: a scene is refused where moving tracks move less than this share of its image's size per
+#: step (a homography that is inverted or in other units: real cameras see a walker move at least
+#: a few pixels a step; the shipped ones, 1 to 10 % of the image)
+MIN_IMAGE_STEP = 1e-4
+
+
+def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, float]:
+    """How the observed positions ``obs`` (n, T, 2; world coordinates) sit in the bank's one scene:
+    the share that falls inside its image through its homography, of those the share on walkable
+    pixels of its mask (None without the goal sampler's walkable maps), and the median length of
+    the moving steps in the image as a share of its size (inf where nobody moves). Read, as the
+    forecast reads the scene, in a frame centred on the agents in float64 before float32."""
     centre = obs[:, -1].mean(axis=0)
     bank = bank.recentred(centre)
     pts = torch.from_numpy(np.ascontiguousarray((obs - centre).reshape(-1, 2), dtype=np.float32))
     G = bank.world_to_grid[0]
     h = pts @ G[:, :2].T + G[:, 2]
     w = h[:, 2]
-    uv = h[:, :2] / w.clamp_min(1e-9)[:, None]
+    uv = h[:, :2] / w.clamp_min(1e-9)[:, None]  # the image is [-1, 1]^2
     inside = (w > 1e-9) & (uv.abs() <= 1).all(-1)
     share = float(inside.float().mean())
+    world_steps = np.linalg.norm(np.diff(obs, axis=1), axis=-1).reshape(-1)
+    image_steps = (uv.reshape(*obs.shape[:2], 2).diff(dim=1).norm(dim=-1) / 2).reshape(-1).numpy()
+    moving = world_steps > 1e-9 * max(1.0, float(np.abs(obs).max()))
+    image_step = float(np.median(image_steps[moving])) if moving.any() else float("inf")
     if bank.walkable is None or not bool(inside.any()):
-        return share, None
+        return share, None, image_step
     scene = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 1, 1, 2), torch.ones(1, 1, dtype=torch.bool))
     walk = scene.walkable_at(pts[inside][None, None])[0, 0, 0]
-    return share, float((walk > 0.5).float().mean())
+    return share, float((walk > 0.5).float().mean()), image_step
 
 
 def check_scene_fit(bank: SceneBank | None, obs: np.ndarray) -> str:
-    """ValueError where the scene does not fit the tracks (fewer than :data:`MIN_INSIDE` of the
-    observed positions inside its image: a homography of another camera, inverted, or in other
-    units); a note (else "") where few of them lie on walkable pixels (a mask of another camera, or
-    inverted)."""
+    """ValueError where the scene does not fit the tracks: fewer than :data:`MIN_INSIDE` of the
+    observed positions inside its image (a homography of another camera), or moving tracks that
+    barely move in its image (:data:`MIN_IMAGE_STEP`: inverted, or in other units); a note (else "")
+    where few of them lie on walkable pixels (a mask of another camera, or inverted)."""
     if bank is None or not len(obs):
         return ""
-    inside, walkable = scene_fit(bank, obs)
+    inside, walkable, image_step = scene_fit(bank, obs)
     name = bank.names[0]
     if inside < MIN_INSIDE:
         raise ValueError(f"scene {name}: only {inside:.0%} of the observed positions fall inside its image through its "
                          "homography (H.txt maps image pixels to the tracks' world coordinates): it is probably another "
                          "camera's, inverted (world to pixels), or in other units than the tracks; nothing was forecast")
+    if image_step < MIN_IMAGE_STEP:
+        raise ValueError(f"scene {name}: the tracks move a median {image_step:.2g} of the image's size per step through "
+                         "its homography, far less than any camera sees a walker move: H.txt is probably inverted (world "
+                         "to pixels) or in other units than the tracks; nothing was forecast")
     if walkable is not None and walkable < MIN_WALKABLE:
         return (f"scene {name}: only {walkable:.0%} of the observed positions lie on walkable pixels of its mask: check "
                 "that walkable.png (0 obstacle, 1 or 255 walkable) is this camera's and not inverted")
@@ -337,10 +352,12 @@ class Forecast:
     input_sha256: str = ""
 
     def provenance(self) -> dict[str, Any]:
-        """What every output file records: package version, model, units, time step, sampler, seed, the
+        """What every output file records: package version, model, units, time step, sampler, seed (None
+        without samples), the
         K=1 forecast (and for "goal" which goal of the heatmap), and the input's SHA-256 where known."""
-        return {"ssagcn_version": version(), "model": self.model, "units": self.units,
-                "time_step": self.time_step, "sampler": self.sampler, "seed": self.seed, "point": self.point_kind,
+        drawn = self.samples.shape[1] > 0  # without samples, no sampler or seed made anything
+        return {"ssagcn_version": version(), "model": self.model, "units": self.units, "time_step": self.time_step,
+                "sampler": self.sampler if drawn else None, "seed": self.seed if drawn else None, "point": self.point_kind,
                 **({"goal_point": self.goal_point} if self.point_kind == "goal" else {}),
                 **({"input_sha256": self.input_sha256} if self.input_sha256 else {})}
 
@@ -385,7 +402,8 @@ class Forecast:
         ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
         ids and frames are written as integers.
         The first line is a ``#`` comment with :meth:`provenance`, the notes and the skipped pedestrians
-        with their reasons (``pandas.read_csv(path, comment="#")``)."""
+        with their reasons (``pandas.read_csv(path, skiprows=1)``; ``comment="#"`` would also drop the
+        rows of ids that start with ``#``)."""
         path = Path(path)
         k = self.samples.shape[1]
         header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
@@ -424,13 +442,13 @@ class Forecast:
         why = "; ".join(f"ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
         raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end at the last frame "
-                         f"({self.last_frame:g}, steps of {self.frame_step:g}): {why or 'none observed'}{more}; nothing "
+                         f"({self.last_frame:.12g}, steps of {self.frame_step:.12g}): {why or 'none observed'}{more}; nothing "
                          "was written (check the frame step, --frame-step, and that every track reaches the last frame)")
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
-        lines = [f"forecast {len(self.ped_ids)} pedestrian(s) at frame {self.last_frame:g} "
-                 f"({self.mean.shape[1]} steps of {self.frame_step:g} frame(s), {self.samples.shape[1]} samples)"]
+        lines = [f"forecast {len(self.ped_ids)} pedestrian(s) at frame {self.last_frame:.12g} "
+                 f"({self.mean.shape[1]} steps of {self.frame_step:.12g} frame(s), {self.samples.shape[1]} samples)"]
         if self.skipped:
             lines.append(f"skipped {len(self.skipped)}:")
             lines += [f"  ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())]
@@ -531,6 +549,9 @@ class Predictor:
             raise ConfigError(f"fill_gaps must be True or False, got {fill_gaps!r}")
         if sampler is not None and not isinstance(sampler, str):
             raise ConfigError(f"sampler must be a sampler name, got {type(sampler).__name__}")
+        if scene is not None and not isinstance(scene, Scene):
+            raise TypeError(f"scene must be a ssagcn.data.scenes.Scene, got {type(scene).__name__}: read a folder with "
+                            "ssagcn.Scene.from_folder(FOLDER), or a shipped scene with ssagcn.read_scene(NAME, cfg)")
         if sampler is not None and samples == 0:
             raise ConfigError(f"sampler {sampler!r} draws samples, and samples=0 asks for none: give samples > 0 "
                               "(--samples), or drop the sampler (--sampler)")

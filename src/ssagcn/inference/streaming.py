@@ -9,7 +9,8 @@ dropped at once and restarts with an empty history if its id comes back); if it 
 that time, the missed positions are linearly interpolated. Tracks missing in an update are not
 forecast in it. The frame numbers say when updates were missed: each update comes a whole number
 k of model steps after the last (``frame_step`` frame units per step, by default the first two
-updates' difference, within a quarter step), and k - 1 updates count as missed.
+updates' difference, within a third of a step: give ``frame_step`` for a jittery clock), and k - 1
+updates count as missed.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ log = logging.getLogger("ssagcn")
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
           "_id_kind", "_integer_ids", "_step", "_scene_checked")
 #: how far (in model steps) an update's frame may lie from a whole number of steps after the last
-STEP_TOLERANCE = 0.25
+STEP_TOLERANCE = 0.35
 
 
 @dataclass
@@ -302,8 +303,8 @@ class StreamingPredictor:
         r = diff / self._step
         k = round(r)
         if k < 1 or abs(r - k) > STEP_TOLERANCE:
-            raise ValueError(f"frame {frame:g} comes {r:.3g} model steps of {self._step:g} frame units after frame "
-                             f"{self._frame:g}; updates come a whole number of steps apart (give frame_step= if the "
+            raise ValueError(f"frame {frame:.12g} comes {r:.3g} model steps of {self._step:.12g} frame units after frame "
+                             f"{self._frame:.12g}; updates come a whole number of steps apart (give frame_step= if the "
                              "first two updates were not one step apart)")
         return k
 

@@ -155,7 +155,7 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
     for cells, lineno in zip(rows, lines):
         if len(cells) != width:
             what = f"the header (line {first_line}) has {width}" if header else f"line {first_line} has {width}"
-            raise DataFormatError(f"{path}:{lineno}: {len(cells)} cells where {what}: {' '.join(cells)!r}; every row "
+            raise DataFormatError(f"{path}:{lineno}: {len(cells)} cells where {what}: {(delimiter or ' ').join(cells)!r}; every row "
                                   "needs one cell per column (a lost or extra cell would shift the columns)")
     if not header and width != 4:
         raise DataFormatError(f"{path}:{lines[0]}: expected 4 columns (frame ped x y), got {width}: "

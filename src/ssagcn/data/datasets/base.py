@@ -147,9 +147,10 @@ class Dataset(ABC):
     def no_windows(self, phase: str, ws: WindowSet, data: DataConfig, why: str = "") -> ConfigError:
         """The error for ``phase`` files (read with ``data``) that give no window."""
         where = self.name + (f" split {data.split}" if self.has_splits and data.split else "")
+        lower = " (or lower data.min_peds)" if data.min_peds > 1 else ""
         return ConfigError(f"{where}: its {phase} files ({len(ws.files)}) give no window of {data.obs_len} + "
                            f"{data.pred_len} consecutive steps with at least {data.min_peds} pedestrian(s) present "
-                           f"throughout{why}; add {phase} recordings with tracks that long (or lower data.min_peds)")
+                           f"throughout{why}; add {phase} recordings with tracks that long{lower}")
 
 
 def fit_phases(data_cfg: DataConfig) -> tuple[str, ...]:
