@@ -339,8 +339,8 @@ def test_predict_arguments_are_checked_by_name(predictor, kwargs, message):
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"units": "feet", "allow_mismatch": True}, "units must be one of m, px"),
-    ({"time_step": float("nan")}, "time_step must be a number of seconds > 0"),
-    ({"time_step": -1.0, "allow_mismatch": True}, "time_step must be a number of seconds > 0"),
+    ({"time_step": float("nan")}, r"time_step \(seconds\) must be a finite number > 0"),
+    ({"time_step": -1.0, "allow_mismatch": True}, r"time_step \(seconds\) must be a finite number > 0"),
     ({"allow_mismatch": True}, "applies with the units"),
 ])
 def test_streaming_units_and_rate_are_checked_even_when_allowed(predictor, kwargs, message):

@@ -562,9 +562,8 @@ def check_compatible(model: DataConfig, units: str | None, time_step: float | No
     flag or argument that allows it, if there is one."""
     if units is not None and units not in UNITS:
         raise ConfigError(f"units must be one of {', '.join(UNITS)} (metres or image pixels), got {units!r}")
-    if time_step is not None and (isinstance(time_step, bool) or not isinstance(time_step, numbers.Real)
-                                  or not 0 < float(time_step) < math.inf):
-        raise ConfigError(f"time_step must be a number of seconds > 0, got {time_step!r}")
+    if time_step is not None:
+        positive_number(time_step, "time_step (seconds)")
     if allow:
         if units is None and time_step is None and override:
             raise ConfigError(f"{override} applies with the units (or time step) of the data given, which would "

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ssagcn.checkpoints import load_model
-from ssagcn.config import ConfigError, DataConfig
+from ssagcn.config import ConfigError, DataConfig, whole_number
 from ssagcn.data.datasets import Dataset
 from ssagcn.data.datasets.base import CV_HEADING_GRID, CV_SPEED_GRID
 from ssagcn.data.windows import WindowSet
@@ -40,10 +40,11 @@ def protocols(k: int) -> dict[str, str]:
 def check_samples(samples: Any) -> int:
     """``samples`` as K of best-of-K: 0 (the K=1 rows only) or at least 2 (ConfigError otherwise: a best
     of one sample is one random draw, and a negative K is no K)."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0 or samples == 1:
+    k = whole_number(samples, "--samples")
+    if k < 0 or k == 1:
         raise ConfigError(f"--samples {samples!r}: K of best-of-K is 0 (the K=1 rows only) or at least 2 (the "
                           "papers' protocol: 20)")
-    return samples
+    return k
 
 
 def select_cv_noise(
