@@ -355,11 +355,9 @@ def cmd_predict(args: argparse.Namespace) -> int:
         suffix = Path(args.output).suffix.lower()
         if suffix not in (".csv", ".json"):
             raise ConfigError(f"--output must end in .csv or .json, got {args.output!r}")
-    elif Path(args.out_dir).exists() and not Path(args.out_dir).is_dir():
-        raise ConfigError(f"--out-dir {args.out_dir}: is a file, not a folder")
-    if args.output is not None and Path(args.input).is_file() and Path(args.output).resolve() == Path(args.input).resolve():
-        raise ConfigError(f"--output {args.output} is the --input file: the forecast would replace the recording; "
-                          "give another --output")
+        if Path(args.input).is_file() and Path(args.output).resolve() == Path(args.input).resolve():
+            raise ConfigError(f"--output {args.output} is the --input file: the forecast would replace the "
+                              "recording; give another --output")
     if args.seed is not None and args.samples == 0:
         raise ConfigError("--seed fixes the samples, and --samples 0 asks for none: drop --seed, or give --samples")
     args.seed = 0 if args.seed is None else args.seed

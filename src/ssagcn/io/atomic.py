@@ -66,12 +66,7 @@ def check_writable(path: str | Path, flag: str = "--output") -> Path:
     path = Path(path)
     if path.is_dir():
         raise ValueError(f"{flag} {path}: is a folder; give a file name")
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
-    _probe(parent, f"{flag} {path}")
+    _check_folder(path.parent, f"{flag} {path}")
     return path
 
 
@@ -81,13 +76,18 @@ def check_writable_folder(path: str | Path, flag: str = "--out-dir") -> Path:
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ValueError(f"{flag} {path}: is a file, not a folder")
-    parent = path
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
-    _probe(parent, f"{flag} {path}")
+    _check_folder(path, f"{flag} {path}")
     return path
+
+
+def _check_folder(folder: Path, what: str) -> None:
+    """ValueError naming ``what`` unless ``folder``, or the nearest of its parents that exists (the
+    rest is made on writing), is a folder we can write in."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise ValueError(f"{what}: {folder} is a file, not a folder")
+    _probe(folder, what)
 
 
 def _probe(folder: Path, what: str) -> None:
