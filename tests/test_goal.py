@@ -215,6 +215,35 @@ def test_walkable_lookup_goes_through_the_homography(tmp_path):
     torch.testing.assert_close(v[0, 0], torch.tensor([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]))
 
 
+def test_walkable_lookup_through_a_perspective_homography():
+    """walkable_at under a perspective world -> grid map equals bilinear reads at the points
+    projected one by one (numpy, float64); points behind the horizon (w <= 0) read 0. The affine fast
+    path equals the general one: an affine H and the same map scaled by 2 (last row 2 * [0, 0, 1],
+    which takes the general path) read the same values."""
+    import torch.nn.functional as F
+
+    torch.manual_seed(0)
+    maps = torch.rand(1, 2, 9, 11)
+    H = torch.tensor([[0.2, 0.05, -0.3], [-0.04, 0.25, 0.1], [0.3, -0.2, 1.0]])
+    points = torch.randn(1, 3, 40, 2) * 4  # some far enough out that w <= 0
+    inputs = SceneInputs(maps, H[None], torch.zeros(1, dtype=torch.long), torch.zeros(1, 8, 3, 2),
+                         torch.ones(1, 3, dtype=torch.bool), walkable=maps)
+    got = inputs.walkable_at(points)  # (1, 3, 2, 40)
+    h = np.concatenate([points.reshape(-1, 2).double().numpy(), np.ones((120, 1))], 1) @ H.double().numpy().T
+    behind = h[:, 2] <= 1e-9
+    assert 0 < behind.sum() < 120
+    uv = np.clip(h[:, :2] / np.where(behind, 1.0, h[:, 2])[:, None], -2, 2)
+    uv[behind] = 2.0
+    want = F.grid_sample(maps, torch.from_numpy(uv).float().reshape(1, -1, 1, 2), align_corners=False)
+    torch.testing.assert_close(got[0].permute(1, 0, 2).reshape(2, -1), want.reshape(2, -1), atol=1e-5, rtol=1e-5)
+    assert (got[0].permute(1, 0, 2).reshape(2, -1)[:, torch.from_numpy(behind)] == 0).all()
+    affine = H.clone()
+    affine[2] = torch.tensor([0.0, 0.0, 1.0])
+    one = dataclasses.replace(inputs, world_to_grid=affine[None])
+    two = dataclasses.replace(inputs, world_to_grid=2 * affine[None])
+    torch.testing.assert_close(one.walkable_at(points), two.walkable_at(points), atol=1e-6, rtol=1e-6)
+
+
 def test_scene_inputs_carry_only_the_windows_scenes(tmp_path):
     """SceneBank.inputs for windows of two files of different scenes: windows of the second scene
     only get that scene's maps alone (index 0); windows of both get every scene, numbered as in the
@@ -470,8 +499,8 @@ def test_goal_logits_of_the_real_agents_only_equal_the_padded_batch(members):
 @pytest.mark.parametrize("slots, context, path", [(0, 0, 0), (5, 1, 1)])
 def test_heatmap_network_is_its_plain_formulation(slots, context, path):
     """GoalHeatmap.forward_all (channels-last, conv1 split into its constant coordinate part and
-    the scene part, one product for both 1 x 1 outputs) equals the network written out plainly:
-    conv1 over [coords, maps], the FiLM scale and shift, conv2, conv3, the residual context layers,
+    the scene part, the heatmap's logits folded into the placement maps' 1 x 1 product) equals the
+    network written out plainly: conv1 over [coords, maps], the FiLM scale and shift, conv2, conv3, the residual context layers,
     then the heatmap's 1 x 1 output plus the prior and the placement maps plus their spiral prior
     and the heatmap's logits."""
     import torch.nn.functional as F

@@ -1,18 +1,21 @@
 """A/B of one streaming update, old code against new, in one process: the functions that the
-streaming-speed commits after 3e374a1 changed are taken from an older checkout (``--base``, e.g.
-``git worktree add /tmp/base 3e374a1``) and swapped in and out update by update, so that the
+streaming-speed commits change are taken from an older checkout (``--base``, e.g.
+``git worktree add /tmp/base 1785096``) and swapped in and out update by update, so that the
 host's speed drifts (which move separate runs by 1.5x on a shared machine) fall on both alike. It
 prints both sides' p50 / p99, the median of the per-update ratio new / old, and the largest
 difference of their forecasts (samples and K=1 point).
 
-What it swaps (``use``): the goal sampler's functions (``GOAL_FUNCTIONS``), the heatmap
-network's ``forward_all``, ``SceneBank.inputs``, ``SceneInputs.walkable_at``, the "ssa" graph
-kernel, the Halton points and ``heading_scale``. Run from the repository root, one thread::
+What it swaps (``use``), each from the base checkout's own source: the goal sampler's functions
+(``GOAL_FUNCTIONS``), the heatmap network's ``forward_all``, ``SceneBank.inputs``,
+``SceneInputs.walkable_at`` (and its ``_walkable_in``), the "ssa" graph kernel, the Halton points,
+``heading_scale`` and ``purposive_features``. Run from the repository root, one thread::
 
     OMP_NUM_THREADS=1 python experiments/scripts/update_ab.py --base /tmp/base \\
         --checkpoint src/ssagcn/assets/checkpoints/sdd_goal_rt.pt [--sampler scene_halton]
 
 With ``--sampler scene_halton`` the update is the paper's reference (no scene, K=1 the mean).
+(The run against 3e374a1, ``experiments/results/speed/update_ab_3e374a1.txt``, used this script at
+c4b5d70, with hand copies of that checkout's ``SceneBank.inputs`` and ``walkable_at``.)
 """
 
 from __future__ import annotations
@@ -21,11 +24,11 @@ import argparse
 import dataclasses
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -43,42 +46,18 @@ from ssagcn.inference.streaming import StreamingPredictor  # noqa: E402
 GOAL_FUNCTIONS = ("goal_inputs", "learned_goals", "heatmap_median", "goal_heatmap", "goal_point", "goal_gaussians")
 
 
-def old_scene_inputs(self, file_index, positions, mask):
-    """SceneBank.inputs at 3e374a1: it always indexed (copied) the scenes it used."""
-    used, index = np.unique(self.file_scene[np.asarray(file_index, np.int64)], return_inverse=True)
-    sel = torch.from_numpy(used)
-    return scenes_module.SceneInputs(self.maps[sel], self.world_to_grid[sel], torch.from_numpy(index.reshape(-1)),
-                                     positions, mask, None if self.walkable is None else self.walkable[sel])
-
-
-def old_walkable_at(self, points):
-    """SceneInputs.walkable_at at 3e374a1: gather, homography by components, scatter, per scene."""
-    B, N, Q, _ = points.shape
-    C = self.walkable.shape[1]
-    out = points.new_zeros(B, N, C, Q)
-    for s in self.index.unique().tolist():
-        rows = (self.index == s).nonzero()[:, 0]
-        p = points[rows]
-        G = self.world_to_grid[s]
-        w = G[2, 0] * p[..., 0] + G[2, 1] * p[..., 1] + G[2, 2]
-        uv = torch.stack([(G[0, 0] * p[..., 0] + G[0, 1] * p[..., 1] + G[0, 2]),
-                          (G[1, 0] * p[..., 0] + G[1, 1] * p[..., 1] + G[1, 2])], -1)
-        uv = torch.where(w[..., None] > 1e-9, uv / w.clamp_min(1e-9)[..., None], torch.full_like(uv, 2.0))
-        v = F.grid_sample(self.walkable[s : s + 1], uv.clamp(-2.0, 2.0).reshape(1, -1, 1, 2), align_corners=False)
-        out[rows] = v.reshape(C, len(rows), N, Q).permute(1, 2, 0, 3)
-    return out
-
-
 def base_namespace(path: Path, cut: str | None = None, drop: str | None = None) -> dict:
-    """The module source at ``path`` executed in a fresh namespace (up to ``cut``; without ``drop``)."""
+    """The module source at ``path`` executed as a fresh module (up to ``cut``; without ``drop``),
+    registered in ``sys.modules`` so that its dataclasses can be built; returns its namespace."""
     source = path.read_text()
     if cut:
         source = source[: source.index(cut)]
     if drop:
         source = source.replace(drop, "")
-    namespace = {"__name__": f"base_{path.stem}"}
-    exec(compile(source, f"base_{path.stem}", "exec"), namespace)
-    return namespace
+    module = types.ModuleType(f"base_{path.stem}")
+    sys.modules[module.__name__] = module
+    exec(compile(source, module.__name__, "exec"), module.__dict__)
+    return module.__dict__
 
 
 def main() -> None:
@@ -94,28 +73,35 @@ def main() -> None:
     goal["GOAL"] = goal_module.GOAL
     graph = base_namespace(src / "models/graph.py")
     noise = base_namespace(src / "sampling/noise.py", cut="class NoiseSampler")
+    purposive = base_namespace(src / "sampling/purposive.py", cut="def purposive_gaussians")
+    attention = base_namespace(src / "models/scene_attention.py")["SceneInputs"]
+    bank = base_namespace(src / "data/scenes.py")["SceneBank"]
+    here = attention_module.SceneInputs
     sides = {
         "new": ({n: getattr(goal_module, n) for n in GOAL_FUNCTIONS}, goal_module.GoalHeatmap.forward_all,
-                dict(goal_module.GOAL_POINT), scenes_module.SceneBank.inputs, attention_module.SceneInputs.walkable_at,
-                graph_module.KERNELS["ssa"], noise_module.halton_noise, noise_module.heading_scale),
+                dict(goal_module.GOAL_POINT), scenes_module.SceneBank.inputs, here.walkable_at,
+                getattr(here, "_walkable_in", None), graph_module.KERNELS["ssa"], noise_module.halton_noise,
+                noise_module.heading_scale, purposive_module.purposive_features),
         "old": ({n: goal[n] for n in GOAL_FUNCTIONS}, goal["GoalHeatmap"].forward_all, dict(goal["GOAL_POINT"]),
-                old_scene_inputs, old_walkable_at, graph["ssa_weights"], noise["halton_noise"], noise["heading_scale"]),
+                bank.inputs, attention.walkable_at, getattr(attention, "_walkable_in", None), graph["ssa_weights"],
+                noise["halton_noise"], noise["heading_scale"], purposive["purposive_features"]),
     }
 
     def use(side: str) -> None:
-        functions, forward_all, points, inputs, walkable_at, ssa, halton, scale = sides[side]
+        functions, forward_all, points, inputs, walkable_at, walkable_in, ssa, halton, scale, features = sides[side]
         for name, f in functions.items():
             setattr(goal_module, name, f)
         goal_module.GoalHeatmap.forward_all = forward_all
         goal_module.GOAL_POINT.clear()
         goal_module.GOAL_POINT.update(points)
         scenes_module.SceneBank.inputs = inputs
-        attention_module.SceneInputs.walkable_at = walkable_at
+        here.walkable_at, here._walkable_in = walkable_at, walkable_in
         graph_module.KERNELS["ssa"] = ssa
         noise_module.halton_noise = halton
         for module in (noise_module, goal_module, purposive_module):  # each reads its own imported name
             module.heading_scale = scale
         goal["heading_scale"] = scale  # and the base goal functions their own namespace's
+        goal_module.purposive_features = goal["purposive_features"] = features
 
     pred = Predictor.from_checkpoint(args.checkpoint)
     scene = sdd_scene(DEFAULT_SDD_ROOT, "coupa_1", image=False)

@@ -57,12 +57,21 @@ class SceneInputs:
 
     def _walkable_in(self, s: int, points: torch.Tensor) -> torch.Tensor:
         """The ``walkable`` channels (n, N, C, Q) of scene ``s`` at its windows' world ``points``
-        (n, N, Q, 2), through its homography (one product for the homogeneous coordinates)."""
+        (n, N, Q, 2), through its homography; for an affine one (last row 0, 0, 1, as SDD's) the
+        homogeneous coordinate is 1 and is not computed."""
         n, N, Q, _ = points.shape
         G = self.world_to_grid[s]
-        h = torch.addmm(G[:, 2], points.reshape(-1, 2), G[:, :2].T)  # homogeneous image coordinates (n N Q, 3)
-        w = h[:, 2:]
-        uv = torch.where(w > 1e-9, h[:, :2] / w.clamp_min(1e-9), 2.0).clamp_(-2.0, 2.0)
+        affine = bool((G[2, :2].abs().max() < 1e-12) & ((G[2, 2] - 1).abs() < 1e-12))
+        rows = G[:2] if affine else G
+        # the image coordinates (n N Q, 2 or 3) as two elementwise products: a matrix product over
+        # an inner dimension of 2 runs at a fraction of the CPU's speed
+        xy = points.reshape(-1, 2)
+        h = torch.addcmul(torch.addcmul(rows[:, 2], xy[:, :1], rows[:, 0]), xy[:, 1:], rows[:, 1])
+        if affine:
+            uv = h.clamp_(-2.0, 2.0)
+        else:
+            w = h[:, 2:]
+            uv = torch.where(w > 1e-9, h[:, :2] / w.clamp_min(1e-9), 2.0).clamp_(-2.0, 2.0)
         v = F.grid_sample(self.walkable[s : s + 1], uv.reshape(1, -1, 1, 2), align_corners=False)
         return v.reshape(-1, n, N, Q).permute(1, 2, 0, 3)
 

@@ -102,10 +102,10 @@ class GoalHeatmap(nn.Module):
         weight = self.conv1.weight
         x = maps.reshape(B * N, -1, G, G).contiguous(memory_format=torch.channels_last)
         h = F.conv2d(x, weight[:, 3:], None, padding=1)
-        base = F.conv2d(self.coords[None], weight[:, :3], self.conv1.bias, padding=1)
+        # (1, G, G, C) made contiguous: a strided operand would slow the broadcast add below 4x
+        base = F.conv2d(self.coords[None], weight[:, :3], self.conv1.bias, padding=1).permute(0, 2, 3, 1).contiguous()
         scale, shift = self.film(features).reshape(B * N, 1, 1, 2 * C).chunk(2, -1)
-        hv = h.permute(0, 2, 3, 1)
-        hv = torch.addcmul(shift, hv + base.permute(0, 2, 3, 1), 1 + scale).relu_()
+        hv = torch.addcmul(shift, h.permute(0, 2, 3, 1) + base, 1 + scale).relu_()
         h = hv.permute(0, 3, 1, 2)
         h = torch.relu(self.conv3(torch.relu(self.conv2(h))))
         for conv in self.context:
@@ -113,15 +113,17 @@ class GoalHeatmap(nn.Module):
         hv = h.permute(0, 2, 3, 1).reshape(B * N, G * G, C)
         if not self.slots:
             return (hv @ self.out.weight.reshape(C, 1)).reshape(B, N, G * G) + (self.out.bias + self.prior), None
-        # the heatmap and the placement maps read the same hidden layer: one 1 x 1 map of it, a
-        # batched product whose output (B N, 1 + S, G G) has the cells contiguous (for the softmax)
-        weight = torch.cat([self.out.weight, self.slot_out.weight]).reshape(1 + self.slots, C)
-        bias = torch.cat([self.out.bias, self.slot_out.bias])[:, None]
-        both = torch.baddbmm(bias, weight.expand(B * N, -1, -1), hv.transpose(1, 2)).reshape(B, N, 1 + self.slots, G * G)
-        logits = both[:, :, 0] + self.prior
-        # each placement map adds the heatmap's own logits: goal s is the heatmap's mean over the
-        # region its map selects (Lloyd's centre where the region is the goal's Voronoi cell)
-        return logits, both[:, :, 1:] + (self.slot_prior + logits[:, :, None])
+        # the heatmap and the placement maps are 1 x 1 maps of the same hidden layer. Each placement
+        # map adds the heatmap's own logits (goal s is the heatmap's mean over the region its map
+        # selects, Lloyd's centre where the region is the goal's Voronoi cell); both are linear in
+        # the hidden layer, so that sum is folded into the maps' weights and biases, and the maps
+        # are one batched product whose output (B N, S, G G) has the cells contiguous (for the softmax)
+        w0, b0 = self.out.weight.reshape(C), self.out.bias + self.prior  # (C,), (G G,)
+        logits = (hv @ w0).reshape(B, N, G * G) + b0
+        weight = (self.slot_out.weight.reshape(self.slots, C) + w0).expand(B * N, -1, -1)
+        bias = self.slot_out.bias[:, None] + self.slot_prior + b0
+        slot_logits = torch.baddbmm(bias, weight, hv.transpose(1, 2)).reshape(B, N, self.slots, G * G)
+        return logits, slot_logits
 
     def member_logits(self, features: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
         """(1, B, N, G * G): the logits as one member (see :class:`GoalEnsemble`)."""
@@ -241,7 +243,8 @@ def goal_inputs(
     the real agents only: (1, A, F), (1, A, C, Q), ``M`` unchanged and (A, Q, 2)."""
     head = GOAL.head(model)
     M = heading_scale(g, heading)
-    points = (obs[:, -1] + heading)[:, :, None] + torch.einsum("bnij,qj->bnqi", final_factor(model, M), head.z)
+    # F z_q for every cell as one batched product (B, N, 2, Q), laid out (B, N, Q, 2)
+    points = (obs[:, -1] + heading)[:, :, None] + (final_factor(model, M) @ head.z.T).transpose(-1, -2)
     n = head.path
     last = obs[:, -1][:, :, None]
     maps = torch.cat([scene.walkable_at(points)] + [scene.walkable_at(last + i / (n + 1) * (points - last))
