@@ -132,22 +132,33 @@ def test_read_tracks_tab_and_space_separated(tmp_path):
 # ----------------------------------------------------------------------------- empty / short files
 
 
-def test_empty_file_gives_zero_windows_and_warning(tmp_path):
+def _no_warning_windows(files, *args):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return build_windows(files, *args)
+
+
+def test_empty_file_gives_zero_windows(tmp_path):
+    """Alone, an empty file gives an empty set and no warning (its caller refuses the empty set
+    in one line); beside a file with windows, a warning names it."""
     f = tmp_path / "empty.txt"
     f.write_text("")
-    with pytest.warns(UserWarning, match="empty.txt"):
-        ws = build_windows([f], SEQ_LEN, 2)
+    ws = _no_warning_windows([f], SEQ_LEN, 2)
     assert len(ws) == 0
     assert ws.num_agents == 0
     assert ws.traj.shape == (0, SEQ_LEN, 2)
+    good = write_rows(tmp_path / "good.txt", track_table({1: list(range(20)), 2: list(range(20))}))
+    with pytest.warns(UserWarning, match="empty.txt") as caught:
+        assert len(build_windows([f, good], SEQ_LEN, 2)) == 1
+    assert len(caught) == 1
 
 
-def test_too_short_file_gives_zero_windows_and_warning(tmp_path):
+def test_too_short_files_give_zero_windows(tmp_path):
     f = write_rows(tmp_path / "short.txt", track_table({1: list(range(19)), 2: list(range(19))}))
-    with pytest.warns(UserWarning, match="short.txt"):
-        ws = build_windows([f], SEQ_LEN, 2)
+    g = write_rows(tmp_path / "shorter.txt", track_table({1: list(range(5)), 2: list(range(5))}))
+    ws = _no_warning_windows([f, g], SEQ_LEN, 2)
     assert len(ws) == 0
-    assert ws.traj.shape == (0, SEQ_LEN, 2)
+    assert ws.traj.shape == (0, SEQ_LEN, 2) and ws.files == [str(f), str(g)]
 
 
 def test_exactly_seq_len_frames_gives_one_window_without_warning(tmp_path):

@@ -3,10 +3,12 @@ evaluated (K=1, best-of-K per-agent and joint, CV baselines, saved predictions),
 plotted through the CLI; dataset.yaml validation; subsampling to the model's time step."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
 
+from ssagcn import cli
 from ssagcn.cli import main
 from ssagcn.config import ConfigError
 from ssagcn.data.datasets import FolderDataset
@@ -148,5 +150,21 @@ def test_phases_without_windows_are_refused_naming_them(site, tmp_path, capsys):
             assert not run.exists()
         else:
             assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara1", "--seed", "0"]) == 2
-        err = capsys.readouterr().err.strip().splitlines()[-1]
-        assert err.startswith(f"ssagcn: error: site: its {phase} files (1) give no window of 8 + 12 consecutive steps"), err
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1, lines  # the error alone, not a per-file warning before it
+        assert lines[0].startswith(f"ssagcn: error: site: its {phase} files (1) give no window of 8 + 12 "
+                                   "consecutive steps"), lines
+    # a graph plot of a phase without windows: the same refusal, not "windows 0..-1"
+    assert main(["plot", "graph", "--dataset", str(tmp_path / "test" / "site"), "--output", str(tmp_path / "g.png")]) == 2
+    assert "its test files (1) give no window of 8 + 12" in capsys.readouterr().err
+    # a fixed schedule does not need val: it trains, and says once that it runs without validation
+    run, shown = tmp_path / "run_last", []
+    with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
+        warnings.simplefilter("always")  # whatever PYTHONWARNINGS says: every warning the command shows
+        mp.setattr(cli, "_show_warning", lambda message, *a, **k: shown.append(str(message)))
+        assert main(["train", "--dataset", str(tmp_path / "val" / "site"), "--set", "train.epochs=1", "--set",
+                     "train.select=last", "--out-dir", str(run), "--no-progress"]) == 0
+    assert shown == ["site: its val files (1) give no window of 8 + 12 consecutive steps with at least 1 "
+                     "pedestrian(s) present throughout: training runs its fixed schedule (train.select=last) "
+                     "without validation"], shown
+    assert (run / "model.pt").is_file()

@@ -460,6 +460,8 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
         data_cfg = cfg.data
         ws, _ = ds.windows(cfg, phase)
         where = f"{data_cfg.split}/{phase}"
+        if len(ws) == 0:
+            raise ds.no_windows(phase, ws, data_cfg)
         if not 0 <= args.window < len(ws):
             raise ConfigError(f"--window {args.window} out of range: {where} has windows 0..{len(ws) - 1}")
         obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{where} window {args.window}"

@@ -101,21 +101,28 @@ def build_windows(
     files: Sequence[str | Path], seq_len: int, min_peds: int, cut: WindowCutter | None = None
 ) -> WindowSet:
     """Windows of all ``files`` (windows never span two files). Empty or short files give zero
-    windows with a warning. ``cut(rows, file)`` replaces :func:`windows_from_tracks` for datasets
-    with another window rule (e.g. :mod:`ssagcn.data.datasets.sdd`)."""
+    windows, with a warning naming each where other files give windows; where none does, no
+    warning: the caller refuses the empty set in one line (e.g.
+    :meth:`ssagcn.data.datasets.base.Dataset.no_windows`) or says what it does without it.
+    ``cut(rows, file)`` replaces :func:`windows_from_tracks` for datasets with another window rule
+    (e.g. :mod:`ssagcn.data.datasets.sdd`)."""
     cut = cut or (lambda rows, source: windows_from_tracks(rows, seq_len, min_peds))
     trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
     total = 0
+    windowless = []
     for i, f in enumerate(files):
         traj, offsets, ped_ids, start_frames = cut(read_tracks(f, allow_empty=True).data, str(f))
         if len(start_frames) == 0:
-            warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
+            windowless.append(f)
         trajs.append(traj)
         offs.append(offsets[1:] + total)
         total += int(offsets[-1])
         ids.append(ped_ids)
         starts.append(start_frames)
         fidx.append(np.full(len(start_frames), i, np.int64))
+    if len(windowless) < len(files):
+        for f in windowless:
+            warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
     return WindowSet(
         traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float64),
         offsets=np.concatenate(offs),

@@ -405,6 +405,9 @@ def fit(
             remove_partial_writes(folder)
         log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
     datamodule.setup("fit")  # read (or refuse) the data before the trainer makes the run's folders
+    # no val windows (allowed with train.select=last, Dataset.val_windows): no val loop and no
+    # val-best checkpoint, rather than Lightning's warnings about an empty loader and a missing metric
+    validates = datamodule.val_ws is None or len(datamodule.val_ws) > 0
     trainer = L.Trainer(
         max_epochs=cfg.train.epochs,
         accelerator=accelerator,
@@ -413,7 +416,10 @@ def fit(
         num_nodes=num_nodes,
         gradient_clip_val=cfg.train.grad_clip or None,
         logger=[RunCSVLogger(out_dir, keep_through=start), TensorBoardLogger(out_dir, name="tb", version="")],
-        callbacks=[best_cb, SaveLast(last), RandomState(), BatchSamplerEpoch(), *weight_averaging(cfg.train)],
+        callbacks=[*([best_cb] if validates else []), SaveLast(last), RandomState(), BatchSamplerEpoch(),
+                   *weight_averaging(cfg.train)],
+        limit_val_batches=None if validates else 0,
+        num_sanity_val_steps=None if validates else 0,
         plugins=[AtomicCheckpointIO()],
         enable_progress_bar=progress,
         enable_model_summary=False,

@@ -7,6 +7,7 @@ defaults its results start from (shipped models, the val-chosen baseline noise, 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
@@ -142,15 +143,22 @@ class Dataset(ABC):
         if len(ws) == 0 and cfg.train.select != "last":
             raise self.no_windows("val", ws, cfg.data, " (the epoch is chosen on them; or train a fixed schedule, "
                                                        "--set train.select=last)")
+        if len(ws) == 0:
+            warnings.warn(f"{self.windowless('val', ws, cfg.data)}: training runs its fixed schedule "
+                          "(train.select=last) without validation", stacklevel=2)
         return ws, self.scenes(ws.files, cfg)
+
+    def windowless(self, phase: str, ws: WindowSet, data: DataConfig) -> str:
+        """What is wrong with ``phase`` files (read with ``data``) that give no window."""
+        where = self.name + (f" split {data.split}" if self.has_splits and data.split else "")
+        return (f"{where}: its {phase} files ({len(ws.files)}) give no window of {data.obs_len} + {data.pred_len} "
+                f"consecutive steps with at least {data.min_peds} pedestrian(s) present throughout")
 
     def no_windows(self, phase: str, ws: WindowSet, data: DataConfig, why: str = "") -> ConfigError:
         """The error for ``phase`` files (read with ``data``) that give no window."""
-        where = self.name + (f" split {data.split}" if self.has_splits and data.split else "")
         lower = " (or lower data.min_peds)" if data.min_peds > 1 else ""
-        return ConfigError(f"{where}: its {phase} files ({len(ws.files)}) give no window of {data.obs_len} + "
-                           f"{data.pred_len} consecutive steps with at least {data.min_peds} pedestrian(s) present "
-                           f"throughout{why}; add {phase} recordings with tracks that long{lower}")
+        return ConfigError(f"{self.windowless(phase, ws, data)}{why}; add {phase} recordings with tracks that "
+                           f"long{lower}")
 
 
 def fit_phases(data_cfg: DataConfig) -> tuple[str, ...]:
