@@ -8,7 +8,8 @@ difference of their forecasts (samples and K=1 point).
 What it swaps (``use``), each from the base checkout's own source: the goal sampler's functions
 (``GOAL_FUNCTIONS``), the heatmap network's ``forward_all``, ``SceneBank.inputs``,
 ``SceneInputs.walkable_at`` (and its ``_walkable_in``), the "ssa" graph kernel, the Halton points,
-``heading_scale`` and ``purposive_features``. Run from the repository root, one thread::
+``heading_scale``, ``purposive_features`` and the noise samplers' ``draw``. Run from the
+repository root, one thread::
 
     OMP_NUM_THREADS=1 python experiments/scripts/update_ab.py --base /tmp/base \\
         --checkpoint src/ssagcn/assets/checkpoints/sdd_goal_rt.pt [--sampler scene_halton]
@@ -72,7 +73,7 @@ def main() -> None:
     goal = base_namespace(src / "sampling/goal.py", drop="GOAL = register_sampler(GoalSampler())")
     goal["GOAL"] = goal_module.GOAL
     graph = base_namespace(src / "models/graph.py")
-    noise = base_namespace(src / "sampling/noise.py", cut="class NoiseSampler")
+    noise = base_namespace(src / "sampling/noise.py", cut="for _name in sorted(SAMPLERS):")
     purposive = base_namespace(src / "sampling/purposive.py", cut="def purposive_gaussians")
     attention = base_namespace(src / "models/scene_attention.py")["SceneInputs"]
     bank = base_namespace(src / "data/scenes.py")["SceneBank"]
@@ -81,14 +82,15 @@ def main() -> None:
         "new": ({n: getattr(goal_module, n) for n in GOAL_FUNCTIONS}, goal_module.GoalHeatmap.forward_all,
                 dict(goal_module.GOAL_POINT), scenes_module.SceneBank.inputs, here.walkable_at,
                 getattr(here, "_walkable_in", None), graph_module.KERNELS["ssa"], noise_module.halton_noise,
-                noise_module.heading_scale, purposive_module.purposive_features),
+                noise_module.heading_scale, purposive_module.purposive_features, noise_module.NoiseSampler.draw),
         "old": ({n: goal[n] for n in GOAL_FUNCTIONS}, goal["GoalHeatmap"].forward_all, dict(goal["GOAL_POINT"]),
                 bank.inputs, attention.walkable_at, getattr(attention, "_walkable_in", None), graph["ssa_weights"],
-                noise["halton_noise"], noise["heading_scale"], purposive["purposive_features"]),
+                noise["halton_noise"], noise["heading_scale"], purposive["purposive_features"],
+                noise["NoiseSampler"].draw),
     }
 
     def use(side: str) -> None:
-        functions, forward_all, points, inputs, walkable_at, walkable_in, ssa, halton, scale, features = sides[side]
+        functions, forward_all, points, inputs, walkable_at, walkable_in, ssa, halton, scale, features, draw = sides[side]
         for name, f in functions.items():
             setattr(goal_module, name, f)
         goal_module.GoalHeatmap.forward_all = forward_all
@@ -102,6 +104,8 @@ def main() -> None:
             module.heading_scale = scale
         goal["heading_scale"] = scale  # and the base goal functions their own namespace's
         goal_module.purposive_features = goal["purposive_features"] = features
+        noise_module.NoiseSampler.draw = draw
+        noise["heading_scale"] = scale  # the base draw reads its own namespace's
 
     pred = Predictor.from_checkpoint(args.checkpoint)
     scene = sdd_scene(DEFAULT_SDD_ROOT, "coupa_1", image=False)

@@ -108,20 +108,21 @@ def heading_scale(g: Gaussian2D, heading: torch.Tensor) -> torch.Tensor:
     """``M`` (B, P, N, 2, 2) with ``M M^T = Sigma`` whose second column is perpendicular to ``heading``
     (B, N, 2): the second noise coordinate moves an agent only across its path.
 
-    ``M = R C`` with ``R`` the heading frame and ``C`` the lower-triangular factor of ``R^T Sigma R``,
-    computed in closed form from ``A = R^T L`` (a 2x2 rotation of ``A``'s columns zeroes ``A[0, 1]``),
-    which stays exact when ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not)."""
-    # elementwise over (B, P, N): R = [[c, -s], [s, c]] (its first column e1 = (c, s)),
-    # L = [[sx, 0], [rho sy, sqrt(1 - rho^2) sy]]
+    ``M = L Q`` with ``L`` the lower-triangular factor of ``Sigma`` and ``Q`` the rotation that turns
+    ``e1^T L = (a, b)`` (``e1`` the unit heading) onto ``(r, 0)``: then ``e1 . M[:, 1] = 0``,
+    ``e1 . M[:, 0] = r > 0`` and, since ``det M = det L > 0``, ``e2 . M[:, 1] > 0``, so ``R^T M`` is the
+    lower-triangular factor of ``R^T Sigma R`` (``R`` the heading frame), in closed form, exact when
+    ``|rho|`` is close to 1 (a Cholesky of the rotated covariance may not be)."""
+    # elementwise over (B, P, N): e1 = (c, s), L = [[sx, 0], [rho sy, sqrt(1 - rho^2) sy]]
     e1 = heading_frame(heading)[:, None, :, :, 0]  # (B, 1, N, 2)
     c, s = e1[..., 0], e1[..., 1]
     sx, sy, rho = g.sigma[..., 0], g.sigma[..., 1], g.rho
     l21, l22 = rho * sy, sy * torch.sqrt(1 - rho**2)
-    a, b, c_, d = c * sx + s * l21, s * l22, c * l21 - s * sx, c * l22  # A = R^T L
-    r = torch.sqrt(a**2 + b**2)  # > 0: sigma >= sigma_min
-    c10, c11 = (c_ * a + d * b) / r, (a * d - b * c_).abs() / r  # C = [[r, 0], [c10, c11]]
-    return torch.stack([torch.stack([c * r - s * c10, -s * c11], -1),
-                        torch.stack([s * r + c * c10, c * c11], -1)], -2)  # M = R C
+    a, b = c * sx + s * l21, s * l22
+    r = torch.hypot(a, b)  # > 0: sigma >= sigma_min
+    ca, cb = a / r, b / r  # Q = [[ca, -cb], [cb, ca]]
+    return torch.stack([torch.stack([sx * ca, -sx * cb], -1),
+                        torch.stack([l21 * ca + l22 * cb, l22 * ca - l21 * cb], -1)], -2)
 
 
 class NoiseSampler(Sampler):
@@ -136,7 +137,9 @@ class NoiseSampler(Sampler):
         B, P, N, _ = g.mu.shape
         z = self.noise((k, B, P, N), gen, g.mu.device).to(g.mu.dtype)
         L = heading_scale(g, g.mu[:, -1] if heading is None else heading) if self.heading_frame else g.scale_tril()
-        return g.mu.unsqueeze(0) + torch.einsum("bpnij,kbpnj->kbpni", L, z)
+        # mu + L z per sample, elementwise over the two columns of L (a product over an inner
+        # dimension of 2 runs at a fraction of the CPU's speed)
+        return g.mu + L[..., 0] * z[..., :1] + L[..., 1] * z[..., 1:]
 
     def sample(self, model, obs, g, k, gen, heading, scene, mask):
         return self.draw(g, k, gen, heading)
