@@ -84,6 +84,14 @@ def test_a_model_of_other_units_is_refused(site, capsys):
     assert "needs a model" in capsys.readouterr().err
     assert main(["train", "--dataset", str(site), "--split", "eth"]) == 2
     assert "--split does not apply" in capsys.readouterr().err
+    # what dataset.yaml says of the data is not a --set away: a model of metres labelled pixels
+    for item in ("data.units=px", "data.time_step=0.8", "data.fps=10"):
+        assert main(["train", "--dataset", str(site), "--set", item, "--set", "train.epochs=1"]) == 2
+        key = item.split("=")[0]
+        assert f"--set {item}: {site / 'dataset.yaml'} fixes {key} for this dataset" in capsys.readouterr().err
+    assert main(["train-sampler", "--kind", "purposive", "--dataset", str(site), "--pretrained", "zara1", "--set",
+                 "data.units=px"]) == 2
+    assert "a sampler stage reads the data as its base model does (data.units: m)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("text, message", [
@@ -93,6 +101,9 @@ def test_a_model_of_other_units_is_refused(site, capsys):
     ("units: m\nfps: -1\n", "fps must be a positive number"),
     ("units: m\nfps: 25\nframes: 3\n", "unknown key"),
     ("- m\n", "must be a mapping"),
+    ("units: m\nfps: 25\nname: ../../escaped\n", "name must be a plain name"),
+    ("units: m\nfps: 25\nname: a/b\n", "name must be a plain name"),
+    ("units: m\nfps: 25\nname: 12\n", "name must be a plain name"),
 ])
 def test_dataset_yaml_is_validated(tmp_path, text, message):
     if text is not None:
@@ -168,3 +179,24 @@ def test_phases_without_windows_are_refused_naming_them(site, tmp_path, capsys):
                      "pedestrian(s) present throughout: training runs its fixed schedule (train.select=last) "
                      "without validation"], shown
     assert (run / "model.pt").is_file()
+
+
+def test_a_phase_holds_one_recording_per_name(site, tmp_path):
+    """The same recording as plaza.csv and plaza.txt is refused (it would count twice, and
+    scenes/<stem>/ could not tell them apart); a folder inside a phase is not read, and a warning
+    says so. A plain dataset name (with '.', '_' and '-') is accepted."""
+    import shutil
+
+    root = tmp_path / "site"
+    shutil.copytree(site, root)
+    (root / "dataset.yaml").write_text("units: m\nfps: 25\nname: my-site_2.v1\n")
+    test = root / "test"
+    only = next(test.iterdir())
+    ds = FolderDataset.from_folder(root)
+    assert ds.name == "my-site_2.v1" and ds.files("test") == [only]
+    (test / "sub").mkdir()
+    with pytest.warns(UserWarning, match=r"its folder\(s\) sub are not read"):
+        assert ds.files("test") == [only]
+    shutil.copy(only, test / (only.stem + ".TXT"))
+    with pytest.raises(ConfigError, match=rf"two trajectory files of one name, {only.stem}.TXT and {only.name}"):
+        ds.files("test")

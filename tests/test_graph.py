@@ -259,6 +259,9 @@ def test_padding_leaves_real_block_unchanged(kernel, norm, garbage):
     torch.testing.assert_close(adj[..., :n_real, :n_real], ref, rtol=1e-12, atol=1e-12)
     assert (adj[..., n_real:, :] == 0).all()
     assert (adj[..., :, n_real:] == 0).all()
+    # the exported files' float 0 / 1 mask reads as the boolean one
+    for numeric in (mask.to(DT), mask.to(torch.float32), mask.long()):
+        assert torch.equal(adjacency(padded, numeric, cfg), adj)
 
 
 @pytest.mark.parametrize("kernel,norm", COMBOS)

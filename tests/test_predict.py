@@ -1,9 +1,11 @@
 """The prediction API (ssagcn.inference.predict) and `ssagcn predict`."""
 
 import csv
+import io
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -96,6 +98,12 @@ def test_gaps_short_tracks_and_departures_are_skipped(predictor):
     assert fc.skipped[2.0] == "gap in the last 8 steps (1 missing)"
     assert fc.skipped[3.0] == "only 5 of 8 observed steps"
     assert fc.skipped[4.0].startswith("not observed at the last frame")
+    assert list(fc.skipped) == [2, 3, 4] and all(type(p) is int for p in fc.skipped)  # as fc.ids gives them
+    # string ids: skipped by the ids as given, not by the reader's internal numbers
+    rows = ["frame,ped,x,y"] + [f"{10 * k},{p},{0.5 * k + i},{0.4 * k}" for k in range(8)
+                                for i, p in enumerate(["p9", "p10"])] + ["60,p1,5,5", "70,p1,5,5.4"]
+    named = predictor.predict(pd.read_csv(io.StringIO("\n".join(rows))), samples=0)
+    assert named.ids == ["p10", "p9"] and named.skipped == {"p1": "only 2 of 8 observed steps"}
 
 
 def test_fill_gaps_interpolates_short_interior_gaps(predictor):
@@ -208,6 +216,28 @@ def test_csv_and_json_round_trip(predictor, tmp_path):
     np.testing.assert_array_equal(np.array([r["rho"] for r in p]).reshape(3, 12), fc.rho)
     np.testing.assert_array_equal(np.array([r["sigma_y"] for r in p]).reshape(3, 12), fc.sigma[..., 1])
     np.testing.assert_array_equal(np.array([r["samples"] for r in p]).reshape(3, 12, 3, 2).transpose(0, 2, 1, 3), fc.samples)
+
+
+def test_outputs_never_replace_the_recording_and_keep_their_format(predictor, tmp_path):
+    """Forecast.to_csv / to_json of a forecast made from a file refuse that file (also through
+    another spelling of its path), and each refuses the other format's suffix; the recording is
+    left as it was. sampler="" is refused by name, not taken as the model's own."""
+    src = tmp_path / "tracks.csv"
+    np.savetxt(src, walkers(), delimiter=",", fmt="%g")
+    before = src.read_bytes()
+    fc = predictor.predict(src, samples=0)
+    for write in (fc.to_csv, fc.to_json):
+        for same in (src, tmp_path / "." / "tracks.csv"):
+            with pytest.raises(ValueError, match="is the recording forecast"):
+                write(same)
+    assert src.read_bytes() == before
+    with pytest.raises(ValueError, match=r"a \.json file; write it with Forecast.to_json"):
+        fc.to_csv(tmp_path / "o.json")
+    with pytest.raises(ValueError, match=r"a \.csv file; write it with Forecast.to_csv"):
+        fc.to_json(tmp_path / "o.CSV")
+    assert not (tmp_path / "o.json").exists() and fc.to_csv(tmp_path / "o.txt").is_file()
+    with pytest.raises(ValueError, match="sampler must be a sampler name"):
+        predictor.predict(src, samples=2, sampler="")
 
 
 def test_bad_tracks(tmp_path):

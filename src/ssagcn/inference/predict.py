@@ -320,7 +320,8 @@ class Forecast:
     ``samples`` (n, K, 12, 2) are K draws (K may be 0), ``observed`` (n, 8, 2) the positions used.
     Future step s (1..12) is at frame ``last_frame + s * frame_step`` (``frame_step`` is the frame
     increment of one model step, after any resampling). ``skipped`` maps pedestrians seen in the
-    observation window but not forecast to the reason; ``notes`` says what was done to the input.
+    observation window but not forecast, by their ids as given (as :attr:`ids`), to the reason;
+    ``notes`` says what was done to the input.
     """
 
     ped_ids: np.ndarray
@@ -331,7 +332,7 @@ class Forecast:
     rho: np.ndarray
     samples: np.ndarray
     observed: np.ndarray
-    skipped: dict[float, str] = field(default_factory=dict)
+    skipped: dict[int | float | str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     sampler: str = ""
     seed: int = 0
@@ -350,6 +351,9 @@ class Forecast:
     #: SHA-256 of the file forecast, where the forecast was made from one (``predict --out-dir``
     #: records it, so that a resumed run redoes an input that changed)
     input_sha256: str = ""
+    #: the file forecast, where the forecast was made from one: :meth:`to_csv` / :meth:`to_json`
+    #: never write over it
+    input_path: str = ""
 
     def provenance(self) -> dict[str, Any]:
         """What every output file records: package version, model, units, time step, sampler, seed (None
@@ -404,13 +408,13 @@ class Forecast:
         The first line is a ``#`` comment with :meth:`provenance`, the notes and the skipped pedestrians
         with their reasons (``pandas.read_csv(path, skiprows=1)``; ``comment="#"`` would also drop the
         rows of ids that start with ``#``)."""
-        path = Path(path)
+        path = self._output_path(path, ".json", "to_json")
         k = self.samples.shape[1]
         header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
         extra = [] if self.point is None else ["point_x", "point_y"]
         header += extra + [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
         with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
-            skipped = [{"ped": self.ped_label(p), "reason": r} for p, r in sorted(self.skipped.items())]
+            skipped = [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())]
             fh.write("# " + json.dumps({**self.provenance(), "notes": self.notes, "skipped": skipped}) + "\n")
             w = csv.writer(fh)
             w.writerow(header)
@@ -424,14 +428,25 @@ class Forecast:
         """``{provenance..., "last_frame", "frame_step", "num_samples", "notes", "skipped": [{"ped",
         "reason"}], "predictions": [row, ...], "observed": [{"ped", "xy": 8 x 2}]}`` with rows as in
         :meth:`rows` (``samples`` a K x 2 list); strict JSON (no NaN)."""
+        path = self._output_path(path, ".csv", "to_csv")
         doc = {
             **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
             "num_samples": int(self.samples.shape[1]), "notes": self.notes,
-            "skipped": [{"ped": self.ped_label(p), "reason": r} for p, r in sorted(self.skipped.items())],
+            "skipped": [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())],
             "predictions": self.rows(),
             "observed": [{"ped": self.ped_label(p), "xy": self.observed[i].tolist()} for i, p in enumerate(self.ped_ids)],
         }
         return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
+
+    def _output_path(self, path: str | Path, other: str, use: str) -> Path:
+        """``path`` as an output of this forecast; ValueError where it is the recording forecast or
+        ends in the ``other`` format's suffix (for which ``use`` writes)."""
+        path = Path(path)
+        if self.input_path and Path(self.input_path).is_file() and path.resolve() == Path(self.input_path).resolve():
+            raise ValueError(f"{path} is the recording forecast: the forecast would replace it; give another path")
+        if path.suffix.lower() == other:
+            raise ValueError(f"{path}: a {other} file; write it with Forecast.{use}")
+        return path
 
     def require_pedestrians(self, source: str) -> "Forecast":
         """Self, or ValueError when no pedestrian was forecast (an output file would hold a header
@@ -439,7 +454,7 @@ class Forecast:
         the first reasons."""
         if len(self.ped_ids):
             return self
-        why = "; ".join(f"ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())[:3])
+        why = "; ".join(f"ped {p}: {r}" for p, r in sorted(self.skipped.items())[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
         raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end at the last frame "
                          f"({self.last_frame:.12g}, steps of {self.frame_step:.12g}): {why or 'none observed'}{more}; nothing "
@@ -451,7 +466,7 @@ class Forecast:
                  f"({self.mean.shape[1]} steps of {self.frame_step:.12g} frame(s), {self.samples.shape[1]} samples)"]
         if self.skipped:
             lines.append(f"skipped {len(self.skipped)}:")
-            lines += [f"  ped {self.ped_label(p)}: {r}" for p, r in sorted(self.skipped.items())]
+            lines += [f"  ped {p}: {r}" for p, r in sorted(self.skipped.items())]
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -547,8 +562,8 @@ class Predictor:
             fps = positive_number(fps, "fps")
         if not isinstance(fill_gaps, (bool, np.bool_)):
             raise ConfigError(f"fill_gaps must be True or False, got {fill_gaps!r}")
-        if sampler is not None and not isinstance(sampler, str):
-            raise ConfigError(f"sampler must be a sampler name, got {type(sampler).__name__}")
+        if sampler is not None and (not isinstance(sampler, str) or not sampler):
+            raise ConfigError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         if scene is not None and not isinstance(scene, Scene):
             raise TypeError(f"scene must be a ssagcn.data.scenes.Scene, got {type(scene).__name__}: read a folder with "
                             "ssagcn.Scene.from_folder(FOLDER), or a shipped scene with ssagcn.read_scene(NAME, cfg)")
@@ -600,7 +615,9 @@ class Predictor:
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(
             ped_ids=peds[keep], last_frame=last, frame_step=mstep, mean=mean, sigma=sigma, rho=rho,
-            samples=draws, observed=obs, skipped=skipped, notes=notes, sampler=use, seed=seed, labels=table.labels,
+            samples=draws, observed=obs, skipped={ped_label(p, table.labels): r for p, r in skipped.items()},
+            notes=notes, sampler=use, seed=seed, labels=table.labels,
+            input_path=str(tracks) if isinstance(tracks, (str, Path)) else "",
             model=self.name, units=self.cfg.data.units, time_step=self.cfg.data.time_step,
             point=None if point == "mean" else best, point_kind=point,
             goal_point=self.cfg.goal.point if point == "goal" else "",

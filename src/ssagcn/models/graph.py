@@ -193,9 +193,17 @@ def check_finite(pos: torch.Tensor, mask: torch.Tensor) -> None:
         raise ValueError("positions contain NaN or inf")
 
 
+def agent_mask(mask: torch.Tensor) -> torch.Tensor:
+    """The real agents ``mask`` (..., N) as booleans; a numeric 0 / 1 mask (the exported files' input)
+    is read as ``mask != 0``."""
+    return mask if mask.dtype == torch.bool else mask != 0
+
+
 def adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
-    """Normalised adjacency ``(..., T, N, N)`` for observed positions ``(..., T, N, 2)``; with a
-    sparse ``graph.neighbours`` (:func:`sparse_adjacency`) the same graph as a dense matrix."""
+    """Normalised adjacency ``(..., T, N, N)`` for observed positions ``(..., T, N, 2)`` and real
+    agents ``mask`` (..., N; booleans, or 0 / 1 numbers); with a sparse ``graph.neighbours``
+    (:func:`sparse_adjacency`) the same graph as a dense matrix."""
+    mask = agent_mask(mask)
     if cfg.kernel not in KERNELS:
         raise ValueError(f"unknown graph kernel {cfg.kernel!r}; choose from {sorted(KERNELS)}")
     if cfg.normalization not in NORMALISATIONS:
@@ -419,6 +427,7 @@ def _normalise(row: torch.Tensor, col: torch.Tensor, a: torch.Tensor, node: torc
 def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> SparseAdjacency:
     """Normalised adjacency of observed positions ``pos`` (B, T, N, 2) over the kept pairs
     (``graph.neighbours`` radius, knn or auto) as a :class:`SparseAdjacency`; no N x N tensor."""
+    mask = agent_mask(mask)
     if cfg.kernel not in KERNELS:
         raise ValueError(f"unknown graph kernel {cfg.kernel!r}; choose from {sorted(KERNELS)}")
     if cfg.normalization not in SPARSE_NORMALISATIONS:

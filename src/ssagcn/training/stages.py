@@ -95,6 +95,10 @@ def register_stage(cls: type[SamplerStageModule]) -> type[SamplerStageModule]:
     return cls
 
 
+#: the data settings a sampler stage takes from its base model unchanged (what the numbers mean)
+BASE_DATA = ("units", "fps", "time_step")
+
+
 def stage_config(base: Config, samples: int = 20, overrides: Sequence[str] = (), kind: str = PURPOSIVE.name) -> Config:
     """Config of a sampler stage (``kind``: a registered stage, :data:`STAGES`): the base model's
     settings, those of ``configs/presets/<kind>.yaml`` and ``overrides`` (``section.key=value``),
@@ -107,7 +111,12 @@ def stage_config(base: Config, samples: int = 20, overrides: Sequence[str] = (),
     stage = STAGES[kind]
     raw = deep_merge(base.to_dict(), read_yaml_layers(PRESET_DIR / f"{kind}.yaml"))
     for text in overrides:
-        raw = deep_merge(raw, parse_override(text))
+        change = parse_override(text)
+        fixed = sorted(set(change.get("data", {})) & set(BASE_DATA))
+        if fixed:
+            raise ConfigError(f"--set {text}: a sampler stage reads the data as its base model does (data.{fixed[0]}: "
+                              f"{raw['data'][fixed[0]]}); it cannot change data.{fixed[0]}")
+        raw = deep_merge(raw, change)
     raw = deep_merge(raw, stage.stage_settings(samples))
     raw = deep_merge(raw, {"eval": {"sampler": kind, "samples": samples}})
     cfg = Config.from_dict(raw)

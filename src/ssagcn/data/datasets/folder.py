@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,6 +14,10 @@ from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, read_yaml
 from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset, register_dataset, with_data
 
 FOLDER_KIND = "folder"
+#: a dataset's ``name``: it names the runs and results folders, so one plain path component
+PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+#: the ``data`` settings that a folder's dataset.yaml (or its location) fixes: ``--set`` may not change them
+FIXED_BY_FOLDER = ("dataset", "root", "split", "units", "fps", "time_step", "scene_root")
 
 
 @register_dataset(FOLDER_KIND, shipped=False)
@@ -54,7 +60,11 @@ class FolderDataset(Dataset):
                     raise ConfigError(f"{spec_file}: {key} must be a positive {'integer' if kind is int else 'number'}, "
                                       f"got {value!r}")
                 out[key] = kind(value)
-        return cls(root=root, name=str(spec.get("name") or root.name), units=spec["units"], **out)
+        name = spec.get("name", root.name)
+        if not isinstance(name, str) or not PLAIN_NAME.fullmatch(name):
+            raise ConfigError(f"{spec_file}: name must be a plain name (letters, digits, '.', '_', '-'; no '/' or "
+                              f"'..'), which names its runs and results, got {name!r}")
+        return cls(root=root, name=name, units=spec["units"], **out)
 
     #: the ``data.dataset`` of a config that reads a dataset folder
     kind = FOLDER_KIND
@@ -77,6 +87,14 @@ class FolderDataset(Dataset):
         files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in TRACK_SUFFIXES)
         if not files:
             raise FileNotFoundError(f"{folder} holds no trajectory files ({', '.join(TRACK_SUFFIXES)})")
+        stems: dict[str, Path] = {}
+        for f in files:  # one recording per name: its scene (scenes/<stem>/) and its results are named by it
+            if (seen := stems.setdefault(f.stem.lower(), f)) is not f:
+                raise ConfigError(f"{folder}: two trajectory files of one name, {seen.name} and {f.name} (the same "
+                                  "recording twice?); keep one, or rename the other")
+        if nested := sorted(p.name for p in folder.iterdir() if p.is_dir()):
+            warnings.warn(f"{folder}: its folder(s) {', '.join(nested)} are not read (a phase's recordings lie in "
+                          "it directly)", stacklevel=2)
         return files
 
     @property
@@ -90,6 +108,11 @@ class FolderDataset(Dataset):
                 "scene_root": str(self.scene_root)}
 
     def train_config(self, config, layers, sets, split=None):
+        for item in sets:  # what dataset.yaml says of the data is not a training setting
+            key = str(item).split("=", 1)[0].strip()
+            if key.startswith("data.") and key[5:] in FIXED_BY_FOLDER:
+                raise ConfigError(f"--set {item}: {self.source} fixes data.{key[5:]} for this dataset "
+                                  f"({key[5:]}: {self.data_overrides()[key[5:]]}); change it there, not in --set")
         return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
                            data=self.data_overrides())
 
