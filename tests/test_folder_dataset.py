@@ -133,6 +133,10 @@ def test_best_of_k_rows_are_named_by_their_k(site, tmp_path, capsys):
     assert "| ssagcn | K=3 per-agent |" in table and "| cv_sampled | K=3 joint |" in table and "K=20 " not in table
     res = json.loads(out.read_text())
     assert res["protocols"]["per_agent"].startswith("K=3 per-agent: min over 3 samples") and res["samples"] == 3
+    assert res["protocols"]["per_agent"].endswith("(the paper's and Social-STGCNN's protocol, which they use with K=20).")
+    for flag, value in (("--seed", "0,0"), ("--seed", "1,2,1")):  # a seed twice would count twice in mean and spread
+        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", flag, value]) == 2
+        assert "is given twice; give each once" in capsys.readouterr().err
     assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 0
     table = capsys.readouterr().out
     assert "| ssagcn | K=1 |" in table and "per-agent" not in table and "cv_sampled" not in table

@@ -276,6 +276,24 @@ def test_a_track_that_jumps_away_is_dropped_and_the_others_still_forecast(predic
     assert 2.0 in sp.active_ids and 2.0 not in again.ids and not again.dropped
 
 
+
+def test_one_glitching_track_never_takes_a_healthy_one_with_it(predictor):
+    """Two tracks, one jumps 3e8 units at its last update: only it is dropped (its own history
+    spans the jump); the other keeps its 8 positions and is forecast. A track that has moved far away
+    as a whole (a compact history far from the others) is dropped as far, the others kept."""
+    sp = StreamingPredictor(predictor)
+    for k in range(9):
+        d = [("a", 0.5 * k, 0.0), ("b", 3.0, 0.4 * k)]
+        if k == 8:
+            d[1] = ("b", 3.0e8, 0.4 * k)
+        out = sp.update(k * 0.4, d)
+    assert list(out.ids) == ["a"] and list(out.dropped) == ["b"] and "it jumped" in out.dropped["b"]
+    sp = StreamingPredictor(predictor)
+    for k in range(8):
+        out = sp.update(k, [(1, 0.5 * k, 0.0), (2, 3.0, 0.4 * k), (3, 2e5 + 0.3 * k, 0.0)])
+    assert sorted(out.ids) == [1, 2] and list(out.dropped) == [3.0]
+    assert "from the other tracks" in out.dropped[3.0]
+
 def test_a_failed_forecast_leaves_the_state_as_it_was(predictor, monkeypatch):
     frames = scene()
     sp = StreamingPredictor(predictor, samples=5)

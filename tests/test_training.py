@@ -1,6 +1,7 @@
 """Training: batching equals one scene at a time, Lightning fit + resume after a kill, weight
 averaging (train.ema_decay), checkpoints (atomic, weights_only, clear errors)."""
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -156,8 +157,17 @@ def test_checkpoint_errors(tmp_path):
         load_model(tmp_path / "missing.pt")
     bad = tmp_path / "corrupt.pt"
     bad.write_bytes(good.read_bytes()[:100])
-    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+    with pytest.raises(CheckpointError, match=r"not a readable checkpoint \(truncated or corrupt: .*\); give a model "
+                                              r"file written by ssagcn train or train-sampler \(model.pt\)"):
         load_model(bad)
+    text = tmp_path / "text.pt"
+    text.write_text("hello world\n")
+    with pytest.raises(CheckpointError, match=r"\(not a torch file: not the zip archive that torch.save writes\)"):
+        load_model(text)
+    script = tmp_path / "exported.pt"
+    torch.jit.save(torch.jit.script(torch.nn.Linear(2, 2)), script)
+    with pytest.raises(CheckpointError, match=r"an exported TorchScript file \(ssagcn export\): load it with torch.jit"):
+        load_model(script)
     foreign = tmp_path / "foreign.pt"
     torch.save({"weights": torch.zeros(3)}, foreign)
     with pytest.raises(CheckpointError, match="not an ssagcn checkpoint"):
@@ -259,6 +269,9 @@ def test_a_non_finite_loss_stops_the_run_and_exports_nothing(tiny_windows, tmp_p
 
     cfg = Config(train=TrainConfig(epochs=2, batch_size=4))
     monkeypatch.setattr(SSAGCNModule, "loss", lambda self, batch: torch.tensor(float("nan"), requires_grad=True))
-    with pytest.raises(NonFiniteLoss, match=r"became nan at epoch 0, step 0 .*nothing was exported"):
+    with pytest.raises(NonFiniteLoss, match=r"became nan at epoch 0, step 0 .*nothing was exported"), \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         train(cfg, tmp_path / "run", progress=False, datamodule=TrajectoryDataModule(cfg, tiny_windows, tiny_windows))
+    assert not [w for w in caught if "requires_grad" in str(w.message)]  # the error alone, no torch warning
     assert not (tmp_path / "run" / "model.pt").exists() and not (tmp_path / "run" / "summary.json").exists()

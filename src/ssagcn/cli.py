@@ -312,6 +312,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         flag = "--sampler" if args.sampler else "--seed"
         raise ConfigError(f"{flag} applies to the samples, and --samples 0 asks for none (the K=1 rows only): drop "
                           f"{flag}, or give --samples")
+    for flag, values in (("--seed", args.seed), ("--split", args.split), ("--name", args.name)):
+        if values and len(set(values)) < len(values):
+            twice = next(v for v in values if values.count(v) > 1)
+            raise ConfigError(f"{flag} {','.join(map(str, values))}: {twice} is given twice; give each once")
     ds = _dataset(args)
     seeds = args.seed or [0, 1, 2]
     models = dict(zip(names, refs)) if refs else None

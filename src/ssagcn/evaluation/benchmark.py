@@ -31,7 +31,8 @@ def protocols(k: int) -> dict[str, str]:
            "toward its goal heatmap's goal (`eval.point=goal`)."}
     if k:
         out["per_agent"] = (f"K={k} per-agent: min over {k} samples for each agent, ADE and FDE minimised separately "
-                            "(the paper's and Social-STGCNN's protocol, with K=20).")
+                            "(the paper's and Social-STGCNN's protocol" + (")." if k == 20 else ", which they use "
+                                                                             "with K=20)."))
         out["joint"] = (f"K={k} joint: per window the one sample index with the lowest mean ADE over its agents; "
                         "ADE and FDE of that sample.")
     return out

@@ -338,18 +338,24 @@ class StreamingPredictor:
                               draws if self.samples else None, None if self.point == "mean" else best, dropped)
 
     def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
-        """Drop the tracks whose history lies more than ``MAX_EXTENT / 2`` from the median last
-        position of this update (an id that jumped across the world, or far from everyone else):
-        one scene cannot be computed exactly in float32 across them. The others are forecast; the
-        dropped ones restart with an empty history, noted in the forecast and logged."""
+        """Drop the tracks that one scene cannot compute exactly in float32: first those whose own
+        history spans more than ``MAX_EXTENT / 2`` (an id that jumped across the world), then those
+        lying more than ``MAX_EXTENT / 2`` from the median last position of the others (far from
+        everyone else), so that one glitching track never takes a healthy one with it. The others
+        are forecast; the dropped ones restart with an empty history, noted in the forecast and logged."""
         if len(ready) == 0:
             return ready, obs, {}
-        centre = np.median(obs[:, -1], axis=0)
-        far = np.abs(obs - centre).max(axis=(1, 2)) > MAX_EXTENT / 2
+        limit = MAX_EXTENT / 2
+        span = np.abs(obs - obs[:, -1:]).max(axis=(1, 2))
+        jumped = span > limit
+        centre = np.median(obs[~jumped, -1], axis=0) if (~jumped).any() else np.zeros(2)
+        off = np.abs(obs - centre).max(axis=(1, 2))
+        far = jumped | (off > limit)
         if not far.any():
             return ready, obs, {}
-        dropped = {float(self._ids[s]): f"history lies up to {np.abs(obs[i] - centre).max():.3g} units from the other "
-                   f"tracks (more than {MAX_EXTENT / 2:g}): dropped, it restarts with an empty history"
+        dropped = {float(self._ids[s]): (f"history spans {span[i]:.3g} units (more than {limit:g}: it jumped)" if jumped[i]
+                                         else f"history lies up to {off[i]:.3g} units from the other tracks (more "
+                                              f"than {limit:g})") + ": dropped, it restarts with an empty history"
                    for i, s in zip(np.flatnonzero(far), ready[far])}
         for track, why in dropped.items():
             log.warning("frame %g: track %s %s", self._frame, self._name(track), why)

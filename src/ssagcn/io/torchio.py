@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pickle
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +23,9 @@ def atomic_torch_save(obj: Any, path: str | Path) -> None:
         torch.save(obj, fh)
 
 
-def safe_torch_load(path: str | Path, error: type[Exception], missing: str, unreadable: str) -> Any:
+def safe_torch_load(path: str | Path, error: type[Exception], missing: str, unreadable: str, advice: str = "") -> Any:
     """``torch.load(weights_only=True)`` on CPU; a missing or unreadable file raises ``error`` with
-    ``"{missing}: {path}"`` / ``"{path}: {unreadable} (...)"``."""
+    ``"{missing}: {path}"`` / ``"{path}: {unreadable} (...)"``, then ``advice`` (what to give instead)."""
     path = Path(path)
     if path.is_dir():
         raise error(f"{path}: is a folder, not a file (give the .pt inside it, e.g. {path / 'model.pt'})")
@@ -35,24 +36,42 @@ def safe_torch_load(path: str | Path, error: type[Exception], missing: str, unre
             warnings.simplefilter("ignore")
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for truncated / foreign files
-        raise error(f"{path}: {unreadable} ({_load_failure(err)})") from None
+        raise error(f"{path}: {unreadable} ({_load_failure(err, path)}){'; ' + advice if advice else ''}") from None
 
 
-def _load_failure(err: Exception) -> str:
-    """One line on why ``torch.load(weights_only=True)`` failed, without torch's advice to load
-    with ``weights_only=False`` (that would run whatever code a foreign file holds)."""
+#: the first bytes of a zip archive: every file ``torch.save`` writes (and ``torch.jit.save``)
+ZIP_MAGIC = b"PK\x03\x04"
+
+
+def _load_failure(err: Exception, path: Path) -> str:
+    """One line on why ``torch.load(weights_only=True)`` failed on ``path``, without torch's advice
+    to load with ``weights_only=False`` (that would run whatever code a foreign file holds)."""
+    with open(path, "rb") as fh:
+        head = fh.read(len(ZIP_MAGIC))
+    if path.suffix.lower() == ".onnx":
+        return "an exported ONNX file (ssagcn export): run it with onnxruntime"
+    if head != ZIP_MAGIC:
+        return "not a torch file: not the zip archive that torch.save writes"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+    except (zipfile.BadZipFile, OSError):
+        names = []
+    if any(n.endswith("/constants.pkl") or "/code/" in n for n in names):
+        return "an exported TorchScript file (ssagcn export): load it with torch.jit.load"
     text = str(err)
     if isinstance(err, pickle.UnpicklingError) or "weights_only" in text:
         return "not a torch file of plain tensors: truncated, corrupt, or holding pickled objects, which are never loaded"
-    first = text.strip().splitlines()[0] if text.strip() else ""
-    why = f"{type(err).__name__}: {first[:200]}" if first else type(err).__name__
+    first = text.strip().splitlines()[0].split(". ")[0].rstrip(".") if text.strip() else ""
+    why = f"{type(err).__name__}: {first}" if first else type(err).__name__
     # a cut-off or overwritten file fails inside torch's zip reader with an OS-level message
     return f"truncated or corrupt: {why}" if isinstance(err, (OSError, EOFError, RuntimeError)) else why
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
     """A model file or training checkpoint as its dict; CheckpointError naming the file otherwise."""
-    obj = safe_torch_load(path, CheckpointError, "checkpoint not found", "not a readable checkpoint")
+    obj = safe_torch_load(path, CheckpointError, "checkpoint not found", "not a readable checkpoint",
+                          "give a model file written by ssagcn train or train-sampler (model.pt), or --pretrained NAME")
     if not isinstance(obj, dict):
         raise CheckpointError(f"{path}: unexpected checkpoint content ({type(obj).__name__})")
     return obj

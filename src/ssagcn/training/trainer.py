@@ -110,7 +110,7 @@ class SSAGCNModule(L.LightningModule):
             batch = dataclasses.replace(batch, traj=rotate_scenes(batch.traj))
         loss = self.loss(batch)
         if not torch.isfinite(loss):
-            raise NonFiniteLoss(f"the training loss became {float(loss)} at epoch {self.current_epoch}, step "
+            raise NonFiniteLoss(f"the training loss became {float(loss.detach())} at epoch {self.current_epoch}, step "
                                 f"{self.global_step} (train.lr={self.cfg.train.lr}); nothing was exported: lower "
                                 "train.lr or check the data, then rerun with --no-resume")
         self.log("train/loss", loss, prog_bar=True, batch_size=batch.traj.shape[0])
