@@ -204,3 +204,27 @@ def test_a_phase_holds_one_recording_per_name(site, tmp_path):
     shutil.copy(only, test / (only.stem + ".TXT"))
     with pytest.raises(ConfigError, match=rf"two trajectory files of one name, {only.stem}.TXT and {only.name}"):
         ds.files("test")
+
+
+def test_a_scene_that_misses_its_tracks_is_refused_before_any_number(site, tmp_path, capsys):
+    """A dataset folder's scenes/<stem>/ whose H.txt puts the tracks off its image: evaluate (and so
+    any command reading the windows with their scenes) refuses it in one line naming the scene and its
+    file, as predict refuses it; with fitting scenes the same command scores."""
+    import shutil
+
+    from tests.conftest import write_scene
+
+    root = tmp_path / "site"
+    shutil.copytree(site, root)
+    for name in ("crowds_zara02", "crowds_zara03"):  # a file's scene: its stem without _train / _val
+        write_scene(root / "scenes" / name, width=100, height=100, metres_per_pixel=1.0)
+    cmd = ["evaluate", "--dataset", str(root), "--pretrained", "zara1_goal", "--samples", "0"]
+    assert main(cmd) == 0
+    capsys.readouterr()
+    test_file = next((root / "test").iterdir())
+    H = root / "scenes" / "crowds_zara02" / "H.txt"
+    np.savetxt(H, np.loadtxt(H) + np.array([[0, 0, 1000.0], [0, 0, 1000.0], [0, 0, 0]]))  # 1 km off
+    assert main(cmd) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"ssagcn: error: scene crowds_zara02 (of {test_file.name}): only "
+                                                   "0% of the observed positions fall inside its image"), lines

@@ -1655,7 +1655,8 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
     # the scene-branch model, which reads no walkable maps, is refused alike)
     inverted = Scene.from_folder(_zara_scene_copy(tmp_path, "inverted_h", homography=np.linalg.inv(ok.homography)))
     for model in (pred, Predictor.from_pretrained("zara1_scene")):
-        with pytest.raises(ValueError, match=r"scene inverted_h: the tracks move a median .* of the image's size per step"):
+        with pytest.raises(ValueError, match=r"scene inverted_h: the tracks' longer steps \(their 90% quantile\) "
+                                             r"move .* of the image's size"):
             model.predict(rows, samples=5, scene=inverted)
     far = np.eye(3)
     far[:2, 2] = 100.0  # another camera's: 100 m away

@@ -47,7 +47,7 @@ from PIL import Image, UnidentifiedImageError
 from torch import nn
 
 from ssagcn.config import DEFAULT_SCENE_ROOT, Config, GoalConfig, ModelConfig
-from ssagcn.data.windows import atomic_savez, default_cache_dir
+from ssagcn.data.windows import WindowSet, atomic_savez, default_cache_dir
 from ssagcn.io.checksums import sha256_file, verify_checksums
 from ssagcn.models.encoders import ENCODERS, IMAGENET_MEAN, IMAGENET_STD, EncoderError
 from ssagcn.sampling import learned_samplers
@@ -291,7 +291,9 @@ def scene_name_for_file(path: str | Path) -> str:
 
 
 @functools.lru_cache(maxsize=32)
-def _load_scene(folder: str) -> Scene:
+def _load_scene(folder: str, stamp: tuple[tuple[str, int, int], ...]) -> Scene:
+    """The scene of ``folder``, cached under ``stamp`` (its files' names, modification times and
+    sizes), so that an edited H.txt or mask is read again."""
     folder_p = Path(folder)
     if folder_p.is_dir():
         verify_checksums(folder_p.parent, sorted(folder_p.iterdir()))
@@ -306,7 +308,8 @@ def scene_for_file(path: str | Path, root: str | Path = DEFAULT_SCENE_ROOT) -> S
     if not folder.is_dir():
         known = sorted(p.name for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
         raise SceneError(f"no scene folder {folder} for {Path(path).name} (scenes under {root}: {known or 'none'})")
-    return _load_scene(str(folder.resolve()))
+    stamp = tuple((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in sorted(folder.iterdir()) if p.is_file())
+    return _load_scene(str(folder.resolve()), stamp)
 
 
 # ----------------------------------------------------------------------------- encoder inputs and cached features
@@ -483,4 +486,89 @@ def scene_bank(files: Sequence[str | Path], cfg: Config, cache_dir: str | Path |
     return SceneBank.for_files(files, cfg.model, cfg.data.scene_root, cache_dir, goal=cfg.goal)
 
 
-# ----------------------------------------------------------------------------- attention (Eq. 8)
+# ----------------------------------------------------------------------------- does a scene fit its tracks
+
+#: a scene is refused where fewer of the observed positions fall inside its image (through its
+#: homography): every shipped recording has at least 99 % inside its own scene's image
+MIN_INSIDE = 0.5
+#: a note where fewer of the observed positions inside the image lie on walkable pixels (shipped
+#: recordings: 97-100 % on ETH/UCY, 7-100 % on SDD's coarser masks)
+MIN_WALKABLE = 0.5
+
+
+#: a scene is refused where the moving tracks' steps (their :data:`STEP_QUANTILE` quantile) are less
+#: than this share of its image's size (a homography that is inverted or in other units: real cameras
+#: see a walker move at least a few pixels a step; the shipped ones, 1 to 10 % of the image)
+MIN_IMAGE_STEP = 1e-4
+#: the quantile of the moving steps that :data:`MIN_IMAGE_STEP` bounds: the walkers' steps, not the
+#: median, which in a crowd of standing people is their sub-centimetre jitter
+STEP_QUANTILE = 0.9
+
+
+def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, float]:
+    """How the observed positions ``obs`` (n, T, 2; world coordinates) sit in the bank's one scene:
+    the share that falls inside its image through its homography, of those the share on walkable
+    pixels of its mask (None without the goal sampler's walkable maps), and the
+    :data:`STEP_QUANTILE` quantile of the moving steps' lengths in the image as a share of its size
+    (inf where nobody moves). Read, as the forecast reads the scene, in a frame centred on the
+    agents in float64 before float32."""
+    centre = obs[:, -1].mean(axis=0)
+    bank = bank.recentred(centre)
+    pts = torch.from_numpy(np.ascontiguousarray((obs - centre).reshape(-1, 2), dtype=np.float32))
+    G = bank.world_to_grid[0]
+    h = pts @ G[:, :2].T + G[:, 2]
+    w = h[:, 2]
+    uv = h[:, :2] / w.clamp_min(1e-9)[:, None]  # the image is [-1, 1]^2
+    inside = (w > 1e-9) & (uv.abs() <= 1).all(-1)
+    share = float(inside.float().mean())
+    world_steps = np.linalg.norm(np.diff(obs, axis=1), axis=-1).reshape(-1)
+    image_steps = (uv.reshape(*obs.shape[:2], 2).diff(dim=1).norm(dim=-1) / 2).reshape(-1).numpy()
+    moving = world_steps > 1e-9 * max(1.0, float(np.abs(obs).max()))
+    image_step = float(np.quantile(image_steps[moving], STEP_QUANTILE)) if moving.any() else float("inf")
+    if bank.walkable is None or not bool(inside.any()):
+        return share, None, image_step
+    scene = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 1, 1, 2), torch.ones(1, 1, dtype=torch.bool))
+    walk = scene.walkable_at(pts[inside][None, None])[0, 0, 0]
+    return share, float((walk > 0.5).float().mean()), image_step
+
+
+def scene_misfit(inside: float, image_step: float) -> str:
+    """Why a scene does not fit the tracks, from :func:`scene_fit`'s numbers ("" where it does):
+    fewer than :data:`MIN_INSIDE` of the observed positions inside its image (a homography of
+    another camera), or moving tracks that barely move in its image (:data:`MIN_IMAGE_STEP`: an
+    inverted homography, or one in other units)."""
+    if inside < MIN_INSIDE:
+        return (f"only {inside:.0%} of the observed positions fall inside its image through its homography (H.txt maps "
+                "image pixels to the tracks' world coordinates): it is probably another camera's, inverted (world to "
+                "pixels), or in other units than the tracks")
+    if image_step < MIN_IMAGE_STEP:
+        return (f"the tracks' longer steps (their {STEP_QUANTILE:.0%} quantile) move {image_step:.2g} of the image's "
+                "size through its homography, far less than any camera sees a walker move: H.txt is probably inverted "
+                "(world to pixels) or in other units than the tracks")
+    return ""
+
+
+#: at most this many observed tracks per scene are read by :func:`check_windows_fit` (a sample
+#: spread over the scene's windows: the shares it checks are far from the thresholds either way)
+FIT_SAMPLE = 4096
+
+
+def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int) -> None:
+    """SceneError where a scene of ``bank`` does not fit the observed tracks of ``ws`` (its files'
+    windows, :func:`scene_misfit`), naming the scene and a file of it: a dataset's wrong H.txt
+    refused before any number is computed with it, as a forecast refuses it."""
+    if bank is None or len(ws) == 0:
+        return
+    file_of_row = np.repeat(ws.file_index, np.diff(ws.offsets))
+    for s, name in enumerate(bank.names):
+        files = np.flatnonzero(bank.file_scene == s)
+        rows = np.flatnonzero(np.isin(file_of_row, files))
+        if not len(rows):
+            continue
+        rows = rows[np.linspace(0, len(rows) - 1, min(len(rows), FIT_SAMPLE)).astype(np.int64)]
+        one = dataclasses.replace(bank, names=[name], file_scene=np.zeros(1, np.int64), maps=bank.maps[s : s + 1],
+                                  world_to_grid=bank.world_to_grid[s : s + 1], walkable=None,
+                                  world_to_grid64=None if bank.world_to_grid64 is None else bank.world_to_grid64[s : s + 1])
+        inside, _, image_step = scene_fit(one, ws.traj[rows, :obs_len])
+        if why := scene_misfit(inside, image_step):
+            raise SceneError(f"scene {name} (of {Path(bank.files[files[0]]).name}): {why}; fix its H.txt")

@@ -39,7 +39,7 @@ from ssagcn.models.encoders import ENCODERS
 from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import GOAL, forecast_positions, get_sampler
 from ssagcn.data.datasets import dataset_class
-from ssagcn.data.scenes import Scene, SceneBank, SceneError
+from ssagcn.data.scenes import MIN_WALKABLE, Scene, SceneBank, SceneError, scene_fit, scene_misfit
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
 #: the largest distance (data units) of an observed position from the scene's centre that is
@@ -187,63 +187,16 @@ def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples
     return forecast_scene_bank(model, scene) if what else None
 
 
-#: a scene is refused where fewer of the observed positions fall inside its image (through its
-#: homography): every shipped recording has at least 99 % inside its own scene's image
-MIN_INSIDE = 0.5
-#: a note where fewer of the observed positions inside the image lie on walkable pixels (shipped
-#: recordings: 97-100 % on ETH/UCY, 7-100 % on SDD's coarser masks)
-MIN_WALKABLE = 0.5
-
-
-#: a scene is refused where moving tracks move less than this share of its image's size per
-#: step (a homography that is inverted or in other units: real cameras see a walker move at least
-#: a few pixels a step; the shipped ones, 1 to 10 % of the image)
-MIN_IMAGE_STEP = 1e-4
-
-
-def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, float]:
-    """How the observed positions ``obs`` (n, T, 2; world coordinates) sit in the bank's one scene:
-    the share that falls inside its image through its homography, of those the share on walkable
-    pixels of its mask (None without the goal sampler's walkable maps), and the median length of
-    the moving steps in the image as a share of its size (inf where nobody moves). Read, as the
-    forecast reads the scene, in a frame centred on the agents in float64 before float32."""
-    centre = obs[:, -1].mean(axis=0)
-    bank = bank.recentred(centre)
-    pts = torch.from_numpy(np.ascontiguousarray((obs - centre).reshape(-1, 2), dtype=np.float32))
-    G = bank.world_to_grid[0]
-    h = pts @ G[:, :2].T + G[:, 2]
-    w = h[:, 2]
-    uv = h[:, :2] / w.clamp_min(1e-9)[:, None]  # the image is [-1, 1]^2
-    inside = (w > 1e-9) & (uv.abs() <= 1).all(-1)
-    share = float(inside.float().mean())
-    world_steps = np.linalg.norm(np.diff(obs, axis=1), axis=-1).reshape(-1)
-    image_steps = (uv.reshape(*obs.shape[:2], 2).diff(dim=1).norm(dim=-1) / 2).reshape(-1).numpy()
-    moving = world_steps > 1e-9 * max(1.0, float(np.abs(obs).max()))
-    image_step = float(np.median(image_steps[moving])) if moving.any() else float("inf")
-    if bank.walkable is None or not bool(inside.any()):
-        return share, None, image_step
-    scene = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 1, 1, 2), torch.ones(1, 1, dtype=torch.bool))
-    walk = scene.walkable_at(pts[inside][None, None])[0, 0, 0]
-    return share, float((walk > 0.5).float().mean()), image_step
-
-
 def check_scene_fit(bank: SceneBank | None, obs: np.ndarray) -> str:
-    """ValueError where the scene does not fit the tracks: fewer than :data:`MIN_INSIDE` of the
-    observed positions inside its image (a homography of another camera), or moving tracks that
-    barely move in its image (:data:`MIN_IMAGE_STEP`: inverted, or in other units); a note (else "")
-    where few of them lie on walkable pixels (a mask of another camera, or inverted)."""
+    """ValueError where the scene does not fit the tracks (:func:`ssagcn.data.scenes.scene_misfit`),
+    naming it; a note (else "") where few of them lie on walkable pixels (a mask of another camera,
+    or inverted)."""
     if bank is None or not len(obs):
         return ""
     inside, walkable, image_step = scene_fit(bank, obs)
     name = bank.names[0]
-    if inside < MIN_INSIDE:
-        raise ValueError(f"scene {name}: only {inside:.0%} of the observed positions fall inside its image through its "
-                         "homography (H.txt maps image pixels to the tracks' world coordinates): it is probably another "
-                         "camera's, inverted (world to pixels), or in other units than the tracks; nothing was forecast")
-    if image_step < MIN_IMAGE_STEP:
-        raise ValueError(f"scene {name}: the tracks move a median {image_step:.2g} of the image's size per step through "
-                         "its homography, far less than any camera sees a walker move: H.txt is probably inverted (world "
-                         "to pixels) or in other units than the tracks; nothing was forecast")
+    if why := scene_misfit(inside, image_step):
+        raise ValueError(f"scene {name}: {why}; nothing was forecast")
     if walkable is not None and walkable < MIN_WALKABLE:
         return (f"scene {name}: only {walkable:.0%} of the observed positions lie on walkable pixels of its mask: check "
                 "that walkable.png (0 obstacle, 1 or 255 walkable) is this camera's and not inverted")

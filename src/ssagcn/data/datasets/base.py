@@ -125,7 +125,16 @@ class Dataset(ABC):
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and
         their scenes (default: :func:`load_split`)."""
         ws = load_split(cfg.data, phase)
-        return ws, self.scenes(ws.files, cfg)
+        return ws, self.fitting_scenes(ws, cfg)
+
+    def fitting_scenes(self, ws: WindowSet, cfg: Config) -> SceneBank | None:
+        """:meth:`scenes` of ``ws``'s files, checked against their tracks
+        (:func:`ssagcn.data.scenes.check_windows_fit`: SceneError naming a scene that does not fit)."""
+        from ssagcn.data.scenes import check_windows_fit
+
+        bank = self.scenes(ws.files, cfg)
+        check_windows_fit(bank, ws, cfg.data.obs_len)
+        return bank
 
     def fit_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
         """The windows a model of ``cfg`` is trained on (the files of :func:`fit_phases`, with their
@@ -134,7 +143,7 @@ class Dataset(ABC):
         ws = load_phases(cfg.data, phases, cfg.graph)
         if len(ws) == 0:
             raise self.no_windows("+".join(phases), ws, cfg.data)
-        return ws, self.scenes(ws.files, cfg)
+        return ws, self.fitting_scenes(ws, cfg)
 
     def val_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
         """The windows training validates on (with their graphs) and their scenes; ConfigError where
@@ -146,7 +155,7 @@ class Dataset(ABC):
         if len(ws) == 0:
             warnings.warn(f"{self.windowless('val', ws, cfg.data)}: training runs its fixed schedule "
                           "(train.select=last) without validation", stacklevel=2)
-        return ws, self.scenes(ws.files, cfg)
+        return ws, self.fitting_scenes(ws, cfg)
 
     def windowless(self, phase: str, ws: WindowSet, data: DataConfig) -> str:
         """What is wrong with ``phase`` files (read with ``data``) that give no window."""

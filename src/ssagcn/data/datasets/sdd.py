@@ -355,14 +355,14 @@ class StanfordDrone(Dataset):
 
     def windows(self, cfg, phase):
         ws = load_sdd(cfg, phase)  # the model's own data and graph settings (cached graphs)
-        return ws, self.scenes(ws.files, cfg)
+        return ws, self.fitting_scenes(ws, cfg)
 
     def fit_windows(self, cfg):
         """The train (and with ``data.fit_val`` val) videos; with ``data.sdd_train_stride`` > 0
         strided windows of their stitched tracks (val keeps the release's chunks)."""
         files = [f for phase in fit_phases(cfg.data) for f in sdd_files(sdd_root(cfg.data), phase)]
         ws = load_sdd_windows(files, cfg.data, cfg.graph, stride=cfg.data.sdd_train_stride)
-        return ws, self.scenes(ws.files, cfg)
+        return ws, self.fitting_scenes(ws, cfg)
 
     def val_windows(self, cfg):
         return self.windows(cfg, "val")
