@@ -106,6 +106,21 @@ def test_gaps_short_tracks_and_departures_are_skipped(predictor):
     assert named.ids == ["p10", "p9"] and named.skipped == {"p1": "only 2 of 8 observed steps"}
 
 
+def test_ids_that_start_with_a_hash_survive_readers_that_skip_comments(predictor, tmp_path):
+    """Forecast.to_csv quotes an id that starts with "#", so pandas.read_csv(comment="#") (and
+    skiprows=1) read every row, with the numbers as written; other rows are not quoted."""
+    rows = ["frame,ped,x,y"] + [f"{10 * k},{p},{0.5 * k + i},{0.4 * k}" for k in range(8)
+                                for i, p in enumerate(["#3", "a"])]
+    fc = predictor.predict(pd.read_csv(io.StringIO("\n".join(rows))), samples=2)
+    path = fc.to_csv(tmp_path / "f.csv")
+    text = path.read_text().splitlines()
+    assert text[2].startswith('"#3",1,') and text[-1].startswith("a,12,")
+    for table in (pd.read_csv(path, comment="#"), pd.read_csv(path, skiprows=1)):
+        assert table["ped"].tolist() == ["#3"] * 12 + ["a"] * 12
+        np.testing.assert_array_equal(table[["mean_x", "mean_y"]].to_numpy().reshape(2, 12, 2), fc.mean)
+        np.testing.assert_array_equal(table["sample_1_y"].to_numpy().reshape(2, 12), fc.samples[:, 1, :, 1])
+
+
 def test_fill_gaps_interpolates_short_interior_gaps(predictor):
     data = walkers(n_peds=3, noise=0.0)  # straight lines: interpolation restores the removed points
     last = data[:, 0].max()

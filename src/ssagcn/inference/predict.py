@@ -359,8 +359,8 @@ class Forecast:
         ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
         ids and frames are written as integers.
         The first line is a ``#`` comment with :meth:`provenance`, the notes and the skipped pedestrians
-        with their reasons (``pandas.read_csv(path, skiprows=1)``; ``comment="#"`` would also drop the
-        rows of ids that start with ``#``)."""
+        with their reasons (``pandas.read_csv(path, comment="#")`` or ``skiprows=1``); ids that start
+        with ``#`` are quoted, so that such readers keep their rows."""
         path = self._output_path(path, ".json", "to_json")
         k = self.samples.shape[1]
         header = ["ped", "step", "frame", "mean_x", "mean_y", "sigma_x", "sigma_y", "rho"]
@@ -370,11 +370,14 @@ class Forecast:
             skipped = [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())]
             fh.write("# " + json.dumps({**self.provenance(), "notes": self.notes, "skipped": skipped}) + "\n")
             w = csv.writer(fh)
+            # an id that starts with "#" is quoted, so that readers skipping "#" comment lines keep its rows
+            quoted = csv.writer(fh, quoting=csv.QUOTE_NONNUMERIC)
             w.writerow(header)
             for r in self.rows():
                 flat = [v for xy in r["samples"] for v in xy]
-                w.writerow([r["ped"], r["step"], r["frame"]] + [repr(r[c]) for c in header[3:8] + extra]
-                           + [repr(v) for v in flat])
+                comment_like = isinstance(r["ped"], str) and r["ped"].startswith("#")
+                (quoted if comment_like else w).writerow([r["ped"], r["step"], r["frame"]]
+                                                          + [r[c] for c in header[3:8] + extra] + flat)
         return path
 
     def to_json(self, path: str | Path) -> Path:
