@@ -4,6 +4,7 @@ plotted through the CLI; dataset.yaml validation; subsampling to the model's tim
 
 import json
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -228,3 +229,27 @@ def test_a_scene_that_misses_its_tracks_is_refused_before_any_number(site, tmp_p
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"ssagcn: error: scene crowds_zara02 (of {test_file.name}): only "
                                                    "0% of the observed positions fall inside its image"), lines
+
+
+def test_a_finished_run_is_not_kept_for_other_data(site, tmp_path, capsys):
+    """A run folder records the SHA-256 of the files it reads (data.json). Rerun on the same files it
+    is a no-op; after a training file was edited, the rerun is refused in one line naming the file
+    (before, "already finished; nothing to do" kept the old model), and --no-resume trains afresh."""
+    import shutil
+
+    root, run = tmp_path / "site", tmp_path / "run"
+    shutil.copytree(site, root)
+    cmd = ["train", "--dataset", str(root), "--set", "train.epochs=1", "--out-dir", str(run), "--no-progress"]
+    assert main(cmd) == 0
+    record = json.loads((run / "data.json").read_text())["sha256"]
+    assert sorted(Path(f).parent.name for f in record) == ["train", "val"]
+    model = (run / "model.pt").read_bytes()
+    assert main(cmd) == 0 and (run / "model.pt").read_bytes() == model  # the same data: nothing to do
+    capsys.readouterr()
+    train_file = next((root / "train").iterdir())
+    with open(train_file, "ab") as fh:
+        fh.write(b"\r\n")  # an edit (one more empty line)
+    assert main(cmd) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"holds a run of other data ({train_file.name} changed since)" in err[0], err
+    assert main(cmd + ["--no-resume"]) == 0

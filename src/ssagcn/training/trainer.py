@@ -23,6 +23,7 @@ from lightning.pytorch.loggers.csv_logs import ExperimentWriter
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from ssagcn.io.atomic import atomic_open, atomic_write_text, remove_partial_writes
+from ssagcn.io.checksums import sha256_file
 from ssagcn.provenance import command, version
 from ssagcn.checkpoints import save_model
 from ssagcn.io.torchio import atomic_torch_save, safe_torch_load
@@ -348,6 +349,34 @@ def resume_epoch(last: Path, cfg: Config) -> int:
     return epoch
 
 
+#: the file in a run folder that records the SHA-256 of each file the run reads (train and val)
+RUN_DATA = "data.json"
+
+
+def check_run_data(out_dir: Path, datamodule: L.LightningDataModule, resume: bool) -> None:
+    """Record in ``out_dir/data.json`` the SHA-256 of every file ``datamodule`` reads (its train and
+    val windows' files); where a resumed run's record differs (a file edited, added or removed
+    since), ConfigError naming it: resuming, or keeping a finished run, would mix two data sets."""
+    files = {str(f) for ws in (getattr(datamodule, "train_ws", None), getattr(datamodule, "val_ws", None))
+             if ws is not None for f in ws.files}
+    now = {f: sha256_file(f) for f in sorted(files) if Path(f).is_file()}
+    record = out_dir / RUN_DATA
+    if resume and record.is_file() and (out_dir / "checkpoints" / "last.ckpt").is_file():
+        try:
+            before = json.loads(record.read_text())["sha256"]
+        except (OSError, ValueError, KeyError, TypeError):
+            before = None
+        if before is not None and before != now:
+            changed = sorted(set(before) ^ set(now)) or sorted(f for f in now if before.get(f) != now[f])
+            raise ConfigError(f"{out_dir}: holds a run of other data ({Path(changed[0]).name} "
+                              f"{'changed' if changed[0] in before and changed[0] in now else 'added or removed'} since); "
+                              "resuming would mix them; start afresh with --no-resume or another --out-dir")
+    text = json.dumps({"sha256": now}, indent=1)
+    if not record.is_file() or record.read_text() != text:  # a rerun of a finished run changes no file
+        out_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(record, text)
+
+
 def _finished_run(out_dir: Path, epoch: int, cfg: Config) -> dict[str, Any] | None:
     """The summary of a run that finished its schedule and exported its model, else None."""
     summary = out_dir / "summary.json"
@@ -389,6 +418,8 @@ def fit(
     loaded into ``module``. Seed with ``train.seed`` before building ``module`` (its initial weights).
     ``accelerator``, ``devices``, ``strategy`` and ``num_nodes`` are Lightning's (e.g. ``strategy="ddp"``)."""
     ckpt_dir = out_dir / "checkpoints"
+    datamodule.setup("fit")  # read (or refuse) the data before the trainer makes the run's folders
+    check_run_data(out_dir, datamodule, resume)
     best_cb = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=cfg.train.monitor, mode="min",
                               enable_version_counter=False)
     last = ckpt_dir / "last.ckpt"
@@ -404,7 +435,6 @@ def fit(
         for folder in (out_dir, ckpt_dir, out_dir / "logs"):
             remove_partial_writes(folder)
         log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
-    datamodule.setup("fit")  # read (or refuse) the data before the trainer makes the run's folders
     # no val windows (allowed with train.select=last, Dataset.val_windows): no val loop and no
     # val-best checkpoint, rather than Lightning's warnings about an empty loader and a missing metric
     validates = datamodule.val_ws is None or len(datamodule.val_ws) > 0
