@@ -157,6 +157,6 @@ def test_ddp_training_writes_one_model_and_prints_its_summary_once(tmp_path):
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)  # one JSON document: printed once, by rank 0
     assert summary["model"] == "run/model.pt" and summary["best_epoch"] == 0
-    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints", "logs", "model.pt", "summary.json",
-                                                                     "tb"]
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints", "data.json", "logs", "model.pt",
+                                                                     "summary.json", "tb"]
     assert json.loads((tmp_path / "run" / "summary.json").read_text()) == summary
