@@ -46,10 +46,10 @@ ZIP_MAGIC = b"PK\x03\x04"
 def _load_failure(err: Exception, path: Path) -> str:
     """One line on why ``torch.load(weights_only=True)`` failed on ``path``, without torch's advice
     to load with ``weights_only=False`` (that would run whatever code a foreign file holds)."""
-    with open(path, "rb") as fh:
-        head = fh.read(len(ZIP_MAGIC))
     if path.suffix.lower() == ".onnx":
         return "an exported ONNX file (ssagcn export): run it with onnxruntime"
+    with open(path, "rb") as fh:
+        head = fh.read(len(ZIP_MAGIC))
     if head != ZIP_MAGIC:
         return "not a torch file: not the zip archive that torch.save writes"
     try:

@@ -20,6 +20,12 @@ if TYPE_CHECKING:
     from ssagcn.config import ModelConfig
 
 
+def is_affine(G: torch.Tensor) -> bool:
+    """Whether the world -> grid map ``G`` (3, 3) is affine (last row 0, 0, 1, as SDD's): its
+    homogeneous coordinate is then 1 and need not be computed."""
+    return bool((G[2, :2].abs().max() < 1e-12) & ((G[2, 2] - 1).abs() < 1e-12))
+
+
 @dataclass
 class SceneInputs:
     """What the scene attention reads for a batch of B windows over S scenes: ``maps`` (S, C, h, w)
@@ -61,7 +67,7 @@ class SceneInputs:
         homogeneous coordinate is 1 and is not computed."""
         n, N, Q, _ = points.shape
         G = self.world_to_grid[s]
-        affine = bool((G[2, :2].abs().max() < 1e-12) & ((G[2, 2] - 1).abs() < 1e-12))
+        affine = is_affine(G)
         rows = G[:2] if affine else G
         # the image coordinates (n N Q, 2 or 3) as two elementwise products: a matrix product over
         # an inner dimension of 2 runs at a fraction of the CPU's speed
@@ -124,7 +130,7 @@ class SceneAttention(nn.Module):
         unit = torch.tensor([1.0, 0.0], dtype=pos.dtype, device=pos.device)
         heading = torch.where(speed[..., None] > 1e-6, vel / speed.clamp_min(1e-6)[..., None], unit)
         left = torch.stack([-heading[..., 1], heading[..., 0]], -1)
-        rows = 2 if bool((G[2, :2].abs().max() < 1e-12) & ((G[2, 2] - 1).abs() < 1e-12)) else 3
+        rows = 2 if is_affine(G) else 3
         # image-space position of the agent and directions of 1 world unit forward / left (homogeneous)
         frame = torch.matmul(torch.stack([pos, heading, left]), G[:rows, :2].t())  # (3, P, T', rows)
         frame[0] += G[:rows, 2]

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 
-from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, read_yaml_mapping
+from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, parse_override, read_yaml_mapping
 from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset, register_dataset, with_data
 
 FOLDER_KIND = "folder"
@@ -109,10 +109,10 @@ class FolderDataset(Dataset):
 
     def train_config(self, config, layers, sets, split=None):
         for item in sets:  # what dataset.yaml says of the data is not a training setting
-            key = str(item).split("=", 1)[0].strip()
-            if key.startswith("data.") and key[5:] in FIXED_BY_FOLDER:
-                raise ConfigError(f"--set {item}: {self.source} fixes data.{key[5:]} for this dataset "
-                                  f"({key[5:]}: {self.data_overrides()[key[5:]]}); change it there, not in --set")
+            fixed = sorted(set(parse_override(item).get("data", {})) & set(FIXED_BY_FOLDER))
+            if fixed:
+                raise ConfigError(f"--set {item}: {self.source} fixes data.{fixed[0]} for this dataset "
+                                  f"({fixed[0]}: {self.data_overrides()[fixed[0]]}); change it there, not in --set")
         return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
                            data=self.data_overrides())
 
