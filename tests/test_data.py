@@ -363,6 +363,47 @@ def test_cache_roundtrip_and_key_changes(tmp_path, monkeypatch):
     assert not np.array_equal(ws3.traj, ws1.traj)
 
 
+def test_string_ids_name_the_agents_through_the_cache_and_saved_predictions(tmp_path, monkeypatch):
+    """A file of string ids and a file of numeric ids: every window names its agents as its own file
+    does (``agent_ids``), from a fresh build and from the cache alike, and a predictions file keeps
+    those names as ``ped_labels``, which ``load_window`` reads back. An older predictions file
+    without them gives the numeric ids."""
+    from ssagcn.evaluation.evaluate import save_predictions
+    from ssagcn.evaluation.plots import load_window
+
+    names = {1.0: "anna", 2.0: "#bob", 3.0: "carl", 4.0: "007", 5.0: "eve"}
+    rows = np.loadtxt(synthetic_file(tmp_path / "numbers.txt"))
+    text = tmp_path / "names.csv"
+    text.write_text("frame,ped,x,y\n" + "".join(f"{r[0]:g},{names[r[1]]},{r[2]:g},{r[3]:g}\n" for r in rows))
+    files, dcfg, cache = [text, tmp_path / "numbers.txt"], DataConfig(), tmp_path / "cache"
+    built = load_windows(files, dcfg, None, cache_dir=cache)
+    half = len(built) // 2
+    assert half > 0 and (built.file_index[:half] == 0).all() and (built.file_index[half:] == 1).all()
+    for w in range(half):
+        named, numbered = built.agent_ids(w), built.agent_ids(w + half)
+        assert all(isinstance(p, str) for p in named) and all(isinstance(p, int) for p in numbered)
+        # the same window of both files: each name's track is its number's track
+        by_name = dict(zip(named, built.tracks(w)))
+        for p, track in zip(numbered, built.tracks(w + half)):
+            np.testing.assert_array_equal(by_name[names[float(p)]], track)
+    # codes are the sorted string ids: '#bob' 0, '007' 1, 'anna' 2, 'carl' 3, 'eve' 4
+    assert built.agent_ids(0) == sorted(built.agent_ids(0))
+
+    monkeypatch.setattr(data_mod, "build_windows", lambda *a, **k: pytest.fail("cache miss"))
+    cached = load_windows(files, dcfg, None, cache_dir=cache)
+    assert [cached.agent_ids(w) for w in range(len(cached))] == [built.agent_ids(w) for w in range(len(built))]
+
+    preds = {"mean": cached.traj[:, 8:], "samples": np.repeat(cached.traj[:, None, 8:], 2, axis=1)}
+    npz = tmp_path / "pred.npz"
+    save_predictions(npz, cached, 8, preds, {"units": "m"})
+    for w in (0, half):
+        assert load_window(npz, w)["labels"] == [str(p) for p in cached.agent_ids(w)]
+    with np.load(npz) as z:
+        old = {k: z[k] for k in z.files if k != "ped_labels"}
+    np.savez(npz, **old)
+    assert load_window(npz, 0)["labels"] == [str(int(p)) for p in load_window(npz, 0)["ped_ids"]]
+
+
 def test_cache_key_ignores_unrelated_setting_and_path(tmp_path):
     f = synthetic_file(tmp_path / "a.txt")
     g = tmp_path / "b.txt"

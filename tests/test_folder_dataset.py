@@ -253,3 +253,34 @@ def test_a_finished_run_is_not_kept_for_other_data(site, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"holds a run of other data ({train_file.name} changed since)" in err[0], err
     assert main(cmd + ["--no-resume"]) == 0
+
+
+def test_string_ids_name_the_saved_predictions_and_the_graph_plot(site, tmp_path, monkeypatch):
+    """Test files whose ids are names: `evaluate --save-predictions` stores them as `ped_labels`, and
+    `plot graph` labels its nodes with them, from the dataset's window and from the saved file alike
+    (not the reader's internal codes 0, 1, 2, ...)."""
+    import shutil
+
+    from ssagcn.evaluation import plots
+
+    root = tmp_path / "site"
+    shutil.copytree(site, root)
+    (test,) = (root / "test").iterdir()
+    rows = read_tracks(test).data
+    peds = np.unique(rows[:, 1])
+    name = {p: f"walker-{int(p)}" for p in peds}
+    lines = ["frame,ped,x,y"] + [f"{r[0]:g},{name[r[1]]},{r[2]:g},{r[3]:g}" for r in rows]
+    test.write_text("\n".join(lines) + "\n")
+    npz = tmp_path / "pred.npz"
+    assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara1", "--seed", "0",
+                 "--save-predictions", str(npz)]) == 0
+    with np.load(npz) as z:
+        saved = [str(t) for t in z["ped_labels"]]
+    assert set(saved) <= set(name.values()) and len(set(saved)) > 1
+    drawn = []
+    monkeypatch.setattr(plots, "plot_graph", lambda *a, labels=None, **k: drawn.append(labels) or Path(a[2]))
+    for source in (["--dataset", str(root)], ["--predictions", str(npz)]):
+        assert main(["plot", "graph", *source, "--window", "3", "--output", str(tmp_path / "g.png")]) == 0
+    with np.load(npz) as z:
+        a, b = z["window_offsets"][3:5]
+    assert drawn[0] == drawn[1] == saved[a:b] and all(t.startswith("walker-") for t in drawn[0])

@@ -6,6 +6,7 @@ import dataclasses
 import os
 import pickle
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -394,6 +395,68 @@ def test_unwritable_places_are_one_line_before_or_after_the_work(tmp_path, capsy
     assert cli_main(["predict", "--pretrained", "zara1", "--input", src, "--output", str(out)]) == 2
     err = _one_error_line(capsys.readouterr().err)
     assert f"{out}: cannot write it (No space left on device)" in err and ".tmp" not in err
+
+
+def _read_only(monkeypatch, folder):
+    """Make ``folder`` behave as a read-only mount (EROFS, which stops root too): no file can be made
+    in it or below it. The tests run as root here, where permission bits would not stop a write."""
+    import errno
+    import tempfile
+
+    real, real_mkdir = tempfile.mkstemp, Path.mkdir
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and Path(dir).resolve().is_relative_to(folder.resolve()):
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+        return real(*args, dir=dir, **kwargs)
+
+    def mkdir(self, *args, **kwargs):
+        if self.resolve().is_relative_to(folder.resolve()) and not self.exists():
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(self))
+        return real_mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(Path, "mkdir", mkdir)
+
+
+@pytest.mark.parametrize("flag", ["--output", "--out-dir", "--save-predictions"])
+def test_a_read_only_output_folder_is_refused_before_the_work(tmp_path, capsys, monkeypatch, flag):
+    """Each output flag pointing into a read-only folder: exit 2 in one line naming the flag and the
+    folder, before any forecast or evaluation runs, and nothing is written there."""
+    from ssagcn.inference import predict as predict_mod
+
+    src = _tracks_file(tmp_path / "t.csv", walkers(2))
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    _read_only(monkeypatch, ro)
+    monkeypatch.setattr(predict_mod.Predictor, "predict", lambda *a, **k: pytest.fail("the work ran"))
+    target = str(ro / ("out" if flag == "--out-dir" else "sub/p.npz" if flag == "--save-predictions" else "o.csv"))
+    if flag == "--save-predictions":
+        argv = ["evaluate", "--split", "zara1", "--seed", "0", flag, target]
+    else:
+        argv = ["predict", "--pretrained", "zara1", "--input", src, flag, target]
+    assert cli_main(argv) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert flag in line and str(ro) in line and "cannot write" in line, line
+    assert list(ro.iterdir()) == []
+
+
+def test_an_unwritable_cache_folder_only_costs_the_cache(tmp_path, monkeypatch):
+    """A cache folder that cannot be written (a read-only home): the windows and the forecast are the
+    same as with a cache, with one warning naming the folder and SSAGCN_CACHE, not an error."""
+    from ssagcn.data.windows import load_windows
+
+    f = _tracks_file(tmp_path / "t.csv", walkers(3, n_frames=24))
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ref = load_windows([f], DataConfig(), None, use_cache=False)
+    _read_only(monkeypatch, ro)
+    with pytest.warns(UserWarning, match=rf"cache folder {ro}/cache cannot be written .*SSAGCN_CACHE") as shown:
+        got = load_windows([f], DataConfig(), None, cache_dir=ro / "cache")
+    assert len(shown) == 1
+    np.testing.assert_array_equal(got.traj, ref.traj)
+    np.testing.assert_array_equal(got.offsets, ref.offsets)
+    assert list(ro.iterdir()) == []
 
 
 def test_the_export_file_name_says_its_format(tmp_path, capsys):

@@ -22,7 +22,6 @@ from typing import Any, Callable, Sequence
 from ssagcn import __version__
 from ssagcn.config import ALL_SCENES, CONFIG_DIR, SPLITS, TEST_TIME_KEYS, ConfigError, load_config
 from ssagcn.resources import PRESET_DIR
-from ssagcn.io.tracks import ped_label
 from ssagcn.sampling import learned_samplers, list_samplers
 from ssagcn.zoo import list_models
 
@@ -454,7 +453,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
                               "--predictions")
         w = load_window(args.predictions, args.window)
         obs, name = w["obs"], f"{Path(args.predictions).name} window {args.window}"
-        labels = [str(ped_label(p)) for p in w["ped_ids"]]
+        labels = w["labels"]
         units = units or json.loads(str(w["meta"])).get("units")
     else:
         ds = _dataset(args)
@@ -469,8 +468,7 @@ def cmd_plot_graph(args: argparse.Namespace) -> int:
         if not 0 <= args.window < len(ws):
             raise ConfigError(f"--window {args.window} out of range: {where} has windows 0..{len(ws) - 1}")
         obs, name = ws.tracks(args.window)[:, : data_cfg.obs_len], f"{where} window {args.window}"
-        lo, hi = ws.offsets[args.window], ws.offsets[args.window + 1]
-        labels = [str(ped_label(p)) for p in ws.ped_ids[lo:hi]]
+        labels = [str(p) for p in ws.agent_ids(args.window)]
         units = units or data_cfg.units
     path = plot_graph(obs, args.step, args.output, title=name, graph=graph, labels=labels, units=units, dpi=args.dpi)
     log.info("written to %s", path)

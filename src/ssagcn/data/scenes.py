@@ -47,7 +47,7 @@ from PIL import Image, UnidentifiedImageError
 from torch import nn
 
 from ssagcn.config import DEFAULT_SCENE_ROOT, Config, GoalConfig, ModelConfig
-from ssagcn.data.windows import WindowSet, atomic_savez, default_cache_dir
+from ssagcn.data.windows import WindowSet, default_cache_dir, save_cache_file
 from ssagcn.io.checksums import sha256_file, verify_checksums
 from ssagcn.models.encoders import ENCODERS, IMAGENET_MEAN, IMAGENET_STD, EncoderError
 from ssagcn.sampling import learned_samplers
@@ -370,7 +370,7 @@ def scene_features(scene: Scene, cfg: ModelConfig, cache_dir: str | Path | None 
         feats = _frozen_encoder(cfg.scene_encoder, cfg.scene_weights)(x[None])[0]
     feats = feats / feats.pow(2).mean().sqrt().clamp_min(1e-8)
     if use_cache:
-        atomic_savez(path, features=feats.numpy())
+        save_cache_file(path, features=feats.numpy())
     return feats
 
 

@@ -14,7 +14,7 @@ import hashlib
 import json
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
@@ -23,7 +23,7 @@ import numpy as np
 from ssagcn.io.atomic import atomic_open
 from ssagcn.io.checksums import sha256_file, verify_checksums
 from ssagcn.config import ALL_SCENES, SPLITS, ConfigError, DataConfig, GraphConfig
-from ssagcn.io.tracks import read_tracks
+from ssagcn.io.tracks import ped_label, read_tracks
 
 
 @dataclass
@@ -32,7 +32,8 @@ class WindowSet:
 
     ``traj[offsets[w]:offsets[w+1]]`` are the ``(n_w, obs+pred, 2)`` tracks of window ``w``.
     ``graphs`` (if built) holds each window's ``(obs, n_w, n_w)`` adjacency flattened, with
-    ``graph_offsets``.
+    ``graph_offsets``. ``labels[f]`` holds file ``f``'s string ids as given (``ped_ids`` index into
+    it), or None where its ids are numbers; :meth:`agent_ids` names a window's agents with them.
     """
 
     traj: np.ndarray  # (M, T, 2) float64 world positions (re-centred per batch by collate(centre=True))
@@ -43,6 +44,7 @@ class WindowSet:
     files: list[str]
     graphs: np.ndarray | None = None
     graph_offsets: np.ndarray | None = None
+    labels: list[np.ndarray | None] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.offsets) - 1
@@ -57,6 +59,16 @@ class WindowSet:
 
     def tracks(self, w: int) -> np.ndarray:
         return self.traj[self.offsets[w] : self.offsets[w + 1]]
+
+    def agent_ids(self, w: int) -> list[int | float | str]:
+        """Window ``w``'s pedestrians as their file names them: string ids as given, numbers as
+        numbers (:func:`ssagcn.io.tracks.ped_label`)."""
+        labels = self.labels[self.file_index[w]] if self.labels else None
+        return [ped_label(p, labels) for p in self.ped_ids[self.offsets[w] : self.offsets[w + 1]]]
+
+    def all_agent_ids(self) -> np.ndarray:
+        """Every agent's id as text, in agent order: what a saved file names them by."""
+        return np.array([str(p) for w in range(len(self)) for p in self.agent_ids(w)], dtype=np.str_)
 
     def graph(self, w: int, obs_len: int) -> np.ndarray:
         assert self.graphs is not None and self.graph_offsets is not None
@@ -107,11 +119,13 @@ def build_windows(
     ``cut(rows, file)`` replaces :func:`windows_from_tracks` for datasets with another window rule
     (e.g. :mod:`ssagcn.data.datasets.sdd`)."""
     cut = cut or (lambda rows, source: windows_from_tracks(rows, seq_len, min_peds))
-    trajs, offs, ids, starts, fidx = [], [np.zeros(1, np.int64)], [], [], []
+    trajs, offs, ids, starts, fidx, labels = [], [np.zeros(1, np.int64)], [], [], [], []
     total = 0
     windowless = []
     for i, f in enumerate(files):
-        traj, offsets, ped_ids, start_frames = cut(read_tracks(f, allow_empty=True).data, str(f))
+        tracks = read_tracks(f, allow_empty=True)
+        labels.append(tracks.labels)
+        traj, offsets, ped_ids, start_frames = cut(tracks.data, str(f))
         if len(start_frames) == 0:
             windowless.append(f)
         trajs.append(traj)
@@ -130,7 +144,25 @@ def build_windows(
         start_frames=np.concatenate(starts) if starts else np.zeros(0),
         file_index=np.concatenate(fidx) if fidx else np.zeros(0, np.int64),
         files=[str(f) for f in files],
+        labels=labels,
     )
+
+
+def _pack_labels(labels: list[np.ndarray | None]) -> dict[str, np.ndarray]:
+    """Per-file string ids as two plain arrays for the cache (no pickled objects): their text, and
+    each file's count (-1: numeric ids)."""
+    counts = np.array([-1 if lab is None else len(lab) for lab in labels], np.int64)
+    text = [str(t) for lab in labels if lab is not None for t in lab]
+    return {"label_counts": counts, "label_text": np.array(text, dtype=np.str_)}
+
+
+def _unpack_labels(counts: np.ndarray, text: np.ndarray) -> list[np.ndarray | None]:
+    out: list[np.ndarray | None] = []
+    at = 0
+    for n in counts.tolist():
+        out.append(None if n < 0 else text[at : at + n])
+        at += max(n, 0)
+    return out
 
 
 # ----------------------------------------------------------------------------- shipped splits
@@ -190,7 +222,7 @@ def cache_key(
     for f in files:
         h.update(sha256_file(f).encode())
     settings = {
-        "v": 3,  # 3: float64 positions
+        "v": 4,  # 3: float64 positions; 4: string ids kept
         "seq_len": data_cfg.obs_len + data_cfg.pred_len,
         "obs_len": data_cfg.obs_len,
         "min_peds": data_cfg.min_peds,
@@ -201,9 +233,16 @@ def cache_key(
     return h.hexdigest()[:24]
 
 
-def atomic_savez(path: Path, **arrays: np.ndarray) -> None:
-    with atomic_open(path, "wb") as fh:
-        np.savez(fh, **arrays)
+def save_cache_file(path: Path, **arrays: np.ndarray) -> None:
+    """Write one cache file atomically. The cache only saves time: where its folder cannot be written
+    (a read-only home, a full disk) the work goes on uncached, with a warning saying how to fix it."""
+    try:
+        with atomic_open(path, "wb") as fh:
+            np.savez(fh, **arrays)
+    except OSError as err:
+        why = os.strerror(err.errno) if err.errno else str(err)
+        warnings.warn(f"cache folder {path.parent} cannot be written ({why}); going on without "
+                      "caching: set SSAGCN_CACHE to a writable folder", stacklevel=2)
 
 
 def load_windows(
@@ -233,6 +272,7 @@ def load_windows(
                         files=[str(f) for f in files],
                         graphs=z["graphs"] if "graphs" in z else None,
                         graph_offsets=z["graph_offsets"] if "graph_offsets" in z else None,
+                        labels=_unpack_labels(z["label_counts"], z["label_text"]),
                     )
                 return ws
             except Exception:  # truncated / foreign file: rebuild (zipfile, EOF, key and value errors)
@@ -242,10 +282,10 @@ def load_windows(
         ws.graphs, ws.graph_offsets = build_graphs(ws, data_cfg.obs_len, graph_cfg)
     if path is not None:
         arrays = dict(traj=ws.traj, offsets=ws.offsets, ped_ids=ws.ped_ids,
-                      start_frames=ws.start_frames, file_index=ws.file_index)
+                      start_frames=ws.start_frames, file_index=ws.file_index, **_pack_labels(ws.labels))
         if ws.graphs is not None:
             arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
-        atomic_savez(path, **arrays)
+        save_cache_file(path, **arrays)
     return ws
 
 

@@ -98,13 +98,14 @@ def evaluate_seeds(
 def save_predictions(path: str | Path, ws: WindowSet, obs_len: int, preds: dict[str, np.ndarray], meta: dict) -> None:
     """Write an ``.npz``: per agent ``obs`` (M, obs, 2), ``future`` (M, pred, 2), ``mean`` (M, pred, 2),
     ``samples`` (M, K, pred, 2), all world coordinates; ``window_offsets`` (W+1,) groups agents into
-    windows; ``ped_ids``, ``start_frames``, ``file_index``, ``files`` and ``meta`` (JSON) describe them."""
+    windows; ``ped_ids`` (numeric codes), ``ped_labels`` (the ids as the files give them, as text),
+    ``start_frames``, ``file_index``, ``files`` and ``meta`` (JSON) describe them."""
     bad = [k for k, v in preds.items() if not np.isfinite(v).all()]
     if bad:
         raise ValueError(f"{path}: not written, the predictions ({', '.join(bad)}) hold NaN or inf")
     arrays = dict(
         obs=ws.traj[:, :obs_len], future=ws.traj[:, obs_len:], window_offsets=ws.offsets,
-        ped_ids=ws.ped_ids, start_frames=ws.start_frames, file_index=ws.file_index,
+        ped_ids=ws.ped_ids, ped_labels=ws.all_agent_ids(), start_frames=ws.start_frames, file_index=ws.file_index,
         files=np.array(ws.files), meta=np.array(json.dumps(meta)), **preds,
     )
     with atomic_open(path, "wb") as fh:

@@ -57,7 +57,7 @@ def window_forecast(ref: str, dataset: str, phase: str, window: int, split: str 
     lo = ws.offsets[window]
     return {"obs": ws.traj[lo:lo + n, :cfg.data.obs_len], "future": ws.traj[lo:lo + n, cfg.data.obs_len:],
             "mean": mean[0, :, :n].permute(1, 0, 2).numpy(), "samples": samples[:, 0, :, :n].permute(2, 0, 1, 3).numpy(),
-            "ped_ids": ws.ped_ids[lo:lo + n], "file": ws.files[ws.file_index[window]],
+            "ped_ids": ws.ped_ids[lo:lo + n], "labels": [str(p) for p in ws.agent_ids(window)], "file": ws.files[ws.file_index[window]],
             "meta": json.dumps({"units": cfg.data.units, "sampler": cfg.eval.sampler, "checkpoint": ref})}
 
 
@@ -93,10 +93,9 @@ def paper_figures(out_dir: Path) -> dict[str, Any]:
     name = Path(zws.files[zws.file_index[w6]]).name
     _panels(panels, out_dir / "fig6_distributions.png",
             f"Fig. 6: {FIG6_SPLIT} test window {w6} ({name}), K={K} samples each, seed {SEED}", "m")
-    lo, hi = zws.offsets[w6], zws.offsets[w6 + 1]
     plot_graph(zws.tracks(w6)[:, :zcfg.data.obs_len], -1, out_dir / "fig7_graph.png",
                title=f"Fig. 7: {FIG6_SPLIT} test window {w6}", graph=zcfg.graph,
-               labels=[f"{p:g}" for p in zws.ped_ids[lo:hi]], units="m")
+               labels=[str(p) for p in zws.agent_ids(w6)], units="m")
     _, scfg, _ = load_model(FIG8_MODELS[0][0])
     sws = load_sdd(scfg, "test", graphs=False)
     w8 = first_window(sws, (FIG8_MIN_AGENTS, 10**6), FIG8_VIDEO)

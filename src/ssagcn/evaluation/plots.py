@@ -25,6 +25,7 @@ from matplotlib.patches import FancyArrowPatch
 from scipy.stats import gaussian_kde
 
 from ssagcn.io.atomic import atomic_open
+from ssagcn.io.tracks import ped_label
 from ssagcn.config import GraphConfig
 from ssagcn.provenance import command, version
 from ssagcn.models.graph import adjacency, velocities
@@ -86,10 +87,10 @@ def world_to_pixel(points: np.ndarray, H: np.ndarray) -> np.ndarray:
 PREDICTION_KEYS = ("window_offsets", "obs", "future", "mean", "ped_ids", "files", "file_index", "meta")
 
 
-def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
+def load_window(npz: str | Path, window: int) -> dict[str, Any]:
     """One window of a predictions file from ``ssagcn evaluate --save-predictions``: obs (n, 8, 2),
-    future (n, 12, 2), mean (n, 12, 2), samples (n, K, 12, 2) when saved, ped_ids, file, meta.
-    ValueError for any other file."""
+    future (n, 12, 2), mean (n, 12, 2), samples (n, K, 12, 2) when saved, ped_ids, labels (the ids
+    as the tracks file gave them), file, meta. ValueError for any other file."""
     what = ("not a predictions file: give the .npz of `ssagcn evaluate --save-predictions` (or, to plot "
             "predictions, the .json / .csv of `ssagcn predict`)")
     if not Path(npz).is_file():
@@ -105,9 +106,12 @@ def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
         if not 0 <= window < n_windows:
             raise ValueError(f"window {window} out of range: {npz} holds windows 0..{n_windows - 1}")
         a, b = int(offsets[window]), int(offsets[window + 1])
-        out: dict[str, np.ndarray | str] = {k: z[k][a:b] for k in ("obs", "future", "mean", "ped_ids")}
+        out: dict[str, Any] = {k: z[k][a:b] for k in ("obs", "future", "mean", "ped_ids")}
         if "samples" in z:
             out["samples"] = z["samples"][a:b]
+        # files written before ped_labels was saved: the numeric ids
+        out["labels"] = ([str(t) for t in z["ped_labels"][a:b]] if "ped_labels" in z
+                         else [str(ped_label(p)) for p in out["ped_ids"]])
         out["file"] = str(z["files"][int(z["file_index"][window])])
         out["meta"] = str(z["meta"])
     return out
@@ -115,7 +119,7 @@ def load_window(npz: str | Path, window: int) -> dict[str, np.ndarray | str]:
 
 def load_forecast(path: str | Path) -> dict[str, Any]:
     """A forecast written by ``ssagcn predict`` (.json or .csv), in the layout of :func:`load_window`:
-    mean (n, 12, 2), samples (n, K, 12, 2), ped_ids; obs (n, 8, 2) from a .json (a .csv holds no
+    mean (n, 12, 2), samples (n, K, 12, 2), ped_ids and labels (the ids as text); obs (n, 8, 2) from a .json (a .csv holds no
     observed steps); point (n, 12, 2), the K=1 forecast, where the file has one apart from the mean;
     meta (its provenance) and file."""
     path = Path(path)
@@ -148,8 +152,8 @@ def load_forecast(path: str | Path) -> dict[str, Any]:
         draws = r["samples"] if isinstance(r.get("samples"), list) else \
             [(float(r[f"sample_{j}_x"]), float(r[f"sample_{j}_y"])) for j in range(k)]
         samples[i, :, s] = np.asarray(draws, dtype=np.float64).reshape(k, 2)
-    out: dict[str, Any] = {"mean": mean, "samples": samples, "ped_ids": np.array(peds), "meta": json.dumps(meta),
-                           "file": str(path)}
+    out: dict[str, Any] = {"mean": mean, "samples": samples, "ped_ids": np.array(peds), "labels": peds,
+                           "meta": json.dumps(meta), "file": str(path)}
     if point is not None:
         out["point"] = point
     if observed and all(p in observed for p in peds):
