@@ -1611,8 +1611,9 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
     camera moved by (5e5, 5e6)) with the moved tracks gives the moved forecast to 5 mm, samples and
     the K=1 goal included (the forecast is re-centred, the homography moved by the same centre); a
     palette or grey+alpha copy of the mask reads as the mask; a homography that puts the tracks
-    outside the image (another camera's) or an inverted one (the tracks barely move in the image)
-    is refused, naming the scene, in predict and in a stream; an inverted mask gives a note (and
+    outside the image (another camera's), an inverted one or the identity (the tracks barely move in
+    the image) is refused, naming the scene, in predict and in a stream, while a coarse or a wide
+    map of the right place is read; an inverted mask gives a note (and
     one logged warning in a stream)."""
     import logging
 
@@ -1658,6 +1659,25 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
         with pytest.raises(ValueError, match=r"scene inverted_h: the tracks' longer steps \(their 90% quantile\) "
                                              r"move .* of the image's size"):
             model.predict(rows, samples=5, scene=inverted)
+    # the identity (pixels as metres): a walker moves under a pixel a step, in the image's corner;
+    # refused by both models. A coarse map of the same place (0.5 m a pixel, 1/23 of the image's
+    # resolution) moves a walker about one pixel a step too, but spans 70 of its steps: read.
+    identity = Scene.from_folder(_zara_scene_copy(tmp_path, "identity_h", homography=np.eye(3)))
+    for model in (pred, Predictor.from_pretrained("zara1_scene")):
+        with pytest.raises(ValueError, match=r"scene identity_h: the tracks' longer steps \(their 90% quantile\) "
+                                             r"move 0\.\d+ px, .* the identity"):
+            model.predict(rows, samples=5, scene=identity)
+    coarse_mask = Image.fromarray(grey).resize((grey.shape[1] // 23, grey.shape[0] // 23), Image.NEAREST)
+    coarse_h = ok.homography @ np.diag([23.0, 23.0, 1.0])  # a coarse pixel is 23 fine ones
+    coarse_dir = _zara_scene_copy(tmp_path, "coarse", homography=coarse_h, mask=coarse_mask)
+    (coarse_dir / "reference.png").unlink()  # the mask alone: the photograph is of the fine grid
+    coarse = Scene.from_folder(coarse_dir)
+    assert coarse.size == (31, 25) and pred.predict(rows, samples=5, scene=coarse).ped_ids.size == base.ped_ids.size
+    # a wide map (600 x 480 m at 0.2 m a pixel): a walker's step is under 0.2 % of it, but 2.5 px: read
+    wide_dir = _zara_scene_copy(tmp_path, "wide", homography=np.array([[0.2, 0, -300], [0, 0.2, -240], [0, 0, 1.0]]),
+                                mask=Image.fromarray(np.full((2400, 3000), 255, np.uint8)))
+    (wide_dir / "reference.png").unlink()
+    assert pred.predict(rows, samples=5, scene=Scene.from_folder(wide_dir)).ped_ids.size == base.ped_ids.size
     far = np.eye(3)
     far[:2, 2] = 100.0  # another camera's: 100 m away
     wrong = Scene.from_folder(_zara_scene_copy(tmp_path, "elsewhere", homography=far @ ok.homography))

@@ -402,6 +402,8 @@ class SceneBank:
     file_scene: np.ndarray
     maps: torch.Tensor
     world_to_grid: torch.Tensor
+    #: (S, 2) float64: each scene's image width and height in pixels
+    sizes: np.ndarray
     walkable: torch.Tensor | None = None
     #: ``world_to_grid`` in float64, for :meth:`recentred`
     world_to_grid64: np.ndarray | None = None
@@ -439,8 +441,8 @@ class SceneBank:
         G = np.stack([s.world_to_grid() for s in scenes])
         return cls(
             files=[str(f) for f in files], names=[s.name for s in scenes], file_scene=np.asarray(file_scene, np.int64),
-            maps=torch.stack(maps).float(), world_to_grid=torch.from_numpy(G).float(), walkable=walkable,
-            world_to_grid64=G,
+            maps=torch.stack(maps).float(), world_to_grid=torch.from_numpy(G).float(),
+            sizes=np.array([s.size for s in scenes], np.float64).reshape(-1, 2), walkable=walkable, world_to_grid64=G,
         )
 
     @classmethod
@@ -496,22 +498,26 @@ MIN_INSIDE = 0.5
 MIN_WALKABLE = 0.5
 
 
-#: a scene is refused where the moving tracks' steps (their :data:`STEP_QUANTILE` quantile) are less
-#: than this share of its image's size (a homography that is inverted or in other units: real cameras
-#: see a walker move at least a few pixels a step; the shipped ones, 1 to 10 % of the image)
-MIN_IMAGE_STEP = 1e-4
+#: a scene is refused where the moving tracks' steps (their :data:`STEP_QUANTILE` quantile) are
+#: both less than this share of its image's size and less than :data:`MIN_PIXEL_STEP` pixels: a
+#: homography that is inverted, the identity, or in other units than the tracks. Real cameras see a
+#: walker move at least a few pixels a step (the shipped recordings: 0.8 to 4.5 % of the image); a
+#: coarse map (e.g. 0.5 m a pixel) sees fewer pixels but spans far more steps than 1 / this
+MIN_IMAGE_STEP = 2e-3
+#: see :data:`MIN_IMAGE_STEP`: an identity H with tracks in metres moves a walker 0.3 to 1.2 px a step
+MIN_PIXEL_STEP = 2.0
 #: the quantile of the moving steps that :data:`MIN_IMAGE_STEP` bounds: the walkers' steps, not the
 #: median, which in a crowd of standing people is their sub-centimetre jitter
 STEP_QUANTILE = 0.9
 
 
-def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, float]:
+def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, float, float]:
     """How the observed positions ``obs`` (n, T, 2; world coordinates) sit in the bank's one scene:
     the share that falls inside its image through its homography, of those the share on walkable
     pixels of its mask (None without the goal sampler's walkable maps), and the
-    :data:`STEP_QUANTILE` quantile of the moving steps' lengths in the image as a share of its size
-    (inf where nobody moves). Read, as the forecast reads the scene, in a frame centred on the
-    agents in float64 before float32."""
+    :data:`STEP_QUANTILE` quantile of the moving steps' lengths in the image, as a share of its size
+    and in pixels (inf where nobody moves). Read, as the forecast reads the scene, in a frame centred
+    on the agents in float64 before float32."""
     centre = obs[:, -1].mean(axis=0)
     bank = bank.recentred(centre)
     pts = torch.from_numpy(np.ascontiguousarray((obs - centre).reshape(-1, 2), dtype=np.float32))
@@ -522,29 +528,33 @@ def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, fl
     inside = (w > 1e-9) & (uv.abs() <= 1).all(-1)
     share = float(inside.float().mean())
     world_steps = np.linalg.norm(np.diff(obs, axis=1), axis=-1).reshape(-1)
-    image_steps = (uv.reshape(*obs.shape[:2], 2).diff(dim=1).norm(dim=-1) / 2).reshape(-1).numpy()
     moving = world_steps > 1e-9 * max(1.0, float(np.abs(obs).max()))
-    image_step = float(np.quantile(image_steps[moving], STEP_QUANTILE)) if moving.any() else float("inf")
+    grid_steps = uv.reshape(*obs.shape[:2], 2).diff(dim=1).reshape(-1, 2).numpy()[moving]
+    if len(grid_steps):
+        image_step = float(np.quantile(np.linalg.norm(grid_steps, axis=-1) / 2, STEP_QUANTILE))
+        pixel_step = float(np.quantile(np.linalg.norm(grid_steps * bank.sizes[0] / 2, axis=-1), STEP_QUANTILE))
+    else:
+        image_step = pixel_step = float("inf")
     if bank.walkable is None or not bool(inside.any()):
-        return share, None, image_step
+        return share, None, image_step, pixel_step
     scene = bank.inputs(np.zeros(1, np.int64), torch.zeros(1, 1, 1, 2), torch.ones(1, 1, dtype=torch.bool))
     walk = scene.walkable_at(pts[inside][None, None])[0, 0, 0]
-    return share, float((walk > 0.5).float().mean()), image_step
+    return share, float((walk > 0.5).float().mean()), image_step, pixel_step
 
 
-def scene_misfit(inside: float, image_step: float) -> str:
+def scene_misfit(inside: float, image_step: float, pixel_step: float) -> str:
     """Why a scene does not fit the tracks, from :func:`scene_fit`'s numbers ("" where it does):
     fewer than :data:`MIN_INSIDE` of the observed positions inside its image (a homography of
-    another camera), or moving tracks that barely move in its image (:data:`MIN_IMAGE_STEP`: an
-    inverted homography, or one in other units)."""
+    another camera), or moving tracks that barely move in its image (:data:`MIN_IMAGE_STEP` and
+    :data:`MIN_PIXEL_STEP`: an inverted or identity homography, or one in other units)."""
     if inside < MIN_INSIDE:
         return (f"only {inside:.0%} of the observed positions fall inside its image through its homography (H.txt maps "
                 "image pixels to the tracks' world coordinates): it is probably another camera's, inverted (world to "
                 "pixels), or in other units than the tracks")
-    if image_step < MIN_IMAGE_STEP:
-        return (f"the tracks' longer steps (their {STEP_QUANTILE:.0%} quantile) move {image_step:.2g} of the image's "
-                "size through its homography, far less than any camera sees a walker move: H.txt is probably inverted "
-                "(world to pixels) or in other units than the tracks")
+    if image_step < MIN_IMAGE_STEP and pixel_step < MIN_PIXEL_STEP:
+        return (f"the tracks' longer steps (their {STEP_QUANTILE:.0%} quantile) move {pixel_step:.2g} px, "
+                f"{image_step:.2g} of the image's size, through its homography, less than any camera sees a walker "
+                "move: H.txt is probably inverted (world to pixels), the identity, or in other units than the tracks")
     return ""
 
 
@@ -567,8 +577,8 @@ def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int) -> No
             continue
         rows = rows[np.linspace(0, len(rows) - 1, min(len(rows), FIT_SAMPLE)).astype(np.int64)]
         one = dataclasses.replace(bank, names=[name], file_scene=np.zeros(1, np.int64), maps=bank.maps[s : s + 1],
-                                  world_to_grid=bank.world_to_grid[s : s + 1], walkable=None,
+                                  world_to_grid=bank.world_to_grid[s : s + 1], sizes=bank.sizes[s : s + 1], walkable=None,
                                   world_to_grid64=None if bank.world_to_grid64 is None else bank.world_to_grid64[s : s + 1])
-        inside, _, image_step = scene_fit(one, ws.traj[rows, :obs_len])
-        if why := scene_misfit(inside, image_step):
+        inside, _, image_step, pixel_step = scene_fit(one, ws.traj[rows, :obs_len])
+        if why := scene_misfit(inside, image_step, pixel_step):
             raise SceneError(f"scene {name} (of {Path(bank.files[files[0]]).name}): {why}; fix its H.txt")

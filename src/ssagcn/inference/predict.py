@@ -193,9 +193,9 @@ def check_scene_fit(bank: SceneBank | None, obs: np.ndarray) -> str:
     or inverted)."""
     if bank is None or not len(obs):
         return ""
-    inside, walkable, image_step = scene_fit(bank, obs)
+    inside, walkable, image_step, pixel_step = scene_fit(bank, obs)
     name = bank.names[0]
-    if why := scene_misfit(inside, image_step):
+    if why := scene_misfit(inside, image_step, pixel_step):
         raise ValueError(f"scene {name}: {why}; nothing was forecast")
     if walkable is not None and walkable < MIN_WALKABLE:
         return (f"scene {name}: only {walkable:.0%} of the observed positions lie on walkable pixels of its mask: check "
