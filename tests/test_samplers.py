@@ -151,3 +151,47 @@ def test_heading_scale_factors_the_covariance_across_the_heading():
     one = Gaussian2D(torch.zeros(1, 1, 1, 2), torch.tensor([2.0, 1.0]).reshape(1, 1, 1, 2), torch.zeros(1, 1, 1))
     torch.testing.assert_close(heading_scale(one, torch.tensor([[[0.0, 3.0]]]))[0, 0, 0],
                                torch.tensor([[0.0, -2.0], [1.0, 0.0]]))
+
+
+def test_a_sampler_that_draws_another_number_of_samples_is_refused(monkeypatch):
+    """A registered sampler that returns 5K draws (or one) when asked for K, or a K=1 forecast of
+    the wrong shape, is refused naming it, in predict and in evaluation, instead of being scored as
+    best-of-K; a sampler without a usable name is not registered."""
+    import torch
+
+    from ssagcn.evaluation.predictors import ModelPredictor
+    from ssagcn.data.batches import collate
+    from ssagcn.data.datasets import build_dataset
+    from ssagcn.sampling import REGISTRY, Sampler, register_sampler, sample_gaussians
+
+    class Greedy(Sampler):
+        name, factor = "greedy_test", 5
+        has_point = True
+
+        def sample(self, model, obs, g, k, gen, heading, scene, mask):
+            return sample_gaussians(g, int(self.factor * k), "scene_halton", gen, heading)
+
+        def point(self, model, obs, g, heading, scene, mask):
+            return g.mu[:, :1]  # one future step of 12
+
+    monkeypatch.setitem(REGISTRY, "greedy_test", Greedy())
+    pred = Predictor.from_pretrained("zara1")
+    with pytest.raises(ValueError, match=r"sampler 'greedy_test' returned samples of shape \(100, 1, 12, 3, 2\); "
+                                         r"it must return samples \(K, B, P, N, 2\) for K=20: \(20, 1, 12, 3, 2\)"):
+        pred.predict(walkers(1.0), samples=20, sampler="greedy_test")
+    Greedy.factor = 0.05  # one draw for K=20
+    with pytest.raises(ValueError, match=r"returned samples of shape \(1, 1, 12, 3, 2\)"):
+        pred.predict(walkers(1.0), samples=20, sampler="greedy_test")
+    Greedy.factor = 1
+    assert pred.predict(walkers(1.0), samples=20, sampler="greedy_test").samples.shape == (3, 20, 12, 2)
+    ds = build_dataset("eth_ucy")
+    cfg = ds.model_config(pred.cfg, "zara1")
+    ws, _ = ds.windows(cfg, "test")
+    batch = collate(ws, [0, 1], 8)
+    with pytest.raises(ValueError, match=r"sampler 'greedy_test' returned a K=1 forecast of shape \(2, 1, \d+, 2\)"):
+        ModelPredictor(pred.model, point="greedy_test").predict(batch, 8, 20, "greedy_test", torch.Generator())
+    for bad in ("", "a b", None):
+        nameless = type("Nameless", (Sampler,), {"name": bad})()
+        with pytest.raises(ValueError, match="a sampler needs a name of letters, digits"):
+            register_sampler(nameless)
+    assert "" not in REGISTRY

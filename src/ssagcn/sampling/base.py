@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING
 
 import torch
@@ -81,7 +82,11 @@ REGISTRY: dict[str, Sampler] = {}
 
 
 def register_sampler(sampler: Sampler) -> Sampler:
-    """Make ``sampler`` available by its name (``--sampler``, ``eval.sampler``)."""
+    """Make ``sampler`` available by its name (``--sampler``, ``eval.sampler``): a non-empty name of
+    letters, digits, ``_`` and ``-``, not taken."""
+    if not isinstance(sampler.name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", sampler.name):
+        raise ValueError(f"a sampler needs a name of letters, digits, '_' and '-' (its class's `name`), "
+                         f"got {sampler.name!r}")
     if sampler.name in REGISTRY:
         raise ValueError(f"a sampler {sampler.name!r} is registered already")
     REGISTRY[sampler.name] = sampler
@@ -98,6 +103,18 @@ def list_samplers() -> list[str]:
     return list(REGISTRY)
 
 
+def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str) -> torch.Tensor:
+    """``out`` of a sampler's :meth:`Sampler.sample` (``what="samples"``) or :meth:`Sampler.point`,
+    ValueError unless it is a tensor of ``shape``: a sampler that drew more or fewer than the K asked
+    would otherwise be scored as best-of-K."""
+    if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape:
+        got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+        layout = f"samples (K, B, P, N, 2) for K={shape[0]}" if what == "samples" else "a K=1 forecast (B, P, N, 2)"
+        noun = "samples" if what == "samples" else "a K=1 forecast"
+        raise ValueError(f"sampler {sampler!r} returned {noun} of shape {got}; it must return {layout}: {shape}")
+    return out
+
+
 def sample_positions(
     model: SSAGCN, obs: torch.Tensor, g: Gaussian2D, mean: torch.Tensor, k: int, sampler: str, gen: torch.Generator,
     scene: "SceneInputs | None" = None, mask: torch.Tensor | None = None,
@@ -107,7 +124,8 @@ def sample_positions(
     the batch's ``scene`` inputs and computes only the real agents of ``mask`` (B, N; default all)."""
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
-    return model.to_positions(obs, get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real))
+    draws = get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real)
+    return model.to_positions(obs, _shaped(draws, (k, *mean.shape), sampler, "samples"))
 
 
 def forecast_positions(
@@ -123,7 +141,8 @@ def forecast_positions(
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
     samples, best = get_sampler(sampler).sample_and_point(model, obs, g, k, gen, heading, scene, real)
-    return model.to_positions(obs, best), model.to_positions(obs, samples)
+    return (model.to_positions(obs, _shaped(best, tuple(mean.shape), sampler, "point")),
+            model.to_positions(obs, _shaped(samples, (k, *mean.shape), sampler, "samples")))
 
 
 def point_positions(
@@ -137,7 +156,8 @@ def point_positions(
         return mean
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
-    return model.to_positions(obs, get_sampler(point).point(model, obs, g, heading, scene, real))
+    best = get_sampler(point).point(model, obs, g, heading, scene, real)
+    return model.to_positions(obs, _shaped(best, tuple(mean.shape), point, "point"))
 
 
 def learned_samplers() -> list[Sampler]:
