@@ -82,8 +82,8 @@ def main() -> None:
         acc = MetricAccumulator()
         for w in range(len(ws)):
             b = collate(ws, [w], 8)
-            mean, samples = pred.predict(b, 8, 20, mcfg.eval.sampler, gen)
-            acc.update(mean, samples, b.traj[:, 8:], b.mask)
+            point, samples, _ = pred.predict(b, 8, 20, mcfg.eval.sampler, gen)
+            acc.update(point, samples, b.traj[:, 8:], b.mask)
 
     t_single = best_of(one_by_one, repeat=1)
     rows["eval_univ_k20"] = {"ours_s": t_eval, "one_window_at_a_time_s": t_single, "ratio": t_single / t_eval, "target_s": 2.0}

@@ -30,7 +30,7 @@ def test_constant_velocity_is_exact_on_straight_lines(tiny_windows):
 def test_sampled_cv_spreads_with_noise(tiny_windows):
     b = collate(tiny_windows, [0, 1], 8)
     gen = torch.Generator().manual_seed(0)
-    mean, samples = ConstantVelocity(12, heading_std=0.3, speed_std=0.0).predict(b, 8, 20, "independent", gen)
+    mean, samples, _ = ConstantVelocity(12, heading_std=0.3, speed_std=0.0).predict(b, 8, 20, "independent", gen)
     assert samples.shape == (20,) + tuple(mean.shape)
     # heading noise only: every sample keeps the speed of the mean prediction
     step_mean = (mean[:, 1] - mean[:, 0]).norm(dim=-1)
@@ -60,8 +60,9 @@ def test_seeds_and_predictions_round_trip(tiny_windows, tmp_path):
     save_predictions(out, tiny_windows, 8, preds, {"seed": 3})
     z = np.load(out)
     assert z["samples"].shape == (tiny_windows.num_agents, 20, 12, 2)
-    err = np.linalg.norm(z["mean"] - z["future"], axis=-1)
+    err = np.linalg.norm(z["point"] - z["future"], axis=-1)
     assert err.mean() == pytest.approx(a["ade"], rel=1e-5)
+    np.testing.assert_array_equal(z["mean"], z["point"])  # eval.point=mean: the K=1 forecast is the mean
     serr = np.linalg.norm(z["samples"] - z["future"][:, None], axis=-1)
     assert serr.mean(-1).min(-1).mean() == pytest.approx(a["min_ade"], rel=1e-5)
     np.testing.assert_array_equal(z["window_offsets"], tiny_windows.offsets)
@@ -69,6 +70,33 @@ def test_seeds_and_predictions_round_trip(tiny_windows, tmp_path):
     s = evaluate_seeds(pred, tiny_windows, 8, 20, "independent", [0, 1, 2])
     assert len(s["per_seed"]) == 3 and s["std"]["min_ade"] > 0 and s["std"]["ade"] == 0
     assert "deterministic" not in s
+
+
+def test_saved_predictions_of_a_goal_model_keep_the_mean_and_the_goal_forecast_apart(tmp_path):
+    """A model whose K=1 forecast is the path toward its goal (``eval.point=goal``): the saved
+    ``point`` is what the K=1 metrics scored, ``mean`` is the Gaussians' mean (the plain predictor's
+    forecast), the two differ, the meta names the point, and a plotted window carries both."""
+    from ssagcn.checkpoints import load_model
+    from ssagcn.data.datasets import build_dataset
+    from ssagcn.evaluation.plots import load_window
+
+    model, mcfg, _ = load_model("zara1_goal")
+    assert mcfg.eval.point == "goal"
+    ds = build_dataset("eth_ucy")
+    ws, scenes = ds.windows(ds.model_config(mcfg, "zara1"), "test")
+    metrics, preds = evaluate(ModelPredictor(model, point="goal"), ws, 8, 1, "goal", 0, keep_predictions=True,
+                              scenes=scenes)
+    _, plain = evaluate(ModelPredictor(model), ws, 8, 1, "goal", 0, keep_predictions=True, scenes=scenes)
+    future = ws.traj[:, 8:]
+    assert np.linalg.norm(preds["point"] - future, axis=-1).mean() == pytest.approx(metrics["ade"], rel=1e-5)
+    np.testing.assert_allclose(preds["mean"], plain["point"], atol=1e-5)
+    assert np.abs(preds["point"] - preds["mean"]).max() > 0.1
+    out = tmp_path / "goal.npz"
+    save_predictions(out, ws, 8, preds, {"point": "goal", "units": "m"})
+    w = load_window(out, 3)
+    lo, hi = ws.offsets[3], ws.offsets[4]
+    np.testing.assert_array_equal(w["point"], preds["point"][lo:hi])
+    np.testing.assert_array_equal(w["mean"], preds["mean"][lo:hi])
 
 
 def test_a_deterministic_predictor_is_run_once_for_every_seed(tiny_windows, tmp_path, monkeypatch):

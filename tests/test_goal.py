@@ -798,7 +798,7 @@ def test_stage_trains_only_the_goal_network(tiny_windows, tiny_scenes, tmp_path)
     assert m1 == m2  # no random draws
     assert m1["min_fde"] == pytest.approx(meta["best_score"], rel=1e-4)
     batch = collate(tiny_windows, [0, 1], 8, scenes)
-    _, samples = ModelPredictor(model).predict(batch, 8, 3, "goal", torch.Generator())  # any K
+    _, samples, _ = ModelPredictor(model).predict(batch, 8, 3, "goal", torch.Generator())  # any K
     assert samples.shape[0] == 3 and torch.isfinite(samples).all()
     with pytest.raises(ValueError, match="walkable mask"):
         ModelPredictor(model).predict(collate(tiny_windows, [0, 1], 8), 8, 5, "goal", torch.Generator())
@@ -1189,7 +1189,7 @@ def test_stage_with_learned_placement_lowers_the_distortion_and_merge_refuses_it
     untrained = outputs(start)[2]
     z = GOAL.head(model).z
     assert placement_distortion(p, points, z, trained, 2) < 0.8 * placement_distortion(p, points, z, untrained, 2)
-    _, samples = ModelPredictor(model).predict(batch, 8, 5, "goal", torch.Generator())
+    _, samples, _ = ModelPredictor(model).predict(batch, 8, 5, "goal", torch.Generator())
     assert samples.shape[0] == 5 and torch.isfinite(samples).all()
     save_model(model, dataclasses.replace(mcfg, train=dataclasses.replace(mcfg.train, seed=9)), tmp_path / "b.pt")
     with pytest.raises(ValueError, match="places its own goals"):

@@ -122,7 +122,7 @@ def test_evaluation_predictor_runs_without_autograd_bookkeeping():
     model = build_model(cfg)
     traj = torch.cumsum(torch.full((1, 20, 3, 2), 0.4), 1)
     batch = Batch(traj=traj, mask=torch.ones(1, 3, dtype=torch.bool), adj=None, index=torch.zeros(1, dtype=torch.long))
-    mean, samples = ModelPredictor(model).predict(batch, 8, 20, "scene_halton", torch.Generator().manual_seed(0))
+    mean, samples, _ = ModelPredictor(model).predict(batch, 8, 20, "scene_halton", torch.Generator().manual_seed(0))
     assert mean.is_inference() and samples.is_inference() and samples.shape == (20, 1, 12, 3, 2)
 
 

@@ -173,7 +173,8 @@ def evaluate_dataset(
                 metrics, preds = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, samples, use, seeds[0],
                                           keep_predictions=True, scenes=scenes)
                 save_predictions(path, ws, mcfg.data.obs_len, preds, {
-                    "split": split, "phase": phase, "checkpoint": model_label(ref), "sampler": use, "seed": seeds[0],
+                    "split": split, "phase": phase, "checkpoint": model_label(ref), "sampler": use,
+                    "point": mcfg.eval.point, "seed": seeds[0],
                     "samples": samples, "metrics": metrics, "units": mcfg.data.units,
                     "time_step": mcfg.data.time_step, "ssagcn_version": version()})
         res.update(cv_baselines(base, cfg.data, samples, seeds, _cv_noise(dataset, split, samples) if samples else None))

@@ -38,7 +38,7 @@ def evaluate(
     scenes, for a model with a scene branch."""
     gen = torch.Generator().manual_seed(seed)
     acc = MetricAccumulator()
-    kept: dict[str, list] = {"index": [], "mean": [], "samples": []}
+    kept: dict[str, list] = {"index": [], "point": [], "mean": [], "samples": []}
     chunks = size_sorted_chunks(ws, batch_size)
     if chunks:  # the last chunk holds the largest windows
         n, pred_len = int(ws.sizes[chunks[-1]].max()), ws.traj.shape[1] - obs_len
@@ -49,22 +49,23 @@ def evaluate(
                      "evaluate fewer samples (--samples)")
     for chunk in progress(chunks, f"evaluating ({sampler}, seed {seed})"):
         batch = collate(ws, chunk, obs_len, scenes, centre=True)  # float64 re-centring: metrics in float32 near 0
-        mean, samples = predictor.predict(batch, obs_len, k, sampler, gen)
+        point, samples, mean = predictor.predict(batch, obs_len, k, sampler, gen)
         future = batch.traj[:, obs_len:]
-        acc.update(mean, samples, future, batch.mask)
+        acc.update(point, samples, future, batch.mask)
         if keep_predictions:
-            world_mean = batch.world(mean)
+            world_point, world_mean = batch.world(point), batch.world(mean)
             world_samples = None if samples is None else batch.world(samples)
             for b, w in enumerate(chunk):
                 n = int(batch.mask[b].sum())
                 kept["index"].append(int(w))
+                kept["point"].append(world_point[b, :, :n].transpose(1, 0, 2))
                 kept["mean"].append(world_mean[b, :, :n].transpose(1, 0, 2))
                 if world_samples is not None:
                     kept["samples"].append(world_samples[:, b, :, :n].transpose(2, 0, 1, 3))
     preds = None
     if keep_predictions:
         order = np.argsort(kept["index"])
-        preds = {"mean": np.concatenate([kept["mean"][i] for i in order])}
+        preds = {key: np.concatenate([kept[key][i] for i in order]) for key in ("point", "mean")}
         if kept["samples"]:
             preds["samples"] = np.concatenate([kept["samples"][i] for i in order])
     return acc.compute(), preds
@@ -96,8 +97,10 @@ def evaluate_seeds(
 
 
 def save_predictions(path: str | Path, ws: WindowSet, obs_len: int, preds: dict[str, np.ndarray], meta: dict) -> None:
-    """Write an ``.npz``: per agent ``obs`` (M, obs, 2), ``future`` (M, pred, 2), ``mean`` (M, pred, 2),
-    ``samples`` (M, K, pred, 2), all world coordinates; ``window_offsets`` (W+1,) groups agents into
+    """Write an ``.npz``: per agent ``obs`` (M, obs, 2), ``future`` (M, pred, 2), ``point`` (M, pred, 2)
+    the K=1 forecast the K=1 metrics score, ``mean`` (M, pred, 2) the Gaussians' mean (the same as
+    ``point`` unless the model's ``eval.point`` is a sampler's, e.g. ``goal``), ``samples``
+    (M, K, pred, 2), all world coordinates; ``window_offsets`` (W+1,) groups agents into
     windows; ``ped_ids`` (numeric codes), ``ped_labels`` (the ids as the files give them, as text),
     ``start_frames``, ``file_index``, ``files`` and ``meta`` (JSON) describe them."""
     bad = [k for k, v in preds.items() if not np.isfinite(v).all()]

@@ -52,8 +52,8 @@ def window_forecast(ref: str, dataset: str, phase: str, window: int, split: str 
         raise ValueError(f"{ref} is a model of split {cfg.data.split}, not {split}")
     batch = collate(ws, [window], cfg.data.obs_len, scenes)
     n = int(batch.mask.sum())
-    mean, samples = ModelPredictor(model).predict(batch, cfg.data.obs_len, K, cfg.eval.sampler,
-                                                  torch.Generator().manual_seed(SEED))
+    _, samples, mean = ModelPredictor(model).predict(batch, cfg.data.obs_len, K, cfg.eval.sampler,
+                                                     torch.Generator().manual_seed(SEED))
     lo = ws.offsets[window]
     return {"obs": ws.traj[lo:lo + n, :cfg.data.obs_len], "future": ws.traj[lo:lo + n, cfg.data.obs_len:],
             "mean": mean[0, :, :n].permute(1, 0, 2).numpy(), "samples": samples[:, 0, :, :n].permute(2, 0, 1, 3).numpy(),

@@ -89,7 +89,8 @@ PREDICTION_KEYS = ("window_offsets", "obs", "future", "mean", "ped_ids", "files"
 
 def load_window(npz: str | Path, window: int) -> dict[str, Any]:
     """One window of a predictions file from ``ssagcn evaluate --save-predictions``: obs (n, 8, 2),
-    future (n, 12, 2), mean (n, 12, 2), samples (n, K, 12, 2) when saved, ped_ids, labels (the ids
+    future (n, 12, 2), mean (n, 12, 2), point (n, 12, 2) where the K=1 forecast is not the mean,
+    samples (n, K, 12, 2) when saved, ped_ids, labels (the ids
     as the tracks file gave them), file, meta. ValueError for any other file."""
     what = ("not a predictions file: give the .npz of `ssagcn evaluate --save-predictions` (or, to plot "
             "predictions, the .json / .csv of `ssagcn predict`)")
@@ -109,6 +110,8 @@ def load_window(npz: str | Path, window: int) -> dict[str, Any]:
         out: dict[str, Any] = {k: z[k][a:b] for k in ("obs", "future", "mean", "ped_ids")}
         if "samples" in z:
             out["samples"] = z["samples"][a:b]
+        if "point" in z and json.loads(str(z["meta"])).get("point", "mean") != "mean":
+            out["point"] = z["point"][a:b]  # the K=1 forecast, drawn beside the mean
         # files written before ped_labels was saved: the numeric ids
         out["labels"] = ([str(t) for t in z["ped_labels"][a:b]] if "ped_labels" in z
                          else [str(ped_label(p)) for p in out["ped_ids"]])

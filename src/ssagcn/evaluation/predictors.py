@@ -1,12 +1,12 @@
 """Predictors evaluated through the same code: the trained model and the constant-velocity baselines.
 
-A predictor maps a padded :class:`~ssagcn.data.batches.Batch` to the mean prediction (B, P, N, 2) and,
-for ``k > 1``, K samples (K, B, P, N, 2), both in world coordinates.
+A predictor maps a padded :class:`~ssagcn.data.batches.Batch` to a :class:`Prediction`: its K=1
+forecast, for ``k > 1`` K samples, and the Gaussians' mean, all in world coordinates.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import torch
 
@@ -14,7 +14,14 @@ from ssagcn.data.batches import Batch
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import forecast_positions, get_sampler
 
-Prediction = tuple[torch.Tensor, torch.Tensor | None]
+class Prediction(NamedTuple):
+    """``point``: the K=1 forecast (B, P, N, 2) that the K=1 metrics score (the Gaussians' mean, or
+    e.g. the path toward the goal heatmap's goal); ``samples``: K samples (K, B, P, N, 2) for k > 1,
+    else None; ``mean``: the Gaussians' mean (B, P, N, 2) (a baseline's: its one forecast)."""
+
+    point: torch.Tensor
+    samples: torch.Tensor | None
+    mean: torch.Tensor
 
 
 class Predictor(Protocol):
@@ -41,8 +48,9 @@ class ModelPredictor:
         obs = batch.traj[:, :obs_len]
         g = self.model(obs, batch.mask, batch.adj, batch.scene)
         mean = self.model.to_positions(obs, g.mu)
-        return forecast_positions(self.model, obs, g, mean, k if k > 1 else 0, sampler, self.point, gen,
-                                  batch.scene, batch.mask)
+        point, samples = forecast_positions(self.model, obs, g, mean, k if k > 1 else 0, sampler, self.point, gen,
+                                            batch.scene, batch.mask)
+        return Prediction(point, samples, mean)
 
     def deterministic(self, k: int, sampler: str) -> bool:
         return k <= 1 or get_sampler(sampler).deterministic
@@ -66,7 +74,7 @@ class ConstantVelocity:
         steps = torch.arange(1, self.pred_len + 1, dtype=obs.dtype, device=obs.device)[:, None, None]
         mean = last[:, None] + steps * vel[:, None]
         if k <= 1 or (self.heading_std == 0 and self.speed_std == 0):
-            return mean, None
+            return Prediction(mean, None, mean)
         B, N = last.shape[:2]
         ang = torch.randn(k, B, N, generator=gen, device=obs.device) * self.heading_std
         scale = torch.exp(torch.randn(k, B, N, generator=gen, device=obs.device) * self.speed_std)
@@ -74,7 +82,7 @@ class ConstantVelocity:
         vx, vy = vel[..., 0], vel[..., 1]
         rv = torch.stack([c * vx - s * vy, s * vx + c * vy], -1) * scale[..., None]  # (K, B, N, 2)
         samples = last[None, :, None] + steps[None] * rv[:, :, None]
-        return mean, samples
+        return Prediction(mean, samples, mean)
 
     def deterministic(self, k: int, sampler: str) -> bool:
         return k <= 1 or self.heading_std == self.speed_std == 0

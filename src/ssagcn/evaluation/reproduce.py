@@ -239,9 +239,10 @@ def collisions(ws: WindowSet, model_pred: ModelPredictor, obs_len: int, sampler:
         hits = total = 0
         for chunk in size_sorted_chunks(ws, 128):
             b = collate(ws, chunk, obs_len)
-            mean, samples = model_pred.predict(b, obs_len, k, sampler, gen)
+            point, samples, _ = model_pred.predict(b, obs_len, k, sampler, gen)
             if seed == seeds[0]:
-                for key, traj in (("gt", b.traj[:, obs_len:]), ("cv", cv.predict(b, obs_len, 1, sampler, gen)[0]), ("ssagcn_mean", mean)):
+                for key, traj in (("gt", b.traj[:, obs_len:]), ("cv", cv.predict(b, obs_len, 1, sampler, gen).point),
+                                  ("ssagcn_mean", point)):
                     h, n = collision_rate(traj, b.mask)
                     counts[key][0] += h
                     counts[key][1] += n
