@@ -41,6 +41,54 @@ def test_registered_dataset_interface(name):
     assert pcfg.goal.grid == pcfg.purposive.samples == 0 and pcfg.eval.point == "mean"
 
 
+def test_a_dataset_registered_outside_the_package_trains_and_evaluates(monkeypatch, tmp_path):
+    """One class registered from user code (as docs/datasets.md describes) is a dataset like the
+    shipped ones: its config names it, the registry (not a fixed list) resolves it, its windows are
+    read and a zoo model is evaluated on it; an unknown kind is refused in one line naming the kinds."""
+    from pathlib import Path
+
+    from ssagcn.config import CONFIG_DIR, load_config
+    from ssagcn.data.datasets import base
+    from ssagcn.data.datasets import dataset_of
+    from ssagcn.evaluation.benchmark import evaluate_dataset
+    from ssagcn.resources import DATASET_DIR
+
+    monkeypatch.setattr(base, "KINDS", dict(base.KINDS))
+    monkeypatch.setattr(base, "DATASETS", dict(base.DATASETS))
+    import ssagcn.data.datasets as datasets_pkg
+
+    monkeypatch.setattr(datasets_pkg, "DATASETS", base.DATASETS)
+    root = DATASET_DIR / "eth_ucy" / "zara1"
+
+    @base.register_dataset("zara1_only")
+    class Zara1Only(Dataset):
+        name, units, time_step = "zara1_only", "m", 0.4
+        default_models = {"ssagcn": "zara1"}
+        paper_model = "zara1"
+
+        @staticmethod
+        def phase_files(data_cfg, phase):
+            return sorted((Path(data_cfg.root) / phase).glob("*.txt"))
+
+        def train_config(self, config, layers, sets, split=None):
+            return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
+                               data={"dataset": "zara1_only", "root": str(root), "split": "zara1_only",
+                                     "units": "m", "fps": 0.0})
+
+    ds = build_dataset("zara1_only")
+    cfg = ds.train_config(None, (), ["train.epochs=1"])
+    assert isinstance(dataset_of(cfg.data), Zara1Only)
+    ws, _ = ds.windows(cfg, "test")
+    assert ws.files == [str(f) for f in sorted((root / "test").glob("*.txt"))] and len(ws) > 0
+    res = evaluate_dataset(ds, {"ssagcn": "zara1"}, ["zara1_only"], "test", (0,), 0, None)
+    assert res["splits"]["zara1_only"]["agents"] == ws.num_agents
+    assert res["splits"]["zara1_only"]["ssagcn"]["mean"]["ade"] > 0
+    with pytest.raises(ConfigError, match=r"data.dataset='kitti': not a dataset kind \(eth_ucy, folder, sdd, zara1_only\)"):
+        dataset_of(dataclasses.replace(cfg.data, dataset="kitti"))
+    with pytest.raises(ConfigError, match="data.dataset must be a dataset kind's name"):
+        load_config(CONFIG_DIR / "base.yaml", ["data.dataset=a/b"])
+
+
 def test_unknown_dataset_is_an_error(capsys):
     with pytest.raises(ConfigError, match="not a shipped dataset"):
         build_dataset("kitti")

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 import numbers
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -458,8 +459,11 @@ def validate(cfg: Config) -> None:
         raise ConfigError("need obs_len >= 2 and pred_len >= 1")
     if cfg.data.min_peds < 1:
         raise ConfigError("data.min_peds must be >= 1")
-    if cfg.data.dataset not in DATASET_KINDS:
-        raise ConfigError(f"data.dataset must be one of {DATASET_KINDS}, got {cfg.data.dataset!r}")
+    if not isinstance(cfg.data.dataset, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", cfg.data.dataset):
+        # which kinds exist is the dataset registry's to say (ssagcn.data.datasets.dataset_class),
+        # a dataset registered outside the package included
+        raise ConfigError(f"data.dataset must be a dataset kind's name (e.g. eth_ucy, sdd, folder), "
+                          f"got {cfg.data.dataset!r}")
     if not 0 <= cfg.data.fps < float("inf"):
         raise ConfigError(f"data.fps must be >= 0 (0: one frame step is one model step), got {cfg.data.fps}")
     if cfg.data.units not in UNITS:
@@ -518,8 +522,6 @@ FRAMES = ("world", "agent")
 MONITORS = ("val/ade", "val/fde", "val/loss", "val/min_fde", "val/min_ade")
 #: data.units: metres or image pixels
 UNITS = ("m", "px")
-#: data.dataset
-DATASET_KINDS = ("eth_ucy", "sdd", "folder")
 #: train.select: the val-best epoch or the last one
 SELECT = ("best", "last")
 
