@@ -227,3 +227,15 @@ def test_results_rows_describe_every_set_sampler_step_and_the_paper_row():
     paper = _describe("ssagcn", {"checkpoint": "sdd", "parameters": 10, "best_epoch": 3, "paper_faithful": True},
                       "scene_halton")
     assert "the paper-faithful SSAGCN (no learned sampler)" in paper and "set-sampler" not in paper
+
+
+def test_k1_only_evaluation_reports_no_seeds(tmp_path, capsys):
+    """`evaluate --samples 0` draws nothing: the results name no seeds and the table says it is
+    deterministic (before: the unused default seeds 0, 1, 2 and their "std")."""
+    out = tmp_path / "r.json"
+    assert cli_main(["evaluate", "--split", "zara1", "--pretrained", "zara1", "--samples", "0", "--output", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["seeds"] == [] and r["samples"] == 0
+    head = out.with_suffix(".md").read_text()
+    assert "K=1 only, deterministic (no samples, so no seeds)" in head and "(test split, K=1 only)" in head
+    assert "seeds [" not in head and "std over seeds" not in head

@@ -441,6 +441,40 @@ def test_a_read_only_output_folder_is_refused_before_the_work(tmp_path, capsys, 
     assert list(ro.iterdir()) == []
 
 
+@pytest.mark.parametrize("command", ["select-cv-noise", "train"])
+def test_a_default_output_in_a_read_only_folder_is_refused_before_the_work(tmp_path, capsys, monkeypatch, command):
+    """Run from a read-only folder, a command whose output defaults to a path below it
+    (select-cv-noise's results/<dataset>_cv_noise.json, train's runs/<split>) is refused before its
+    work, in one line naming the default flag, as an explicit --output / --out-dir is."""
+    import ssagcn.evaluation.benchmark as benchmark
+    import ssagcn.training as training
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    monkeypatch.chdir(ro)
+    _read_only(monkeypatch, ro)
+    monkeypatch.setattr(benchmark, "select_dataset_cv_noise", lambda *a, **k: pytest.fail("the work ran"))
+    monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("the work ran"))
+    assert cli_main([command, "--split", "zara1"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    flag = "--output (default) results/eth_ucy_cv_noise.json" if command == "select-cv-noise" else "--out-dir (default) runs/zara1"
+    assert line.startswith(f"ssagcn: error: {flag}: cannot write in {ro}"), line
+
+
+def test_evaluate_checks_the_table_beside_its_output_before_the_work(tmp_path, capsys, monkeypatch):
+    """`evaluate --output r.json` also writes r.md: where r.md is a folder, the command is refused
+    before evaluating, naming it, and r.json is not written."""
+    import ssagcn.evaluation.benchmark as benchmark
+
+    (tmp_path / "r.md").mkdir()
+    monkeypatch.setattr(benchmark, "evaluate_dataset", lambda *a, **k: pytest.fail("the work ran"))
+    out = tmp_path / "r.json"
+    assert cli_main(["evaluate", "--split", "zara1", "--pretrained", "zara1", "--output", str(out)]) == 2
+    assert _one_error_line(capsys.readouterr().err) == (f"ssagcn: error: --output {out}: its table {tmp_path / 'r.md'}: "
+                                                        "is a folder; give a file name")
+    assert not out.exists()
+
+
 def test_an_unwritable_cache_folder_only_costs_the_cache(tmp_path, monkeypatch):
     """A cache folder that cannot be written (a read-only home): the windows and the forecast are the
     same as with a cache, with one warning naming the folder and SSAGCN_CACHE, not an error."""

@@ -137,7 +137,7 @@ def evaluate_dataset(
             raise ConfigError(f"{ref}: with several splits, a model must contain '{{split}}' "
                               "(e.g. --pretrained '{split}_purposive' or --checkpoint 'runs/{split}/model.pt')")
     out: dict[str, Any] = {"ssagcn_version": version(), "dataset": dataset.name, "units": dataset.units,
-                           "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds), "samples": samples,
+                           "time_step": dataset.time_step, "phase": phase, "seeds": list(seeds) if samples else [], "samples": samples,
                            "protocols": protocols(samples), "splits": {}, "models": {}}
     if dataset.paper_k20:
         out["paper_k20"] = {k: list(v) for k, v in dataset.paper_k20.items()}
@@ -282,8 +282,10 @@ def results_markdown(results: dict[str, Any]) -> str:
     splits = list(results["splits"])
     units = {"m": "metres", "px": "pixels"}.get(results["units"], results["units"])
     counts = ", ".join(f"{s} {r['agents']:,} agents in {r['windows']:,} windows" for s, r in results["splits"].items())
-    lines = [f"{results['dataset']} {results['phase']}: {counts}; ADE / FDE in {units}, seeds {results['seeds']}; "
-             "± is the largest std over seeds.", "", markdown_table(results), ""]
+    seeds = (f"seeds {results['seeds']}; ± is the largest std over seeds" if results["seeds"]
+             else "K=1 only, deterministic (no samples, so no seeds)")
+    lines = [f"{results['dataset']} {results['phase']}: {counts}; ADE / FDE in {units}, {seeds}.", "",
+             markdown_table(results), ""]
     for name, per_split in results["models"].items():
         split = next(iter(per_split))
         row = results["splits"][split][name]

@@ -92,12 +92,13 @@ def _check_folder(folder: Path, what: str) -> None:
 
 def _probe(folder: Path, what: str) -> None:
     """ValueError naming ``what`` unless a file can be made in ``folder`` (tried: permission bits do
-    not tell a read-only mount or a virtual file system)."""
+    not tell a read-only mount or a virtual file system). The current folder is named by its path."""
+    where = Path.cwd() if str(folder) in ("", ".") else folder
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"{what}: cannot write in {folder}")
+        raise ValueError(f"{what}: cannot write in {where}")
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".ssagcn-probe.", suffix=TMP_SUFFIX)
     except OSError as err:
-        raise ValueError(f"{what}: cannot write in {folder} ({err.strerror})") from None
+        raise ValueError(f"{what}: cannot write in {where} ({err.strerror})") from None
     os.close(fd)
     os.remove(tmp)
