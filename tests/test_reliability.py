@@ -475,6 +475,23 @@ def test_evaluate_checks_the_table_beside_its_output_before_the_work(tmp_path, c
     assert not out.exists()
 
 
+def test_matplotlibs_config_folder_notices_stay_quiet(tmp_path):
+    """A config folder matplotlib cannot use (here MPLCONFIGDIR names a file, as a read-only home
+    does for root-less users): a plot prints no matplotlib notice (its two lines) unless -vv."""
+    import subprocess
+    import sys
+
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    env = {**os.environ, "MPLCONFIGDIR": str(blocker)}
+    for verbose, shown in (([], False), (["-vv"], True)):
+        run = subprocess.run([sys.executable, "-m", "ssagcn", *verbose, "plot", "graph", "--split", "zara1", "--window",
+                              "2", "--output", str(tmp_path / "g.png")], env=env, capture_output=True, text=True,
+                             timeout=300)
+        assert run.returncode == 0, run.stderr
+        assert ("Matplotlib created a temporary cache directory" in run.stderr) == shown, run.stderr
+
+
 def test_an_unwritable_cache_folder_only_costs_the_cache(tmp_path, monkeypatch):
     """A cache folder that cannot be written (a read-only home): the windows and the forecast are the
     same as with a cache, with one warning naming the folder and SSAGCN_CACHE, not an error."""

@@ -97,3 +97,10 @@ def test_every_public_name_resolves_and_every_command_has_its_api():
               "reproduce": "reproduce", "params": "build_model", "export": "export_model", "plot": "plot_predictions"}
     commands = next(a for a in build_parser()._actions if a.dest == "command").choices
     assert set(commands) == set(api_of) and set(api_of.values()) <= set(ssagcn.__all__)
+    # every name docs/usage.md's API table calls is importable from ssagcn, as the table says
+    import re
+
+    usage = (Path(__file__).parents[1] / "docs" / "usage.md").read_text()
+    table = usage.split("## The Python API behind each command")[1].split("\n## ")[0]
+    called = set(re.findall(r"(?<![.\w])([A-Za-z_]\w*)\(", table)) | set(re.findall(r"`([A-Z]\w+)`", table))
+    assert called and called <= set(ssagcn.__all__), called - set(ssagcn.__all__)

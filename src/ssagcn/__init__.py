@@ -23,14 +23,14 @@ _API = {
     "build_dataset": "data.datasets", "list_datasets": "data.datasets",
     "evaluate_dataset": "evaluation.benchmark", "select_dataset_cv_noise": "evaluation.benchmark",
     "results_markdown": "evaluation.benchmark", "reproduce": "evaluation.reproduce",
-    "train": "training", "stage_config": "training", "train_sampler": "training",
+    "train": "training", "stage_config": "training", "train_sampler": "training", "TrajectoryDataModule": "training",
     "merge_goal_models": "training.goal", "export_model": "inference.export",
     "plot_predictions": "evaluation.plots", "plot_graph": "evaluation.plots", "plot_curves": "evaluation.plots",
 }
 
 __all__ = [
     "__version__",
-    "Forecast", "Predictor", "Scene", "StreamingPredictor", "build_dataset", "build_model", "evaluate_dataset",
+    "Forecast", "Predictor", "Scene", "StreamingPredictor", "TrajectoryDataModule", "build_dataset", "build_model", "evaluate_dataset",
     "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
     "plot_curves", "plot_graph", "plot_predictions", "read_scene", "reproduce", "results_markdown", "save_model",
     "select_dataset_cv_noise", "stage_config", "train", "train_sampler", "with_sampler_settings",
@@ -47,7 +47,7 @@ if TYPE_CHECKING:
     from ssagcn.inference.predict import Forecast, Predictor, read_scene
     from ssagcn.inference.streaming import StreamingPredictor
     from ssagcn.sampling import list_samplers
-    from ssagcn.training import stage_config, train, train_sampler
+    from ssagcn.training import TrajectoryDataModule, stage_config, train, train_sampler
     from ssagcn.training.goal import merge_goal_models
     from ssagcn.zoo import list_models
 

@@ -73,7 +73,8 @@ def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "za
     p.add_argument("--split", default=None, choices=(*SPLITS, ALL_SCENES),
                    help=f"ETH/UCY leave-one-out split, or '{ALL_SCENES}' (every scene; the new-scene model); "
                         f"default {split_default}, or the one --config names")
-    p.add_argument("--config", help="YAML config (default: the shipped config of --split or --dataset; "
+    p.add_argument("--config", help="YAML config (default: the shipped config of --split, or of --dataset where the "
+                                    "command takes one; "
                                     "'inherit: base.yaml' finds the shipped base)")
     p.add_argument("--preset", action="append", default=[], choices=presets(), metavar="NAME",
                    help=f"overlay a shipped preset, repeatable: {', '.join(presets())}")
@@ -731,6 +732,9 @@ def configure_output(verbose: int, quiet: bool, debug: bool = False) -> None:
     if verbose < 2:
         for pattern in QUIET_WARNINGS:
             warnings.filterwarnings("ignore", message=pattern)
+    # matplotlib's own notices (e.g. two lines where its config folder cannot be written, beside
+    # ssagcn's one-line cache warning); its errors still show
+    logging.getLogger("matplotlib").setLevel(logging.WARNING if verbose >= 2 else logging.ERROR)
     warnings.showwarning = _show_warning
 
 

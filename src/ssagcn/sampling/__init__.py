@@ -1,5 +1,5 @@
 """How the K samples are drawn from the per-step Gaussians: one registry of :class:`Sampler`
-classes (``ssagcn samplers`` / :func:`list_samplers`), chosen on val.
+classes (:func:`list_samplers`; an unknown ``--sampler`` lists them), chosen on val.
 
 - :mod:`.noise`: ``independent``, ``shared``, ``sobol``, ``halton``, ``scene``, ``scene_halton``
   (standard-normal noise, the last two in each agent's heading frame);
