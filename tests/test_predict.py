@@ -80,7 +80,7 @@ def test_matches_the_model_on_real_windows(predictor):
         frames = ws.start_frames[w] + 10 * np.arange(8)
         rows = [[frames[t], ws.ped_ids[ws.offsets[w] + i], *tracks[i, t]] for i in range(len(tracks)) for t in range(8)]
         fc = predictor.predict(rows, samples=0)
-        mean, _ = pred.predict(collate(ws, [w], 8), 8, 1, "independent", torch.Generator())
+        _, _, mean = pred.predict(collate(ws, [w], 8), 8, 1, "independent", torch.Generator())
         np.testing.assert_array_equal(fc.ped_ids, ws.ped_ids[ws.offsets[w] : ws.offsets[w + 1]])
         np.testing.assert_allclose(fc.mean, mean[0].permute(1, 0, 2).numpy(), atol=1e-5)
         np.testing.assert_array_equal(fc.frames, frames[-1] + 10 * np.arange(1, 13))

@@ -50,13 +50,15 @@ def split_rows(agent: dict, world: dict) -> dict[str, dict[str, float]]:
             raise SystemExit(f"the two files differ in {key!r}: not predictions of the same val windows")
     future, offsets = agent["future"], agent["window_offsets"]
     half = agent["samples"].shape[1] // 2
+    # the K=1 forecast the metrics scored: `point` (files before it was saved held it as `mean`)
+    a_point, w_point = (z["point"] if "point" in z else z["mean"] for z in (agent, world))
     rows = {}
     for name, point, samples in (
-        ("agent frame", agent["mean"], agent["samples"]),
-        ("world frame", world["mean"], world["samples"]),
-        ("mean of both, (a) 10 + 10", (agent["mean"] + world["mean"]) / 2,
+        ("agent frame", a_point, agent["samples"]),
+        ("world frame", w_point, world["samples"]),
+        ("mean of both, (a) 10 + 10", (a_point + w_point) / 2,
          np.concatenate([agent["samples"][:, :half], world["samples"][:, :half]], 1)),
-        ("mean of both, (b) index-averaged", (agent["mean"] + world["mean"]) / 2,
+        ("mean of both, (b) index-averaged", (a_point + w_point) / 2,
          (agent["samples"] + world["samples"]) / 2),
     ):
         rows[name] = metrics(point, samples, future, offsets)
