@@ -83,7 +83,7 @@ def test_a_dataset_registered_outside_the_package_trains_and_evaluates(monkeypat
     res = evaluate_dataset(ds, {"ssagcn": "zara1"}, ["zara1_only"], "test", (0,), 0, None)
     assert res["splits"]["zara1_only"]["agents"] == ws.num_agents
     assert res["splits"]["zara1_only"]["ssagcn"]["mean"]["ade"] > 0
-    with pytest.raises(ConfigError, match=r"data.dataset='kitti': not a dataset kind \(eth_ucy, folder, sdd, zara1_only\)"):
+    with pytest.raises(ConfigError, match=r"data.dataset='kitti': not a dataset kind \(eth_ucy, folder, sdd, zara1_only\); a dataset registered in your own code"):
         dataset_of(dataclasses.replace(cfg.data, dataset="kitti"))
     with pytest.raises(ConfigError, match="data.dataset must be a dataset kind's name"):
         load_config(CONFIG_DIR / "base.yaml", ["data.dataset=a/b"])

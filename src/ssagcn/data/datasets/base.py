@@ -201,7 +201,9 @@ def register_dataset(name: str, shipped: bool = True) -> Callable[[type], type]:
 def dataset_class(kind: str) -> type[Dataset]:
     """The class of a config's ``data.dataset``."""
     if kind not in KINDS:
-        raise ConfigError(f"data.dataset={kind!r}: not a dataset kind ({', '.join(KINDS)})")
+        raise ConfigError(f"data.dataset={kind!r}: not a dataset kind ({', '.join(KINDS)}); a dataset registered in "
+                          "your own code (@register_dataset) is known where that code is imported: use the Python "
+                          "API there (e.g. ssagcn.train_sampler)")
     return KINDS[kind]
 
 
