@@ -69,12 +69,12 @@ def _positive_int(value: str) -> int:
     return int(value)
 
 
-def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "zara1") -> None:
+def _add_config_args(p: argparse.ArgumentParser, split_default: str | None = "zara1", dataset: bool = True) -> None:
     p.add_argument("--split", default=None, choices=(*SPLITS, ALL_SCENES),
                    help=f"ETH/UCY leave-one-out split, or '{ALL_SCENES}' (every scene; the new-scene model); "
                         f"default {split_default}, or the one --config names")
-    p.add_argument("--config", help="YAML config (default: the shipped config of --split, or of --dataset where the "
-                                    "command takes one; "
+    of = "--split or --dataset" if dataset else "--split"
+    p.add_argument("--config", help=f"YAML config (default: the shipped config of {of}; "
                                     "'inherit: base.yaml' finds the shipped base)")
     p.add_argument("--preset", action="append", default=[], choices=presets(), metavar="NAME",
                    help=f"overlay a shipped preset, repeatable: {', '.join(presets())}")
@@ -654,7 +654,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("params", help="print the parameter count of a config's model")
-    _add_config_args(p)
+    _add_config_args(p, dataset=False)
     p.set_defaults(func=cmd_params)
 
     p = sub.add_parser("export", help="export a model to TorchScript or ONNX (mu in world positions)")
