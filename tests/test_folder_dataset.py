@@ -105,12 +105,39 @@ def test_a_model_of_other_units_is_refused(site, capsys):
     ("units: m\nfps: 25\nname: ../../escaped\n", "name must be a plain name"),
     ("units: m\nfps: 25\nname: a/b\n", "name must be a plain name"),
     ("units: m\nfps: 25\nname: 12\n", "name must be a plain name"),
+    ("units: m\nfps: 25\npixels_per_metre: 20\n", "pixels_per_metre applies to units: px only"),
+    ("units: px\nfps: 25\npixels_per_metre: 0\n", "pixels_per_metre must be a positive number"),
 ])
 def test_dataset_yaml_is_validated(tmp_path, text, message):
     if text is not None:
         (tmp_path / "dataset.yaml").write_text(text)
     with pytest.raises(ConfigError, match=message):
         FolderDataset.from_folder(tmp_path)
+
+
+def test_a_dataset_in_pixels_trains_in_metre_sized_units(site, tmp_path, capsys):
+    """A units: px folder is not trained in raw pixels (input scale 1, a 5 px neighbour radius, a
+    0.05 px distance floor: exit 0 and numbers in the thousands before): without pixels_per_metre
+    training is refused before any work, in one line; with it, the network's input scale, the
+    radius, the distance floor and the sigma floor are the metre recipe's in its pixels, and
+    --set still overrides them."""
+    import shutil
+
+    root = tmp_path / "px"
+    shutil.copytree(site, root)
+    (root / "dataset.yaml").write_text("units: px\nfps: 25\n")
+    run = tmp_path / "run"
+    assert main(["train", "--dataset", str(root), "--set", "train.epochs=1", "--out-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "ssagcn: error: " in err and "a dataset in pixels needs pixels_per_metre" in err and len(err.splitlines()) == 1
+    assert not run.exists()
+    (root / "dataset.yaml").write_text("units: px\nfps: 25\npixels_per_metre: 40\n")
+    ds = FolderDataset.from_folder(root)
+    cfg = ds.train_config(None, (), ["train.epochs=1"])
+    assert (cfg.model.input_scale, cfg.graph.radius, cfg.graph.min_distance) == (40.0, 200.0, 2.0)
+    assert cfg.model.sigma_min == pytest.approx(0.04)
+    cfg = ds.train_config(None, (), ["model.input_scale=25"])
+    assert (cfg.model.input_scale, cfg.graph.radius) == (25.0, 125.0)
 
 
 def test_subsampling_to_the_model_time_step():

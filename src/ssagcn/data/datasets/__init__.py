@@ -16,6 +16,7 @@ optionally ``scenes/<file stem>/`` (an image and/or a walkable mask with ``H.txt
                       # shorter step that divides it is subsampled, every phase of it kept
     min_peds: 1       # optional: windows need at least this many pedestrians (default 1)
     name: my_site     # optional: how results name it (default: the folder's name)
+    pixels_per_metre: 25  # units px only, required to train: about how many pixels one metre spans
 """
 
 from __future__ import annotations

@@ -22,7 +22,8 @@ if TYPE_CHECKING:
 TRACK_SUFFIXES = (".txt", ".csv", ".tsv")
 PHASES = ("train", "val", "test")
 #: dataset.yaml keys and whether each is required
-SPEC_KEYS = {"units": True, "fps": True, "time_step": False, "min_peds": False, "name": False}
+SPEC_KEYS = {"units": True, "fps": True, "time_step": False, "min_peds": False, "name": False,
+             "pixels_per_metre": False}
 #: the sampled constant-velocity baseline's noise grid searched on val (heading std in radians,
 #: log-speed std); ssagcn.evaluation.benchmark.select_cv_noise
 CV_HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4)

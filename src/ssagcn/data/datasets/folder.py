@@ -31,6 +31,8 @@ class FolderDataset(Dataset):
     fps: float
     time_step: float = 0.4
     min_peds: int = 1
+    #: units px: about how many pixels one metre spans (the model's ``input_scale``)
+    pixels_per_metre: float | None = None
 
     @classmethod
     def from_folder(cls, folder: str | Path) -> "FolderDataset":
@@ -52,7 +54,9 @@ class FolderDataset(Dataset):
         if spec["units"] not in UNITS:
             raise ConfigError(f"{spec_file}: units must be one of {', '.join(UNITS)}, got {spec['units']!r}")
         out = {}
-        for key, kind in (("fps", float), ("time_step", float), ("min_peds", int)):
+        if "pixels_per_metre" in spec and spec["units"] != "px":
+            raise ConfigError(f"{spec_file}: pixels_per_metre applies to units: px only (here units: {spec['units']})")
+        for key, kind in (("fps", float), ("time_step", float), ("min_peds", int), ("pixels_per_metre", float)):
             if key in spec:
                 value = spec[key]
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < float("inf") \
@@ -113,8 +117,22 @@ class FolderDataset(Dataset):
             if fixed:
                 raise ConfigError(f"--set {item}: {self.source} fixes data.{fixed[0]} for this dataset "
                                   f"({fixed[0]}: {self.data_overrides()[fixed[0]]}); change it there, not in --set")
-        return load_config(config or CONFIG_DIR / "base.yaml", list(sets), layers=list(layers),
-                           data=self.data_overrides())
+        cfg = load_config(config or CONFIG_DIR / "base.yaml", [*self.pixel_settings(), *sets], layers=list(layers),
+                          data=self.data_overrides())
+        if self.units == "px" and cfg.model.input_scale == 1:
+            raise ConfigError(f"{self.source}: a dataset in pixels needs pixels_per_metre: about how many pixels one metre "
+                              "spans in its recordings (SDD: about 25), so that the network works in metre-sized units "
+                              "(in raw pixels training does not get off the ground); or give --set model.input_scale=N")
+        return cfg
+
+    def pixel_settings(self) -> list[str]:
+        """For units px: the metre-sized settings of the recipe in this folder's pixels (the network's
+        ``input_scale``; the graph's 0.05 m floor on distances and the 1 mm floor on sigma), before
+        any ``--set``; the neighbour radius follows ``input_scale`` (:data:`ssagcn.config.DEFAULT_RADIUS`)."""
+        if self.pixels_per_metre is None:
+            return []
+        k = self.pixels_per_metre
+        return [f"model.input_scale={k!r}", f"graph.min_distance={0.05 * k!r}", f"model.sigma_min={1e-3 * k!r}"]
 
     @property
     def source(self) -> str:
