@@ -131,6 +131,9 @@ def test_a_dataset_in_pixels_trains_in_metre_sized_units(site, tmp_path, capsys)
     err = capsys.readouterr().err
     assert "ssagcn: error: " in err and "a dataset in pixels needs pixels_per_metre" in err and len(err.splitlines()) == 1
     assert not run.exists()
+    # scoring a model on it needs no recipe (the model brings its own scale)
+    assert main(["evaluate", "--dataset", str(root), "--pretrained", "sdd", "--samples", "0"]) == 0
+    assert "| ssagcn | K=1 |" in capsys.readouterr().out
     (root / "dataset.yaml").write_text("units: px\nfps: 25\npixels_per_metre: 40\n")
     ds = FolderDataset.from_folder(root)
     cfg = ds.train_config(None, (), ["train.epochs=1"])

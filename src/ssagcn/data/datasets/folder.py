@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 
-from ssagcn.config import CONFIG_DIR, UNITS, ConfigError, load_config, parse_override, read_yaml_mapping
+from ssagcn.config import CONFIG_DIR, UNITS, Config, ConfigError, load_config, parse_override, read_yaml_mapping
 from ssagcn.data.datasets.base import PHASES, SPEC_KEYS, TRACK_SUFFIXES, Dataset, register_dataset, with_data
 
 FOLDER_KIND = "folder"
@@ -117,13 +117,21 @@ class FolderDataset(Dataset):
             if fixed:
                 raise ConfigError(f"--set {item}: {self.source} fixes data.{fixed[0]} for this dataset "
                                   f"({fixed[0]}: {self.data_overrides()[fixed[0]]}); change it there, not in --set")
-        cfg = load_config(config or CONFIG_DIR / "base.yaml", [*self.pixel_settings(), *sets], layers=list(layers),
-                          data=self.data_overrides())
+        cfg = self._config(config, layers, sets)
         if self.units == "px" and cfg.model.input_scale == 1:
             raise ConfigError(f"{self.source}: a dataset in pixels needs pixels_per_metre: about how many pixels one metre "
                               "spans in its recordings (SDD: about 25), so that the network works in metre-sized units "
                               "(in raw pixels training does not get off the ground); or give --set model.input_scale=N")
         return cfg
+
+    def split_config(self, split: str) -> Config:
+        """The config the folder's windows are read with for evaluation (no training recipe needed:
+        a model brings its own)."""
+        return self._config(None, (), ())
+
+    def _config(self, config, layers, sets) -> Config:
+        return load_config(config or CONFIG_DIR / "base.yaml", [*self.pixel_settings(), *sets], layers=list(layers),
+                           data=self.data_overrides())
 
     def pixel_settings(self) -> list[str]:
         """For units px: the metre-sized settings of the recipe in this folder's pixels (the network's
