@@ -276,6 +276,16 @@ def test_a_finished_run_is_not_kept_for_other_data(site, tmp_path, capsys):
     model = (run / "model.pt").read_bytes()
     assert main(cmd) == 0 and (run / "model.pt").read_bytes() == model  # the same data: nothing to do
     capsys.readouterr()
+    # a finished run asked for its model elsewhere writes it there (before: --output was ignored)
+    other = tmp_path / "elsewhere" / "again.pt"
+    assert main(cmd + ["--output", str(other)]) == 0
+    assert json.loads(capsys.readouterr().out)["model"] == str(other) and other.read_bytes() == model
+    # the same files in another folder: refused naming the two folders (before: "... added or removed")
+    moved = tmp_path / "moved"
+    shutil.copytree(root, moved)
+    assert main(["train", "--dataset", str(moved), "--set", "train.epochs=1", "--out-dir", str(run), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"data.root: '{root}' -> '{moved}'" in err[0] and "added or removed" not in err[0], err
     train_file = next((root / "train").iterdir())
     with open(train_file, "ab") as fh:
         fh.write(b"\r\n")  # an edit (one more empty line)

@@ -30,7 +30,7 @@ from ssagcn.evaluation.metrics import MetricAccumulator
 from ssagcn.provenance import command, version
 from ssagcn.resources import PRESET_DIR
 from ssagcn.sampling import PURPOSIVE, Sampler
-from ssagcn.training.trainer import Fitted, export_run, fit, fit_meta, optimizers
+from ssagcn.training.trainer import Fitted, export_run, finished_export, fit, fit_meta, optimizers
 
 #: the val metrics a sampler stage logs (``train.monitor`` picks one; the presets: val/min_fde)
 STAGE_MONITORS = ("val/min_ade", "val/min_fde")
@@ -159,7 +159,7 @@ def train_sampler(
         raise ValueError(f"{base_checkpoint}: weights do not fit the sampler stage's model")
     done = fit(module, datamodule, cfg, out_dir, accelerator, devices, strategy, resume, progress, num_nodes)
     if not isinstance(done, Fitted):
-        return done
+        return finished_export(done, export_path)
     if not done.trainer.is_global_zero:  # as in train: global rank 0 exports and reports
         return {"global_rank": done.trainer.global_rank}
     meta = {

@@ -356,7 +356,9 @@ RUN_DATA = "data.json"
 def check_run_data(out_dir: Path, datamodule: L.LightningDataModule, resume: bool) -> None:
     """Record in ``out_dir/data.json`` the SHA-256 of every file ``datamodule`` reads (its train and
     val windows' files); where a resumed run's record differs (a file edited, added or removed
-    since), ConfigError naming it: resuming, or keeping a finished run, would mix two data sets."""
+    since), ConfigError naming it: resuming, or keeping a finished run, would mix two data sets.
+    The same contents at other paths (a moved or copied dataset folder) are the same data: the
+    run's settings check then names the folder it was trained on against the one given."""
     files = {str(f) for ws in (getattr(datamodule, "train_ws", None), getattr(datamodule, "val_ws", None))
              if ws is not None for f in ws.files}
     now = {f: sha256_file(f) for f in sorted(files) if Path(f).is_file()}
@@ -366,6 +368,9 @@ def check_run_data(out_dir: Path, datamodule: L.LightningDataModule, resume: boo
             before = json.loads(record.read_text())["sha256"]
         except (OSError, ValueError, KeyError, TypeError):
             before = None
+        same_files = isinstance(before, dict) and sorted(before.values()) == sorted(now.values())
+        if same_files and before != now:
+            return  # the record stays as it was: the settings check decides
         if before is not None and before != now:
             changed = sorted(set(before) ^ set(now)) or sorted(f for f in now if before.get(f) != now[f])
             raise ConfigError(f"{out_dir}: holds a run of other data ({Path(changed[0]).name} "
@@ -465,6 +470,17 @@ def fit(
     return Fitted(trainer, int(best.get("epoch", -1)), None if score is None else float(score))
 
 
+def finished_export(done: dict[str, Any], export_path: str | Path | None) -> dict[str, Any]:
+    """A finished run's summary ``done``, its model also written to ``export_path`` where one is
+    asked for elsewhere (the same file, byte for byte: a rerun with ``--output`` is not ignored)."""
+    if export_path is None or Path(export_path).resolve() == Path(done["model"]).resolve():
+        return done
+    with atomic_open(export_path, "wb") as fh:
+        fh.write(Path(done["model"]).read_bytes())
+    log.info("its model %s written to %s", done["model"], export_path)
+    return {**done, "model": str(export_path)}
+
+
 def export_run(model: SSAGCN, cfg: Config, out_dir: Path, export_path: str | Path | None,
                meta: dict[str, Any]) -> dict[str, Any]:
     """Save ``model`` to ``export_path`` (default ``out_dir/model.pt``) with ``meta`` and the run's
@@ -503,7 +519,7 @@ def train(
     done = fit(module, datamodule or TrajectoryDataModule(cfg), cfg, out_dir, accelerator, devices, strategy, resume,
                progress, num_nodes)
     if not isinstance(done, Fitted):
-        return {**done, "trainer": None}
+        return {**finished_export(done, export_path), "trainer": None}
     if not done.trainer.is_global_zero:
         return {"global_rank": done.trainer.global_rank, "trainer": done.trainer}
     meta = {
