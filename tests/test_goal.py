@@ -1277,8 +1277,11 @@ def test_set_sampler_changes_only_test_time_settings(tmp_path, capsys):
     # a key set twice: the last value wins, and "from" is still the file's own value
     _, twice, tmeta = with_sampler_settings(tmp_path / "a.pt", ["goal.order=along", "goal.order=across"])
     assert twice.goal.order == "across" and tmeta["sampler_settings"]["set"]["goal.order"] == {"from": "mass", "to": "across"}
-    with pytest.raises(ConfigError, match="not a test-time setting"):
-        with_sampler_settings(tmp_path / "a.pt", ["goal.box=3.0"])
+    # eval.samples is the K a stage's val selects on, not one predict or evaluate reads (their
+    # --samples is): offered as a test-time setting it changed nothing
+    for key in ("goal.box=3.0", "eval.samples=5"):
+        with pytest.raises(ConfigError, match="not a test-time setting"):
+            with_sampler_settings(tmp_path / "a.pt", [key])
     with pytest.raises(ConfigError, match="goal.refine >= 1"):
         with_sampler_settings(tmp_path / "a.pt", ["goal.refine=0"])
     with pytest.raises(ConfigError, match="at least one"):

@@ -610,7 +610,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", default="purposive", choices=[s.name for s in learned_samplers()],
                    help="the learned sampler: purposive (K points from observed motion) or goal (a heatmap read "
                         "with the walkable mask, reduced to K by k-means); see docs/samplers.md")
-    p.add_argument("--samples", type=int, default=20, help="K: the points a purposive sampler learns; a goal sampler's default K")
+    p.add_argument("--samples", type=int, default=20, help="K: the points a purposive sampler learns; for a goal sampler, the K of the val "
+                        "best-of-K its epoch is chosen on (predict and evaluate take their own --samples)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one setting of the stage (presets purposive.yaml / goal.yaml: lr, epochs ...)")
     _add_training_args(p)

@@ -627,7 +627,7 @@ GOAL_PLACES = ("kmeans", "learned", "learned_lloyd")
 GOAL_BRIDGES = ("quantile", "conditional")
 #: settings that change only how a trained model samples, not its weights (``ssagcn set-sampler``)
 TEST_TIME_KEYS = ("goal.temperature", "goal.refine", "goal.point", "goal.order", "goal.cluster", "goal.iters",
-                  "goal.pool", "goal.polish", "goal.place", "goal.bridge", "eval.sampler", "eval.samples", "eval.point")
+                  "goal.pool", "goal.polish", "goal.place", "goal.bridge", "eval.sampler", "eval.point")
 
 
 def _validate_goal(g: GoalConfig) -> None:
