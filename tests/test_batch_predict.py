@@ -79,6 +79,25 @@ def test_one_output_per_input_resumed_and_failures_reported(model, recordings, t
     assert json.loads((out / MANIFEST).read_text())["settings"]["samples"] == 2
 
 
+def test_a_scene_folder_is_the_same_scene_however_its_path_is_written(model, recordings, tmp_path, monkeypatch):
+    """The manifest knows a scene folder by its files' SHA-256: the same folder given with a trailing
+    slash, as an absolute or a relative path, resumes the run; an edited scene file is refused."""
+    from ssagcn.inference.batch import plan
+
+    pred = Predictor.from_checkpoint(model)
+    scene = tmp_path / "scenes" / "cam"
+    scene.mkdir(parents=True)
+    (scene / "H.txt").write_text("1 0 0\n0 1 0\n0 0 1\n")
+    inputs, out = expand_inputs(recordings), tmp_path / "out"
+    plan(pred, inputs, out, "csv", PredictSettings(scene=str(scene)))
+    monkeypatch.chdir(tmp_path)
+    for spelling in (str(scene) + "/", "scenes/cam", "./scenes/cam/"):
+        plan(pred, inputs, out, "csv", PredictSettings(scene=spelling))
+    (scene / "H.txt").write_text("2 0 0\n0 2 0\n0 0 1\n")
+    with pytest.raises(ConfigError, match=r"changed: scene_sha256\)"):
+        plan(pred, inputs, out, "csv", PredictSettings(scene="scenes/cam"))
+
+
 def test_cli_folder_glob_json_and_flag_errors(model, recordings, tmp_path, capsys):
     ck = ["--checkpoint", str(model), "--samples", "2"]
     out = tmp_path / "out"

@@ -151,7 +151,9 @@ def plan(predictor: Predictor, inputs: list[Path], out_dir: Path, fmt: str, sett
         except ValueError:
             raise ConfigError(f"--out-dir {out_dir}: {MANIFEST} is not JSON; --no-resume replaces it") from None
         now = _flat(manifest)
-        changed = [k for k in now if old.get(k) != now[k]]
+        # a scene folder is the same scene by its contents (scene_sha256), however its path is written
+        same_by_content = {"settings.scene"} if "scene_sha256" in now and "scene_sha256" in old else set()
+        changed = [k for k in now if old.get(k) != now[k] and k not in same_by_content]
         if changed:
             raise ConfigError(f"--out-dir {out_dir}: holds forecasts of another model or settings (changed: "
                               f"{', '.join(changed)}); --no-resume replaces them, or give another --out-dir")
