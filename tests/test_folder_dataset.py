@@ -250,9 +250,23 @@ def test_a_scene_that_misses_its_tracks_is_refused_before_any_number(site, tmp_p
     for name in ("crowds_zara02", "crowds_zara03"):  # a file's scene: its stem without _train / _val
         write_scene(root / "scenes" / name, width=100, height=100, metres_per_pixel=1.0)
     cmd = ["evaluate", "--dataset", str(root), "--pretrained", "zara1_goal", "--samples", "0"]
-    assert main(cmd) == 0
-    capsys.readouterr()
     test_file = next((root / "test").iterdir())
+    shown: list[str] = []
+    with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
+        warnings.simplefilter("always")
+        mp.setattr(cli, "_show_warning", lambda message, *a, **k: shown.append(str(message)))
+        assert main(cmd) == 0
+        assert shown == []
+        # the mask inverted (its obstacle band the only walkable pixels): scored, with the note a
+        # forecast gives (before: silent in evaluate)
+        from PIL import Image
+
+        mask = root / "scenes" / "crowds_zara02" / "walkable.png"
+        Image.fromarray((np.asarray(Image.open(mask)) == 0).astype(np.uint8)).save(mask)
+        assert main(cmd) == 0
+    assert len(shown) == 1 and shown[0].startswith(f"scene crowds_zara02 (of {test_file.name}): only ") \
+        and "lie on walkable pixels of its mask" in shown[0], shown
+    capsys.readouterr()
     H = root / "scenes" / "crowds_zara02" / "H.txt"
     np.savetxt(H, np.loadtxt(H) + np.array([[0, 0, 1000.0], [0, 0, 1000.0], [0, 0, 0]]))  # 1 km off
     assert main(cmd) == 2

@@ -36,6 +36,7 @@ import dataclasses
 import functools
 import hashlib
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence, TypeVar
@@ -563,10 +564,21 @@ def scene_misfit(inside: float, image_step: float, pixel_step: float) -> str:
 FIT_SAMPLE = 4096
 
 
-def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int) -> None:
+def walkable_note(name: str, walkable: float | None) -> str:
+    """The note where few observed positions lie on a scene's walkable pixels (fewer than
+    :data:`MIN_WALKABLE`: a mask of another camera, or inverted), else ""."""
+    if walkable is None or walkable >= MIN_WALKABLE:
+        return ""
+    return (f"scene {name}: only {walkable:.0%} of the observed positions lie on walkable pixels of its mask: check "
+            "that walkable.png (0 obstacle, 1 or 255 walkable) is this camera's and not inverted")
+
+
+def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int, note_walkable: bool = True) -> None:
     """SceneError where a scene of ``bank`` does not fit the observed tracks of ``ws`` (its files'
     windows, :func:`scene_misfit`), naming the scene and a file of it: a dataset's wrong H.txt
-    refused before any number is computed with it, as a forecast refuses it."""
+    refused before any number is computed with it, as a forecast refuses it. With
+    ``note_walkable``, a warning for a mask that few tracks walk on (:func:`walkable_note`), as a
+    forecast notes it."""
     if bank is None or len(ws) == 0:
         return
     file_of_row = np.repeat(ws.file_index, np.diff(ws.offsets))
@@ -577,8 +589,11 @@ def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int) -> No
             continue
         rows = rows[np.linspace(0, len(rows) - 1, min(len(rows), FIT_SAMPLE)).astype(np.int64)]
         one = dataclasses.replace(bank, names=[name], file_scene=np.zeros(1, np.int64), maps=bank.maps[s : s + 1],
-                                  world_to_grid=bank.world_to_grid[s : s + 1], sizes=bank.sizes[s : s + 1], walkable=None,
+                                  world_to_grid=bank.world_to_grid[s : s + 1], sizes=bank.sizes[s : s + 1],
+                                  walkable=None if bank.walkable is None else bank.walkable[s : s + 1],
                                   world_to_grid64=None if bank.world_to_grid64 is None else bank.world_to_grid64[s : s + 1])
-        inside, _, image_step, pixel_step = scene_fit(one, ws.traj[rows, :obs_len])
+        inside, walkable, image_step, pixel_step = scene_fit(one, ws.traj[rows, :obs_len])
         if why := scene_misfit(inside, image_step, pixel_step):
             raise SceneError(f"scene {name} (of {Path(bank.files[files[0]]).name}): {why}; fix its H.txt")
+        if note_walkable and (note := walkable_note(f"{name} (of {Path(bank.files[files[0]]).name})", walkable)):
+            warnings.warn(note, stacklevel=2)

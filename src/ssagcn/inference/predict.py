@@ -39,7 +39,7 @@ from ssagcn.models.encoders import ENCODERS
 from ssagcn.models.graph import uses_sparse
 from ssagcn.sampling import GOAL, forecast_positions, get_sampler
 from ssagcn.data.datasets import dataset_class
-from ssagcn.data.scenes import MIN_WALKABLE, Scene, SceneBank, SceneError, scene_fit, scene_misfit
+from ssagcn.data.scenes import Scene, SceneBank, SceneError, scene_fit, scene_misfit, walkable_note
 
 MODEL_DT = 0.4  #: seconds per model step (2.5 fps)
 #: the largest distance (data units) of an observed position from the scene's centre that is
@@ -197,10 +197,7 @@ def check_scene_fit(bank: SceneBank | None, obs: np.ndarray) -> str:
     name = bank.names[0]
     if why := scene_misfit(inside, image_step, pixel_step):
         raise ValueError(f"scene {name}: {why}; nothing was forecast")
-    if walkable is not None and walkable < MIN_WALKABLE:
-        return (f"scene {name}: only {walkable:.0%} of the observed positions lie on walkable pixels of its mask: check "
-                "that walkable.png (0 obstacle, 1 or 255 walkable) is this camera's and not inverted")
-    return ""
+    return walkable_note(name, walkable)
 
 
 @torch.inference_mode()  # no autograd bookkeeping at all: about 6 % of a streaming update (docs/speed.md)

@@ -61,6 +61,9 @@ class Dataset(ABC):
     #: row of the SSAGCN paper among them (compared at the paper's two decimals)
     paper_k20: dict[str, tuple[float, float]] = {}
     paper_row: str = ""
+    #: whether a scene whose mask few of the tracks walk on is noted (a warning) when its windows
+    #: are read, as a forecast notes it (:func:`ssagcn.data.scenes.walkable_note`)
+    note_walkable: bool = True
 
     @abstractmethod
     def train_config(self, config: str | Path | None, layers: Sequence[Path], sets: Sequence[str],
@@ -134,7 +137,7 @@ class Dataset(ABC):
         from ssagcn.data.scenes import check_windows_fit
 
         bank = self.scenes(ws.files, cfg)
-        check_windows_fit(bank, ws, cfg.data.obs_len)
+        check_windows_fit(bank, ws, cfg.data.obs_len, note_walkable=self.note_walkable)
         return bank
 
     def fit_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:

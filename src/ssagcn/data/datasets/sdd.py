@@ -328,6 +328,10 @@ class StanfordDrone(Dataset):
     #: paper-faithful model
     default_models = {"ssagcn_goal": "sdd_goal", "ssagcn": "sdd"}
     paper_model = "sdd"
+    #: the released masks are coarse: on some videos few annotated tracks lie on their walkable
+    #: pixels (hyang_9 0 %, hyang_3 7 %, hyang_4 21 %, nexus_0 39 % of a sample), a fact of the data
+    #: noted here rather than in a warning at every read
+    note_walkable = False
     cv_noise_file = SDD_CV_NOISE_FILE
     #: base.CV_*_GRID widened: on SDD val the best per-agent point of the ETH/UCY grid lies on its edge
     cv_grid = ((0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6), (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8))
