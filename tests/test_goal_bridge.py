@@ -130,6 +130,36 @@ def test_set_sampler_fits_the_bridge_and_switches_it_off(tmp_path, capsys):
     torch.testing.assert_close(sc, sa, atol=0, rtol=0)
 
 
+def test_set_sampler_fits_the_bridge_on_data_that_moved(tmp_path, capsys):
+    """The model's training data gone from where it was trained: set-sampler's bridge fit is refused
+    in one line that says to give --dataset; with --dataset where the data lies now it fits the
+    same bridge; --dataset where no bridge is fitted is refused as a flag that does not apply."""
+    import shutil
+
+    from ssagcn.cli import main
+    from ssagcn.resources import DATASET_DIR
+
+    moved = tmp_path / "eth_ucy"
+    shutil.copytree(DATASET_DIR / "eth_ucy" / "zara1", moved / "zara1")
+    shutil.copy(DATASET_DIR / "eth_ucy" / "SHA256SUMS", moved / "SHA256SUMS")
+    cfg = Config(data=DataConfig(split="zara1", root=str(moved)), goal=GoalConfig(grid=6, box=2.0, hidden=4))
+    _goal_run(tmp_path / "a.pt", SSAGCN(cfg.model, cfg.graph), cfg, 1, 0)
+    assert main(["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "goal.bridge=conditional",
+                 "--output", str(tmp_path / "b.pt")]) == 0
+    shutil.rmtree(moved)
+    cmd = ["set-sampler", "--checkpoint", str(tmp_path / "a.pt"), "--set", "goal.bridge=conditional",
+           "--output", str(tmp_path / "c.pt")]
+    capsys.readouterr()
+    assert main(cmd) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot be read" in err[0] and "give --dataset NAME|PATH where it lies now" in err[0], err
+    assert main(cmd + ["--dataset", "eth_ucy"]) == 0  # the shipped copy of the same files
+    assert load_model(tmp_path / "c.pt")[2]["goal_bridge"] == load_model(tmp_path / "b.pt")[2]["goal_bridge"]
+    assert main(["set-sampler", "--checkpoint", str(tmp_path / "c.pt"), "--set", "goal.refine=2", "--dataset",
+                 "eth_ucy", "--output", str(tmp_path / "d.pt")]) == 2
+    assert "--dataset applies where set-sampler fits the goal bridge" in capsys.readouterr().err
+
+
 def test_the_goal_stage_fits_the_bridge(tiny_windows, tiny_scenes, tmp_path):
     """train-sampler with goal.bridge=conditional exports the bridge of fit_goal_bridge on its
     training windows (the frozen SSAGCN's, so the same before and after the heatmap trains)."""

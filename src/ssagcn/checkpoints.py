@@ -5,6 +5,8 @@ relative to it and listed in ``package_paths``, so a model file works from any c
 
 from __future__ import annotations
 
+import dataclasses
+
 from pathlib import Path
 from typing import Any
 
@@ -108,12 +110,15 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
     return model.eval(), cfg, meta
 
 
-def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGCN, Config, dict[str, Any]]:
+def with_sampler_settings(path: str | Path, overrides: list[str], dataset: Any = None
+                          ) -> tuple[SSAGCN, Config, dict[str, Any]]:
     """The model of ``path`` with test-time settings changed (``section.key=value`` of
     :data:`ssagcn.config.TEST_TIME_KEYS`), its network weights untouched; the meta records the source file and its
     command, the new and the previous values (the meta's val score was measured with the previous ones).
     Setting ``goal.bridge=conditional`` fits the bridge on the model's training windows
-    (:func:`ssagcn.sampling.bridge.fit_goal_bridge`, recorded as the meta's ``goal_bridge``)."""
+    (:func:`ssagcn.sampling.bridge.fit_goal_bridge`, recorded as the meta's ``goal_bridge``), read
+    from ``dataset`` (a :class:`~ssagcn.data.datasets.Dataset`) where given: the model's own data
+    moved elsewhere."""
     if not overrides:
         raise ConfigError("set-sampler needs at least one --set SECTION.KEY=VALUE")
     model, cfg, meta = load_model(path)
@@ -142,15 +147,26 @@ def with_sampler_settings(path: str | Path, overrides: list[str]) -> tuple[SSAGC
     for section, head in model.sampler_heads.items():  # a head holds its section's settings
         get_sampler(section).configure(head, new)
     fitted = meta.pop("goal_bridge", None)
+    refits = new.goal.bridge == "conditional" and (fitted is None or "goal.bridge" in changed)
+    if dataset is not None and not refits:
+        raise ConfigError("--dataset applies where set-sampler fits the goal bridge (--set goal.bridge=conditional); "
+                          "drop it")
     if new.goal.bridge == "conditional":
-        meta["goal_bridge"] = _refit_bridge(model, new, "goal.bridge" in changed, fitted)
+        meta["goal_bridge"] = fitted if not refits else _fit_bridge(model, new, dataset)
     return model, new, meta
 
 
-def _refit_bridge(model: SSAGCN, cfg: Config, asked: bool, fitted: dict[str, Any] | None) -> dict[str, Any]:
-    """The goal bridge's fit record: kept from the file unless ``goal.bridge`` was set, then fitted
-    again on the training windows of ``cfg``'s data (the files the model was trained on)."""
-    if fitted is not None and not asked:
-        return fitted
-    ws, scenes = dataset_of(cfg.data).fit_windows(cfg)
+def _fit_bridge(model: SSAGCN, cfg: Config, dataset: Any = None) -> dict[str, Any]:
+    """The goal bridge fitted on the training windows of ``cfg``'s data (the files the model was
+    trained on), or of ``dataset`` where given; its fit record."""
+    if dataset is not None:  # where the files lie now; how they are cut stays the model's
+        dataset.check_model(cfg)
+        home = dataset.split_config(cfg.data.split if dataset.has_splits else dataset.default_split).data
+        cfg = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, dataset=home.dataset, root=home.root,
+                                                                split=home.split, scene_root=home.scene_root))
+    try:
+        ws, scenes = (dataset or dataset_of(cfg.data)).fit_windows(cfg)
+    except FileNotFoundError as err:
+        raise ConfigError(f"goal.bridge=conditional is fitted on the model's training data, which cannot be read "
+                          f"({err}); give --dataset NAME|PATH where it lies now") from None
     return {**fit_goal_bridge(model, ws, cfg.data.obs_len, scenes), "files": len(ws.files)}

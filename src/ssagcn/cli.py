@@ -257,7 +257,7 @@ def cmd_set_sampler(args: argparse.Namespace) -> int:
     from ssagcn.checkpoints import save_model, with_sampler_settings
 
     source = _one_model(args)
-    model, cfg, meta = with_sampler_settings(source, args.set)
+    model, cfg, meta = with_sampler_settings(source, args.set, _dataset(args) if args.dataset else None)
     meta["command"] = _command_line(args)
     save_model(model, cfg, args.output, meta)
     _print_json({"model": args.output, "set": meta["sampler_settings"]["set"]})
@@ -629,6 +629,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help=f"a test-time setting: one of {', '.join(TEST_TIME_KEYS)} (repeatable)")
     p.add_argument("--output", required=True, metavar="FILE", help="where to write the model")
+    p.add_argument("--dataset", default=None, metavar="NAME|PATH",
+                   help="with goal.bridge=conditional: where the model's training data lies now (default: where it "
+                        "was trained)")
     p.set_defaults(func=cmd_set_sampler)
 
     p = sub.add_parser("select-cv-noise", help="choose the sampled constant-velocity baseline's noise on val")
