@@ -6,7 +6,6 @@ relative to it and listed in ``package_paths``, so a model file works from any c
 from __future__ import annotations
 
 import dataclasses
-
 from pathlib import Path
 from typing import Any
 
