@@ -1537,14 +1537,22 @@ def test_a_shipped_scene_by_name(tmp_path, capsys):
     coupa = read_scene("coupa_1", scfg)
     want = sdd.sdd_scene(sdd.DEFAULT_SDD_ROOT, "coupa_1", scfg.data.walkable_classes, image=False)
     assert np.array_equal(coupa.mask, want.mask) and np.array_equal(coupa.classes, want.classes) and coupa.image is None
-    with pytest.raises(SceneError, match=r"scene folder not found: zara1; or name a scene the dataset eth_ucy ships: "
+    with pytest.raises(SceneError, match=r"scene folder not found: zara1; or name one of the model's dataset's scenes: "
                                          r"biwi_eth, .*crowds_zara01"):
         read_scene("zara1", zcfg)
-    with pytest.raises(SceneError, match="not found: crowds_zara01x; or name a scene the dataset sdd ships: bookstore_0"):
+    with pytest.raises(SceneError, match="not found: crowds_zara01x; or name one of the model's dataset's scenes: bookstore_0"):
         read_scene("crowds_zara01x", scfg)
-    mine = dataclasses.replace(zcfg, data=dataclasses.replace(zcfg.data, dataset="folder", root=str(tmp_path / "gone")))
+    mine = dataclasses.replace(zcfg, data=dataclasses.replace(zcfg.data, dataset="folder", root=str(tmp_path / "gone"),
+                                                              scene_root=str(tmp_path / "gone" / "scenes")))
     with pytest.raises(SceneError, match=r"^scene folder not found: my_scene$"):  # a user's dataset: its folder need not be here
         read_scene("my_scene", mine)
+    # a model of a dataset folder names that folder's scenes/<name>/ as predict --scene NAME
+    import shutil
+
+    shutil.copytree(DEFAULT_SCENE_ROOT / "crowds_zara01", tmp_path / "gone" / "scenes" / "cam_a")
+    np.testing.assert_array_equal(read_scene("cam_a", mine).mask, by_folder.mask)
+    with pytest.raises(SceneError, match=r"not found: cam_b; or name one of the model's dataset's scenes: cam_a$"):
+        read_scene("cam_b", mine)
 
     tracks = tmp_path / "tracks.csv"
     tracks.write_text("frame,ped_id,x,y\n" + "".join(f"{10 * f},{p},{1 + 0.5 * f + p},{5 + 0.1 * f * p}\n"

@@ -147,14 +147,15 @@ def scene_reader(model: SSAGCN, sampler: str, samples: int, point: str) -> str |
 
 def read_scene(value: str | Path, cfg: Config) -> Scene:
     """The scene that ``predict --scene VALUE`` names for a model of ``cfg``: a scene folder
-    (:meth:`Scene.from_folder`) or, where no such folder exists, a scene the model's dataset ships
-    (:meth:`ssagcn.data.datasets.Dataset.scene`, e.g. ``crowds_zara01`` or ``coupa_1``)."""
+    (:meth:`Scene.from_folder`) or, where no such folder exists, a scene of the model's dataset
+    (:meth:`ssagcn.data.datasets.Dataset.scene`, e.g. ``crowds_zara01``, ``coupa_1``, or a dataset
+    folder's ``scenes/<name>/``)."""
     if Path(value).exists():
         return Scene.from_folder(value)
     dataset = dataset_class(cfg.data.dataset)  # the class: a user's dataset folder need not be here
     names = dataset.scene_names(cfg)
     if str(value) not in names:
-        shipped = f"; or name a scene the dataset {dataset.name} ships: {', '.join(names)}" if names else ""
+        shipped = f"; or name one of the model's dataset's scenes: {', '.join(names)}" if names else ""
         raise SceneError(f"scene folder not found: {value}{shipped}")
     return dataset.scene(str(value), cfg)
 

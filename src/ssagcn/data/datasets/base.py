@@ -115,15 +115,21 @@ class Dataset(ABC):
 
     @classmethod
     def scene_names(cls, cfg: Config) -> list[str]:
-        """The shipped scenes a user may name instead of a scene folder (``predict --scene NAME``)
-        for a model of ``cfg`` (default: none)."""
-        return []
+        """The dataset's scenes a user may name instead of a scene folder (``predict --scene NAME``)
+        for a model of ``cfg`` (default: the folders under ``data.scene_root`` that hold a homography,
+        e.g. ETH/UCY's cameras or a dataset folder's ``scenes/<stem>/``)."""
+        from ssagcn.data.scenes import HOMOGRAPHY_NAME
+
+        root = Path(cfg.data.scene_root)
+        return sorted(f.parent.name for f in root.glob(f"*/{HOMOGRAPHY_NAME}")) if root.is_dir() else []
 
     @classmethod
     def scene(cls, name: str, cfg: Config) -> Scene:
-        """The shipped scene ``name`` (one of :meth:`scene_names`, which
+        """The scene ``name`` (one of :meth:`scene_names`, which
         :func:`ssagcn.inference.predict.read_scene` checks) as a model of ``cfg`` reads it."""
-        raise ConfigError(f"the dataset {cls.name} ships no scenes (asked for {name!r})")
+        from ssagcn.data.scenes import Scene
+
+        return Scene.from_folder(Path(cfg.data.scene_root) / name)
 
     def windows(self, cfg: Config, phase: str) -> tuple[WindowSet, SceneBank | None]:
         """The ``phase`` windows that ``cfg`` (a model's config, see :meth:`model_config`) reads, and

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ssagcn.config import CONFIG_DIR, SPLITS, ConfigError, load_config
 from ssagcn.data.datasets.base import Dataset, register_dataset, with_data
 from ssagcn.resources import BASELINE_DIR
@@ -33,19 +31,6 @@ class EthUcy(Dataset):
         if config:
             return load_config(config, list(sets), split=split, layers=list(layers))
         return load_config(CONFIG_DIR / f"{split or self.default_split}.yaml", list(sets), layers=list(layers))
-
-    @classmethod
-    def scene_names(cls, cfg):
-        from ssagcn.data.scenes import HOMOGRAPHY_NAME
-
-        root = Path(cfg.data.scene_root)
-        return sorted(f.parent.name for f in root.glob(f"*/{HOMOGRAPHY_NAME}")) if root.is_dir() else []
-
-    @classmethod
-    def scene(cls, name, cfg):
-        from ssagcn.data.scenes import Scene
-
-        return Scene.from_folder(Path(cfg.data.scene_root) / name)
 
     def splits_of(self, splits):
         unknown = sorted(set(splits or ()) - set(SPLITS))
