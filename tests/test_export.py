@@ -134,3 +134,14 @@ def test_exported_files_say_how_to_recentre(model, tmp_path):
     extra = {"ssagcn.json": ""}
     torch.jit.load(str(tmp_path / "m.ts"), _extra_files=extra)
     assert json.loads(extra["ssagcn.json"])["ssagcn.recentre"] == RECENTRE
+
+
+def test_the_export_says_what_of_a_model_it_leaves_out(tmp_path, capsys):
+    """The exported file holds the Gaussians only: exporting a model with a learned sampler (and a
+    K=1 forecast of its own) says which of them is left out; a plain model gets no note."""
+    for name, dropped in (("zara1", None), ("zara1_purposive", "its learned purposive sampler is not exported"),
+                          ("zara1_goal", "its K=1 forecast (eval.point=goal) and its learned goal sampler are not "
+                                         "exported")):
+        assert cli_main(["export", "--pretrained", name, "--format", "torchscript", "--output", str(tmp_path / f"{name}.pt")]) == 0
+        err = capsys.readouterr().err
+        assert (dropped is None and "not exported" not in err) or f"the export gives the Gaussians only; {dropped}" in err, err

@@ -430,9 +430,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     t = model.cfg.obs_len
     inputs = f"obs (B, {t}, N, 2), mask (B, N)" + (f", adj (B, {t}, N, N)" if args.adjacency == "input" else "")
     print(f"{args.format} model written to {path}: inputs {inputs}; outputs mu (world positions), sigma, rho")
-    if cfg.eval.point != "mean":
-        log.warning("note: the export gives the Gaussians only; this model's K=1 forecast (eval.point=%s) and its "
-                    "learned sampler are not exported", cfg.eval.point)
+    dropped = [f"its K=1 forecast (eval.point={cfg.eval.point})"] if cfg.eval.point != "mean" else []
+    dropped += [f"its learned {name} sampler" for name in model.sampler_heads]
+    if dropped:
+        log.warning("note: the export gives the Gaussians only; %s not exported", " and ".join(dropped)
+                    + (" are" if len(dropped) > 1 else " is"))
     return 0
 
 
