@@ -30,8 +30,8 @@ _API = {
 
 __all__ = [
     "__version__",
-    "Forecast", "Predictor", "Scene", "StreamingPredictor", "TrajectoryDataModule", "build_dataset", "build_model", "evaluate_dataset",
-    "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
+    "Forecast", "Predictor", "Scene", "StreamingPredictor", "TrajectoryDataModule", "build_dataset", "build_model",
+    "evaluate_dataset", "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
     "plot_curves", "plot_graph", "plot_predictions", "read_scene", "reproduce", "results_markdown", "save_model",
     "select_dataset_cv_noise", "stage_config", "train", "train_sampler", "with_sampler_settings",
 ]

@@ -14,6 +14,7 @@ from ssagcn.data.batches import Batch
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.sampling import forecast_positions, get_sampler
 
+
 class Prediction(NamedTuple):
     """``point``: the K=1 forecast (B, P, N, 2) that the K=1 metrics score (the Gaussians' mean, or
     e.g. the path toward the goal heatmap's goal); ``samples``: K samples (K, B, P, N, 2) for k > 1,
