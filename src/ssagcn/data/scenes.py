@@ -593,7 +593,8 @@ def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int, note_
                                   walkable=None if bank.walkable is None else bank.walkable[s : s + 1],
                                   world_to_grid64=None if bank.world_to_grid64 is None else bank.world_to_grid64[s : s + 1])
         inside, walkable, image_step, pixel_step = scene_fit(one, ws.traj[rows, :obs_len])
+        where = f"{name} (of {Path(bank.files[files[0]]).name})"
         if why := scene_misfit(inside, image_step, pixel_step):
-            raise SceneError(f"scene {name} (of {Path(bank.files[files[0]]).name}): {why}; fix its H.txt")
-        if note_walkable and (note := walkable_note(f"{name} (of {Path(bank.files[files[0]]).name})", walkable)):
+            raise SceneError(f"scene {where}: {why}; fix its H.txt")
+        if note_walkable and (note := walkable_note(where, walkable)):
             warnings.warn(note, stacklevel=2)
