@@ -97,6 +97,21 @@ def test_saved_predictions_of_a_goal_model_keep_the_mean_and_the_goal_forecast_a
     lo, hi = ws.offsets[3], ws.offsets[4]
     np.testing.assert_array_equal(w["point"], preds["point"][lo:hi])
     np.testing.assert_array_equal(w["mean"], preds["mean"][lo:hi])
+    assert "mean_label" not in w
+    # a file of an earlier ssagcn: "mean" held the K=1 forecast, no "point" array, no point in the meta
+    old = tmp_path / "old.npz"
+    save_predictions(old, ws, 8, {"mean": preds["point"]}, {"units": "m", "sampler": "goal"})
+    w = load_window(old, 3)
+    assert w["mean_label"] == "K=1 forecast" and "point" not in w
+    plt = pytest.importorskip("matplotlib.pyplot")
+    from ssagcn.evaluation.plots import draw_window
+
+    for window, labels in ((load_window(out, 3), {"mean", "K=1 forecast"}), (w, {"K=1 forecast"})):
+        fig, ax = plt.subplots()
+        draw_window(ax, window, "m")
+        assert labels <= set(ax.get_legend_handles_labels()[1]) and ("mean" in labels) == \
+            ("mean" in ax.get_legend_handles_labels()[1])
+        plt.close(fig)
 
 
 def test_a_deterministic_predictor_is_run_once_for_every_seed(tiny_windows, tmp_path, monkeypatch):

@@ -61,6 +61,13 @@ def test_fit_exports_val_selected_model(tiny_windows, tmp_path):
     # the Lightning checkpoint itself loads with weights_only=True too
     torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=True)
     load_model(tmp_path / "run" / "checkpoints" / "last.ckpt")
+    # `ssagcn models FILE` tells the training checkpoint (after its second epoch) from the model file
+    from ssagcn.checkpoints import describe_model
+
+    last, exported = describe_model(tmp_path / "run" / "checkpoints" / "last.ckpt"), describe_model(r["model"])
+    assert last["kind"] == "training checkpoint (Lightning)" and last["selection"]["checkpoint_epoch"] == 1
+    assert exported["kind"] == "model file" and exported["selection"]["best_epoch"] == meta["best_epoch"]
+    assert exported["zoo"] is None and exported["selection"]["monitor"] == "val/ade"
 
 
 def _model_weights(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

@@ -104,3 +104,58 @@ def test_every_public_name_resolves_and_every_command_has_its_api():
     table = usage.split("## The Python API behind each command")[1].split("\n## ")[0]
     called = set(re.findall(r"(?<![.\w])([A-Za-z_]\w*)\(", table)) | set(re.findall(r"`([A-Z]\w+)`", table))
     assert called and called <= set(ssagcn.__all__), called - set(ssagcn.__all__)
+
+
+@pytest.mark.parametrize("name", zoo.list_models())
+def test_models_file_describes_every_zoo_model_as_it_loads(name, capsys):
+    """``ssagcn models NAME|FILE`` reads each shipped file as :func:`load_model` does: its zoo entry
+    by SHA-256, units, sampler, K=1 forecast, whether it reads the scene and its parameters (the
+    network's and each learned head's add up to the model's)."""
+    from ssagcn.checkpoints import describe_model
+    from ssagcn.data.scenes import needs_scenes
+    from ssagcn.models.ssagcn import count_parameters
+
+    model, cfg, _ = load_model(name)
+    entry = zoo.get_entry(name)
+    d = describe_model(name)
+    assert d["zoo"]["name"] == name and d["sha256"] == entry.sha256 and d["file"] == f"ssagcn/assets/checkpoints/{entry.file}"
+    assert d["data"]["units"] == cfg.data.units and d["data"]["dataset"] == entry.dataset
+    assert (d["sampler"]["name"], d["sampler"]["point"]) == (cfg.eval.sampler, cfg.eval.point)
+    assert d["network"]["parameters"] + sum(d["sampler"]["heads"].values()) == count_parameters(model)
+    assert d["reads_scene"] == needs_scenes(cfg) and d["zoo"]["test"] == entry.test
+    assert cli_main(["models", name]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"ssagcn/assets/checkpoints/{entry.file}  (zoo model {name}; model file,")
+    assert f"in {cfg.data.units}," in out and f"  sampler             {cfg.eval.sampler}, K=20" in out
+
+
+def test_models_file_names_a_copy_a_changed_model_and_refuses_what_is_no_model(tmp_path, capsys):
+    """A copy of a shipped file elsewhere is still its zoo model; after set-sampler it is not, and
+    its card gives the change and says its val score was measured before it. The paper model has
+    the documented 2,672 parameters and no learned head. A name that is no model, or bytes that are
+    no checkpoint: one line, exit 2."""
+    from ssagcn.checkpoints import describe_model
+
+    mine = tmp_path / "mine.pt"
+    shutil.copy(zoo.get_entry("zara1_goal").path, mine)
+    assert describe_model(mine)["zoo"]["name"] == "zara1_goal"
+    changed = tmp_path / "refine1.pt"
+    assert cli_main(["-q", "set-sampler", "--checkpoint", str(mine), "--set", "goal.refine=1", "--output", str(changed)]) == 0
+    capsys.readouterr()
+    d = describe_model(changed)
+    assert d["zoo"] is None and d["sampler"]["settings"]["goal.refine"] == 1 and d["sampler"]["heads"]["goal"] > 0
+    assert d["provenance"]["sampler_settings"]["set"]["goal.refine"] == {"from": 3, "to": 1}
+    assert cli_main(["models", str(changed)]) == 0
+    out = capsys.readouterr().out
+    assert "goal.refine 3 -> 1" in out and "measured before set-sampler" in out and "zoo model" not in out
+    paper = describe_model("eth_ucy")
+    assert paper["network"]["parameters"] == 2672 and paper["sampler"]["heads"] == {} and not paper["reads_scene"]
+    assert cli_main(["models", "--json", str(changed), "eth_ucy"]) == 0
+    cards = json.loads(capsys.readouterr().out)
+    assert [c["zoo"] and c["zoo"]["name"] for c in cards] == [None, "eth_ucy"]
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"\x00" * 64)
+    for ref, says in (("zara3", "neither a model file nor a zoo model name"), (str(junk), str(junk))):
+        assert cli_main(["models", ref]) == 2
+        err = capsys.readouterr().err
+        assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err

@@ -19,7 +19,7 @@ from ssagcn.provenance import VERSION as __version__
 _API = {
     "Forecast": "inference.predict", "Predictor": "inference.predict", "StreamingPredictor": "inference.streaming",
     "Scene": "data.scenes", "read_scene": "inference.predict", "load_model": "checkpoints", "save_model": "checkpoints", "build_model": "checkpoints",
-    "with_sampler_settings": "checkpoints", "list_models": "zoo", "list_samplers": "sampling",
+    "describe_model": "checkpoints", "with_sampler_settings": "checkpoints", "list_models": "zoo", "list_samplers": "sampling",
     "build_dataset": "data.datasets", "list_datasets": "data.datasets",
     "evaluate_dataset": "evaluation.benchmark", "select_dataset_cv_noise": "evaluation.benchmark",
     "results_markdown": "evaluation.benchmark", "reproduce": "evaluation.reproduce",
@@ -31,13 +31,13 @@ _API = {
 __all__ = [
     "__version__",
     "Forecast", "Predictor", "Scene", "StreamingPredictor", "TrajectoryDataModule", "build_dataset", "build_model",
-    "evaluate_dataset", "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
+    "describe_model", "evaluate_dataset", "export_model", "list_datasets", "list_models", "list_samplers", "load_model", "merge_goal_models",
     "plot_curves", "plot_graph", "plot_predictions", "read_scene", "reproduce", "results_markdown", "save_model",
     "select_dataset_cv_noise", "stage_config", "train", "train_sampler", "with_sampler_settings",
 ]
 
 if TYPE_CHECKING:
-    from ssagcn.checkpoints import build_model, load_model, save_model, with_sampler_settings
+    from ssagcn.checkpoints import build_model, describe_model, load_model, save_model, with_sampler_settings
     from ssagcn.data.datasets import build_dataset, list_datasets
     from ssagcn.data.scenes import Scene
     from ssagcn.evaluation.benchmark import evaluate_dataset, results_markdown, select_dataset_cv_noise

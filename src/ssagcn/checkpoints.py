@@ -12,14 +12,16 @@ from typing import Any
 import torch
 
 from ssagcn.resources import ASSETS
-from ssagcn.zoo import resolve
+from ssagcn.zoo import describe as describe_zoo_entry, resolve, zoo_name_of
 from ssagcn.config import TEST_TIME_KEYS, Config, ConfigError, deep_merge, display_path, parse_override, validate
 from ssagcn.provenance import version as _version
+from ssagcn.io.checksums import sha256_file
 from ssagcn.io.torchio import CheckpointError, atomic_torch_save, read_checkpoint
-from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
 from ssagcn.sampling import get_sampler, learned_samplers
 from ssagcn.sampling.bridge import fit_goal_bridge
 from ssagcn.data.datasets import dataset_of
+from ssagcn.data.scenes import needs_scenes
 
 #: v2: the learned samplers' heads in ``sampler_heads`` with their own config sections (v1 held
 #: them as ``model.purposive`` / ``model.goal`` with ``model.purposive_*`` / ``model.goal_*`` settings)
@@ -107,6 +109,50 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
         raise CheckpointError(f"{path}: weights contain NaN/inf ({bad[:5]}){unfitted}")
     model.load_state_dict(state)
     return model.eval(), cfg, meta
+
+
+#: the provenance a model file's meta may hold, in the order :func:`describe_model` gives it
+PROVENANCE_KEYS = ("command", "base_checkpoint", "base_command", "merged_from", "sampler_settings", "goal_bridge", "note")
+
+
+def describe_model(path: str | Path) -> dict[str, Any]:
+    """What a model file holds (``ssagcn models FILE``), after loading and checking it as
+    :func:`load_model` does: its file and, for a copy of a shipped model, its zoo entry (name, use,
+    the val score it was chosen on, test numbers), the data it was trained on (units, time step,
+    dataset, split), the network (frame, scene branch, parameters), the sampler and K=1 forecast it
+    uses with the test-time settings ``set-sampler`` may change, how it was selected, and the
+    commands that made it."""
+    file = resolve(path)
+    model, cfg, meta = load_model(file)
+    raw = read_checkpoint(file)
+    heads = {section: count_parameters(head) for section, head in model.sampler_heads.items()}
+    network = count_parameters(model) - sum(heads.values())
+    d, m = cfg.data, cfg.model
+    digest = sha256_file(file)
+    training = raw.get("format") != FORMAT
+    name = zoo_name_of(digest)
+    zoo = None if name is None else {k: describe_zoo_entry(name)[k] for k in ("name", "use", "val", "test", "test_source")}
+    return {
+        "file": display_path(file), "sha256": digest, "bytes": file.stat().st_size, "zoo": zoo,
+        "kind": "training checkpoint (Lightning)" if training else "model file",
+        "written_by": meta.get("ssagcn_version"),
+        "data": {"dataset": d.dataset, "split": d.split, "root": display_path(d.root), "units": d.units,
+                 "time_step": d.time_step, "obs_len": d.obs_len, "pred_len": d.pred_len},
+        "network": {"frame": m.frame, "target": m.target, "scene": m.scene, "graph": cfg.graph.kernel,
+                    "hidden": m.hidden, "tcn_layers": m.tcn_layers, "parameters": network,
+                    "scene_parameters": scene_parameters(model)},
+        "reads_scene": needs_scenes(cfg),
+        "sampler": {"name": cfg.eval.sampler, "samples": cfg.eval.samples, "point": cfg.eval.point,
+                    "heads": heads,
+                    "settings": {key: getattr(getattr(cfg, key.split(".")[0]), key.split(".")[1])
+                                 for key in TEST_TIME_KEYS if key.split(".")[0] in {"eval", *heads}}},
+        "selection": {"fit": meta.get("fit"), "select": meta.get("select", cfg.train.select),
+                      "monitor": meta.get("monitor", cfg.train.monitor), "best_score": meta.get("best_score"),
+                      "best_epoch": meta.get("best_epoch"), "epochs": cfg.train.epochs, "seed": cfg.train.seed,
+                      **({"checkpoint_epoch": meta.get("epoch"), "global_step": meta.get("global_step")}
+                         if training else {})},
+        "provenance": {key: meta[key] for key in PROVENANCE_KEYS if key in meta},
+    }
 
 
 def with_sampler_settings(path: str | Path, overrides: list[str], dataset: Any = None

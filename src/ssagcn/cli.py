@@ -178,9 +178,76 @@ def _print_json(obj: Any) -> None:
 # ----------------------------------------------------------------------------- commands
 
 
+#: how ``ssagcn models FILE`` names the zoo's test protocols
+_PROTOCOLS = {"k1": "K=1", "per_agent": "K=20 per-agent", "joint": "K=20 joint"}
+
+
+def _model_card(d: dict[str, Any]) -> list[str]:
+    """The lines of ``ssagcn models FILE`` for one :func:`~ssagcn.checkpoints.describe_model` dict."""
+    data, net, smp, sel, prov = d["data"], d["network"], d["sampler"], d["selection"], d["provenance"]
+    zoo = d["zoo"]
+    known = f"zoo model {zoo['name']}; " if zoo else ""
+    lines = [f"{d['file']}  ({known}{d['kind']}, {d['bytes'] / 1e6:.2f} MB, SHA-256 {d['sha256'][:12]}...)"]
+    row = lambda key, text: lines.append(f"  {key:<20}{text}")  # noqa: E731
+    if zoo:
+        row("use", zoo["use"])
+        if zoo["val"]:
+            row("val (chosen on)", f"{zoo['val']['monitor']} {zoo['val']['score']:.4g}")
+        for protocol, (ade, fde) in (zoo["test"] or {}).items():
+            row(f"test {_PROTOCOLS[protocol]}", f"ADE / FDE {ade:.2f} / {fde:.2f} ({zoo['test_source']})")
+    row("data", f"{data['dataset']}, split {data['split']}, in {data['units']}, a step of {data['time_step']:g} s, "
+                f"{data['obs_len']} observed -> {data['pred_len']} predicted (from {data['root']})")
+    scene = "no scene branch" if net["scene"] == "none" else f"scene branch {net['scene']} ({net['scene_parameters']:,} parameters)"
+    row("network", f"{net['graph']} graph, {net['frame']} frame, target {net['target']}, {scene}, hidden {net['hidden']}, "
+                   f"{net['tcn_layers']} TCN layers, {net['parameters']:,} parameters")
+    row("sampler", f"{smp['name']}, K={smp['samples']}; K=1 forecast: {smp['point']}; "
+                   f"reads the scene: {'yes' if d['reads_scene'] else 'no'}")
+    if smp["heads"]:
+        row("heads", ", ".join(f"{name} ({n:,} parameters)" for name, n in smp["heads"].items()))
+    row("test-time", " ".join(f"{k}={v}" for k, v in smp["settings"].items()) + "  (ssagcn set-sampler changes these)")
+    score = "-" if sel["best_score"] is None else f"{sel['best_score']:.4g}"
+    trained = f"trained on {sel['fit']}" if sel["fit"] else "trained"
+    where = "" if sel["best_epoch"] is None else f" at epoch {sel['best_epoch']}"
+    text = f"{trained}, {sel['epochs']} epochs, seed {sel['seed']}; kept: {sel['select']}; {sel['monitor']} {score}{where}"
+    if "checkpoint_epoch" in sel:
+        text += f"; this checkpoint: after epoch {sel['checkpoint_epoch']} (from 0), step {sel['global_step']}"
+    if sel["fit"] == "train+val":
+        text += " (val was trained on: not a held-out score)"
+    elif "sampler_settings" in prov:
+        text += " (measured before set-sampler changed the test-time settings)"
+    row("selection", text)
+    for key in ("command", "base_checkpoint", "base_command", "note"):
+        if key in prov:
+            row(key.replace("_", " "), str(prov[key]))
+    if "merged_from" in prov:
+        row("merged from", ", ".join(str(m.get("checkpoint")) for m in prov["merged_from"]))
+    if "sampler_settings" in prov:
+        row("set-sampler", f"from {prov['sampler_settings'].get('from')}: " + ", ".join(
+            f"{k} {v['from']} -> {v['to']}" for k, v in prov["sampler_settings"].get("set", {}).items()))
+    if d["written_by"]:
+        row("written by", f"ssagcn {d['written_by']}")
+    return lines
+
+
+def _describe_models(refs: list[str]) -> list[dict[str, Any]]:
+    from ssagcn.checkpoints import describe_model
+
+    for ref in refs:
+        if ref not in list_models() and not Path(ref).exists():
+            raise ConfigError(f"{ref}: neither a model file nor a zoo model name (`ssagcn models` lists the zoo)")
+    return [describe_model(ref) for ref in refs]
+
+
 def cmd_models(args: argparse.Namespace) -> int:
     from ssagcn.zoo import describe
 
+    if args.model:
+        cards = _describe_models(args.model)
+        if args.json:
+            _print_json(cards)
+        else:
+            print("\n\n".join("\n".join(_model_card(d)) for d in cards))
+        return 0
     rows = [describe(n) for n in list_models()]
     if args.json:
         _print_json(rows)
@@ -546,7 +613,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
-    p = sub.add_parser("models", help="list the shipped models (the zoo): units, sampler, val and test numbers")
+    p = sub.add_parser("models", help="list the shipped models (the zoo): units, sampler, val and test numbers; "
+                                      "or what a model file holds")
+    p.add_argument("model", nargs="*", metavar="FILE|NAME",
+                   help="describe these model files (or zoo names, or training checkpoints): data, units, network, "
+                        "sampler, test-time settings, selection and the commands that made them")
     p.add_argument("--json", action="store_true", help="every field, as JSON")
     p.set_defaults(func=cmd_models)
 

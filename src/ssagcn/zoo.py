@@ -84,6 +84,11 @@ def resolve(name_or_path: str | Path) -> Path:
     return Path(name_or_path)
 
 
+def zoo_name_of(sha256: str) -> str | None:
+    """The zoo name of the shipped model file with this SHA-256 (a copy of it anywhere), else None."""
+    return next((e.name for e in _entries().values() if e.sha256 == sha256), None)
+
+
 def model_label(ref: str | Path) -> str:
     """How results name a model: its zoo name, else its path (:func:`ssagcn.resources.display_path`)."""
     return str(ref) if str(ref) in _entries() else display_path(ref)

@@ -89,7 +89,8 @@ PREDICTION_KEYS = ("window_offsets", "obs", "future", "mean", "ped_ids", "files"
 
 def load_window(npz: str | Path, window: int) -> dict[str, Any]:
     """One window of a predictions file from ``ssagcn evaluate --save-predictions``: obs (n, 8, 2),
-    future (n, 12, 2), mean (n, 12, 2), point (n, 12, 2) where the K=1 forecast is not the mean,
+    future (n, 12, 2), mean (n, 12, 2), point (n, 12, 2) where the K=1 forecast is not the mean
+    (``mean_label`` "K=1 forecast" for a file of ssagcn before 2026-12-17, whose ``mean`` held it),
     samples (n, K, 12, 2) when saved, ped_ids, labels (the ids
     as the tracks file gave them), file, meta. ValueError for any other file."""
     what = ("not a predictions file: give the .npz of `ssagcn evaluate --save-predictions` (or, to plot "
@@ -110,8 +111,11 @@ def load_window(npz: str | Path, window: int) -> dict[str, Any]:
         out: dict[str, Any] = {k: z[k][a:b] for k in ("obs", "future", "mean", "ped_ids")}
         if "samples" in z:
             out["samples"] = z["samples"][a:b]
-        if "point" in z and json.loads(str(z["meta"])).get("point", "mean") != "mean":
+        meta = json.loads(str(z["meta"]))
+        if "point" in z and meta.get("point", "mean") != "mean":
             out["point"] = z["point"][a:b]  # the K=1 forecast, drawn beside the mean
+        if "point" not in meta:  # written before the Gaussians' mean was saved apart: "mean" holds the K=1 forecast
+            out["mean_label"] = "K=1 forecast"
         # files written before ped_labels was saved: the numeric ids
         out["labels"] = ([str(t) for t in z["ped_labels"][a:b]] if "ped_labels" in z
                          else [str(ped_label(p)) for p in out["ped_ids"]])
@@ -222,7 +226,7 @@ def draw_window(ax, w: dict[str, Any], units: str | None, scene_image: str | Pat
                 f = np.concatenate([o[-1:], project(fut[i])])
                 drawn.append(f)
                 ax.plot(*f.T, "r--", lw=1.5, zorder=3, label="ground truth" if i == 0 else None)
-        ax.plot(*m.T, "-", color="green", lw=2, zorder=4, label="mean" if i == 0 else None)
+        ax.plot(*m.T, "-", color="green", lw=2, zorder=4, label=w.get("mean_label", "mean") if i == 0 else None)
         if k1 is not None:
             ax.plot(*k1.T, "-", color="darkorange", lw=2, zorder=4, label="K=1 forecast" if i == 0 else None)
     if scene_image is not None:  # the agents with a margin, inside the image
