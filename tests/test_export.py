@@ -60,6 +60,24 @@ def test_exports_match_pytorch_on_real_windows(model, batches, mode, tmp_path):
     assert ref[0].shape == (1, 12, 3, 2)
 
 
+@pytest.mark.parametrize("mode", ["inside", "input"])
+def test_an_empty_scene_gives_empty_outputs(model, batches, mode, tmp_path):
+    """N = 0 (an empty frame of a live feed): the TorchScript file and ``onnx_forecast`` return
+    (B, 12, 0, ...) outputs, as the package does (before: both failed inside the runtime), and the
+    next scene is forecast as before."""
+    from ssagcn.inference.export import onnx_forecast
+
+    ts = torch.jit.load(str(export_model(model, tmp_path / "m.pt", "torchscript", mode)))
+    sess = onnx_session(export_model(model, tmp_path / "m.onnx", "onnx", mode))
+    obs, mask = torch.zeros(2, 8, 0, 2), torch.zeros(2, 0)
+    adj = () if mode == "inside" else (torch.zeros(2, 8, 0, 0),)
+    for got in (ts(obs, mask, *adj), onnx_forecast(sess, obs.numpy(), mask.numpy(), *[a.numpy() for a in adj])):
+        assert [tuple(g.shape) for g in got] == [(2, 12, 0, 2), (2, 12, 0, 2), (2, 12, 0)]
+    args = _inputs(batches[1], mode)
+    with torch.no_grad():
+        np.testing.assert_allclose(ts(*args)[0].numpy(), ExportModule(model)(*args)[0].numpy(), atol=1e-5)
+
+
 def test_inside_adjacency_equals_the_cached_graphs(model, batches, tmp_path):
     """The ONNX graph built inside (with the export-only eye/diag_embed rewrite) reproduces the
     float64-built cached adjacency path."""

@@ -195,17 +195,44 @@ def test_torchscript_export_of_radius_and_auto(tmp_path):
                 assert (dense(obs, mask != 0).mu - ref.mu).abs().max() > 1e-5  # the sparse path ran
 
 
-def test_onnx_refuses_a_sparse_graph_inside_and_exports_auto_dense(tmp_path):
-    torch.manual_seed(0)
-    model = SSAGCN(ModelConfig(), GraphConfig(neighbours="radius")).eval()
-    with pytest.raises(ValueError, match="ONNX cannot build the graph.neighbours=radius graph"):
-        export_model(model, tmp_path / "m.onnx", "onnx")
+def test_onnx_builds_the_radius_and_auto_graphs_as_the_package_does(tmp_path):
+    """ONNX has no sorted search, so the radius and auto graphs are exported as dense matrices with the
+    far pairs cut (``dense_neighbour_adjacency``): the same forecast as the package below and above
+    ``sparse_above`` (before: auto was exported dense, 0.44 m off at 200 walkers); knn is refused."""
+    pytest.importorskip("onnxruntime")
     import onnx
 
-    auto = SSAGCN(ModelConfig(), GraphConfig()).eval()
-    proto = onnx.load(str(export_model(auto, tmp_path / "a.onnx", "onnx")))
-    meta = {p.key: p.value for p in proto.metadata_props}
-    assert json.loads(meta["ssagcn.graph"])["neighbours"] == "dense"
+    from ssagcn.inference.export import onnx_forecast, onnx_session
+    from ssagcn.models.graph import dense_neighbour_adjacency
+
+    torch.manual_seed(0)
+    with pytest.raises(ValueError, match="ONNX cannot build the graph.neighbours=knn graph"):
+        export_model(SSAGCN(ModelConfig(), GraphConfig(neighbours="knn", k=3)).eval(), tmp_path / "k.onnx", "onnx")
+    graph = GraphConfig(neighbours="auto", sparse_above=20, radius=2.0)
+    for neighbours in ("auto", "radius"):
+        cfg = dataclasses.replace(graph, neighbours=neighbours)
+        model = SSAGCN(ModelConfig(), cfg).eval()
+        path = export_model(model, tmp_path / f"{neighbours}.onnx", "onnx")
+        meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+        assert json.loads(meta["ssagcn.graph"])["neighbours"] == neighbours
+        session = onnx_session(path)
+        for n in (12, 45):  # below and above sparse_above; N differs from the traced inputs
+            obs, mask = crowd(B=2, N=n, seed=8, dtype=torch.float32), torch.ones(2, n)
+            mask[0, -2:] = 0
+            torch.testing.assert_close(dense_neighbour_adjacency(obs.double(), mask, cfg), adjacency(obs.double(), mask, cfg),
+                                       atol=1e-12, rtol=0)
+            with torch.no_grad():
+                ref = model(obs, mask != 0)
+                mu = model.to_positions(obs, ref.mu).numpy()
+            got, sigma, _ = onnx_forecast(session, obs.numpy(), mask.numpy())
+            real = mask.numpy() != 0
+            np.testing.assert_allclose(got[:, :, real[1]][1], mu[1], atol=2e-5)
+            np.testing.assert_allclose(got[0][:, real[0]], mu[0][:, real[0]], atol=2e-5)
+            np.testing.assert_allclose(sigma[1], ref.sigma[1].numpy(), atol=1e-5)
+            if n > 20 and neighbours == "auto":  # the cut ran: the dense graph would differ
+                dense = SSAGCN(ModelConfig(), dataclasses.replace(cfg, neighbours="dense"))
+                dense.load_state_dict(model.state_dict())
+                assert (dense.eval()(obs, mask != 0).mu - ref.mu).abs().max() > 1e-2
 
 
 @pytest.mark.parametrize("sets,message", [

@@ -30,8 +30,12 @@ TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter nee
 Sparse neighbourhoods (``graph.neighbours``, :mod:`ssagcn.models.graph`), adjacency built inside:
 TorchScript exports ``radius`` and ``knn`` as they are and ``auto`` as both paths with the switch
 at ``graph.sparse_above`` agents. ONNX has no operator for the cell list's sorted search
-(``aten::searchsorted``, opset 17): ``radius`` / ``knn`` are refused, and ``auto`` is exported as
-the dense graph at every N (the metadata's ``ssagcn.graph`` says ``"neighbours": "dense"``).
+(``aten::searchsorted``, opset 17): ``radius`` and ``auto`` are exported as dense matrices with the
+pairs beyond ``graph.radius`` cut (for ``auto`` above ``graph.sparse_above`` agents), the same graph
+as the package's at N^2 memory; ``knn`` is refused.
+
+An empty scene (N = 0): the TorchScript file returns empty outputs; ONNX runtimes fail on a
+zero-sized reshape, so :func:`onnx_forecast` returns the empty outputs without running the session.
 """
 
 from __future__ import annotations
@@ -72,6 +76,17 @@ class ExportModule(nn.Module):
         return self.model.to_positions(obs, g.mu), g.sigma, g.rho
 
 
+class DenseNeighbourExport(ExportModule):
+    """``graph.neighbours`` radius or auto for ONNX: the graph built inside as dense matrices with the
+    far pairs cut (:func:`ssagcn.models.graph.dense_neighbour_adjacency`), the same graph as the
+    package's edge-list path, without its sorted search (no ONNX operator)."""
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor, adj: torch.Tensor | None = None):
+        from ssagcn.models.graph import dense_neighbour_adjacency
+
+        return super().forward(obs, mask, dense_neighbour_adjacency(obs, mask, self.model.graph_cfg))
+
+
 class AutoGraphExport(nn.Module):
     """``graph.neighbours=auto`` for TorchScript: the traced dense path up to ``sparse_above`` agents,
     the traced sparse one above (scripted, so the switch stays a branch on N)."""
@@ -84,6 +99,32 @@ class AutoGraphExport(nn.Module):
         if obs.shape[2] > self.sparse_above:
             return self.sparse(obs, mask)
         return self.dense(obs, mask)
+
+
+class EmptySceneGuard(nn.Module):
+    """Empty outputs for a scene without agents (N = 0), which a traced graph cannot run (TorchScript;
+    scripted, so the check stays a branch on N)."""
+
+    def __init__(self, inner: nn.Module, pred_len: int):
+        super().__init__()
+        self.inner, self.pred_len = inner, pred_len
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if obs.shape[2] == 0:
+            empty = obs.new_zeros(obs.shape[0], self.pred_len, 0, 2)
+            return empty, empty.clone(), obs.new_zeros(obs.shape[0], self.pred_len, 0)
+        return self.inner(obs, mask)
+
+
+class EmptySceneGuardWithAdjacency(EmptySceneGuard):
+    """:class:`EmptySceneGuard` for ``adjacency="input"`` files, ``(obs, mask, adj)``."""
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor, adj: torch.Tensor  # type: ignore[override]
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if obs.shape[2] == 0:
+            empty = obs.new_zeros(obs.shape[0], self.pred_len, 0, 2)
+            return empty, empty.clone(), obs.new_zeros(obs.shape[0], self.pred_len, 0)
+        return self.inner(obs, mask, adj)
 
 
 def with_neighbours(model: SSAGCN, neighbours: str) -> SSAGCN:
@@ -137,6 +178,8 @@ def export_torchscript(model: SSAGCN, path: str | Path, adjacency: str = "inside
                                                   model.graph_cfg.sparse_above))
     else:
         traced = _trace(model, adjacency)
+    guard = EmptySceneGuard if adjacency == "inside" else EmptySceneGuardWithAdjacency
+    traced = torch.jit.script(guard(traced, model.cfg.pred_len))
     with atomic_open(path, "wb") as fh:
         torch.jit.save(traced, fh, _extra_files={"ssagcn.json": json.dumps(metadata(model, adjacency, source))})
     return path
@@ -147,12 +190,11 @@ def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opse
     """Export :class:`ExportModule` to ONNX with dynamic B and N, check it, and store the metadata."""
     import onnx
 
-    if adjacency == "inside" and model.graph_cfg.neighbours in ("radius", "knn"):
-        raise ValueError(f"ONNX cannot build the graph.neighbours={model.graph_cfg.neighbours} graph inside (no ONNX "
-                         "operator for its sorted search, aten::searchsorted): export to "
-                         "torchscript, or to onnx with --adjacency input or graph.neighbours dense/auto")
-    if adjacency == "inside" and model.graph_cfg.neighbours == "auto":
-        model = with_neighbours(model, "dense")
+    if adjacency == "inside" and model.graph_cfg.neighbours == "knn":
+        raise ValueError("ONNX cannot build the graph.neighbours=knn graph inside (no ONNX operator for its "
+                         "sorted search, aten::searchsorted): export to torchscript, or to onnx with --adjacency input")
+    module = (DenseNeighbourExport if adjacency == "inside" and model.graph_cfg.neighbours in ("radius", "auto")
+              else ExportModule)(model)
     path = Path(path)
     buffer = io.BytesIO()
     inputs = example_inputs(model, adjacency)
@@ -163,7 +205,7 @@ def export_onnx(model: SSAGCN, path: str | Path, adjacency: str = "inside", opse
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")
         torch.onnx.export(
-            ExportModule(model), inputs, buffer, dynamo=False, opset_version=opset,
+            module, inputs, buffer, dynamo=False, opset_version=opset,
             input_names=names, output_names=["mu", "sigma", "rho"],
             dynamic_axes={k: v for k, v in dims.items() if k != "adj" or "adj" in names},
         )
@@ -203,6 +245,10 @@ def onnx_forecast(session: Any, obs: np.ndarray, mask: np.ndarray, adj: np.ndarr
     world positions, ``sigma`` and ``rho`` as the model gives them."""
     obs = np.asarray(obs, np.float64)
     real = np.asarray(mask) != 0
+    if obs.shape[2] == 0:  # no agents: the runtimes fail on a zero-sized reshape
+        steps = int(session.get_modelmeta().custom_metadata_map["ssagcn.pred_len"])
+        return (np.zeros((obs.shape[0], steps, 0, 2)), np.zeros((obs.shape[0], steps, 0, 2), np.float32),
+                np.zeros((obs.shape[0], steps, 0), np.float32))
     last = obs[:, -1]  # (B, N, 2)
     count = np.maximum(real.sum(axis=1, keepdims=True), 1)
     centre = (last * real[..., None]).sum(axis=1) / count  # (B, 2)

@@ -450,6 +450,28 @@ def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) ->
     return SparseAdjacency(row, col, weight, diag.view_as(node))
 
 
+def dense_neighbour_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
+    """The graph of ``graph.neighbours`` radius or auto as a dense (B, T, N, N) matrix built from N x N
+    pair tensors with no sort or search (the ONNX export's graph): the dense kernel with every pair
+    farther apart than ``graph.radius`` cut, for ``auto`` only where the scene has more than
+    ``graph.sparse_above`` agent slots. A cut pair's kernel taken as 0 is what the edge-list path
+    computes (the section's doc), so this equals :func:`adjacency`; the switch is arithmetic on N,
+    so it stays a switch when traced with a dynamic N. N^2 memory."""
+    if cfg.neighbours not in ("radius", "auto"):
+        raise ValueError(f"dense_neighbour_adjacency builds graph.neighbours radius or auto, not {cfg.neighbours}")
+    mask = agent_mask(mask)
+    a = KERNELS[cfg.kernel](pos, mask, cfg)
+    if cfg.normalization in SPARSE_NORMALISATIONS:
+        dx = pos[..., None, :, 0] - pos[..., :, None, 0]
+        dy = pos[..., None, :, 1] - pos[..., :, None, 1]
+        far = dx * dx + dy * dy > cfg.radius * cfg.radius
+        if cfg.neighbours == "auto":  # N as a tensor (not a Python int), so a trace keeps the switch
+            slots = torch.ones_like(pos[:1, :1, :, 0]).sum()
+            far = far & (slots > cfg.sparse_above)
+        a = torch.where(far, torch.zeros_like(a), a)
+    return NORMALISATIONS[cfg.normalization](a, mask, cfg.theta)
+
+
 def social_graph(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor | SparseAdjacency:
     """What the graph convolution multiplies with: the dense (B, T, N, N) adjacency of
     :func:`ssagcn.models.graph.adjacency`, or the :class:`SparseAdjacency` when :func:`uses_sparse`."""
