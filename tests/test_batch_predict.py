@@ -179,3 +179,32 @@ def test_ddp_training_writes_one_model_and_prints_its_summary_once(tmp_path):
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints", "data.json", "logs", "model.pt",
                                                                      "summary.json", "tb"]
     assert json.loads((tmp_path / "run" / "summary.json").read_text()) == summary
+
+
+def test_ctrl_c_is_one_line_and_exit_130_and_the_rerun_resumes(model, recordings, tmp_path, capsys, monkeypatch):
+    """Ctrl-C in the middle of a batch: one line (no traceback) and exit 130; the outputs written
+    before it are complete, and the rerun skips them and writes the rest (before: a traceback and
+    death by the signal). With --debug the traceback comes first and the code stays 130."""
+    ck = ["--checkpoint", str(model), "--samples", "2"]
+    out = tmp_path / "out"
+    real, calls = Predictor.predict, []
+
+    def interrupted(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Predictor, "predict", interrupted)
+    assert main(["predict", "--input", str(recordings), *ck, "--out-dir", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("ssagcn: error: interrupted;") and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in out.iterdir()) == ["r0.csv", MANIFEST]
+    calls.clear()
+    monkeypatch.setattr(Predictor, "predict", real)
+    assert main(["predict", "--input", str(recordings), *ck, "--out-dir", str(out)]) == 0
+    assert capsys.readouterr().out.strip() == "3 input(s): 2 written, 1 skipped (already done), 0 failed"
+    monkeypatch.setattr(Predictor, "predict", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+    assert main(["--debug", "predict", "--input", str(recordings / "r0.txt"), *ck, "--output", str(tmp_path / "f.csv")]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "KeyboardInterrupt" in err and err.strip().splitlines()[-1].startswith("ssagcn: error: interrupted")

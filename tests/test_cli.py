@@ -166,6 +166,20 @@ def test_a_split_pattern_is_checked_on_the_splits_the_command_runs_over(monkeypa
         _model_refs(argparse.Namespace(pretrained=["{split}_goal"], checkpoint=None, split=None))
 
 
+def test_debug_adds_the_traceback_and_keeps_exit_code_2(tmp_path, capsys, monkeypatch):
+    """--debug (or SSAGCN_DEBUG) shows how a user error arose, then the same one line and exit 2
+    (before: the exception escaped, exit 1)."""
+    argv = ["predict", "--checkpoint", str(tmp_path / "nope.pt"), "--input", "x.csv", "--output", str(tmp_path / "o.csv")]
+    assert main(argv) == 2
+    plain = capsys.readouterr().err
+    assert plain.strip() == f"ssagcn: error: checkpoint not found: {tmp_path / 'nope.pt'}"
+    assert main(["--debug", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and "CheckpointError" in err and err.strip().splitlines()[-1] == plain.strip()
+    monkeypatch.setenv("SSAGCN_DEBUG", "1")
+    assert main(argv) == 2 and capsys.readouterr().err.startswith("Traceback")
+
+
 @pytest.mark.parametrize("argv", [["evaluate", "--bogus"], ["--debug", "evaluate", "--sampler", "nope"], [],
                                   ["plot"], ["train", "--out", "x"]])
 def test_usage_errors_are_one_line_and_exit_2(argv, capsys):

@@ -827,6 +827,10 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 OUTPUT_FLAGS = ("output", "save_predictions")
 
 
+#: the exit code after Ctrl-C (128 + SIGINT, as a shell reports a process the signal stopped)
+INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
@@ -864,35 +868,37 @@ def main(argv: list[str] | None = None) -> int:
 
         with memory_limit_of(args.max_memory):
             return args.func(args)
-    except (ValueError, CheckpointError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
-        # bad input (ValueError covers ConfigError and DataFormatError): one line, not a traceback
-        if args.debug or os.environ.get("SSAGCN_DEBUG"):
-            raise
-        print(f"ssagcn: error: {err}", file=sys.stderr)
-        return 2
-    except OSError as err:  # the environment: an unwritable or vanished path, a full disk
-        if args.debug or os.environ.get("SSAGCN_DEBUG"):
-            raise
-        where = f"{err.filename}: " if err.filename else ""
-        print(f"ssagcn: error: {where}{err.strerror or err}; check the path, its permissions and the free space",
-              file=sys.stderr)
-        return 2
-    except MemoryError:
-        if args.debug:
-            raise
-        print("ssagcn: error: ran out of memory; need less (fewer --samples, fewer pedestrians at once) or lower "
-              "--max-memory so that too large a job is refused before it starts", file=sys.stderr)
-        return 2
-    except ModuleNotFoundError as err:
-        extra = OPTIONAL_MODULES.get((err.name or "").split(".")[0])
-        if extra is None or args.debug:
-            raise
-        print(f"ssagcn: error: this needs {err.name}, which comes with the '{extra}' extra: "
-              f"pip install 'ssagcn[{extra}]'", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # output piped into e.g. head, which stopped reading
+    except BrokenPipeError:  # output piped into e.g. head, which stopped reading (before OSError: one of them)
         sys.stdout = open(os.devnull, "w")
         return 0
+    except (ValueError, CheckpointError, ChecksumError, FileNotFoundError, SceneError, EncoderError) as err:
+        # bad input (ValueError covers ConfigError and DataFormatError): one line, not a traceback
+        return _fail(args, str(err))
+    except OSError as err:  # the environment: an unwritable or vanished path, a full disk
+        where = f"{err.filename}: " if err.filename else ""
+        return _fail(args, f"{where}{err.strerror or err}; check the path, its permissions and the free space")
+    except MemoryError:
+        return _fail(args, "ran out of memory; need less (fewer --samples, fewer pedestrians at once) or lower "
+                           "--max-memory so that too large a job is refused before it starts")
+    except ModuleNotFoundError as err:
+        extra = OPTIONAL_MODULES.get((err.name or "").split(".")[0])
+        if extra is None:
+            raise
+        return _fail(args, f"this needs {err.name}, which comes with the '{extra}' extra: pip install 'ssagcn[{extra}]'")
+    except KeyboardInterrupt:  # Ctrl-C: every file is written atomically, so what exists is whole
+        return _fail(args, "interrupted; the files written so far are complete (predict --out-dir, train and "
+                           "train-sampler resume from them when run again)", INTERRUPTED)
+
+
+def _fail(args: argparse.Namespace, message: str, code: int = 2) -> int:
+    """Report an error in one line (after its traceback with --debug or SSAGCN_DEBUG) and give the
+    exit code: 2 for a user or environment error, whether or not --debug shows how it arose."""
+    if args.debug or os.environ.get("SSAGCN_DEBUG"):
+        import traceback
+
+        traceback.print_exc()
+    print(f"ssagcn: error: {message}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":
