@@ -166,6 +166,21 @@ def test_a_split_pattern_is_checked_on_the_splits_the_command_runs_over(monkeypa
         _model_refs(argparse.Namespace(pretrained=["{split}_goal"], checkpoint=None, split=None))
 
 
+def test_a_closed_pipe_ends_quietly_with_exit_0(monkeypatch, capsys):
+    """``ssagcn models | head -2``: when the reader stops, printing raises BrokenPipeError; that is
+    exit 0 and no error line (a broken pipe is an OSError, which is otherwise an environment error,
+    exit 2)."""
+    import ssagcn.cli as cli
+
+    def closed(args):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(cli, "cmd_models", closed)
+    monkeypatch.setattr(sys, "stdout", sys.stdout)  # main points stdout at devnull; restored after the test
+    assert main(["models"]) == 0
+    assert "error" not in capsys.readouterr().err
+
+
 def test_debug_adds_the_traceback_and_keeps_exit_code_2(tmp_path, capsys, monkeypatch):
     """--debug (or SSAGCN_DEBUG) shows how a user error arose, then the same one line and exit 2
     (before: the exception escaped, exit 1)."""
