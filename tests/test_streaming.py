@@ -260,33 +260,61 @@ def test_a_translated_stream_gives_the_translated_forecast_and_keeps_ids(predict
         np.testing.assert_allclose(b.sigma, a.sigma, atol=1e-5, rtol=0)
 
 
-def test_a_track_that_jumps_away_is_dropped_and_the_others_still_forecast(predictor, caplog):
+def test_a_track_that_jumps_away_restarts_and_the_others_still_forecast(predictor, caplog):
     frames = scene()
     sp = StreamingPredictor(predictor)
     for f in range(9):
         sp.update(f, frames[f])
     det = frames[9].copy()
-    det[det[:, 0] == 2, 1:] += 3e5  # id 2 jumps 300 km: its history spans more than one scene can hold
+    det[det[:, 0] == 2, 1:] += 3e5  # id 2 jumps 300 km: another person under its id
     with caplog.at_level("WARNING", logger="ssagcn"):
         out = sp.update(9, det)
-    assert list(out.dropped) == [2.0] and "dropped" in out.dropped[2.0] and "track 2 " in caplog.text
+    assert list(out.dropped) == [2.0] and "two people under one id" in out.dropped[2.0] and "track 2 " in caplog.text
     assert sorted(out.ids) == [1.0, 3.0, 4.0, 6.0]  # every other track with 8 positions (5 came at frame 4)
-    assert 2.0 not in sp.active_ids
-    again = sp.update(10, frames[10])  # id 2 comes back with an empty history: no forecast until it has 8
-    assert 2.0 in sp.active_ids and 2.0 not in again.ids and not again.dropped
+    assert 2.0 in sp.active_ids  # it restarts from its latest position: no forecast until it has 8
+    again = sp.update(10, frames[10])
+    assert 2.0 not in again.ids and not again.dropped
+
+
+def test_an_id_switch_or_reuse_restarts_the_tracks_it_joins(predictor, caplog):
+    """Two walkers 4 m apart at 0.5 m/s swap ids (a tracker's id switch); an id left for two updates
+    comes back on someone 24 m away, within max_missing. Each history would be two people's, whose
+    forecast runs off at the jump's speed (before: 42 m and 65 m off, nothing said): both tracks of
+    the switch, and the reused one, restart from their latest position with a reason, the others go
+    on; 8 updates later they are forecast again. Walkers that turn hard (a 90 degree turn at 2 m/s) are
+    kept. The batch path skips the same tracks with the same reason."""
+    sp, swap_at = StreamingPredictor(predictor), 9
+    for t in range(swap_at + 9):
+        a, b, c = [0.2 * t, 0.0], [0.2 * t, 4.0], [0.8 * min(t, 8), 8.0 + 0.8 * max(t - 8, 0)]  # c turns 90 degrees
+        if t >= swap_at:
+            a, b = b, a
+        out = sp.update(t, [(1, *a), (2, *b), (3, *c)])
+        if t == swap_at:
+            assert sorted(out.dropped) == [1.0, 2.0] and list(out.ids) == [3]
+            assert all("two people under one id" in why and "restarts from its latest position" in why
+                       for why in out.dropped.values())
+        elif t > swap_at:
+            assert not out.dropped and sorted(out.ids) == ([1, 2, 3] if t >= swap_at + 7 else [3])
+    reuse = StreamingPredictor(predictor, max_missing=3)
+    for t in range(12):
+        dets = [(1, 0.2 * t, 0.0)] + ([(4, 0.2 * t, 2.0)] if t < 9 else [(4, 0.2 * t + 24, 2.0)] if t >= 11 else [])
+        out = reuse.update(t, dets)
+    assert list(out.dropped) == [4.0] and list(out.ids) == [1]
+    rows = np.array([(t, p, *xy) for t in range(12) for p, xy in
+                     ((1, (0.2 * t, 4.0 if t >= 9 else 0.0)), (2, (0.2 * t, 0.0 if t >= 9 else 4.0)), (3, (0.2 * t, 9.0)))])
+    fc = predictor.predict(rows, samples=0)
+    assert list(fc.ped_ids) == [3] and sorted(fc.skipped) == [1, 2]
+    assert all("two people under one id" in why for why in fc.skipped.values())
 
 
 
 def test_one_glitching_track_never_takes_a_healthy_one_with_it(predictor):
-    """Two tracks, one jumps 3e8 units at its last update: only it is dropped (its own history
-    spans the jump); the other keeps its 8 positions and is forecast. A track that has moved far away
+    """Two tracks, one runs so fast that its history spans more than one scene can hold: only it is
+    dropped; the other keeps its 8 positions and is forecast. A track that has moved far away
     as a whole (a compact history far from the others) is dropped as far, the others kept."""
     sp = StreamingPredictor(predictor)
-    for k in range(9):
-        d = [("a", 0.5 * k, 0.0), ("b", 3.0, 0.4 * k)]
-        if k == 8:
-            d[1] = ("b", 3.0e8, 0.4 * k)
-        out = sp.update(k * 0.4, d)
+    for k in range(8):  # b runs 1e4 units a step, steadily: no jump, but a span float32 cannot hold
+        out = sp.update(k * 0.4, [("a", 0.5 * k, 0.0), ("b", 3.0, 1e4 * k)])
     assert list(out.ids) == ["a"] and list(out.dropped) == ["b"] and "it jumped" in out.dropped["b"]
     sp = StreamingPredictor(predictor)
     for k in range(8):
@@ -374,3 +402,45 @@ def test_string_track_ids_give_the_numeric_stream_with_the_labels(predictor):
     with pytest.raises(ValueError, match=r"duplicate track id\(s\) in one update: \['ped-1'\]"):
         named.update(100, [("ped-1", 1.0, 2.0), ("ped-1", 1.5, 2.0)])
     assert "new" not in named._code  # the rejected update's label is forgotten with the rest
+
+
+def test_no_shipped_eth_ucy_track_changes_its_step_beyond_the_jump_limit():
+    """The jump limit (3.2 m between two 0.4 s steps) refuses no track of the shipped ETH/UCY
+    recordings: their largest change is 1.16 m (experiments/results/graph/step_change_probe.txt)."""
+    from ssagcn.inference.predict import jump_limit, step_changes
+    from ssagcn.resources import DATASET_DIR
+
+    largest = 0.0
+    for path in sorted((DATASET_DIR / "eth_ucy" / "raw" / "all_data").glob("*.txt")):
+        d = np.loadtxt(path)
+        for p in np.unique(d[:, 1]):
+            t = d[d[:, 1] == p]
+            t = t[np.argsort(t[:, 0])]
+            for run in np.split(t, np.flatnonzero(np.diff(t[:, 0]) != 10) + 1):
+                largest = max(largest, float(step_changes(run[None, :, 2:4]).max(initial=0.0)))
+    assert 1.1 < largest < jump_limit(0.4, 1.0) == pytest.approx(3.2)
+
+
+def test_reset_returns_to_a_fresh_stream_and_empty_updates_keep_the_id_type(predictor):
+    """``reset()`` forgets the tracks, the learned frame step and the draws: the same updates then
+    give what a new stream gives, samples included. An empty update (``[]`` or a (0, 3) float array)
+    says nothing of the ids' type: integer ids stay int64 after it (before: float64 after an empty
+    float array), and an empty forecast has the dtypes of a full one (mean float64)."""
+    frames = scene()
+    sp = StreamingPredictor(predictor, samples=3, max_missing=1)
+    first = [sp.update(f, frames[f]) for f in range(10)]
+    assert len(first[-1].ids) and first[-1].samples.size
+    sp.reset()
+    assert len(sp.active_ids) == 0
+    again = [sp.update(f * 7.0, frames[f]) for f in range(10)]  # another clock: the step is learned anew
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_array_equal(a.mean, b.mean)
+        np.testing.assert_array_equal(a.samples, b.samples)
+    ints = StreamingPredictor(predictor, max_missing=1)
+    for k in range(8):
+        ints.update(k, [(1, 0.4 * k, 0.0), (2, 0.0, 0.4 * k)])
+    empty = ints.update(8, np.zeros((0, 3)))
+    assert empty.mean.dtype == np.float64 and empty.mean.shape == (0, 12, 2) and empty.sigma.dtype == np.float32
+    out = ints.update(9, [(1, 0.4 * 9, 0.0), (2, 0.0, 0.4 * 9)])
+    assert ints.active_ids.dtype == np.int64 and out.ids.dtype == np.int64

@@ -54,6 +54,34 @@ MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpo
 MAX_MEDIAN_SPEED = 10.0
 
 
+#: the largest acceleration (m/s^2) a forecast track may show between two model steps: a history
+#: whose step changes by more than ``MAX_ACCELERATION * time_step^2`` (3.2 m at 0.4 s; in other
+#: units times ``model.input_scale``, 80 px on SDD) is taken for two people under one id (a
+#: tracker's id switch or reuse) and not forecast from. The largest change in all ETH/UCY recordings
+#: is 1.16 m (biwi_eth); 0.26 % of SDD's 8-step track windows change by more than 80 px, jumps of its
+#: annotation (experiments/scripts/step_change_probe.py)
+MAX_ACCELERATION = 20.0
+
+
+def jump_limit(time_step: float, input_scale: float) -> float:
+    """The largest change of a track's step between two model steps, in data units
+    (:data:`MAX_ACCELERATION` over ``time_step`` seconds, times the model's ``input_scale``)."""
+    return MAX_ACCELERATION * time_step ** 2 * input_scale
+
+
+def step_changes(obs: np.ndarray) -> np.ndarray:
+    """The largest change of each track's step between consecutive steps, for ``obs`` (n, T, 2)."""
+    if obs.shape[1] < 3:
+        return np.zeros(len(obs))
+    return np.linalg.norm(np.diff(obs, n=2, axis=1), axis=-1).max(axis=1)
+
+
+def jump_reason(change: float, limit: float, units: str, time_step: float) -> str:
+    """Why a track whose step changed by ``change`` (above ``limit``) is not forecast from its history."""
+    return (f"its step changes by {change:.3g} {units} between two steps of {time_step:g} s (more than {limit:.3g}): "
+            "two people under one id? (a tracker's id switch or reuse)")
+
+
 def speed_note(obs: np.ndarray, cfg: Config) -> str:
     """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
     pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED`, else ""."""
@@ -227,9 +255,9 @@ def forecast_scene(
                          f"name of a shipped scene; in Python scene=ssagcn.Scene.from_folder(FOLDER) or "
                          f"ssagcn.read_scene(NAME, cfg)), or {instead}")
     n, P = obs.shape[0], model.cfg.pred_len
-    if n == 0:
-        empty = np.zeros((0, P, 2), np.float32)
-        return empty, empty.copy(), np.zeros((0, P), np.float32), np.zeros((0, samples, P, 2), np.float32), empty.copy()
+    if n == 0:  # the dtypes of a forecast of some: positions float64, the spread as the model gives it
+        return (np.zeros((0, P, 2)), np.zeros((0, P, 2), np.float32), np.zeros((0, P), np.float32),
+                np.zeros((0, samples, P, 2)), np.zeros((0, P, 2)))
     dense = not uses_sparse(model.graph_cfg, n)
     check_memory(forecast_bytes(model.cfg.obs_len, P, n, samples, dense=dense),
                  f"forecasting {n} pedestrian(s) with {samples} sample(s) each ({'dense' if dense else 'sparse'} graph)",
@@ -555,6 +583,11 @@ class Predictor:
         earlier = np.isin(peds, data[data[:, 0] < window_start - 1e-6 * mstep, 1])
         keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
+        kept = np.flatnonzero(keep)  # a history that jumps is most likely two people's: not forecast from
+        change, limit = step_changes(pos[kept]), jump_limit(self.cfg.data.time_step, self.cfg.model.input_scale)
+        for i in np.flatnonzero(change > limit):
+            skipped[float(peds[kept[i]])] = jump_reason(change[i], limit, self.cfg.data.units, self.cfg.data.time_step)
+            keep[kept[i]] = False
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
         obs = pos[keep]

@@ -24,8 +24,8 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import (MAX_EXTENT, Predictor, check_scene_fit, forecast_scene, reading_scene_bank,
-                                      scene_files, scene_reader)
+from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, Predictor, check_scene_fit, forecast_scene, jump_limit,
+                                      jump_reason, reading_scene_bank, scene_files, scene_reader)
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE, beyond_exact
 from ssagcn.data.scenes import Scene
@@ -52,7 +52,7 @@ class StreamForecast:
     samples: np.ndarray | None
     #: the model's K=1 forecast (n, 12, 2) where it is not ``mean`` (a Predictor's ``eval.point``)
     point: np.ndarray | None = None
-    #: tracks with a full history that were not forecast, and why (their history was dropped)
+    #: tracks not forecast at this update because their history was dropped or restarted, and why
     dropped: dict[float, str] = field(default_factory=dict)
 
 
@@ -83,12 +83,13 @@ class StreamingPredictor:
         allow_mismatch: bool = False,
         frame_step: float | None = None,
     ):
-        point = "mean"
+        point, self.units, self.time_step = "mean", "units", MODEL_DT
         if isinstance(model, Predictor):
             self.model = model.model
             sampler = sampler or model.cfg.eval.sampler
             point = model.cfg.eval.point
             check_compatible(model.cfg.data, units, time_step, "the stream", "allow_mismatch=True", allow_mismatch)
+            self.units, self.time_step = model.cfg.data.units, model.cfg.data.time_step
         elif isinstance(model, SSAGCN):
             self.model = model.eval()
         else:
@@ -111,6 +112,8 @@ class StreamingPredictor:
             raise ValueError(f"{what} reads the scene: pass scene=ssagcn.Scene.from_folder(FOLDER) "
                              f"({scene_files(self.model)}) or scene=ssagcn.read_scene(NAME, cfg) for a shipped scene")
         self.max_missing = max_missing
+        #: a track whose step changes by more than this between updates restarts (predict.MAX_ACCELERATION)
+        self.jump_limit = jump_limit(self.time_step, self.model.cfg.input_scale)
         self.gen = torch.Generator().manual_seed(seed)
         self.obs_len = self.model.cfg.obs_len
         self._ids = np.zeros(capacity, np.float64)
@@ -133,6 +136,7 @@ class StreamingPredictor:
         #: numeric ids given as integers (an integer array, or Python / numpy ints) in every update so
         #: far: they come back as int64 rather than as the float64 slots they are kept in
         self._integer_ids: bool | None = None
+        self._fresh, self._fresh_generator = self._snapshot(), self.gen.get_state()  # what reset() returns to
 
     @property
     def active_ids(self) -> np.ndarray:
@@ -156,6 +160,8 @@ class StreamingPredictor:
         if hasattr(detections, "columns") and hasattr(detections, "to_numpy"):  # iterating one gives its column names
             raise ValueError("detections must be (n, 3) rows of id, x, y; from a DataFrame pass "
                              "df[['id', 'x', 'y']].to_numpy() (or .values.tolist() for string ids)")
+        if isinstance(detections, np.ndarray) and detections.size == 0:
+            return detections  # says nothing of the ids' kind (an empty float array is no float id)
         if isinstance(detections, np.ndarray) and detections.dtype.kind in "fiub":
             kind, integer = "number", detections.dtype.kind in "iu"
         else:
@@ -250,14 +256,27 @@ class StreamingPredictor:
         rejected or failed update leaves the predictor as it was. A track whose history became
         unusable is dropped (``StreamForecast.dropped``, and a logged warning); the others are
         still forecast."""
-        saved = {k: getattr(self, k).copy() if isinstance(getattr(self, k), (np.ndarray, list, dict)) else getattr(self, k)
-                 for k in _STATE}
+        saved = self._snapshot()
         try:
             return self._update(frame, detections)
         except BaseException:  # a rejected update, or e.g. a scene too large for the memory limit: as if never called
             for k, v in saved.items():
                 setattr(self, k, v)
             raise
+
+    def _snapshot(self) -> dict[str, Any]:
+        """A copy of the stream's state (:data:`_STATE`)."""
+        return {k: getattr(self, k).copy() if isinstance(getattr(self, k), (np.ndarray, list, dict)) else getattr(self, k)
+                for k in _STATE}
+
+    def reset(self) -> None:
+        """Forget every track, the frame step learned from the first updates and the draws made so
+        far: the stream is as just built, with the same model, settings and seed (e.g. after a
+        camera re-initialisation or a jump of the localisation; cheaper than a new one only in that
+        the scene and the model are kept)."""
+        for k, v in self._fresh.items():
+            setattr(self, k, v.copy() if isinstance(v, (np.ndarray, list, dict)) else v)
+        self.gen.set_state(self._fresh_generator)
 
     def _update(self, frame: float, detections: Any) -> StreamForecast:
         """Validate and record one update (see :meth:`update`)."""
@@ -323,9 +342,11 @@ class StreamingPredictor:
         self._count[slots] = np.minimum(self._count[slots] + 1, T)
         self._last_seen[slots] = self._tick
         self._active &= (self._tick - self._last_seen) <= self.max_missing
+        jumped = self._restart_jumps(slots)
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
         ready, obs, dropped = self._drop_unusable(ready, obs)
+        dropped = {**jumped, **dropped}
         if not self._scene_checked and len(obs):  # once, at the first forecast: a wrong scene is wrong from the start
             note = check_scene_fit(self._scene, obs)
             if note:
@@ -336,6 +357,24 @@ class StreamingPredictor:
         dropped = {(self._labels[int(k)] if self._labels else k): v for k, v in dropped.items()}
         return StreamForecast(self._frame, self._as_given(self._ids[ready].copy()), mean, sigma, rho,
                               draws if self.samples else None, None if self.point == "mean" else best, dropped)
+
+    def _restart_jumps(self, slots: np.ndarray) -> dict[float, str]:
+        """Restart from their latest position the tracks of ``slots`` whose step changed by more than
+        :attr:`jump_limit` at this update (missed updates' interpolated positions included): their
+        history is most likely another person's (an id switch or reuse), which a forecast would
+        follow off at the jump's speed. The reasons, by track id; each is logged."""
+        T = self.obs_len
+        s = slots[self._count[slots] >= 3]
+        hist = self._hist[s[:, None], (self._head[s, None] + np.arange(T)) % T]  # oldest first
+        valid = np.arange(T - 2) >= (T - self._count[s])[:, None]  # the changes among valid positions
+        change = np.where(valid, np.linalg.norm(np.diff(hist, n=2, axis=1), axis=-1), 0.0).max(axis=1, initial=0.0)
+        jumped = change > self.jump_limit
+        self._count[s[jumped]] = 1
+        reasons = {float(self._ids[k]): jump_reason(c, self.jump_limit, self.units, self.time_step)
+                   + ": it restarts from its latest position" for k, c in zip(s[jumped], change[jumped])}
+        for track, why in reasons.items():
+            log.warning("frame %g: track %s %s", self._frame, self._name(track), why)
+        return reasons
 
     def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
         """Drop the tracks that one scene cannot compute exactly in float32: first those whose own
