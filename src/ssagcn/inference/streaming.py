@@ -335,6 +335,7 @@ class StreamingPredictor:
         # tracks unseen for more than max_missing updates end, as they would had each missed update been made
         self._active &= (self._tick - self._last_seen - 1) <= self.max_missing
         slots = self._slots(ids)
+        jumped, restarted = self._jumps(slots, xy)
         self._fill_missed(slots, xy)
         T = self.obs_len
         self._hist[slots, self._head[slots]] = xy
@@ -342,11 +343,11 @@ class StreamingPredictor:
         self._count[slots] = np.minimum(self._count[slots] + 1, T)
         self._last_seen[slots] = self._tick
         self._active &= (self._tick - self._last_seen) <= self.max_missing
-        jumped = self._restart_jumps(slots)
+        self._count[slots[jumped]] = 1  # only the latest position is this track's
         ready = slots[self._count[slots] == T]
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
         ready, obs, dropped = self._drop_unusable(ready, obs)
-        dropped = {**jumped, **dropped}
+        dropped = {**restarted, **dropped}
         if not self._scene_checked and len(obs):  # once, at the first forecast: a wrong scene is wrong from the start
             note = check_scene_fit(self._scene, obs)
             if note:
@@ -358,23 +359,25 @@ class StreamingPredictor:
         return StreamForecast(self._frame, self._as_given(self._ids[ready].copy()), mean, sigma, rho,
                               draws if self.samples else None, None if self.point == "mean" else best, dropped)
 
-    def _restart_jumps(self, slots: np.ndarray) -> dict[float, str]:
-        """Restart from their latest position the tracks of ``slots`` whose step changed by more than
-        :attr:`jump_limit` at this update (missed updates' interpolated positions included): their
-        history is most likely another person's (an id switch or reuse), which a forecast would
-        follow off at the jump's speed. The reasons, by track id; each is logged."""
+    def _jumps(self, slots: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, dict[float, str]]:
+        """Which tracks of ``slots``, about to record ``xy``, change their step by more than
+        :attr:`jump_limit` with it (after missed updates, the interpolated step): their history is
+        most likely another person's (an id switch or reuse), which a forecast would follow off at
+        the jump's speed. The mask, and the reasons by track id (each logged)."""
         T = self.obs_len
-        s = slots[self._count[slots] >= 3]
-        hist = self._hist[s[:, None], (self._head[s, None] + np.arange(T)) % T]  # oldest first
-        valid = np.arange(T - 2) >= (T - self._count[s])[:, None]  # the changes among valid positions
-        change = np.where(valid, np.linalg.norm(np.diff(hist, n=2, axis=1), axis=-1), 0.0).max(axis=1, initial=0.0)
-        jumped = change > self.jump_limit
-        self._count[s[jumped]] = 1
+        head = self._head[slots]
+        prev, before = self._hist[slots, (head - 1) % T], self._hist[slots, (head - 2) % T]
+        steps = np.maximum(self._tick - self._last_seen[slots], 1)[:, None]  # 1 + the updates missed since
+        d = (xy - prev) / steps - (prev - before)
+        change = np.sqrt((d * d).sum(axis=1))
+        jumped = (self._count[slots] >= 2) & (change > self.jump_limit)
+        if not jumped.any():
+            return jumped, {}
         reasons = {float(self._ids[k]): jump_reason(c, self.jump_limit, self.units, self.time_step)
-                   + ": it restarts from its latest position" for k, c in zip(s[jumped], change[jumped])}
+                   + ": it restarts from its latest position" for k, c in zip(slots[jumped], change[jumped])}
         for track, why in reasons.items():
             log.warning("frame %g: track %s %s", self._frame, self._name(track), why)
-        return reasons
+        return jumped, reasons
 
     def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
         """Drop the tracks that one scene cannot compute exactly in float32: first those whose own
