@@ -11,7 +11,7 @@ import torch
 
 from ssagcn.checkpoints import save_model
 from ssagcn.cli import main as cli_main
-from ssagcn.config import CONFIG_DIR, Config, load_config
+from ssagcn.config import CONFIG_DIR, Config, GraphConfig, ModelConfig, load_config
 from ssagcn.io.tracks import DataFormatError
 from ssagcn.data.batches import collate
 from ssagcn.data.datasets import load_split
@@ -307,3 +307,34 @@ def test_translating_a_scene_translates_the_forecast(shift, name):
     np.testing.assert_allclose(b.mean - offset, a.mean, atol=1e-3, rtol=0)
     np.testing.assert_allclose(b.samples - offset, a.samples, atol=1e-3, rtol=0)
     np.testing.assert_allclose(b.sigma, a.sigma, atol=1e-5, rtol=0)
+
+
+def test_a_jittery_clock_is_read_on_the_nominal_grid_when_the_step_is_given():
+    """Timestamps of a loop that runs every 0.4 s with +-30 ms of jitter: without a frame step they
+    lie off any grid, and the refusal says so and how to read them (before: "gap ... 7 missing",
+    though no step was missed); with ``frame_step=0.4`` they are read on its grid, the forecast of
+    the same positions on exact times. Where an extra observation falls beside an exact one, the
+    nearer wins; frames more than 0.35 of a step off are not read, with a note. A 25 fps file with
+    fps=25 and frame_step=1 still uses every 10th frame only (its other frames are no jitter)."""
+    pred = Predictor(SSAGCN(ModelConfig(), GraphConfig()).eval(), Config())
+    rng = np.random.default_rng(0)
+    exact = np.array([(0.4 * k, p, 1.2 * 0.4 * k + p, float(p)) for k in range(12) for p in (1, 2, 3)])
+    jittered = exact.copy()  # one time per loop (frame), shared by its detections
+    jittered[:, 0] += np.repeat(rng.uniform(-0.03, 0.03, 12), 3)
+    with pytest.raises(ValueError, match=r"lie off the grid of frame steps .* give the nominal frame step \(--frame-step"):
+        pred.predict(jittered, samples=0).require_pedestrians("jittered.csv")
+    reference = pred.predict(exact, samples=0)
+    read = pred.predict(jittered, samples=0, frame_step=0.4)
+    assert list(read.ped_ids) == [1, 2, 3] and not read.notes
+    np.testing.assert_array_equal(read.mean, reference.mean)
+    extra = np.concatenate([exact, [(0.4 * 9 + 0.1, 1, 99.0, 99.0)]])  # a stray fix 0.25 step after step 9
+    np.testing.assert_array_equal(pred.predict(extra, samples=0, frame_step=0.4).mean, reference.mean)
+    late = exact.copy()
+    late[(late[:, 1] == 2) & np.isclose(late[:, 0], 0.4 * 10), 0] += 0.18  # 0.45 of a step off
+    fc = pred.predict(late, samples=0, frame_step=0.4)
+    assert list(fc.ped_ids) == [1, 3] and "resample them" in fc.notes[0]
+    video = np.array([(f, p, 0.048 * f + p, float(p)) for f in range(0, 111) for p in (1, 2)])
+    ten = pred.predict(video[video[:, 0] % 10 == 0], samples=0, fps=25, frame_step=10)
+    every = pred.predict(video, samples=0, fps=25, frame_step=1)
+    assert not every.notes[1:] and every.frame_step == 10
+    np.testing.assert_allclose(every.mean, ten.mean, atol=1e-12)

@@ -643,7 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="seed of the samples (default 0)")
     p.add_argument("--fps", type=float, default=None,
                    help="frame numbers per second of the input (default: one frame step is one model step)")
-    p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred)")
+    p.add_argument("--frame-step", type=float, default=None, help="frame increment per observation (default: inferred); given, the nominal step of a "
+                        "jittery clock: frames within 0.35 of a step of its grid are read on it")
     p.add_argument("--fill-gaps", action="store_true",
                    help="interpolate gaps of at most 2 steps between two observations inside the 8 observed steps")
     p.add_argument("--scene", default=None, help="scene folder (walkable.png + H.txt, see ssagcn.data.scenes.Scene.from_folder) "

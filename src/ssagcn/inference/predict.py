@@ -10,7 +10,9 @@ observations) is the most common positive difference of the sorted unique frames
 ``fps`` (frame numbers per second, e.g. 25 for ETH/UCY files that step by 10), the data's time step
 is ``frame_step / fps``; if that is 0.4 s / r for an integer r >= 2, every r-th frame (counted back
 from the last frame) is used; any other time step is rejected. Without ``fps`` one frame step is
-taken to be one model step.
+taken to be one model step. Observations lie on the grid of model steps counted back from the last
+frame; with ``frame_step`` given (the nominal step of a jittery clock) those within
+:data:`STEP_TOLERANCE` of a step of it are read on it, as the stream reads its updates.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ MAX_EXTENT = 1e5
 LARGE_SCENE = 1000
 log = logging.getLogger("ssagcn")
 MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
+#: how far (in model steps) a frame may lie from the grid and be read on it, where the nominal frame
+#: step is given (``frame_step=``, ``--frame-step``; the stream reads its updates so too)
+STEP_TOLERANCE = 0.35
 #: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
 #: without ``units`` that move faster are most likely in pixels (a note says so)
 MAX_MEDIAN_SPEED = 10.0
@@ -438,9 +443,10 @@ class Forecast:
             return self
         why = "; ".join(f"ped {p}: {r}" for p, r in sorted(self.skipped.items())[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
+        notes = "".join(f"; note: {n}" for n in self.notes)
         raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end at the last frame "
                          f"({self.last_frame:.12g}, steps of {self.frame_step:.12g}): {why or 'none observed'}{more}; nothing "
-                         "was written (check the frame step, --frame-step, and that every track reaches the last frame)")
+                         f"was written (check the frame step, --frame-step, and that every track reaches the last frame){notes}")
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
@@ -571,9 +577,22 @@ class Predictor:
         last = float(data[:, 0].max())
         k = (last - data[:, 0]) / mstep  # model steps before the last frame
         k_int = np.rint(k)
-        on_grid = (np.abs(k - k_int) <= 1e-6 + frame_tolerance(data[:, 0]) / mstep) & (k_int < T)
-        win = data[on_grid]
-        t_idx = (T - 1 - k_int[on_grid]).astype(np.int64)
+        off = np.abs(k - k_int)
+        exact = 1e-6 + frame_tolerance(data[:, 0]) / mstep
+        # a given (nominal) frame step reads frames within STEP_TOLERANCE of a frame step on its grid
+        tolerance = STEP_TOLERANCE / r if frame_step is not None else exact
+        on_grid = (off <= tolerance) & (k_int < T)
+        recent = k < T - 0.5
+        off_frames = np.abs(k * r - np.rint(k * r))  # off the grid of frame steps (subsampled frames are on it)
+        if stray := int((recent & (off_frames > tolerance * r)).sum()):
+            fix = (f"more than {STEP_TOLERANCE:g} of a step off: resample them" if frame_step is not None else
+                   "for a jittery clock give the nominal frame step (--frame-step, frame_step=) to read them on its grid")
+            notes.append(f"{stray} of the {int(recent.sum())} observations of the last {T} steps lie off the grid of "
+                         f"frame steps of {step:.6g} counted back from the last frame (up to "
+                         f"{off_frames[recent].max():.2g} of a step) and are not used; {fix}")
+        order = np.argsort(-off[on_grid], kind="stable")  # nearest the grid written last: it wins a shared step
+        win = data[on_grid][order]
+        t_idx = (T - 1 - k_int[on_grid][order]).astype(np.int64)
         peds, p_idx = np.unique(win[:, 1], return_inverse=True)
         present = np.zeros((len(peds), T), bool)
         pos = np.zeros((len(peds), T, 2), np.float64)

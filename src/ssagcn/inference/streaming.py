@@ -24,7 +24,7 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, Predictor, check_scene_fit, forecast_scene, jump_limit,
+from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, STEP_TOLERANCE, Predictor, check_scene_fit, forecast_scene, jump_limit,
                                       jump_reason, reading_scene_bank, scene_files, scene_reader)
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE, beyond_exact
@@ -34,8 +34,6 @@ log = logging.getLogger("ssagcn")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
           "_id_kind", "_integer_ids", "_step", "_scene_checked")
-#: how far (in model steps) an update's frame may lie from a whole number of steps after the last
-STEP_TOLERANCE = 0.35
 
 
 @dataclass
