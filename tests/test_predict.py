@@ -338,3 +338,21 @@ def test_a_jittery_clock_is_read_on_the_nominal_grid_when_the_step_is_given():
     every = pred.predict(video, samples=0, fps=25, frame_step=1)
     assert not every.notes[1:] and every.frame_step == 10
     np.testing.assert_allclose(every.mean, ten.mean, atol=1e-12)
+
+
+def test_outputs_are_written_a_row_at_a_time_and_read_back_whole(tmp_path, monkeypatch):
+    """The CSV and JSON writers stream the rows (``iter_rows``), never the whole list of
+    ``rows()`` (a crowd of 3,000 with 100 samples had peaked at 2.2 GB writing JSON); what they
+    write is every row, as ``rows()`` gives it, and strict JSON."""
+    from ssagcn.inference.predict import Forecast
+
+    pred = Predictor(SSAGCN(ModelConfig(), GraphConfig()).eval(), Config())
+    rows = np.array([(t, p, 0.5 * t + p, float(p % 3)) for t in range(8) for p in range(5)])
+    fc = pred.predict(rows, samples=3, seed=1)
+    expected = fc.rows()
+    monkeypatch.setattr(Forecast, "rows", lambda self: pytest.fail("a writer built the whole list of rows"))
+    doc = json.loads(fc.to_json(tmp_path / "f.json").read_text())
+    assert doc["predictions"] == expected and doc["num_samples"] == 3 and len(doc["observed"]) == 5
+    assert doc["observed"][0]["xy"] == fc.observed[0].tolist() and doc["frame_step"] == 1
+    table = pd.read_csv(fc.to_csv(tmp_path / "f.csv"), comment="#")
+    assert len(table) == len(expected) and table["sample_2_y"].tolist() == [r["samples"][2][1] for r in expected]

@@ -23,14 +23,14 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 import torch
 
 from ssagcn.checkpoints import load_model
 from ssagcn.config import Config, ConfigError, check_compatible, check_seed, positive_number, whole_number
-from ssagcn.io.atomic import atomic_open, atomic_write_text
+from ssagcn.io.atomic import atomic_open
 from ssagcn.provenance import version
 from ssagcn.resources import display_path
 from ssagcn.zoo import get_entry, list_models, resolve
@@ -371,18 +371,21 @@ class Forecast:
     def rows(self) -> list[dict[str, Any]]:
         """One dict per (pedestrian, step): ped, step, frame, mean_x, mean_y, sigma_x, sigma_y, rho, samples
         (K x 2), and point_x, point_y where the K=1 forecast is not the mean (:attr:`point`)."""
-        out = []
+        return list(self.iter_rows())
+
+    def iter_rows(self) -> Iterator[dict[str, Any]]:
+        """The rows of :meth:`rows` one at a time (what the writers use: a file of a large crowd with
+        many samples is written without holding all its rows as Python objects)."""
         for i, ped in enumerate(self.ped_ids):
             for s, frame in enumerate(self.frames):
-                out.append({
+                yield {
                     "ped": self.ped_label(ped), "step": s + 1, "frame": as_number(frame),
                     "mean_x": float(self.mean[i, s, 0]), "mean_y": float(self.mean[i, s, 1]),
                     "sigma_x": float(self.sigma[i, s, 0]), "sigma_y": float(self.sigma[i, s, 1]),
                     "rho": float(self.rho[i, s]), "samples": self.samples[i, :, s].tolist(),
                     **({} if self.point is None else {"point_x": float(self.point[i, s, 0]),
                                                       "point_y": float(self.point[i, s, 1])}),
-                })
-        return out
+                }
 
     def to_csv(self, path: str | Path) -> Path:
         """One row per (pedestrian, step): ``ped,step,frame,mean_x,mean_y,sigma_x,sigma_y,rho`` then
@@ -404,7 +407,7 @@ class Forecast:
             # an id that starts with "#" is quoted, so that readers skipping "#" comment lines keep its rows
             quoted = csv.writer(fh, quoting=csv.QUOTE_NONNUMERIC)
             w.writerow(header)
-            for r in self.rows():
+            for r in self.iter_rows():
                 flat = [v for xy in r["samples"] for v in xy]
                 comment_like = isinstance(r["ped"], str) and r["ped"].startswith("#")
                 (quoted if comment_like else w).writerow([r["ped"], r["step"], r["frame"]]
@@ -416,14 +419,21 @@ class Forecast:
         "reason"}], "predictions": [row, ...], "observed": [{"ped", "xy": 8 x 2}]}`` with rows as in
         :meth:`rows` (``samples`` a K x 2 list); strict JSON (no NaN)."""
         path = self._output_path(path, ".csv", "to_csv")
-        doc = {
+        head = {
             **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
             "num_samples": int(self.samples.shape[1]), "notes": self.notes,
             "skipped": [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())],
-            "predictions": self.rows(),
-            "observed": [{"ped": self.ped_label(p), "xy": self.observed[i].tolist()} for i, p in enumerate(self.ped_ids)],
         }
-        return atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False))
+        dump = lambda v: json.dumps(v, allow_nan=False)  # noqa: E731
+        with atomic_open(path, "w", encoding="utf-8") as fh:  # a row at a time: a crowd's file is not held whole
+            fh.write("{\n" + "".join(f" {dump(k)}: {dump(v)},\n" for k, v in head.items()) + ' "predictions": [')
+            for n, row in enumerate(self.iter_rows()):
+                fh.write(("," if n else "") + "\n  " + dump(row))
+            fh.write('\n ],\n "observed": [')
+            for i, p in enumerate(self.ped_ids):
+                fh.write(("," if i else "") + "\n  " + dump({"ped": self.ped_label(p), "xy": self.observed[i].tolist()}))
+            fh.write("\n ]\n}\n")
+        return path
 
     def _output_path(self, path: str | Path, other: str, use: str) -> Path:
         """``path`` as an output of this forecast; ValueError where it is the recording forecast or
