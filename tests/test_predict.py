@@ -342,7 +342,7 @@ def test_a_jittery_clock_is_read_on_the_nominal_grid_when_the_step_is_given():
 
 def test_outputs_are_written_a_row_at_a_time_and_read_back_whole(tmp_path, monkeypatch):
     """The CSV and JSON writers stream the rows (``iter_rows``), never the whole list of
-    ``rows()`` (a crowd of 3,000 with 100 samples had peaked at 2.2 GB writing JSON); what they
+    ``rows()`` (a crowd of thousands with 100 samples took gigabytes to write as JSON); what they
     write is every row, as ``rows()`` gives it, and strict JSON."""
     from ssagcn.inference.predict import Forecast
 

@@ -279,7 +279,7 @@ def test_a_track_that_jumps_away_restarts_and_the_others_still_forecast(predicto
 def test_an_id_switch_or_reuse_restarts_the_tracks_it_joins(predictor, caplog):
     """Two walkers 4 m apart at 0.5 m/s swap ids (a tracker's id switch); an id left for two updates
     comes back on someone 24 m away, within max_missing. Each history would be two people's, whose
-    forecast runs off at the jump's speed (before: 42 m and 65 m off, nothing said): both tracks of
+    forecast runs off at the jump's speed (before: tens of metres off, nothing said): both tracks of
     the switch, and the reused one, restart from their latest position with a reason, the others go
     on; 8 updates later they are forecast again. Walkers that turn hard (a 90 degree turn at 2 m/s) are
     kept. The batch path skips the same tracks with the same reason."""
