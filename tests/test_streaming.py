@@ -108,7 +108,8 @@ def test_the_frames_say_when_updates_were_missed(predictor):
         np.testing.assert_allclose(a.mean, b.mean, atol=0)
         assert (len(a.ids) > 0) == forecast
     before = gappy.active_ids.copy()
-    with pytest.raises(ValueError, match=r"frame 105 comes 1.5 model steps of 10 frame units after frame 90"):
+    with pytest.raises(ValueError, match=r"frame 105 comes 1.5 model steps of 10 frame units after frame 90.*"
+                                         r"10 is a step learned from the first two updates; give frame_step="):
         gappy.update(105, frames[10])
     np.testing.assert_array_equal(gappy.active_ids, before)
     gappy.update(100, frames[10])
@@ -116,6 +117,8 @@ def test_the_frames_say_when_updates_were_missed(predictor):
     told.update(0, frames[0])
     told.update(20, frames[2])  # one missed update, not a step of 20
     told.update(30, frames[3])
+    with pytest.raises(ValueError, match=r"10 is the step given as frame_step=$"):  # no advice to give what was given
+        told.update(45, frames[4])
     with pytest.raises(ValueError, match="frame_step must be a finite number > 0"):
         StreamingPredictor(predictor, frame_step=0)
 

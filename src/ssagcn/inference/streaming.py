@@ -124,6 +124,7 @@ class StreamingPredictor:
         self._frame: float | None = None
         #: frame units per model step: given, or the first two updates' difference
         self._step: float | None = None if frame_step is None else positive_number(frame_step, "frame_step")
+        self._step_given = frame_step is not None
         #: whether the scene was checked against the tracks (at the first forecast, :func:`check_scene_fit`)
         self._scene_checked = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
@@ -320,9 +321,12 @@ class StreamingPredictor:
         r = diff / self._step
         k = round(r)
         if k < 1 or abs(r - k) > STEP_TOLERANCE:
+            fix = ("the step given as frame_step=" if self._step_given else
+                   "a step learned from the first two updates; give frame_step= (the nominal step) if they were not "
+                   "one step apart")
             raise ValueError(f"frame {frame:.12g} comes {r:.3g} model steps of {self._step:.12g} frame units after frame "
-                             f"{self._frame:.12g}; updates come a whole number of steps apart (give frame_step= if the "
-                             "first two updates were not one step apart)")
+                             f"{self._frame:.12g}; updates come a whole number of steps apart (within "
+                             f"{STEP_TOLERANCE:g} of a step), and {self._step:.12g} is {fix}")
         return k
 
     def _record(self, frame: float, ids: np.ndarray, xy: np.ndarray, steps: int = 1) -> StreamForecast:
