@@ -211,6 +211,7 @@ def test_csv_and_json_round_trip(predictor, tmp_path):
         provenance = json.loads(fh.readline().removeprefix("# "))
         rows = list(csv.DictReader(fh))
     assert provenance == {**fc.provenance(), "units": "m", "time_step": 0.4, "seed": 0, "notes": [],
+                          "last_frame": 110, "frame_step": 10, "num_samples": 3,
                           "skipped": [{"ped": 2, "reason": "only 6 of 8 observed steps"}]}  # as the JSON file's
     assert provenance["ssagcn_version"] and provenance["sampler"] == fc.sampler
     assert len(rows) == 3 * 12
@@ -356,3 +357,18 @@ def test_outputs_are_written_a_row_at_a_time_and_read_back_whole(tmp_path, monke
     assert doc["observed"][0]["xy"] == fc.observed[0].tolist() and doc["frame_step"] == 1
     table = pd.read_csv(fc.to_csv(tmp_path / "f.csv"), comment="#")
     assert len(table) == len(expected) and table["sample_2_y"].tolist() == [r["samples"][2][1] for r in expected]
+
+
+def test_a_forecast_file_given_as_tracks_is_named_and_its_header_says_when(tmp_path):
+    """A forecast written by predict, read back as tracks (a forecast left in a recordings folder):
+    one line saying what it is (before: "lacks a column 'x'" and its 48 column names). Its CSV
+    ``#`` line carries the last frame, the frame step and K, as the JSON does."""
+    pred = Predictor(SSAGCN(ModelConfig(), GraphConfig()).eval(), Config())
+    fc = pred.predict(np.array([(10 * t, p, 0.5 * t + p, 0.0) for t in range(8) for p in (1, 2)]), samples=2)
+    path = fc.to_csv(tmp_path / "forecast.csv")
+    head = json.loads(path.read_text().splitlines()[0][1:])
+    assert (head["last_frame"], head["frame_step"], head["num_samples"]) == (70, 10, 2)
+    assert head == {k: v for k, v in json.loads(fc.to_json(tmp_path / "f.json").read_text()).items()
+                    if k not in ("predictions", "observed")}
+    with pytest.raises(DataFormatError, match=r"forecast.csv.*a forecast of ssagcn predict .* not tracks"):
+        read_tracks(path)

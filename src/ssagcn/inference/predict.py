@@ -392,8 +392,8 @@ class Forecast:
         ``point_x,point_y`` where the K=1 forecast is not the mean (:attr:`point`), then
         ``sample_0_x,sample_0_y, ..., sample_{K-1}_y`` (K columns pairs, none when K = 0); integer
         ids and frames are written as integers.
-        The first line is a ``#`` comment with :meth:`provenance`, the notes and the skipped pedestrians
-        with their reasons (``pandas.read_csv(path, comment="#")`` or ``skiprows=1``); ids that start
+        The first line is a ``#`` comment with :meth:`provenance`, the last frame, the frame step, K,
+        the notes and the skipped pedestrians with their reasons (``pandas.read_csv(path, comment="#")`` or ``skiprows=1``); ids that start
         with ``#`` are quoted, so that such readers keep their rows."""
         path = self._output_path(path, ".json", "to_json")
         k = self.samples.shape[1]
@@ -401,8 +401,7 @@ class Forecast:
         extra = [] if self.point is None else ["point_x", "point_y"]
         header += extra + [f"sample_{j}_{c}" for j in range(k) for c in ("x", "y")]
         with atomic_open(path, "w", newline="", encoding="utf-8") as fh:
-            skipped = [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())]
-            fh.write("# " + json.dumps({**self.provenance(), "notes": self.notes, "skipped": skipped}) + "\n")
+            fh.write("# " + json.dumps(self._head(), allow_nan=False) + "\n")
             w = csv.writer(fh)
             # an id that starts with "#" is quoted, so that readers skipping "#" comment lines keep its rows
             quoted = csv.writer(fh, quoting=csv.QUOTE_NONNUMERIC)
@@ -419,11 +418,7 @@ class Forecast:
         "reason"}], "predictions": [row, ...], "observed": [{"ped", "xy": 8 x 2}]}`` with rows as in
         :meth:`rows` (``samples`` a K x 2 list); strict JSON (no NaN)."""
         path = self._output_path(path, ".csv", "to_csv")
-        head = {
-            **self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
-            "num_samples": int(self.samples.shape[1]), "notes": self.notes,
-            "skipped": [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())],
-        }
+        head = self._head()
         dump = lambda v: json.dumps(v, allow_nan=False)  # noqa: E731
         with atomic_open(path, "w", encoding="utf-8") as fh:  # a row at a time: a crowd's file is not held whole
             fh.write("{\n" + "".join(f" {dump(k)}: {dump(v)},\n" for k, v in head.items()) + ' "predictions": [')
@@ -434,6 +429,13 @@ class Forecast:
                 fh.write(("," if i else "") + "\n  " + dump({"ped": self.ped_label(p), "xy": self.observed[i].tolist()}))
             fh.write("\n ]\n}\n")
         return path
+
+    def _head(self) -> dict[str, Any]:
+        """What a forecast file says before its rows (the CSV's ``#`` line, the JSON's first keys):
+        :meth:`provenance`, the last frame, the frame step, K, the notes and the skipped pedestrians."""
+        return {**self.provenance(), "last_frame": as_number(self.last_frame), "frame_step": as_number(self.frame_step),
+                "num_samples": int(self.samples.shape[1]), "notes": self.notes,
+                "skipped": [{"ped": p, "reason": r} for p, r in sorted(self.skipped.items())]}
 
     def _output_path(self, path: str | Path, other: str, use: str) -> Path:
         """``path`` as an output of this forecast; ValueError where it is the recording forecast or

@@ -174,6 +174,10 @@ def _delimiter(line: str) -> str | None:
 
 def _header_columns(cells: Sequence[str], where: str) -> list[int]:
     names = [c.strip().lower() for c in cells]
+    if {"mean_x", "mean_y", "sigma_x", "rho"} <= set(names):
+        raise DataFormatError(f"{where}: a forecast of ssagcn predict (its header names mean_x, sigma_x, rho, ...), "
+                              "not tracks: give the recording it forecast (frame ped x y), and keep forecasts out of "
+                              "the folder or glob of --input")
     cols = {}
     for key in COLUMNS:
         options = PED_ALIASES if key == "ped" else (key,)
