@@ -447,3 +447,18 @@ def test_reset_returns_to_a_fresh_stream_and_empty_updates_keep_the_id_type(pred
     assert empty.mean.dtype == np.float64 and empty.mean.shape == (0, 12, 2) and empty.sigma.dtype == np.float32
     out = ints.update(9, [(1, 0.4 * 9, 0.0), (2, 0.0, 0.4 * 9)])
     assert ints.active_ids.dtype == np.int64 and out.ids.dtype == np.int64
+
+
+def test_a_stream_forecast_names_the_frames_it_forecasts(predictor):
+    """``StreamForecast.frames``: the frame of each future step, from the step the stream uses
+    (learned from the first two updates, or given), as ``Forecast.frames`` has for a file."""
+    first = StreamingPredictor(predictor).update(5.0, [(1, 0.0, 0.0)])
+    with pytest.raises(ValueError, match="frame step is not known before its second update"):
+        first.frames
+    for given in (None, 0.4):
+        sp = StreamingPredictor(predictor, frame_step=given)
+        for k in range(8):
+            out = sp.update(100.0 + 0.4 * k, [(1, 0.5 * k, 0.0), (2, 0.0, 0.5 * k)])
+        np.testing.assert_allclose(out.frames, 100.0 + 0.4 * 7 + 0.4 * np.arange(1, 13))
+        rows = [(100.0 + 0.4 * k, p, 0.5 * k * (p == 1), 0.5 * k * (p == 2)) for k in range(8) for p in (1, 2)]
+        np.testing.assert_allclose(out.frames, predictor.predict(np.array(rows), samples=0).frames)

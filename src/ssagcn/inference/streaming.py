@@ -52,6 +52,16 @@ class StreamForecast:
     point: np.ndarray | None = None
     #: tracks not forecast at this update because their history was dropped or restarted, and why
     dropped: dict[float, str] = field(default_factory=dict)
+    #: frame units per model step (given as ``frame_step=``, or learned from the first two updates;
+    #: None before the second)
+    frame_step: float | None = None
+
+    @property
+    def frames(self) -> np.ndarray:
+        """The frame of each future step (12,): ``frame + s * frame_step`` for s = 1..12."""
+        if self.frame_step is None:
+            raise ValueError("the stream's frame step is not known before its second update (or give frame_step=)")
+        return self.frame + self.frame_step * np.arange(1, self.mean.shape[1] + 1)
 
 
 class StreamingPredictor:
@@ -359,7 +369,8 @@ class StreamingPredictor:
                                                        self._scene, self.point)
         dropped = {(self._labels[int(k)] if self._labels else k): v for k, v in dropped.items()}
         return StreamForecast(self._frame, self._as_given(self._ids[ready].copy()), mean, sigma, rho,
-                              draws if self.samples else None, None if self.point == "mean" else best, dropped)
+                              draws if self.samples else None, None if self.point == "mean" else best, dropped,
+                              self._step)
 
     def _jumps(self, slots: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, dict[float, str]]:
         """Which tracks of ``slots``, about to record ``xy``, change their step by more than
