@@ -109,11 +109,13 @@ class EmptySceneGuard(nn.Module):
         super().__init__()
         self.inner, self.pred_len = inner, pred_len
 
+    def empty(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``mu``, ``sigma`` (B, 12, 0, 2) and ``rho`` (B, 12, 0) of a scene without agents."""
+        mu = obs.new_zeros(obs.shape[0], self.pred_len, 0, 2)
+        return mu, mu.clone(), obs.new_zeros(obs.shape[0], self.pred_len, 0)
+
     def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        if obs.shape[2] == 0:
-            empty = obs.new_zeros(obs.shape[0], self.pred_len, 0, 2)
-            return empty, empty.clone(), obs.new_zeros(obs.shape[0], self.pred_len, 0)
-        return self.inner(obs, mask)
+        return self.empty(obs) if obs.shape[2] == 0 else self.inner(obs, mask)
 
 
 class EmptySceneGuardWithAdjacency(EmptySceneGuard):
@@ -121,10 +123,7 @@ class EmptySceneGuardWithAdjacency(EmptySceneGuard):
 
     def forward(self, obs: torch.Tensor, mask: torch.Tensor, adj: torch.Tensor  # type: ignore[override]
                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        if obs.shape[2] == 0:
-            empty = obs.new_zeros(obs.shape[0], self.pred_len, 0, 2)
-            return empty, empty.clone(), obs.new_zeros(obs.shape[0], self.pred_len, 0)
-        return self.inner(obs, mask, adj)
+        return self.empty(obs) if obs.shape[2] == 0 else self.inner(obs, mask, adj)
 
 
 def with_neighbours(model: SSAGCN, neighbours: str) -> SSAGCN:
