@@ -198,7 +198,7 @@ def test_ctrl_c_is_one_line_and_exit_130_and_the_rerun_resumes(model, recordings
     monkeypatch.setattr(Predictor, "predict", interrupted)
     assert main(["predict", "--input", str(recordings), *ck, "--out-dir", str(out)]) == 130
     err = capsys.readouterr().err
-    assert err.startswith("ssagcn: error: interrupted;") and len(err.strip().splitlines()) == 1
+    assert err.startswith("ssagcn: interrupted;") and len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in out.iterdir()) == ["r0.csv", MANIFEST]
     calls.clear()
     monkeypatch.setattr(Predictor, "predict", real)
@@ -207,4 +207,4 @@ def test_ctrl_c_is_one_line_and_exit_130_and_the_rerun_resumes(model, recordings
     monkeypatch.setattr(Predictor, "predict", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
     assert main(["--debug", "predict", "--input", str(recordings / "r0.txt"), *ck, "--output", str(tmp_path / "f.csv")]) == 130
     err = capsys.readouterr().err
-    assert "Traceback" in err and "KeyboardInterrupt" in err and err.strip().splitlines()[-1].startswith("ssagcn: error: interrupted")
+    assert "Traceback" in err and "KeyboardInterrupt" in err and err.strip().splitlines()[-1].startswith("ssagcn: interrupted")

@@ -181,6 +181,31 @@ def test_a_closed_pipe_ends_quietly_with_exit_0(monkeypatch, capsys):
     assert "error" not in capsys.readouterr().err
 
 
+def test_ctrl_c_while_the_package_loads_is_one_line_and_exit_130(monkeypatch, capsys):
+    """The ``ssagcn`` command (``ssagcn._entry.run``) catches Ctrl-C during its imports (torch takes
+    seconds to load), before ``main`` can: one line, exit 130 (before: a traceback from ``import
+    torch`` and death by the signal)."""
+    import builtins
+
+    from ssagcn._entry import run
+
+    real_import = builtins.__import__
+
+    def interrupted(name, *args, **kwargs):
+        if name == "ssagcn.cli":
+            raise KeyboardInterrupt
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", interrupted)
+    assert run() == 130
+    err = capsys.readouterr().err
+    assert err == "ssagcn: interrupted while loading; nothing was done\n"
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    from ssagcn.cli import INTERRUPTED
+
+    assert INTERRUPTED == 130
+
+
 def test_debug_adds_the_traceback_and_keeps_exit_code_2(tmp_path, capsys, monkeypatch):
     """--debug (or SSAGCN_DEBUG) shows how a user error arose, then the same one line and exit 2
     (before: the exception escaped, exit 1)."""

@@ -293,3 +293,44 @@ def test_a_config_without_a_radius_gets_five_network_units_in_its_data_units():
     assert Config.from_dict({"model": {"input_scale": 25.0}}).graph.radius == 125.0  # SDD pixels, 25 px ~ 1 m
     assert Config.from_dict({"model": {"input_scale": 25.0}, "graph": {"radius": 40}}).graph.radius == 40.0
     assert load_model("sdd")[1].graph.radius == 125.0 and load_model("zara1")[1].graph.radius == 5.0
+
+
+def test_a_padded_batch_gives_each_scene_the_graph_it_gets_alone(tmp_path):
+    """The switch is per scene, by its real agents: a 12-agent scene padded into a batch with a
+    45-agent one (switch at 20) keeps the dense graph in the TorchScript and ONNX files (before:
+    both took the radius graph from the padded size) and in evaluation's chunks, which never mix
+    windows of both sides."""
+    pytest.importorskip("onnxruntime")
+    from ssagcn.data.batches import size_sorted_chunks
+    from ssagcn.inference.export import onnx_forecast, onnx_session
+    from ssagcn.models.graph import sparse_switch
+
+    torch.manual_seed(0)
+    cfg = GraphConfig(neighbours="auto", sparse_above=20, radius=2.0)
+    model = SSAGCN(ModelConfig(), cfg).eval()
+    ts = torch.jit.load(str(export_model(model, tmp_path / "m.pt", "torchscript")))
+    session = onnx_session(export_model(model, tmp_path / "m.onnx", "onnx"))
+    small, big = crowd(B=1, N=12, seed=3, dtype=torch.float32), crowd(B=1, N=45, seed=4, dtype=torch.float32)
+    for order in ((big, small), (small, big)):  # either order in the batch
+        obs = torch.zeros(2, 8, 45, 2)
+        mask = torch.zeros(2, 45)
+        for b, scene in enumerate(order):
+            obs[b, :, : scene.shape[2]], mask[b, : scene.shape[2]] = scene[0], 1
+        with torch.no_grad():
+            got_ts = ts(obs, mask)[0].numpy()
+        got_onnx = onnx_forecast(session, obs.numpy(), mask.numpy())[0]
+        for b, scene in enumerate(order):
+            n = scene.shape[2]
+            with torch.no_grad():
+                alone = model.to_positions(scene, model(scene, torch.ones(1, n, dtype=torch.bool)).mu)[0].numpy()
+            np.testing.assert_allclose(got_ts[b, :, :n], alone, atol=2e-5)
+            np.testing.assert_allclose(got_onnx[b, :, :n], alone, atol=2e-5)
+    assert sparse_switch(cfg) == 20 and sparse_switch(dataclasses.replace(cfg, neighbours="dense")) is None
+
+    class Sizes:
+        sizes = np.array([30, 5, 21, 20, 19, 60, 2, 20])
+
+    chunks = size_sorted_chunks(Sizes(), 3, split_above=20)
+    assert all((Sizes.sizes[c] <= 20).all() or (Sizes.sizes[c] > 20).all() for c in chunks)
+    assert sorted(np.concatenate(chunks).tolist()) == list(range(8))
+    assert [len(c) for c in size_sorted_chunks(Sizes(), 3)] == [3, 3, 2]

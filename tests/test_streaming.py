@@ -272,7 +272,7 @@ def test_a_track_that_jumps_away_restarts_and_the_others_still_forecast(predicto
     det[det[:, 0] == 2, 1:] += 3e5  # id 2 jumps 300 km: another person under its id
     with caplog.at_level("WARNING", logger="ssagcn"):
         out = sp.update(9, det)
-    assert list(out.dropped) == [2.0] and "two people under one id" in out.dropped[2.0] and "track 2 " in caplog.text
+    assert list(out.dropped) == [2.0] and "two people under one id" in out.dropped[2.0] and "track 2: " in caplog.text
     assert sorted(out.ids) == [1.0, 3.0, 4.0, 6.0]  # every other track with 8 positions (5 came at frame 4)
     assert 2.0 in sp.active_ids  # it restarts from its latest position: no forecast until it has 8
     again = sp.update(10, frames[10])
@@ -293,7 +293,8 @@ def test_an_id_switch_or_reuse_restarts_the_tracks_it_joins(predictor, caplog):
             a, b = b, a
         out = sp.update(t, [(1, *a), (2, *b), (3, *c)])
         if t == swap_at:
-            assert sorted(out.dropped) == [1.0, 2.0] and list(out.ids) == [3]
+            assert sorted(out.dropped) == [1, 2] and list(out.ids) == [3]
+            assert all(type(k) is int for k in out.dropped)  # keyed as ids gives them (int64), not as float slots
             assert all("two people under one id" in why and "restarts from its latest position" in why
                        for why in out.dropped.values())
         elif t > swap_at:

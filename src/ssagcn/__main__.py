@@ -2,6 +2,6 @@
 
 import sys
 
-from ssagcn.cli import main
+from ssagcn._entry import run
 
-sys.exit(main())
+sys.exit(run())

@@ -888,17 +888,17 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(args, f"this needs {err.name}, which comes with the '{extra}' extra: pip install 'ssagcn[{extra}]'")
     except KeyboardInterrupt:  # Ctrl-C: every file is written atomically, so what exists is whole
         return _fail(args, "interrupted; the files written so far are complete (predict --out-dir, train and "
-                           "train-sampler resume from them when run again)", INTERRUPTED)
+                           "train-sampler resume from them when run again)", INTERRUPTED, kind="")
 
 
-def _fail(args: argparse.Namespace, message: str, code: int = 2) -> int:
+def _fail(args: argparse.Namespace, message: str, code: int = 2, kind: str = "error: ") -> int:
     """Report an error in one line (after its traceback with --debug or SSAGCN_DEBUG) and give the
     exit code: 2 for a user or environment error, whether or not --debug shows how it arose."""
     if args.debug or os.environ.get("SSAGCN_DEBUG"):
         import traceback
 
         traceback.print_exc()
-    print(f"ssagcn: error: {message}", file=sys.stderr)
+    print(f"ssagcn: {kind}{message}", file=sys.stderr)
     return code
 
 

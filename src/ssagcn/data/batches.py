@@ -109,10 +109,13 @@ class WindowDataset(torch.utils.data.Dataset):
         return collate(self.ws, indices, self.obs_len, self.scenes, centre=True)
 
 
-def size_sorted_chunks(ws: WindowSet, batch_size: int) -> list[np.ndarray]:
-    """Window indices sorted by agent count and chunked, so that evaluation pads little."""
+def size_sorted_chunks(ws: WindowSet, batch_size: int, split_above: int | None = None) -> list[np.ndarray]:
+    """Window indices sorted by agent count and chunked, so that evaluation pads little; with
+    ``split_above`` (:func:`ssagcn.models.graph.sparse_switch`) no chunk holds windows of at most
+    and of more than that many agents, so padding never moves a window across the graph's switch."""
     order = np.argsort(ws.sizes, kind="stable")
-    return [order[i : i + batch_size] for i in range(0, len(order), batch_size)]
+    cut = len(order) if split_above is None else int(np.searchsorted(ws.sizes[order], split_above, side="right"))
+    return [part[i : i + batch_size] for part in (order[:cut], order[cut:]) for i in range(0, len(part), batch_size)]
 
 
 class SizeBucketSampler(torch.utils.data.Sampler):

@@ -16,7 +16,7 @@ from ssagcn.data.windows import WindowSet
 from ssagcn.data.batches import collate, size_sorted_chunks
 from ssagcn.evaluation.metrics import MetricAccumulator
 from ssagcn.limits import check_memory, forecast_bytes
-from ssagcn.models.graph import uses_sparse
+from ssagcn.models.graph import sparse_switch, uses_sparse
 from ssagcn.evaluation.predictors import Predictor
 from ssagcn.progress import progress
 from ssagcn.data.scenes import SceneBank
@@ -39,10 +39,10 @@ def evaluate(
     gen = torch.Generator().manual_seed(seed)
     acc = MetricAccumulator()
     kept: dict[str, list] = {"index": [], "point": [], "mean": [], "samples": []}
-    chunks = size_sorted_chunks(ws, batch_size)
+    model = getattr(predictor, "model", None)  # the constant-velocity baselines build no graph
+    chunks = size_sorted_chunks(ws, batch_size, None if model is None else sparse_switch(model.graph_cfg))
     if chunks:  # the last chunk holds the largest windows
         n, pred_len = int(ws.sizes[chunks[-1]].max()), ws.traj.shape[1] - obs_len
-        model = getattr(predictor, "model", None)  # the constant-velocity baselines build no graph
         dense = model is not None and not uses_sparse(model.graph_cfg, n)
         check_memory(forecast_bytes(obs_len, pred_len, n, k, len(chunks[-1]), dense=dense),
                      f"evaluating batches of {len(chunks[-1])} window(s) of up to {n} pedestrians with {k} sample(s)",

@@ -88,17 +88,26 @@ class DenseNeighbourExport(ExportModule):
 
 
 class AutoGraphExport(nn.Module):
-    """``graph.neighbours=auto`` for TorchScript: the traced dense path up to ``sparse_above`` agents,
-    the traced sparse one above (scripted, so the switch stays a branch on N)."""
+    """``graph.neighbours=auto`` for TorchScript: the traced dense path for the scenes of up to
+    ``sparse_above`` real agents, the traced sparse one for the others (scripted, so the switch
+    stays a branch; a padded batch of both kinds runs each part on its own path)."""
 
     def __init__(self, dense: nn.Module, sparse: nn.Module, sparse_above: int):
         super().__init__()
         self.dense, self.sparse, self.sparse_above = dense, sparse, sparse_above
 
     def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        if obs.shape[2] > self.sparse_above:
+        crowd = (mask != 0).sum(1) > self.sparse_above
+        if not bool(crowd.any()):
+            return self.dense(obs, mask)
+        if bool(crowd.all()):
             return self.sparse(obs, mask)
-        return self.dense(obs, mask)
+        big, small = crowd.nonzero().squeeze(1), (~crowd).nonzero().squeeze(1)
+        mu_b, sigma_b, rho_b = self.sparse(obs.index_select(0, big), mask.index_select(0, big))
+        mu_s, sigma_s, rho_s = self.dense(obs.index_select(0, small), mask.index_select(0, small))
+        order = torch.cat([big, small]).argsort()  # back to the batch's order
+        return (torch.cat([mu_b, mu_s]).index_select(0, order), torch.cat([sigma_b, sigma_s]).index_select(0, order),
+                torch.cat([rho_b, rho_s]).index_select(0, order))
 
 
 class EmptySceneGuard(nn.Module):

@@ -83,8 +83,8 @@ def step_changes(obs: np.ndarray) -> np.ndarray:
 
 def jump_reason(change: float, limit: float, units: str, time_step: float) -> str:
     """Why a track whose step changed by ``change`` (above ``limit``) is not forecast from its history."""
-    return (f"its step changes by {change:.3g} {units} between two steps of {time_step:g} s (more than {limit:.3g}): "
-            "two people under one id? (a tracker's id switch or reuse)")
+    return (f"its step changed by {change:.3g} {units} in one step of {time_step:g} s (more than {limit:.3g} {units}): "
+            "two people under one id (a tracker's id switch or reuse)?")
 
 
 def speed_note(obs: np.ndarray, cfg: Config) -> str:
@@ -455,10 +455,10 @@ class Forecast:
             return self
         why = "; ".join(f"ped {p}: {r}" for p, r in sorted(self.skipped.items())[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
-        notes = "".join(f"; note: {n}" for n in self.notes)
+        notes = "".join(f"{n}; " for n in self.notes)  # first: a note may say why (frames off the grid)
         raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end at the last frame "
-                         f"({self.last_frame:.12g}, steps of {self.frame_step:.12g}): {why or 'none observed'}{more}; nothing "
-                         f"was written (check the frame step, --frame-step, and that every track reaches the last frame){notes}")
+                         f"({self.last_frame:.12g}, steps of {self.frame_step:.12g}): {notes}{why or 'none observed'}{more}; "
+                         "nothing was written (check the frame step, --frame-step, and that every track reaches the last frame)")
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""

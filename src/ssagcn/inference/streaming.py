@@ -51,7 +51,8 @@ class StreamForecast:
     #: the model's K=1 forecast (n, 12, 2) where it is not ``mean`` (a Predictor's ``eval.point``)
     point: np.ndarray | None = None
     #: tracks not forecast at this update because their history was dropped or restarted, and why
-    dropped: dict[float, str] = field(default_factory=dict)
+    #: (keyed by id as ``ids`` gives them)
+    dropped: dict[Any, str] = field(default_factory=dict)
     #: frame units per model step (given as ``frame_step=``, or learned from the first two updates;
     #: None before the second)
     frame_step: float | None = None
@@ -367,7 +368,7 @@ class StreamingPredictor:
             self._scene_checked = True
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen,
                                                        self._scene, self.point)
-        dropped = {(self._labels[int(k)] if self._labels else k): v for k, v in dropped.items()}
+        dropped = dict(zip(self._as_given(np.array(list(dropped), np.float64)).tolist(), dropped.values()))
         return StreamForecast(self._frame, self._as_given(self._ids[ready].copy()), mean, sigma, rho,
                               draws if self.samples else None, None if self.point == "mean" else best, dropped,
                               self._step)
@@ -387,9 +388,9 @@ class StreamingPredictor:
         if not jumped.any():
             return jumped, {}
         reasons = {float(self._ids[k]): jump_reason(c, self.jump_limit, self.units, self.time_step)
-                   + ": it restarts from its latest position" for k, c in zip(slots[jumped], change[jumped])}
+                   + " It restarts from its latest position." for k, c in zip(slots[jumped], change[jumped])}
         for track, why in reasons.items():
-            log.warning("frame %g: track %s %s", self._frame, self._name(track), why)
+            log.warning("frame %g: track %s: %s", self._frame, self._name(track), why)
         return jumped, reasons
 
     def _drop_unusable(self, ready: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[float, str]]:
@@ -413,6 +414,6 @@ class StreamingPredictor:
                                               f"than {limit:g})") + ": dropped, it restarts with an empty history"
                    for i, s in zip(np.flatnonzero(far), ready[far])}
         for track, why in dropped.items():
-            log.warning("frame %g: track %s %s", self._frame, self._name(track), why)
+            log.warning("frame %g: track %s: %s", self._frame, self._name(track), why)
         self._active[ready[far]] = False
         return ready[~far], obs[~far], dropped

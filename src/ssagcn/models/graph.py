@@ -295,6 +295,16 @@ class SparseAdjacency:
         return dense
 
 
+def sparse_switch(cfg: GraphConfig) -> int | None:
+    """The agent count above which ``graph.neighbours=auto`` gives a scene the edge-list graph (None
+    for any other setting, or a normalisation without a sparse form): batches of scenes on both
+    sides of it are split (``size_sorted_chunks``, the exported files), so each scene gets the graph
+    it gets alone."""
+    if cfg.neighbours == "auto" and cfg.normalization in SPARSE_NORMALISATIONS:
+        return cfg.sparse_above
+    return None
+
+
 def uses_sparse(cfg: GraphConfig, agents: int) -> bool:
     """Whether a scene of ``agents`` agent slots gets the edge-list path under ``cfg`` (``auto``
     stays dense for a normalisation without a sparse form)."""
@@ -453,10 +463,11 @@ def sparse_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) ->
 def dense_neighbour_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphConfig) -> torch.Tensor:
     """The graph of ``graph.neighbours`` radius or auto as a dense (B, T, N, N) matrix built from N x N
     pair tensors with no sort or search (the ONNX export's graph): the dense kernel with every pair
-    farther apart than ``graph.radius`` cut, for ``auto`` only where the scene has more than
-    ``graph.sparse_above`` agent slots. A cut pair's kernel taken as 0 is what the edge-list path
-    computes (the section's doc), so this equals :func:`adjacency`; the switch is arithmetic on N,
-    so it stays a switch when traced with a dynamic N. N^2 memory."""
+    farther apart than ``graph.radius`` cut, for ``auto`` only in the scenes of more than
+    ``graph.sparse_above`` real agents (:func:`sparse_switch`; padding does not count). A cut pair's
+    kernel taken as 0 is what the edge-list path computes (the section's doc), so each scene gets the
+    graph :func:`adjacency` gives it alone; the switch is arithmetic on the mask, so it stays a
+    switch when traced. N^2 memory."""
     if cfg.neighbours not in ("radius", "auto"):
         raise ValueError(f"dense_neighbour_adjacency builds graph.neighbours radius or auto, not {cfg.neighbours}")
     mask = agent_mask(mask)
@@ -465,9 +476,9 @@ def dense_neighbour_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphC
         dx = pos[..., None, :, 0] - pos[..., :, None, 0]
         dy = pos[..., None, :, 1] - pos[..., :, None, 1]
         far = dx * dx + dy * dy > cfg.radius * cfg.radius
-        if cfg.neighbours == "auto":  # N as a tensor (not a Python int), so a trace keeps the switch
-            slots = torch.ones_like(pos[:1, :1, :, 0]).sum()
-            far = far & (slots > cfg.sparse_above)
+        if cfg.neighbours == "auto":  # per scene, by its real agents (a tensor, so a trace keeps the switch)
+            crowd = agent_mask(mask).sum(-1) > cfg.sparse_above  # (B,)
+            far = far & crowd[:, None, None, None]
         a = torch.where(far, torch.zeros_like(a), a)
     return NORMALISATIONS[cfg.normalization](a, mask, cfg.theta)
 
