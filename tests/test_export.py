@@ -163,3 +163,26 @@ def test_the_export_says_what_of_a_model_it_leaves_out(tmp_path, capsys):
         assert cli_main(["export", "--pretrained", name, "--format", "torchscript", "--output", str(tmp_path / f"{name}.pt")]) == 0
         err = capsys.readouterr().err
         assert (dropped is None and "not exported" not in err) or f"the export gives the Gaussians only; {dropped}" in err, err
+
+
+def test_models_file_reads_the_metadata_of_exported_files(model, tmp_path, capsys):
+    """``ssagcn models FILE`` on an exported file gives the metadata the file carries (read from the
+    archive or the ONNX properties, nothing run); a model file is no exported file; a broken .onnx
+    is one line, exit 2."""
+    from ssagcn.inference.export import export_metadata
+
+    source = {"model": "mine", "units": "m", "time_step": 0.4}
+    ts = export_model(model, tmp_path / "m.pt", "torchscript", source=source)
+    ox = export_model(model, tmp_path / "m.onnx", "onnx", source=source)
+    meta_ts, meta_ox = export_metadata(ts), export_metadata(ox)
+    assert meta_ts["format"] == "torchscript" and meta_ox["format"] == "onnx"
+    assert meta_ts["ssagcn.units"] == meta_ox["ssagcn.units"] == "m" and meta_ox["ssagcn.model"] == "mine"
+    assert json.loads(meta_ox["ssagcn.graph"])["neighbours"] == model.graph_cfg.neighbours
+    save_model(model, Config(), tmp_path / "model.pt")
+    assert export_metadata(tmp_path / "model.pt") is None
+    assert cli_main(["models", str(ts), str(ox)]) == 0
+    out = capsys.readouterr().out
+    assert "(exported torchscript file," in out and "(exported onnx file," in out and "  units               m" in out
+    (tmp_path / "bad.onnx").write_bytes(b"not a model")
+    assert cli_main(["models", str(tmp_path / "bad.onnx")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

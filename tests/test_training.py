@@ -66,6 +66,8 @@ def test_fit_exports_val_selected_model(tiny_windows, tmp_path):
 
     last, exported = describe_model(tmp_path / "run" / "checkpoints" / "last.ckpt"), describe_model(r["model"])
     assert last["kind"] == "training checkpoint (Lightning)" and last["selection"]["checkpoint_epoch"] == 1
+    best = describe_model(tmp_path / "run" / "checkpoints" / "best.ckpt")["selection"]
+    assert best["checkpoint_score"] == pytest.approx(meta["best_score"]) and best["checkpoint_epoch"] == meta["best_epoch"]
     assert exported["kind"] == "model file" and exported["selection"]["best_epoch"] == meta["best_epoch"]
     assert exported["zoo"] is None and exported["selection"]["monitor"] == "val/ade"
 

@@ -149,10 +149,21 @@ def describe_model(path: str | Path) -> dict[str, Any]:
         "selection": {"fit": meta.get("fit"), "select": meta.get("select", cfg.train.select),
                       "monitor": meta.get("monitor", cfg.train.monitor), "best_score": meta.get("best_score"),
                       "best_epoch": meta.get("best_epoch"), "epochs": cfg.train.epochs, "seed": cfg.train.seed,
-                      **({"checkpoint_epoch": meta.get("epoch"), "global_step": meta.get("global_step")}
-                         if training else {})},
+                      **(_lightning_selection(raw) if training else {})},
         "provenance": {key: meta[key] for key in PROVENANCE_KEYS if key in meta},
     }
+
+
+def _lightning_selection(raw: dict[str, Any]) -> dict[str, Any]:
+    """A Lightning checkpoint's epoch and step, and the monitored val score of the epoch it was
+    saved at (its ModelCheckpoint's ``current_score``: for ``best.ckpt`` the score it was kept for)."""
+    out = {"checkpoint_epoch": raw.get("epoch"), "global_step": raw.get("global_step")}
+    for key, state in (raw.get("callbacks") or {}).items():
+        score = state.get("current_score") if isinstance(state, dict) else None
+        if str(key).startswith("ModelCheckpoint") and score is not None:
+            out["checkpoint_score"] = float(score)
+            break
+    return out
 
 
 def with_sampler_settings(path: str | Path, overrides: list[str], dataset: Any = None

@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 from ssagcn import __version__
 from ssagcn.config import ALL_SCENES, CONFIG_DIR, SPLITS, TEST_TIME_KEYS, ConfigError, load_config
 from ssagcn.io.atomic import check_writable, check_writable_folder
-from ssagcn.resources import PRESET_DIR
+from ssagcn.resources import PRESET_DIR, display_path
 from ssagcn.sampling import learned_samplers, list_samplers
 from ssagcn.zoo import list_models
 
@@ -183,7 +183,11 @@ _PROTOCOLS = {"k1": "K=1", "per_agent": "K=20 per-agent", "joint": "K=20 joint"}
 
 
 def _model_card(d: dict[str, Any]) -> list[str]:
-    """The lines of ``ssagcn models FILE`` for one :func:`~ssagcn.checkpoints.describe_model` dict."""
+    """The lines of ``ssagcn models FILE`` for one :func:`~ssagcn.checkpoints.describe_model` dict
+    (or an exported file's metadata)."""
+    if "metadata" in d:
+        return [f"{d['file']}  ({d['kind']}, {d['bytes'] / 1e6:.2f} MB, SHA-256 {d['sha256'][:12]}...)"] + [
+            f"  {key.removeprefix('ssagcn.'):<20}{value}" for key, value in d["metadata"].items()]
     data, net, smp, sel, prov = d["data"], d["network"], d["sampler"], d["selection"], d["provenance"]
     zoo = d["zoo"]
     known = f"zoo model {zoo['name']}; " if zoo else ""
@@ -208,9 +212,14 @@ def _model_card(d: dict[str, Any]) -> list[str]:
     score = "-" if sel["best_score"] is None else f"{sel['best_score']:.4g}"
     trained = f"trained on {sel['fit']}" if sel["fit"] else "trained"
     where = "" if sel["best_epoch"] is None else f" at epoch {sel['best_epoch']}"
-    text = f"{trained}, {sel['epochs']} epochs, seed {sel['seed']}; kept: {sel['select']}; {sel['monitor']} {score}{where}"
+    epochs = f"{sel['epochs']} epoch{'s' * (sel['epochs'] != 1)}"
+    text = f"{trained}, {epochs}, seed {sel['seed']}; kept: {sel['select']}"
+    if sel["best_score"] is not None or "checkpoint_epoch" not in sel:
+        text += f"; {sel['monitor']} {score}{where}"
     if "checkpoint_epoch" in sel:
         text += f"; this checkpoint: after epoch {sel['checkpoint_epoch']} (from 0), step {sel['global_step']}"
+        if "checkpoint_score" in sel:
+            text += f", {sel['monitor']} {sel['checkpoint_score']:.4g}"
     if sel["fit"] == "train+val":
         text += " (val was trained on: not a held-out score)"
     elif "sampler_settings" in prov:
@@ -230,12 +239,22 @@ def _model_card(d: dict[str, Any]) -> list[str]:
 
 
 def _describe_models(refs: list[str]) -> list[dict[str, Any]]:
+    """``ssagcn models FILE ...``: each model file, zoo name or training checkpoint described
+    (:func:`~ssagcn.checkpoints.describe_model`), or an exported file's metadata."""
     from ssagcn.checkpoints import describe_model
+    from ssagcn.inference.export import export_metadata
+    from ssagcn.io.checksums import sha256_file
 
     for ref in refs:
         if ref not in list_models() and not Path(ref).exists():
             raise ConfigError(f"{ref}: neither a model file nor a zoo model name (`ssagcn models` lists the zoo)")
-    return [describe_model(ref) for ref in refs]
+    cards = []
+    for ref in refs:
+        exported = None if ref in list_models() else export_metadata(ref)
+        cards.append(describe_model(ref) if exported is None else
+                     {"file": display_path(ref), "sha256": sha256_file(ref), "bytes": Path(ref).stat().st_size,
+                      "kind": f"exported {exported.pop('format')} file", "metadata": exported})
+    return cards
 
 
 def cmd_models(args: argparse.Namespace) -> int:

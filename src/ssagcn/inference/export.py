@@ -45,6 +45,7 @@ import dataclasses
 import io
 import json
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -234,6 +235,29 @@ def export_model(model: SSAGCN, path: str | Path, fmt: str, adjacency: str = "in
         raise ValueError("models with a scene branch cannot be exported yet")
     fn = export_torchscript if fmt == "torchscript" else export_onnx
     return fn(model, path, adjacency, source=source)
+
+
+def export_metadata(path: str | Path) -> dict[str, str] | None:
+    """The ``ssagcn.*`` metadata of a file ``export`` wrote (``{"format": "onnx" | "torchscript",
+    key: value, ...}``), read without running or unpickling anything; None for any other file.
+    ONNX needs the ``export`` extra (the ``onnx`` package)."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    if zipfile.is_zipfile(path):  # TorchScript: the metadata is the archive's extra/ssagcn.json
+        with zipfile.ZipFile(path) as archive:
+            extra = [n for n in archive.namelist() if n.endswith("/extra/ssagcn.json")]
+            return {"format": "torchscript", **json.loads(archive.read(extra[0]))} if extra else None
+    if path.suffix.lower() != ".onnx":
+        return None
+    import onnx
+
+    try:
+        proto = onnx.load(str(path), load_external_data=False)
+    except Exception:  # not an ONNX model after all (onnx raises DecodeError and others)
+        return None
+    props = {p.key: p.value for p in proto.metadata_props if p.key.startswith("ssagcn.")}
+    return {"format": "onnx", **props} if props else None
 
 
 def onnx_session(path: str | Path, threads: int = 1) -> Any:

@@ -28,7 +28,9 @@ def safe_torch_load(path: str | Path, error: type[Exception], missing: str, unre
     ``"{missing}: {path}"`` / ``"{path}: {unreadable} (...)"``, then ``advice`` (what to give instead)."""
     path = Path(path)
     if path.is_dir():
-        raise error(f"{path}: is a folder, not a file (give the .pt inside it, e.g. {path / 'model.pt'})")
+        inside = sorted(p.name for p in path.iterdir() if p.suffix in (".pt", ".ckpt"))
+        example = f"one of {', '.join(inside[:4])}" if inside else "a model file"
+        raise error(f"{path}: is a folder, not a file (give {example} inside it)")
     if not path.is_file():
         raise error(f"{missing}: {path}")
     try:
@@ -71,7 +73,8 @@ def _load_failure(err: Exception, path: Path) -> str:
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
     """A model file or training checkpoint as its dict; CheckpointError naming the file otherwise."""
     obj = safe_torch_load(path, CheckpointError, "checkpoint not found", "not a readable checkpoint",
-                          "give a model file written by ssagcn train or train-sampler (model.pt), or --pretrained NAME")
+                          "give a model file written by ssagcn train or train-sampler (model.pt), or a shipped "
+                          "model by name (ssagcn models lists them)")
     if not isinstance(obj, dict):
         raise CheckpointError(f"{path}: unexpected checkpoint content ({type(obj).__name__})")
     return obj
