@@ -81,7 +81,7 @@ def test_training_without_the_train_extra(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "lightning", None)  # as if not installed: import raises
     assert main(["train", "--split", "zara1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["ssagcn: error: training needs the 'train' extra: pip install 'ssagcn[train]'"]
+    assert err == ["ssagcn: error: training needs the 'train' extra (Lightning): pip install 'ssagcn[train]'"]
 
 
 def test_user_config_inherits_the_shipped_base(tmp_path):

@@ -159,6 +159,12 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     assert predictor.predict(walking, samples=0).notes == []
     px = Config.from_dict({"data": {"units": "px"}})
     assert speed_note(rows[:, 2:][None], px) == "" and speed_note(np.zeros((0, 8, 2)), predictor.cfg) == ""
+    # pixel tracks whose steps also change by more than the jump limit: skipped as id switches, and
+    # the note is still made from them (before: judged on the survivors, none here, so no note)
+    jerky = np.array([[f * 10, p, (8.0 + 6.0 * (f % 2)) * f, 10.0 * p] for f in range(8) for p in (1, 2)])
+    both = predictor.predict(jerky, samples=0)
+    assert len(both.ped_ids) == 0 and all("two people under one id" in r for r in both.skipped.values())
+    assert [n for n in both.notes if "pixel model" in n]
 
 
 def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):

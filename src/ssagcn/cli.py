@@ -154,12 +154,13 @@ def _progress_bar(args: argparse.Namespace) -> bool:
     return not (args.no_progress or args.quiet) and sys.stdout.isatty()
 
 
-def _require_training() -> None:
-    """Import Lightning (the ``train`` extra) and quiet its info lines (tips, devices) unless -vv."""
+def _require_training(why: str = "training") -> None:
+    """Import Lightning (the ``train`` extra) for ``why`` and quiet its info lines (tips, devices)
+    unless -vv."""
     try:
         import lightning  # noqa: F401
     except ImportError:
-        raise ConfigError("training needs the 'train' extra: pip install 'ssagcn[train]'") from None
+        raise ConfigError(f"{why} needs the 'train' extra (Lightning): pip install 'ssagcn[train]'") from None
     for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
         logging.getLogger(name).setLevel(logging.INFO if _VERBOSITY >= 2 else logging.WARNING)
 
@@ -489,7 +490,7 @@ def _predict_many(args: argparse.Namespace, pred) -> int:
     if args.devices is None and args.strategy is None and args.num_nodes is None:
         report = predict_many(pred, inputs, args.out_dir, fmt, settings, resume)
     else:
-        _require_training()
+        _require_training("predict on several processes (--devices, --strategy, --num-nodes)")
         report = predict_many_distributed(pred, inputs, args.out_dir, fmt, settings, resume,
                                           devices=lightning_devices(args.devices or "1"),
                                           strategy=args.strategy or "auto", num_nodes=args.num_nodes or 1)

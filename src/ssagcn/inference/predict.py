@@ -614,7 +614,10 @@ class Predictor:
         earlier = np.isin(peds, data[data[:, 0] < window_start - 1e-6 * mstep, 1])
         keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
-        kept = np.flatnonzero(keep)  # a history that jumps is most likely two people's: not forecast from
+        kept = np.flatnonzero(keep)
+        if units is None and (note := speed_note(pos[kept], self.cfg)):  # before the jumps: pixels jump too
+            notes.append(note)
+        # a history that jumps is most likely two people's: not forecast from
         change, limit = step_changes(pos[kept]), jump_limit(self.cfg.data.time_step, self.cfg.model.input_scale)
         for i in np.flatnonzero(change > limit):
             skipped[float(peds[kept[i]])] = jump_reason(change[i], limit, self.cfg.data.units, self.cfg.data.time_step)
@@ -622,8 +625,6 @@ class Predictor:
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
         obs = pos[keep]
-        if units is None and (note := speed_note(obs, self.cfg)):
-            notes.append(note)
         if len(obs) >= LARGE_SCENE:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
