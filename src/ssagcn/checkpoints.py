@@ -77,7 +77,11 @@ def load_model(path: str | Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
     """Load a model by zoo name (``ssagcn models``), a model file or a Lightning training
     checkpoint; clear errors on mismatch."""
     path = resolve(path)
-    obj = read_checkpoint(path)
+    return _model_of(read_checkpoint(path), path)
+
+
+def _model_of(obj: dict[str, Any], path: Path) -> tuple[SSAGCN, Config, dict[str, Any]]:
+    """The checked model, config and meta of ``obj``, the checkpoint read from ``path``."""
     try:
         if obj.get("format") == FORMAT:
             config = _with_package_paths(obj["config"], list(obj.get("package_paths", [])))
@@ -123,8 +127,8 @@ def describe_model(path: str | Path) -> dict[str, Any]:
     uses with the test-time settings ``set-sampler`` may change, how it was selected, and the
     commands that made it."""
     file = resolve(path)
-    model, cfg, meta = load_model(file)
     raw = read_checkpoint(file)
+    model, cfg, meta = _model_of(raw, file)
     heads = {section: count_parameters(head) for section, head in model.sampler_heads.items()}
     network = count_parameters(model) - sum(heads.values())
     d, m = cfg.data, cfg.model

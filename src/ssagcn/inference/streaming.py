@@ -36,6 +36,11 @@ _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", 
           "_id_kind", "_integer_ids", "_step", "_scene_checked")
 
 
+def _copied(value: Any) -> Any:
+    """``value`` as a state snapshot holds it: arrays, lists and dicts copied, the rest as they are."""
+    return value.copy() if isinstance(value, (np.ndarray, list, dict)) else value
+
+
 @dataclass
 class StreamForecast:
     """Forecast of one update: ``ids`` (n,) in the order they were detected (numbers, or strings as
@@ -135,7 +140,6 @@ class StreamingPredictor:
         self._frame: float | None = None
         #: frame units per model step: given, or the first two updates' difference
         self._step: float | None = None if frame_step is None else positive_number(frame_step, "frame_step")
-        self._step_given = frame_step is not None
         #: whether the scene was checked against the tracks (at the first forecast, :func:`check_scene_fit`)
         self._scene_checked = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
@@ -146,7 +150,8 @@ class StreamingPredictor:
         #: numeric ids given as integers (an integer array, or Python / numpy ints) in every update so
         #: far: they come back as int64 rather than as the float64 slots they are kept in
         self._integer_ids: bool | None = None
-        self._fresh, self._fresh_generator = self._snapshot(), self.gen.get_state()  # what reset() returns to
+        # what reset() returns to; its _step is the frame_step given, if any
+        self._fresh, self._fresh_generator = self._snapshot(), self.gen.get_state()
 
     @property
     def active_ids(self) -> np.ndarray:
@@ -276,8 +281,7 @@ class StreamingPredictor:
 
     def _snapshot(self) -> dict[str, Any]:
         """A copy of the stream's state (:data:`_STATE`)."""
-        return {k: getattr(self, k).copy() if isinstance(getattr(self, k), (np.ndarray, list, dict)) else getattr(self, k)
-                for k in _STATE}
+        return {k: _copied(getattr(self, k)) for k in _STATE}
 
     def reset(self) -> None:
         """Forget every track, the frame step learned from the first updates and the draws made so
@@ -285,7 +289,7 @@ class StreamingPredictor:
         camera re-initialisation or a jump of the localisation; cheaper than a new one only in that
         the scene and the model are kept)."""
         for k, v in self._fresh.items():
-            setattr(self, k, v.copy() if isinstance(v, (np.ndarray, list, dict)) else v)
+            setattr(self, k, _copied(v))
         self.gen.set_state(self._fresh_generator)
 
     def _update(self, frame: float, detections: Any) -> StreamForecast:
@@ -332,7 +336,7 @@ class StreamingPredictor:
         r = diff / self._step
         k = round(r)
         if k < 1 or abs(r - k) > STEP_TOLERANCE:
-            fix = ("the step given as frame_step=" if self._step_given else
+            fix = ("the step given as frame_step=" if self._fresh["_step"] is not None else
                    "a step learned from the first two updates; give frame_step= (the nominal step) if they were not "
                    "one step apart")
             raise ValueError(f"frame {frame:.12g} comes {r:.3g} model steps of {self._step:.12g} frame units after frame "

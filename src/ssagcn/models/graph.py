@@ -477,7 +477,7 @@ def dense_neighbour_adjacency(pos: torch.Tensor, mask: torch.Tensor, cfg: GraphC
         dy = pos[..., None, :, 1] - pos[..., :, None, 1]
         far = dx * dx + dy * dy > cfg.radius * cfg.radius
         if cfg.neighbours == "auto":  # per scene, by its real agents (a tensor, so a trace keeps the switch)
-            crowd = agent_mask(mask).sum(-1) > cfg.sparse_above  # (B,)
+            crowd = mask.sum(-1) > cfg.sparse_above  # (B,)
             far = far & crowd[:, None, None, None]
         a = torch.where(far, torch.zeros_like(a), a)
     return NORMALISATIONS[cfg.normalization](a, mask, cfg.theta)
