@@ -90,7 +90,7 @@ def test_a_dataset_registered_outside_the_package_trains_and_evaluates(monkeypat
 
 
 def test_unknown_dataset_is_an_error(capsys):
-    with pytest.raises(ConfigError, match="not a shipped dataset"):
+    with pytest.raises(ConfigError, match="not a registered dataset"):
         build_dataset("kitti")
     assert main(["evaluate", "--dataset", "kitti"]) == 2
     assert "eth_ucy, sdd" in capsys.readouterr().err

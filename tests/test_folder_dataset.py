@@ -29,7 +29,8 @@ def write_csv(rows: np.ndarray, path, order=("x", "frame", "y", "ped")) -> None:
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
-    """A dataset folder made of shipped files: train/val from crowds_zara03, test from zara02's val part."""
+    """A dataset folder made of shipped files: train/val from crowds_zara03, test from zara02's val part
+    (which the zoo's zara2 models held out; zara1's chose their epoch on it, so evaluate refuses them)."""
     root = tmp_path_factory.mktemp("mydata") / "site"
     for phase, name in (("train", "train/crowds_zara03_train.txt"), ("val", "val/crowds_zara03_val.txt"),
                         ("test", "val/crowds_zara02_val.txt")):
@@ -158,7 +159,7 @@ def test_best_of_k_rows_are_named_by_their_k(site, tmp_path, capsys):
     """--samples K labels the best-of-K rows and protocols K (not 20); K=0 gives the K=1 rows only
     (no sampled baseline); K=1 and negative K are refused before any work."""
     out = tmp_path / "k3.json"
-    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--seed", "0", "--samples", "3",
+    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara2", "--seed", "0", "--samples", "3",
                  "--output", str(out)]) == 0
     table = capsys.readouterr().out
     assert "| ssagcn | K=3 per-agent |" in table and "| cv_sampled | K=3 joint |" in table and "K=20 " not in table
@@ -166,16 +167,16 @@ def test_best_of_k_rows_are_named_by_their_k(site, tmp_path, capsys):
     assert res["protocols"]["per_agent"].startswith("K=3 per-agent: min over 3 samples") and res["samples"] == 3
     assert res["protocols"]["per_agent"].endswith("(the paper's and Social-STGCNN's protocol, which they use with K=20).")
     for flag, value in (("--seed", "0,0"), ("--seed", "1,2,1")):  # a seed twice would count twice in mean and spread
-        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", flag, value]) == 2
+        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara2", flag, value]) == 2
         assert "is given twice; give each once" in capsys.readouterr().err
-    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 0
+    assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0"]) == 0
     table = capsys.readouterr().out
     assert "| ssagcn | K=1 |" in table and "per-agent" not in table and "cv_sampled" not in table
     for flag in (["--seed", "0"], ["--sampler", "halton"]):  # they apply to samples, and K=0 draws none
-        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0", *flag]) == 2
+        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0", *flag]) == 2
         assert f"{flag[0]} applies to the samples, and --samples 0 asks for none" in capsys.readouterr().err
     for k in ("1", "-1"):
-        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", k]) == 2
+        assert main(["evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", k]) == 2
         assert "K of best-of-K is 0 (the K=1 rows only) or at least 2" in capsys.readouterr().err
 
 
@@ -195,7 +196,7 @@ def test_phases_without_windows_are_refused_naming_them(site, tmp_path, capsys):
             assert main(["train", "--dataset", str(root), "--set", "train.epochs=1", "--out-dir", str(run)]) == 2
             assert not run.exists()
         else:
-            assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara1", "--seed", "0"]) == 2
+            assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara2", "--seed", "0"]) == 2
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1, lines  # the error alone, not a per-file warning before it
         assert lines[0].startswith(f"ssagcn: error: site: its {phase} files (1) give no window of 8 + 12 "
@@ -249,7 +250,7 @@ def test_a_scene_that_misses_its_tracks_is_refused_before_any_number(site, tmp_p
     shutil.copytree(site, root)
     for name in ("crowds_zara02", "crowds_zara03"):  # a file's scene: its stem without _train / _val
         write_scene(root / "scenes" / name, width=100, height=100, metres_per_pixel=1.0)
-    cmd = ["evaluate", "--dataset", str(root), "--pretrained", "zara1_goal", "--samples", "0"]
+    cmd = ["evaluate", "--dataset", str(root), "--pretrained", "zara2_goal", "--samples", "0"]
     test_file = next((root / "test").iterdir())
     shown: list[str] = []
     with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
@@ -326,7 +327,7 @@ def test_string_ids_name_the_saved_predictions_and_the_graph_plot(site, tmp_path
     lines = ["frame,ped,x,y"] + [f"{r[0]:g},{name[r[1]]},{r[2]:g},{r[3]:g}" for r in rows]
     test.write_text("\n".join(lines) + "\n")
     npz = tmp_path / "pred.npz"
-    assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara1", "--seed", "0",
+    assert main(["evaluate", "--dataset", str(root), "--pretrained", "zara2", "--seed", "0",
                  "--save-predictions", str(npz)]) == 0
     with np.load(npz) as z:
         saved = [str(t) for t in z["ped_labels"]]
@@ -338,3 +339,62 @@ def test_string_ids_name_the_saved_predictions_and_the_graph_plot(site, tmp_path
     with np.load(npz) as z:
         a, b = z["window_offsets"][3:5]
     assert drawn[0] == drawn[1] == saved[a:b] and all(t.startswith("walker-") for t in drawn[0])
+
+
+def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
+    """evaluate refuses a model whose training or selection data hold more than 1 % of the scored
+    agents (before: a normal table, e.g. hotel's model 0.44 / 0.71 on eth's test camera, which its
+    train + val files hold in full). The same recording is found however its file is named, its ids
+    spelled or its frames numbered; a model that held it out is scored."""
+    assert main(["-q", "evaluate", "--split", "eth", "--pretrained", "hotel", "--seed", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("ssagcn: error: hotel: 100% of the 181 test agents of eth_ucy split eth lie in the data it was "
+                   "trained or selected on (eth_ucy split hotel, its train+val files), so its test score would not be "
+                   "held out; score it on its own split's test files (--split hotel), or score a model that held them out")
+    assert main(["-q", "evaluate", "--split", "hotel", "--pretrained", "eth_ucy", "--samples", "0"]) == 2
+    assert "(eth_ucy split all, its train+val files)" in capsys.readouterr().err
+    # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out
+    assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 2
+    assert "of site lie in the data it was trained or selected on (eth_ucy split zara1" in capsys.readouterr().err
+    assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0"]) == 0
+    # its own val files are a val score (the selection's), not a refusal
+    assert main(["-q", "evaluate", "--split", "hotel", "--phase", "val", "--pretrained", "hotel", "--samples", "0"]) == 0
+
+
+def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp_path):
+    """seen_share compares people at moments, not files: the site's test recording (written with six
+    significant digits) with string ids,
+    frames shifted by 10,000 and another file name is still wholly seen by zara1's model; with its
+    second half moved 100 m (positions nobody walked) about half seen; and by zara2's model, which
+    held it out, not at all."""
+    from ssagcn.data.datasets.base import seen_share
+    from ssagcn.zoo import resolve
+    from ssagcn.checkpoints import load_model
+
+    zara1 = load_model(resolve("zara1"))[1].data
+    rows = read_tracks(site / "test" / "crowds_zara02_val.csv").data
+    frames = np.unique(rows[:, 0])
+    moved = rows.copy()
+    moved[moved[:, 0] > frames[len(frames) // 2], 2] += 100.0
+    for share, kept in ((1.0, rows), (0.5, moved)):
+        folder = tmp_path / f"copy{share}"
+        for phase in ("train", "val", "test"):
+            (folder / phase).mkdir(parents=True)
+        lines = ["frame,ped,x,y"] + [f"{f + 10_000:g},walker-{p:g},{float(x)!r},{float(y)!r}" for f, p, x, y in kept]
+        (folder / "test" / "renamed.csv").write_text("\n".join(lines) + "\n")
+        for phase in ("train", "val"):
+            (folder / phase / "other.csv").write_text((site / "train" / "crowds_zara03_train.csv").read_text())
+        (folder / "dataset.yaml").write_text("units: m\nfps: 25\n")
+        ds = FolderDataset.from_folder(folder)
+        cfg = ds.split_config(ds.name)
+        ws, _ = ds.windows(cfg, "test")
+        got = seen_share(zara1, ws, cfg.data, "test")
+        if share < 1:  # the agents whose first two positions come before the move
+            first = np.repeat(ws.start_frames, ws.sizes) - 10_000
+            share = float(np.mean(first + 10 <= frames[len(frames) // 2]))
+        assert got == pytest.approx(share, abs=0.01 if share == 1 else 0.05) and 0.2 < share <= 1
+        # a copy of a file it trained on is seen, whatever phase it is scored as (not wholly: the folder
+        # cuts windows of one pedestrian, which ETH/UCY's min_peds=2 never trained on)
+        assert seen_share(zara1, ds.windows(cfg, "train")[0], cfg.data, "val") > 0.9
+    unseen = ds.windows(cfg, "test")[0]
+    assert seen_share(load_model(resolve("zara2"))[1].data, unseen, cfg.data, "test") == 0.0

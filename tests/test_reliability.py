@@ -537,3 +537,80 @@ def test_a_resumed_batch_redoes_an_input_that_changed(tmp_path, capsys):
     (folder / "a.csv").write_text("frame,ped,x,y\n0,1,2\n")  # now malformed
     assert cli_main(args + ["--no-resume"]) == 1
     assert not (out / "a.csv").exists() and (out / "b.csv").exists()
+
+
+def test_a_model_row_may_not_take_a_baseline_or_count_name(capsys):
+    """--name cv (or cv_sampled, windows, agents, files) is refused in one line: before, the CLI crashed
+    on the table and the Python API replaced the model's results with the baseline's."""
+    from ssagcn.data.datasets import build_dataset
+    from ssagcn.evaluation.benchmark import RESERVED_ROWS, evaluate_dataset
+
+    assert RESERVED_ROWS == ("cv", "cv_sampled", "windows", "agents", "files")
+    for name in RESERVED_ROWS:
+        assert cli_main(["evaluate", "--split", "hotel", "--pretrained", "hotel", "--name", name, "--seed", "0"]) == 2
+        assert _one_error_line(capsys.readouterr().err) == (
+            f"ssagcn: error: model row name {name!r} is taken by the results' own rows and counts (cv, cv_sampled, "
+            "windows, agents, files): name the model otherwise (--name, or the key of models)")
+    with pytest.raises(ConfigError, match="model row name 'cv' is taken"):
+        evaluate_dataset(build_dataset("eth_ucy"), {"cv": "hotel"}, ["hotel"], "test", [0], 20)
+
+
+def test_seeds_are_checked_alike_everywhere(capsys):
+    """A negative seed is refused by evaluate as by predict (before: accepted, "seeds [-1]"); a seed
+    that is no whole number is named as an int (before: "invalid parse value")."""
+    assert cli_main(["evaluate", "--split", "hotel", "--pretrained", "hotel", "--seed", "-1"]) == 2
+    assert "seed must be >= 0, got -1" in _one_error_line(capsys.readouterr().err)
+    with pytest.raises(SystemExit) as exit_:  # argparse's own refusal: exit 2, one line
+        cli_main(["evaluate", "--split", "hotel", "--pretrained", "hotel", "--seed", "1.5"])
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err == ("ssagcn evaluate: error: argument --seed: invalid int value: '1.5' "
+                                       "(see ssagcn evaluate --help)\n")
+
+
+def test_config_keys_that_nothing_reads_are_refused(capsys):
+    """eval.seeds is read by no command, and eval.samples only by a learned sampler's stage: setting
+    them is refused (before: train accepted and recorded them, `models` reported K=5, and evaluate
+    and predict used 20 and seeds 0-2); a model file that records eval.seeds as every older one does
+    still loads. Graph settings are checked when a config is read, so `params` refuses them too
+    (before: only train did), and a self weight the normalisation divides by must be > 0."""
+    from ssagcn.config import load_config
+
+    for item, message in (("eval.seeds=[7]", "eval.seeds=[7]: no command reads the seeds from a config"),
+                          ("eval.samples=5", "eval.samples=5: it is the K a learned sampler's stage chooses its epoch on"),
+                          ("graph.kernel=foo", "graph.kernel must be one of ssa, stgcnn, plain, got 'foo'"),
+                          ("graph.normalization=foo", "graph.normalization must be one of softmax_row"),
+                          ("graph.theta=-5", "graph.theta must be a finite number > 0 (the self weight of "
+                                             "graph.normalization=public), got -5.0"),
+                          ("graph.theta=0", "graph.theta must be a finite number > 0")):
+        for cmd in (["params"], ["train", "--split", "hotel", "--set", "train.epochs=1"]):
+            assert cli_main([*cmd, "--set", item]) == 2, (cmd, item)
+            assert message in _one_error_line(capsys.readouterr().err)
+    assert load_config(None, ["graph.normalization=softmax_row", "graph.theta=-1"]).graph.theta == -1  # a logit there
+    legacy = Config.from_dict({"eval": {"seeds": [0, 1, 2], "samples": 20}})
+    assert legacy == Config() and not hasattr(legacy.eval, "seeds")
+    stage = load_config(None, ["purposive.samples=5", "eval.samples=5"])  # a purposive stage of K=5
+    assert stage.eval.samples == 5
+
+
+def test_a_windowless_file_is_named_also_when_the_windows_come_from_the_cache(tmp_path, monkeypatch):
+    """The warning for a file that gives no window (where others give some) is shown on a cache hit
+    too, as datasets.md says (before: only when the windows were first built); once per process."""
+    import warnings as w
+
+    import ssagcn.data.windows as windows
+    from ssagcn.config import DataConfig
+    from ssagcn.data.windows import load_windows
+
+    good, short = tmp_path / "good.txt", tmp_path / "short.txt"
+    np.savetxt(good, walkers(3, 20))
+    np.savetxt(short, walkers(2, 5))
+    data = DataConfig(min_peds=1)
+    for hit in (False, True):  # built, then read from the cache (in a "new process": the once-set cleared)
+        monkeypatch.setattr(windows, "_WARNED_WINDOWLESS", set())
+        with w.catch_warnings(record=True) as caught:
+            w.simplefilter("always")
+            ws = load_windows([good, short], data, cache_dir=tmp_path / "cache")
+            again = load_windows([good, short], data, cache_dir=tmp_path / "cache")
+        assert len(ws) == len(again) > 0 and (tmp_path / "cache").is_dir() == True  # noqa: E712
+        shown = [str(c.message) for c in caught]
+        assert shown == [f"{short}: no window of 20 frames with >= 1 pedestrians"], (hit, shown)

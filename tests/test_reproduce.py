@@ -1,5 +1,7 @@
 """`ssagcn reproduce`: the collision rule, the variant registry and the retraining plan."""
 
+import json
+
 import pytest
 import torch
 
@@ -46,23 +48,62 @@ def test_tables_compare_like_with_like():
     assert VARIANTS["theta_0.10"].checkpoint("eth") == VARIANTS["fssa_111"].checkpoint("eth")
 
 
-def test_plan_lists_missing_checkpoints_once(tmp_path, monkeypatch):
-    import ssagcn.evaluation.reproduce as rp
-
-    monkeypatch.setattr(rp, "ABLATION_DIR", tmp_path)
-    monkeypatch.setitem(rp.VARIANTS, "fssa_111", rp.Variant("fssa_111", "x"))
-    monkeypatch.setitem(rp.VARIANTS, "theta_0.10", rp.VARIANTS["fssa_111"])
-    todo = plan(["fssa_111", "theta_0.10"], ["eth", "hotel"])
+def test_plan_lists_the_models_not_yet_retrained_once(tmp_path):
+    """--retrain trains under --run-dir what is not finished there (the shipped files do not count,
+    and are never written): theta 0.10 is fssa_111, trained once; --force trains all again."""
+    runs = tmp_path / "runs"
+    todo = plan(["fssa_111", "theta_0.10"], ["eth", "hotel"], runs)
     assert [(v.name, s) for v, s in todo] == [("fssa_111", "eth"), ("fssa_111", "hotel")]
-    (tmp_path / "fssa_111").mkdir()
-    (tmp_path / "fssa_111" / "eth.pt").write_bytes(b"x")
-    assert [(v.name, s) for v, s in plan(["fssa_111"], ["eth", "hotel"])] == [("fssa_111", "hotel")]
-    assert len(plan(["fssa_111"], ["eth", "hotel"], force=True)) == 2
+    assert VARIANTS["fssa_111"].checkpoint("eth").is_file()  # shipped, yet planned: it is not retrained here
+    done = VARIANTS["fssa_111"].retrained(runs, "eth")
+    assert done == runs / "fssa_111" / "eth" / "model.pt"
+    done.parent.mkdir(parents=True)
+    done.write_bytes(b"x")
+    assert [(v.name, s) for v, s in plan(["fssa_111"], ["eth", "hotel"], runs)] == [("fssa_111", "hotel")]
+    assert len(plan(["fssa_111"], ["eth", "hotel"], runs, force=True)) == 2
+    # a table reads the retrained model where there is one, else the shipped one
+    assert VARIANTS["fssa_111"].model("eth", runs) == done
+    assert VARIANTS["fssa_111"].model("hotel", runs) == VARIANTS["fssa_111"].checkpoint("hotel")
+    assert VARIANTS["fssa_111"].model("eth") == VARIANTS["fssa_111"].checkpoint("eth")
+
+
+def test_retrain_writes_into_the_run_folder_never_the_package(tmp_path, monkeypatch):
+    """reproduce --retrain --force exports each model into --run-dir and builds the table from it,
+    naming it; the shipped file is untouched (before: it was replaced in the installed package)."""
+    import ssagcn.evaluation.reproduce as rp
+    import ssagcn.training.trainer as trainer
+    from ssagcn.cli import main
+    from ssagcn.io.checksums import sha256_file as sha256
+
+    shipped = VARIANTS["stgcnn_kernel"].checkpoint("hotel")
+    before = sha256(shipped)
+    trained = []
+
+    def fake_train(cfg, out_dir, progress=True, export_path=None, **kw):  # the shipped weights, "retrained"
+        trained.append((cfg.graph.kernel, export_path))
+        export_path.parent.mkdir(parents=True, exist_ok=True)
+        export_path.write_bytes(shipped.read_bytes())
+
+    monkeypatch.setattr(trainer, "train", fake_train)
+    runs, out = tmp_path / "runs", tmp_path / "tables"
+    assert main(["-q", "reproduce", "--only", "table5", "--split", "hotel", "--seed", "0", "--retrain", "--force",
+                 "--variant", "stgcnn_kernel", "--run-dir", str(runs), "--out-dir", str(out), "--no-progress"]) == 0
+    assert trained == [("stgcnn", runs / "stgcnn_kernel" / "hotel" / "model.pt")]
+    assert sha256(shipped) == before
+    table = json.loads((out / "table5.json").read_text())
+    assert table["retrained"] == ["stgcnn_kernel"] and "--retrain" in table["command"]
+    assert table["models"]["stgcnn_kernel"]["hotel"]["checkpoint"].endswith("stgcnn_kernel/hotel/model.pt")
+    assert "Retrained under" in (out / "table5.md").read_text().splitlines()[0]
+    # without --retrain the run folder is not read: the shipped models
+    assert main(["-q", "reproduce", "--only", "table5", "--split", "hotel", "--seed", "0", "--out-dir", str(out)]) == 0
+    table = json.loads((out / "table5.json").read_text())
+    assert table["retrained"] == [] and table["models"]["stgcnn_kernel"]["hotel"]["checkpoint"] == rp.display_path(shipped)
 
 
 def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
-    """`ssagcn reproduce --retrain` for Table 3: sdd.pt is shipped, so only the two sampler stages
-    run, on the frozen sdd.pt, with their presets' settings, exported where Table 3 reads them; the
+    """`ssagcn reproduce --retrain` for Table 3: the run folder already holds the SSAGCN (here a copy
+    of sdd.pt), so only the two sampler stages run, on it, with their presets' settings, exported
+    into the run folder, where Table 3 reads them (the shipped files untouched); the
     goal sampler as one run per seed of sdd.SDD_GOAL_SEEDS (on stitched tracks), merged into one
     ensemble (each run's heatmap a member, the SSAGCN unchanged) with the test-time settings chosen on val
     (sdd.SDD_GOAL_SAMPLER_SETTINGS). A seed whose run is already there is not trained again."""
@@ -85,15 +126,17 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
         save_model(model, cfg, export_path, {"command": f"train-sampler seed {cfg.train.seed}"})
 
     calls = []
-    monkeypatch.setattr(sdd, "SDD_PURPOSIVE_CHECKPOINT", tmp_path / "sdd_purposive.pt")
-    monkeypatch.setattr(sdd, "SDD_GOAL_CHECKPOINT", tmp_path / "sdd_goal.pt")
+    base_file = tmp_path / "runs" / "sdd" / "model.pt"
+    base_file.parent.mkdir(parents=True)
+    base_file.write_bytes(sdd.SDD_CHECKPOINT.read_bytes())
+    shipped_goal = sdd.SDD_GOAL_CHECKPOINT.read_bytes()
     monkeypatch.setattr(training, "train", lambda *a, **k: calls.append(("base", a, k)))
     monkeypatch.setattr(training, "TrajectoryDataModule", lambda cfg, dataset: "datamodule")
     monkeypatch.setattr(training, "train_sampler", fake_stage)
     seeds = sdd.SDD_GOAL_SEEDS
     assert len(seeds) >= 2 and len(set(seeds)) == len(seeds)
     first = tmp_path / "runs" / "sdd_goal" / f"seed{seeds[0]}" / "model.pt"
-    fake_stage(sdd.SDD_CHECKPOINT, None, training.stage_config(load_model(sdd.SDD_CHECKPOINT)[1],
+    fake_stage(base_file, None, training.stage_config(load_model(base_file)[1],
               overrides=[*sdd.SDD_GOAL_TRAIN_SETTINGS, f"train.seed={seeds[0]}"], kind="goal"), first.parent, first,
               False)
     calls.clear()
@@ -101,13 +144,15 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
     assert [c[0] for c in calls] == ["sampler"] + ["goal"] * (len(seeds) - 1)
     runs = [first]
     for seed, (_, (base, dm, gcfg, out), kw) in zip(seeds[1:], calls[1:]):
-        assert base == sdd.SDD_CHECKPOINT and out == tmp_path / "runs" / "sdd_goal" / f"seed{seed}"
+        assert base == base_file and out == tmp_path / "runs" / "sdd_goal" / f"seed{seed}"
         assert gcfg.eval.sampler == "goal" and gcfg.goal.grid == 24 and gcfg.goal.refine == 1
         assert gcfg.train.seed == seed and gcfg.goal.members == 1
         # the stitched training tracks of the recipe (configs/recipes/sdd_goal.yaml)
         assert (gcfg.data.sdd_train_stride, gcfg.train.batch_size, gcfg.train.epochs) == (4, 64, 10)
         runs.append(kw["export_path"])
-    shipped, scfg, smeta = load_model(tmp_path / "sdd_goal.pt")
+    assert sdd.SDD_GOAL_CHECKPOINT.read_bytes() == shipped_goal
+    assert reproduce.sdd_models(tmp_path / "runs")["ssagcn_goal"] == tmp_path / "runs" / "sdd_goal" / "model.pt"
+    shipped, scfg, smeta = load_model(tmp_path / "runs" / "sdd_goal" / "model.pt")
     assert sdd.SDD_GOAL_SAMPLER_SETTINGS == ("goal.refine=3", "eval.point=goal", "goal.point=expected",
                                              "goal.order=across")
     assert (scfg.goal.refine, scfg.eval.point, scfg.goal.point, scfg.goal.order) == (3, "goal", "expected", "across")
@@ -120,8 +165,8 @@ def test_retrain_sdd_trains_only_the_missing_samplers(tmp_path, monkeypatch):
         if not k.startswith("sampler_heads."):
             torch.testing.assert_close(shipped.state_dict()[k], v, atol=0, rtol=0)
     (_, (base, dm, cfg, out), kw) = calls[0]
-    assert base == sdd.SDD_CHECKPOINT and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
-    assert kw["export_path"] == tmp_path / "sdd_purposive.pt"
+    assert base == base_file and dm == "datamodule" and out == tmp_path / "runs" / "sdd_purposive"
+    assert kw["export_path"] == tmp_path / "runs" / "sdd_purposive" / "model.pt"
     assert cfg.purposive.samples == 20 and cfg.purposive.hidden == 128 and cfg.eval.sampler == "purposive"
 
 

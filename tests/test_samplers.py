@@ -195,3 +195,61 @@ def test_a_sampler_that_draws_another_number_of_samples_is_refused(monkeypatch):
         with pytest.raises(ValueError, match="a sampler needs a name of letters, digits"):
             register_sampler(nameless)
     assert "" not in REGISTRY
+
+
+def test_a_sampler_that_returns_nan_or_inf_is_named(monkeypatch):
+    """A registered sampler whose draws or K=1 forecast hold NaN or inf for a real pedestrian (the
+    Gaussians finite) is refused naming it, in predict and in evaluation (before: predict blamed the
+    model and the positions, evaluate_dataset crashed in statistics.pstdev); a numpy array instead
+    of a tensor is named as such; padded agents' values are not read."""
+    import torch
+
+    from ssagcn.data.datasets import build_dataset
+    from ssagcn.evaluation.benchmark import evaluate_dataset
+    from ssagcn.sampling import REGISTRY, Sampler, sample_gaussians
+
+    class Broken(Sampler):
+        name, value = "broken_test", float("nan")
+        has_point = True
+
+        def sample(self, model, obs, g, k, gen, heading, scene, mask):
+            s = sample_gaussians(g, k, "scene_halton", gen, heading)
+            s[3, :, 5, int(mask[0].nonzero()[-1, 0])] = self.value  # one draw, one step, the last real agent
+            return s
+
+        def point(self, model, obs, g, heading, scene, mask):
+            return torch.where(mask[:, None, :, None], g.mu, torch.tensor(float("inf")))  # padded agents: inf
+
+    monkeypatch.setitem(REGISTRY, "broken_test", Broken())
+    pred = Predictor.from_pretrained("zara1")
+    for value in (float("nan"), float("inf")):
+        Broken.value = value
+        with pytest.raises(ValueError, match=r"sampler 'broken_test' returned NaN or inf in samples of 1 "
+                                             r"pedestrian\(s\) whose Gaussians are finite: the sampler is at fault"):
+            pred.predict(walkers(1.0), samples=20, sampler="broken_test")
+    with pytest.raises(ValueError, match="sampler 'broken_test' returned NaN or inf in samples of"):
+        evaluate_dataset(build_dataset("eth_ucy"), {"m": "zara1"}, ["zara1"], "test", [0], 20, "broken_test")
+    Broken.value = 0.0  # finite draws, and a K=1 forecast that is inf for padded agents only: accepted
+    from ssagcn.data.batches import collate
+    from ssagcn.evaluation.predictors import ModelPredictor
+
+    ds = build_dataset("eth_ucy")
+    ws, _ = ds.windows(ds.model_config(pred.cfg, "zara1"), "test")
+    sizes = ws.sizes
+    pair = [int(np.argmin(sizes)), int(np.argmax(sizes))]  # the smaller window is padded
+    batch = collate(ws, pair, 8)
+    assert not bool(batch.mask.all())
+    point, samples, _ = ModelPredictor(pred.model, point="broken_test").predict(batch, 8, 20, "broken_test",
+                                                                                 torch.Generator())
+    assert torch.isfinite(point[batch.mask[:, None].expand(-1, point.shape[1], -1)]).all()
+    assert not torch.isfinite(point).all() and torch.isfinite(samples).all()
+
+    class Numpy(Sampler):
+        name = "numpy_test"
+
+        def sample(self, model, obs, g, k, gen, heading, scene, mask):
+            return sample_gaussians(g, k, "scene_halton", gen, heading).numpy()
+
+    monkeypatch.setitem(REGISTRY, "numpy_test", Numpy())
+    with pytest.raises(ValueError, match=r"returned samples of shape ndarray \(not a torch.Tensor\)"):
+        pred.predict(walkers(1.0), samples=20, sampler="numpy_test")

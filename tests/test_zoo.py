@@ -126,7 +126,11 @@ def test_models_file_describes_every_zoo_model_as_it_loads(name, capsys):
     assert cli_main(["models", name]) == 0
     out = capsys.readouterr().out
     assert out.startswith(f"ssagcn/assets/checkpoints/{entry.file}  (zoo model {name}; model file,")
-    assert f"in {cfg.data.units}," in out and f"  sampler             {cfg.eval.sampler}, K=20" in out
+    assert f"in {cfg.data.units}," in out
+    # K only where a learned sampler's stage chose its epoch on best-of-K; nothing reads it otherwise
+    trained_k = f" (its stage chose its epoch on best-of-{cfg.eval.samples})" if d["sampler"]["heads"] else ";"
+    assert f"  sampler             {cfg.eval.sampler}{trained_k}" in out
+    assert (d["sampler"]["samples"] is None) == (not d["sampler"]["heads"])
 
 
 def test_models_file_names_a_copy_a_changed_model_and_refuses_what_is_no_model(tmp_path, capsys):

@@ -146,7 +146,8 @@ def describe_model(path: str | Path) -> dict[str, Any]:
                     "hidden": m.hidden, "tcn_layers": m.tcn_layers, "parameters": network,
                     "scene_parameters": scene_parameters(model)},
         "reads_scene": needs_scenes(cfg),
-        "sampler": {"name": cfg.eval.sampler, "samples": cfg.eval.samples, "point": cfg.eval.point,
+        # K only where a learned sampler's stage chose its epoch on best-of-K (else no command reads it)
+        "sampler": {"name": cfg.eval.sampler, "samples": cfg.eval.samples if heads else None, "point": cfg.eval.point,
                     "heads": heads,
                     "settings": {key: getattr(getattr(cfg, key.split(".")[0]), key.split(".")[1])
                                  for key in TEST_TIME_KEYS if key.split(".")[0] in {"eval", *heads}}},

@@ -54,6 +54,7 @@ def list_of(kind: Callable[[str], Any], choices: Sequence[Any] | None = None) ->
             raise argparse.ArgumentTypeError(f"invalid choice {bad[0]!r} (choose from {', '.join(map(str, choices))})")
         return items
 
+    parse.__name__ = getattr(kind, "__name__", "list")  # argparse's message: "invalid int value: '1.5'"
     return parse
 
 
@@ -205,7 +206,8 @@ def _model_card(d: dict[str, Any]) -> list[str]:
     scene = "no scene branch" if net["scene"] == "none" else f"scene branch {net['scene']} ({net['scene_parameters']:,} parameters)"
     row("network", f"{net['graph']} graph, {net['frame']} frame, target {net['target']}, {scene}, hidden {net['hidden']}, "
                    f"{net['tcn_layers']} TCN layers, {net['parameters']:,} parameters")
-    row("sampler", f"{smp['name']}, K={smp['samples']}; K=1 forecast: {smp['point']}; "
+    trained_k = f" (its stage chose its epoch on best-of-{smp['samples']})" if smp["samples"] else ""
+    row("sampler", f"{smp['name']}{trained_k}; K=1 forecast: {smp['point']}; "
                    f"reads the scene: {'yes' if d['reads_scene'] else 'no'}")
     if smp["heads"]:
         row("heads", ", ".join(f"{name} ({n:,} parameters)" for name, n in smp["heads"].items()))
@@ -583,25 +585,30 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from ssagcn.evaluation.reproduce import TABLES, plan, reproduce, retrain, retrain_sdd
 
-    if not args.retrain and (args.force or args.variant):
-        raise ConfigError("--force and --variant choose what --retrain trains; they need --retrain")
+    if not args.retrain and (args.force or args.variant or args.run_dir != RUN_DIR_DEFAULT):
+        raise ConfigError("--force, --variant and --run-dir choose what --retrain trains and where; they need --retrain")
     tables = args.only or list(TABLES)
     splits = args.split or list(SPLITS)
-    if args.retrain:
+    run_dir = Path(args.run_dir) if args.retrain else None
+    if run_dir is not None:
         _require_training()
-        if "table3" in tables:
-            retrain_sdd(Path(args.run_dir), progress=not args.no_progress)
+        if "table3" in tables and not args.variant:
+            retrain_sdd(run_dir, progress=not args.no_progress)
         names = args.variant or sorted({n for t in tables for n in TABLES[t]})
-        todo = plan(names, splits, force=args.force)
+        todo = plan(names, splits, run_dir, force=args.force)
         if todo:
-            retrain(todo, Path(args.run_dir), progress=not args.no_progress)
+            retrain(todo, run_dir, progress=not args.no_progress)
         else:
-            log.info("all checkpoints present; nothing to retrain (--force retrains)")
-    reproduce(Path(args.out_dir), splits, args.seed or [0, 1, 2], tables)
+            log.info("every model is already retrained under %s; nothing to train (--force trains again)", run_dir)
+    reproduce(Path(args.out_dir), splits, args.seed or [0, 1, 2], tables, run_dir, _command_line(args))
     return 0
 
 
 # ----------------------------------------------------------------------------- parser
+
+
+#: ``reproduce --run-dir``'s default
+RUN_DIR_DEFAULT = "runs/reproduce"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -743,11 +750,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ETH/UCY splits (default all)")
     p.add_argument("--seed", action="extend", type=list_of(int), metavar="N", help="seeds (default 0,1,2)")
     p.add_argument("--out-dir", default="results/reproduce", help="where the tables go (default results/reproduce)")
-    p.add_argument("--retrain", action="store_true", help="train missing models first (resumable; needs the train extra)")
-    p.add_argument("--force", action="store_true", help="with --retrain: retrain even the models that exist")
+    p.add_argument("--retrain", action="store_true",
+                   help="train the tables' models anew under --run-dir first (resumable: finished ones are kept) and "
+                        "make the tables from them; the shipped files are never written (needs the train extra)")
+    p.add_argument("--force", action="store_true", help="with --retrain: train again even the models finished under --run-dir")
     p.add_argument("--variant", action="extend", type=list_of(str, sorted(VARIANTS)), metavar="NAME",
                    help=f"with --retrain: only these variants: {', '.join(sorted(VARIANTS))}")
-    p.add_argument("--run-dir", default="runs/reproduce", help="with --retrain: training run folders (default runs/reproduce)")
+    p.add_argument("--run-dir", default=RUN_DIR_DEFAULT,
+                   help=f"with --retrain: the run folders and retrained models, <variant>/<split>/model.pt (default {RUN_DIR_DEFAULT})")
     p.add_argument("--no-progress", action="store_true", help="with --retrain: no per-batch progress bar")
     p.set_defaults(func=cmd_reproduce)
 
@@ -807,6 +817,7 @@ QUIET_WARNINGS = (
     r".*`self.trainer` reference is not registered.*",
     r".*Your `IterableDataset` has `__len__` defined.*",  # predict --out-dir --devices: one loader per rank, no workers
     r".*predict returned None if it was on purpose.*",  # its steps write their outputs themselves
+    r".*Checkpoint directory .* exists and is not empty.*",  # train --no-resume over a run: the trainer says so
 )
 
 

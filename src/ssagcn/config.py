@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 
 from ssagcn.models.encoders import ENCODERS, MASK_CNN_INPUTS
-from ssagcn.models.graph import SPARSE_NORMALISATIONS
+from ssagcn.models.graph import KERNELS, NORMALISATIONS, SPARSE_NORMALISATIONS
 from ssagcn.resources import CONFIG_DIR, DATASET_DIR, display_path  # noqa: F401 (re-exported)
 from ssagcn.sampling import get_sampler, list_samplers
 
@@ -269,7 +269,6 @@ class EvalConfig:
     #: the K=1 forecast: "mean", the Gaussians' means (the paper), or a sampler with a point
     #: forecast (ssagcn.sampling.Sampler.point; "goal": the path to the goal heatmap's goal, goal.point)
     point: str = "mean"
-    seeds: tuple[int, ...] = (0, 1, 2)
 
 
 @dataclass(frozen=True)
@@ -291,6 +290,7 @@ class Config:
         unknown = set(raw) - set(sections)
         if unknown:
             raise ConfigError(f"unknown config section(s): {sorted(unknown)}; expected {sorted(sections)}")
+        raw = _without_legacy_seeds(raw)
         built = {}
         for f in dataclasses.fields(cls):
             section_cls = f.default_factory().__class__  # type: ignore[misc]
@@ -298,6 +298,22 @@ class Config:
         if "radius" not in (raw.get("graph") or {}):  # DEFAULT_RADIUS network units, in the data's units
             built["graph"] = dataclasses.replace(built["graph"], radius=DEFAULT_RADIUS * built["model"].input_scale)
         return cls(**built)
+
+
+#: ``eval.seeds`` as every model file written before it was dropped holds it (evaluate's --seed default)
+LEGACY_EVAL_SEEDS = [0, 1, 2]
+
+
+def _without_legacy_seeds(raw: dict[str, Any]) -> dict[str, Any]:
+    """``raw`` without ``eval.seeds``, a key no command read (evaluate takes ``--seed``): dropped where
+    it holds the value every older model file recorded, refused where a user set it."""
+    section = raw.get("eval")
+    if not isinstance(section, dict) or "seeds" not in section:
+        return raw
+    if list(section["seeds"] or []) != LEGACY_EVAL_SEEDS:
+        raise ConfigError(f"eval.seeds={section['seeds']!r}: no command reads the seeds from a config; give them to "
+                          "evaluate (--seed 0,1,2) or predict (--seed N)")
+    return {**raw, "eval": {k: v for k, v in section.items() if k != "seeds"}}
 
 
 def _build_section(section_cls: type, values: dict[str, Any], name: str) -> Any:
@@ -505,6 +521,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"data.sdd_train_stride must be >= 0 (0: the release's chunks), got {cfg.data.sdd_train_stride}")
     if cfg.eval.samples < 1:
         raise ConfigError("eval.samples must be >= 1")
+    if cfg.eval.samples != EvalConfig.samples and not (cfg.goal.grid or cfg.purposive.samples):
+        raise ConfigError(f"eval.samples={cfg.eval.samples}: it is the K a learned sampler's stage chooses its epoch "
+                          "on, and this config has no learned sampler; give K to evaluate or predict (--samples), or to "
+                          "train-sampler (--samples)")
     _validate_sampler(cfg)
     _validate_goal(cfg.goal)
     if cfg.purposive.samples < 0 or cfg.purposive.hidden < 1:
@@ -584,7 +604,15 @@ NEIGHBOURS = ("dense", "radius", "knn", "auto")
 
 
 def _validate_neighbours(g: GraphConfig) -> None:
-    """graph.neighbours, radius, k and sparse_above (issue 20)."""
+    """graph.kernel, normalization and theta (Eq. 5-6); graph.neighbours, radius, k and sparse_above (issue 20)."""
+    if g.kernel not in KERNELS:
+        raise ConfigError(f"graph.kernel must be one of {', '.join(KERNELS)}, got {g.kernel!r}")
+    if g.normalization not in NORMALISATIONS:
+        raise ConfigError(f"graph.normalization must be one of {', '.join(NORMALISATIONS)}, got {g.normalization!r}")
+    # theta is a self weight that the degree normalisations divide by (> 0); the softmaxes read it as a logit
+    if not math.isfinite(g.theta) or (g.theta <= 0 and not g.normalization.startswith("softmax")):
+        raise ConfigError(f"graph.theta must be a finite number{' > 0' if not g.normalization.startswith('softmax') else ''} "
+                          f"(the self weight of graph.normalization={g.normalization}), got {g.theta}")
     if g.neighbours not in NEIGHBOURS:
         raise ConfigError(f"graph.neighbours must be one of {', '.join(NEIGHBOURS)}, got {g.neighbours!r}")
     if not 0 < g.radius < float("inf"):

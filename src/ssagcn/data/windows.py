@@ -121,23 +121,17 @@ def build_windows(
     cut = cut or (lambda rows, source: windows_from_tracks(rows, seq_len, min_peds))
     trajs, offs, ids, starts, fidx, labels = [], [np.zeros(1, np.int64)], [], [], [], []
     total = 0
-    windowless = []
     for i, f in enumerate(files):
         tracks = read_tracks(f, allow_empty=True)
         labels.append(tracks.labels)
         traj, offsets, ped_ids, start_frames = cut(tracks.data, str(f))
-        if len(start_frames) == 0:
-            windowless.append(f)
         trajs.append(traj)
         offs.append(offsets[1:] + total)
         total += int(offsets[-1])
         ids.append(ped_ids)
         starts.append(start_frames)
         fidx.append(np.full(len(start_frames), i, np.int64))
-    if len(windowless) < len(files):
-        for f in windowless:
-            warnings.warn(f"{f}: no window of {seq_len} frames with >= {min_peds} pedestrians", stacklevel=2)
-    return WindowSet(
+    ws = WindowSet(
         traj=np.concatenate(trajs) if trajs else np.zeros((0, seq_len, 2), np.float64),
         offsets=np.concatenate(offs),
         ped_ids=np.concatenate(ids) if ids else np.zeros(0),
@@ -146,6 +140,26 @@ def build_windows(
         files=[str(f) for f in files],
         labels=labels,
     )
+    warn_windowless(ws, seq_len, min_peds)
+    return ws
+
+
+#: the (file, window length, min_peds) that :func:`warn_windowless` has named in this process
+_WARNED_WINDOWLESS: set[tuple[str, int, int]] = set()
+
+
+def warn_windowless(ws: WindowSet, seq_len: int, min_peds: int) -> None:
+    """A warning naming each file of ``ws`` that gives no window, where other files give some (where
+    none does, the caller refuses the empty set), whether the windows were just built or read from
+    the cache; once per process for each file and rule (a command may read one phase twice)."""
+    counts = np.bincount(ws.file_index, minlength=len(ws.files))
+    if counts.any():
+        for i in np.flatnonzero(counts == 0):
+            key = (ws.files[i], seq_len, min_peds)
+            if key not in _WARNED_WINDOWLESS:
+                _WARNED_WINDOWLESS.add(key)
+                warnings.warn(f"{ws.files[i]}: no window of {seq_len} frames with >= {min_peds} pedestrians",
+                              stacklevel=3)
 
 
 def _pack_labels(labels: list[np.ndarray | None]) -> dict[str, np.ndarray]:
@@ -274,6 +288,7 @@ def load_windows(
                         graph_offsets=z["graph_offsets"] if "graph_offsets" in z else None,
                         labels=_unpack_labels(z["label_counts"], z["label_text"]),
                     )
+                warn_windowless(ws, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds)
                 return ws
             except Exception:  # truncated / foreign file: rebuild (zipfile, EOF, key and value errors)
                 warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)

@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ssagcn.checkpoints import load_model
-from ssagcn.config import ConfigError, DataConfig, whole_number
+from ssagcn.config import Config, ConfigError, DataConfig, check_seed, whole_number
 from ssagcn.data.datasets import Dataset
-from ssagcn.data.datasets.base import CV_HEADING_GRID, CV_SPEED_GRID
+from ssagcn.data.datasets.base import CV_HEADING_GRID, CV_SPEED_GRID, SEEN_LIMIT, seen_phases, seen_share
 from ssagcn.data.windows import WindowSet
 from ssagcn.evaluation.evaluate import evaluate, evaluate_seeds, save_predictions
 from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
@@ -24,6 +24,8 @@ from ssagcn.resources import display_path
 from ssagcn.zoo import model_label
 
 METRICS = ("ade", "fde", "min_ade", "min_fde", "joint_ade", "joint_fde")
+#: the names a split's results already give their own rows and counts: no model row may take them
+RESERVED_ROWS = ("cv", "cv_sampled", "windows", "agents", "files")
 
 def protocols(k: int) -> dict[str, str]:
     """What each row of a results table measures, for best-of-``k`` (0: the K=1 rows only)."""
@@ -131,6 +133,11 @@ def evaluate_dataset(
     if not models:
         raise ConfigError(f"evaluating {dataset.source} needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "
                           "or --pretrained NAME")
+    taken = [n for n in models if n in RESERVED_ROWS]
+    if taken:
+        raise ConfigError(f"model row name {taken[0]!r} is taken by the results' own rows and counts "
+                          f"({', '.join(RESERVED_ROWS)}): name the model otherwise (--name, or the key of models)")
+    seeds = [check_seed(s) for s in seeds]
     splits = dataset.splits_of(splits)
     for ref in models.values():
         if len(splits) > 1 and "{split}" not in ref:
@@ -142,16 +149,21 @@ def evaluate_dataset(
     if dataset.paper_k20:
         out["paper_k20"] = {k: list(v) for k, v in dataset.paper_k20.items()}
         out["paper_row"] = dataset.paper_row
-    loaded = {}  # every model loaded and checked against the dataset before any work
+    loaded, own, windows = {}, {}, {}  # every model loaded and checked against the dataset before any work
     for split in splits:
         for name, pattern in models.items():
             model, mcfg, meta = load_model(pattern.format(split=split))
-            loaded[split, name] = model, dataset.model_config(mcfg, split), meta
-    for split in splits:
+            loaded[split, name], own[split, name] = (model, dataset.model_config(mcfg, split), meta), mcfg
+    for split in splits:  # then the windows, and whether a model has seen them
         cfg = dataset.split_config(split)
-        base, _ = dataset.windows(cfg, phase)
+        base = dataset.windows(cfg, phase)[0]
         if len(base) == 0:
             raise dataset.no_windows(phase, base, cfg.data)
+        windows[split] = cfg, base
+        for name, pattern in models.items():
+            check_unseen(pattern.format(split=split), own[split, name], base, cfg, phase, dataset)
+    for split in splits:
+        cfg, base = windows[split]
         res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "files": len(base.files)}
         for i, (name, pattern) in enumerate(models.items()):
             ref = pattern.format(split=split)
@@ -183,6 +195,23 @@ def evaluate_dataset(
     names = [n for n in first if isinstance(first[n], dict) and "mean" in first[n]]
     out["average"] = {n: _average({s: out["splits"][s][n] for s in splits}) for n in names} if len(splits) > 1 else {}
     return out
+
+
+def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase: str, dataset: Dataset) -> None:
+    """ConfigError where more than :data:`SEEN_LIMIT` of the agents of ``ws`` (the ``phase`` windows
+    of ``cfg``) lie in the data the model ``ref`` (its own config ``model_cfg``) was fitted or selected
+    on (:func:`ssagcn.data.datasets.base.seen_share`; e.g. an ETH/UCY model of one split scored on
+    another split's test camera, which its training files hold): that score would not be held out."""
+    share = seen_share(model_cfg.data, ws, cfg.data, phase)
+    if share is None or share <= SEEN_LIMIT:
+        return
+    own = model_cfg.data
+    where = dataset.name + (f" split {cfg.data.split}" if dataset.has_splits else "")
+    hint = (f"score it on its own split's {phase} files (--split {own.split}), or "
+            if own.dataset == dataset.name and own.split in dataset.splits_of(None) else "")
+    raise ConfigError(f"{ref}: {share:.0%} of the {ws.num_agents:,} {phase} agents of {where} lie in the data it was "
+                      f"trained or selected on ({own.dataset} split {own.split}, its {'+'.join(seen_phases(own, phase))} "
+                      f"files), so its {phase} score would not be held out; {hint}score a model that held them out")
 
 
 def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[int],

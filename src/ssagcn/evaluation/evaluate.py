@@ -50,6 +50,7 @@ def evaluate(
     for chunk in progress(chunks, f"evaluating ({sampler}, seed {seed})"):
         batch = collate(ws, chunk, obs_len, scenes, centre=True)  # float64 re-centring: metrics in float32 near 0
         point, samples, mean = predictor.predict(batch, obs_len, k, sampler, gen)
+        check_finite(point, samples, batch.mask, chunk, ws, getattr(predictor, "name", "the predictor"))
         future = batch.traj[:, obs_len:]
         acc.update(point, samples, future, batch.mask)
         if keep_predictions:
@@ -69,6 +70,21 @@ def evaluate(
         if kept["samples"]:
             preds["samples"] = np.concatenate([kept["samples"][i] for i in order])
     return acc.compute(), preds
+
+
+def check_finite(point: torch.Tensor, samples: torch.Tensor | None, mask: torch.Tensor, chunk: Sequence[int],
+                 ws: WindowSet, name: str) -> None:
+    """ValueError naming the first window of ``chunk`` whose forecast (``point`` (B, P, N, 2), ``samples``
+    (K, B, P, N, 2)) is NaN or inf for a real agent of ``mask`` (B, N): it would be scored as a number."""
+    ok = torch.isfinite(point).all(-1).all(1)
+    if samples is not None:
+        ok &= torch.isfinite(samples).all(-1).all(0).all(1)
+    bad = (~ok & mask).any(1).nonzero()
+    if len(bad):
+        w = int(chunk[int(bad[0, 0])])
+        raise ValueError(f"{name}: its forecast of window {w} ({ws.files[ws.file_index[w]]}, frame "
+                         f"{ws.start_frames[w]:g}) is NaN or inf; nothing can be scored (a broken model file, or "
+                         "positions far outside what it was trained on)")
 
 
 def evaluate_seeds(

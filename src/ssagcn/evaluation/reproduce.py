@@ -20,7 +20,7 @@ from typing import Any, Callable, Sequence
 import torch
 
 from ssagcn.io.atomic import atomic_write_text
-from ssagcn.resources import CHECKPOINT_DIR
+from ssagcn.resources import CHECKPOINT_DIR, display_path
 from ssagcn.data.datasets import EthUcy, StanfordDrone
 from ssagcn.evaluation.benchmark import evaluate_dataset, results_markdown
 from ssagcn.checkpoints import load_model
@@ -51,7 +51,20 @@ class Variant:
     checkpoint_dir: Path | None = None  # default ABLATION_DIR / name
 
     def checkpoint(self, split: str) -> Path:
+        """The shipped model of ``split``."""
         return (self.checkpoint_dir or ABLATION_DIR / self.name) / f"{split}.pt"
+
+    def retrained(self, run_dir: Path, split: str) -> Path:
+        """The model of ``split`` that ``reproduce --retrain`` trains under ``run_dir`` (never into the
+        package: an installed one keeps its shipped files)."""
+        return run_dir / self.name / split / "model.pt"
+
+    def model(self, split: str, run_dir: Path | None = None) -> Path:
+        """What a table reads for ``split``: the model retrained under ``run_dir`` where there is one
+        (``reproduce --retrain``), else the shipped one."""
+        if run_dir is not None and self.retrained(run_dir, split).is_file():
+            return self.retrained(run_dir, split)
+        return self.checkpoint(split)
 
     def layers(self) -> list[Path]:
         names = list(self.presets) + (["ablation"] if self.ablation_schedule else [])
@@ -124,24 +137,25 @@ def seconds_per_epoch(split: str) -> float:
     return 2.2e-4 * len(load_split(cfg.data, "train")) + 0.5
 
 
-def plan(names: Sequence[str], splits: Sequence[str], force: bool = False) -> list[tuple[Variant, str]]:
-    """(variant, split) pairs whose checkpoint is missing (all with ``force``)."""
+def plan(names: Sequence[str], splits: Sequence[str], run_dir: Path, force: bool = False) -> list[tuple[Variant, str]]:
+    """(variant, split) pairs not yet retrained under ``run_dir`` (all with ``force``)."""
     out, seen = [], set()
     for name in names:
         v = VARIANTS[name]
         for split in splits:
-            key = str(v.checkpoint(split))
+            key = str(v.retrained(run_dir, split))
             if key in seen:
                 continue
             seen.add(key)
-            if force or not v.checkpoint(split).is_file():
+            if force or not v.retrained(run_dir, split).is_file():
                 if all(layer.is_file() for layer in v.layers()):
                     out.append((v, split))
     return out
 
 
 def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = True) -> None:
-    """Train each (variant, split), resuming from ``run_dir/<variant>/<split>/checkpoints/last.ckpt``."""
+    """Train each (variant, split) into ``run_dir/<variant>/<split>/`` (its ``model.pt``, read by the
+    tables in place of the shipped one), resuming from its ``checkpoints/last.ckpt``."""
     from ssagcn.training.trainer import train
 
     estimate = 0.0
@@ -152,51 +166,70 @@ def retrain(todo: list[tuple[Variant, str]], run_dir: Path, progress: bool = Tru
     for i, (v, split) in enumerate(todo, 1):
         cfg = load_config(CONFIG_DIR / f"{split}.yaml", list(v.overrides), layers=v.layers())
         log.info(f"[{i}/{len(todo)}] {v.name} on {split} ({cfg.train.epochs} epochs)")
-        train(cfg, run_dir / v.name / split, progress=progress, export_path=v.checkpoint(split))
+        train(cfg, v.retrained(run_dir, split).parent, progress=progress, export_path=v.retrained(run_dir, split))
+
+
+def sdd_models(run_dir: Path | None = None) -> dict[str, Path]:
+    """Table 3's models, by row: the shipped ``sdd``, ``sdd_purposive`` and ``sdd_goal`` files, or
+    each one ``reproduce --retrain`` trained under ``run_dir`` (``<row>/model.pt``) where there is one."""
+    from ssagcn.data.datasets.sdd import SDD_CHECKPOINT, SDD_GOAL_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT
+
+    shipped = {"ssagcn": SDD_CHECKPOINT, "ssagcn_purposive": SDD_PURPOSIVE_CHECKPOINT,
+               "ssagcn_goal": SDD_GOAL_CHECKPOINT}
+    if run_dir is None:
+        return shipped
+    return {row: retrained if (retrained := sdd_retrained(run_dir)[row]).is_file() else file
+            for row, file in shipped.items()}
+
+
+def sdd_retrained(run_dir: Path) -> dict[str, Path]:
+    """Where ``reproduce --retrain`` writes Table 3's models under ``run_dir``."""
+    return {"ssagcn": run_dir / "sdd" / "model.pt", "ssagcn_purposive": run_dir / "sdd_purposive" / "model.pt",
+            "ssagcn_goal": run_dir / "sdd_goal" / "model.pt"}
 
 
 def retrain_sdd(run_dir: Path, progress: bool = True) -> None:
-    """Train the SDD checkpoints of Table 3 that are missing: ``checkpoints/sdd.pt`` (resuming from
-    ``run_dir/sdd``), then its learned samplers ``checkpoints/sdd_purposive.pt`` and
-    ``checkpoints/sdd_goal.pt`` (``run_dir/sdd_purposive``; the goal sampler is one run per seed of
-    ``sdd.SDD_GOAL_SEEDS`` with ``sdd.SDD_GOAL_TRAIN_SETTINGS`` under ``run_dir/sdd_goal/seed<s>``,
-    merged into one ensemble as ``ssagcn merge-goal`` does, then given the test-time settings
-    ``sdd.SDD_GOAL_SAMPLER_SETTINGS``, as ``ssagcn set-sampler``)."""
+    """Train Table 3's SDD models under ``run_dir`` (:func:`sdd_retrained`; each resumable, each one
+    present kept): ``sdd/model.pt``, then on it its learned samplers ``sdd_purposive/model.pt`` and
+    ``sdd_goal/model.pt`` (one run per seed of ``sdd.SDD_GOAL_SEEDS`` with
+    ``sdd.SDD_GOAL_TRAIN_SETTINGS`` under ``sdd_goal/seed<s>``, merged into one ensemble as ``ssagcn
+    merge-goal`` does, then given the test-time settings ``sdd.SDD_GOAL_SAMPLER_SETTINGS``, as
+    ``ssagcn set-sampler``)."""
     from ssagcn.checkpoints import load_model, save_model, with_sampler_settings
     from ssagcn.training import stage_config, train_sampler
     from ssagcn.training.goal import merge_command, merge_goal_models
-    from ssagcn.data.datasets.sdd import (SDD_CHECKPOINT, SDD_CONFIG, SDD_GOAL_CHECKPOINT, SDD_GOAL_SAMPLER_SETTINGS,
-                                          SDD_GOAL_SEEDS, SDD_GOAL_TRAIN_SETTINGS, SDD_PURPOSIVE_CHECKPOINT)
+    from ssagcn.data.datasets.sdd import SDD_CONFIG, SDD_GOAL_SAMPLER_SETTINGS, SDD_GOAL_SEEDS, SDD_GOAL_TRAIN_SETTINGS
     from ssagcn.training import TrajectoryDataModule, train
 
     sdd = StanfordDrone()
-
-    if not SDD_CHECKPOINT.is_file():
+    files = sdd_retrained(run_dir)
+    base = files["ssagcn"]
+    if not base.is_file():
         cfg = load_config(SDD_CONFIG)
         log.info(f"[sdd] training {cfg.train.epochs} epochs on SDD train")
-        train(cfg, run_dir / "sdd", datamodule=TrajectoryDataModule(cfg, dataset=sdd), export_path=SDD_CHECKPOINT, progress=progress)
-    if not SDD_PURPOSIVE_CHECKPOINT.is_file():
-        cfg = stage_config(load_model(SDD_CHECKPOINT)[1])
+        train(cfg, base.parent, datamodule=TrajectoryDataModule(cfg, dataset=sdd), export_path=base, progress=progress)
+    if not files["ssagcn_purposive"].is_file():
+        cfg = stage_config(load_model(base)[1])
         log.info(f"[sdd] training the purposive sampler, {cfg.train.epochs} epochs")
-        train_sampler(SDD_CHECKPOINT, TrajectoryDataModule(cfg, dataset=sdd), cfg, run_dir / "sdd_purposive",
-                      export_path=SDD_PURPOSIVE_CHECKPOINT, progress=progress)
-    if not SDD_GOAL_CHECKPOINT.is_file():
-        runs, base_cfg = [], load_model(SDD_CHECKPOINT)[1]
+        train_sampler(base, TrajectoryDataModule(cfg, dataset=sdd), cfg, files["ssagcn_purposive"].parent,
+                      export_path=files["ssagcn_purposive"], progress=progress)
+    if not files["ssagcn_goal"].is_file():
+        runs, base_cfg = [], load_model(base)[1]
         for seed in SDD_GOAL_SEEDS:
             cfg = stage_config(base_cfg, overrides=[*SDD_GOAL_TRAIN_SETTINGS, f"train.seed={seed}"], kind="goal")
-            trained = run_dir / "sdd_goal" / f"seed{seed}" / "model.pt"
+            trained = files["ssagcn_goal"].parent / f"seed{seed}" / "model.pt"
             if not trained.is_file():
                 log.info(f"[sdd] training the goal sampler, seed {seed}, {cfg.train.epochs} epochs")
-                train_sampler(SDD_CHECKPOINT, TrajectoryDataModule(cfg, dataset=sdd), cfg, trained.parent, export_path=trained,
+                train_sampler(base, TrajectoryDataModule(cfg, dataset=sdd), cfg, trained.parent, export_path=trained,
                               progress=progress)
             runs.append(trained)
         source = runs[0]
         if len(runs) > 1:
-            source = run_dir / "sdd_goal" / "merged.pt"
+            source = files["ssagcn_goal"].parent / "merged.pt"
             model, cfg, meta = merge_goal_models(runs)
             save_model(model, cfg, source, {**meta, "command": merge_command(runs, source)})
         model, cfg, meta = with_sampler_settings(source, list(SDD_GOAL_SAMPLER_SETTINGS))
-        save_model(model, cfg, SDD_GOAL_CHECKPOINT, meta)
+        save_model(model, cfg, files["ssagcn_goal"], meta)
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -212,17 +245,12 @@ def collision_rate(traj: torch.Tensor, mask: torch.Tensor, threshold: float = CO
     return int(hit.sum()), int(mask.sum())
 
 
-def sdd_table3(seeds: Sequence[int] = (0, 1, 2)) -> tuple[str, dict[str, Any]]:
-    """Paper Table 3 (SDD): the shipped ``sdd`` model (the paper's random sampling), the same model
-    with its learned purposive and goal samplers where shipped, and the CV baselines on SDD test, as
-    (markdown, results)."""
-    from ssagcn.data.datasets.sdd import SDD_CHECKPOINT, SDD_GOAL_CHECKPOINT, SDD_PURPOSIVE_CHECKPOINT
-
-    models = {"ssagcn": str(SDD_CHECKPOINT)}
-    if SDD_PURPOSIVE_CHECKPOINT.is_file():
-        models["ssagcn_purposive"] = str(SDD_PURPOSIVE_CHECKPOINT)
-    if SDD_GOAL_CHECKPOINT.is_file():
-        models["ssagcn_goal"] = str(SDD_GOAL_CHECKPOINT)
+def sdd_table3(seeds: Sequence[int] = (0, 1, 2), run_dir: Path | None = None) -> tuple[str, dict[str, Any]]:
+    """Paper Table 3 (SDD): the ``sdd`` model (the paper's random sampling), the same model with its
+    learned purposive and goal samplers where present (:func:`sdd_models`: shipped, or retrained
+    under ``run_dir``), and the CV baselines on SDD test, as (markdown, results)."""
+    files = sdd_models(run_dir)
+    models = {row: str(f) for row, f in files.items() if row == "ssagcn" or f.is_file()}
     results = evaluate_dataset(StanfordDrone(), models, phase="test", seeds=seeds)
     return results_markdown(results), results
 
@@ -307,8 +335,17 @@ def _paper_cells(text: str) -> list[str]:
     return [c.replace("/", " / ") for c in text.split()]
 
 
-def _evaluate_variants(names: Sequence[str], splits: Sequence[str], seeds: Sequence[int]) -> dict[str, Any]:
-    models = {n: str(VARIANTS[n].checkpoint("{split}")) for n in names}
+def _variant_pattern(v: Variant, splits: Sequence[str], run_dir: Path | None) -> str:
+    """The model file of ``v`` with ``{split}`` for each split: retrained under ``run_dir`` where every
+    split of ``splits`` is (:meth:`Variant.model`), else shipped."""
+    if run_dir is not None and all(v.retrained(run_dir, s).is_file() for s in splits):
+        return str(v.retrained(run_dir, "{split}"))
+    return str(v.checkpoint("{split}"))
+
+
+def _evaluate_variants(names: Sequence[str], splits: Sequence[str], seeds: Sequence[int],
+                       run_dir: Path | None = None) -> dict[str, Any]:
+    models = {n: _variant_pattern(VARIANTS[n], splits, run_dir) for n in names}
     present = {n: p for n, p in models.items() if all(Path(p.format(split=s)).is_file() for s in splits)}
     if not present:
         return {"splits": {}, "average": {}, "missing": sorted(models)}
@@ -337,17 +374,31 @@ def table_rows(res: dict, names: Sequence[str], splits: Sequence[str], paper: di
 
 
 def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds: Sequence[int] = (0, 1, 2),
-              only: Sequence[str] | None = None) -> dict[str, Any]:
-    """Write ``<table>.md`` and ``<table>.json`` for every table; returns all results."""
+              only: Sequence[str] | None = None, run_dir: Path | None = None,
+              command: str = "ssagcn reproduce") -> dict[str, Any]:
+    """Write ``<table>.md`` and ``<table>.json`` for every table (each naming ``command``); returns all
+    results. The models are the shipped ones, or where ``run_dir`` holds one retrained by
+    ``reproduce --retrain`` (:meth:`Variant.model`, :func:`sdd_models`), that one, as each table says."""
     out_dir.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {}
     wanted = list(only or TABLES)
-    header = (f"Generated by `ssagcn reproduce` on the test splits, seeds {list(seeds)}; ADE / FDE in metres; "
-              "± = larger std over seeds. Checkpoints selected on val.\n\n")
+    retrained = sorted({n for t in wanted for n in TABLES[t] if run_dir is not None
+                        and _variant_pattern(VARIANTS[n], splits, run_dir) != str(VARIANTS[n].checkpoint("{split}"))})
+    if run_dir is not None and "table3" in wanted:
+        retrained += [row for row, f in sdd_models(run_dir).items() if f != sdd_models()[row]]
+    origin = (f"Retrained under `{display_path(run_dir)}` by `--retrain`: {', '.join(retrained)}; the other rows are the "
+              "shipped models." if retrained else "The shipped models.")
+    header = (f"Generated by `{command}` on the test splits, seeds {list(seeds)}; ADE / FDE in metres; "
+              f"± = larger std over seeds. Checkpoints selected on val. {origin}\n\n")
+
+    def write(name: str, markdown: str, data: dict[str, Any]) -> None:
+        # a results dict names its command and origin; Table 7's maps each model to its timings
+        keep = name == "table7"
+        _write(out_dir, name, markdown, data if keep else {"command": command, "retrained": retrained, **data})
 
     if "table1" in wanted:
         names = TABLES["table1"]
-        res = _evaluate_variants(names, splits, seeds)
+        res = _evaluate_variants(names, splits, seeds, run_dir)
         md = [header, "## Table 1 (a): K=1 (Gaussian mean)\n"]
         md += table_rows(res, names + ["cv"], splits, {k: v[0] for k, v in PAPER_TABLE1.items()}, ("ade", "fde"), "source")
         md += ["", "## Table 1 (b): K=20, per-agent best (the paper's protocol)\n"]
@@ -357,7 +408,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         if res.get("missing"):
             md += ["", f"Missing checkpoints (run `ssagcn reproduce --retrain`): {', '.join(res['missing'])}"]
         results["table1"] = res
-        _write(out_dir, "table1", "\n".join(md), res)
+        write("table1", "\n".join(md), res)
 
     for name, title, paper, k_note in (
         ("table5", "Table 5: Social-STGCNN kernel vs social soft attention (same model, same ablation schedule)", PAPER_TABLE5, ""),
@@ -367,7 +418,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         if name not in wanted:
             continue
         names = TABLES[name]
-        res = _evaluate_variants(names, splits, seeds)
+        res = _evaluate_variants(names, splits, seeds, run_dir)
         md = [header, f"## {title}\n", "K=1:\n"]
         md += table_rows(res, names, splits, None, ("ade", "fde"), "source")
         md += ["", "K=20 per-agent:\n"]
@@ -383,14 +434,13 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         if res.get("missing"):
             md += ["", f"Missing checkpoints (run `ssagcn reproduce --retrain`): {', '.join(res['missing'])}"]
         results[name] = res
-        _write(out_dir, name, "\n".join(md), res)
+        write(name, "\n".join(md), res)
 
     if "table4" in wanted:
-        model_file = VARIANTS["wo_sen"].checkpoint
         per_split = {}
         for split in progress(splits, "table4 collisions"):
             log.info("table4: collisions on %s", split)
-            model, cfg, _ = load_model(model_file(split))
+            model, cfg, _ = load_model(Path(_variant_pattern(VARIANTS["wo_sen"], splits, run_dir).format(split=split)))
             ws = load_split(cfg.data, "test")
             per_split[split] = collisions(ws, ModelPredictor(model), cfg.data.obs_len, cfg.eval.sampler, seeds)
         keys = ["gt", "cv", "ssagcn_mean", "ssagcn_samples"]
@@ -408,15 +458,13 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
             md.append(f"| {label} | " + " | ".join(_paper_for(PAPER_TABLE4[k].split(), splits)) + " |")
         res = {"splits": per_split, "average": avg, "threshold_m": COLLISION_DISTANCE}
         results["table4"] = res
-        _write(out_dir, "table4", "\n".join(md), res)
+        write("table4", "\n".join(md), res)
 
     if "table3" in wanted:
-        from ssagcn.data.datasets.sdd import SDD_CHECKPOINT
-
-        if SDD_CHECKPOINT.is_file():
-            md, res = sdd_table3(seeds)
+        if sdd_models(run_dir)["ssagcn"].is_file():
+            md, res = sdd_table3(seeds, run_dir)
             results["table3"] = res
-            _write(out_dir, "table3", md, res)
+            write("table3", f"Generated by `{command}`. {origin}\n\n{md}", res)
 
     if {"fig6", "fig7", "fig8"} & set(wanted):
         from ssagcn.evaluation.figures import paper_figures
@@ -431,14 +479,15 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
               f"- Fig. 8 `fig8_sdd_scene.png`: SDD test window {res['fig8']['window']} of {res['fig8']['video']} on its "
               f"reference frame, models {', '.join(res['fig8']['models'])}."]
         results["figures"] = res
-        _write(out_dir, "figures", "\n".join(md), res)
+        write("figures", "\n".join(md), res)
 
     if "table7" in wanted:
         rows = {}
         for name in TABLES["table7"]:
             v = VARIANTS[name]
-            if all(v.checkpoint(s).is_file() for s in splits):
-                rows[name] = {s: inference_time(v.checkpoint(s), s) for s in splits}
+            pattern = _variant_pattern(v, splits, run_dir)
+            if all(Path(pattern.format(split=s)).is_file() for s in splits):
+                rows[name] = {s: inference_time(Path(pattern.format(split=s)), s) for s in splits}
         md = [header, "## Table 7: parameters and inference time (whole test split, one CPU thread, this machine)\n",
               "| model | params | " + " | ".join(f"{s} fwd / K=20" for s in splits) + " | avg fwd / K=20 |",
               "|---|---|" + "---|" * (len(splits) + 1)]
@@ -451,7 +500,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
         md.append("| paper: SSAGCN (their hardware) | 7,578 | " + " | ".join(_paper_for(PAPER_TABLE7["seconds"]["ssagcn"].split(), splits)) + " |")
         md.append("| paper: Social-STGCNN (their hardware) | 7,563 | " + " | ".join(_paper_for(PAPER_TABLE7["seconds"]["stgcnn"].split(), splits)) + " |")
         results["table7"] = rows
-        _write(out_dir, "table7", "\n".join(md), rows)
+        write("table7", "\n".join(md), rows)
     return results
 
 

@@ -103,15 +103,24 @@ def list_samplers() -> list[str]:
     return list(REGISTRY)
 
 
-def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str) -> torch.Tensor:
+def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str, g: Gaussian2D,
+            real: torch.Tensor) -> torch.Tensor:
     """``out`` of a sampler's :meth:`Sampler.sample` (``what="samples"``) or :meth:`Sampler.point`,
-    ValueError unless it is a tensor of ``shape``: a sampler that drew more or fewer than the K asked
-    would otherwise be scored as best-of-K."""
+    ValueError unless it is a tensor of ``shape`` (a sampler that drew more or fewer than the K asked
+    would otherwise be scored as best-of-K) that is finite for the ``real`` agents (B, N) wherever
+    their Gaussians ``g`` are (non-finite Gaussians are the model's, and its callers say so)."""
+    noun = "samples" if what == "samples" else "a K=1 forecast"
     if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape:
-        got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+        got = tuple(out.shape) if isinstance(out, torch.Tensor) else f"{type(out).__name__} (not a torch.Tensor)"
         layout = f"samples (K, B, P, N, 2) for K={shape[0]}" if what == "samples" else "a K=1 forecast (B, P, N, 2)"
-        noun = "samples" if what == "samples" else "a K=1 forecast"
         raise ValueError(f"sampler {sampler!r} returned {noun} of shape {got}; it must return {layout}: {shape}")
+    bad = ~torch.isfinite(out).all(-1)  # (K, B, P, N) or (B, P, N)
+    bad = (bad.any(0) if what == "samples" else bad).any(1) & real  # (B, N)
+    if bool(bad.any()):
+        finite = (torch.isfinite(g.mu).all(-1) & torch.isfinite(g.sigma).all(-1) & torch.isfinite(g.rho)).all(1)
+        if bool(finite[bad].all()):
+            raise ValueError(f"sampler {sampler!r} returned NaN or inf in {noun} of {int(bad.sum())} pedestrian(s) "
+                             "whose Gaussians are finite: the sampler is at fault")
     return out
 
 
@@ -125,7 +134,7 @@ def sample_positions(
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
     draws = get_sampler(sampler).sample(model, obs, g, k, gen, heading, scene, real)
-    return model.to_positions(obs, _shaped(draws, (k, *mean.shape), sampler, "samples"))
+    return model.to_positions(obs, _shaped(draws, (k, *mean.shape), sampler, "samples", g, real))
 
 
 def forecast_positions(
@@ -141,8 +150,8 @@ def forecast_positions(
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
     samples, best = get_sampler(sampler).sample_and_point(model, obs, g, k, gen, heading, scene, real)
-    return (model.to_positions(obs, _shaped(best, tuple(mean.shape), sampler, "point")),
-            model.to_positions(obs, _shaped(samples, (k, *mean.shape), sampler, "samples")))
+    return (model.to_positions(obs, _shaped(best, tuple(mean.shape), sampler, "point", g, real)),
+            model.to_positions(obs, _shaped(samples, (k, *mean.shape), sampler, "samples", g, real)))
 
 
 def point_positions(
@@ -157,7 +166,7 @@ def point_positions(
     heading = mean[:, -1] - obs[:, -1]
     real = torch.ones(obs.shape[0], obs.shape[2], dtype=torch.bool, device=obs.device) if mask is None else mask
     best = get_sampler(point).point(model, obs, g, heading, scene, real)
-    return model.to_positions(obs, _shaped(best, tuple(mean.shape), point, "point"))
+    return model.to_positions(obs, _shaped(best, tuple(mean.shape), point, "point", g, real))
 
 
 def learned_samplers() -> list[Sampler]:

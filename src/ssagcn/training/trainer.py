@@ -440,6 +440,9 @@ def fit(
         for folder in (out_dir, ckpt_dir, out_dir / "logs"):
             remove_partial_writes(folder)
         log.info("resuming from %s (epoch %d of %d)", last, start + 1, cfg.train.epochs)
+    elif any(ckpt_dir.glob("*.ckpt")):
+        log.info("%s: starting afresh (no resume): the checkpoints of the run there are replaced as this one goes",
+                 ckpt_dir)
     # no val windows (allowed with train.select=last, Dataset.val_windows): no val loop and no
     # val-best checkpoint, rather than Lightning's warnings about an empty loader and a missing metric
     validates = datamodule.val_ws is None or len(datamodule.val_ws) > 0

@@ -24,4 +24,3 @@ train:
 eval:
   samples: 20
   sampler: scene_halton
-  seeds: [0, 1, 2]

@@ -45,4 +45,4 @@ def build_dataset(text: str) -> Dataset:
     path = Path(text)
     if path.exists() or any(sep in text for sep in ("/", "\\")) or text.startswith("."):
         return FolderDataset.from_folder(path)
-    raise ConfigError(f"--dataset {text!r}: not a shipped dataset ({', '.join(DATASETS)}) and no such folder")
+    raise ConfigError(f"--dataset {text!r}: not a registered dataset ({', '.join(DATASETS)}) and no such folder")

@@ -7,10 +7,13 @@ defaults its results start from (shipped models, the val-chosen baseline noise, 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import warnings
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
+
+import numpy as np
 
 from ssagcn.config import Config, ConfigError, DataConfig, GraphConfig, check_compatible
 from ssagcn.data.windows import WindowSet, load_windows, window_rule
@@ -28,6 +31,13 @@ SPEC_KEYS = {"units": True, "fps": True, "time_step": False, "min_peds": False, 
 #: log-speed std); ssagcn.evaluation.benchmark.select_cv_noise
 CV_HEADING_GRID = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4)
 CV_SPEED_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
+#: a model is not scored on windows of which more than this share of the agents lie in the data it
+#: was fitted or selected on (:func:`seen_share`): 1 %, far above chance coincidences of positions
+SEEN_LIMIT = 0.01
+#: the grid, in the data's units, on which an agent's first two positions in a window are compared
+#: (:func:`seen_share`): positions within one cell (1 cm, or 0.01 px) of each other match, so a copy
+#: written with two or more decimals is found
+SEEN_GRID = 1e-2
 
 
 class Dataset(ABC):
@@ -183,6 +193,54 @@ class Dataset(ABC):
 def fit_phases(data_cfg: DataConfig) -> tuple[str, ...]:
     """The phases a model is fitted on: train, with ``data.fit_val`` also val."""
     return ("train", "val") if data_cfg.fit_val else ("train",)
+
+
+def seen_phases(data_cfg: DataConfig, phase: str) -> tuple[str, ...]:
+    """The phases of a model's own data (``data_cfg``) that a score on ``phase`` must not share: those
+    it was fitted on (:func:`fit_phases`) and, for a test score, val too (its epoch was chosen there)."""
+    fit = fit_phases(data_cfg)
+    return fit + (("val",) if phase == "test" and "val" not in fit else ())
+
+
+def window_cells(ws: WindowSet) -> np.ndarray:
+    """(M, 4) int64: each agent of every window of ``ws`` by its first two positions on the
+    :data:`SEEN_GRID` grid, the same person at the same moment of a recording in any window set cut
+    with the same time step, whatever the file's name, ids or frame numbers."""
+    return np.floor(ws.traj[:, :2].reshape(-1, 4) / SEEN_GRID).astype(np.int64)
+
+
+def cell_keys(cells: np.ndarray) -> np.ndarray:
+    """(M,) int64 hashes of (M, 4) grid cells (int64 arithmetic wraps; distinct cells collide with
+    probability about 2^-64 per pair)."""
+    return cells @ np.array([1, 0x9E3779B97F4A7C15 - 2**64, 0x632BE59BD9B4E019, 0x2545F4914F6CDD1D], np.int64)
+
+
+def seen_share(model_data: DataConfig, ws: WindowSet, data: DataConfig, phase: str) -> float | None:
+    """The share of the agents of ``ws`` (the ``phase`` windows of ``data``) that a model of its own
+    data settings ``model_data`` has seen (:func:`seen_phases`): the same person at the same moment
+    (:func:`window_cells`, positions less than a grid cell apart). The same dataset, root and split: 1 or 0 by phase, without reading; else the
+    model's own files are read (windows cached); None where they cannot be (e.g. a dataset folder
+    that is gone): nothing can be said."""
+    seen = seen_phases(model_data, phase)
+    same = (model_data.dataset == data.dataset and model_data.split == data.split
+            and Path(model_data.root).resolve() == Path(data.root).resolve())
+    if same:
+        return float(phase in seen)
+    if ws.num_agents == 0:
+        return 0.0
+    try:
+        mine = load_phases(model_data, seen)
+    except (ConfigError, OSError, ValueError):
+        return None
+    known = np.unique(cell_keys(window_cells(mine)))
+    if len(known) == 0:
+        return 0.0
+    cells, hit = window_cells(ws), np.zeros(ws.num_agents, bool)
+    # positions less than a cell apart lie in the same or a neighbouring cell: every one of the 3^4 shifts
+    for shift in itertools.product((-1, 0, 1), repeat=4):
+        keys = cell_keys(cells + np.array(shift, np.int64))
+        hit |= known[np.minimum(np.searchsorted(known, keys), len(known) - 1)] == keys
+    return float(hit.mean())
 
 
 def with_data(cfg: Config, data: Any) -> Config:
