@@ -114,6 +114,8 @@ def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str, 
         got = tuple(out.shape) if isinstance(out, torch.Tensor) else f"{type(out).__name__} (not a torch.Tensor)"
         layout = f"samples (K, B, P, N, 2) for K={shape[0]}" if what == "samples" else "a K=1 forecast (B, P, N, 2)"
         raise ValueError(f"sampler {sampler!r} returned {noun} of shape {got}; it must return {layout}: {shape}")
+    if bool(torch.isfinite(out.sum())):  # all finite (a NaN or inf anywhere makes the sum one): one pass
+        return out
     bad = ~torch.isfinite(out).all(-1)  # (K, B, P, N) or (B, P, N)
     bad = (bad.any(0) if what == "samples" else bad).any(1) & real  # (B, N)
     if bool(bad.any()):
