@@ -348,17 +348,52 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     spelled or its frames numbered; a model that held it out is scored."""
     assert main(["-q", "evaluate", "--split", "eth", "--pretrained", "hotel", "--seed", "0"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == ("ssagcn: error: hotel: 100% of the 181 test agents of eth_ucy split eth lie in the data it was "
-                   "trained or selected on (eth_ucy split hotel, its train+val files), so its test score would not be "
-                   "held out; score it on its own split's test files (--split hotel), or score a model that held them out")
+    assert err == ("ssagcn: error: hotel: 100% of the 181 test agents of the dataset eth_ucy split eth lie in the data "
+                   "it was trained or selected on (the dataset eth_ucy split hotel, its train+val files), so its test "
+                   "score would not be held out; score it on its own split's test files (--split hotel), or score a "
+                   "model that held them out")
     assert main(["-q", "evaluate", "--split", "hotel", "--pretrained", "eth_ucy", "--samples", "0"]) == 2
-    assert "(eth_ucy split all, its train+val files)" in capsys.readouterr().err
+    assert "(the dataset eth_ucy split all, its train+val files)" in capsys.readouterr().err
     # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 2
-    assert "of site lie in the data it was trained or selected on (eth_ucy split zara1" in capsys.readouterr().err
+    assert f"of {site / 'dataset.yaml'} lie in the data it was trained or selected on (the dataset eth_ucy split zara1" \
+        in capsys.readouterr().err
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0"]) == 0
-    # its own val files are a val score (the selection's), not a refusal
-    assert main(["-q", "evaluate", "--split", "hotel", "--phase", "val", "--pretrained", "hotel", "--samples", "0"]) == 0
+    # its own val files are a val score (the selection's), and its train files a train score: no refusal
+    for phase in ("val", "train"):
+        assert main(["-q", "evaluate", "--split", "hotel", "--phase", phase, "--pretrained", "hotel", "--samples", "0"]) == 0
+
+
+def test_a_recording_copied_within_a_folder_is_found_and_a_moved_one_said(site, tmp_path, capsys):
+    """In a user's folder the phases are compared too: a train/ recording copied into test/ is refused
+    for the folder's own model (a published benchmark's splits are trusted); where the model's own
+    folder is gone, the score is given with a warning that nothing could be checked."""
+    import shutil
+
+    folder = tmp_path / "leaky"
+    shutil.copytree(site, folder)
+    shutil.copy(folder / "train" / "crowds_zara03_train.csv", folder / "test" / "again.csv")
+    (folder / "test" / "crowds_zara02_val.csv").unlink()
+    model = tmp_path / "own.pt"
+    assert main(["-q", "train", "--dataset", str(folder), "--set", "train.epochs=1", "--out-dir", str(tmp_path / "run"),
+                 "--output", str(model), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["-q", "evaluate", "--dataset", str(folder), "--checkpoint", str(model), "--samples", "0"]) == 2
+    err = capsys.readouterr().err
+    assert f"of {folder / 'dataset.yaml'} lie in the data it was trained or selected on ({folder / 'dataset.yaml'}, " \
+           "its train+val files)" in err
+    moved = tmp_path / "moved"
+    shutil.copytree(folder, moved)
+    (moved / "test" / "again.csv").unlink()
+    shutil.copy(site / "test" / "crowds_zara02_val.csv", moved / "test")
+    shutil.rmtree(folder)
+    shown: list[str] = []
+    with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
+        warnings.simplefilter("always")
+        mp.setattr(cli, "_show_warning", lambda message, *a, **k: shown.append(str(message)))
+        assert main(["-q", "evaluate", "--dataset", str(moved), "--checkpoint", str(model), "--samples", "0"]) == 0
+    assert shown == [f"{model}: whether it has seen these test windows cannot be checked: its own data (folder at "
+                     f"{folder}) cannot be read"]
 
 
 def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp_path):
@@ -389,9 +424,10 @@ def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp
         cfg = ds.split_config(ds.name)
         ws, _ = ds.windows(cfg, "test")
         got = seen_share(zara1, ws, cfg.data, "test")
-        if share < 1:  # the agents whose first two positions come before the move
+        if share < 1:  # the moving agents (the ones counted) whose first two positions come before the move
             first = np.repeat(ws.start_frames, ws.sizes) - 10_000
-            share = float(np.mean(first + 10 <= frames[len(frames) // 2]))
+            moving = np.abs(ws.traj[:, 1] - ws.traj[:, 0]).sum(-1) > 0.05
+            share = float(np.mean((first + 10 <= frames[len(frames) // 2])[moving]))
         assert got == pytest.approx(share, abs=0.01 if share == 1 else 0.05) and 0.2 < share <= 1
         # a copy of a file it trained on is seen, whatever phase it is scored as (not wholly: the folder
         # cuts windows of one pedestrian, which ETH/UCY's min_peds=2 never trained on)

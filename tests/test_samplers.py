@@ -177,7 +177,7 @@ def test_a_sampler_that_draws_another_number_of_samples_is_refused(monkeypatch):
     monkeypatch.setitem(REGISTRY, "greedy_test", Greedy())
     pred = Predictor.from_pretrained("zara1")
     with pytest.raises(ValueError, match=r"sampler 'greedy_test' returned samples of shape \(100, 1, 12, 3, 2\); "
-                                         r"it must return samples \(K, B, P, N, 2\) for K=20: \(20, 1, 12, 3, 2\)"):
+                                         r"it must return samples \(K, B, P, N, 2\) for K=20, a torch.Tensor of shape \(20, 1, 12, 3, 2\)"):
         pred.predict(walkers(1.0), samples=20, sampler="greedy_test")
     Greedy.factor = 0.05  # one draw for K=20
     with pytest.raises(ValueError, match=r"returned samples of shape \(1, 1, 12, 3, 2\)"):
@@ -251,5 +251,5 @@ def test_a_sampler_that_returns_nan_or_inf_is_named(monkeypatch):
             return sample_gaussians(g, k, "scene_halton", gen, heading).numpy()
 
     monkeypatch.setitem(REGISTRY, "numpy_test", Numpy())
-    with pytest.raises(ValueError, match=r"returned samples of shape ndarray \(not a torch.Tensor\)"):
+    with pytest.raises(ValueError, match=r"sampler 'numpy_test' returned samples as a ndarray; it must return samples .* a torch.Tensor"):
         pred.predict(walkers(1.0), samples=20, sampler="numpy_test")

@@ -7,13 +7,15 @@ from __future__ import annotations
 
 import json
 import statistics
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
 from ssagcn.checkpoints import load_model
 from ssagcn.config import Config, ConfigError, DataConfig, check_seed, whole_number
 from ssagcn.data.datasets import Dataset
-from ssagcn.data.datasets.base import CV_HEADING_GRID, CV_SPEED_GRID, SEEN_LIMIT, seen_phases, seen_share
+from ssagcn.data.datasets.base import (CV_HEADING_GRID, CV_SPEED_GRID, SEEN_LIMIT, data_source, seen_phases,
+                                       seen_share)
 from ssagcn.data.windows import WindowSet
 from ssagcn.evaluation.evaluate import evaluate, evaluate_seeds, save_predictions
 from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
@@ -202,16 +204,21 @@ def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase:
     of ``cfg``) lie in the data the model ``ref`` (its own config ``model_cfg``) was fitted or selected
     on (:func:`ssagcn.data.datasets.base.seen_share`; e.g. an ETH/UCY model of one split scored on
     another split's test camera, which its training files hold): that score would not be held out."""
-    share = seen_share(model_cfg.data, ws, cfg.data, phase)
-    if share is None or share <= SEEN_LIMIT:
+    if phase == "train":  # a train score claims nothing held out
         return
     own = model_cfg.data
-    where = dataset.name + (f" split {cfg.data.split}" if dataset.has_splits else "")
+    share = seen_share(own, ws, cfg.data, phase)
+    if share is None:
+        warnings.warn(f"{ref}: whether it has seen these {phase} windows cannot be checked: its own data "
+                      f"({data_source(own)}) cannot be read", stacklevel=2)
+    if share is None or share <= SEEN_LIMIT:
+        return
+    where = dataset.source + (f" split {cfg.data.split}" if dataset.has_splits else "")
     hint = (f"score it on its own split's {phase} files (--split {own.split}), or "
             if own.dataset == dataset.name and own.split in dataset.splits_of(None) else "")
     raise ConfigError(f"{ref}: {share:.0%} of the {ws.num_agents:,} {phase} agents of {where} lie in the data it was "
-                      f"trained or selected on ({own.dataset} split {own.split}, its {'+'.join(seen_phases(own, phase))} "
-                      f"files), so its {phase} score would not be held out; {hint}score a model that held them out")
+                      f"trained or selected on ({data_source(own)}, its {'+'.join(seen_phases(own, phase))} files), "
+                      f"so its {phase} score would not be held out; {hint}score a model that held them out")
 
 
 def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[int],

@@ -111,9 +111,10 @@ def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str, 
     their Gaussians ``g`` are (non-finite Gaussians are the model's, and its callers say so)."""
     noun = "samples" if what == "samples" else "a K=1 forecast"
     if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape:
-        got = tuple(out.shape) if isinstance(out, torch.Tensor) else f"{type(out).__name__} (not a torch.Tensor)"
+        got = f"of shape {tuple(out.shape)}" if isinstance(out, torch.Tensor) else f"as a {type(out).__name__}"
         layout = f"samples (K, B, P, N, 2) for K={shape[0]}" if what == "samples" else "a K=1 forecast (B, P, N, 2)"
-        raise ValueError(f"sampler {sampler!r} returned {noun} of shape {got}; it must return {layout}: {shape}")
+        raise ValueError(f"sampler {sampler!r} returned {noun} {got}; it must return {layout}, a torch.Tensor of "
+                         f"shape {shape}")
     if bool(torch.isfinite(out.sum())):  # all finite (a NaN or inf anywhere makes the sum one): one pass
         return out
     bad = ~torch.isfinite(out).all(-1)  # (K, B, P, N) or (B, P, N)

@@ -38,6 +38,8 @@ SEEN_LIMIT = 0.01
 #: (:func:`seen_share`): positions within one cell (1 cm, or 0.01 px) of each other match, so a copy
 #: written with two or more decimals is found
 SEEN_GRID = 1e-2
+#: :func:`seen_share` counts the agents whose first step is longer than this many grid cells (5 cm)
+MOVING_CELLS = 5
 
 
 class Dataset(ABC):
@@ -74,6 +76,10 @@ class Dataset(ABC):
     #: whether a scene whose mask few of the tracks walk on is noted (a warning) when its windows
     #: are read, as a forecast notes it (:func:`ssagcn.data.scenes.walkable_note`)
     note_walkable: bool = True
+    #: whether its phases are known to share no recording (a shipped benchmark's published splits), so
+    #: that a model of its own split is not compared window by window (:func:`seen_share`); a user's
+    #: folder is: a recording copied from train/ into test/ is found
+    disjoint_phases: bool = False
 
     @abstractmethod
     def train_config(self, config: str | Path | None, layers: Sequence[Path], sets: Sequence[str],
@@ -218,29 +224,46 @@ def cell_keys(cells: np.ndarray) -> np.ndarray:
 def seen_share(model_data: DataConfig, ws: WindowSet, data: DataConfig, phase: str) -> float | None:
     """The share of the agents of ``ws`` (the ``phase`` windows of ``data``) that a model of its own
     data settings ``model_data`` has seen (:func:`seen_phases`): the same person at the same moment
-    (:func:`window_cells`, positions less than a grid cell apart). The same dataset, root and split: 1 or 0 by phase, without reading; else the
-    model's own files are read (windows cached); None where they cannot be (e.g. a dataset folder
-    that is gone): nothing can be said."""
+    (:func:`window_cells`, positions less than a grid cell apart), among the agents that move
+    (:data:`MOVING_CELLS`; all where none does). The same split of a dataset whose
+    phases are disjoint (:attr:`Dataset.disjoint_phases`): 1 or 0 by phase, without reading; else
+    the model's own files are read (windows cached); None where they cannot be (e.g. a dataset
+    folder that was moved): nothing can be said."""
     seen = seen_phases(model_data, phase)
     same = (model_data.dataset == data.dataset and model_data.split == data.split
             and Path(model_data.root).resolve() == Path(data.root).resolve())
-    if same:
+    if same and (phase in seen or dataset_class(data.dataset).disjoint_phases):
         return float(phase in seen)
     if ws.num_agents == 0:
         return 0.0
     try:
-        mine = load_phases(model_data, seen)
+        mine = load_phases(model_data, seen) if Path(model_data.root).is_dir() else None
     except (ConfigError, OSError, ValueError):
+        mine = None
+    if mine is None or len(mine) == 0:  # its data is gone (or was never windows): nothing can be said
         return None
     known = np.unique(cell_keys(window_cells(mine)))
-    if len(known) == 0:
-        return 0.0
-    cells, hit = window_cells(ws), np.zeros(ws.num_agents, bool)
+    # the agents that move: someone standing on the same spot of the same camera in a training
+    # recording would match without being the same moment (1 % of ETH/UCY val agents against their
+    # split's train files; of the moving ones, 0.06 % at most)
+    moving = np.abs(ws.traj[:, 1] - ws.traj[:, 0]).sum(-1) > MOVING_CELLS * SEEN_GRID
+    cells = window_cells(ws)[moving] if moving.any() else window_cells(ws)
+    hit = np.zeros(len(cells), bool)
     # positions less than a cell apart lie in the same or a neighbouring cell: every one of the 3^4 shifts
     for shift in itertools.product((-1, 0, 1), repeat=4):
         keys = cell_keys(cells + np.array(shift, np.int64))
         hit |= known[np.minimum(np.searchsorted(known, keys), len(known) - 1)] == keys
     return float(hit.mean())
+
+
+def data_source(data_cfg: DataConfig) -> str:
+    """What messages call the data of ``data_cfg``: its dataset's :attr:`Dataset.source` (a folder's
+    ``dataset.yaml``) and split, or where that cannot be read, its kind and root."""
+    try:
+        dataset = dataset_of(data_cfg)
+    except (ConfigError, OSError, ValueError):
+        return f"{data_cfg.dataset} at {data_cfg.root}"
+    return dataset.source + (f" split {data_cfg.split}" if dataset.has_splits else "")
 
 
 def with_data(cfg: Config, data: Any) -> Config:

@@ -14,6 +14,7 @@ class EthUcy(Dataset):
     name = "eth_ucy"
     units, time_step = "m", 0.4
     has_splits = True
+    disjoint_phases = True  # the leave-one-out splits as published
     #: the val-chosen best family (docs/experiments.md, "The best model as the default"), then the
     #: paper-faithful model
     default_models = {"ssagcn_goal": "{split}_goal", "ssagcn": "{split}"}

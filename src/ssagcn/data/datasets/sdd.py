@@ -324,6 +324,7 @@ class StanfordDrone(Dataset):
 
     name = "sdd"
     units, time_step = "px", 0.4
+    disjoint_phases = True  # TrajNet's train / val / test videos
     #: the val-chosen best family (docs/experiments.md, "The best model as the default"), then the
     #: paper-faithful model
     default_models = {"ssagcn_goal": "sdd_goal", "ssagcn": "sdd"}
