@@ -3,6 +3,7 @@ idea, --version, logging to stderr with -q / -v, --threads, and exit 2 with one 
 
 import contextlib
 import json
+import subprocess
 import sys
 
 import pytest
@@ -38,9 +39,14 @@ def test_one_spelling_for_output_files_and_folders():
 
 
 def test_version(capsys):
+    """--version through the parser, and through the entry point without loading torch (the same line)."""
     with pytest.raises(SystemExit) as exit_info:
         main(["--version"])
     assert exit_info.value.code == 0 and capsys.readouterr().out.strip() == f"ssagcn {__version__}"
+    code = ("import sys; sys.argv = ['ssagcn', '--version']; from ssagcn._entry import run; rc = run(); "
+            "assert 'torch' not in sys.modules, 'torch was loaded'; sys.exit(rc)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout == f"ssagcn {__version__}\n", done.stderr
 
 
 def test_status_goes_to_stderr_and_quiet_hides_it(tmp_path, capsys):

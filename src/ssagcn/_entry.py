@@ -1,5 +1,6 @@
 """The ``ssagcn`` command's entry point (and ``python -m ssagcn``): Ctrl-C while the package is
-still loading (torch takes seconds) ends as any other interrupt does, one line and exit 130."""
+still loading (torch takes seconds) ends as any other interrupt does, one line and exit 130; a lone
+``--version`` is answered without loading torch."""
 
 from __future__ import annotations
 
@@ -7,7 +8,13 @@ import sys
 
 
 def run() -> int:
-    """Load the command line and run it (:func:`ssagcn.cli.main`)."""
+    """Load the command line and run it (:func:`ssagcn.cli.main`); ``ssagcn --version`` alone prints
+    what the parser's ``--version`` prints, in a tenth of a second instead of seconds."""
+    if sys.argv[1:] == ["--version"]:
+        from ssagcn.provenance import VERSION
+
+        print(f"ssagcn {VERSION}")
+        return 0
     try:
         from ssagcn.cli import main
     except KeyboardInterrupt:
