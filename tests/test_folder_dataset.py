@@ -348,15 +348,15 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     spelled or its frames numbered; a model that held it out is scored."""
     assert main(["-q", "evaluate", "--split", "eth", "--pretrained", "hotel", "--seed", "0"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == ("ssagcn: error: hotel: 100% of the 181 test agents of the dataset eth_ucy split eth lie in the data "
-                   "it was trained or selected on (the dataset eth_ucy split hotel, its train+val files), so its test "
-                   "score would not be held out; score it on its own split's test files (--split hotel), or score a "
-                   "model that held them out")
+    assert err == ("ssagcn: error: hotel: 100% of the test agents who move in the dataset eth_ucy split eth lie in the "
+                   "data it was trained or selected on (the dataset eth_ucy split hotel, its train+val files), so its "
+                   "test score would not be held out; score it on its own split's test files (--split hotel), or score "
+                   "a model that held them out")
     assert main(["-q", "evaluate", "--split", "hotel", "--pretrained", "eth_ucy", "--samples", "0"]) == 2
     assert "(the dataset eth_ucy split all, its train+val files)" in capsys.readouterr().err
     # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 2
-    assert f"of {site / 'dataset.yaml'} lie in the data it was trained or selected on (the dataset eth_ucy split zara1" \
+    assert f"who move in {site / 'dataset.yaml'} lie in the data it was trained or selected on (the dataset eth_ucy split zara1" \
         in capsys.readouterr().err
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0"]) == 0
     # its own val files are a val score (the selection's), and its train files a train score: no refusal
@@ -380,7 +380,7 @@ def test_a_recording_copied_within_a_folder_is_found_and_a_moved_one_said(site, 
     capsys.readouterr()
     assert main(["-q", "evaluate", "--dataset", str(folder), "--checkpoint", str(model), "--samples", "0"]) == 2
     err = capsys.readouterr().err
-    assert f"of {folder / 'dataset.yaml'} lie in the data it was trained or selected on ({folder / 'dataset.yaml'}, " \
+    assert f"who move in {folder / 'dataset.yaml'} lie in the data it was trained or selected on ({folder / 'dataset.yaml'}, " \
            "its train+val files)" in err
     moved = tmp_path / "moved"
     shutil.copytree(folder, moved)

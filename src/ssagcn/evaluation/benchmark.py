@@ -213,12 +213,11 @@ def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase:
                       f"({data_source(own)}) cannot be read", stacklevel=2)
     if share is None or share <= SEEN_LIMIT:
         return
-    where = dataset.source + (f" split {cfg.data.split}" if dataset.has_splits else "")
     hint = (f"score it on its own split's {phase} files (--split {own.split}), or "
             if own.dataset == dataset.name and own.split in dataset.splits_of(None) else "")
-    raise ConfigError(f"{ref}: {share:.0%} of the {ws.num_agents:,} {phase} agents of {where} lie in the data it was "
-                      f"trained or selected on ({data_source(own)}, its {'+'.join(seen_phases(own, phase))} files), "
-                      f"so its {phase} score would not be held out; {hint}score a model that held them out")
+    raise ConfigError(f"{ref}: {share:.0%} of the {phase} agents who move in {data_source(cfg.data)} lie in the data "
+                      f"it was trained or selected on ({data_source(own)}, its {'+'.join(seen_phases(own, phase))} "
+                      f"files), so its {phase} score would not be held out; {hint}score a model that held them out")
 
 
 def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[int],
