@@ -216,7 +216,7 @@ sdd_goal_rt:
   sha256: e1742a3846299a22110c69850cce3b2c4e3444c3caf5ad72ed08ddacbcf0ba31
   dataset: sdd
   trained_on: sdd's model (frozen) + one width-16 heatmap on a 16 x 16 grid that places its 20 goals itself (goal.slots=20, goal.place=learned, no k-means), distilled from sdd_goal_fast (seed 2) on the train videos' stitched tracks
-  use: the real-time goal sampler (chosen on val by the rule in docs/experiments.md; 2.7-5.5x scene_halton on SDD val and a streaming update at 50 pedestrians of p99 16.3-19.5 ms in the five judged runs with a quiet same-run reference, so issue 21's p99 target of 20 ms is met in that window with little room, and not in a second judged window with the same update cost (15.7-21.4 ms), see docs/speed.md; K must be 20); needs the scene's walkable mask (--scene)
+  use: the real-time goal sampler (chosen on val by the rule in docs/experiments.md; 2.7-5.5x scene_halton on SDD val and a streaming update at 50 pedestrians of p99 16.3-19.5 ms in the five judged runs with a quiet same-run reference, so issue 21's p99 target of 20 ms is met in that window with little room, and not in two later judged windows with the same update cost (15.7-21.4 and 15.6-24.6 ms), see docs/speed.md; K must be 20); needs the scene's walkable mask (--scene)
   source: {file: results/sdd_goal_rt_test.json, split: sdd, row: ssagcn_goal_rt}
   val: {monitor: val/min_fde, score: 18.55}
   test: {k1: [17.75, 35.02], per_agent: [7.97, 12.88], joint: [10.14, 19.71]}
