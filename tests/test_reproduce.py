@@ -61,10 +61,13 @@ def test_plan_lists_the_models_not_yet_retrained_once(tmp_path):
     done.write_bytes(b"x")
     assert [(v.name, s) for v, s in plan(["fssa_111"], ["eth", "hotel"], runs)] == [("fssa_111", "hotel")]
     assert len(plan(["fssa_111"], ["eth", "hotel"], runs, force=True)) == 2
-    # a table reads the retrained model where there is one, else the shipped one
-    assert VARIANTS["fssa_111"].model("eth", runs) == done
-    assert VARIANTS["fssa_111"].model("hotel", runs) == VARIANTS["fssa_111"].checkpoint("hotel")
-    assert VARIANTS["fssa_111"].model("eth") == VARIANTS["fssa_111"].checkpoint("eth")
+    # a table reads the retrained models where every split of it is retrained, else the shipped ones
+    from ssagcn.evaluation.reproduce import _variant_pattern
+
+    v = VARIANTS["fssa_111"]
+    assert _variant_pattern(v, ["eth"], runs) == str(runs / "fssa_111" / "{split}" / "model.pt")
+    assert _variant_pattern(v, ["eth", "hotel"], runs) == str(v.checkpoint("{split}"))
+    assert _variant_pattern(v, ["eth"], None) == str(v.checkpoint("{split}"))
 
 
 def test_retrain_writes_into_the_run_folder_never_the_package(tmp_path, monkeypatch):

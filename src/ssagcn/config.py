@@ -610,9 +610,10 @@ def _validate_neighbours(g: GraphConfig) -> None:
     if g.normalization not in NORMALISATIONS:
         raise ConfigError(f"graph.normalization must be one of {', '.join(NORMALISATIONS)}, got {g.normalization!r}")
     # theta is a self weight that the degree normalisations divide by (> 0); the softmaxes read it as a logit
-    if not math.isfinite(g.theta) or (g.theta <= 0 and not g.normalization.startswith("softmax")):
-        raise ConfigError(f"graph.theta must be a finite number{' > 0' if not g.normalization.startswith('softmax') else ''} "
-                          f"(the self weight of graph.normalization={g.normalization}), got {g.theta}")
+    divides = not g.normalization.startswith("softmax")
+    if not math.isfinite(g.theta) or (divides and g.theta <= 0):
+        raise ConfigError(f"graph.theta must be a finite number{' > 0' if divides else ''} (the self weight of "
+                          f"graph.normalization={g.normalization}), got {g.theta}")
     if g.neighbours not in NEIGHBOURS:
         raise ConfigError(f"graph.neighbours must be one of {', '.join(NEIGHBOURS)}, got {g.neighbours!r}")
     if not 0 < g.radius < float("inf"):

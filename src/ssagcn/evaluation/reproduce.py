@@ -59,13 +59,6 @@ class Variant:
         package: an installed one keeps its shipped files)."""
         return run_dir / self.name / split / "model.pt"
 
-    def model(self, split: str, run_dir: Path | None = None) -> Path:
-        """What a table reads for ``split``: the model retrained under ``run_dir`` where there is one
-        (``reproduce --retrain``), else the shipped one."""
-        if run_dir is not None and self.retrained(run_dir, split).is_file():
-            return self.retrained(run_dir, split)
-        return self.checkpoint(split)
-
     def layers(self) -> list[Path]:
         names = list(self.presets) + (["ablation"] if self.ablation_schedule else [])
         return [CONFIG_DIR / "presets" / f"{p}.yaml" for p in names]
@@ -337,7 +330,7 @@ def _paper_cells(text: str) -> list[str]:
 
 def _variant_pattern(v: Variant, splits: Sequence[str], run_dir: Path | None) -> str:
     """The model file of ``v`` with ``{split}`` for each split: retrained under ``run_dir`` where every
-    split of ``splits`` is (:meth:`Variant.model`), else shipped."""
+    split of ``splits`` is (``reproduce --retrain``), else shipped."""
     if run_dir is not None and all(v.retrained(run_dir, s).is_file() for s in splits):
         return str(v.retrained(run_dir, "{split}"))
     return str(v.checkpoint("{split}"))
@@ -378,7 +371,7 @@ def reproduce(out_dir: Path = RESULTS_DIR, splits: Sequence[str] = SPLITS, seeds
               command: str = "ssagcn reproduce") -> dict[str, Any]:
     """Write ``<table>.md`` and ``<table>.json`` for every table (each naming ``command``); returns all
     results. The models are the shipped ones, or where ``run_dir`` holds one retrained by
-    ``reproduce --retrain`` (:meth:`Variant.model`, :func:`sdd_models`), that one, as each table says."""
+    ``reproduce --retrain`` (:func:`_variant_pattern`, :func:`sdd_models`), that one, as each table says."""
     out_dir.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {}
     wanted = list(only or TABLES)
