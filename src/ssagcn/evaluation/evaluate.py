@@ -19,6 +19,7 @@ from ssagcn.limits import check_memory, forecast_bytes
 from ssagcn.models.graph import sparse_switch, uses_sparse
 from ssagcn.evaluation.predictors import Predictor
 from ssagcn.progress import progress
+from ssagcn.sampling.base import nonfinite_agents
 from ssagcn.data.scenes import SceneBank
 
 
@@ -76,10 +77,10 @@ def check_finite(point: torch.Tensor, samples: torch.Tensor | None, mask: torch.
                  ws: WindowSet, name: str) -> None:
     """ValueError naming the first window of ``chunk`` whose forecast (``point`` (B, P, N, 2), ``samples``
     (K, B, P, N, 2)) is NaN or inf for a real agent of ``mask`` (B, N): it would be scored as a number."""
-    ok = torch.isfinite(point).all(-1).all(1)
+    bad = nonfinite_agents(point, False)
     if samples is not None:
-        ok &= torch.isfinite(samples).all(-1).all(0).all(1)
-    bad = (~ok & mask).any(1).nonzero()
+        bad |= nonfinite_agents(samples, True)
+    bad = (bad & mask).any(1).nonzero()
     if len(bad):
         w = int(chunk[int(bad[0, 0])])
         raise ValueError(f"{name}: its forecast of window {w} ({ws.files[ws.file_index[w]]}, frame "

@@ -103,6 +103,15 @@ def list_samplers() -> list[str]:
     return list(REGISTRY)
 
 
+def nonfinite_agents(x: torch.Tensor, samples: bool) -> torch.Tensor:
+    """(B, N): the agents with a NaN or inf anywhere in ``x``, K samples (K, B, P, N, 2) with
+    ``samples``, else one forecast (B, P, N, 2); one pass (``isfinite`` of the sum) where all is finite."""
+    if bool(torch.isfinite(x.sum())):  # a NaN or inf anywhere makes the sum one
+        return torch.zeros(x.shape[1 if samples else 0], x.shape[-2], dtype=torch.bool, device=x.device)
+    bad = ~torch.isfinite(x).all(-1)  # (K, B, P, N) or (B, P, N)
+    return (bad.any(0) if samples else bad).any(1)
+
+
 def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str, g: Gaussian2D,
             real: torch.Tensor) -> torch.Tensor:
     """``out`` of a sampler's :meth:`Sampler.sample` (``what="samples"``) or :meth:`Sampler.point`,
@@ -115,10 +124,7 @@ def _shaped(out: torch.Tensor, shape: tuple[int, ...], sampler: str, what: str, 
         layout = f"samples (K, B, P, N, 2) for K={shape[0]}" if what == "samples" else "a K=1 forecast (B, P, N, 2)"
         raise ValueError(f"sampler {sampler!r} returned {noun} {got}; it must return {layout}, a torch.Tensor of "
                          f"shape {shape}")
-    if bool(torch.isfinite(out.sum())):  # all finite (a NaN or inf anywhere makes the sum one): one pass
-        return out
-    bad = ~torch.isfinite(out).all(-1)  # (K, B, P, N) or (B, P, N)
-    bad = (bad.any(0) if what == "samples" else bad).any(1) & real  # (B, N)
+    bad = nonfinite_agents(out, what == "samples") & real
     if bool(bad.any()):
         finite = (torch.isfinite(g.mu).all(-1) & torch.isfinite(g.sigma).all(-1) & torch.isfinite(g.rho)).all(1)
         if bool(finite[bad].all()):
