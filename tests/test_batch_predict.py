@@ -181,6 +181,29 @@ def test_ddp_training_writes_one_model_and_prints_its_summary_once(tmp_path):
     assert json.loads((tmp_path / "run" / "summary.json").read_text()) == summary
 
 
+@pytest.mark.parametrize("flags, reason", [
+    (["--accelerator", "gpu"], "No supported gpu backend found"),
+    (["--devices", "0"], "devices=0"),
+    (["--devices", "abc"], "should be an int > 0"),
+    (["--strategy", "deepspeed"], "DeepSpeed"),
+])
+def test_device_settings_lightning_refuses_are_one_line_before_any_file(model, recordings, tmp_path, capsys, flags,
+                                                                         reason):
+    """``--accelerator gpu`` on a CPU-only machine, ``--devices 0``, a strategy whose package is
+    missing: exit 2, one line naming the settings and what the machine offers, and no file written
+    (before: Lightning's traceback, exit 1, and the run's data.json or the batch's manifest left)."""
+    if "gpu" in flags and torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")
+    for args, out in ((["train", "--split", "zara1", "--set", "train.epochs=1"], tmp_path / "run"),
+                      (["predict", "--input", str(recordings), "--checkpoint", str(model)], tmp_path / "out")):
+        if args[0] == "predict" and flags[0] == "--accelerator":
+            continue  # predict --out-dir computes on CPU and has no --accelerator
+        assert main([*args, "--out-dir", str(out), *flags]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("ssagcn: error: Lightning cannot run") and reason in err[0]
+        assert "This machine offers: cpu" in err[0] and not out.exists()
+
+
 def test_ctrl_c_is_one_line_and_exit_130_and_the_rerun_resumes(model, recordings, tmp_path, capsys, monkeypatch):
     """Ctrl-C in the middle of a batch: one line (no traceback) and exit 130; the outputs written
     before it are complete, and the rerun skips them and writes the rest (before: a traceback and

@@ -285,6 +285,9 @@ def predict_many_distributed(predictor: Predictor, inputs: list[Path], out_dir: 
     None on the other ranks. The forecast computes on CPU."""
     import lightning as L
 
+    from ssagcn.engine import check_devices
+
+    check_devices("cpu", devices, strategy, num_nodes, use_distributed_sampler=False)  # before any file is written
     out_dir = Path(out_dir)
     # every process plans before any rank can write: Lightning starts the ranks, then none passes
     # the process group's setup until all have joined

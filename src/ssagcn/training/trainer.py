@@ -31,6 +31,7 @@ from ssagcn.config import Config, ConfigError, TrainConfig
 from ssagcn.data.batches import Batch, SizeBucketSampler, WindowDataset
 from ssagcn.data.datasets import Dataset, dataset_of, fit_phases
 from ssagcn.data.windows import WindowSet
+from ssagcn.engine import check_devices
 from ssagcn.evaluation.metrics import displacement_errors, scene_nll
 from ssagcn.sampling import learned_samplers
 from ssagcn.models.ssagcn import SSAGCN, count_parameters, scene_parameters
@@ -422,6 +423,7 @@ def fit(
     checkpoint writes, deterministic ops. The exported epoch (``train.select``: best or last) is
     loaded into ``module``. Seed with ``train.seed`` before building ``module`` (its initial weights).
     ``accelerator``, ``devices``, ``strategy`` and ``num_nodes`` are Lightning's (e.g. ``strategy="ddp"``)."""
+    check_devices(accelerator, devices, strategy, num_nodes)  # before the run's folder gets a file
     ckpt_dir = out_dir / "checkpoints"
     datamodule.setup("fit")  # read (or refuse) the data before the trainer makes the run's folders
     check_run_data(out_dir, datamodule, resume)

@@ -1,0 +1,33 @@
+"""Lightning's device settings (``--accelerator``, ``--devices``, ``--strategy``, ``--num-nodes``),
+checked at the boundary: before a run writes anything, a setting Lightning cannot honour here is
+one :class:`ValueError` naming it (Lightning itself raises its own exception types, or a
+``TypeError``, deep in a traceback). Needs the ``train`` extra."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+
+def available_accelerators() -> str:
+    """What this machine offers Lightning, for the messages: "cpu", with "cuda (N GPUs)" where seen."""
+    n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    return "cpu" + (f", cuda ({n} GPU{'s' if n > 1 else ''})" if n else "")
+
+
+def check_devices(accelerator: str = "cpu", devices: int | str = 1, strategy: str = "auto", num_nodes: int = 1,
+                  **trainer_args: Any) -> None:
+    """Raise :class:`ValueError` (one line) if Lightning refuses these settings on this machine,
+    e.g. ``accelerator="gpu"`` without a GPU, ``devices=0``, a strategy whose package is missing.
+    Builds a throwaway ``Trainer`` (no logger, no checkpoints: it writes nothing, starts no process)."""
+    import lightning as L
+
+    try:
+        L.Trainer(accelerator=accelerator, devices=devices, strategy=strategy, num_nodes=num_nodes, logger=False,
+                  enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False, **trainer_args)
+    except Exception as err:  # Lightning's MisconfigurationException, TypeError and ValueError alike
+        reason = " ".join(str(err).split()) or type(err).__name__
+        raise ValueError(f"Lightning cannot run accelerator={accelerator!r}, devices={devices!r}, "
+                         f"strategy={strategy!r}, num_nodes={num_nodes} (--accelerator, --devices, --strategy, "
+                         f"--num-nodes): {reason} This machine offers: {available_accelerators()}.") from None
