@@ -348,7 +348,7 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     spelled or its frames numbered; a model that held it out is scored."""
     assert main(["-q", "evaluate", "--split", "eth", "--pretrained", "hotel", "--seed", "0"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == ("ssagcn: error: hotel: 100% of the test agents who move in the dataset eth_ucy split eth lie in the "
+    assert err == ("ssagcn: error: hotel: 100% of the test agents who move in the dataset eth_ucy split eth (biwi_eth.txt) lie in the "
                    "data it was trained or selected on (the dataset eth_ucy split hotel, its train+val files), so its "
                    "test score would not be held out; score it on its own split's test files (--split hotel), or score "
                    "a model that held them out")
@@ -356,7 +356,7 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     assert "(the dataset eth_ucy split all, its train+val files)" in capsys.readouterr().err
     # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 2
-    assert f"who move in {site / 'dataset.yaml'} lie in the data it was trained or selected on (the dataset eth_ucy split zara1" \
+    assert f"who move in {site / 'dataset.yaml'} (crowds_zara02_val.csv) lie in the data it was trained or selected on (the dataset eth_ucy split zara1" \
         in capsys.readouterr().err
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0"]) == 0
     # its own val files are a val score (the selection's), and its train files a train score: no refusal
@@ -380,7 +380,7 @@ def test_a_recording_copied_within_a_folder_is_found_and_a_moved_one_said(site, 
     capsys.readouterr()
     assert main(["-q", "evaluate", "--dataset", str(folder), "--checkpoint", str(model), "--samples", "0"]) == 2
     err = capsys.readouterr().err
-    assert f"who move in {folder / 'dataset.yaml'} lie in the data it was trained or selected on ({folder / 'dataset.yaml'}, " \
+    assert f"who move in {folder / 'dataset.yaml'} (again.csv) lie in the data it was trained or selected on ({folder / 'dataset.yaml'}, " \
            "its train+val files)" in err
     moved = tmp_path / "moved"
     shutil.copytree(folder, moved)
@@ -398,10 +398,10 @@ def test_a_recording_copied_within_a_folder_is_found_and_a_moved_one_said(site, 
 
 def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp_path):
     """seen_share compares people at moments, not files: the site's test recording (written with six
-    significant digits) with string ids,
-    frames shifted by 10,000 and another file name is still wholly seen by zara1's model; with its
-    second half moved 100 m (positions nobody walked) about half seen; and by zara2's model, which
-    held it out, not at all."""
+    significant digits) with string ids, frames shifted by 10,000 and another file name is still
+    wholly seen by zara1's model, and so is the same recording moved into UTM coordinates (+500 km,
+    +5,400 km: its paths are compared wherever they lie); with its second half mirrored (positions
+    and paths nobody walked) about half seen; and by zara2's model, which held it out, not at all."""
     from ssagcn.data.datasets.base import seen_share
     from ssagcn.zoo import resolve
     from ssagcn.checkpoints import load_model
@@ -409,10 +409,11 @@ def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp
     zara1 = load_model(resolve("zara1"))[1].data
     rows = read_tracks(site / "test" / "crowds_zara02_val.csv").data
     frames = np.unique(rows[:, 0])
-    moved = rows.copy()
-    moved[moved[:, 0] > frames[len(frames) // 2], 2] += 100.0
-    for share, kept in ((1.0, rows), (0.5, moved)):
-        folder = tmp_path / f"copy{share}"
+    utm, mirrored = rows.copy(), rows.copy()
+    utm[:, 2:] += (500_000.0, 5_400_000.0)
+    mirrored[mirrored[:, 0] > frames[len(frames) // 2], 2] *= -1
+    for name, share, kept in (("copy", 1.0, rows), ("utm", 1.0, utm), ("mirrored", 0.5, mirrored)):
+        folder = tmp_path / name
         for phase in ("train", "val", "test"):
             (folder / phase).mkdir(parents=True)
         lines = ["frame,ped,x,y"] + [f"{f + 10_000:g},walker-{p:g},{float(x)!r},{float(y)!r}" for f, p, x, y in kept]
@@ -424,11 +425,13 @@ def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp
         cfg = ds.split_config(ds.name)
         ws, _ = ds.windows(cfg, "test")
         got = seen_share(zara1, ws, cfg.data, "test")
-        if share < 1:  # the moving agents (the ones counted) whose first two positions come before the move
+        moving = np.abs(ws.traj[:, 1] - ws.traj[:, 0]).sum(-1) > 0.05  # the agents counted
+        if name == "utm":  # found by their paths: the people who go further than 1 m (94 % of them)
+            share = float(np.mean((np.abs(ws.traj[:, -1] - ws.traj[:, 0]).sum(-1) > 1.0)[moving]))
+        if name == "mirrored":  # found where they are: those whose first two positions come before the mirror
             first = np.repeat(ws.start_frames, ws.sizes) - 10_000
-            moving = np.abs(ws.traj[:, 1] - ws.traj[:, 0]).sum(-1) > 0.05
             share = float(np.mean((first + 10 <= frames[len(frames) // 2])[moving]))
-        assert got == pytest.approx(share, abs=0.01 if share == 1 else 0.05) and 0.2 < share <= 1
+        assert got == pytest.approx(share, abs=0.01 if name != "mirrored" else 0.05) and 0.2 < share <= 1
         # a copy of a file it trained on is seen, whatever phase it is scored as (not wholly: the folder
         # cuts windows of one pedestrian, which ETH/UCY's min_peds=2 never trained on)
         assert seen_share(zara1, ds.windows(cfg, "train")[0], cfg.data, "val") > 0.9

@@ -11,11 +11,13 @@ import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+
 from ssagcn.checkpoints import load_model
 from ssagcn.config import Config, ConfigError, DataConfig, check_seed, whole_number
 from ssagcn.data.datasets import Dataset
-from ssagcn.data.datasets.base import (CV_HEADING_GRID, CV_SPEED_GRID, SEEN_LIMIT, data_source, seen_phases,
-                                       seen_share)
+from ssagcn.data.datasets.base import (CV_HEADING_GRID, CV_SPEED_GRID, SEEN_LIMIT, counted_agents, data_source,
+                                       seen_mask, seen_phases)
 from ssagcn.data.windows import WindowSet
 from ssagcn.evaluation.evaluate import evaluate, evaluate_seeds, save_predictions
 from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
@@ -207,17 +209,25 @@ def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase:
     if phase == "train":  # a train score claims nothing held out
         return
     own = model_cfg.data
-    share = seen_share(own, ws, cfg.data, phase)
-    if share is None:
+    hit = seen_mask(own, ws, cfg.data, phase)
+    if hit is None:
         warnings.warn(f"{ref}: whether it has seen these {phase} windows cannot be checked: its own data "
                       f"({data_source(own)}) cannot be read", stacklevel=2)
-    if share is None or share <= SEEN_LIMIT:
         return
+    counted = counted_agents(ws)
+    share = float(hit[counted].mean()) if ws.num_agents else 0.0
+    if share <= SEEN_LIMIT:
+        return
+    # the files that hold them, most first
+    per_file = np.bincount(np.repeat(ws.file_index, ws.sizes)[hit & counted], minlength=len(ws.files))
+    files = [Path(ws.files[f]).name for f in np.argsort(-per_file, kind="stable") if per_file[f]]
+    named = ", ".join(files[:3]) + (f" and {len(files) - 3} more" if len(files) > 3 else "")
     hint = (f"score it on its own split's {phase} files (--split {own.split}), or "
             if own.dataset == dataset.name and own.split in dataset.splits_of(None) else "")
-    raise ConfigError(f"{ref}: {share:.0%} of the {phase} agents who move in {data_source(cfg.data)} lie in the data "
-                      f"it was trained or selected on ({data_source(own)}, its {'+'.join(seen_phases(own, phase))} "
-                      f"files), so its {phase} score would not be held out; {hint}score a model that held them out")
+    raise ConfigError(f"{ref}: {share:.0%} of the {phase} agents who move in {data_source(cfg.data)} ({named}) lie "
+                      f"in the data it was trained or selected on ({data_source(own)}, its "
+                      f"{'+'.join(seen_phases(own, phase))} files), so its {phase} score would not be held out; "
+                      f"{hint}score a model that held them out")
 
 
 def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[int],

@@ -40,6 +40,11 @@ SEEN_LIMIT = 0.01
 SEEN_GRID = 1e-2
 #: :func:`seen_share` counts the agents whose first step is longer than this many grid cells (5 cm)
 MOVING_CELLS = 5
+#: :func:`seen_share` compares the path of an agent whose window takes it further than this many
+#: grid cells (1 m) wherever it lies (a copy moved by a constant, e.g. into UTM coordinates): the
+#: paths of people who stay near one spot match by chance (2.6 % of hotel's test agents against its
+#: train + val windows; none of those who go further, on any ETH/UCY split)
+SHAPE_CELLS = 100
 
 
 class Dataset(ABC):
@@ -215,45 +220,96 @@ def window_cells(ws: WindowSet) -> np.ndarray:
     return np.floor(ws.traj[:, :2].reshape(-1, 4) / SEEN_GRID).astype(np.int64)
 
 
+def path_cells(ws: WindowSet) -> np.ndarray:
+    """(M, 4) int64: each agent's path in its window by where it is halfway and at the last step
+    relative to its first position, on the :data:`SEEN_GRID` grid: the same wherever the recording
+    is moved to."""
+    path = ws.traj - ws.traj[:, :1]
+    return np.floor(np.concatenate([path[:, path.shape[1] // 2], path[:, -1]], -1) / SEEN_GRID).astype(np.int64)
+
+
 def cell_keys(cells: np.ndarray) -> np.ndarray:
     """(M,) int64 hashes of (M, 4) grid cells (int64 arithmetic wraps; distinct cells collide with
     probability about 2^-64 per pair)."""
     return cells @ np.array([1, 0x9E3779B97F4A7C15 - 2**64, 0x632BE59BD9B4E019, 0x2545F4914F6CDD1D], np.int64)
 
 
-def seen_share(model_data: DataConfig, ws: WindowSet, data: DataConfig, phase: str) -> float | None:
-    """The share of the agents of ``ws`` (the ``phase`` windows of ``data``) that a model of its own
-    data settings ``model_data`` has seen (:func:`seen_phases`): the same person at the same moment
-    (:func:`window_cells`, positions less than a grid cell apart), among the agents that move
-    (:data:`MOVING_CELLS`; all where none does). The same split of a dataset whose
-    phases are disjoint (:attr:`Dataset.disjoint_phases`): 1 or 0 by phase, without reading; else
-    the model's own files are read (windows cached); None where they cannot be (e.g. a dataset
-    folder that was moved): nothing can be said."""
+def near_pairs(known: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (i, j) of rows ``cells[i]`` and ``known[j]`` ((M, 4) and (K, 4) grid cells) that lie
+    in the same or a neighbouring cell in every coordinate (values less than a cell apart do: each of
+    the 3^4 shifts is looked up in the sorted hashes)."""
+    keys = cell_keys(known)
+    order = np.argsort(keys, kind="stable")
+    keys = keys[order]
+    rows, cols = [], []
+    for shift in itertools.product((-1, 0, 1), repeat=4):
+        want = cell_keys(cells + np.array(shift, np.int64))
+        lo, hi = np.searchsorted(keys, want, "left"), np.searchsorted(keys, want, "right")
+        n = hi - lo
+        i = np.repeat(np.arange(len(cells)), n)
+        rows.append(i)
+        cols.append(order[np.repeat(lo, n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))])
+    return np.concatenate(rows), np.concatenate(cols)
+
+
+def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
+    """(M,) bool: which agents of ``ws`` are people of ``mine`` at the same moment of the same
+    recording, found two ways: the first two positions within a grid cell (:func:`window_cells`), or,
+    for an agent that goes further than :data:`SHAPE_CELLS`, the whole path relative to its first
+    position within two cells at every step (a copy moved by a constant; :func:`path_cells` finds the
+    candidates)."""
+    i, _ = near_pairs(window_cells(mine), window_cells(ws))
+    hit = np.zeros(ws.num_agents, bool)
+    hit[i] = True
+    far = np.abs(ws.traj[:, -1] - ws.traj[:, 0]).sum(-1) > SHAPE_CELLS * SEEN_GRID
+    i, j = near_pairs(path_cells(mine), path_cells(ws)[far])
+    i = np.flatnonzero(far)[i]
+    path, known = ws.traj - ws.traj[:, :1], mine.traj - mine.traj[:, :1]
+    same = np.abs(path[i] - known[j]).max((1, 2)) <= 2 * SEEN_GRID
+    hit[i[same]] = True
+    return hit
+
+
+def counted_agents(ws: WindowSet) -> np.ndarray:
+    """(M,) bool: the agents of ``ws`` that :func:`seen_share` counts, those that move
+    (:data:`MOVING_CELLS`), or all where none does. Someone standing on the same spot of the same
+    camera in a training recording would match without being the same moment (1 % of ETH/UCY val
+    agents against their split's train files; of the moving ones, 0.06 % at most)."""
+    moving = np.abs(ws.traj[:, 1] - ws.traj[:, 0]).sum(-1) > MOVING_CELLS * SEEN_GRID
+    return moving if moving.any() else np.ones(ws.num_agents, bool)
+
+
+def seen_mask(model_data: DataConfig, ws: WindowSet, data: DataConfig, phase: str) -> np.ndarray | None:
+    """(M,) bool: which agents of ``ws`` (the ``phase`` windows of ``data``) a model of the data
+    settings ``model_data`` has seen (:func:`seen_phases`, :func:`seen_agents`); the same split of a
+    dataset whose phases are disjoint (:attr:`Dataset.disjoint_phases`): all or none by phase,
+    without reading; None where the model's own files cannot be read (e.g. a dataset folder that
+    was moved): nothing can be said."""
     seen = seen_phases(model_data, phase)
     same = (model_data.dataset == data.dataset and model_data.split == data.split
             and Path(model_data.root).resolve() == Path(data.root).resolve())
     if same and (phase in seen or dataset_class(data.dataset).disjoint_phases):
-        return float(phase in seen)
+        return np.full(ws.num_agents, phase in seen)
     if ws.num_agents == 0:
-        return 0.0
+        return np.zeros(0, bool)
     try:
         mine = load_phases(model_data, seen) if Path(model_data.root).is_dir() else None
     except (ConfigError, OSError, ValueError):
         mine = None
     if mine is None or len(mine) == 0:  # its data is gone (or was never windows): nothing can be said
         return None
-    known = np.unique(cell_keys(window_cells(mine)))
-    # the agents that move: someone standing on the same spot of the same camera in a training
-    # recording would match without being the same moment (1 % of ETH/UCY val agents against their
-    # split's train files; of the moving ones, 0.06 % at most)
-    moving = np.abs(ws.traj[:, 1] - ws.traj[:, 0]).sum(-1) > MOVING_CELLS * SEEN_GRID
-    cells = window_cells(ws)[moving] if moving.any() else window_cells(ws)
-    hit = np.zeros(len(cells), bool)
-    # positions less than a cell apart lie in the same or a neighbouring cell: every one of the 3^4 shifts
-    for shift in itertools.product((-1, 0, 1), repeat=4):
-        keys = cell_keys(cells + np.array(shift, np.int64))
-        hit |= known[np.minimum(np.searchsorted(known, keys), len(known) - 1)] == keys
-    return float(hit.mean())
+    return seen_agents(mine, ws)
+
+
+def seen_share(model_data: DataConfig, ws: WindowSet, data: DataConfig, phase: str) -> float | None:
+    """The share of the agents of ``ws`` (the ``phase`` windows of ``data``) that a model of its own
+    data settings ``model_data`` has seen (:func:`seen_mask`): the same person at the same moment,
+    where they are or by the path they take wherever it was moved to, among the agents that
+    :func:`counted_agents` counts (windows cached); None where nothing can be said."""
+    hit = seen_mask(model_data, ws, data, phase)
+    if hit is None:
+        return None
+    return float(hit[counted_agents(ws)].mean()) if ws.num_agents else 0.0
 
 
 def data_source(data_cfg: DataConfig) -> str:
