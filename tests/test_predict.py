@@ -142,8 +142,9 @@ def test_single_pedestrian(predictor):
 
 
 def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor):
-    """A metres model given tracks whose median speed is beyond 10 m/s (pixels, most likely) says
-    so in the forecast's notes; units="m" vouches for them, and walking tracks get no note. By hand:
+    """A metres model given tracks whose median speed is beyond 10 m/s (pixels or millimetres, most
+    likely), or beyond 3 m/s (feet), says so in the forecast's notes; units="m" vouches for them, and
+    walking tracks get no note. By hand:
     one pedestrian moving (3, 4) per 0.4 s step, 5 / 0.4 = 12.5 units/s; (0.3, 0.4) is 1.25 m/s."""
     from ssagcn.inference.predict import speed_note
 
@@ -163,8 +164,22 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     # the note is still made from them (before: judged on the survivors, none here, so no note)
     jerky = np.array([[f * 10, p, (8.0 + 6.0 * (f % 2)) * f, 10.0 * p] for f in range(8) for p in (1, 2)])
     both = predictor.predict(jerky, samples=0)
-    assert len(both.ped_ids) == 0 and all("two people under one id" in r for r in both.skipped.values())
+    assert len(both.ped_ids) == 0 and all("no walker's does in metres: see the note on units" in r
+                                          for r in both.skipped.values())
     assert [n for n in both.notes if "pixel model" in n]
+    # the refusal leads with the units, not with missing steps or the frame step (trial 8: millimetres)
+    with pytest.raises(ValueError) as err:
+        both.require_pedestrians("mm.csv")
+    assert str(err.value).startswith("mm.csv: no pedestrian can be forecast at the last frame (70, steps of 10): "
+                                     "the pedestrians move a median")
+    assert "millimetres" in str(err.value) and "--frame-step" not in str(err.value)
+    # walking pace in feet (1.25 m/s is 4.1 ft/s): a softer note naming feet; a brisk 2.5 m/s none
+    feet = walking.copy()
+    feet[:, 2:] /= 0.3048
+    assert [n for n in predictor.predict(feet, samples=0).notes if "in feet, convert them to metres" in n]
+    brisk = walking.copy()
+    brisk[:, 2:] *= 2
+    assert predictor.predict(brisk, samples=0).notes == []
 
 
 def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):

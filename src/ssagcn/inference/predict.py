@@ -57,6 +57,9 @@ STEP_TOLERANCE = 0.35
 #: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
 #: without ``units`` that move faster are most likely in pixels (a note says so)
 MAX_MEDIAN_SPEED = 10.0
+#: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks given to a
+#: metres model without ``units`` that move faster may be in feet (a softer note says so)
+BRISK_MEDIAN_SPEED = 3.0
 
 
 #: the largest acceleration (m/s^2) a forecast track may show between two model steps: a history
@@ -81,23 +84,34 @@ def step_changes(obs: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(obs, n=2, axis=1), axis=-1).max(axis=1)
 
 
-def jump_reason(change: float, limit: float, units: str, time_step: float) -> str:
-    """Why a track whose step changed by ``change`` (above ``limit``) is not forecast from its history."""
-    return (f"its step changed by {change:.3g} {units} in one step of {time_step:g} s (more than {limit:.3g} {units}): "
-            "two people under one id (a tracker's id switch or reuse)?")
+#: how every :func:`jump_reason` begins, and how one blaming the units ends
+#: (:meth:`Forecast.require_pedestrians` tells them from reasons of missing steps)
+JUMP_REASON, UNITS_REASON = "its step changed by", "no walker's does in metres: see the note on units"
+
+
+def jump_reason(change: float, limit: float, units: str, time_step: float, units_suspect: bool = False) -> str:
+    """Why a track whose step changed by ``change`` (above ``limit``) is not forecast from its history:
+    an id switch, or with ``units_suspect`` (a :func:`speed_note` was made) tracks not in ``units``."""
+    why = UNITS_REASON if units_suspect else "two people under one id (a tracker's id switch or reuse)?"
+    return f"{JUMP_REASON} {change:.3g} {units} in one step of {time_step:g} s (more than {limit:.3g} {units}): {why}"
 
 
 def speed_note(obs: np.ndarray, cfg: Config) -> str:
     """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
-    pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED`, else ""."""
+    pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED` (pixels,
+    millimetres, centimetres) or :data:`BRISK_MEDIAN_SPEED` (feet), else ""."""
     if cfg.data.units != "m" or not len(obs):
         return ""
     speed = float(np.median(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1))) / cfg.data.time_step
-    if speed <= MAX_MEDIAN_SPEED:
-        return ""
-    return (f"the pedestrians move a median {speed:.3g} units/s, beyond any walking pace for this model in metres: "
-            "if the tracks are in pixels, convert them to metres or use a pixel model (e.g. sdd_goal_rt); "
-            "units='m' (--units m) says they are metres and drops this note")
+    vouch = "units='m' (--units m) says they are metres and drops this note"
+    if speed > MAX_MEDIAN_SPEED:
+        return (f"the pedestrians move a median {speed:.3g} units/s, beyond any walking pace for this model in "
+                "metres: if the tracks are in pixels, millimetres or centimetres, convert them to metres, or for "
+                f"pixels use a pixel model (e.g. sdd_goal_rt); {vouch}")
+    if speed > BRISK_MEDIAN_SPEED:
+        return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
+                f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
+    return ""
 
 
 # ----------------------------------------------------------------------------- reading tracks
@@ -455,10 +469,17 @@ class Forecast:
             return self
         why = "; ".join(f"ped {p}: {r}" for p, r in sorted(self.skipped.items())[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
-        notes = "".join(f"{n}; " for n in self.notes)  # first: a note may say why (frames off the grid)
-        raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end at the last frame "
-                         f"({self.last_frame:.12g}, steps of {self.frame_step:.12g}): {notes}{why or 'none observed'}{more}; "
-                         "nothing was written (check the frame step, --frame-step, and that every track reaches the last frame)")
+        notes = "".join(f"{n}; " for n in self.notes)  # first: a note may say why (frames off the grid, units)
+        at = f"at the last frame ({self.last_frame:.12g}, steps of {self.frame_step:.12g})"
+        reasons = self.skipped.values()
+        if any(r.endswith(UNITS_REASON) for r in reasons):  # the note on units first: the steps are not the cause
+            raise ValueError(f"{source}: no pedestrian can be forecast {at}: {notes}{why}{more}; nothing was written "
+                             "(convert the tracks to metres: see the note on units)")
+        if reasons and all(r.startswith(JUMP_REASON) for r in reasons):  # every track has its steps: they jump
+            raise ValueError(f"{source}: no pedestrian can be forecast {at}: {notes}{why}{more}; nothing was written")
+        raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end {at}: {notes}"
+                         f"{why or 'none observed'}{more}; nothing was written (check the frame step, --frame-step, "
+                         "and that every track reaches the last frame)")
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
@@ -615,12 +636,13 @@ class Predictor:
         keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
         kept = np.flatnonzero(keep)
-        if units is None and (note := speed_note(pos[kept], self.cfg)):  # before the jumps: pixels jump too
-            notes.append(note)
-        # a history that jumps is most likely two people's: not forecast from
+        units_note = speed_note(pos[kept], self.cfg) if units is None else ""  # before the jumps: pixels jump too
+        notes += [units_note] if units_note else []
+        # a history that jumps is most likely two people's (or, with the note, not in metres): not forecast from
         change, limit = step_changes(pos[kept]), jump_limit(self.cfg.data.time_step, self.cfg.model.input_scale)
         for i in np.flatnonzero(change > limit):
-            skipped[float(peds[kept[i]])] = jump_reason(change[i], limit, self.cfg.data.units, self.cfg.data.time_step)
+            skipped[float(peds[kept[i]])] = jump_reason(change[i], limit, self.cfg.data.units, self.cfg.data.time_step,
+                                                        bool(units_note))
             keep[kept[i]] = False
         use = sampler or self.cfg.eval.sampler
         gen = torch.Generator().manual_seed(seed)
