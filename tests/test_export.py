@@ -112,6 +112,13 @@ from hypothesis import given, settings, strategies as st  # noqa: E402
 
 
 @pytest.fixture(scope="module")
+def ts_file(model, tmp_path_factory):
+    path = tmp_path_factory.mktemp("ts") / "m.pt"
+    export_model(model, path, "torchscript")
+    return path
+
+
+@pytest.fixture(scope="module")
 def onnx_file(model, tmp_path_factory):
     path = tmp_path_factory.mktemp("onnx") / "m.onnx"
     export_model(model, path, "onnx")
@@ -140,6 +147,29 @@ def test_onnx_forecast_of_a_translated_scene_is_the_translated_forecast(model, b
         ref = ExportModule(model)(batch.traj[:, :8], batch.mask.float())[0].numpy()
     np.testing.assert_allclose(mu[np.broadcast_to(real, mu.shape[:3])], ref[np.broadcast_to(real, mu.shape[:3])],
                                atol=1e-4, rtol=0)
+
+
+@settings(max_examples=10, deadline=None)
+@given(dx=st.floats(-1e7, 1e7), dy=st.floats(-1e7, 1e7))
+def test_torchscript_forecast_of_a_translated_scene_is_the_translated_forecast(model, batches, ts_file, dx, dy):
+    """torchscript_forecast re-centres in float64 as onnx_forecast does: a scene moved by up to 1e7 m
+    gives mu moved by the same to within 1 mm, and where it is not moved the PyTorch model's forecast
+    (the loaded file called on raw UTM positions is off by metres: trial 8, the docs' snippet)."""
+    from ssagcn.inference.export import torchscript_forecast
+
+    module = torch.jit.load(str(ts_file))
+    batch = batches[0]
+    obs, mask = batch.traj[:, :8].numpy().astype(np.float64), batch.mask.numpy()
+    real = np.broadcast_to(mask[:, None, :], (obs.shape[0], 12, obs.shape[2]))
+    shift = np.array([dx, dy])
+    mu, sigma, rho = torchscript_forecast(module, obs, mask)
+    mu_far, sigma_far, rho_far = torchscript_forecast(module, obs + shift, mask)
+    np.testing.assert_allclose((mu_far - shift)[real], mu[real], atol=1e-3, rtol=0)
+    np.testing.assert_allclose(sigma_far[real], sigma[real], atol=1e-4, rtol=0)
+    np.testing.assert_allclose(rho_far[real], rho[real], atol=1e-4, rtol=0)
+    with torch.no_grad():
+        ref = ExportModule(model)(batch.traj[:, :8], batch.mask.float())[0].numpy()
+    np.testing.assert_allclose(mu[real], ref[real], atol=1e-4, rtol=0)
 
 
 def test_exported_files_say_how_to_recentre(model, tmp_path):

@@ -23,8 +23,8 @@ Large coordinates: the exported graph computes in float32, which rounds position
 to about a metre before the graph sees them. Re-centre each scene in float64 first: subtract a
 centre (e.g. the mean last observed position of its real agents) from ``obs``, cast to float32, run,
 and add the centre back to ``mu`` in float64 (``sigma`` and ``rho`` need nothing).
-:func:`onnx_forecast` does exactly this for an ONNX session; the metadata key ``ssagcn.recentre``
-says it in the file. ONNX uses the
+:func:`onnx_forecast` does exactly this for an ONNX session, :func:`torchscript_forecast` for a
+loaded TorchScript file; the metadata key ``ssagcn.recentre`` says it in the file. ONNX uses the
 TorchScript-based exporter (``dynamo=False``, opset 17): the dynamo exporter needs ``onnxscript``.
 
 Sparse neighbourhoods (``graph.neighbours``, :mod:`ssagcn.models.graph`), adjacency built inside:
@@ -60,7 +60,8 @@ from ssagcn.provenance import version
 ADJACENCY_MODES = ("inside", "input")
 #: how to feed large coordinates, stored in every exported file (``ssagcn.recentre``)
 RECENTRE = ("float32 inside: subtract a float64 centre per scene (e.g. the mean last observed position of its real "
-            "agents) from obs before casting to float32, and add it back to mu in float64 (ssagcn.inference.export.onnx_forecast)")
+            "agents) from obs before casting to float32, and add it back to mu in float64 "
+            "(ssagcn.inference.export.onnx_forecast, torchscript_forecast)")
 FORMATS = ("torchscript", "onnx")
 OPSET = 17
 
@@ -270,22 +271,42 @@ def onnx_session(path: str | Path, threads: int = 1) -> Any:
     return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
 
 
+def _recentred(obs: Any, mask: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World positions ``obs`` (B, 8, N, 2) and ``mask`` (B, N) as :data:`RECENTRE` says: each scene
+    less the mean last position of its real agents, in float64, then float32; the float32 mask and
+    the (B, 2) float64 centres, to add back to ``mu``."""
+    obs = np.asarray(obs, np.float64)
+    real = np.asarray(mask) != 0
+    count = np.maximum(real.sum(axis=1, keepdims=True), 1)
+    centre = (obs[:, -1] * real[..., None]).sum(axis=1) / count  # (B, 2)
+    return (obs - centre[:, None, None]).astype(np.float32), real.astype(np.float32), centre
+
+
 def onnx_forecast(session: Any, obs: np.ndarray, mask: np.ndarray, adj: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run an exported ONNX model on world positions ``obs`` (B, 8, N, 2, any float dtype) with
     ``mask`` (B, N), re-centred in float64 as :data:`RECENTRE` says: ``mu`` comes back in float64
     world positions, ``sigma`` and ``rho`` as the model gives them."""
-    obs = np.asarray(obs, np.float64)
-    real = np.asarray(mask) != 0
-    if obs.shape[2] == 0:  # no agents: the runtimes fail on a zero-sized reshape
+    if np.shape(obs)[2] == 0:  # no agents: the runtimes fail on a zero-sized reshape
         steps = int(session.get_modelmeta().custom_metadata_map["ssagcn.pred_len"])
-        return (np.zeros((obs.shape[0], steps, 0, 2)), np.zeros((obs.shape[0], steps, 0, 2), np.float32),
-                np.zeros((obs.shape[0], steps, 0), np.float32))
-    last = obs[:, -1]  # (B, N, 2)
-    count = np.maximum(real.sum(axis=1, keepdims=True), 1)
-    centre = (last * real[..., None]).sum(axis=1) / count  # (B, 2)
-    feed = {"obs": (obs - centre[:, None, None]).astype(np.float32), "mask": real.astype(np.float32)}
+        B = np.shape(obs)[0]
+        return (np.zeros((B, steps, 0, 2)), np.zeros((B, steps, 0, 2), np.float32), np.zeros((B, steps, 0), np.float32))
+    centred, real, centre = _recentred(obs, mask)
+    feed = {"obs": centred, "mask": real}
     if adj is not None:
         feed["adj"] = np.asarray(adj, np.float32)
     mu, sigma, rho = session.run(["mu", "sigma", "rho"], feed)
     return mu.astype(np.float64) + centre[:, None, None], sigma, rho
+
+
+def torchscript_forecast(module: Any, obs: Any, mask: Any, adj: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`onnx_forecast` for an exported TorchScript file (``torch.jit.load``): world positions
+    ``obs`` (B, 8, N, 2; an array or tensor of any float dtype) with ``mask`` (B, N), re-centred in
+    float64; ``mu`` comes back in float64 world positions, ``sigma`` and ``rho`` as numpy arrays."""
+    centred, real, centre = _recentred(obs, mask)
+    args = [torch.from_numpy(centred), torch.from_numpy(real)]
+    if adj is not None:
+        args.append(torch.as_tensor(np.asarray(adj, np.float32)))
+    with torch.inference_mode():
+        mu, sigma, rho = module(*args)
+    return mu.double().numpy() + centre[:, None, None], sigma.numpy(), rho.numpy()
