@@ -109,7 +109,7 @@ def test_the_frames_say_when_updates_were_missed(predictor):
         assert (len(a.ids) > 0) == forecast
     before = gappy.active_ids.copy()
     with pytest.raises(ValueError, match=r"frame 105 comes 1.5 model steps of 10 frame units after frame 90.*"
-                                         r"10 is a step learned from the first two updates; give frame_step="):
+                                         r"10 is a step learned from the updates so far; give frame_step="):
         gappy.update(105, frames[10])
     np.testing.assert_array_equal(gappy.active_ids, before)
     gappy.update(100, frames[10])
@@ -121,6 +121,31 @@ def test_the_frames_say_when_updates_were_missed(predictor):
         told.update(45, frames[4])
     with pytest.raises(ValueError, match="frame_step must be a finite number > 0"):
         StreamingPredictor(predictor, frame_step=0)
+
+
+def test_an_update_missed_at_start_up_is_found_and_a_jittery_step_is_averaged(predictor):
+    """Without frame_step=, the step is learned: frames 0 and 20 (10 missed), then 30: the first two
+    were two steps apart, so the step is 10 and the stream goes on (before: 20 was kept and every
+    later update refused until reset()); the forecasts are those of a stream given frame_step=10
+    (the first update's positions forgotten, as one missed update forgets them with max_missing=0).
+    A clock of 0.4 s +- 30 ms: the learned step is the mean step since the first update (before:
+    the first difference, 0.378 s here, kept for good), so the forecast's frames are on time."""
+    frames = scene()
+    learned, told = StreamingPredictor(predictor), StreamingPredictor(predictor, frame_step=10)
+    for f in (0, 2, *range(3, 12)):
+        a, b = learned.update(10 * f, frames[f]), told.update(10 * f, frames[f])
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_array_equal(a.mean, b.mean)
+    assert len(a.ids) > 0 and a.frame_step == 10.0
+    np.testing.assert_array_equal(a.frames, 110 + 10 * np.arange(1, 13))
+    rng = np.random.default_rng(0)
+    times = 0.4 * np.arange(12) + rng.uniform(-0.03, 0.03, 12)
+    jittery = StreamingPredictor(predictor)
+    for t, f in zip(times, range(12)):
+        out = jittery.update(t, frames[f])
+    assert abs(times[1] - times[0] - 0.4) > 0.01  # the first difference is off
+    assert out.frame_step == pytest.approx((times[-1] - times[0]) / 11, abs=1e-12)
+    assert abs(out.frame_step - 0.4) < 0.006
 
 
 def test_samples_and_bare_model(predictor):

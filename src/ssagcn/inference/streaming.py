@@ -8,9 +8,10 @@ A track not detected in an update is kept for ``max_missing`` further updates (d
 dropped at once and restarts with an empty history if its id comes back); if it reappears within
 that time, the missed positions are linearly interpolated. Tracks missing in an update are not
 forecast in it. The frame numbers say when updates were missed: each update comes a whole number
-k of model steps after the last (``frame_step`` frame units per step, by default the first two
-updates' difference, within a third of a step: give ``frame_step`` for a jittery clock), and k - 1
-updates count as missed.
+k of model steps after the last (``frame_step`` frame units per step, within a third of a step;
+by default learned: the first two updates' difference, then the mean step since the first, with an
+update missed between the first two found at the third; give ``frame_step`` for a jittery clock),
+and k - 1 updates count as missed.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from ssagcn.data.scenes import Scene
 log = logging.getLogger("ssagcn")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
-          "_id_kind", "_integer_ids", "_step", "_scene_checked")
+          "_id_kind", "_integer_ids", "_step", "_origin", "_scene_checked")
 
 
 def _copied(value: Any) -> Any:
@@ -58,7 +59,7 @@ class StreamForecast:
     #: tracks not forecast at this update because their history was dropped or restarted, and why
     #: (keyed by id as ``ids`` gives them)
     dropped: dict[Any, str] = field(default_factory=dict)
-    #: frame units per model step (given as ``frame_step=``, or learned from the first two updates;
+    #: frame units per model step (given as ``frame_step=``, or learned from the updates so far;
     #: None before the second)
     frame_step: float | None = None
 
@@ -79,8 +80,8 @@ class StreamingPredictor:
     number of track slots; it doubles when needed. ``scene`` (walkable mask and homography) is what
     the ``goal`` sampler reads. ``units`` ("m" or "px") and ``time_step`` (seconds between
     updates), if given, must be the model's (a Predictor knows them; a bare SSAGCN does not) unless
-    ``allow_mismatch``. ``frame_step``: the frame units of one model step (default: the difference
-    of the first two updates' frames); an update k steps after the last counts k - 1 missed updates.
+    ``allow_mismatch``. ``frame_step``: the frame units of one model step (default: learned from the
+    updates, :meth:`_steps_since`); an update k steps after the last counts k - 1 missed updates.
     """
 
     def __init__(
@@ -138,8 +139,10 @@ class StreamingPredictor:
         self._last_seen = np.zeros(capacity, np.int64)  # update index of the last detection
         self._tick = -1
         self._frame: float | None = None
-        #: frame units per model step: given, or the first two updates' difference
+        #: frame units per model step: given, or learned (:meth:`_steps_since`)
         self._step: float | None = None if frame_step is None else positive_number(frame_step, "frame_step")
+        #: the first update's frame, from which a learned step is the mean step
+        self._origin: float | None = None
         #: whether the scene was checked against the tracks (at the first forecast, :func:`check_scene_fit`)
         self._scene_checked = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
@@ -326,23 +329,47 @@ class StreamingPredictor:
         return self._record(frame, ids, xy, self._steps_since(frame))
 
     def _steps_since(self, frame: float) -> int:
-        """How many model steps ``frame`` comes after the last update (1 for the first update; the
-        step is learned from the first two updates unless ``frame_step`` was given)."""
+        """How many model steps ``frame`` comes after the last update (1 for the first update). Unless
+        ``frame_step`` was given, the step is learned: the first two updates' difference, then the
+        mean step since the first update (so a jittery clock's first difference is not kept). If the
+        third update comes a whole fraction 1/m of the first difference later, the first two were m
+        steps apart (an update missed at start-up): the step is learned again and the first update's
+        positions are forgotten (:meth:`_relearn`), rather than every later update being refused."""
         if self._frame is None:
+            self._origin = frame
             return 1
         diff = frame - self._frame
+        learned = self._fresh["_step"] is None
         if self._step is None:
             self._step = diff
         r = diff / self._step
+        if learned and self._tick == 1 and r < 1 - STEP_TOLERANCE and abs(round(1 / r) * r - 1) <= STEP_TOLERANCE:
+            self._relearn(round(1 / r), diff)
+            r = 1.0
         k = round(r)
         if k < 1 or abs(r - k) > STEP_TOLERANCE:
-            fix = ("the step given as frame_step=" if self._fresh["_step"] is not None else
-                   "a step learned from the first two updates; give frame_step= (the nominal step) if they were not "
+            fix = ("the step given as frame_step=" if not learned else
+                   "a step learned from the updates so far; give frame_step= (the nominal step) if they were not "
                    "one step apart")
             raise ValueError(f"frame {frame:.12g} comes {r:.3g} model steps of {self._step:.12g} frame units after frame "
                              f"{self._frame:.12g}; updates come a whole number of steps apart (within "
                              f"{STEP_TOLERANCE:g} of a step), and {self._step:.12g} is {fix}")
+        if learned:
+            self._step = (frame - self._origin) / (self._tick + k)
         return k
+
+    def _relearn(self, m: int, step: float) -> None:
+        """The first two updates were ``m`` model steps of ``step`` apart, not one: the second update
+        becomes step m (a track seen only in the first is then m steps old, and ``max_missing``
+        applies to it as if each missed update had been made), and each track seen in the second
+        keeps only that position (its first was recorded one step back, not m)."""
+        log.info("frame %g: the stream's frame step is %g, not %g: its first two updates were %d steps apart",
+                 self._frame, step, self._step, m)
+        seen = self._active & (self._last_seen == self._tick)
+        self._count[seen] = np.minimum(self._count[seen], 1)
+        self._tick += m - 1
+        self._last_seen[seen] = self._tick
+        self._step = step
 
     def _record(self, frame: float, ids: np.ndarray, xy: np.ndarray, steps: int = 1) -> StreamForecast:
         """Add one validated update ``steps`` model steps after the last (``steps - 1`` missed) and
