@@ -204,6 +204,14 @@ def test_device_settings_lightning_refuses_are_one_line_before_any_file(model, r
         assert "This machine offers: cpu" in err[0] and not out.exists()
 
 
+def test_batch_settings_refuse_a_seed_without_samples():
+    """PredictSettings as Predictor.predict: a seed fixes samples, so with samples=0 it is an error
+    (the CLI refuses --seed with --samples 0 before; the default seed 0 is no choice)."""
+    with pytest.raises(ConfigError, match="seed=3 fixes the samples, and samples=0 asks for none"):
+        PredictSettings(samples=0, seed=3)
+    assert PredictSettings(samples=0).seed == 0
+
+
 def test_ctrl_c_is_one_line_and_exit_130_and_the_rerun_resumes(model, recordings, tmp_path, capsys, monkeypatch):
     """Ctrl-C in the middle of a batch: one line (no traceback) and exit 130; the outputs written
     before it are complete, and the rerun skips them and writes the rest (before: a traceback and

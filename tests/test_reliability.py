@@ -332,6 +332,7 @@ def test_nothing_to_forecast_is_an_error_on_the_command_line(tmp_path, capsys):
     ({"units": "feet", "allow_mismatch": True}, "units must be one of m, px"),
     ({"allow_mismatch": True}, "allow_mismatch=True applies with the units"),
     ({"samples": 0, "sampler": "halton"}, "samples=0 asks for none"),
+    ({"samples": 0, "seed": 3}, "seed=3 fixes the samples, and samples=0 asks for none"),
 ])
 def test_predict_arguments_are_checked_by_name(predictor, kwargs, message):
     with pytest.raises(ConfigError, match=message):

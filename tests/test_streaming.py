@@ -368,6 +368,8 @@ def test_a_failed_forecast_leaves_the_state_as_it_was(predictor, monkeypatch):
     ({"samples": -1}, "samples must be >= 0"), ({"max_missing": -2}, "max_missing must be >= 0"),
     ({"capacity": 0}, "capacity must be >= 1"), ({"seed": "x"}, "seed must be a whole number"),
     ({"sampler": "nope"}, "unknown sampler 'nope'"), ({"samples": 3, "sampler": "goal"}, "needs a model trained"),
+    ({"sampler": "scene_halton"}, "sampler='scene_halton' applies to the samples, and samples=0 asks for none"),
+    ({"seed": 3}, "seed=3 applies to the samples, and samples=0 asks for none"),
 ])
 def test_constructor_arguments_are_checked_at_construction(predictor, kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -460,7 +460,6 @@ def cmd_predict(args: argparse.Namespace) -> int:
                               "recording; give another --output")
     if args.seed is not None and args.samples == 0:
         raise ConfigError("--seed fixes the samples, and --samples 0 asks for none: drop --seed, or give --samples")
-    args.seed = 0 if args.seed is None else args.seed
     pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
     if args.out_dir is not None:
         return _predict_many(args, pred)
@@ -485,7 +484,7 @@ def _predict_many(args: argparse.Namespace, pred) -> int:
     from ssagcn.inference.batch import PredictSettings, expand_inputs, predict_many, predict_many_distributed
 
     inputs = expand_inputs(args.input)
-    settings = PredictSettings(samples=args.samples, sampler=args.sampler, seed=args.seed, frame_step=args.frame_step,
+    settings = PredictSettings(samples=args.samples, sampler=args.sampler, seed=args.seed or 0, frame_step=args.frame_step,
                                fps=args.fps, fill_gaps=args.fill_gaps, scene=args.scene, units=args.units,
                                allow_mismatch=args.allow_mismatch)
     fmt, resume = args.format or "csv", not args.no_resume

@@ -73,6 +73,11 @@ class PredictSettings:
     units: str | None = None
     allow_mismatch: bool = False
 
+    def __post_init__(self) -> None:
+        if self.samples == 0 and self.seed != 0:  # as Predictor.predict: a seed fixes samples, and none are drawn
+            raise ConfigError(f"seed={self.seed!r} fixes the samples, and samples=0 asks for none: drop the seed, "
+                              "or give samples > 0")
+
 
 @dataclass
 class BatchReport:
@@ -188,6 +193,7 @@ def predict_one(predictor: Predictor, source: Path, out: Path, fmt: str, setting
     """Forecast ``source`` into ``out`` (written atomically); the error message if it failed."""
     kwargs = asdict(settings)
     kwargs["scene"] = scene
+    kwargs["seed"] = settings.seed if settings.samples else None  # no seed where no sample is drawn
     try:
         fc = predictor.predict(source, **kwargs).require_pedestrians(str(source))
         fc.input_sha256 = sha256_file(source)

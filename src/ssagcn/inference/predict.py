@@ -556,7 +556,7 @@ class Predictor:
         tracks: TrackSource | Tracks,
         samples: int = 20,
         sampler: str | None = None,
-        seed: int = 0,
+        seed: int | None = None,
         frame_step: float | None = None,
         fps: float | None = None,
         fill_gaps: bool = False,
@@ -567,7 +567,8 @@ class Predictor:
         """Forecast every pedestrian observed at each of the 8 most recent frame steps.
 
         ``samples`` K draws per pedestrian (0: none); ``sampler`` defaults to the model's configured
-        one; ``seed`` fixes the samples. ``frame_step`` and ``fps`` are explained in the module
+        one; ``seed`` fixes the samples (default 0; with ``samples=0`` it is an error, as a sampler
+        is: neither applies). ``frame_step`` and ``fps`` are explained in the module
         docstring. Pedestrians seen in that window but not forecast go to ``Forecast.skipped``: not
         at the last frame, fewer than 8 steps since they appeared, or a gap. ``fill_gaps=True``
         linearly interpolates interior gaps (observed before and after, inside the window) of at
@@ -576,7 +577,11 @@ class Predictor:
         (:func:`ssagcn.config.check_compatible`) unless ``allow_mismatch``. Raises DataFormatError
         for malformed tracks, ValueError (ConfigError) for a time step or units the model cannot use.
         """
-        samples, seed = whole_number(samples, "samples", 0), check_seed(seed)
+        samples = whole_number(samples, "samples", 0)
+        if seed is not None and samples == 0:
+            raise ConfigError(f"seed={seed!r} fixes the samples, and samples=0 asks for none: drop the seed (--seed), "
+                              "or give samples > 0 (--samples)")
+        seed = check_seed(0 if seed is None else seed)
         if frame_step is not None:
             frame_step = positive_number(frame_step, "frame_step")
         if fps is not None:

@@ -76,7 +76,8 @@ class StreamingPredictor:
 
     ``model`` is a :class:`~ssagcn.inference.predict.Predictor` (its configured sampler is the default) or a
     bare :class:`SSAGCN` (default sampler: ``EvalConfig().sampler``). ``samples`` > 0 also draws K samples per
-    track, from one generator seeded with ``seed`` at construction. ``capacity`` is the initial
+    track, from one generator seeded with ``seed`` (default 0) at construction; ``sampler`` and ``seed``
+    with ``samples=0`` are errors, as in :meth:`Predictor.predict`. ``capacity`` is the initial
     number of track slots; it doubles when needed. ``scene`` (walkable mask and homography) is what
     the ``goal`` sampler reads. ``units`` ("m" or "px") and ``time_step`` (seconds between
     updates), if given, must be the model's (a Predictor knows them; a bare SSAGCN does not) unless
@@ -89,7 +90,7 @@ class StreamingPredictor:
         model: SSAGCN | Predictor,
         samples: int = 0,
         sampler: str | None = None,
-        seed: int = 0,
+        seed: int | None = None,
         max_missing: int = 0,
         capacity: int = 64,
         scene: Scene | None = None,
@@ -99,6 +100,7 @@ class StreamingPredictor:
         frame_step: float | None = None,
     ):
         point, self.units, self.time_step = "mean", "units", MODEL_DT
+        given = {"sampler": sampler, "seed": seed}
         if isinstance(model, Predictor):
             self.model = model.model
             sampler = sampler or model.cfg.eval.sampler
@@ -109,7 +111,7 @@ class StreamingPredictor:
             self.model = model.eval()
         else:
             raise TypeError(f"model must be a ssagcn Predictor or SSAGCN, got {type(model).__name__}")
-        samples, seed = whole_number(samples, "samples", 0), check_seed(seed)
+        samples, seed = whole_number(samples, "samples", 0), check_seed(0 if seed is None else seed)
         max_missing, capacity = whole_number(max_missing, "max_missing", 0), whole_number(capacity, "capacity", 1)
         if sampler is not None and not isinstance(sampler, str):
             raise TypeError(f"sampler must be a sampler name, got {type(sampler).__name__}")
@@ -118,6 +120,10 @@ class StreamingPredictor:
         self.samples = samples
         self.sampler = sampler or EvalConfig().sampler
         spec = get_sampler(self.sampler)  # an unknown name fails here, not at the first full history
+        for what, value in given.items():  # as Predictor.predict: neither applies where no sample is drawn
+            if value is not None and samples == 0:
+                raise ValueError(f"{what}={value!r} applies to the samples, and samples=0 asks for none: drop it, "
+                                 "or give samples > 0")
         if samples:
             spec.check(self.model, samples)
         self.point = point
