@@ -218,6 +218,14 @@ def test_a_bad_detection_leaves_the_state_unchanged(predictor):
         sp.update(1000, np.array([[1, 0.0, 0.0], [2, 3e19, 1.0]]))
     with pytest.raises(ValueError, match="frame must be a number"):
         sp.update("abc", frames[sorted(frames)[9]])
+    # what np.asarray or float() would take but no tracker means (trial 8): a bool id, a number as text
+    for frame, rows, message in ((1000, [[True, 0.0, 0.0]], "detection row 0: track id True is a bool"),
+                                 (1000, np.array([[True, False, True]]), "got a bool array"),
+                                 (1000, [[1, "1.5", 0.0]], r"detection row 0: x, y must be numbers, got \['1.5', 0.0\]"),
+                                 ("1000", frames[sorted(frames)[9]], "frame must be a number, got '1000'"),
+                                 (True, frames[sorted(frames)[9]], "frame must be a number, got True")):
+        with pytest.raises(ValueError, match=message):
+            sp.update(frame, rows)
     np.testing.assert_array_equal(sp._hist, before[0])
     np.testing.assert_array_equal(sp._count, before[1])
     assert sp._frame == before[2]

@@ -186,13 +186,20 @@ class StreamingPredictor:
                              "df[['id', 'x', 'y']].to_numpy() (or .values.tolist() for string ids)")
         if isinstance(detections, np.ndarray) and detections.size == 0:
             return detections  # says nothing of the ids' kind (an empty float array is no float id)
-        if isinstance(detections, np.ndarray) and detections.dtype.kind in "fiub":
+        if isinstance(detections, np.ndarray) and detections.dtype.kind == "b":
+            raise ValueError("detections must be (n, 3) rows of id, x, y numbers, got a bool array")
+        if isinstance(detections, np.ndarray) and detections.dtype.kind in "fiu":
             kind, integer = "number", detections.dtype.kind in "iu"
         else:
             try:
                 rows = [list(r) for r in detections]
             except TypeError:
                 return detections  # not rows: np.asarray's check names the problem
+            for i, r in enumerate(rows):  # True is no track 1, nor "1.5" a coordinate (np.asarray would take both)
+                if len(r) and isinstance(r[0], (bool, np.bool_)):
+                    raise ValueError(f"detection row {i}: track id {r[0]!r} is a bool; ids are numbers or strings")
+                if any(isinstance(v, (str, bytes, bool, np.bool_)) for v in r[1:]):
+                    raise ValueError(f"detection row {i}: x, y must be numbers, got {r[1:]!r}")
             kinds = {isinstance(r[0], str) for r in rows if len(r)}
             if len(kinds) > 1:
                 raise ValueError("track ids must be all numbers or all strings; this update has both")
@@ -327,6 +334,8 @@ class StreamingPredictor:
         if len(uniq) != len(ids):
             raise ValueError(f"duplicate track id(s) in one update: {self._as_given(uniq[counts > 1]).tolist()}")
         try:
+            if isinstance(frame, (str, bytes, bool, np.bool_)):  # float("0") and float(True) would take them
+                raise TypeError
             frame = float(frame)
         except (TypeError, ValueError):
             raise ValueError(f"frame must be a number, got {frame!r}") from None
