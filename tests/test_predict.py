@@ -393,3 +393,16 @@ def test_a_forecast_file_given_as_tracks_is_named_and_its_header_says_when(tmp_p
                     if k not in ("predictions", "observed")}
     with pytest.raises(DataFormatError, match=r"forecast.csv.*a forecast of ssagcn predict .* not tracks"):
         read_tracks(path)
+
+
+def test_advice_fits_the_cause_one_frame_and_a_step_twice_the_datas(predictor):
+    """One frame cannot hold 8 steps whatever the frame step (before: "give it (--frame-step)");
+    a frame step given as twice the data's own (20 on frames 10 apart) is named as such, with the
+    step to give (before: only "resample them"; trial 8)."""
+    with pytest.raises(ValueError, match=r"only one frame \(70\): a forecast needs each pedestrian's 8 most recent"):
+        predictor.predict(np.array([[70.0, p, p, 0.0] for p in range(3)]), samples=0)
+    fc = predictor.predict(walkers(n_frames=20), samples=0, frame_step=20)
+    assert [n for n in fc.notes if "the frames step by 10, and the frame step given is 2 times that: give "
+            "--frame-step 10" in n]
+    assert not [n for n in predictor.predict(walkers(n_frames=20), samples=0, frame_step=10).notes
+                if "times that" in n]

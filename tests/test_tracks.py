@@ -89,6 +89,23 @@ def test_string_ids_are_kept_and_shown_in_the_outputs(tmp_path):
     assert '"ped": "zo\\u00eb"' in doc or '"ped": "zoë"' in doc
 
 
+def test_a_tracker_header_of_timestamp_and_object_id_is_read_and_the_names_are_listed(tmp_path):
+    """`timestamp,object_id,x,y` (a tracker's export) reads as frame, ped, x, y, from a file and a
+    DataFrame alike; a header without any frame name lists the names it takes (trial 8: "lacks a
+    column 'frame'" with nothing more)."""
+    rows = [[0.0, 3, 1.0, 2.0], [0.4, 3, 1.5, 2.0]]
+    path = tmp_path / "t.csv"
+    path.write_text("timestamp,object_id,x,y\n" + "".join(f"{f},{p},{x},{y}\n" for f, p, x, y in rows))
+    np.testing.assert_array_equal(read_tracks(path).data, rows)
+    frame = pd.DataFrame(rows, columns=["t", "object_id", "x", "y"])
+    np.testing.assert_array_equal(read_tracks(frame).data, rows)
+    path.write_text("when,id,x,y\n0,1,0,0\n")
+    with pytest.raises(DataFormatError, match=r"lacks a column 'frame' \(or one of frame_id, timestamp, time, t\)"):
+        read_tracks(path)
+    with pytest.raises(DataFormatError, match=r"no column 'frame' \(or one of frame_id, timestamp, time, t\)"):
+        read_tracks(pd.DataFrame({"when": [0], "id": [1], "x": [0.0], "y": [0.0]}))
+
+
 def test_errors_name_the_source(tmp_path):
     with pytest.raises(DataFormatError, match=r"header .* lacks a column 'ped'"):
         read_tracks(pd.DataFrame({"frame": [0], "x": [0.0], "y": [0.0]}).pipe(lambda d: _write(tmp_path, d)))

@@ -133,7 +133,8 @@ def infer_frame_step(frames: np.ndarray) -> float:
     :func:`frame_tolerance` of each other counted as one (their mean)."""
     diffs = np.sort(np.diff(np.unique(frames)))
     if len(diffs) == 0:
-        raise ValueError("cannot infer the frame step from a single frame; give it (--frame-step, or frame_step=)")
+        raise ValueError(f"only one frame ({frames[0]:.12g}): a forecast needs each pedestrian's 8 most recent "
+                         "steps, so 8 frames at least" if len(frames) else "no frame: the tracks are empty")
     tol = frame_tolerance(frames)
     groups = np.split(diffs, np.flatnonzero(np.diff(diffs) > tol) + 1)
     step = float(max(groups, key=len).mean())
@@ -625,6 +626,10 @@ class Predictor:
         if stray := int((recent & (off_frames > tolerance * r)).sum()):
             fix = (f"more than {STEP_TOLERANCE:g} of a step off: resample them" if frame_step is not None else
                    "for a jittery clock give the nominal frame step (--frame-step, frame_step=) to read them on its grid")
+            own = infer_frame_step(data[:, 0]) if frame_step is not None and len(np.unique(data[:, 0])) > 1 else step
+            if round(step / own) >= 2 and abs(step / own - round(step / own)) < 0.01:  # a multiple of the data's own
+                fix = (f"the frames step by {own:.6g}, and the frame step given is {round(step / own)} times that: give "
+                       f"--frame-step {own:.6g} (frame_step=), or resample them")
             notes.append(f"{stray} of the {int(recent.sum())} observations of the last {T} steps lie off the grid of "
                          f"frame steps of {step:.6g} counted back from the last frame (up to "
                          f"{off_frames[recent].max():.2g} of a step) and are not used; {fix}")

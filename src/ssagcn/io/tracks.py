@@ -35,7 +35,16 @@ COLUMNS = ("frame", "ped", "x", "y")
 #: northings are below 1e7), and small enough that differences stay exact in float64
 MAX_COORDINATE = 1e9
 #: header names accepted for the pedestrian id column
-PED_ALIASES = ("ped", "id", "ped_id", "pedestrian", "pedestrian_id", "agent_id", "track_id")
+PED_ALIASES = ("ped", "id", "ped_id", "pedestrian", "pedestrian_id", "agent_id", "track_id", "object_id")
+#: header names accepted for the frame column (frame numbers, or times in seconds)
+FRAME_ALIASES = ("frame", "frame_id", "timestamp", "time", "t")
+#: the names each column of :data:`COLUMNS` goes by in a header or a DataFrame, the usual one first
+ALIASES = {"frame": FRAME_ALIASES, "ped": PED_ALIASES, "x": ("x",), "y": ("y",)}
+
+
+def _also(key: str) -> str:
+    """How messages name a column's other accepted names: " (or one of a, b)", or ""."""
+    return f" (or one of {', '.join(ALIASES[key][1:])})" if len(ALIASES[key]) > 1 else ""
 #: ids as float64 are exact up to this magnitude
 EXACT_ID = 2**53
 #: an id text that a number would change: a leading zero ("007") or an integer too large for float64
@@ -141,11 +150,11 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
 
     first = split(entries[0][1])
     # after a header whose first column is the id, "#" may start an id ("#3"): such lines are data
-    hash_starts_ids = first[0].lower() in PED_ALIASES and any(c.lower() in ("frame", "x", "y") for c in first)
+    hash_starts_ids = first[0].lower() in PED_ALIASES and any(c.lower() in (*FRAME_ALIASES, "x", "y") for c in first)
     kept = [(n, t) for n, t in entries if hash_starts_ids or not t.startswith("#")]
     rows, lines = [first] + [split(t) for _, t in kept[1:]], [n for n, _ in kept]
     columns = [0, 1, 2, 3]
-    header = any(c.strip().lower() in ("frame", "x", "y") for c in rows[0])
+    header = any(c.strip().lower() in (*FRAME_ALIASES, "x", "y") for c in rows[0])
     width, first_line = len(rows[0]), lines[0]
     if header:
         columns = _header_columns(rows[0], f"{path}:{lines[0]}")
@@ -180,11 +189,9 @@ def _header_columns(cells: Sequence[str], where: str) -> list[int]:
                               "the folder or glob of --input")
     cols = {}
     for key in COLUMNS:
-        options = PED_ALIASES if key == "ped" else (key,)
-        found = [i for i, n in enumerate(names) if n in options]
+        found = [i for i, n in enumerate(names) if n in ALIASES[key]]
         if not found:
-            raise DataFormatError(f"{where}: header {list(cells)} lacks a column {key!r}"
-                                  + (f" (or one of {', '.join(PED_ALIASES[1:])})" if key == "ped" else ""))
+            raise DataFormatError(f"{where}: header {list(cells)} lacks a column {key!r}{_also(key)}")
         if len(found) > 1:
             raise DataFormatError(f"{where}: header {list(cells)} names the {key} column twice")
         cols[key] = found[0]
@@ -195,11 +202,10 @@ def _from_frame(df: Any, where: str) -> Tracks:
     names = [str(c).strip().lower() for c in df.columns]
     picked = []
     for key in COLUMNS:
-        options = PED_ALIASES if key == "ped" else (key,)
-        found = [c for c, n in zip(df.columns, names) if n in options]
+        found = [c for c, n in zip(df.columns, names) if n in ALIASES[key]]
         if not found:
-            raise DataFormatError(f"{where}: no column {key!r} (columns: {list(df.columns)}); the DataFrame is read "
-                                  "by column name: frame, ped (or id, agent_id, track_id), x, y")
+            raise DataFormatError(f"{where}: no column {key!r}{_also(key)} (columns: {list(df.columns)}); the "
+                                  "DataFrame is read by column name: frame, ped, x, y")
         if len(found) > 1:  # as a file's header: which one is meant is not for the reader to guess
             raise DataFormatError(f"{where}: columns {found} all name the {key} column; keep one (e.g. "
                                   f"df.drop(columns=[...]))")
