@@ -381,8 +381,5 @@ def load_phases(
     return load_windows(files, data_cfg, graph_cfg, cut=cut, rule=rule, **kwargs)
 
 
-
-
-
 def list_datasets() -> list[str]:
     return list(DATASETS)
