@@ -437,3 +437,33 @@ def test_seen_share_finds_a_recording_under_other_names_ids_and_frames(site, tmp
         assert seen_share(zara1, ds.windows(cfg, "train")[0], cfg.data, "val") > 0.9
     unseen = ds.windows(cfg, "test")[0]
     assert seen_share(load_model(resolve("zara2"))[1].data, unseen, cfg.data, "test") == 0.0
+
+
+def _walkers_at(starts: np.ndarray, velocity: np.ndarray, steps: int = 20) -> "WindowSet":
+    """One window per walker: straight paths from ``starts`` (n, 2) at ``velocity`` (2,) per step."""
+    from ssagcn.data.windows import WindowSet
+
+    traj = starts[:, None] + velocity * np.arange(steps)[None, :, None]
+    n = len(starts)
+    return WindowSet(traj=traj, offsets=np.arange(n + 1), ped_ids=np.arange(n, dtype=np.float64),
+                     start_frames=np.zeros(n), file_index=np.zeros(n, np.int64), files=["sim.txt"])
+
+
+def test_people_who_only_walk_alike_are_not_taken_for_a_moved_copy():
+    """A simulation's walkers all go straight at one speed, so their paths match wherever they
+    start; a moved copy moves them all by one shift. seen_agents finds the copy (moved into UTM
+    coordinates, also rounded to 2 decimals) and not walkers of the same speed elsewhere, nor a
+    handful of copied walkers (fewer than SHIFT_SUPPORT share a shift)."""
+    from ssagcn.data.datasets.base import SHIFT_SUPPORT, seen_agents
+
+    rng = np.random.default_rng(0)
+    velocity = np.array([0.52, 0.0])  # 1.3 m/s at 0.4 s a step
+    mine = _walkers_at(rng.uniform(0, 100, (60, 2)), velocity)
+    others = _walkers_at(rng.uniform(0, 100, (60, 2)), velocity)
+    assert not seen_agents(mine, others).any()
+    moved = _walkers_at(mine.traj[:, 0] + (500_000.0, 5_400_000.0), velocity)
+    assert seen_agents(mine, moved).all()
+    rounded = _walkers_at(np.round(mine.traj[:, 0] + (500_000.0, 5_400_000.0), 2), velocity)
+    assert seen_agents(mine, rounded).all()
+    few = _walkers_at(mine.traj[: SHIFT_SUPPORT - 1, 0] + 1000.0, velocity)
+    assert not seen_agents(mine, few).any()

@@ -45,6 +45,9 @@ MOVING_CELLS = 5
 #: paths of people who stay near one spot match by chance (2.6 % of hotel's test agents against its
 #: train + val windows; none of those who go further, on any ETH/UCY split)
 SHAPE_CELLS = 100
+#: a path matched wherever it lies counts where this many agents are matched with one shift (within
+#: a :data:`SHIFT_CELLS` cell, 10 cm, or a neighbouring one): a copy moved by a constant
+SHIFT_SUPPORT, SHIFT_CELLS = 5, 10
 
 
 class Dataset(ABC):
@@ -256,8 +259,10 @@ def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
     """(M,) bool: which agents of ``ws`` are people of ``mine`` at the same moment of the same
     recording, found two ways: the first two positions within a grid cell (:func:`window_cells`), or,
     for an agent that goes further than :data:`SHAPE_CELLS`, the whole path relative to its first
-    position within two cells at every step (a copy moved by a constant; :func:`path_cells` finds the
-    candidates)."""
+    position within two cells at every step (:func:`path_cells` finds the candidates) where at least
+    :data:`SHIFT_SUPPORT` agents' paths are so matched with one shift between them (a copy moved by
+    a constant moves everyone alike; two people who only walk alike, e.g. in a simulation, lie at
+    shifts of their own)."""
     i, _ = near_pairs(window_cells(mine), window_cells(ws))
     hit = np.zeros(ws.num_agents, bool)
     hit[i] = True
@@ -266,7 +271,19 @@ def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
     i = np.flatnonzero(far)[i]
     path, known = ws.traj - ws.traj[:, :1], mine.traj - mine.traj[:, :1]
     same = np.abs(path[i] - known[j]).max((1, 2)) <= 2 * SEEN_GRID
-    hit[i[same]] = True
+    i, j = i[same], j[same]
+    # the shift of each matched pair on a SHIFT_GRID grid; a pair counts where the distinct agents
+    # matched at the same or a neighbouring shift number SHIFT_SUPPORT or more
+    shift = np.floor((ws.traj[i, 0] - mine.traj[j, 0]) / (SHIFT_CELLS * SEEN_GRID)).astype(np.int64)
+    shift_keys = cell_keys(np.pad(shift, ((0, 0), (0, 2))))
+    pairs = np.unique(np.column_stack([shift_keys, i]), axis=0)
+    keys, counts = np.unique(pairs[:, 0], return_counts=True)
+    support = np.zeros(len(i), np.int64)
+    for dx, dy in itertools.product((-1, 0, 1), repeat=2):
+        want = cell_keys(np.pad(shift + (dx, dy), ((0, 0), (0, 2))))
+        at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+        support += np.where(keys[at] == want, counts[at], 0) if len(keys) else 0
+    hit[i[support >= SHIFT_SUPPORT]] = True
     return hit
 
 
