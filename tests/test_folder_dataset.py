@@ -351,7 +351,21 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     assert err == ("ssagcn: error: hotel: 100% of the test agents who move in the dataset eth_ucy split eth (biwi_eth.txt) lie in the "
                    "data it was trained or selected on (the dataset eth_ucy split hotel, its train+val files), so its "
                    "test score would not be held out; score it on its own split's test files (--split hotel), or score "
-                   "a model that held them out")
+                   "a model that held them out (or, where the matches are coincidences, --allow-seen scores it and "
+                   "records the share)")
+    # --allow-seen scores it, with a warning, and the results and the table say it is not held out
+    shown: list[str] = []
+    with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
+        warnings.simplefilter("always")
+        mp.setattr(cli, "_show_warning", lambda message, *a, **k: shown.append(str(message)))
+        assert main(["-q", "evaluate", "--split", "eth", "--pretrained", "hotel", "--samples", "0", "--allow-seen",
+                     "--output", str(tmp_path / "seen.json")]) == 0
+    assert [m for m in shown if "scored as asked (--allow-seen)" in m]
+    assert json.loads((tmp_path / "seen.json").read_text())["models"]["ssagcn"]["eth"]["seen_share"] == 1.0
+    assert "**Not held out** (--allow-seen): of its moving test agents, 100% (eth) lie" in capsys.readouterr().out
+    assert main(["-q", "evaluate", "--split", "hotel", "--phase", "train", "--pretrained", "hotel", "--samples", "0",
+                 "--allow-seen"]) == 2
+    assert "--allow-seen applies to val and test scores" in capsys.readouterr().err
     assert main(["-q", "evaluate", "--split", "hotel", "--pretrained", "eth_ucy", "--samples", "0"]) == 2
     assert "(the dataset eth_ucy split all, its train+val files)" in capsys.readouterr().err
     # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out

@@ -414,8 +414,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     ds = _dataset(args)
     seeds = args.seed or [0, 1, 2]
     models = dict(zip(names, refs)) if refs else None
+    if args.allow_seen and args.phase == "train":
+        raise ConfigError("--allow-seen applies to val and test scores; a train score is not checked (drop it)")
     results = evaluate_dataset(ds, models, args.split, args.phase, seeds, args.samples, args.sampler,
-                               predictions=args.save_predictions)
+                               predictions=args.save_predictions, allow_seen=args.allow_seen)
     results["command"] = _command_line(args)
     table = results_markdown(results)
     print(table)
@@ -696,6 +698,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", metavar="FILE", help="results JSON (a .md table is written beside it)")
     p.add_argument("--save-predictions", metavar="FILE.npz",
                    help="every observed track, future, mean and sample of the first model and seed")
+    p.add_argument("--allow-seen", action="store_true",
+                   help="score a model even on windows it was trained or selected on (refused by default; the "
+                        "results record the share seen, and the score is not held out)")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("train", help="train on one split (resumes from OUT_DIR/checkpoints/last.ckpt)")

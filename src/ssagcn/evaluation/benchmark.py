@@ -125,13 +125,16 @@ def evaluate_dataset(
     samples: int = 20,
     sampler: str | None = None,
     predictions: str | Path | None = None,
+    allow_seen: bool = False,
 ) -> dict[str, Any]:
     """Evaluate ``models`` (row name -> a zoo name or model file, ``{split}`` standing for each split;
     default: the dataset's shipped ones) and the CV baselines on the ``phase`` files of each split,
     over ``seeds``. Each model reads the split through :meth:`Dataset.model_config` (a model of other
     units or another time step is refused) with its own sampler unless ``sampler`` is given. With
     ``predictions`` (a ``.npz`` path), every track, mean and sample of the first model and seed is
-    saved too (one file per split, ``_<split>`` added, when there are several)."""
+    saved too (one file per split, ``_<split>`` added, when there are several). A model is refused on
+    windows it has seen (:func:`check_unseen`) unless ``allow_seen``: then it is scored with a
+    warning, and its results and the table say the share seen (``seen_share``: not held out)."""
     samples = check_samples(samples)
     models = models or dict(dataset.default_models)
     if not models:
@@ -153,7 +156,8 @@ def evaluate_dataset(
     if dataset.paper_k20:
         out["paper_k20"] = {k: list(v) for k, v in dataset.paper_k20.items()}
         out["paper_row"] = dataset.paper_row
-    loaded, own, windows = {}, {}, {}  # every model loaded and checked against the dataset before any work
+    # every model loaded and checked against the dataset before any work; seen_shares: --allow-seen's scores
+    loaded, own, windows, seen_shares = {}, {}, {}, {}
     for split in splits:
         for name, pattern in models.items():
             model, mcfg, meta = load_model(pattern.format(split=split))
@@ -165,7 +169,9 @@ def evaluate_dataset(
             raise dataset.no_windows(phase, base, cfg.data)
         windows[split] = cfg, base
         for name, pattern in models.items():
-            check_unseen(pattern.format(split=split), own[split, name], base, cfg, phase, dataset)
+            seen = check_unseen(pattern.format(split=split), own[split, name], base, cfg, phase, dataset, allow_seen)
+            if seen is not None:
+                seen_shares[split, name] = seen
     for split in splits:
         cfg, base = windows[split]
         res: dict[str, Any] = {"windows": len(base), "agents": base.num_agents, "files": len(base.files)}
@@ -183,7 +189,9 @@ def evaluate_dataset(
             out["models"].setdefault(name, {})[split] = {"checkpoint": model_label(ref), **meta,
                                                          "units": mcfg.data.units, "time_step": mcfg.data.time_step,
                                                          **({"paper_faithful": True} if pattern == dataset.paper_model
-                                                            else {})}
+                                                            else {}),
+                                                         **({"seen_share": seen_shares[split, name]}
+                                                            if (split, name) in seen_shares else {})}
             if predictions is not None and i == 0:
                 path = Path(predictions) if len(splits) == 1 else Path(str(predictions).replace(".npz", f"_{split}.npz"))
                 metrics, preds = evaluate(ModelPredictor(model, point=mcfg.eval.point), ws, mcfg.data.obs_len, samples, use, seeds[0],
@@ -201,33 +209,39 @@ def evaluate_dataset(
     return out
 
 
-def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase: str, dataset: Dataset) -> None:
+def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase: str, dataset: Dataset,
+                 allow: bool = False) -> float | None:
     """ConfigError where more than :data:`SEEN_LIMIT` of the agents of ``ws`` (the ``phase`` windows
     of ``cfg``) lie in the data the model ``ref`` (its own config ``model_cfg``) was fitted or selected
     on (:func:`ssagcn.data.datasets.base.seen_share`; e.g. an ETH/UCY model of one split scored on
-    another split's test camera, which its training files hold): that score would not be held out."""
+    another split's test camera, which its training files hold): that score would not be held out.
+    With ``allow`` a warning instead, and the share is returned (None where it is within the limit)."""
     if phase == "train":  # a train score claims nothing held out
-        return
+        return None
     own = model_cfg.data
     hit = seen_mask(own, ws, cfg.data, phase)
     if hit is None:
         warnings.warn(f"{ref}: whether it has seen these {phase} windows cannot be checked: its own data "
                       f"({data_source(own)}) cannot be read", stacklevel=2)
-        return
+        return None
     counted = counted_agents(ws)
     share = float(hit[counted].mean()) if ws.num_agents else 0.0
     if share <= SEEN_LIMIT:
-        return
+        return None
     # the files that hold them, most first
     per_file = np.bincount(np.repeat(ws.file_index, ws.sizes)[hit & counted], minlength=len(ws.files))
     files = [Path(ws.files[f]).name for f in np.argsort(-per_file, kind="stable") if per_file[f]]
     named = ", ".join(files[:3]) + (f" and {len(files) - 3} more" if len(files) > 3 else "")
     hint = (f"score it on its own split's {phase} files (--split {own.split}), or "
             if own.dataset == dataset.name and own.split in dataset.splits_of(None) else "")
-    raise ConfigError(f"{ref}: {share:.0%} of the {phase} agents who move in {data_source(cfg.data)} ({named}) lie "
-                      f"in the data it was trained or selected on ({data_source(own)}, its "
-                      f"{'+'.join(seen_phases(own, phase))} files), so its {phase} score would not be held out; "
-                      f"{hint}score a model that held them out")
+    what = (f"{ref}: {share:.0%} of the {phase} agents who move in {data_source(cfg.data)} ({named}) lie in the data "
+            f"it was trained or selected on ({data_source(own)}, its {'+'.join(seen_phases(own, phase))} files), so "
+            f"its {phase} score would not be held out")
+    if allow:
+        warnings.warn(f"{what}; scored as asked (--allow-seen), and the results say so (seen_share)", stacklevel=2)
+        return share
+    raise ConfigError(f"{what}; {hint}score a model that held them out (or, where the matches are coincidences, "
+                      "--allow-seen scores it and records the share)")
 
 
 def cv_baselines(ws: WindowSet, data: DataConfig, samples: int, seeds: Sequence[int],
@@ -335,6 +349,11 @@ def results_markdown(results: dict[str, Any]) -> str:
         split = next(iter(per_split))
         row = results["splits"][split][name]
         lines.append(_describe(name, per_split[split], row["sampler"], row.get("point", "mean")))
+        seen = {s: m["seen_share"] for s, m in per_split.items() if "seen_share" in m}
+        if seen:
+            lines.append(f"  **Not held out** (--allow-seen): of its moving {results['phase']} agents, "
+                         f"{', '.join(f'{v:.0%} ({s})' for s, v in seen.items())} lie in the data it was trained or "
+                         "selected on.")
     noise = results["splits"][splits[0]].get("cv_sampled", {}).get("noise")
     chosen = f" ({ {k: noise[k] for k in ('per_agent', 'joint')} })" if noise and len(splits) == 1 else ""
     sampled = ("" if noise is None else " `cv_sampled`: K samples of a rotated and rescaled last velocity, its noise "
