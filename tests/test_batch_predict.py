@@ -204,12 +204,23 @@ def test_device_settings_lightning_refuses_are_one_line_before_any_file(model, r
         assert "This machine offers: cpu" in err[0] and not out.exists()
 
 
-def test_batch_settings_refuse_a_seed_without_samples():
-    """PredictSettings as Predictor.predict: a seed fixes samples, so with samples=0 it is an error
-    (the CLI refuses --seed with --samples 0 before; the default seed 0 is no choice)."""
+def test_batch_settings_refuse_a_seed_without_samples(model, recordings, tmp_path, capsys):
+    """PredictSettings as Predictor.predict: a seed or a sampler is for samples, so with samples=0 it
+    is an error (the default seed 0 is no choice), and the CLI refuses --sampler with --samples 0
+    before any file (before: every input failed, and the manifest kept the sampler; re-check 8)."""
     with pytest.raises(ConfigError, match="seed=3 fixes the samples, and samples=0 asks for none"):
         PredictSettings(samples=0, seed=3)
+    with pytest.raises(ConfigError, match="sampler 'halton' draws samples, and samples=0 asks for none"):
+        PredictSettings(samples=0, sampler="halton")
     assert PredictSettings(samples=0).seed == 0
+    out = tmp_path / "out"
+    assert main(["predict", "--input", str(recordings), "--checkpoint", str(model), "--samples", "0", "--sampler",
+                 "halton", "--out-dir", str(out)]) == 2
+    assert "--sampler halton draws samples, and --samples 0 asks for none" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["predict", "--input", str(recordings), "--checkpoint", str(model), "--out-dir", str(out),
+                 "--devices", "2", "--strategy", "ddp_spawn"]) == 2
+    assert "give --strategy ddp" in capsys.readouterr().err and not out.exists()
 
 
 def test_ctrl_c_is_one_line_and_exit_130_and_the_rerun_resumes(model, recordings, tmp_path, capsys, monkeypatch):

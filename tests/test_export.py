@@ -170,6 +170,11 @@ def test_torchscript_forecast_of_a_translated_scene_is_the_translated_forecast(m
     with torch.no_grad():
         ref = ExportModule(model)(batch.traj[:, :8], batch.mask.float())[0].numpy()
     np.testing.assert_allclose(mu[real], ref[real], atol=1e-4, rtol=0)
+    if max(abs(dx), abs(dy)) > 1e5:  # float32 has rounded such coordinates by more than 1 mm: refused
+        with pytest.raises(ValueError, match="obs is float32 with coordinates up to .* pass the positions as float64"):
+            torchscript_forecast(module, (obs + shift).astype(np.float32), mask)
+    with pytest.raises(ValueError, match=r"obs must be \(B, T, N, 2\) positions and mask \(B, N\)"):
+        torchscript_forecast(module, obs[0], mask)
 
 
 def test_exported_files_say_how_to_recentre(model, tmp_path):

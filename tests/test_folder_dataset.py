@@ -3,6 +3,7 @@ evaluated (K=1, best-of-K per-agent and joint, CV baselines, saved predictions),
 plotted through the CLI; dataset.yaml validation; subsampling to the model's time step."""
 
 import json
+import re
 import warnings
 from pathlib import Path
 
@@ -348,7 +349,7 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     spelled or its frames numbered; a model that held it out is scored."""
     assert main(["-q", "evaluate", "--split", "eth", "--pretrained", "hotel", "--seed", "0"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == ("ssagcn: error: hotel: 100% of the test agents who move in the dataset eth_ucy split eth (biwi_eth.txt) lie in the "
+    assert err == ("ssagcn: error: hotel: 100% of the test agents who move in the dataset eth_ucy split eth (biwi_eth.txt 140 of 140) lie in the "
                    "data it was trained or selected on (the dataset eth_ucy split hotel, its train+val files), so its "
                    "test score would not be held out; score it on its own split's test files (--split hotel), or score "
                    "a model that held them out (or, where the matches are coincidences, --allow-seen scores it and "
@@ -370,8 +371,9 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     assert "(the dataset eth_ucy split all, its train+val files)" in capsys.readouterr().err
     # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara1", "--samples", "0"]) == 2
-    assert f"who move in {site / 'dataset.yaml'} (crowds_zara02_val.csv) lie in the data it was trained or selected on (the dataset eth_ucy split zara1" \
-        in capsys.readouterr().err
+    assert re.search(rf"who move in {re.escape(str(site / 'dataset.yaml'))} \(crowds_zara02_val.csv [\d,]+ of [\d,]+\) "
+                     r"lie in the data it was trained or selected on \(the dataset eth_ucy split zara1",
+                     capsys.readouterr().err)
     assert main(["-q", "evaluate", "--dataset", str(site), "--pretrained", "zara2", "--samples", "0"]) == 0
     # its own val files are a val score (the selection's), and its train files a train score: no refusal
     for phase in ("val", "train"):
@@ -394,8 +396,9 @@ def test_a_recording_copied_within_a_folder_is_found_and_a_moved_one_said(site, 
     capsys.readouterr()
     assert main(["-q", "evaluate", "--dataset", str(folder), "--checkpoint", str(model), "--samples", "0"]) == 2
     err = capsys.readouterr().err
-    assert f"who move in {folder / 'dataset.yaml'} (again.csv) lie in the data it was trained or selected on ({folder / 'dataset.yaml'}, " \
-           "its train+val files)" in err
+    assert re.search(rf"who move in {re.escape(str(folder / 'dataset.yaml'))} \(again.csv [\d,]+ of [\d,]+\) lie in "
+                     rf"the data it was trained or selected on \({re.escape(str(folder / 'dataset.yaml'))}, its "
+                     r"train\+val files\)", err)
     moved = tmp_path / "moved"
     shutil.copytree(folder, moved)
     (moved / "test" / "again.csv").unlink()

@@ -352,7 +352,7 @@ def test_streaming_units_and_rate_are_checked_even_when_allowed(predictor, kwarg
 
 @pytest.mark.parametrize("extra, message", [
     (["--samples", "0", "--seed", "3"], "--seed fixes the samples, and --samples 0 asks for none"),
-    (["--samples", "0", "--sampler", "halton"], "samples=0 asks for none"),
+    (["--samples", "0", "--sampler", "halton"], "--sampler halton draws samples, and --samples 0 asks for none"),
     (["--allow-mismatch"], "--allow-mismatch / allow_mismatch=True applies with the units"),
     (["--seed", "99999999999999999999"], "seed must be at most 2^63 - 1"),
 ])

@@ -222,6 +222,8 @@ def test_a_bad_detection_leaves_the_state_unchanged(predictor):
     for frame, rows, message in ((1000, [[True, 0.0, 0.0]], "detection row 0: track id True is a bool"),
                                  (1000, np.array([[True, False, True]]), "got a bool array"),
                                  (1000, [[1, "1.5", 0.0]], r"detection row 0: x, y must be numbers, got \['1.5', 0.0\]"),
+                                 (1000, [[1, None, 0.0]], r"detection row 0: x, y must be numbers, got \[None, 0.0\]"),
+                                 (1000, np.array([("a", 1.0, 2.0)]), "pass a list of \\(id, x, y\\) tuples"),
                                  ("1000", frames[sorted(frames)[9]], "frame must be a number, got '1000'"),
                                  (True, frames[sorted(frames)[9]], "frame must be a number, got True")):
         with pytest.raises(ValueError, match=message):
@@ -498,3 +500,9 @@ def test_a_stream_forecast_names_the_frames_it_forecasts(predictor):
         np.testing.assert_allclose(out.frames, 100.0 + 0.4 * 7 + 0.4 * np.arange(1, 13))
         rows = [(100.0 + 0.4 * k, p, 0.5 * k * (p == 1), 0.5 * k * (p == 2)) for k in range(8) for p in (1, 2)]
         np.testing.assert_allclose(out.frames, predictor.predict(np.array(rows), samples=0).frames)
+
+
+def test_an_empty_sampler_name_is_refused_as_predict_refuses_it(predictor):
+    """sampler="" is no sampler name: refused, as Predictor.predict refuses it (re-check 8)."""
+    with pytest.raises(TypeError, match="sampler must be a sampler name"):
+        StreamingPredictor(predictor, samples=20, sampler="")

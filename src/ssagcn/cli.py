@@ -462,6 +462,9 @@ def cmd_predict(args: argparse.Namespace) -> int:
                               "recording; give another --output")
     if args.seed is not None and args.samples == 0:
         raise ConfigError("--seed fixes the samples, and --samples 0 asks for none: drop --seed, or give --samples")
+    if args.sampler and args.samples == 0:
+        raise ConfigError(f"--sampler {args.sampler} draws samples, and --samples 0 asks for none: drop --sampler, "
+                          "or give --samples")
     pred = Predictor.from_pretrained(args.pretrained) if args.pretrained else Predictor.from_checkpoint(args.checkpoint)
     if args.out_dir is not None:
         return _predict_many(args, pred)

@@ -16,11 +16,16 @@ def available_accelerators() -> str:
     return "cpu" + (f", cuda ({n} GPU{'s' if n > 1 else ''})" if n else "")
 
 
+#: the command-line flags of the settings :func:`check_devices` names
+TRAIN_FLAGS = "--accelerator, --devices, --strategy, --num-nodes"
+
+
 def check_devices(accelerator: str = "cpu", devices: int | str = 1, strategy: str = "auto", num_nodes: int = 1,
-                  **trainer_args: Any) -> None:
-    """Raise :class:`ValueError` (one line) if Lightning refuses these settings on this machine,
-    e.g. ``accelerator="gpu"`` without a GPU, ``devices=0``, a strategy whose package is missing.
-    Builds a throwaway ``Trainer`` (no logger, no checkpoints: it writes nothing, starts no process)."""
+                  flags: str = TRAIN_FLAGS, **trainer_args: Any) -> None:
+    """Raise :class:`ValueError` (one line, naming ``flags``) if Lightning refuses these settings on
+    this machine, e.g. ``accelerator="gpu"`` without a GPU, ``devices=0``, a strategy whose package is
+    missing. Builds a throwaway ``Trainer`` (no logger, no checkpoints: it writes nothing, starts no
+    process)."""
     import lightning as L
 
     try:
@@ -28,6 +33,7 @@ def check_devices(accelerator: str = "cpu", devices: int | str = 1, strategy: st
                   enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False, **trainer_args)
     except Exception as err:  # Lightning's MisconfigurationException, TypeError and ValueError alike
         reason = " ".join(str(err).split()) or type(err).__name__
-        raise ValueError(f"Lightning cannot run accelerator={accelerator!r}, devices={devices!r}, "
-                         f"strategy={strategy!r}, num_nodes={num_nodes} (--accelerator, --devices, --strategy, "
-                         f"--num-nodes): {reason} This machine offers: {available_accelerators()}.") from None
+        settings = (f"accelerator={accelerator!r}, " if "--accelerator" in flags else "") + \
+            f"devices={devices!r}, strategy={strategy!r}, num_nodes={num_nodes}"
+        raise ValueError(f"Lightning cannot run {settings} ({flags}): {reason} This machine offers: "
+                         f"{available_accelerators()}.") from None

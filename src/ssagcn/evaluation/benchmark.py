@@ -228,13 +228,17 @@ def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase:
     share = float(hit[counted].mean()) if ws.num_agents else 0.0
     if share <= SEEN_LIMIT:
         return None
-    # the files that hold them, most first
-    per_file = np.bincount(np.repeat(ws.file_index, ws.sizes)[hit & counted], minlength=len(ws.files))
-    files = [Path(ws.files[f]).name for f in np.argsort(-per_file, kind="stable") if per_file[f]]
-    named = ", ".join(files[:3]) + (f" and {len(files) - 3} more" if len(files) > 3 else "")
+    # the files that hold them, most first, with how many of their counted agents
+    file_of = np.repeat(ws.file_index, ws.sizes)
+    per_file = np.bincount(file_of[hit & counted], minlength=len(ws.files))
+    of = np.bincount(file_of[counted], minlength=len(ws.files))
+    files = [f"{Path(ws.files[f]).name} {per_file[f]:,} of {of[f]:,}" for f in np.argsort(-per_file, kind="stable")
+             if per_file[f]]
+    named = ", ".join(files[:3]) + (f" and {len(files) - 3} more files" if len(files) > 3 else "")
     hint = (f"score it on its own split's {phase} files (--split {own.split}), or "
             if own.dataset == dataset.name and own.split in dataset.splits_of(None) else "")
-    what = (f"{ref}: {share:.0%} of the {phase} agents who move in {data_source(cfg.data)} ({named}) lie in the data "
+    percent = f"{share:.1%}" if share < 0.1 else f"{share:.0%}"  # 1.3 %, not "1 %" against a limit of 1 %
+    what = (f"{ref}: {percent} of the {phase} agents who move in {data_source(cfg.data)} ({named}) lie in the data "
             f"it was trained or selected on ({data_source(own)}, its {'+'.join(seen_phases(own, phase))} files), so "
             f"its {phase} score would not be held out")
     if allow:

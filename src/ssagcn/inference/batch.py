@@ -74,9 +74,13 @@ class PredictSettings:
     allow_mismatch: bool = False
 
     def __post_init__(self) -> None:
-        if self.samples == 0 and self.seed != 0:  # as Predictor.predict: a seed fixes samples, and none are drawn
+        # as Predictor.predict: a seed and a sampler are for samples, and none are drawn
+        if self.samples == 0 and self.seed != 0:
             raise ConfigError(f"seed={self.seed!r} fixes the samples, and samples=0 asks for none: drop the seed, "
                               "or give samples > 0")
+        if self.samples == 0 and self.sampler is not None:
+            raise ConfigError(f"sampler {self.sampler!r} draws samples, and samples=0 asks for none: drop the "
+                              "sampler, or give samples > 0")
 
 
 @dataclass
@@ -293,7 +297,12 @@ def predict_many_distributed(predictor: Predictor, inputs: list[Path], out_dir: 
 
     from ssagcn.engine import check_devices
 
-    check_devices("cpu", devices, strategy, num_nodes, use_distributed_sampler=False)  # before any file is written
+    if any(word in str(strategy) for word in ("spawn", "fork", "notebook")):
+        # these start the processes from this one and hand it only rank 0's result, not every rank's failures
+        raise ValueError(f"--strategy {strategy}: predict --out-dir runs its processes with --strategy ddp (each "
+                         "re-runs the command); give --strategy ddp")
+    check_devices("cpu", devices, strategy, num_nodes, "--devices, --strategy, --num-nodes",
+                  use_distributed_sampler=False)  # before any file is written
     out_dir = Path(out_dir)
     # every process plans before any rank can write: Lightning starts the ranks, then none passes
     # the process group's setup until all have joined

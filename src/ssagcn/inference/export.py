@@ -275,8 +275,17 @@ def _recentred(obs: Any, mask: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     """World positions ``obs`` (B, 8, N, 2) and ``mask`` (B, N) as :data:`RECENTRE` says: each scene
     less the mean last position of its real agents, in float64, then float32; the float32 mask and
     the (B, 2) float64 centres, to add back to ``mu``."""
-    obs = np.asarray(obs, np.float64)
+    given = np.asarray(obs)
     real = np.asarray(mask) != 0
+    if given.ndim != 4 or given.shape[-1] != 2 or real.shape != (given.shape[0], given.shape[2]):
+        raise ValueError(f"obs must be (B, T, N, 2) positions and mask (B, N); got obs {given.shape}, "
+                         f"mask {real.shape}")
+    top = float(np.abs(given[np.isfinite(given)]).max(initial=0.0))
+    if given.dtype.kind == "f" and given.dtype.itemsize < 8 and np.spacing(given.dtype.type(top)) > 1e-3:
+        raise ValueError(f"obs is {given.dtype} with coordinates up to {top:.3g}, which {given.dtype} has already "
+                         f"rounded to {float(np.spacing(given.dtype.type(top))):.2g} units: pass the positions as "
+                         "float64 (their re-centring in float64 is what keeps them exact)")
+    obs = given.astype(np.float64)
     count = np.maximum(real.sum(axis=1, keepdims=True), 1)
     centre = (obs[:, -1] * real[..., None]).sum(axis=1) / count  # (B, 2)
     return (obs - centre[:, None, None]).astype(np.float32), real.astype(np.float32), centre

@@ -133,8 +133,7 @@ def infer_frame_step(frames: np.ndarray) -> float:
     :func:`frame_tolerance` of each other counted as one (their mean)."""
     diffs = np.sort(np.diff(np.unique(frames)))
     if len(diffs) == 0:
-        raise ValueError(f"only one frame ({frames[0]:.12g}): a forecast needs each pedestrian's 8 most recent "
-                         "steps, so 8 frames at least" if len(frames) else "no frame: the tracks are empty")
+        raise ValueError("cannot infer the frame step from fewer than two frames")
     tol = frame_tolerance(frames)
     groups = np.split(diffs, np.flatnonzero(np.diff(diffs) > tol) + 1)
     step = float(max(groups, key=len).mean())
@@ -603,6 +602,12 @@ class Predictor:
                          allow_mismatch)
         table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
         data = table.data
+        frames = np.unique(data[:, 0])
+        if 0 < len(frames) < self.model.cfg.obs_len:  # whatever the frame step: no track can have its 8 steps
+            seen = f"{frames[0]:.12g}" + (f" to {frames[-1]:.12g}" if len(frames) > 1 else "")
+            raise ValueError(f"{table.source}: only {len(frames)} frame{'s' * (len(frames) > 1)} ({seen}): a forecast "
+                             f"needs each pedestrian's {self.model.cfg.obs_len} most recent steps, so "
+                             f"{self.model.cfg.obs_len} frames at least")
         try:
             step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
         except ValueError as err:

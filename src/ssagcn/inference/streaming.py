@@ -113,8 +113,8 @@ class StreamingPredictor:
             raise TypeError(f"model must be a ssagcn Predictor or SSAGCN, got {type(model).__name__}")
         samples, seed = whole_number(samples, "samples", 0), check_seed(0 if seed is None else seed)
         max_missing, capacity = whole_number(max_missing, "max_missing", 0), whole_number(capacity, "capacity", 1)
-        if sampler is not None and not isinstance(sampler, str):
-            raise TypeError(f"sampler must be a sampler name, got {type(sampler).__name__}")
+        if sampler is not None and (not isinstance(sampler, str) or not sampler):
+            raise TypeError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         if scene is not None and not isinstance(scene, Scene):
             raise TypeError(f"scene must be a ssagcn.data.scenes.Scene, got {type(scene).__name__}")
         self.samples = samples
@@ -198,8 +198,10 @@ class StreamingPredictor:
             for i, r in enumerate(rows):  # True is no track 1, nor "1.5" a coordinate (np.asarray would take both)
                 if len(r) and isinstance(r[0], (bool, np.bool_)):
                     raise ValueError(f"detection row {i}: track id {r[0]!r} is a bool; ids are numbers or strings")
-                if any(isinstance(v, (str, bytes, bool, np.bool_)) for v in r[1:]):
-                    raise ValueError(f"detection row {i}: x, y must be numbers, got {r[1:]!r}")
+                if any(v is None or isinstance(v, (str, bytes, bool, np.bool_)) for v in r[1:]):
+                    hint = ("; a numpy array of string ids and numbers holds them all as text: pass a list of "
+                            "(id, x, y) tuples" if isinstance(detections, np.ndarray) else "")
+                    raise ValueError(f"detection row {i}: x, y must be numbers, got {[*r[1:]]!r}{hint}")
             kinds = {isinstance(r[0], str) for r in rows if len(r)}
             if len(kinds) > 1:
                 raise ValueError("track ids must be all numbers or all strings; this update has both")
