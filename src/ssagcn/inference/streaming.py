@@ -100,6 +100,8 @@ class StreamingPredictor:
         frame_step: float | None = None,
     ):
         point, self.units, self.time_step = "mean", "units", MODEL_DT
+        if sampler is not None and (not isinstance(sampler, str) or not sampler):
+            raise TypeError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         given = {"sampler": sampler, "seed": seed}
         if isinstance(model, Predictor):
             self.model = model.model
@@ -113,8 +115,6 @@ class StreamingPredictor:
             raise TypeError(f"model must be a ssagcn Predictor or SSAGCN, got {type(model).__name__}")
         samples, seed = whole_number(samples, "samples", 0), check_seed(0 if seed is None else seed)
         max_missing, capacity = whole_number(max_missing, "max_missing", 0), whole_number(capacity, "capacity", 1)
-        if sampler is not None and (not isinstance(sampler, str) or not sampler):
-            raise TypeError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         if scene is not None and not isinstance(scene, Scene):
             raise TypeError(f"scene must be a ssagcn.data.scenes.Scene, got {type(scene).__name__}")
         self.samples = samples
