@@ -97,8 +97,16 @@ def test_a_tracker_header_of_timestamp_and_object_id_is_read_and_the_names_are_l
     path = tmp_path / "t.csv"
     path.write_text("timestamp,object_id,x,y\n" + "".join(f"{f},{p},{x},{y}\n" for f, p, x, y in rows))
     np.testing.assert_array_equal(read_tracks(path).data, rows)
+    assert read_tracks(path).frame_name == "timestamp"
     frame = pd.DataFrame(rows, columns=["t", "object_id", "x", "y"])
     np.testing.assert_array_equal(read_tracks(frame).data, rows)
+    assert read_tracks(frame).frame_name == "t"
+    # times in seconds at 10 Hz without fps: a note that their step is read as 0.4 s (at 0.4 s none)
+    fast = [[0.1 * f, p, 0.13 * f, float(p)] for f in range(12) for p in (1, 2)]
+    path.write_text("timestamp,id,x,y\n" + "".join(f"{f:.1f},{p},{x},{y}\n" for f, p, x, y in fast))
+    fc = Predictor.from_pretrained("zara1").predict(path, samples=0)
+    assert [n for n in fc.notes if "named 'timestamp'" in n and "give --fps 1 (fps=1)" in n]
+    assert not [n for n in Predictor.from_pretrained("zara1").predict(path, samples=0, fps=1).notes if "named" in n]
     path.write_text("when,id,x,y\n0,1,0,0\n")
     with pytest.raises(DataFormatError, match=r"lacks a column 'frame' \(or one of frame_id, timestamp, time, t\)"):
         read_tracks(path)

@@ -57,6 +57,9 @@ STEP_TOLERANCE = 0.35
 #: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
 #: without ``units`` that move faster are most likely in pixels (a note says so)
 MAX_MEDIAN_SPEED = 10.0
+#: frame-column names that say the frames are times (:data:`ssagcn.io.tracks.FRAME_ALIASES`): a note asks for
+#: ``fps`` where their step is not the model's time step
+TIME_COLUMNS = ("timestamp", "time", "t")
 #: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks given to a
 #: metres model without ``units`` that move faster may be in feet (a softer note says so)
 BRISK_MEDIAN_SPEED = 3.0
@@ -616,6 +619,9 @@ class Predictor:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
         r, note = model_step_frames(step, fps, self.cfg.data.time_step)
         notes = [note] if note else []
+        if fps is None and table.frame_name in TIME_COLUMNS and abs(step - self.cfg.data.time_step) > 1e-6 * step:
+            notes.append(f"the frame column is named {table.frame_name!r}, and its step of {step:.6g} is taken as one "
+                         f"model step of {self.cfg.data.time_step:g} s: if it counts seconds, give --fps 1 (fps=1)")
         mstep = r * step
         T = self.model.cfg.obs_len
         last = float(data[:, 0].max())

@@ -21,6 +21,7 @@ number (``7`` and ``7.0``) and a missing id are errors. Every error names the so
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import re
@@ -65,6 +66,8 @@ class Tracks:
     data: np.ndarray
     labels: np.ndarray | None = None
     source: str = "tracks"
+    #: what a header or a DataFrame called the frame column (:data:`FRAME_ALIASES`; "frame" where none did)
+    frame_name: str = "frame"
 
     def label(self, ped: float) -> int | float | str:
         """How outputs name pedestrian ``ped`` of :attr:`data`: the string id as given, or the number
@@ -170,7 +173,8 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
         raise DataFormatError(f"{path}:{lines[0]}: expected 4 columns (frame ped x y), got {width}: "
                               f"{' '.join(rows[0])!r}; add a header line naming frame, ped, x, y")
     picked = [[cells[c] for c in columns] for cells in rows]
-    return _from_cells(picked, lines, str(path), "line")
+    tracks = _from_cells(picked, lines, str(path), "line")
+    return dataclasses.replace(tracks, frame_name=first[columns[0]].strip().lower()) if header else tracks
 
 
 def _delimiter(line: str) -> str | None:
@@ -211,7 +215,8 @@ def _from_frame(df: Any, where: str) -> Tracks:
                                   f"df.drop(columns=[...]))")
         picked.append(found[0])
     cells = df[picked].to_numpy(dtype=object).tolist()
-    return _from_cells(cells, list(range(len(cells))), where, "row")
+    return dataclasses.replace(_from_cells(cells, list(range(len(cells))), where, "row"),
+                               frame_name=str(picked[0]).strip().lower())
 
 
 def _missing(value: Any) -> bool:
