@@ -637,7 +637,7 @@ class Predictor:
         if stray := int((recent & (off_frames > tolerance * r)).sum()):
             fix = (f"more than {STEP_TOLERANCE:g} of a step off: resample them" if frame_step is not None else
                    "for a jittery clock give the nominal frame step (--frame-step, frame_step=) to read them on its grid")
-            own = infer_frame_step(data[:, 0]) if frame_step is not None and len(np.unique(data[:, 0])) > 1 else step
+            own = infer_frame_step(frames) if frame_step is not None else step  # frames: 8 or more, checked above
             if round(step / own) >= 2 and abs(step / own - round(step / own)) < 0.01:  # a multiple of the data's own
                 fix = (f"the frames step by {own:.6g}, and the frame step given is {round(step / own)} times that: give "
                        f"--frame-step {own:.6g} (frame_step=), or resample them")
