@@ -2,6 +2,7 @@
 evaluated (K=1, best-of-K per-agent and joint, CV baselines, saved predictions), predicted and
 plotted through the CLI; dataset.yaml validation; subsampling to the model's time step."""
 
+import dataclasses
 import json
 import re
 import warnings
@@ -366,7 +367,7 @@ def test_a_model_is_not_scored_on_data_it_has_seen(site, tmp_path, capsys):
     assert "**Not held out** (--allow-seen): of its moving test agents, 100% (eth) lie" in capsys.readouterr().out
     assert main(["-q", "evaluate", "--split", "hotel", "--phase", "train", "--pretrained", "hotel", "--samples", "0",
                  "--allow-seen"]) == 2
-    assert "--allow-seen applies to val and test scores" in capsys.readouterr().err
+    assert "--allow-seen (allow_seen=True) applies to val and test scores" in capsys.readouterr().err
     assert main(["-q", "evaluate", "--split", "hotel", "--pretrained", "eth_ucy", "--samples", "0"]) == 2
     assert "(the dataset eth_ucy split all, its train+val files)" in capsys.readouterr().err
     # the site's test file is zara02's val part: zara1's model selected its epoch on it, zara2's held it out
@@ -484,3 +485,35 @@ def test_people_who_only_walk_alike_are_not_taken_for_a_moved_copy():
     assert seen_agents(mine, rounded).all()
     few = _walkers_at(mine.traj[: SHIFT_SUPPORT - 1, 0] + 1000.0, velocity)
     assert not seen_agents(mine, few).any()
+
+
+def _tracked_walkers(starts: np.ndarray, velocities: np.ndarray, windows: int = 10, steps: int = 20) -> "WindowSet":
+    """Each walker in ``windows`` overlapping windows (one a step later than the last), straight from
+    ``starts`` (n, 2) at ``velocities`` (n, 2) per step: one person, many windows, as files are cut."""
+    from ssagcn.data.windows import WindowSet
+
+    n = len(starts)
+    t = np.arange(windows)[:, None, None] + np.arange(steps)[None, :, None]  # (W, T, 1)
+    traj = (starts[:, None, None] + velocities[:, None, None] * t[None]).reshape(-1, steps, 2)
+    return WindowSet(traj=traj, offsets=np.arange(n * windows + 1), ped_ids=np.repeat(np.arange(n, dtype=float), windows),
+                     start_frames=np.tile(np.arange(windows, dtype=float), n), file_index=np.zeros(n * windows, np.int64),
+                     files=["sim.txt"])
+
+
+def test_one_person_or_a_crowd_walking_alike_is_not_taken_for_a_moved_copy():
+    """A person's overlapping windows match one training walker's alike, so the shift rule counts
+    people, not windows (probe 9: one walker parallel to a training one was refused, as were 6 of 8
+    random simulations); a crowd all at one speed and heading matches everyone, at shifts spread
+    over the scene, so it counts only where half of the people whose paths match share the shift. A
+    moved copy of the same crowd is still found."""
+    from ssagcn.data.datasets.base import seen_agents
+
+    rng = np.random.default_rng(1)
+    heading = np.array([0.52, 0.0])
+    mine = _tracked_walkers(rng.uniform(0, 100, (25, 2)), np.tile(heading, (25, 1)))
+    one = _tracked_walkers(rng.uniform(0, 100, (1, 2)), heading[None])
+    assert not seen_agents(mine, one).any()
+    crowd = _tracked_walkers(rng.uniform(0, 100, (25, 2)), np.tile(heading, (25, 1)))
+    assert not seen_agents(mine, crowd).any()
+    moved = dataclasses.replace(mine, traj=mine.traj + (1000.0, 0.0))
+    assert seen_agents(mine, moved).all()

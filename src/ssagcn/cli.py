@@ -414,8 +414,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     ds = _dataset(args)
     seeds = args.seed or [0, 1, 2]
     models = dict(zip(names, refs)) if refs else None
-    if args.allow_seen and args.phase == "train":
-        raise ConfigError("--allow-seen applies to val and test scores; a train score is not checked (drop it)")
     results = evaluate_dataset(ds, models, args.split, args.phase, seeds, args.samples, args.sampler,
                                predictions=args.save_predictions, allow_seen=args.allow_seen)
     results["command"] = _command_line(args)

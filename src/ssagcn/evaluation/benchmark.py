@@ -136,6 +136,9 @@ def evaluate_dataset(
     windows it has seen (:func:`check_unseen`) unless ``allow_seen``: then it is scored with a
     warning, and its results and the table say the share seen (``seen_share``: not held out)."""
     samples = check_samples(samples)
+    if allow_seen and phase == "train":
+        raise ConfigError("--allow-seen (allow_seen=True) applies to val and test scores; a train score is not "
+                          "checked (drop it)")
     models = models or dict(dataset.default_models)
     if not models:
         raise ConfigError(f"evaluating {dataset.source} needs a model: --checkpoint FILE (e.g. runs/<name>/model.pt) "

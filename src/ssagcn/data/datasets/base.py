@@ -45,9 +45,11 @@ MOVING_CELLS = 5
 #: paths of people who stay near one spot match by chance (2.6 % of hotel's test agents against its
 #: train + val windows; none of those who go further, on any ETH/UCY split)
 SHAPE_CELLS = 100
-#: a path matched wherever it lies counts where this many agents are matched with one shift (within
-#: a :data:`SHIFT_CELLS` cell, 10 cm, or a neighbouring one): a copy moved by a constant
-SHIFT_SUPPORT, SHIFT_CELLS = 5, 10
+#: a path matched wherever it lies counts where this many people of its file, and this share of
+#: those whose paths match anywhere, are matched with one shift (within a :data:`SHIFT_CELLS` cell,
+#: 10 cm): a copy moved by a constant (24 of its 25 far-walking people in a copied simulation; 9 of
+#: 25 at best where everyone walks at one speed and heading, and so matches everyone)
+SHIFT_SUPPORT, SHIFT_SHARE, SHIFT_CELLS = 5, 0.5, 10
 
 
 class Dataset(ABC):
@@ -260,9 +262,10 @@ def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
     recording, found two ways: the first two positions within a grid cell (:func:`window_cells`), or,
     for an agent that goes further than :data:`SHAPE_CELLS`, the whole path relative to its first
     position within two cells at every step (:func:`path_cells` finds the candidates) where at least
-    :data:`SHIFT_SUPPORT` agents' paths are so matched with one shift between them (a copy moved by
-    a constant moves everyone alike; two people who only walk alike, e.g. in a simulation, lie at
-    shifts of their own)."""
+    :data:`SHIFT_SUPPORT` people of its file (a file's id, over all its windows), and half of those
+    whose paths match anywhere, are so matched with one shift between them (a copy moved by a
+    constant moves everyone alike; people who only walk alike, e.g. in a simulation, lie at shifts of
+    their own)."""
     i, _ = near_pairs(window_cells(mine), window_cells(ws))
     hit = np.zeros(ws.num_agents, bool)
     hit[i] = True
@@ -272,18 +275,24 @@ def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
     path, known = ws.traj - ws.traj[:, :1], mine.traj - mine.traj[:, :1]
     same = np.abs(path[i] - known[j]).max((1, 2)) <= 2 * SEEN_GRID
     i, j = i[same], j[same]
-    # the shift of each matched pair on a SHIFT_GRID grid; a pair counts where the distinct agents
-    # matched at the same or a neighbouring shift number SHIFT_SUPPORT or more
+    # the shift of each matched pair on a SHIFT_CELLS grid, per file; a pair counts where the distinct
+    # people (a file's id: one person's overlapping windows match one walker alike) matched at a shift
+    # within a cell of its own number SHIFT_SUPPORT or more, and SHIFT_SHARE of the file's people
+    # whose paths match anywhere (a copy moves them all alike; where everyone walks alike, as in a
+    # simulation of one speed and heading, the matches spread over many shifts)
     shift = np.floor((ws.traj[i, 0] - mine.traj[j, 0]) / (SHIFT_CELLS * SEEN_GRID)).astype(np.int64)
-    shift_keys = cell_keys(np.pad(shift, ((0, 0), (0, 2))))
-    pairs = np.unique(np.column_stack([shift_keys, i]), axis=0)
-    keys, counts = np.unique(pairs[:, 0], return_counts=True)
-    support = np.zeros(len(i), np.int64)
-    for dx, dy in itertools.product((-1, 0, 1), repeat=2):
-        want = cell_keys(np.pad(shift + (dx, dy), ((0, 0), (0, 2))))
-        at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
-        support += np.where(keys[at] == want, counts[at], 0) if len(keys) else 0
-    hit[i[support >= SHIFT_SUPPORT]] = True
+    file_of = np.repeat(ws.file_index, ws.sizes)[i]
+    person = np.unique(np.column_stack([np.repeat(ws.file_index, ws.sizes), ws.ped_ids]), axis=0,
+                       return_inverse=True)[1].reshape(-1)[i]
+    near = shift[:, None] + np.array(list(itertools.product((-1, 0, 1), repeat=2)))[None]  # (P, 9, 2)
+    where = np.concatenate([near, np.broadcast_to(file_of[:, None, None], (len(i), 9, 1)),
+                            np.zeros((len(i), 9, 1), np.int64)], -1).reshape(-1, 4)
+    spread = np.unique(np.column_stack([cell_keys(where), np.repeat(person, 9)]), axis=0)
+    keys, counts = np.unique(spread[:, 0], return_counts=True)  # distinct people around each (shift, file)
+    own = cell_keys(np.column_stack([shift, file_of, np.zeros(len(i), np.int64)]))
+    support = counts[np.searchsorted(keys, own)] if len(i) else np.zeros(0, np.int64)
+    matched = np.bincount(np.unique(np.column_stack([file_of, person]), axis=0)[:, 0], minlength=len(ws.files))
+    hit[i[(support >= SHIFT_SUPPORT) & (support >= SHIFT_SHARE * matched[file_of])]] = True
     return hit
 
 
