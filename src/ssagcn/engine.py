@@ -16,24 +16,23 @@ def available_accelerators() -> str:
     return "cpu" + (f", cuda ({n} GPU{'s' if n > 1 else ''})" if n else "")
 
 
-#: the command-line flags of the settings :func:`check_devices` names
-TRAIN_FLAGS = "--accelerator, --devices, --strategy, --num-nodes"
-
-
-def check_devices(accelerator: str = "cpu", devices: int | str = 1, strategy: str = "auto", num_nodes: int = 1,
-                  flags: str = TRAIN_FLAGS, **trainer_args: Any) -> None:
-    """Raise :class:`ValueError` (one line, naming ``flags``) if Lightning refuses these settings on
-    this machine, e.g. ``accelerator="gpu"`` without a GPU, ``devices=0``, a strategy whose package is
-    missing. Builds a throwaway ``Trainer`` (no logger, no checkpoints: it writes nothing, starts no
-    process)."""
+def check_devices(accelerator: str | None = "cpu", devices: int | str = 1, strategy: str = "auto", num_nodes: int = 1,
+                  **trainer_args: Any) -> None:
+    """Raise :class:`ValueError` (one line, naming the settings and their flags) if Lightning refuses
+    them on this machine, e.g. ``accelerator="gpu"`` without a GPU, ``devices=0``, a strategy whose
+    package is missing; ``accelerator=None``: a command that computes on CPU and has no
+    ``--accelerator``. Builds a throwaway ``Trainer`` (no logger, no checkpoints: it writes nothing,
+    starts no process)."""
     import lightning as L
 
     try:
-        L.Trainer(accelerator=accelerator, devices=devices, strategy=strategy, num_nodes=num_nodes, logger=False,
-                  enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False, **trainer_args)
+        L.Trainer(accelerator=accelerator or "cpu", devices=devices, strategy=strategy, num_nodes=num_nodes,
+                  logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+                  **trainer_args)
     except Exception as err:  # Lightning's MisconfigurationException, TypeError and ValueError alike
         reason = " ".join(str(err).split()) or type(err).__name__
-        settings = (f"accelerator={accelerator!r}, " if "--accelerator" in flags else "") + \
-            f"devices={devices!r}, strategy={strategy!r}, num_nodes={num_nodes}"
-        raise ValueError(f"Lightning cannot run {settings} ({flags}): {reason} This machine offers: "
+        named = f"accelerator={accelerator!r}, " if accelerator else ""
+        flags = ("--accelerator, " if accelerator else "") + "--devices, --strategy, --num-nodes"
+        raise ValueError(f"Lightning cannot run {named}devices={devices!r}, strategy={strategy!r}, "
+                         f"num_nodes={num_nodes} ({flags}): {reason} This machine offers: "
                          f"{available_accelerators()}.") from None

@@ -17,7 +17,7 @@ from ssagcn.checkpoints import load_model
 from ssagcn.config import Config, ConfigError, DataConfig, check_seed, whole_number
 from ssagcn.data.datasets import Dataset
 from ssagcn.data.datasets.base import (CV_HEADING_GRID, CV_SPEED_GRID, SEEN_LIMIT, counted_agents, data_source,
-                                       seen_mask, seen_phases)
+                                       seen_mask, seen_phases, share_seen)
 from ssagcn.data.windows import WindowSet
 from ssagcn.evaluation.evaluate import evaluate, evaluate_seeds, save_predictions
 from ssagcn.evaluation.predictors import ConstantVelocity, ModelPredictor
@@ -227,11 +227,11 @@ def check_unseen(ref: str, model_cfg: Config, ws: WindowSet, cfg: Config, phase:
         warnings.warn(f"{ref}: whether it has seen these {phase} windows cannot be checked: its own data "
                       f"({data_source(own)}) cannot be read", stacklevel=2)
         return None
-    counted = counted_agents(ws)
-    share = float(hit[counted].mean()) if ws.num_agents else 0.0
+    share = share_seen(hit, ws)
     if share <= SEEN_LIMIT:
         return None
     # the files that hold them, most first, with how many of their counted agents
+    counted = counted_agents(ws)
     file_of = np.repeat(ws.file_index, ws.sizes)
     per_file = np.bincount(file_of[hit & counted], minlength=len(ws.files))
     of = np.bincount(file_of[counted], minlength=len(ws.files))

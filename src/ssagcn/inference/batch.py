@@ -301,8 +301,7 @@ def predict_many_distributed(predictor: Predictor, inputs: list[Path], out_dir: 
         # these start the processes from this one and hand it only rank 0's result, not every rank's failures
         raise ValueError(f"--strategy {strategy}: predict --out-dir runs its processes with --strategy ddp (each "
                          "re-runs the command); give --strategy ddp")
-    check_devices("cpu", devices, strategy, num_nodes, "--devices, --strategy, --num-nodes",
-                  use_distributed_sampler=False)  # before any file is written
+    check_devices(None, devices, strategy, num_nodes, use_distributed_sampler=False)  # before any file is written
     out_dir = Path(out_dir)
     # every process plans before any rank can write: Lightning starts the ranks, then none passes
     # the process group's setup until all have joined

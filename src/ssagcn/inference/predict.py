@@ -34,7 +34,7 @@ from ssagcn.io.atomic import atomic_open
 from ssagcn.provenance import version
 from ssagcn.resources import display_path
 from ssagcn.zoo import get_entry, list_models, resolve
-from ssagcn.io.tracks import Tracks, TrackSource, as_number, ped_label, read_tracks
+from ssagcn.io.tracks import TIME_ALIASES, Tracks, TrackSource, as_number, ped_label, read_tracks
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.limits import check_memory, forecast_bytes
 from ssagcn.models.encoders import ENCODERS
@@ -57,9 +57,6 @@ STEP_TOLERANCE = 0.35
 #: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
 #: without ``units`` that move faster are most likely in pixels (a note says so)
 MAX_MEDIAN_SPEED = 10.0
-#: frame-column names that say the frames are times (:data:`ssagcn.io.tracks.FRAME_ALIASES`): a note asks for
-#: ``fps`` where their step is not the model's time step
-TIME_COLUMNS = ("timestamp", "time", "t")
 #: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks given to a
 #: metres model without ``units`` that move faster may be in feet (a softer note says so)
 BRISK_MEDIAN_SPEED = 3.0
@@ -612,14 +609,14 @@ class Predictor:
                              f"needs each pedestrian's {self.model.cfg.obs_len} most recent steps, so "
                              f"{self.model.cfg.obs_len} frames at least")
         try:
-            step = infer_frame_step(data[:, 0]) if frame_step is None else float(frame_step)
+            step = infer_frame_step(frames) if frame_step is None else float(frame_step)
         except ValueError as err:
             raise ValueError(f"{table.source}: {err}") from None
         if not 0 < step < math.inf:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
         r, note = model_step_frames(step, fps, self.cfg.data.time_step)
         notes = [note] if note else []
-        if fps is None and table.frame_name in TIME_COLUMNS and abs(step - self.cfg.data.time_step) > 1e-6 * step:
+        if fps is None and table.frame_name in TIME_ALIASES and abs(step - self.cfg.data.time_step) > 1e-6 * step:
             notes.append(f"the frame column is named {table.frame_name!r}, and its step of {step:.6g} is taken as one "
                          f"model step of {self.cfg.data.time_step:g} s: if it counts seconds, give --fps 1 (fps=1)")
         mstep = r * step

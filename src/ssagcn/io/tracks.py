@@ -37,15 +37,13 @@ COLUMNS = ("frame", "ped", "x", "y")
 MAX_COORDINATE = 1e9
 #: header names accepted for the pedestrian id column
 PED_ALIASES = ("ped", "id", "ped_id", "pedestrian", "pedestrian_id", "agent_id", "track_id", "object_id")
+#: frame-column names that say the frames are times (``Predictor.predict`` notes where their step
+#: is not the model's time step and no fps was given)
+TIME_ALIASES = ("timestamp", "time", "t")
 #: header names accepted for the frame column (frame numbers, or times in seconds)
-FRAME_ALIASES = ("frame", "frame_id", "timestamp", "time", "t")
+FRAME_ALIASES = ("frame", "frame_id", *TIME_ALIASES)
 #: the names each column of :data:`COLUMNS` goes by in a header or a DataFrame, the usual one first
 ALIASES = {"frame": FRAME_ALIASES, "ped": PED_ALIASES, "x": ("x",), "y": ("y",)}
-
-
-def _also(key: str) -> str:
-    """How messages name a column's other accepted names: " (or one of a, b)", or ""."""
-    return f" (or one of {', '.join(ALIASES[key][1:])})" if len(ALIASES[key]) > 1 else ""
 #: ids as float64 are exact up to this magnitude
 EXACT_ID = 2**53
 #: an id text that a number would change: a leading zero ("007") or an integer too large for float64
@@ -55,6 +53,11 @@ _INTEGER = re.compile(r"[+-]?\d+")
 
 class DataFormatError(ValueError):
     """Tracks are malformed; the message names the file (or input) and the line (or row)."""
+
+
+def _also(key: str) -> str:
+    """How messages name a column's other accepted names: " (or one of a, b)", or ""."""
+    return f" (or one of {', '.join(ALIASES[key][1:])})" if len(ALIASES[key]) > 1 else ""
 
 
 @dataclass

@@ -275,6 +275,8 @@ def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
     path, known = ws.traj - ws.traj[:, :1], mine.traj - mine.traj[:, :1]
     same = np.abs(path[i] - known[j]).max((1, 2)) <= 2 * SEEN_GRID
     i, j = i[same], j[same]
+    if not len(i):
+        return hit
     # the shift of each matched pair on a SHIFT_CELLS grid, per file; a pair counts where the distinct
     # people (a file's id: one person's overlapping windows match one walker alike) matched at a shift
     # within a cell of its own number SHIFT_SUPPORT or more, and SHIFT_SHARE of the file's people
@@ -290,7 +292,7 @@ def seen_agents(mine: WindowSet, ws: WindowSet) -> np.ndarray:
     spread = np.unique(np.column_stack([cell_keys(where), np.repeat(person, 9)]), axis=0)
     keys, counts = np.unique(spread[:, 0], return_counts=True)  # distinct people around each (shift, file)
     own = cell_keys(np.column_stack([shift, file_of, np.zeros(len(i), np.int64)]))
-    support = counts[np.searchsorted(keys, own)] if len(i) else np.zeros(0, np.int64)
+    support = counts[np.searchsorted(keys, own)]
     matched = np.bincount(np.unique(np.column_stack([file_of, person]), axis=0)[:, 0], minlength=len(ws.files))
     hit[i[(support >= SHIFT_SUPPORT) & (support >= SHIFT_SHARE * matched[file_of])]] = True
     return hit
@@ -333,8 +335,11 @@ def seen_share(model_data: DataConfig, ws: WindowSet, data: DataConfig, phase: s
     where they are or by the path they take wherever it was moved to, among the agents that
     :func:`counted_agents` counts (windows cached); None where nothing can be said."""
     hit = seen_mask(model_data, ws, data, phase)
-    if hit is None:
-        return None
+    return None if hit is None else share_seen(hit, ws)
+
+
+def share_seen(hit: np.ndarray, ws: WindowSet) -> float:
+    """The share of the agents :func:`counted_agents` counts that ``hit`` (M,) marks (0 without agents)."""
     return float(hit[counted_agents(ws)].mean()) if ws.num_agents else 0.0
 
 
