@@ -116,7 +116,8 @@ def test_saved_predictions_of_a_goal_model_keep_the_mean_and_the_goal_forecast_a
 
 def test_a_deterministic_predictor_is_run_once_for_every_seed(tiny_windows, tmp_path, monkeypatch):
     """K=1 (and a learned sampler's fixed points) does not depend on the seed: evaluate_seeds runs it
-    once and reports that run for each seed, equal to a run with any other seed."""
+    once, equal to a run with any other seed; K=1 names no seed, a deterministic K=20 reports its one
+    run for each seed."""
     import ssagcn.evaluation.evaluate as ev
     from ssagcn.checkpoints import load_model
 
@@ -129,7 +130,11 @@ def test_a_deterministic_predictor_is_run_once_for_every_seed(tiny_windows, tmp_
     real = ev.evaluate
     monkeypatch.setattr(ev, "evaluate", lambda *a, **kw: calls.append(a[5]) or real(*a, **kw))
     s = ev.evaluate_seeds(pred, tiny_windows, 8, 1, "scene_halton", [0, 1, 2])
-    assert calls == [0] and s["deterministic"] and s["seeds"] == [0, 1, 2] and len(s["per_seed"]) == 3
+    assert calls == [0] and s["deterministic"] and s["seeds"] == [] and len(s["per_seed"]) == 1  # K=1 draws nothing
+    calls.clear()
+    cv = ev.evaluate_seeds(ConstantVelocity(12), tiny_windows, 8, 20, "independent", [0, 1, 2])
+    assert calls == [0] and cv["deterministic"] and cv["seeds"] == [0, 1, 2] and len(cv["per_seed"]) == 3
+    assert cv["std"]["ade"] == 0 and cv["per_seed"][0] == cv["per_seed"][2]
     assert s["std"]["ade"] == 0 and s["mean"] == pytest.approx(real(pred, tiny_windows, 8, 1, "scene_halton", 7)[0])
 
 
@@ -245,12 +250,14 @@ def test_results_rows_describe_every_set_sampler_step_and_the_paper_row():
 
 
 def test_k1_only_evaluation_reports_no_seeds(tmp_path, capsys):
-    """`evaluate --samples 0` draws nothing: the results name no seeds and the table says it is
-    deterministic (before: the unused default seeds 0, 1, 2 and their "std")."""
+    """`evaluate --samples 0` draws nothing: the results name no seeds, at the top and per split, and
+    the table says it is deterministic (before: the unused default seeds 0, 1, 2 and their "std")."""
     out = tmp_path / "r.json"
     assert cli_main(["evaluate", "--split", "zara1", "--pretrained", "zara1", "--samples", "0", "--output", str(out)]) == 0
     r = json.loads(out.read_text())
     assert r["seeds"] == [] and r["samples"] == 0
+    for row in ("ssagcn", "cv"):  # one run per split, naming no seed (before: three identical per_seed entries)
+        assert r["splits"]["zara1"][row]["seeds"] == [] and len(r["splits"]["zara1"][row]["per_seed"]) == 1
     head = out.with_suffix(".md").read_text()
     assert "K=1 only, deterministic (no samples, so no seeds)" in head and "(test split, K=1 only)" in head
     assert "seeds [" not in head and "std over seeds" not in head

@@ -93,10 +93,13 @@ def evaluate_seeds(
     scenes: SceneBank | None = None,
 ) -> dict[str, Any]:
     """Mean and (population) standard deviation of every metric over ``seeds``. A deterministic
-    predictor (:meth:`Predictor.deterministic`: K=1, or a learned sampler's fixed points) is run
-    once, its result standing for every seed (``"deterministic": True``, std 0)."""
+    predictor (:meth:`Predictor.deterministic`: a learned sampler's fixed points) is run once, its
+    result standing for every seed (``"deterministic": True``, std 0). With ``k`` at most 1 (the K=1
+    rows only) nothing is drawn: one run, and no seeds are recorded."""
     deterministic = predictor.deterministic(k, sampler)
-    if deterministic and seeds:
+    if k <= 1:
+        runs, seeds = [evaluate(predictor, ws, obs_len, k, sampler, 0, scenes=scenes)[0]], []
+    elif deterministic and seeds:
         once = evaluate(predictor, ws, obs_len, k, sampler, seeds[0], scenes=scenes)[0]
         runs = [dict(once) for _ in seeds]
     else:
