@@ -193,3 +193,45 @@ def test_a_dataframe_is_refused_where_a_file_header_would_be():
     for missing in (pd.array([1, None], dtype="Int64"), ["a", None]):
         with pytest.raises(DataFormatError, match=r"DataFrame: row 1: the pedestrian id is missing"):
             read_tracks(pd.DataFrame({"frame": [0, 1], "ped": missing, "x": [0.0, 1.0], "y": [0.0, 1.0]}))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rows=rows_strategy, column=st.sampled_from(["class", "Type", "agent_type", "camera", "scene_id", "video"]),
+       values=st.lists(st.sampled_from(["person", "car", "bicycle", "A", "B", "0", "2"]), min_size=2, max_size=4,
+                       unique=True),
+       as_frame=st.booleans())
+def test_a_column_of_agent_kinds_or_scenes_with_several_values_is_refused(tmp_path, rows, column, values, as_frame):
+    """A multi-class tracker's class column or a multi-camera table's scene column would otherwise be
+    ignored: cars forecast as walkers, two cameras' people as one crowd. Refused wherever the column
+    holds more than one value, and read as before where it holds one."""
+    top = max(r[0] for r in rows)
+    rows = rows + [(top + 1 + i, 0, 0.0, 0.0) for i in range(max(0, len(values) - len(rows)))]  # a row per value
+    group = [values[i % len(values)] for i in range(len(rows))]
+    df = pd.DataFrame(rows, columns=["frame", "ped", "x", "y"]).assign(**{column: group})
+    path = tmp_path / "t.csv"
+    df.to_csv(path, index=False)
+    source = df if as_frame else path
+    with pytest.raises(DataFormatError, match=f"column '{column}' holds {len(values)} (kinds of agent|scenes)"):
+        read_tracks(source)
+    one = df.assign(**{column: values[0]})
+    one.to_csv(path, index=False)
+    np.testing.assert_array_equal(read_tracks(one if as_frame else path).data, np.asarray(rows, dtype=np.float64))
+
+
+def test_the_fix_for_mixed_kinds_names_the_pedestrians_value_and_names_are_not_kinds(tmp_path):
+    df = pd.DataFrame({"frame": [0, 0, 0, 10, 10, 10], "track_id": [1, 2, 3, 1, 2, 3], "x": [0, 1, 2, 0.5, 1.5, 2.5],
+                       "y": [0.0] * 6, "class": ["car", "Pedestrian", "car"] * 2})
+    with pytest.raises(DataFormatError, match=r"2 kinds of agent \('car' 4 rows, 'Pedestrian' 2 rows\).*"
+                                              r"df\[df\['class'\] == 'Pedestrian'\]"):
+        read_tracks(df)
+    # a label per pedestrian names people, not kinds: read as before (and so is a label shared by two)
+    named = df.drop(columns="class").assign(label=["anna", "bob", "carl"] * 2)
+    assert read_tracks(named).data.shape == (6, 4)
+    with pytest.raises(DataFormatError, match="column 'label' holds 2 kinds"):
+        read_tracks(named.assign(label=["ped", "ped", "car"] * 2))
+    # the command line: one line, exit 2, naming the file and the column
+    path = tmp_path / "two_cameras.csv"
+    df.drop(columns="class").assign(camera=["north", "north", "south"] * 2).to_csv(path, index=False)
+    from ssagcn.cli import main as cli_main
+    assert cli_main(["predict", "--pretrained", "zara1", "--input", str(path), "--output", str(tmp_path / "f.csv")]) == 2
+    assert not (tmp_path / "f.csv").exists()

@@ -7,7 +7,10 @@ UTF-8 with or without a byte-order mark, LF or CRLF line ends; lines starting wi
 comments, except after a header whose first column is the id, where ``#`` may start an id ("#3")
 and only the lines before the header are comments. A header names the columns, in any order,
 extra columns ignored: ``frame``, ``x``, ``y`` and the pedestrian id as ``ped`` (or ``id``,
-``ped_id``, ``agent_id``, ``track_id``). Without a header the first four columns are
+``ped_id``, ``agent_id``, ``track_id``). Two kinds of extra column are read, because ignoring them
+would be a wrong answer: one that names each row's kind of agent (``class``, ``label``, ...) or its
+scene (``camera``, ``scene_id``, ...) with more than one value is an error (a car forecast as a
+walker; two cameras' people seen as one crowd, :data:`GROUP_COLUMNS`). Without a header the first four columns are
 ``frame ped x y``. Every row has as many cells as the header (or the first row), trailing empty
 cells aside: a cell lost or added would shift the columns.
 
@@ -44,11 +47,23 @@ TIME_ALIASES = ("timestamp", "time", "t")
 FRAME_ALIASES = ("frame", "frame_id", *TIME_ALIASES)
 #: the names each column of :data:`COLUMNS` goes by in a header or a DataFrame, the usual one first
 ALIASES = {"frame": FRAME_ALIASES, "ped": PED_ALIASES, "x": ("x",), "y": ("y",)}
+#: extra columns that split a table into groups the model must not mix, by what each group is: a
+#: multi-class tracker's agent kinds, or the scenes of several cameras or recordings
+GROUP_COLUMNS = {
+    "kind": ("class", "class_name", "class_id", "cls", "label", "category", "type", "agent_type", "object_type",
+             "object_class"),
+    "scene": ("scene", "scene_id", "scene_name", "camera", "camera_id", "cam", "video", "video_id", "sequence",
+              "sequence_id", "recording", "recording_id", "location"),
+}
+#: kind columns that may instead name each pedestrian (a value of its own for each: not a grouping)
+NAME_LIKE = ("label",)
 #: ids as float64 are exact up to this magnitude
 EXACT_ID = 2**53
 #: an id text that a number would change: a leading zero ("007") or an integer too large for float64
 _LEADING_ZERO = re.compile(r"[+-]?0\d+")
 _INTEGER = re.compile(r"[+-]?\d+")
+#: a kind column's value that means a walker (named in the fix of a mixed-kind table)
+_WALKER = re.compile(r"(?i)(ped|pedestrian|person|people|walker|human)s?")
 
 
 class DataFormatError(ValueError):
@@ -175,6 +190,11 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
     if not header and width != 4:
         raise DataFormatError(f"{path}:{lines[0]}: expected 4 columns (frame ped x y), got {width}: "
                               f"{' '.join(rows[0])!r}; add a header line naming frame, ped, x, y")
+    if header:
+        names = [c.strip().lower() for c in first]
+        _check_groups({first[i].strip(): [cells[i] for cells in rows] for i, n in enumerate(names)
+                       if any(n in group for group in GROUP_COLUMNS.values())},
+                      [cells[columns[1]] for cells in rows], str(path))
     picked = [[cells[c] for c in columns] for cells in rows]
     tracks = _from_cells(picked, lines, str(path), "line")
     return dataclasses.replace(tracks, frame_name=first[columns[0]].strip().lower()) if header else tracks
@@ -217,9 +237,52 @@ def _from_frame(df: Any, where: str) -> Tracks:
             raise DataFormatError(f"{where}: columns {found} all name the {key} column; keep one (e.g. "
                                   f"df.drop(columns=[...]))")
         picked.append(found[0])
+    _check_groups({str(c): df[c].to_numpy(dtype=object).tolist() for c, n in zip(df.columns, names)
+                   if any(n in group for group in GROUP_COLUMNS.values())},
+                  df[picked[1]].to_numpy(dtype=object).tolist(), where, frame=True)
     cells = df[picked].to_numpy(dtype=object).tolist()
     return dataclasses.replace(_from_cells(cells, list(range(len(cells))), where, "row"),
                                frame_name=str(picked[0]).strip().lower())
+
+
+def _check_groups(columns: dict[str, list[Any]], ids: list[Any], where: str, frame: bool = False) -> None:
+    """DataFormatError where a :data:`GROUP_COLUMNS` column (name -> its cells) holds more than one
+    value: the rows are several kinds of agent, or several scenes, that the model would read as one
+    crowd of walkers. A ``label`` column (:data:`NAME_LIKE`) with its own value for each pedestrian
+    names people, not kinds, and passes; ``frame``: the table is a DataFrame (the fix says so)."""
+    for name, cells in columns.items():
+        counts: dict[str, int] = {}
+        for v in cells:
+            if not _missing(v):
+                key = str(v).strip()
+                counts[key] = counts.get(key, 0) + 1
+        if len(counts) < 2:
+            continue
+        kind = next(k for k, group in GROUP_COLUMNS.items() if name.strip().lower() in group)
+        if name.strip().lower() in NAME_LIKE and _one_per_pedestrian(cells, ids):
+            continue
+        top = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+        shown = ", ".join(f"{k!r} {n} rows" for k, n in top[:4]) + (f" and {len(top) - 4} more" if len(top) > 4 else "")
+        if kind == "kind":
+            walker = next((k for k, _ in top if _WALKER.fullmatch(k)), None)
+            keep = (f"df[df[{name!r}] == {walker!r}]" if frame and walker else f"the rows whose {name} is "
+                    f"{walker!r}" if walker else f"the rows of the {name} that means pedestrian")
+            raise DataFormatError(f"{where}: column {name!r} holds {len(top)} kinds of agent ({shown}), which the "
+                                  f"model would forecast as one crowd of pedestrians: keep the pedestrians' rows "
+                                  f"(e.g. {keep}), or rename the column if it is not a kind")
+        keep = f"df[df[{name!r}] == {top[0][0]!r}]" if frame else f"the rows of one {name} value"
+        raise DataFormatError(f"{where}: column {name!r} holds {len(top)} scenes ({shown}), whose people the model "
+                              f"would put in one scene and let see each other: give each scene on its own (e.g. "
+                              f"{keep}; one file each), or rename the column if it is not a scene")
+
+
+def _one_per_pedestrian(cells: list[Any], ids: list[Any]) -> bool:
+    """Whether ``cells`` give each pedestrian of ``ids`` one value of its own (a name, not a kind)."""
+    of: dict[str, str] = {}
+    for v, i in zip(cells, ids):
+        if of.setdefault(str(i).strip(), str(v).strip()) != str(v).strip():
+            return False
+    return len(set(of.values())) == len(of)
 
 
 def _missing(value: Any) -> bool:
