@@ -195,6 +195,29 @@ def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):
     assert predictor.predict(walkers(step=10), samples=0, fps=25).notes == []  # ETH/UCY: 10 frames at 25 fps
 
 
+def test_a_video_trackers_frames_without_fps_get_a_note(predictor):
+    """Frames 1 apart from a 25 fps tracker, given without --fps, are read as 0.4 s steps: walkers at
+    1.0-1.8 m/s seem to crawl at a tenth of that, over a horizon of 0.48 s. A note says so (before:
+    nothing; a frame step given says no rate); with fps=25 the tracks are resampled and the note is
+    gone, and frames 1 apart that are 0.4 s steps (walkers at a walking pace) get none."""
+    rng = np.random.default_rng(3)
+    rows = []
+    for p in range(5):
+        heading = rng.uniform(0, 2 * np.pi)
+        vel = rng.uniform(1.0, 1.8) * np.array([np.cos(heading), np.sin(heading)])
+        rows += [[f, p + 1, *(vel * f / 25 + rng.normal(0, 0.005, 2))] for f in range(80)]
+    video = np.array(rows)
+    note = [n for n in predictor.predict(video, samples=0).notes if "frames are 1 apart" in n]
+    assert len(note) == 1 and "give its frame rate (--fps, fps=)" in note[0], note
+    fastest = float(note[0].split("fastest pedestrian moves ")[1].split(" m/s")[0])
+    assert 0.1 <= fastest <= 0.2  # 1.8 m/s at a tenth of its pace (and the noise)
+    assert not any("frames are 1 apart" in n for n in predictor.predict(video, samples=0, fps=25).notes)
+    assert any("frames are 1 apart" in n for n in predictor.predict(video, samples=0, frame_step=1).notes)  # no rate
+    paced = video.copy()
+    paced[:, 2:] *= 10  # the same frames as 0.4 s steps: a walking pace
+    assert predictor.predict(paced, samples=0).notes == []
+
+
 def test_3fps_is_rejected(predictor):
     with pytest.raises(ValueError, match="resample your tracks to 2.5 fps"):
         predictor.predict(walkers(step=1), fps=3)

@@ -60,6 +60,12 @@ MAX_MEDIAN_SPEED = 10.0
 #: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks given to a
 #: metres model without ``units`` that move faster may be in feet (a softer note says so)
 BRISK_MEDIAN_SPEED = 3.0
+#: the speed (m/s) the fastest of a scene's pedestrians stays below when a video tracker's frames
+#: (1/25 or 1/30 s apart) are read as model steps of 0.4 s: walkers then seem to crawl, at a tenth
+#: of their pace. Frames 1 apart given to a metres model without ``fps`` whose fastest pedestrian is
+#: slower get a note. In the ETH/UCY recordings, read at their true rate, the fastest pedestrian of
+#: an 8-step window is slower in 0-10 % of windows (people standing), whose frames are 6 or 10 apart.
+CRAWL_SPEED = 0.4
 
 
 #: the largest acceleration (m/s^2) a forecast track may show between two model steps: a history
@@ -94,6 +100,21 @@ def jump_reason(change: float, limit: float, units: str, time_step: float, units
     an id switch, or with ``units_suspect`` (a :func:`speed_note` was made) tracks not in ``units``."""
     why = UNITS_REASON if units_suspect else "two people under one id (a tracker's id switch or reuse)?"
     return f"{JUMP_REASON} {change:.3g} {units} in one step of {time_step:g} s (more than {limit:.3g} {units}): {why}"
+
+
+def frame_rate_note(obs: np.ndarray, cfg: Config, step: float) -> str:
+    """A note when frames 1 apart (``step``, no ``fps`` given) of tracks ``obs`` (n, T, 2) given to a
+    metres model are likely a video tracker's, read as one model step each: the fastest pedestrian
+    moves slower than :data:`CRAWL_SPEED`; else ""."""
+    if cfg.data.units != "m" or step != 1 or not len(obs):
+        return ""
+    fastest = float(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1).max()) / cfg.data.time_step
+    if fastest >= CRAWL_SPEED:
+        return ""
+    return (f"the frames are 1 apart and each is read as one model step of {cfg.data.time_step:g} s "
+            f"({1 / cfg.data.time_step:g} frames/s), at which the fastest pedestrian moves {fastest:.2g} m/s: if a "
+            "video tracker made them (25 or 30 frames/s), give its frame rate (--fps, fps=) so that the tracks are "
+            "read every 0.4 s")
 
 
 def speed_note(obs: np.ndarray, cfg: Config) -> str:
@@ -656,6 +677,8 @@ class Predictor:
         kept = np.flatnonzero(keep)
         units_note = speed_note(pos[kept], self.cfg) if units is None else ""  # before the jumps: pixels jump too
         notes += [units_note] if units_note else []
+        if fps is None and table.frame_name not in TIME_ALIASES:
+            notes += [n for n in [frame_rate_note(pos[kept], self.cfg, step)] if n]
         # a history that jumps is most likely two people's (or, with the note, not in metres): not forecast from
         change, limit = step_changes(pos[kept]), jump_limit(self.cfg.data.time_step, self.cfg.model.input_scale)
         for i in np.flatnonzero(change > limit):
