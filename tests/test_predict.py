@@ -180,6 +180,15 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     brisk = walking.copy()
     brisk[:, 2:] *= 2
     assert predictor.predict(brisk, samples=0).notes == []
+    # GPS degrees (Zurich, 1.25 m/s is about 1.1e-5 degrees of latitude a second): a note naming
+    # degrees; the same people in metres, and people standing exactly still, none
+    gps = walking.copy()
+    gps[:, 2] = 8.54 + walking[:, 2] / (111_320 * np.cos(np.radians(47.37)))
+    gps[:, 3] = 47.37 + walking[:, 3] / 111_320
+    assert [n for n in predictor.predict(gps, samples=0).notes if "degrees of latitude and longitude" in n]
+    assert predictor.predict(gps, samples=0, units="m").notes == []
+    still = np.array([[f * 10, 1, 8.54, 47.37] for f in range(8)])
+    assert predictor.predict(still, samples=0).notes == []
 
 
 def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):

@@ -66,6 +66,10 @@ BRISK_MEDIAN_SPEED = 3.0
 #: slower get a note. In the ETH/UCY recordings, read at their true rate, the fastest pedestrian of
 #: an 8-step window is slower in 0-10 % of windows (people standing), whose frames are 6 or 10 apart.
 CRAWL_SPEED = 0.4
+#: the speed (units/s) the fastest of a scene's pedestrians stays below when its positions are
+#: degrees of latitude and longitude (a walker moves about 1e-5 degrees a second): tracks given to a
+#: metres model without ``units`` that lie within +-180 and move (but no faster) get a note
+DEGREE_SPEED = 0.01
 
 
 #: the largest acceleration (m/s^2) a forecast track may show between two model steps: a history
@@ -120,7 +124,8 @@ def frame_rate_note(obs: np.ndarray, cfg: Config, step: float) -> str:
 def speed_note(obs: np.ndarray, cfg: Config) -> str:
     """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
     pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED` (pixels,
-    millimetres, centimetres) or :data:`BRISK_MEDIAN_SPEED` (feet), else ""."""
+    millimetres, centimetres) or :data:`BRISK_MEDIAN_SPEED` (feet), or whose fastest pedestrian
+    moves, slower than :data:`DEGREE_SPEED`, within +-180 (degrees of latitude and longitude), else ""."""
     if cfg.data.units != "m" or not len(obs):
         return ""
     speed = float(np.median(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1))) / cfg.data.time_step
@@ -132,6 +137,11 @@ def speed_note(obs: np.ndarray, cfg: Config) -> str:
     if speed > BRISK_MEDIAN_SPEED:
         return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
                 f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
+    fastest = float(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1).max()) / cfg.data.time_step
+    if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180:
+        return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within +-180: if the "
+                "tracks are degrees of latitude and longitude (GPS), project them to metres (e.g. UTM, or a local "
+                f"east-north frame); {vouch}")
     return ""
 
 
