@@ -235,3 +235,19 @@ def test_the_fix_for_mixed_kinds_names_the_pedestrians_value_and_names_are_not_k
     from ssagcn.cli import main as cli_main
     assert cli_main(["predict", "--pretrained", "zara1", "--input", str(path), "--output", str(tmp_path / "f.csv")]) == 2
     assert not (tmp_path / "f.csv").exists()
+
+
+@pytest.mark.parametrize("frames", ["iso", "clock", "datetime64"])
+def test_dates_or_times_of_day_as_frames_say_how_to_write_them(tmp_path, frames):
+    times = pd.date_range("2026-12-18 08:00", periods=3, freq="400ms")
+    if frames == "datetime64":
+        source = pd.DataFrame({"frame": times, "id": 1, "x": [0.0, 0.5, 1.0], "y": 0.0})
+    else:
+        text = [t.isoformat() if frames == "iso" else t.strftime("%H:%M:%S.%f") for t in times]
+        source = tmp_path / "t.csv"
+        source.write_text("timestamp,id,x,y\n" + "".join(f"{t},1,{0.5 * i},0\n" for i, t in enumerate(text)))
+    with pytest.raises(DataFormatError, match=r"frame is not a number: .*write them as seconds .* give --fps 1"):
+        read_tracks(source)
+    with pytest.raises(DataFormatError) as err:  # a coordinate that is text gets no such hint
+        read_tracks(pd.DataFrame({"frame": [0, 1], "id": 1, "x": ["08:00", "1"], "y": 0.0}))
+    assert "seconds" not in str(err.value)

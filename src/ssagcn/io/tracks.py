@@ -62,6 +62,8 @@ EXACT_ID = 2**53
 #: an id text that a number would change: a leading zero ("007") or an integer too large for float64
 _LEADING_ZERO = re.compile(r"[+-]?0\d+")
 _INTEGER = re.compile(r"[+-]?\d+")
+#: a date (2026-12-18...) or a time of day (08:00:00.4) written as text
+_DATETIME = re.compile(r"\d{4}-\d{2}-\d{2}|\d{1,2}:\d{2}(:\d{2})?")
 #: a kind column's value that means a walker (named in the fix of a mixed-kind table)
 _WALKER = re.compile(r"(?i)(ped|pedestrian|person|people|walker|human)s?")
 
@@ -324,6 +326,13 @@ def _check_spellings(ids: list[Any], values: np.ndarray, at: Any) -> None:
                               "different pedestrians")
 
 
+def _is_datetime(value: Any) -> bool:
+    """Whether a frame cell is a date or time of day (a pandas / numpy / datetime value, or ISO text)."""
+    if type(value).__name__ in ("Timestamp", "datetime", "date", "time", "datetime64", "Timedelta", "timedelta"):
+        return True
+    return isinstance(value, str) and bool(_DATETIME.match(value.strip()))
+
+
 def _is_number(text: Any) -> bool:
     try:
         float(text)
@@ -404,7 +413,10 @@ def _from_cells(cells: list[list[Any]], where_rows: list[int], source: str, unit
             try:
                 data[i, k] = float(r[col])
             except (TypeError, ValueError):
-                raise DataFormatError(f"{at(i)}: {COLUMNS[col]} is not a number: {r[col]!r}") from None
+                hint = (": times of day or dates are not read; write them as seconds (e.g. pandas' "
+                        "(t - t.iloc[0]).dt.total_seconds()) and give --fps 1 (fps=1)"
+                        if col == 0 and _is_datetime(r[col]) else "")
+                raise DataFormatError(f"{at(i)}: {COLUMNS[col]} is not a number: {r[col]!r}{hint}") from None
     return _validated(data, labels, where_rows, cells, source, unit)
 
 
