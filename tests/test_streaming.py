@@ -506,3 +506,26 @@ def test_an_empty_sampler_name_is_refused_as_predict_refuses_it(predictor):
     """sampler="" is no sampler name: refused, as Predictor.predict refuses it (re-check 8)."""
     with pytest.raises(TypeError, match="sampler must be a sampler name"):
         StreamingPredictor(predictor, samples=20, sampler="")
+
+
+def test_the_first_forecast_notes_a_video_trackers_rate_or_gps_degrees_once(predictor, caplog):
+    """A stream fed every frame of a 25 fps tracker reads each as a 0.4 s step (walkers at a tenth of
+    their pace), and one fed GPS degrees reads them as metres: the first forecast logs a note, once;
+    frame_step= (the step is then the caller's) or units="m" vouch, and a walking pace gets none."""
+    rng = np.random.default_rng(2)
+    vel = rng.uniform(1.0, 1.8, (4, 1)) * np.array([[0.6, 0.8]])
+
+    def run(scale, offset=0.0, **kw):
+        sp = StreamingPredictor(predictor, **kw)
+        caplog.clear()
+        with caplog.at_level("WARNING", logger="ssagcn"):
+            for f in range(12):
+                sp.update(f, np.column_stack([np.arange(1, 5), offset + vel * f * scale]))
+        return [r.getMessage() for r in caplog.records]
+
+    video = run(1 / 25)
+    assert len(video) == 1 and "frames are 1 apart" in video[0] and "call update once per 0.4 s" in video[0]
+    assert run(1 / 25, frame_step=1) == [] and run(0.4) == []
+    gps = run(0.4 / 111_320, offset=np.array([8.54, 47.37]))
+    assert len(gps) == 1 and "degrees of latitude and longitude" in gps[0]
+    assert run(0.4 / 111_320, offset=np.array([8.54, 47.37]), units="m", frame_step=1) == []

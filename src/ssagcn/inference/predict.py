@@ -106,10 +106,11 @@ def jump_reason(change: float, limit: float, units: str, time_step: float, units
     return f"{JUMP_REASON} {change:.3g} {units} in one step of {time_step:g} s (more than {limit:.3g} {units}): {why}"
 
 
-def frame_rate_note(obs: np.ndarray, cfg: Config, step: float) -> str:
+def frame_rate_note(obs: np.ndarray, cfg: Config, step: float,
+                    fix: str = "give its frame rate (--fps, fps=) so that the tracks are read every 0.4 s") -> str:
     """A note when frames 1 apart (``step``, no ``fps`` given) of tracks ``obs`` (n, T, 2) given to a
     metres model are likely a video tracker's, read as one model step each: the fastest pedestrian
-    moves slower than :data:`CRAWL_SPEED`; else ""."""
+    moves slower than :data:`CRAWL_SPEED`; else "". ``fix`` ends it."""
     if cfg.data.units != "m" or step != 1 or not len(obs):
         return ""
     fastest = float(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1).max()) / cfg.data.time_step
@@ -117,8 +118,7 @@ def frame_rate_note(obs: np.ndarray, cfg: Config, step: float) -> str:
         return ""
     return (f"the frames are 1 apart and each is read as one model step of {cfg.data.time_step:g} s "
             f"({1 / cfg.data.time_step:g} frames/s), at which the fastest pedestrian moves {fastest:.2g} m/s: if a "
-            "video tracker made them (25 or 30 frames/s), give its frame rate (--fps, fps=) so that the tracks are "
-            "read every 0.4 s")
+            f"video tracker made them (25 or 30 frames/s), {fix}")
 
 
 def speed_note(obs: np.ndarray, cfg: Config) -> str:
@@ -687,7 +687,7 @@ class Predictor:
         kept = np.flatnonzero(keep)
         units_note = speed_note(pos[kept], self.cfg) if units is None else ""  # before the jumps: pixels jump too
         notes += [units_note] if units_note else []
-        if fps is None and table.frame_name not in TIME_ALIASES:
+        if fps is None and not units_note and table.frame_name not in TIME_ALIASES:  # units explain a crawl first
             notes += [n for n in [frame_rate_note(pos[kept], self.cfg, step)] if n]
         # a history that jumps is most likely two people's (or, with the note, not in metres): not forecast from
         change, limit = step_changes(pos[kept]), jump_limit(self.cfg.data.time_step, self.cfg.model.input_scale)

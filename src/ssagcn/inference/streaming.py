@@ -25,16 +25,20 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
-from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, STEP_TOLERANCE, Predictor, check_scene_fit, forecast_scene, jump_limit,
-                                      jump_reason, reading_scene_bank, scene_files, scene_reader)
+from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, STEP_TOLERANCE, Predictor, check_scene_fit, forecast_scene,
+                                      frame_rate_note, jump_limit, jump_reason, reading_scene_bank, scene_files,
+                                      scene_reader, speed_note)
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE, beyond_exact
 from ssagcn.data.scenes import Scene
 
 log = logging.getLogger("ssagcn")
+#: how the frame-rate note (:func:`frame_rate_note`) ends for a stream, whose updates are its model steps
+RATE_FIX = ("call update once per 0.4 s of it (every 10th frame at 25 frames/s), and give frame_step= (e.g. 10) "
+            "where updates may be missed")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
-          "_id_kind", "_integer_ids", "_step", "_origin", "_scene_checked")
+          "_id_kind", "_integer_ids", "_step", "_origin", "_checked")
 
 
 def _copied(value: Any) -> Any:
@@ -100,6 +104,9 @@ class StreamingPredictor:
         frame_step: float | None = None,
     ):
         point, self.units, self.time_step = "mean", "units", MODEL_DT
+        #: the model's config, for the first forecast's notes on units (where ``units`` was not given)
+        #: and on a video tracker's frame rate (where ``frame_step`` was not given); None for a bare SSAGCN
+        self._units_cfg = self._rate_cfg = None
         if sampler is not None and (not isinstance(sampler, str) or not sampler):
             raise TypeError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         given = {"sampler": sampler, "seed": seed}
@@ -109,6 +116,8 @@ class StreamingPredictor:
             point = model.cfg.eval.point
             check_compatible(model.cfg.data, units, time_step, "the stream", "allow_mismatch=True", allow_mismatch)
             self.units, self.time_step = model.cfg.data.units, model.cfg.data.time_step
+            self._units_cfg = model.cfg if units is None else None
+            self._rate_cfg = model.cfg if frame_step is None else None
         elif isinstance(model, SSAGCN):
             self.model = model.eval()
         else:
@@ -149,8 +158,9 @@ class StreamingPredictor:
         self._step: float | None = None if frame_step is None else positive_number(frame_step, "frame_step")
         #: the first update's frame, from which a learned step is the mean step
         self._origin: float | None = None
-        #: whether the scene was checked against the tracks (at the first forecast, :func:`check_scene_fit`)
-        self._scene_checked = False
+        #: whether the first forecast's checks were made: the scene against the tracks
+        #: (:func:`check_scene_fit`), their units (:func:`speed_note`) and frame rate (:func:`frame_rate_note`)
+        self._checked = False
         #: string track ids: each label's number (``_code``) and the labels in that order; None until
         #: the first update with ids says whether they are numbers or strings (one kind per stream)
         self._labels: list[str] | None = None
@@ -409,11 +419,13 @@ class StreamingPredictor:
         obs = self._hist[ready[:, None], (self._head[ready, None] + np.arange(T)) % T]
         ready, obs, dropped = self._drop_unusable(ready, obs)
         dropped = {**restarted, **dropped}
-        if not self._scene_checked and len(obs):  # once, at the first forecast: a wrong scene is wrong from the start
-            note = check_scene_fit(self._scene, obs)
-            if note:
-                log.warning("%s", note)
-            self._scene_checked = True
+        if not self._checked and len(obs):  # once, at the first forecast: a wrong scene or rate is wrong from the start
+            units = speed_note(obs, self._units_cfg) if self._units_cfg is not None else ""
+            rate = frame_rate_note(obs, self._rate_cfg, self._step, RATE_FIX) if self._rate_cfg and not units else ""
+            for note in (check_scene_fit(self._scene, obs), units, rate):  # units explain a crawl first
+                if note:
+                    log.warning("%s", note)
+            self._checked = True
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, self.samples, self.sampler, self.gen,
                                                        self._scene, self.point)
         dropped = dict(zip(self._as_given(np.array(list(dropped), np.float64)).tolist(), dropped.values()))
