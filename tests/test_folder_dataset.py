@@ -13,7 +13,7 @@ import pytest
 
 from ssagcn import cli
 from ssagcn.cli import main
-from ssagcn.config import ConfigError
+from ssagcn.config import ConfigError, DataConfig
 from ssagcn.data.datasets import FolderDataset
 from ssagcn.data.windows import subsample_phases
 from ssagcn.resources import DATASET_DIR
@@ -517,3 +517,45 @@ def test_one_person_or_a_crowd_walking_alike_is_not_taken_for_a_moved_copy():
     assert not seen_agents(mine, crowd).any()
     moved = dataclasses.replace(mine, traj=mine.traj + (1000.0, 0.0))
     assert seen_agents(mine, moved).all()
+
+
+@pytest.mark.parametrize("how, expected", [
+    ("as_is", None),
+    ("millimetres", "beyond any walking pace in metres: if the files are in pixels, say units: px"),
+    ("feet", "if the files are in feet"),
+    ("video_frames", "give their rate as fps: in dataset.yaml"),
+    ("degrees", "degrees of latitude and longitude"),
+])
+def test_a_folder_whose_tracks_move_at_no_walkers_pace_is_warned_about(tmp_path, how, expected, monkeypatch):
+    """Files declared in metres at 0.4 s steps that are in millimetres, feet or GPS degrees, or whose
+    frames are a 25 fps video's (every frame read as a 0.4 s step), give windows whose faster
+    pedestrians move at no walker's pace: one warning naming the files and the fix (before: none;
+    the model trained or was scored on them as they were). ETH/UCY's own files give none."""
+    import ssagcn.data.windows as windows
+
+    monkeypatch.setattr(windows, "_JUDGED_PACE", set())
+    rows = read_tracks(ZARA1 / "val" / "crowds_zara02_val.txt").data.copy()
+    if how == "millimetres":
+        rows[:, 2:] *= 1000
+    elif how == "feet":
+        rows[:, 2:] /= 0.3048
+    elif how == "degrees":
+        rows[:, 2:] = [8.54, 47.37] + rows[:, 2:] / 111_320
+    elif how == "video_frames":  # every frame of the 25 fps video (the annotation's every 10th, interpolated)
+        tracks = [rows[rows[:, 1] == p] for p in np.unique(rows[:, 1])]
+        frames = [np.arange(t[0, 0], t[-1, 0] + 1) for t in tracks if len(t) > 1]
+        rows = np.concatenate([np.column_stack([f, np.full(len(f), t[0, 1]), np.interp(f, t[:, 0], t[:, 2]),
+                                                np.interp(f, t[:, 0], t[:, 3])])
+                               for f, t in zip(frames, [t for t in tracks if len(t) > 1])])
+    path = tmp_path / "rec.csv"
+    write_csv(rows, path)
+    cfg = DataConfig(units="m", time_step=0.4)  # fps 0: each frame step is a model step
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        windows.load_windows([path], cfg, use_cache=False)
+        windows.load_windows([path], cfg, use_cache=False)  # once per process
+    pace = [str(w.message) for w in caught if "the faster pedestrians" in str(w.message)]
+    if expected is None:
+        assert pace == []
+    else:
+        assert len(pace) == 1 and expected in pace[0] and str(path) in pace[0], pace

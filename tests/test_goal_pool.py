@@ -8,7 +8,7 @@ import math
 
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ssagcn.config import ConfigError, GoalConfig, _validate_goal
@@ -73,13 +73,17 @@ def test_the_pooled_kmeans_is_the_kmeans_of_the_pooled_cells_and_the_polish_is_l
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 10_000), st.sampled_from([2, 3, 4]), st.floats(0.0, 6.3), st.floats(-50.0, 50.0))
+@example(275, 2, 0.0, 0.0)  # a tie-bias rise of 3.5e-9 of the distortion (failed the former 1e-9 absolute check)
 def test_the_polish_never_raises_the_distortion_and_the_goals_are_rigid_invariant(seed, pool, angle, shift):
     """Each polish iteration is a Lloyd step on the cells, so the distortion after it is no higher
-    than before; rotating and translating the world points leaves the pooled goals' z unchanged."""
+    than before, but for the tie bias (KMEANS_TIE_BIAS): it sends a cell all but tied between two
+    centres to the lower-numbered one, which can be farther by a hair (seed 275, pool 2: a rise of
+    1.9e-8 on 5.46, 3.5e-9 of it), so the check allows 1e-6 of the distortion; rotating and
+    translating the world points leaves the pooled goals' z unchanged."""
     p, points, z, F_ = _case(seed)
     d = [_distortion(p, points, z, F_, weighted_kmeans(p, points, z, 5, iters=8, pool=pool, polish=n)) for n in range(4)]
     for before, after in zip(d, d[1:]):
-        assert (after <= before + 1e-9).all()
+        assert (after <= before * (1 + 1e-6)).all()
     R = torch.tensor([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]], dtype=torch.float64)
     torch.testing.assert_close(weighted_kmeans(p, points @ R.T + shift, z, 5, iters=8, pool=pool, polish=2),
                                weighted_kmeans(p, points, z, 5, iters=8, pool=pool, polish=2), atol=1e-6, rtol=0)

@@ -146,7 +146,7 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     likely), or beyond 3 m/s (feet), says so in the forecast's notes; units="m" vouches for them, and
     walking tracks get no note. By hand:
     one pedestrian moving (3, 4) per 0.4 s step, 5 / 0.4 = 12.5 units/s; (0.3, 0.4) is 1.25 m/s."""
-    from ssagcn.inference.predict import speed_note
+    from ssagcn.data.pace import speed_note
 
     rows = np.array([[f * 10, 1, 3.0 * f, 4.0 * f] for f in range(8)])
     fast = predictor.predict(rows, samples=0)
@@ -159,7 +159,7 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     walking[:, 2:] /= 10
     assert predictor.predict(walking, samples=0).notes == []
     px = Config.from_dict({"data": {"units": "px"}})
-    assert speed_note(rows[:, 2:][None], px) == "" and speed_note(np.zeros((0, 8, 2)), predictor.cfg) == ""
+    assert speed_note(rows[:, 2:][None], px.data) == "" and speed_note(np.zeros((0, 8, 2)), predictor.cfg.data) == ""
     # pixel tracks whose steps also change by more than the jump limit: skipped as id switches, and
     # the note is still made from them (before: judged on the survivors, none here, so no note)
     jerky = np.array([[f * 10, p, (8.0 + 6.0 * (f % 2)) * f, 10.0 * p] for f in range(8) for p in (1, 2)])

@@ -23,6 +23,7 @@ import numpy as np
 from ssagcn.io.atomic import atomic_open
 from ssagcn.io.checksums import sha256_file, verify_checksums
 from ssagcn.config import ALL_SCENES, SPLITS, ConfigError, DataConfig, GraphConfig
+from ssagcn.data.pace import dataset_pace_note
 from ssagcn.io.tracks import ped_label, read_tracks
 
 
@@ -162,6 +163,25 @@ def warn_windowless(ws: WindowSet, seq_len: int, min_peds: int) -> None:
                               stacklevel=3)
 
 
+#: the (files, units, time step) that :func:`warn_pace` has judged in this process
+_JUDGED_PACE: set[tuple[tuple[str, ...], str, float]] = set()
+
+
+def warn_pace(ws: WindowSet, data_cfg: DataConfig) -> None:
+    """A warning where the observed tracks of ``ws`` move at no walker's pace in the declared units
+    and time step (:func:`ssagcn.data.pace.dataset_pace_note`: pixels, millimetres, feet or degrees
+    declared as metres, or a video's frames as 0.4 s steps); once per process for each file set."""
+    key = (tuple(ws.files), data_cfg.units, data_cfg.time_step)
+    if key in _JUDGED_PACE or len(ws) == 0:
+        return
+    _JUDGED_PACE.add(key)
+    named = ws.files[0] + (f" and {len(ws.files) - 1} more file(s)" if len(ws.files) > 1 else "")
+    note = dataset_pace_note(ws.traj[:, : data_cfg.obs_len], data_cfg, f"{named} ({data_cfg.units}, "
+                             f"{data_cfg.time_step:g} s per step)")
+    if note:
+        warnings.warn(note, stacklevel=3)
+
+
 def _pack_labels(labels: list[np.ndarray | None]) -> dict[str, np.ndarray]:
     """Per-file string ids as two plain arrays for the cache (no pickled objects): their text, and
     each file's count (-1: numeric ids)."""
@@ -289,6 +309,7 @@ def load_windows(
                         labels=_unpack_labels(z["label_counts"], z["label_text"]),
                     )
                 warn_windowless(ws, data_cfg.obs_len + data_cfg.pred_len, data_cfg.min_peds)
+                warn_pace(ws, data_cfg)
                 return ws
             except Exception:  # truncated / foreign file: rebuild (zipfile, EOF, key and value errors)
                 warnings.warn(f"cache file {path} is unreadable; rebuilding", stacklevel=2)
@@ -301,6 +322,7 @@ def load_windows(
         if ws.graphs is not None:
             arrays.update(graphs=ws.graphs, graph_offsets=ws.graph_offsets)
         save_cache_file(path, **arrays)
+    warn_pace(ws, data_cfg)
     return ws
 
 

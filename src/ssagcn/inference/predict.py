@@ -34,6 +34,7 @@ from ssagcn.io.atomic import atomic_open
 from ssagcn.provenance import version
 from ssagcn.resources import display_path
 from ssagcn.zoo import get_entry, list_models, resolve
+from ssagcn.data.pace import frame_rate_note, speed_note
 from ssagcn.io.tracks import TIME_ALIASES, Tracks, TrackSource, as_number, ped_label, read_tracks
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.limits import check_memory, forecast_bytes
@@ -54,22 +55,6 @@ MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpo
 #: how far (in model steps) a frame may lie from the grid and be read on it, where the nominal frame
 #: step is given (``frame_step=``, ``--frame-step``; the stream reads its updates so too)
 STEP_TOLERANCE = 0.35
-#: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
-#: without ``units`` that move faster are most likely in pixels (a note says so)
-MAX_MEDIAN_SPEED = 10.0
-#: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks given to a
-#: metres model without ``units`` that move faster may be in feet (a softer note says so)
-BRISK_MEDIAN_SPEED = 3.0
-#: the speed (m/s) the fastest of a scene's pedestrians stays below when a video tracker's frames
-#: (1/25 or 1/30 s apart) are read as model steps of 0.4 s: walkers then seem to crawl, at a tenth
-#: of their pace. Frames 1 apart given to a metres model without ``fps`` whose fastest pedestrian is
-#: slower get a note. In the ETH/UCY recordings, read at their true rate, the fastest pedestrian of
-#: an 8-step window is slower in 0-10 % of windows (people standing), whose frames are 6 or 10 apart.
-CRAWL_SPEED = 0.4
-#: the speed (units/s) the fastest of a scene's pedestrians stays below when its positions are
-#: degrees of latitude and longitude (a walker moves about 1e-5 degrees a second): tracks given to a
-#: metres model without ``units`` that lie within +-180 and move (but no faster) get a note
-DEGREE_SPEED = 0.01
 
 
 #: the largest acceleration (m/s^2) a forecast track may show between two model steps: a history
@@ -104,45 +89,6 @@ def jump_reason(change: float, limit: float, units: str, time_step: float, units
     an id switch, or with ``units_suspect`` (a :func:`speed_note` was made) tracks not in ``units``."""
     why = UNITS_REASON if units_suspect else "two people under one id (a tracker's id switch or reuse)?"
     return f"{JUMP_REASON} {change:.3g} {units} in one step of {time_step:g} s (more than {limit:.3g} {units}): {why}"
-
-
-def frame_rate_note(obs: np.ndarray, cfg: Config, step: float,
-                    fix: str = "give its frame rate (--fps, fps=) so that the tracks are read every 0.4 s") -> str:
-    """A note when frames 1 apart (``step``, no ``fps`` given) of tracks ``obs`` (n, T, 2) given to a
-    metres model are likely a video tracker's, read as one model step each: the fastest pedestrian
-    moves slower than :data:`CRAWL_SPEED`; else "". ``fix`` ends it."""
-    if cfg.data.units != "m" or step != 1 or not len(obs):
-        return ""
-    fastest = float(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1).max()) / cfg.data.time_step
-    if fastest >= CRAWL_SPEED:
-        return ""
-    return (f"the frames are 1 apart and each is read as one model step of {cfg.data.time_step:g} s "
-            f"({1 / cfg.data.time_step:g} frames/s), at which the fastest pedestrian moves {fastest:.2g} m/s: if a "
-            f"video tracker made them (25 or 30 frames/s), {fix}")
-
-
-def speed_note(obs: np.ndarray, cfg: Config) -> str:
-    """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
-    pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED` (pixels,
-    millimetres, centimetres) or :data:`BRISK_MEDIAN_SPEED` (feet), or whose fastest pedestrian
-    moves, slower than :data:`DEGREE_SPEED`, within +-180 (degrees of latitude and longitude), else ""."""
-    if cfg.data.units != "m" or not len(obs):
-        return ""
-    speed = float(np.median(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1))) / cfg.data.time_step
-    vouch = "units='m' (--units m) says they are metres and drops this note"
-    if speed > MAX_MEDIAN_SPEED:
-        return (f"the pedestrians move a median {speed:.3g} units/s, beyond any walking pace for this model in "
-                "metres: if the tracks are in pixels, millimetres or centimetres, convert them to metres, or for "
-                f"pixels use a pixel model (e.g. sdd_goal_rt); {vouch}")
-    if speed > BRISK_MEDIAN_SPEED:
-        return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
-                f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
-    fastest = float(np.linalg.norm(np.diff(obs, axis=1), axis=-1).mean(1).max()) / cfg.data.time_step
-    if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180:
-        return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within +-180: if the "
-                "tracks are degrees of latitude and longitude (GPS), project them to metres (e.g. UTM, or a local "
-                f"east-north frame); {vouch}")
-    return ""
 
 
 # ----------------------------------------------------------------------------- reading tracks
@@ -685,10 +631,10 @@ class Predictor:
         keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
         kept = np.flatnonzero(keep)
-        units_note = speed_note(pos[kept], self.cfg) if units is None else ""  # before the jumps: pixels jump too
+        units_note = speed_note(pos[kept], self.cfg.data) if units is None else ""  # before the jumps: pixels jump too
         notes += [units_note] if units_note else []
         if fps is None and not units_note and table.frame_name not in TIME_ALIASES:  # units explain a crawl first
-            notes += [n for n in [frame_rate_note(pos[kept], self.cfg, step)] if n]
+            notes += [n for n in [frame_rate_note(pos[kept], self.cfg.data, step)] if n]
         # a history that jumps is most likely two people's (or, with the note, not in metres): not forecast from
         change, limit = step_changes(pos[kept]), jump_limit(self.cfg.data.time_step, self.cfg.model.input_scale)
         for i in np.flatnonzero(change > limit):

@@ -25,9 +25,9 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.data.pace import frame_rate_note, speed_note
 from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, STEP_TOLERANCE, Predictor, check_scene_fit, forecast_scene,
-                                      frame_rate_note, jump_limit, jump_reason, reading_scene_bank, scene_files,
-                                      scene_reader, speed_note)
+                                      jump_limit, jump_reason, reading_scene_bank, scene_files, scene_reader)
 from ssagcn.sampling import get_sampler
 from ssagcn.io.tracks import MAX_COORDINATE, beyond_exact
 from ssagcn.data.scenes import Scene
@@ -420,8 +420,8 @@ class StreamingPredictor:
         ready, obs, dropped = self._drop_unusable(ready, obs)
         dropped = {**restarted, **dropped}
         if not self._checked and len(obs):  # once, at the first forecast: a wrong scene or rate is wrong from the start
-            units = speed_note(obs, self._units_cfg) if self._units_cfg is not None else ""
-            rate = frame_rate_note(obs, self._rate_cfg, self._step, RATE_FIX) if self._rate_cfg and not units else ""
+            units = speed_note(obs, self._units_cfg.data) if self._units_cfg is not None else ""
+            rate = frame_rate_note(obs, self._rate_cfg.data, self._step, RATE_FIX) if self._rate_cfg and not units else ""
             for note in (check_scene_fit(self._scene, obs), units, rate):  # units explain a crawl first
                 if note:
                     log.warning("%s", note)
