@@ -559,3 +559,39 @@ def test_a_folder_whose_tracks_move_at_no_walkers_pace_is_warned_about(tmp_path,
         assert pace == []
     else:
         assert len(pace) == 1 and expected in pace[0] and str(path) in pace[0], pace
+
+
+@pytest.mark.parametrize("video", [False, True])
+def test_a_folders_windows_never_span_lost_frames(tmp_path, video):
+    """A tracker that lost 1.6 s (frames 1500-1530 of a 2.5 fps file gone), or one video frame of a
+    25 fps file: no window spans the gap, so none reads 2.0 s (or 0.8 s) as one 0.4 s step; the
+    windows are those of the two parts cut apart (before: 19 windows spanned it, trial 9)."""
+    import ssagcn.data.windows as windows
+
+    rows = read_tracks(ZARA1 / "val" / "crowds_zara02_val.txt").data.copy()
+    frames = np.unique(rows[:, 0])
+    if video:  # every frame of the video, interpolated, then one frame dropped
+        tracks = [rows[rows[:, 1] == p] for p in np.unique(rows[:, 1])]
+        rows = np.concatenate([np.column_stack([f, np.full(len(f), t[0, 1]), np.interp(f, t[:, 0], t[:, 2]),
+                                                np.interp(f, t[:, 0], t[:, 3])])
+                               for t in tracks if len(t) > 1 for f in [np.arange(t[0, 0], t[-1, 0] + 1)]])
+        lost = [frames[len(frames) // 2] + 5]
+    else:
+        lost = frames[len(frames) // 2 : len(frames) // 2 + 4]
+    kept = rows[~np.isin(rows[:, 0], lost)]
+    cfg = DataConfig(units="m", time_step=0.4, fps=25)
+
+    def cut(data, name):
+        path = tmp_path / f"{name}.csv"
+        write_csv(data, path)
+        cutter, rule = windows.window_rule(cfg)  # a folder's rule (its fps known), as load_phases reads it
+        return windows.load_windows([path], cfg, use_cache=False, cut=cutter, rule=rule)
+
+    ws = cut(kept, "gap")
+    present = set(np.unique(kept[:, 0]).tolist())
+    for start in ws.start_frames:  # every window's 20 frames are 10 frame numbers (0.4 s) apart and present
+        assert {start + 10 * k for k in range(20)} <= present
+    if not video:
+        before, after = kept[kept[:, 0] < lost[0]], kept[kept[:, 0] > lost[-1]]
+        assert len(ws) == len(cut(before, "before")) + len(cut(after, "after")) > 0
+    assert len(ws) < len(cut(rows, "whole"))

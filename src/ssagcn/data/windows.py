@@ -327,21 +327,41 @@ def load_windows(
 
 
 def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]:
-    """How the config's files are cut into windows: the standard stride-1 rule, after subsampling a
-    recording faster than the model's time step (``data.fps``; :func:`subsample_phases`)."""
+    """How the config's files are cut into windows where their frame rate is known (``data.fps``: a
+    dataset folder): the standard stride-1 rule, after subsampling a recording faster than the
+    model's time step (:func:`subsample_phases`), within each run of frames one model step apart
+    (:func:`contiguous_runs`: no window spans a gap in the frames, a tracker's lost frames). The
+    shipped benchmarks (no ``fps``) keep the published loaders' rule, in which consecutive frames of
+    a file are one step apart whatever their numbers."""
     if data_cfg.fps <= 0:
         return None, None
     seq_len = data_cfg.obs_len + data_cfg.pred_len
+    step = data_cfg.time_step * data_cfg.fps  # frame numbers per model step
 
     def cut(rows: np.ndarray, source: str):
-        parts = [windows_from_tracks(p, seq_len, data_cfg.min_peds)
-                 for p in subsample_phases(rows, data_cfg.fps, data_cfg.time_step, source)]
+        parts = [windows_from_tracks(run, seq_len, data_cfg.min_peds)
+                 for p in subsample_phases(rows, data_cfg.fps, data_cfg.time_step, source)
+                 for run in contiguous_runs(p, step)]
         traj = np.concatenate([p[0] for p in parts])
         sizes = np.concatenate([np.diff(p[1]) for p in parts])
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         return traj, offsets, np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts])
 
-    return cut, {"fps": data_cfg.fps, "time_step": data_cfg.time_step}
+    return cut, {"fps": data_cfg.fps, "time_step": data_cfg.time_step, "gaps": "split"}
+
+
+def contiguous_runs(rows: np.ndarray, step: float) -> list[np.ndarray]:
+    """``rows`` split where two consecutive frames (of any pedestrian) lie more than ``step`` frame
+    numbers apart (within 1e-6 of a step): each run's frames are one step apart, so no window cut
+    from it spans lost frames."""
+    if len(rows) == 0:
+        return [rows]
+    frames = np.unique(rows[:, 0])
+    starts = frames[1:][np.diff(frames) > step * (1 + 1e-6)]  # the first frame of each later run
+    if not len(starts):
+        return [rows]
+    run = np.searchsorted(starts, rows[:, 0], side="right")
+    return [rows[run == i] for i in range(len(starts) + 1)]
 
 
 def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str) -> list[np.ndarray]:
