@@ -440,3 +440,21 @@ def test_advice_fits_the_cause_one_frame_and_a_step_twice_the_datas(predictor):
             "--frame-step 10" in n]
     assert not [n for n in predictor.predict(walkers(n_frames=20), samples=0, frame_step=10).notes
                 if "times that" in n]
+
+
+def test_metres_given_to_a_pixel_model_get_a_note(tmp_path):
+    """The mirror of the metres model's units note: walkers at 1.3 m/s near the origin, given to a
+    pixel model of 25 px per metre, crawl at 0.05 of its metres in an image's corner: a note naming
+    metres (before: forecast with no word, trial 9); the same walkers in its pixels, or units="px",
+    none. By hand: 1.3 units/s < 0.12 x 25 = 3 px/s, and every position within 4 x 25 = 100."""
+    torch.manual_seed(0)
+    cfg = Config.from_dict({"data": {"units": "px"}, "model": {"input_scale": 25.0}})
+    save_model(SSAGCN(cfg.model, cfg.graph), cfg, tmp_path / "px.pt")
+    px_model = Predictor.from_checkpoint(tmp_path / "px.pt")
+    rows = np.array([[f * 10, p, 2.0 + 0.52 * f, 3.0 * p] for f in range(8) for p in (1, 2, 3)])  # 1.3 m/s
+    notes = px_model.predict(rows, samples=0).notes
+    assert len(notes) == 1 and "if the tracks are in metres, use a metres model" in notes[0] and "1.3 units/s" in notes[0]
+    assert px_model.predict(rows, samples=0, units="px").notes == []
+    pixels = rows.copy()
+    pixels[:, 2:] = pixels[:, 2:] * 25 + 400  # the same walkers in the model's pixels, inside an image
+    assert px_model.predict(pixels, samples=0).notes == []

@@ -81,12 +81,26 @@ def frame_rate_note(obs: np.ndarray, data: DataConfig, step: float,
             f"video tracker made them (25 or 30 frames/s), {fix}")
 
 
-def speed_note(obs: np.ndarray, data: DataConfig) -> str:
+#: for a pixel model: a scene whose fastest pedestrian moves slower than this many metres a second
+#: at the model's scale (``model.input_scale`` pixels per metre: 3 px/s on SDD) and whose every
+#: position lies within :data:`PIXEL_EXTENT` metres' worth of pixels of the origin (100 px on SDD,
+#: the corner of an image) is most likely in metres: no SDD window of any phase is both
+PIXEL_CRAWL_SPEED = 0.12
+PIXEL_EXTENT = 4.0
+
+
+def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> str:
     """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
     pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED` (pixels,
     millimetres, centimetres) or :data:`BRISK_MEDIAN_SPEED` (feet), or whose fastest pedestrian
-    moves, slower than :data:`DEGREE_SPEED`, within +-180 (degrees of latitude and longitude), else ""."""
-    if data.units != "m" or not len(obs):
+    moves, slower than :data:`DEGREE_SPEED`, within +-180 (degrees of latitude and longitude); and
+    when a pixel model (``input_scale`` pixels per metre) is given tracks that look like metres
+    (:data:`PIXEL_CRAWL_SPEED`, :data:`PIXEL_EXTENT`); else ""."""
+    if not len(obs):
+        return ""
+    if data.units == "px":
+        return _metres_note(obs, data, input_scale)
+    if data.units != "m":
         return ""
     speed = float(np.median(speeds(obs, data.time_step)))
     vouch = "units='m' (--units m) says they are metres and drops this note"
@@ -103,3 +117,14 @@ def speed_note(obs: np.ndarray, data: DataConfig) -> str:
                 "tracks are degrees of latitude and longitude (GPS), project them to metres (e.g. UTM, or a local "
                 f"east-north frame); {vouch}")
     return ""
+
+
+def _metres_note(obs: np.ndarray, data: DataConfig, input_scale: float) -> str:
+    """:func:`speed_note` for a pixel model given tracks ``obs`` that crawl near the origin."""
+    fastest = float(speeds(obs, data.time_step).max())
+    if fastest >= PIXEL_CRAWL_SPEED * input_scale or np.abs(obs).max() > PIXEL_EXTENT * input_scale:
+        return ""
+    return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within "
+            f"{PIXEL_EXTENT * input_scale:g} of the origin, which in the pixels of this model ({input_scale:g} per "
+            "metre) is a crawl in an image's corner: if the tracks are in metres, use a metres model (e.g. eth_ucy), "
+            "or convert them to this camera's pixels; units='px' (--units px) says they are pixels and drops this note")

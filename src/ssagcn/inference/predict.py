@@ -631,7 +631,7 @@ class Predictor:
         keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
         kept = np.flatnonzero(keep)
-        units_note = speed_note(pos[kept], self.cfg.data) if units is None else ""  # before the jumps: pixels jump too
+        units_note = speed_note(pos[kept], self.cfg.data, self.cfg.model.input_scale) if units is None else ""  # before the jumps: pixels jump too
         notes += [units_note] if units_note else []
         if fps is None and not units_note and table.frame_name not in TIME_ALIASES:  # units explain a crawl first
             notes += [n for n in [frame_rate_note(pos[kept], self.cfg.data, step)] if n]

@@ -420,7 +420,7 @@ class StreamingPredictor:
         ready, obs, dropped = self._drop_unusable(ready, obs)
         dropped = {**restarted, **dropped}
         if not self._checked and len(obs):  # once, at the first forecast: a wrong scene or rate is wrong from the start
-            units = speed_note(obs, self._units_cfg.data) if self._units_cfg is not None else ""
+            units = speed_note(obs, self._units_cfg.data, self._units_cfg.model.input_scale) if self._units_cfg is not None else ""
             rate = frame_rate_note(obs, self._rate_cfg.data, self._step, RATE_FIX) if self._rate_cfg and not units else ""
             for note in (check_scene_fit(self._scene, obs), units, rate):  # units explain a crawl first
                 if note:
