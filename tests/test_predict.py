@@ -225,6 +225,17 @@ def test_a_video_trackers_frames_without_fps_get_a_note(predictor):
     paced = video.copy()
     paced[:, 2:] *= 10  # the same frames as 0.4 s steps: a walking pace
     assert predictor.predict(paced, samples=0).notes == []
+    # seconds of a 10 Hz clock in a column named frame (trial 9: a 1.2 s forecast with no word): a
+    # fractional step is noted whatever the pace; seconds at the model's own 2.5 Hz are read right
+    clock = video[video[:, 0] % 10 == 0].copy()
+    clock[:, 0] /= 100  # 0.1 apart
+    tenths = [n for n in predictor.predict(clock, samples=0).notes if "the frames step by a fraction" in n]
+    assert len(tenths) == 1 and "its step of 0.1 is taken as one model step of 0.4 s" in tenths[0]
+    assert "give --fps 1" in tenths[0]
+    assert [n for n in predictor.predict(clock, samples=0, fps=1).notes if "fraction" in n] == []  # resampled instead
+    own = video[video[:, 0] % 10 == 0].copy()
+    own[:, 0] /= 25  # 0.4 s apart, walking: each step is a model step
+    assert predictor.predict(own, samples=0).notes == []
 
 
 def test_3fps_is_rejected(predictor):

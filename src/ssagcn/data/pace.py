@@ -70,15 +70,16 @@ def frame_rate_note(obs: np.ndarray, data: DataConfig, step: float,
                     fix: str = "give its frame rate (--fps, fps=) so that the tracks are read every 0.4 s") -> str:
     """A note when frames 1 apart (``step``, no ``fps`` given) of tracks ``obs`` (n, T, 2) given to a
     metres model are likely a video tracker's, read as one model step each: the fastest pedestrian
-    moves slower than :data:`CRAWL_SPEED`; else "". ``fix`` ends it."""
+    moves slower than :data:`CRAWL_SPEED`; else "". ``fix`` ends it. (Frames a fraction apart are
+    seconds most likely: ``Predictor.predict`` notes them whatever their pace.)"""
     if data.units != "m" or step != 1 or not len(obs):
         return ""
     fastest = float(speeds(obs, data.time_step).max())
     if fastest >= CRAWL_SPEED:
         return ""
     return (f"the frames are 1 apart and each is read as one model step of {data.time_step:g} s "
-            f"({1 / data.time_step:g} frames/s), at which the fastest pedestrian moves {fastest:.2g} m/s: if a "
-            f"video tracker made them (25 or 30 frames/s), {fix}")
+            f"({1 / data.time_step:g} a second), at which the fastest pedestrian moves {fastest:.2g} m/s: if a "
+            f"video tracker made them (25 or 30 frames a second), {fix}")
 
 
 #: for a pixel model: a scene whose fastest pedestrian moves slower than this many metres a second

@@ -593,9 +593,12 @@ class Predictor:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
         r, note = model_step_frames(step, fps, self.cfg.data.time_step)
         notes = [note] if note else []
-        if fps is None and table.frame_name in TIME_ALIASES and abs(step - self.cfg.data.time_step) > 1e-6 * step:
-            notes.append(f"the frame column is named {table.frame_name!r}, and its step of {step:.6g} is taken as one "
-                         f"model step of {self.cfg.data.time_step:g} s: if it counts seconds, give --fps 1 (fps=1)")
+        timed = table.frame_name in TIME_ALIASES or not float(step).is_integer()  # a name, or a fraction, of seconds
+        if fps is None and timed and abs(step - self.cfg.data.time_step) > 1e-6 * step:
+            why = (f"the frame column is named {table.frame_name!r}" if table.frame_name in TIME_ALIASES else
+                   "the frames step by a fraction")
+            notes.append(f"{why}, and its step of {step:.6g} is taken as one model step of {self.cfg.data.time_step:g} "
+                         "s: if it counts seconds, give --fps 1 (fps=1)")
         mstep = r * step
         T = self.model.cfg.obs_len
         last = float(data[:, 0].max())

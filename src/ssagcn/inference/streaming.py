@@ -34,7 +34,7 @@ from ssagcn.data.scenes import Scene
 
 log = logging.getLogger("ssagcn")
 #: how the frame-rate note (:func:`frame_rate_note`) ends for a stream, whose updates are its model steps
-RATE_FIX = ("call update once per 0.4 s of it (every 10th frame at 25 frames/s), and give frame_step= (e.g. 10) "
+RATE_FIX = ("call update once per 0.4 s (every 10th frame at 25 frames a second), and give frame_step= (e.g. 10) "
             "where updates may be missed")
 #: the arrays and counters that make up a predictor's state (restored when an update fails)
 _STATE = ("_ids", "_active", "_hist", "_head", "_count", "_last_seen", "_tick", "_frame", "_labels", "_code",
