@@ -251,3 +251,20 @@ def test_dates_or_times_of_day_as_frames_say_how_to_write_them(tmp_path, frames)
     with pytest.raises(DataFormatError) as err:  # a coordinate that is text gets no such hint
         read_tracks(pd.DataFrame({"frame": [0, 1], "id": 1, "x": ["08:00", "1"], "y": 0.0}))
     assert "seconds" not in str(err.value)
+
+
+@pytest.mark.parametrize("as_array", [False, True])
+def test_frames_beyond_2_53_are_refused_with_the_fix(tmp_path, as_array):
+    """Nanosecond times (ROS) as frames: float64 rounds them, so the forecast's frames would be
+    written back rounded (1.734567894434568e+18) and not join the input (trial 9). Refused."""
+    ns = 1_734_567_894_434_567_891
+    if as_array:
+        source = np.array([[ns, 1, 0, 0], [ns + 400_000_000, 1, 0.5, 0]], dtype=np.int64)
+    else:
+        source = tmp_path / "ros.csv"
+        source.write_text(f"frame,id,x,y\n{ns},1,0,0\n{ns + 400_000_000},1,0.5,0\n")
+    shown = r"(17345678944345\d+|1.7345678944345\d+e\+18)"  # as the file writes it, or as float64 holds it
+    with pytest.raises(DataFormatError, match=rf"frame {shown} is beyond 2\^53.*subtract the first frame"):
+        read_tracks(source)
+    ok = np.array([[2**53 - 1, 1, 0, 0]], dtype=np.int64)
+    assert read_tracks(ok).data[0, 0] == 2**53 - 1

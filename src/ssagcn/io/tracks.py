@@ -428,6 +428,13 @@ def _validated(data: np.ndarray, labels: np.ndarray | None, where_rows: list[int
         i = int(np.argmax(bad))
         at = f"{source}:{where_rows[i]}" if unit == "line" else f"{source}: {unit} {where_rows[i]}"
         raise DataFormatError(f"{at}: NaN or infinite value in {cells[i] if i < len(cells) else data[i].tolist()}")
+    late = np.abs(data[:, 0]) > EXACT_ID
+    if late.any():
+        i = int(np.argmax(late))
+        at = f"{source}:{where_rows[i]}" if unit == "line" else f"{source}: {unit} {where_rows[i]}"
+        raise DataFormatError(f"{at}: frame {cells[i][0] if i < len(cells) else data[i, 0]} is beyond 2^53, which "
+                              "float64 cannot hold exactly (the forecast's frames would be rounded, e.g. nanosecond "
+                              "times): subtract the first frame, or write seconds and give --fps 1")
     big = (np.abs(data[:, 2:4]) > MAX_COORDINATE).any(axis=1)
     if big.any():
         i = int(np.argmax(big))
