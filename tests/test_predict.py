@@ -441,11 +441,18 @@ def test_a_forecast_file_given_as_tracks_is_named_and_its_header_says_when(tmp_p
 def test_advice_fits_the_cause_one_frame_and_a_step_twice_the_datas(predictor):
     """One frame cannot hold 8 steps whatever the frame step (before: "give it (--frame-step)");
     a frame step given as twice the data's own (20 on frames 10 apart) is named as such, with the
-    step to give (before: only "resample them"; trial 8)."""
+    step to give (before: only "resample them"; trial 8). Seven frames spanning eight steps are read."""
     with pytest.raises(ValueError, match=r"only 1 frame \(70\): a forecast needs each pedestrian's 8 most recent"):
         predictor.predict(np.array([[70.0, p, p, 0.0] for p in range(3)]), samples=0)
     with pytest.raises(ValueError, match=r"only 7 frames \(0 to 60\): .* so 8 frames at least"):
         predictor.predict(walkers(n_frames=7), samples=0)
+    # 7 frames that span 8 steps (one frame lost entirely): fill_gaps fills it, as with more frames
+    # (before: refused as "only 7 frames"; trial 9)
+    holed = walkers(n_frames=8)
+    holed = holed[holed[:, 0] != 30]
+    fc = predictor.predict(holed, samples=0, fill_gaps=True)
+    assert len(fc.ped_ids) == 4 and all("interpolated 1 missing step(s)" in n for n in fc.notes)
+    assert len(predictor.predict(holed, samples=0).skipped) == 4  # without: skipped by name, not refused
     fc = predictor.predict(walkers(n_frames=20), samples=0, frame_step=20)
     assert [n for n in fc.notes if "the frames step by 10, and the frame step given is 2 times that: give "
             "--frame-step 10" in n]

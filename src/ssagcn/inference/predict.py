@@ -580,11 +580,15 @@ class Predictor:
         table = tracks if isinstance(tracks, Tracks) else read_tracks(tracks)
         data = table.data
         frames = np.unique(data[:, 0])
-        if 0 < len(frames) < self.model.cfg.obs_len:  # whatever the frame step: no track can have its 8 steps
+        T = self.model.cfg.obs_len
+
+        def too_few() -> ValueError:  # whatever the frame step: no track can have its 8 steps
             seen = f"{frames[0]:.12g}" + (f" to {frames[-1]:.12g}" if len(frames) > 1 else "")
-            raise ValueError(f"{table.source}: only {len(frames)} frame{'s' * (len(frames) > 1)} ({seen}): a forecast "
-                             f"needs each pedestrian's {self.model.cfg.obs_len} most recent steps, so "
-                             f"{self.model.cfg.obs_len} frames at least")
+            return ValueError(f"{table.source}: only {len(frames)} frame{'s' * (len(frames) > 1)} ({seen}): a forecast "
+                              f"needs each pedestrian's {T} most recent steps, so {T} frames at least")
+
+        if len(frames) == 1:
+            raise too_few()
         try:
             step = infer_frame_step(frames) if frame_step is None else float(frame_step)
         except ValueError as err:
@@ -592,6 +596,8 @@ class Predictor:
         if not 0 < step < math.inf:
             raise ValueError(f"frame_step must be > 0, got {frame_step}")
         r, note = model_step_frames(step, fps, self.cfg.data.time_step)
+        if len(frames) < T and (frames[-1] - frames[0]) / (r * step) < T - 1.5:  # 7 frames and a gap may still fill
+            raise too_few()
         notes = [note] if note else []
         timed = table.frame_name in TIME_ALIASES or not float(step).is_integer()  # a name, or a fraction, of seconds
         if fps is None and timed and abs(step - self.cfg.data.time_step) > 1e-6 * step:
@@ -600,7 +606,6 @@ class Predictor:
             notes.append(f"{why}, and its step of {step:.6g} is taken as one model step of {self.cfg.data.time_step:g} "
                          "s: if it counts seconds, give --fps 1 (fps=1)")
         mstep = r * step
-        T = self.model.cfg.obs_len
         last = float(data[:, 0].max())
         k = (last - data[:, 0]) / mstep  # model steps before the last frame
         k_int = np.rint(k)
