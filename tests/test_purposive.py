@@ -185,5 +185,6 @@ def test_predict_api_uses_the_shipped_sdd_sampler():
     assert a.sampler == "purposive" and a.samples.shape[:2] == (2, 20)
     np.testing.assert_array_equal(a.samples, b.samples)
     assert np.isfinite(a.samples).all()
-    with pytest.raises(ValueError, match="draws 20 samples, not 5"):
+    with pytest.raises(ValueError, match=r"draws 20 samples, not 5: ask for 20 \(--samples 20\), or .*--sampler scene_halton"):
         predictor.predict(np.array(rows), samples=5)
+    assert predictor.predict(np.array(rows), samples=5, sampler="scene_halton").samples.shape[1] == 5  # the fix works

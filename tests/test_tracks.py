@@ -125,6 +125,10 @@ def test_errors_name_the_source(tmp_path):
         read_tracks(latin)
     with pytest.raises(DataFormatError, match=r"tracks: row 1: pedestrian 1 appears twice in frame 0 \(also row 0\)"):
         read_tracks([[0, 1, 0, 0], [0, 1, 1, 1]])
+    with pytest.raises(DataFormatError, match=r"row 1: pedestrian 54 appears twice"):  # not 54.0 (trial 9)
+        read_tracks(pd.DataFrame({"frame": [0, 0], "ped": [54.0, 54.0], "x": [0.0, 1.0], "y": [0.0, 1.0]}))
+    with pytest.raises(DataFormatError, match=r"pedestrian anna appears twice"):
+        read_tracks(pd.DataFrame({"frame": [0, 0], "ped": ["anna", "anna"], "x": [0.0, 1.0], "y": [0.0, 1.0]}))
     with pytest.raises(FileNotFoundError, match="not found"):
         read_tracks(tmp_path / "none.txt")
 
@@ -268,3 +272,21 @@ def test_frames_beyond_2_53_are_refused_with_the_fix(tmp_path, as_array):
         read_tracks(source)
     ok = np.array([[2**53 - 1, 1, 0, 0]], dtype=np.int64)
     assert read_tracks(ok).data[0, 0] == 2**53 - 1
+
+
+@pytest.mark.parametrize("header, message", [
+    ("frame,timestamp,ped,x,y", r"names the frame column twice \(frame, timestamp\): rename the one that is not it"),
+    ("frame,ped,x,y,t", r"names the frame column twice \(frame, t\)"),
+    ("frame,id,track_id,x,y", r"names the ped column twice \(id, track_id\)"),
+    ("frame,ped,x [m],y [m]", r"lacks a column 'x'; rename 'x \[m\]' to x$"),
+    ("frame,ped,px,py", r"lacks a column 'x'; the columns are taken by name: frame \(frame, frame_id, .*; x \(x\); y \(y\)"),
+])
+def test_a_trackers_header_that_is_not_read_says_what_to_rename(tmp_path, header, message):
+    """Common tracker headers (a frame number and a timestamp, a heading called t, two id columns,
+    units in the names): each refusal says which column to rename (before: "names the frame column
+    twice", "lacks a column 'x'"; trial 9)."""
+    path = tmp_path / "h.csv"
+    width = len(header.split(","))
+    path.write_text(header + "\n" + ",".join(["1"] * width) + "\n")
+    with pytest.raises(DataFormatError, match=message):
+        read_tracks(path)

@@ -15,7 +15,7 @@ walker; two cameras' people seen as one crowd, :data:`GROUP_COLUMNS`). Without a
 cells aside: a cell lost or added would shift the columns.
 
 Pedestrian ids may be numbers or strings: string ids are numbered in sorted order for the model and
-kept as given in :attr:`Tracks.labels` (outputs show them). Numeric ids are kept as text too where a
+kept as given (without surrounding spaces) in :attr:`Tracks.labels` (outputs show them). Numeric ids are kept as text too where a
 number would change them (a leading zero, ``007``, or an integer beyond 2^53); two spellings of one
 number (``7`` and ``7.0``) and a missing id are errors. Every error names the source and the line
 (or row) and what is wrong.
@@ -220,9 +220,14 @@ def _header_columns(cells: Sequence[str], where: str) -> list[int]:
     for key in COLUMNS:
         found = [i for i, n in enumerate(names) if n in ALIASES[key]]
         if not found:
-            raise DataFormatError(f"{where}: header {list(cells)} lacks a column {key!r}{_also(key)}")
+            near = [c for c, n in zip(cells, names) if re.match(rf"{key}([^a-z0-9]|$)", n)]  # "x [m]", "frame_nr"
+            fix = (f"rename {near[0].strip()!r} to {key}" if near else
+                   "the columns are taken by name: " + "; ".join(f"{k} ({', '.join(ALIASES[k])})" for k in COLUMNS))
+            raise DataFormatError(f"{where}: header {list(cells)} lacks a column {key!r}{_also(key)}; {fix}")
         if len(found) > 1:
-            raise DataFormatError(f"{where}: header {list(cells)} names the {key} column twice")
+            both = [cells[i].strip() for i in found]
+            raise DataFormatError(f"{where}: header {list(cells)} names the {key} column twice ({', '.join(both)}): "
+                                  f"rename the one that is not it (e.g. {both[1]!r} to another name), or drop it")
         cols[key] = found[0]
     return [cols[k] for k in COLUMNS]
 
@@ -445,7 +450,7 @@ def _validated(data: np.ndarray, labels: np.ndarray | None, where_rows: list[int
     if dup is not None:
         a, b = sorted((where_rows[dup[0]], where_rows[dup[1]]))
         frame = data[dup[0], 0]
-        p = cells[dup[0]][1] if dup[0] < len(cells) else Tracks(data[:0], labels).label(data[dup[0], 1])
+        p = Tracks(data[:0], labels).label(data[dup[0], 1])  # 54, not the 54.0 of a float column
         at = f"{source}:{b}" if unit == "line" else f"{source}: {unit} {b}"
         raise DataFormatError(f"{at}: pedestrian {p} appears twice in frame {frame:g} (also {unit} {a})")
     return Tracks(data=data, labels=labels, source=source)

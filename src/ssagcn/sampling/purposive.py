@@ -98,7 +98,9 @@ class PurposiveSampler(Sampler):
     def check(self, model, k, scene=None):
         head = self.head(model)
         if k != head.samples:
-            raise ValueError(f"this model's purposive sampler draws {head.samples} samples, not {k}")
+            raise ValueError(f"this model's purposive sampler draws {head.samples} samples, not {k}: ask for "
+                             f"{head.samples} (--samples {head.samples}), or for another K a sampler that draws any "
+                             "number (--sampler scene_halton)")
 
     def sample(self, model, obs, g, k, gen, heading, scene, mask):
         return purposive_gaussians(model, obs, g, k, heading)[0]
