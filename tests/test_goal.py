@@ -1678,6 +1678,15 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
         with pytest.raises(ValueError, match=r"scene identity_h: the tracks' longer steps \(their 90% quantile\) "
                                              r"move 0\.\d+ px, .* the identity"):
             model.predict(rows, samples=5, scene=identity)
+    # people standing (their jitter only, under 0.2 m a step) say nothing of the homography: the
+    # shipped scene reads them, and so does the inverted one, whose step test is skipped (before:
+    # refused as "probably inverted", 35 of 2,956 real ETH/UCY windows, 2.6 % of SDD's; re-check 9)
+    standing = rows.copy()
+    first = {p: standing[standing[:, 1] == p][0, 2:] for p in np.unique(standing[:, 1])}
+    jitter = np.random.default_rng(0).normal(0, 0.01, (len(standing), 2))
+    standing[:, 2:] = np.array([first[p] for p in standing[:, 1]]) + jitter
+    assert pred.predict(standing, samples=5, scene=ok).ped_ids.size == base.ped_ids.size
+    assert pred.predict(standing, samples=5, scene=inverted).ped_ids.size == base.ped_ids.size
     coarse_mask = Image.fromarray(grey).resize((grey.shape[1] // 23, grey.shape[0] // 23), Image.NEAREST)
     coarse_h = ok.homography @ np.diag([23.0, 23.0, 1.0])  # a coarse pixel is 23 fine ones
     coarse_dir = _zara_scene_copy(tmp_path, "coarse", homography=coarse_h, mask=coarse_mask)

@@ -189,6 +189,12 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     assert predictor.predict(gps, samples=0, units="m").notes == []
     still = np.array([[f * 10, 1, 8.54, 47.37] for f in range(8)])
     assert predictor.predict(still, samples=0).notes == []
+    # people standing in metres near the origin jitter at 0.001-0.01 m/s and stand metres apart: no
+    # degrees note (before: 20 of 2,921 real ETH/UCY windows got one; re-check 9)
+    rng = np.random.default_rng(1)
+    crowd = np.array([[f * 10, p, 3.0 * p + rng.normal(0, 0.001), 5.0 + rng.normal(0, 0.001)]
+                      for f in range(8) for p in (1, 2, 3)])
+    assert predictor.predict(crowd, samples=0).notes == []
 
 
 def test_5fps_is_resampled_like_the_2p5fps_tracks(predictor):
@@ -476,3 +482,6 @@ def test_metres_given_to_a_pixel_model_get_a_note(tmp_path):
     pixels = rows.copy()
     pixels[:, 2:] = pixels[:, 2:] * 25 + 400  # the same walkers in the model's pixels, inside an image
     assert px_model.predict(pixels, samples=0).notes == []
+    still = rows.copy()
+    still[:, 2] = 2.0  # nobody moving at all says nothing of the units (re-check 9: SDD windows re-centred)
+    assert px_model.predict(still, samples=0).notes == []

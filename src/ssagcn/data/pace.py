@@ -23,9 +23,13 @@ BRISK_MEDIAN_SPEED = 3.0
 #: an 8-step window is slower in 0-10 % of windows (people standing), whose frames are 6 or 10 apart.
 CRAWL_SPEED = 0.4
 #: the speed (units/s) the fastest of a scene's pedestrians stays below when its positions are
-#: degrees of latitude and longitude (a walker moves about 1e-5 degrees a second): tracks given to a
-#: metres model without ``units`` that lie within +-180 and move (but no faster) get a note
-DEGREE_SPEED = 0.01
+#: degrees of latitude and longitude (a walker moves about 1e-5 degrees a second, a runner 5e-5):
+#: tracks given to a metres model without ``units`` that lie within +-180 and move (but no faster)
+#: get a note. People standing in metres jitter faster than this (0.001-0.01 m/s on ETH/UCY)
+DEGREE_SPEED = 1e-3
+#: ... and that all lie within this many units of each other (0.05 degrees: 5 km; a crowd standing in
+#: metres spans more: 20 of 2,921 ETH/UCY windows met the speed and range alone, people standing)
+DEGREE_SPAN = 0.05
 
 #: a dataset's pace is judged by the 90th percentile of its windows' pedestrian speeds (m/s), which
 #: standing crowds do not pull down: ETH/UCY's phases give 1.08-2.39 m/s (eth's test camera the most)
@@ -94,7 +98,8 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
     """A note when a metres model is given tracks ``obs`` (n, T, 2) whose median speed over the
     pedestrians (each its mean step length per second) exceeds :data:`MAX_MEDIAN_SPEED` (pixels,
     millimetres, centimetres) or :data:`BRISK_MEDIAN_SPEED` (feet), or whose fastest pedestrian
-    moves, slower than :data:`DEGREE_SPEED`, within +-180 (degrees of latitude and longitude); and
+    moves, slower than :data:`DEGREE_SPEED`, within +-180 and :data:`DEGREE_SPAN` of each other
+    (degrees of latitude and longitude); and
     when a pixel model (``input_scale`` pixels per metre) is given tracks that look like metres
     (:data:`PIXEL_CRAWL_SPEED`, :data:`PIXEL_EXTENT`); else ""."""
     if not len(obs):
@@ -113,7 +118,7 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
         return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
                 f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
     fastest = float(speeds(obs, data.time_step).max())
-    if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180:
+    if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180 and np.ptp(obs.reshape(-1, 2), axis=0).max() < DEGREE_SPAN:
         return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within +-180: if the "
                 "tracks are degrees of latitude and longitude (GPS), project them to metres (e.g. UTM, or a local "
                 f"east-north frame); {vouch}")
@@ -123,8 +128,8 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
 def _metres_note(obs: np.ndarray, data: DataConfig, input_scale: float) -> str:
     """:func:`speed_note` for a pixel model given tracks ``obs`` that crawl near the origin."""
     fastest = float(speeds(obs, data.time_step).max())
-    if fastest >= PIXEL_CRAWL_SPEED * input_scale or np.abs(obs).max() > PIXEL_EXTENT * input_scale:
-        return ""
+    if not 0 < fastest < PIXEL_CRAWL_SPEED * input_scale or np.abs(obs).max() > PIXEL_EXTENT * input_scale:
+        return ""  # nobody moving at all (7 of 8,941 SDD windows re-centred) says nothing
     return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within "
             f"{PIXEL_EXTENT * input_scale:g} of the origin, which in the pixels of this model ({input_scale:g} per "
             "metre) is a crawl in an image's corner: if the tracks are in metres, use a metres model (e.g. eth_ucy), "

@@ -510,14 +510,20 @@ MIN_PIXEL_STEP = 2.0
 #: the quantile of the moving steps that :data:`MIN_IMAGE_STEP` bounds: the walkers' steps, not the
 #: median, which in a crowd of standing people is their sub-centimetre jitter
 STEP_QUANTILE = 0.9
+#: only steps longer than this (metre-sized units, times ``model.input_scale``: 0.2 m, 5 px on SDD;
+#: 0.5 m/s) count for :data:`MIN_IMAGE_STEP`: a scene where nobody walks says nothing of its
+#: homography, whose step test is then skipped (before, 2.6 % of SDD's real windows, people
+#: standing, were refused with their own shipped scenes)
+MIN_WALK_STEP = 0.2
 
 
-def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, float, float]:
+def scene_fit(bank: SceneBank, obs: np.ndarray, input_scale: float = 1.0) -> tuple[float, float | None, float, float]:
     """How the observed positions ``obs`` (n, T, 2; world coordinates) sit in the bank's one scene:
     the share that falls inside its image through its homography, of those the share on walkable
     pixels of its mask (None without the goal sampler's walkable maps), and the
-    :data:`STEP_QUANTILE` quantile of the moving steps' lengths in the image, as a share of its size
-    and in pixels (inf where nobody moves). Read, as the forecast reads the scene, in a frame centred
+    :data:`STEP_QUANTILE` quantile of the walking steps' lengths in the image (longer than
+    :data:`MIN_WALK_STEP` x ``input_scale`` world units), as a share of its size and in pixels (inf
+    where nobody walks). Read, as the forecast reads the scene, in a frame centred
     on the agents in float64 before float32."""
     centre = obs[:, -1].mean(axis=0)
     bank = bank.recentred(centre)
@@ -529,7 +535,7 @@ def scene_fit(bank: SceneBank, obs: np.ndarray) -> tuple[float, float | None, fl
     inside = (w > 1e-9) & (uv.abs() <= 1).all(-1)
     share = float(inside.float().mean())
     world_steps = np.linalg.norm(np.diff(obs, axis=1), axis=-1).reshape(-1)
-    moving = world_steps > 1e-9 * max(1.0, float(np.abs(obs).max()))
+    moving = world_steps > max(MIN_WALK_STEP * input_scale, 1e-9 * max(1.0, float(np.abs(obs).max())))
     grid_steps = uv.reshape(*obs.shape[:2], 2).diff(dim=1).reshape(-1, 2).numpy()[moving]
     if len(grid_steps):
         image_step = float(np.quantile(np.linalg.norm(grid_steps, axis=-1) / 2, STEP_QUANTILE))
@@ -573,7 +579,8 @@ def walkable_note(name: str, walkable: float | None) -> str:
             "that walkable.png (0 obstacle, 1 or 255 walkable) is this camera's and not inverted")
 
 
-def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int, note_walkable: bool = True) -> None:
+def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int, note_walkable: bool = True,
+                      input_scale: float = 1.0) -> None:
     """SceneError where a scene of ``bank`` does not fit the observed tracks of ``ws`` (its files'
     windows, :func:`scene_misfit`), naming the scene and a file of it: a dataset's wrong H.txt
     refused before any number is computed with it, as a forecast refuses it. With
@@ -592,7 +599,7 @@ def check_windows_fit(bank: SceneBank | None, ws: WindowSet, obs_len: int, note_
                                   world_to_grid=bank.world_to_grid[s : s + 1], sizes=bank.sizes[s : s + 1],
                                   walkable=None if bank.walkable is None else bank.walkable[s : s + 1],
                                   world_to_grid64=None if bank.world_to_grid64 is None else bank.world_to_grid64[s : s + 1])
-        inside, walkable, image_step, pixel_step = scene_fit(one, ws.traj[rows, :obs_len])
+        inside, walkable, image_step, pixel_step = scene_fit(one, ws.traj[rows, :obs_len], input_scale)
         where = f"{name} (of {Path(bank.files[files[0]]).name})"
         if why := scene_misfit(inside, image_step, pixel_step):
             raise SceneError(f"scene {where}: {why}; fix its H.txt")

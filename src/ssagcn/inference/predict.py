@@ -212,13 +212,13 @@ def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples
     return forecast_scene_bank(model, scene) if what else None
 
 
-def check_scene_fit(bank: SceneBank | None, obs: np.ndarray) -> str:
-    """ValueError where the scene does not fit the tracks (:func:`ssagcn.data.scenes.scene_misfit`),
-    naming it; a note (else "") where few of them lie on walkable pixels (a mask of another camera,
-    or inverted)."""
+def check_scene_fit(bank: SceneBank | None, obs: np.ndarray, input_scale: float = 1.0) -> str:
+    """ValueError where the scene does not fit the tracks (:func:`ssagcn.data.scenes.scene_misfit`;
+    ``input_scale``: the model's, by which it judges who walks), naming it; a note (else "") where few
+    of them lie on walkable pixels (a mask of another camera, or inverted)."""
     if bank is None or not len(obs):
         return ""
-    inside, walkable, image_step, pixel_step = scene_fit(bank, obs)
+    inside, walkable, image_step, pixel_step = scene_fit(bank, obs, input_scale)
     name = bank.names[0]
     if why := scene_misfit(inside, image_step, pixel_step):
         raise ValueError(f"scene {name}: {why}; nothing was forecast")
@@ -656,7 +656,7 @@ class Predictor:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
         bank = reading_scene_bank(self.model, scene, use, samples, point)
-        if note := check_scene_fit(bank, obs):
+        if note := check_scene_fit(bank, obs, self.cfg.model.input_scale):
             notes.append(note)
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(

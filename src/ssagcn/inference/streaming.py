@@ -422,7 +422,7 @@ class StreamingPredictor:
         if not self._checked and len(obs):  # once, at the first forecast: a wrong scene or rate is wrong from the start
             units = speed_note(obs, self._units_cfg.data, self._units_cfg.model.input_scale) if self._units_cfg is not None else ""
             rate = frame_rate_note(obs, self._rate_cfg.data, self._step, RATE_FIX) if self._rate_cfg and not units else ""
-            for note in (check_scene_fit(self._scene, obs), units, rate):  # units explain a crawl first
+            for note in (check_scene_fit(self._scene, obs, self.model.cfg.input_scale), units, rate):  # units explain a crawl first
                 if note:
                     log.warning("%s", note)
             self._checked = True

@@ -169,7 +169,7 @@ class Dataset(ABC):
         from ssagcn.data.scenes import check_windows_fit
 
         bank = self.scenes(ws.files, cfg)
-        check_windows_fit(bank, ws, cfg.data.obs_len, note_walkable=self.note_walkable)
+        check_windows_fit(bank, ws, cfg.data.obs_len, note_walkable=self.note_walkable, input_scale=cfg.model.input_scale)
         return bank
 
     def fit_windows(self, cfg: Config) -> tuple[WindowSet, SceneBank | None]:
