@@ -595,3 +595,22 @@ def test_a_folders_windows_never_span_lost_frames(tmp_path, video):
         before, after = kept[kept[:, 0] < lost[0]], kept[kept[:, 0] > lost[-1]]
         assert len(ws) == len(cut(before, "before")) + len(cut(after, "after")) > 0
     assert len(ws) < len(cut(rows, "whole"))
+
+
+def test_the_pace_warning_names_the_file_at_fault(tmp_path, monkeypatch):
+    """One file in feet among files in metres: the warning names that file, and only it (before: the
+    pace was pooled over the phase, so it gave no warning, and a warning named the first file;
+    re-check 9)."""
+    import ssagcn.data.windows as windows
+
+    monkeypatch.setattr(windows, "_JUDGED_PACE", set())
+    rows = read_tracks(ZARA1 / "val" / "crowds_zara02_val.txt").data
+    paths = []
+    for i in range(4):
+        paths.append(tmp_path / f"rec{i}.csv")
+        write_csv(rows if i != 2 else np.column_stack([rows[:, :2], rows[:, 2:] / 0.3048]), paths[-1])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        windows.load_windows(paths, DataConfig(units="m", time_step=0.4), use_cache=False)
+    pace = [str(w.message) for w in caught if "the faster pedestrians" in str(w.message)]
+    assert len(pace) == 1 and pace[0].startswith(f"{paths[2]} (m, 0.4 s per step)") and "in feet" in pace[0]

@@ -290,3 +290,17 @@ def test_a_trackers_header_that_is_not_read_says_what_to_rename(tmp_path, header
     path.write_text(header + "\n" + ",".join(["1"] * width) + "\n")
     with pytest.raises(DataFormatError, match=message):
         read_tracks(path)
+
+
+def test_an_empty_last_cell_of_an_extra_column_is_read(tmp_path):
+    """pandas writes a missing value of a last extra column as an empty cell (`10,1,1.1,2.0,`): the
+    row has all its cells, so it is read (before: "4 cells where the header has 5"; re-check 9);
+    an empty y is still an error, named."""
+    df = pd.DataFrame({"frame": [0, 10], "ped": [1, 1], "x": [1.0, 1.1], "y": [2.0, 2.0], "conf": [0.9, None]})
+    path = tmp_path / "t.csv"
+    df.to_csv(path, index=False)
+    assert path.read_text().splitlines()[-1] == "10,1,1.1,2.0,"
+    np.testing.assert_array_equal(read_tracks(path).data, [[0, 1, 1.0, 2.0], [10, 1, 1.1, 2.0]])
+    path.write_text("frame,ped,x,y\n0,1,1.0,2.0\n10,1,1.1,\n")
+    with pytest.raises(DataFormatError, match=r"t\.csv:3: y is not a number: ''"):
+        read_tracks(path)

@@ -163,23 +163,26 @@ def warn_windowless(ws: WindowSet, seq_len: int, min_peds: int) -> None:
                               stacklevel=3)
 
 
-#: the (files, units, time step) that :func:`warn_pace` has judged in this process
-_JUDGED_PACE: set[tuple[tuple[str, ...], str, float]] = set()
+#: the (file, units, time step) that :func:`warn_pace` has judged in this process
+_JUDGED_PACE: set[tuple[str, str, float]] = set()
 
 
 def warn_pace(ws: WindowSet, data_cfg: DataConfig) -> None:
-    """A warning where the observed tracks of ``ws`` move at no walker's pace in the declared units
-    and time step (:func:`ssagcn.data.pace.dataset_pace_note`: pixels, millimetres, feet or degrees
-    declared as metres, or a video's frames as 0.4 s steps); once per process for each file set."""
-    key = (tuple(ws.files), data_cfg.units, data_cfg.time_step)
-    if key in _JUDGED_PACE or len(ws) == 0:
+    """A warning for each file of ``ws`` whose observed tracks move at no walker's pace in the declared
+    units and time step (:func:`ssagcn.data.pace.dataset_pace_note`: pixels, millimetres, feet or
+    degrees declared as metres, or a video's frames as 0.4 s steps); once per process for each file."""
+    if data_cfg.units != "m" or len(ws) == 0:
         return
-    _JUDGED_PACE.add(key)
-    named = ws.files[0] + (f" and {len(ws.files) - 1} more file(s)" if len(ws.files) > 1 else "")
-    note = dataset_pace_note(ws.traj[:, : data_cfg.obs_len], data_cfg, f"{named} ({data_cfg.units}, "
-                             f"{data_cfg.time_step:g} s per step)")
-    if note:
-        warnings.warn(note, stacklevel=3)
+    agent_file = np.repeat(ws.file_index, np.diff(ws.offsets))
+    for i, name in enumerate(ws.files):
+        key = (name, data_cfg.units, data_cfg.time_step)
+        if key in _JUDGED_PACE:
+            continue
+        _JUDGED_PACE.add(key)
+        note = dataset_pace_note(ws.traj[agent_file == i, : data_cfg.obs_len], data_cfg,
+                                 f"{name} ({data_cfg.units}, {data_cfg.time_step:g} s per step)")
+        if note:
+            warnings.warn(note, stacklevel=3)
 
 
 def _pack_labels(labels: list[np.ndarray | None]) -> dict[str, np.ndarray]:

@@ -52,8 +52,8 @@ ALIASES = {"frame": FRAME_ALIASES, "ped": PED_ALIASES, "x": ("x",), "y": ("y",)}
 GROUP_COLUMNS = {
     "kind": ("class", "class_name", "class_id", "cls", "label", "category", "type", "agent_type", "object_type",
              "object_class"),
-    "scene": ("scene", "scene_id", "scene_name", "camera", "camera_id", "cam", "video", "video_id", "sequence",
-              "sequence_id", "recording", "recording_id", "location"),
+    "scene": ("scene", "scene_id", "scene_name", "camera", "camera_id", "cam", "video", "video_id", "recording",
+              "recording_id"),
 }
 #: kind columns that may instead name each pedestrian (a value of its own for each: not a grouping)
 NAME_LIKE = ("label",)
@@ -162,12 +162,12 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
         raise DataFormatError(f"{path}: no observations")
     delimiter = _delimiter(entries[0][1])
 
-    def split(line: str) -> list[str]:
+    def split(line: str, width: int = 1) -> list[str]:
         if delimiter is None:  # an empty cell vanishes here, so the row's width gives it away
             cells = line.split()
         else:
             cells = [c.strip() for c in next(csv.reader([line], delimiter=delimiter))]
-        while len(cells) > 1 and not cells[-1]:  # a trailing separator shifts nothing
+        while len(cells) > width and not cells[-1]:  # a trailing separator shifts nothing, an empty last cell neither
             cells.pop()
         return cells
 
@@ -175,7 +175,7 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
     # after a header whose first column is the id, "#" may start an id ("#3"): such lines are data
     hash_starts_ids = first[0].lower() in PED_ALIASES and any(c.lower() in (*FRAME_ALIASES, "x", "y") for c in first)
     kept = [(n, t) for n, t in entries if hash_starts_ids or not t.startswith("#")]
-    rows, lines = [first] + [split(t) for _, t in kept[1:]], [n for n, _ in kept]
+    rows, lines = [first] + [split(t, len(first)) for _, t in kept[1:]], [n for n, _ in kept]
     columns = [0, 1, 2, 3]
     header = any(c.strip().lower() in (*FRAME_ALIASES, "x", "y") for c in rows[0])
     width, first_line = len(rows[0]), lines[0]
