@@ -143,7 +143,7 @@ def test_single_pedestrian(predictor):
 
 def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor):
     """A metres model given tracks whose median speed is beyond 10 m/s (pixels or millimetres, most
-    likely), or beyond 3 m/s (feet), says so in the forecast's notes; units="m" vouches for them, and
+    likely), or a crowd's beyond 3.4 m/s (feet), says so in the forecast's notes; units="m" vouches for them, and
     walking tracks get no note. By hand:
     one pedestrian moving (3, 4) per 0.4 s step, 5 / 0.4 = 12.5 units/s; (0.3, 0.4) is 1.25 m/s."""
     from ssagcn.data.pace import speed_note
@@ -173,10 +173,13 @@ def test_tracks_too_fast_for_metres_get_a_note_unless_units_are_given(predictor)
     assert str(err.value).startswith("mm.csv: no pedestrian can be forecast at the last frame (70, steps of 10): "
                                      "the pedestrians move a median")
     assert "millimetres" in str(err.value) and "--frame-step" not in str(err.value)
-    # walking pace in feet (1.25 m/s is 4.1 ft/s): a softer note naming feet; a brisk 2.5 m/s none
-    feet = walking.copy()
+    # a crowd at walking pace in feet (1.25 m/s is 4.1 ft/s): a softer note naming feet; one or two
+    # people that fast are runners (re-check 9: biwi_eth), and a brisk 2.5 m/s gets none
+    crowd = np.concatenate([walking + [0, p, 2.0 * p, 0] for p in range(3)])
+    feet = crowd.copy()
     feet[:, 2:] /= 0.3048
     assert [n for n in predictor.predict(feet, samples=0).notes if "in feet, convert them to metres" in n]
+    assert predictor.predict(feet[feet[:, 1] < 3], samples=0).notes == []
     brisk = walking.copy()
     brisk[:, 2:] *= 2
     assert predictor.predict(brisk, samples=0).notes == []

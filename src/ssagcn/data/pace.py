@@ -13,9 +13,13 @@ from ssagcn.config import DataConfig
 #: a median speed (m/s) over a scene's pedestrians beyond a sprint: tracks given to a metres model
 #: without ``units`` that move faster are most likely in pixels (a note says so)
 MAX_MEDIAN_SPEED = 10.0
-#: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks given to a
-#: metres model without ``units`` that move faster may be in feet (a softer note says so)
-BRISK_MEDIAN_SPEED = 3.0
+#: a median speed (m/s) beyond a brisk walk (people walk at about 1.3 m/s): tracks of at least
+#: :data:`BRISK_CROWD` pedestrians given to a metres model without ``units`` that move faster may be
+#: in feet (a softer note says so). Real ETH/UCY windows reach 3.37 m/s, mostly one runner alone
+#: (biwi_eth: 11 of 364 windows above 3.0, 9 of them one pedestrian; re-check 9)
+BRISK_MEDIAN_SPEED = 3.4
+#: see :data:`BRISK_MEDIAN_SPEED`: one or two fast people are runners, not a unit
+BRISK_CROWD = 3
 #: the speed (m/s) the fastest of a scene's pedestrians stays below when a video tracker's frames
 #: (1/25 or 1/30 s apart) are read as model steps of 0.4 s: walkers then seem to crawl, at a tenth
 #: of their pace. Frames 1 apart given to a metres model without ``fps`` whose fastest pedestrian is
@@ -114,7 +118,7 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
         return (f"the pedestrians move a median {speed:.3g} units/s, beyond any walking pace for this model in "
                 "metres: if the tracks are in pixels, millimetres or centimetres, convert them to metres, or for "
                 f"pixels use a pixel model (e.g. sdd_goal_rt); {vouch}")
-    if speed > BRISK_MEDIAN_SPEED:
+    if speed > BRISK_MEDIAN_SPEED and len(obs) >= BRISK_CROWD:
         return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
                 f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
     fastest = float(speeds(obs, data.time_step).max())
