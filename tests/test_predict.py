@@ -461,7 +461,11 @@ def test_advice_fits_the_cause_one_frame_and_a_step_twice_the_datas(predictor):
     holed = holed[holed[:, 0] != 30]
     fc = predictor.predict(holed, samples=0, fill_gaps=True)
     assert len(fc.ped_ids) == 4 and all("interpolated 1 missing step(s)" in n for n in fc.notes)
-    assert len(predictor.predict(holed, samples=0).skipped) == 4  # without: skipped by name, not refused
+    unfilled = predictor.predict(holed, samples=0)
+    assert len(unfilled.skipped) == 4  # without: skipped by name, not refused here
+    with pytest.raises(ValueError, match=r"ped 1: gap in the last 8 steps \(1 missing\);.*\(fill gaps of up to 2 steps "
+                                         r"with --fill-gaps; check the frame step"):
+        unfilled.require_pedestrians("holed.csv")  # the command line's refusal leads with the fillable gaps
     fc = predictor.predict(walkers(n_frames=20), samples=0, frame_step=20)
     assert [n for n in fc.notes if "the frames step by 10, and the frame step given is 2 times that: give "
             "--frame-step 10" in n]

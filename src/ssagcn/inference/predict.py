@@ -52,6 +52,8 @@ MAX_EXTENT = 1e5
 LARGE_SCENE = 1000
 log = logging.getLogger("ssagcn")
 MAX_FILL = 2  #: longest interior gap (in steps) that ``fill_gaps=True`` interpolates
+#: how a skipped pedestrian's reason starts where its history has a gap (``fill_gaps`` may fill it)
+GAP_REASON = "gap in the last"
 #: how far (in model steps) a frame may lie from the grid and be read on it, where the nominal frame
 #: step is given (``frame_step=``, ``--frame-step``; the stream reads its updates so too)
 STEP_TOLERANCE = 0.35
@@ -444,7 +446,8 @@ class Forecast:
         the first reasons."""
         if len(self.ped_ids):
             return self
-        why = "; ".join(f"ped {p}: {r}" for p, r in sorted(self.skipped.items())[:3])
+        first = sorted(self.skipped.items(), key=lambda kv: (not kv[1].startswith(GAP_REASON), kv[0]))  # fillable first
+        why = "; ".join(f"ped {p}: {r}" for p, r in first[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
         notes = "".join(f"{n}; " for n in self.notes)  # first: a note may say why (frames off the grid, units)
         at = f"at the last frame ({self.last_frame:.12g}, steps of {self.frame_step:.12g})"
@@ -454,9 +457,11 @@ class Forecast:
                              "(convert the tracks to metres: see the note on units)")
         if reasons and all(r.startswith(JUMP_REASON) for r in reasons):  # every track has its steps: they jump
             raise ValueError(f"{source}: no pedestrian can be forecast {at}: {notes}{why}{more}; nothing was written")
+        fill = ("fill gaps of up to 2 steps with --fill-gaps; " if any(r.startswith(GAP_REASON) and "," not in r
+                                                                          for r in reasons) else "")
         raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end {at}: {notes}"
-                         f"{why or 'none observed'}{more}; nothing was written (check the frame step, --frame-step, "
-                         "and that every track reaches the last frame)")
+                         f"{why or 'none observed'}{more}; nothing was written ({fill}check the frame step, "
+                         "--frame-step, and that every track reaches the last frame)")
 
     def summary(self) -> str:
         """A few lines: how many forecast, which skipped and why, and the notes."""
@@ -499,7 +504,7 @@ def _triage(
             keep[i] = True
             notes.append(f"ped {label(ped)}: interpolated {int(miss.sum())} missing step(s)")
         else:
-            why = f"gap in the last {T} steps ({int(miss.sum())} missing"
+            why = f"{GAP_REASON} {T} steps ({int(miss.sum())} missing"
             if fill_gaps:
                 why += ", not interior" if miss[0] else f", longest {_gap_lengths(miss).max()} > {MAX_FILL}"
             skipped[ped] = why + ")"
