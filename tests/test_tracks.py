@@ -290,6 +290,17 @@ def test_a_trackers_header_that_is_not_read_says_what_to_rename(tmp_path, header
     path.write_text(header + "\n" + ",".join(["1"] * width) + "\n")
     with pytest.raises(DataFormatError, match=message):
         read_tracks(path)
+    frame_hint = message.split(";")[-1].lstrip().rstrip("$") if "lacks" in message else r"all name the \w+ column; keep one"
+    with pytest.raises(DataFormatError, match=frame_hint):  # a DataFrame of those columns: the same advice
+        read_tracks(pd.DataFrame([[1] * width], columns=header.split(",")))
+
+
+@pytest.mark.parametrize("column, hint", [("pos_x", "rename 'pos_x' to x"), ("timestamp_ms", "rename 'timestamp_ms' to "
+                                                                                              "timestamp")])
+def test_a_dataframe_column_named_with_a_prefix_or_units_gets_a_rename_hint(column, hint):
+    cols = {"pos_x": ["frame", "ped", "pos_x", "y"], "timestamp_ms": ["timestamp_ms", "ped", "x", "y"]}[column]
+    with pytest.raises(DataFormatError, match=rf"{hint} \(e\.g\. df\.rename"):
+        read_tracks(pd.DataFrame([[0, 1, 0.0, 0.0]], columns=cols))
 
 
 def test_an_empty_last_cell_of_an_extra_column_is_read(tmp_path):

@@ -220,10 +220,8 @@ def _header_columns(cells: Sequence[str], where: str) -> list[int]:
     for key in COLUMNS:
         found = [i for i, n in enumerate(names) if n in ALIASES[key]]
         if not found:
-            near = [c for c, n in zip(cells, names) if re.match(rf"{key}([^a-z0-9]|$)", n)]  # "x [m]", "frame_nr"
-            fix = (f"rename {near[0].strip()!r} to {key}" if near else
-                   "the columns are taken by name: " + "; ".join(f"{k} ({', '.join(ALIASES[k])})" for k in COLUMNS))
-            raise DataFormatError(f"{where}: header {list(cells)} lacks a column {key!r}{_also(key)}; {fix}")
+            raise DataFormatError(f"{where}: header {list(cells)} lacks a column {key!r}{_also(key)}; "
+                                  f"{_rename_hint(key, cells)}")
         if len(found) > 1:
             both = [cells[i].strip() for i in found]
             raise DataFormatError(f"{where}: header {list(cells)} names the {key} column twice ({', '.join(both)}): "
@@ -232,14 +230,25 @@ def _header_columns(cells: Sequence[str], where: str) -> list[int]:
     return [cols[k] for k in COLUMNS]
 
 
+def _rename_hint(key: str, cells: Sequence[Any]) -> str:
+    """How to give a missing column ``key``: rename a column whose name holds one of its names
+    beside units or a prefix ("x [m]", "pos_x", "frame_nr", "timestamp_ms"), else every name taken."""
+    for c in cells:
+        n = str(c).strip().lower()
+        for a in ALIASES[key]:
+            if re.match(rf"{a}[^a-z0-9]", n) or re.search(rf"[^a-z0-9]{a}$", n):
+                return f"rename {str(c).strip()!r} to {a}"
+    return "the columns are taken by name: " + "; ".join(f"{k} ({', '.join(ALIASES[k])})" for k in COLUMNS)
+
+
 def _from_frame(df: Any, where: str) -> Tracks:
     names = [str(c).strip().lower() for c in df.columns]
     picked = []
     for key in COLUMNS:
         found = [c for c, n in zip(df.columns, names) if n in ALIASES[key]]
         if not found:
-            raise DataFormatError(f"{where}: no column {key!r}{_also(key)} (columns: {list(df.columns)}); the "
-                                  "DataFrame is read by column name: frame, ped, x, y")
+            raise DataFormatError(f"{where}: no column {key!r}{_also(key)} (columns: {list(df.columns)}); "
+                                  f"{_rename_hint(key, list(df.columns))} (e.g. df.rename(columns={{...}}))")
         if len(found) > 1:  # as a file's header: which one is meant is not for the reader to guess
             raise DataFormatError(f"{where}: columns {found} all name the {key} column; keep one (e.g. "
                                   f"df.drop(columns=[...]))")
