@@ -1717,3 +1717,31 @@ def test_a_scene_is_read_in_the_frame_of_its_tracks(tmp_path, caplog):
                     sp.update(f, det)
             if not fails:
                 assert sum("walkable pixels" in r.getMessage() for r in caplog.records) == 1
+
+
+def test_an_sdd_model_makes_no_walkable_note_on_its_coarse_masks(caplog):
+    """SDD's released masks are coarse (a fact of the data: few annotated tracks walk on some), so,
+    as its windows are read without the note, a forecast of an SDD model makes none either (before:
+    8.9 % of real SDD windows with their own shipped masks got it; re-check 9): here walkers spread
+    over a corner of coupa_1's image, most of them on obstacles."""
+    import logging
+
+    from ssagcn.data.scenes import scene_fit
+    from ssagcn.inference.predict import Predictor, forecast_scene_bank, read_scene
+    from ssagcn.inference.streaming import StreamingPredictor
+
+    pred = Predictor.from_pretrained("sdd_goal_rt")
+    scene = read_scene("coupa_1", pred.cfg)
+    rng = np.random.default_rng(0)
+    w, h = scene.size
+    start, vel = rng.uniform([0.72 * w, 0.72 * h], [0.98 * w, 0.98 * h], (30, 2)), rng.normal(0, 8, (30, 2))
+    obs = np.stack([start + vel * f for f in range(8)], 1)
+    assert scene_fit(forecast_scene_bank(pred.model, scene), obs, 25.0)[1] < 0.5  # an ETH/UCY model would note it
+    rows = np.array([[12 * f, p, *(start[p] + vel[p] * f)] for f in range(8) for p in range(30)])
+    fc = pred.predict(rows, samples=20, scene=scene)
+    assert len(fc.ped_ids) == 30 and not [n for n in fc.notes if "walkable pixels" in n]
+    sp = StreamingPredictor(pred, samples=20, scene=scene)
+    with caplog.at_level(logging.WARNING, logger="ssagcn"):
+        for f in range(8):
+            sp.update(12 * f, np.column_stack([np.arange(30), start + vel * f]))
+    assert "walkable pixels" not in caplog.text

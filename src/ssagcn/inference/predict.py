@@ -214,17 +214,19 @@ def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples
     return forecast_scene_bank(model, scene) if what else None
 
 
-def check_scene_fit(bank: SceneBank | None, obs: np.ndarray, input_scale: float = 1.0) -> str:
+def check_scene_fit(bank: SceneBank | None, obs: np.ndarray, input_scale: float = 1.0, note_walkable: bool = True) -> str:
     """ValueError where the scene does not fit the tracks (:func:`ssagcn.data.scenes.scene_misfit`;
-    ``input_scale``: the model's, by which it judges who walks), naming it; a note (else "") where few
-    of them lie on walkable pixels (a mask of another camera, or inverted)."""
+    ``input_scale``: the model's, by which it judges who walks), naming it; with ``note_walkable``
+    (the model's dataset's :attr:`~ssagcn.data.datasets.Dataset.note_walkable`: not SDD, whose own
+    coarse masks few tracks walk on) a note (else "") where few of them lie on walkable pixels (a
+    mask of another camera, or inverted)."""
     if bank is None or not len(obs):
         return ""
     inside, walkable, image_step, pixel_step = scene_fit(bank, obs, input_scale)
     name = bank.names[0]
     if why := scene_misfit(inside, image_step, pixel_step):
         raise ValueError(f"scene {name}: {why}; nothing was forecast")
-    return walkable_note(name, walkable)
+    return walkable_note(name, walkable) if note_walkable else ""
 
 
 @torch.inference_mode()  # no autograd bookkeeping at all: about 6 % of a streaming update (docs/speed.md)
@@ -661,7 +663,7 @@ class Predictor:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
         bank = reading_scene_bank(self.model, scene, use, samples, point)
-        if note := check_scene_fit(bank, obs, self.cfg.model.input_scale):
+        if note := check_scene_fit(bank, obs, self.cfg.model.input_scale, dataset_class(self.cfg.data.dataset).note_walkable):
             notes.append(note)
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(

@@ -25,6 +25,7 @@ import torch
 
 from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
+from ssagcn.data.datasets import dataset_class
 from ssagcn.data.pace import frame_rate_note, speed_note
 from ssagcn.inference.predict import (MAX_EXTENT, MODEL_DT, STEP_TOLERANCE, Predictor, check_scene_fit, forecast_scene,
                                       jump_limit, jump_reason, reading_scene_bank, scene_files, scene_reader)
@@ -107,6 +108,7 @@ class StreamingPredictor:
         #: the model's config, for the first forecast's notes on units (where ``units`` was not given)
         #: and on a video tracker's frame rate (where ``frame_step`` was not given); None for a bare SSAGCN
         self._units_cfg = self._rate_cfg = None
+        self._note_walkable = True
         if sampler is not None and (not isinstance(sampler, str) or not sampler):
             raise TypeError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         given = {"sampler": sampler, "seed": seed}
@@ -117,6 +119,7 @@ class StreamingPredictor:
             check_compatible(model.cfg.data, units, time_step, "the stream", "allow_mismatch=True", allow_mismatch)
             self.units, self.time_step = model.cfg.data.units, model.cfg.data.time_step
             self._units_cfg = model.cfg if units is None else None
+            self._note_walkable = dataset_class(model.cfg.data.dataset).note_walkable  # not on SDD's coarse masks
             self._rate_cfg = model.cfg if frame_step is None else None
         elif isinstance(model, SSAGCN):
             self.model = model.eval()
@@ -422,7 +425,7 @@ class StreamingPredictor:
         if not self._checked and len(obs):  # once, at the first forecast: a wrong scene or rate is wrong from the start
             units = speed_note(obs, self._units_cfg.data, self._units_cfg.model.input_scale) if self._units_cfg is not None else ""
             rate = frame_rate_note(obs, self._rate_cfg.data, self._step, RATE_FIX) if self._rate_cfg and not units else ""
-            for note in (check_scene_fit(self._scene, obs, self.model.cfg.input_scale), units, rate):  # units explain a crawl first
+            for note in (check_scene_fit(self._scene, obs, self.model.cfg.input_scale, self._note_walkable), units, rate):  # units explain a crawl first
                 if note:
                     log.warning("%s", note)
             self._checked = True
