@@ -65,7 +65,8 @@ def dataset_pace_note(obs: np.ndarray, data: DataConfig, where: str) -> str:
         return (f"{seen}, beyond any walking pace in metres: if the files are in pixels, say units: px (with "
                 "pixels_per_metre) in dataset.yaml, or convert millimetres or centimetres to metres")
     if pace > DATASET_BRISK_SPEED:
-        return f"{seen}, faster than people walk (about 1.3 m/s): if the files are in feet, convert them to metres"
+        return (f"{seen}, faster than people walk (about 1.3 m/s): if the files are in feet, convert them to metres "
+                "(times 0.3048)")
     if pace < DATASET_CRAWL_SPEED:
         if 0 < pace < DEGREE_SPEED and np.abs(obs).max() <= 180:
             return (f"{seen}, and every position lies within +-180: if the files are degrees of latitude and "

@@ -611,7 +611,7 @@ class Predictor:
             why = (f"the frame column is named {table.frame_name!r}" if table.frame_name in TIME_ALIASES else
                    "the frames step by a fraction")
             notes.append(f"{why}, and its step of {step:.6g} is taken as one model step of {self.cfg.data.time_step:g} "
-                         "s: if it counts seconds, give --fps 1 (fps=1)")
+                         "s: if it counts seconds, give --fps 1 (fps=1); milliseconds, --fps 1000")
         mstep = r * step
         last = float(data[:, 0].max())
         k = (last - data[:, 0]) / mstep  # model steps before the last frame
