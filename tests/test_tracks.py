@@ -109,11 +109,10 @@ def test_a_tracker_header_of_timestamp_and_object_id_is_read_and_the_names_are_l
     assert not [n for n in Predictor.from_pretrained("zara1").predict(path, samples=0, fps=1).notes if "named" in n]
     # milliseconds at 2.5 Hz: the note names --fps 1000, which reads them (re-check 10: it named only --fps 1)
     ms = [[400 * f, p, 0.52 * f, float(p)] for f in range(12) for p in (1, 2)]
-    path.write_text("timestamp,id,x,y
-" + "".join(f"{f},{p},{x},{y}
-" for f, p, x, y in ms))
-    assert [n for n in Predictor.from_pretrained("zara1").predict(path, samples=0).notes if "milliseconds, --fps 1000" in n]
-    assert not [n for n in Predictor.from_pretrained("zara1").predict(path, samples=0, fps=1000).notes if "named" in n]
+    path.write_text("timestamp,id,x,y\n" + "".join(f"{f},{p},{x},{y}\n" for f, p, x, y in ms))
+    zara1 = Predictor.from_pretrained("zara1")
+    assert [n for n in zara1.predict(path, samples=0).notes if "milliseconds, --fps 1000" in n]
+    assert not [n for n in zara1.predict(path, samples=0, fps=1000).notes if "named" in n]
     path.write_text("when,id,x,y\n0,1,0,0\n")
     with pytest.raises(DataFormatError, match=r"lacks a column 'frame' \(or one of frame_id, timestamp, time, t\)"):
         read_tracks(path)
