@@ -614,3 +614,22 @@ def test_the_pace_warning_names_the_file_at_fault(tmp_path, monkeypatch):
         windows.load_windows(paths, DataConfig(units="m", time_step=0.4), use_cache=False)
     pace = [str(w.message) for w in caught if "the faster pedestrians" in str(w.message)]
     assert len(pace) == 1 and pace[0].startswith(f"{paths[2]} (m, 0.4 s per step)") and "in feet" in pace[0]
+
+
+def test_a_folder_at_ntsc_rate_is_cut_as_at_30_fps(tmp_path):
+    """fps: 29.97 (every 12th frame is 0.4004 s, within windows.RATE_TOLERANCE of 0.4 s): the same
+    windows as fps: 30, none lost to a run split (the runs' step is 11.988 frame numbers, the
+    frames 12 apart)."""
+    import ssagcn.data.windows as windows
+
+    rows = read_tracks(ZARA1 / "val" / "crowds_zara02_val.txt").data.copy()
+    rows[:, 0] = rows[:, 0] / 10 * 12  # 0.4 s steps 12 frame numbers apart
+    path = tmp_path / "ntsc.csv"
+    write_csv(rows, path)
+    got = {}
+    for fps in (30.0, 29.97):
+        cfg = DataConfig(units="m", time_step=0.4, fps=fps)
+        cutter, rule = windows.window_rule(cfg)
+        got[fps] = windows.load_windows([path], cfg, use_cache=False, cut=cutter, rule=rule)
+    assert len(got[29.97]) == len(got[30.0]) > 0
+    np.testing.assert_array_equal(got[29.97].traj, got[30.0].traj)

@@ -492,3 +492,18 @@ def test_metres_given_to_a_pixel_model_get_a_note(tmp_path):
     still = rows.copy()
     still[:, 2] = 2.0  # nobody moving at all says nothing of the units (re-check 9: SDD windows re-centred)
     assert px_model.predict(still, samples=0).notes == []
+
+
+def test_ntsc_video_is_read_every_12th_frame_with_a_note(predictor):
+    """29.97 fps (NTSC): every 12th frame is 0.4004 s, 0.1 % off the model's step, so it is read so,
+    with a note saying how far off (before: refused, "resample to 2.5 fps"; trial 9); 24 fps (9.6
+    frames a step) is still refused, and 30 fps reads the same frames with no such note."""
+    data = walkers(n_peds=3, n_frames=100, step=1)
+    ntsc = predictor.predict(data, samples=0, fps=29.97)
+    exact = predictor.predict(data, samples=0, fps=30)
+    np.testing.assert_array_equal(ntsc.mean, exact.mean)  # the same frames, the same forecast
+    np.testing.assert_array_equal(ntsc.frames, 99 + 12 * np.arange(1, 13))
+    assert [n for n in ntsc.notes if "one frame in 12" in n and "steps of 0.4004 s, 0.1% off, read as 0.4 s" in n]
+    assert not [n for n in exact.notes if "off" in n]
+    with pytest.raises(ValueError, match=r"not an integer multiple of 0.04167 s \(within 0.5%\)"):
+        predictor.predict(data, samples=0, fps=24)

@@ -329,6 +329,12 @@ def load_windows(
     return ws
 
 
+#: how far a recording's time step may be from 1 / r of the model's and still be read every r-th frame
+#: (its steps then taken as the model's): 0.5 %, which takes NTSC video (29.97 fps: every 12th frame
+#: is 0.4004 s, 0.1 % off) and no common rate that is not one (24 fps: 9.6 frames a step)
+RATE_TOLERANCE = 0.005
+
+
 def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]:
     """How the config's files are cut into windows where their frame rate is known (``data.fps``: a
     dataset folder): the standard stride-1 rule, after subsampling a recording faster than the
@@ -355,12 +361,12 @@ def window_rule(data_cfg: DataConfig) -> tuple[WindowCutter | None, dict | None]
 
 def contiguous_runs(rows: np.ndarray, step: float) -> list[np.ndarray]:
     """``rows`` split where two consecutive frames (of any pedestrian) lie more than ``step`` frame
-    numbers apart (within 1e-6 of a step): each run's frames are one step apart, so no window cut
-    from it spans lost frames."""
+    numbers apart (within :data:`RATE_TOLERANCE` of a step): each run's frames are one step apart,
+    so no window cut from it spans lost frames."""
     if len(rows) == 0:
         return [rows]
     frames = np.unique(rows[:, 0])
-    starts = frames[1:][np.diff(frames) > step * (1 + 1e-6)]  # the first frame of each later run
+    starts = frames[1:][np.diff(frames) > step * (1 + RATE_TOLERANCE)]  # the first frame of each later run
     if not len(starts):
         return [rows]
     run = np.searchsorted(starts, rows[:, 0], side="right")
@@ -383,7 +389,7 @@ def subsample_phases(rows: np.ndarray, fps: float, time_step: float, where: str)
     dt = step / fps
     ratio = time_step / dt
     r = round(ratio)
-    if r < 1 or abs(ratio - r) > 1e-6 * ratio:
+    if r < 1 or abs(ratio - r) > RATE_TOLERANCE * ratio:
         raise ConfigError(f"{where}: its time step is {dt:.4g} s (frame step {step:g} at {fps:g} fps), which does not "
                           f"divide the model's {time_step:g} s; resample the file, or fix fps in dataset.yaml")
     if r == 1:

@@ -35,6 +35,7 @@ from ssagcn.provenance import version
 from ssagcn.resources import display_path
 from ssagcn.zoo import get_entry, list_models, resolve
 from ssagcn.data.pace import frame_rate_note, speed_note
+from ssagcn.data.windows import RATE_TOLERANCE
 from ssagcn.io.tracks import TIME_ALIASES, Tracks, TrackSource, as_number, ped_label, read_tracks
 from ssagcn.models.ssagcn import SSAGCN, Gaussian2D
 from ssagcn.limits import check_memory, forecast_bytes
@@ -133,12 +134,19 @@ def model_step_frames(frame_step: float, fps: float | None, model_dt: float = MO
         return 1, None
     ratio = model_dt / dt
     r = round(ratio)
-    if r >= 2 and abs(ratio - r) <= 1e-6 * ratio:
+    if r >= 1 and abs(ratio - r) <= RATE_TOLERANCE * ratio:
+        off = (f" (steps of {r * dt:.5g} s, {abs(r * dt - model_dt) / model_dt:.1%} off, read as {model_dt:g} s)"
+               if abs(ratio - r) > 1e-6 * ratio else "")
+        if r == 1:
+            return 1, (f"input time step {dt:.5g} s ({abs(dt - model_dt) / model_dt:.1%} off) read as the model's "
+                       f"{model_dt:g} s")
         return r, (f"input time step {dt:.4g} s ({fps / frame_step:.4g} observations per second): "
-                   f"resampled to the model's {rate} by keeping one frame in {r}, counted back from the last frame")
+                   f"resampled to the model's {rate} by keeping one frame in {r}, counted back from the last "
+                   f"frame{off}")
     raise ValueError(
         f"the tracks' time step is {dt:.4g} s (frame step {frame_step:g} at {fps:g} fps) but the model "
-        f"needs {rate}, and {model_dt:g} s is not an integer multiple of {dt:.4g} s: "
+        f"needs {rate}, and {model_dt:g} s is not an integer multiple of {dt:.4g} s (within "
+        f"{RATE_TOLERANCE:.1%}): "
         f"resample your tracks to {1 / model_dt:.4g} fps"
     )
 
