@@ -75,6 +75,7 @@ def dataset_pace_note(obs: np.ndarray, data: DataConfig, where: str) -> str:
                 "numbers count video frames (25 or 30 a second), give their rate as fps: in dataset.yaml")
     return ""
 
+
 def frame_rate_note(obs: np.ndarray, data: DataConfig, step: float,
                     fix: str = "give its frame rate (--fps, fps=) so that the tracks are read every 0.4 s") -> str:
     """A note when frames 1 apart (``step``, no ``fps`` given) of tracks ``obs`` (n, T, 2) given to a
@@ -123,7 +124,8 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
         return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
                 f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
     fastest = float(speeds(obs, data.time_step).max())
-    if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180 and np.ptp(obs.reshape(-1, 2), axis=0).max() < DEGREE_SPAN:
+    span = float(np.ptp(obs.reshape(-1, 2), axis=0).max())
+    if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180 and span < DEGREE_SPAN:
         return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within +-180: if the "
                 "tracks are degrees of latitude and longitude (GPS), project them to metres (e.g. UTM, or a local "
                 f"east-north frame); {vouch}")

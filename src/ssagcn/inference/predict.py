@@ -222,7 +222,8 @@ def reading_scene_bank(model: SSAGCN, scene: Scene | None, sampler: str, samples
     return forecast_scene_bank(model, scene) if what else None
 
 
-def check_scene_fit(bank: SceneBank | None, obs: np.ndarray, input_scale: float = 1.0, note_walkable: bool = True) -> str:
+def check_scene_fit(bank: SceneBank | None, obs: np.ndarray, input_scale: float = 1.0,
+                    note_walkable: bool = True) -> str:
     """ValueError where the scene does not fit the tracks (:func:`ssagcn.data.scenes.scene_misfit`;
     ``input_scale``: the model's, by which it judges who walks), naming it; with ``note_walkable``
     (the model's dataset's :attr:`~ssagcn.data.datasets.Dataset.note_walkable`: not SDD, whose own
@@ -671,7 +672,8 @@ class Predictor:
             log.info("forecasting %d pedestrians, %d samples each (%s)", len(obs), samples, use)
         point = self.cfg.eval.point
         bank = reading_scene_bank(self.model, scene, use, samples, point)
-        if note := check_scene_fit(bank, obs, self.cfg.model.input_scale, dataset_class(self.cfg.data.dataset).note_walkable):
+        noted = dataset_class(self.cfg.data.dataset).note_walkable  # not on SDD's coarse masks
+        if note := check_scene_fit(bank, obs, self.cfg.model.input_scale, noted):
             notes.append(note)
         mean, sigma, rho, draws, best = forecast_scene(self.model, obs, samples, use, gen, bank, point)
         return Forecast(

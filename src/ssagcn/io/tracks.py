@@ -15,10 +15,10 @@ walker; two cameras' people seen as one crowd, :data:`GROUP_COLUMNS`). Without a
 cells aside: a cell lost or added would shift the columns.
 
 Pedestrian ids may be numbers or strings: string ids are numbered in sorted order for the model and
-kept as given (without surrounding spaces) in :attr:`Tracks.labels` (outputs show them). Numeric ids are kept as text too where a
-number would change them (a leading zero, ``007``, or an integer beyond 2^53); two spellings of one
-number (``7`` and ``7.0``) and a missing id are errors. Every error names the source and the line
-(or row) and what is wrong.
+kept as given (without surrounding spaces) in :attr:`Tracks.labels` (outputs show them). Numeric
+ids are kept as text too where a number would change them (a leading zero, ``007``, or an integer
+beyond 2^53); two spellings of one number (``7`` and ``7.0``) and a missing id are errors. Every
+error names the source and the line (or row) and what is wrong.
 """
 
 from __future__ import annotations
