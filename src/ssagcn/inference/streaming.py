@@ -23,7 +23,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from ssagcn.config import EvalConfig, check_compatible, check_seed, positive_number, whole_number
+from ssagcn.config import Config, EvalConfig, check_compatible, check_seed, positive_number, whole_number
 from ssagcn.models.ssagcn import SSAGCN
 from ssagcn.data.datasets import dataset_class
 from ssagcn.data.pace import frame_rate_note, speed_note
@@ -105,10 +105,11 @@ class StreamingPredictor:
         frame_step: float | None = None,
     ):
         point, self.units, self.time_step = "mean", "units", MODEL_DT
-        #: the model's config, for the first forecast's notes on units (where ``units`` was not given)
-        #: and on a video tracker's frame rate (where ``frame_step`` was not given); None for a bare SSAGCN
-        self._units_cfg = self._rate_cfg = None
-        self._note_walkable = True
+        #: the model's config (None for a bare SSAGCN), for the first forecast's notes: on the units where
+        #: ``units`` was not given, on a video tracker's rate where ``frame_step`` was not, on the mask
+        #: where the model's dataset notes it (not SDD's coarse masks)
+        self._cfg: Config | None = None
+        self._note_units = self._note_rate = self._note_walkable = False
         if sampler is not None and (not isinstance(sampler, str) or not sampler):
             raise TypeError(f"sampler must be a sampler name (or None for the model's own), got {sampler!r}")
         given = {"sampler": sampler, "seed": seed}
@@ -118,11 +119,11 @@ class StreamingPredictor:
             point = model.cfg.eval.point
             check_compatible(model.cfg.data, units, time_step, "the stream", "allow_mismatch=True", allow_mismatch)
             self.units, self.time_step = model.cfg.data.units, model.cfg.data.time_step
-            self._units_cfg = model.cfg if units is None else None
-            self._note_walkable = dataset_class(model.cfg.data.dataset).note_walkable  # not on SDD's coarse masks
-            self._rate_cfg = model.cfg if frame_step is None else None
+            self._cfg, self._note_units, self._note_rate = model.cfg, units is None, frame_step is None
+            self._note_walkable = dataset_class(model.cfg.data.dataset).note_walkable
         elif isinstance(model, SSAGCN):
             self.model = model.eval()
+            self._note_walkable = True  # its dataset unknown
         else:
             raise TypeError(f"model must be a ssagcn Predictor or SSAGCN, got {type(model).__name__}")
         samples, seed = whole_number(samples, "samples", 0), check_seed(0 if seed is None else seed)
@@ -423,9 +424,11 @@ class StreamingPredictor:
         ready, obs, dropped = self._drop_unusable(ready, obs)
         dropped = {**restarted, **dropped}
         if not self._checked and len(obs):  # once, at the first forecast: a wrong scene or rate is wrong from the start
-            units = speed_note(obs, self._units_cfg.data, self._units_cfg.model.input_scale) if self._units_cfg is not None else ""
-            rate = frame_rate_note(obs, self._rate_cfg.data, self._step, RATE_FIX) if self._rate_cfg and not units else ""
-            for note in (check_scene_fit(self._scene, obs, self.model.cfg.input_scale, self._note_walkable), units, rate):  # units explain a crawl first
+            cfg = self._cfg
+            units = speed_note(obs, cfg.data, cfg.model.input_scale) if cfg is not None and self._note_units else ""
+            rate = (frame_rate_note(obs, cfg.data, self._step, RATE_FIX)  # units explain a crawl first
+                    if cfg is not None and self._note_rate and not units else "")
+            for note in (check_scene_fit(self._scene, obs, self.model.cfg.input_scale, self._note_walkable), units, rate):
                 if note:
                     log.warning("%s", note)
             self._checked = True
