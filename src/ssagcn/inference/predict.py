@@ -468,8 +468,8 @@ class Forecast:
                              "(convert the tracks to metres: see the note on units)")
         if reasons and all(r.startswith(JUMP_REASON) for r in reasons):  # every track has its steps: they jump
             raise ValueError(f"{source}: no pedestrian can be forecast {at}: {notes}{why}{more}; nothing was written")
-        fill = ("fill gaps of up to 2 steps with --fill-gaps; " if any(r.startswith(GAP_REASON) and "," not in r
-                                                                          for r in reasons) else "")
+        fillable = any(r.startswith(GAP_REASON) and r.endswith("missing)") for r in reasons)  # not tried with fill_gaps
+        fill = f"fill gaps of up to {MAX_FILL} steps with --fill-gaps; " if fillable else ""
         raise ValueError(f"{source}: no pedestrian has the 8 consecutive steps that end {at}: {notes}"
                          f"{why or 'none observed'}{more}; nothing was written ({fill}check the frame step, "
                          "--frame-step, and that every track reaches the last frame)")

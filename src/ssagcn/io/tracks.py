@@ -10,8 +10,8 @@ extra columns ignored: ``frame``, ``x``, ``y`` and the pedestrian id as ``ped`` 
 ``ped_id``, ``agent_id``, ``track_id``). Two kinds of extra column are read, because ignoring them
 would be a wrong answer: one that names each row's kind of agent (``class``, ``label``, ...) or its
 scene (``camera``, ``scene_id``, ...) with more than one value is an error (a car forecast as a
-walker; two cameras' people seen as one crowd, :data:`GROUP_COLUMNS`). Without a header the first four columns are
-``frame ped x y``. Every row has as many cells as the header (or the first row), trailing empty
+walker; two cameras' people seen as one crowd, :data:`GROUP_COLUMNS`). Without a header the first
+four columns are ``frame ped x y``. Every row has as many cells as the header (or the first row), trailing empty
 cells aside: a cell lost or added would shift the columns.
 
 Pedestrian ids may be numbers or strings: string ids are numbered in sorted order for the model and
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+from collections import Counter
 import io
 import math
 import re
@@ -55,6 +56,8 @@ GROUP_COLUMNS = {
     "scene": ("scene", "scene_id", "scene_name", "camera", "camera_id", "cam", "video", "video_id", "recording",
               "recording_id"),
 }
+#: each :data:`GROUP_COLUMNS` name (lower case) and what its groups are
+_GROUP_OF = {name: kind for kind, names in GROUP_COLUMNS.items() for name in names}
 #: kind columns that may instead name each pedestrian (a value of its own for each: not a grouping)
 NAME_LIKE = ("label",)
 #: ids as float64 are exact up to this magnitude
@@ -194,8 +197,7 @@ def _read_file(path: Path, allow_empty: bool = False) -> Tracks:
                               f"{' '.join(rows[0])!r}; add a header line naming frame, ped, x, y")
     if header:
         names = [c.strip().lower() for c in first]
-        _check_groups({first[i].strip(): [cells[i] for cells in rows] for i, n in enumerate(names)
-                       if any(n in group for group in GROUP_COLUMNS.values())},
+        _check_groups({first[i].strip(): [cells[i] for cells in rows] for i, n in enumerate(names) if n in _GROUP_OF},
                       [cells[columns[1]] for cells in rows], str(path))
     picked = [[cells[c] for c in columns] for cells in rows]
     tracks = _from_cells(picked, lines, str(path), "line")
@@ -253,8 +255,7 @@ def _from_frame(df: Any, where: str) -> Tracks:
             raise DataFormatError(f"{where}: columns {found} all name the {key} column; keep one (e.g. "
                                   f"df.drop(columns=[...]))")
         picked.append(found[0])
-    _check_groups({str(c): df[c].to_numpy(dtype=object).tolist() for c, n in zip(df.columns, names)
-                   if any(n in group for group in GROUP_COLUMNS.values())},
+    _check_groups({str(c): df[c].to_numpy(dtype=object).tolist() for c, n in zip(df.columns, names) if n in _GROUP_OF},
                   df[picked[1]].to_numpy(dtype=object).tolist(), where, frame=True)
     cells = df[picked].to_numpy(dtype=object).tolist()
     return dataclasses.replace(_from_cells(cells, list(range(len(cells))), where, "row"),
@@ -267,16 +268,10 @@ def _check_groups(columns: dict[str, list[Any]], ids: list[Any], where: str, fra
     crowd of walkers. A ``label`` column (:data:`NAME_LIKE`) with its own value for each pedestrian
     names people, not kinds, and passes; ``frame``: the table is a DataFrame (the fix says so)."""
     for name, cells in columns.items():
-        counts: dict[str, int] = {}
-        for v in cells:
-            if not _missing(v):
-                key = str(v).strip()
-                counts[key] = counts.get(key, 0) + 1
-        if len(counts) < 2:
+        counts = Counter(str(v).strip() for v in cells if not _missing(v))
+        if len(counts) < 2 or (name.strip().lower() in NAME_LIKE and _one_per_pedestrian(cells, ids)):
             continue
-        kind = next(k for k, group in GROUP_COLUMNS.items() if name.strip().lower() in group)
-        if name.strip().lower() in NAME_LIKE and _one_per_pedestrian(cells, ids):
-            continue
+        kind = _GROUP_OF[name.strip().lower()]
         top = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
         shown = ", ".join(f"{k!r} {n} rows" for k, n in top[:4]) + (f" and {len(top) - 4} more" if len(top) > 4 else "")
         if kind == "kind":
