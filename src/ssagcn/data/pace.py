@@ -114,7 +114,8 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
         return _metres_note(obs, data, input_scale)
     if data.units != "m":
         return ""
-    speed = float(np.median(speeds(obs, data.time_step)))
+    pace = speeds(obs, data.time_step)
+    speed = float(np.median(pace))
     vouch = "units='m' (--units m) says they are metres and drops this note"
     if speed > MAX_MEDIAN_SPEED:
         return (f"the pedestrians move a median {speed:.3g} units/s, beyond any walking pace for this model in "
@@ -123,7 +124,7 @@ def speed_note(obs: np.ndarray, data: DataConfig, input_scale: float = 1.0) -> s
     if speed > BRISK_MEDIAN_SPEED and len(obs) >= BRISK_CROWD:
         return (f"the pedestrians move a median {speed:.3g} units/s, faster than people walk (about 1.3 m/s): if the "
                 f"tracks are in feet, convert them to metres (times 0.3048); {vouch}")
-    fastest = float(speeds(obs, data.time_step).max())
+    fastest = float(pace.max())
     span = float(np.ptp(obs.reshape(-1, 2), axis=0).max())
     if 0 < fastest < DEGREE_SPEED and np.abs(obs).max() <= 180 and span < DEGREE_SPAN:
         return (f"the fastest pedestrian moves {fastest:.2g} units/s and every position lies within +-180: if the "

@@ -135,14 +135,13 @@ def model_step_frames(frame_step: float, fps: float | None, model_dt: float = MO
     ratio = model_dt / dt
     r = round(ratio)
     if r >= 1 and abs(ratio - r) <= RATE_TOLERANCE * ratio:
-        off = (f" (steps of {r * dt:.5g} s, {abs(r * dt - model_dt) / model_dt:.1%} off, read as {model_dt:g} s)"
-               if abs(ratio - r) > 1e-6 * ratio else "")
+        off = abs(r * dt - model_dt) / model_dt  # of the model's step: 0 but for rounding unless within the tolerance
         if r == 1:
-            return 1, (f"input time step {dt:.5g} s ({abs(dt - model_dt) / model_dt:.1%} off) read as the model's "
-                       f"{model_dt:g} s")
+            return 1, f"input time step {dt:.5g} s ({off:.1%} off) read as the model's {model_dt:g} s"
+        off_note = f" (steps of {r * dt:.5g} s, {off:.1%} off, read as {model_dt:g} s)" if off > 1e-6 else ""
         return r, (f"input time step {dt:.4g} s ({fps / frame_step:.4g} observations per second): "
                    f"resampled to the model's {rate} by keeping one frame in {r}, counted back from the last "
-                   f"frame{off}")
+                   f"frame{off_note}")
     raise ValueError(
         f"the tracks' time step is {dt:.4g} s (frame step {frame_step:g} at {fps:g} fps) but the model "
         f"needs {rate}, and {model_dt:g} s is not an integer multiple of {dt:.4g} s (within "
@@ -655,7 +654,8 @@ class Predictor:
         keep, skipped, fill_notes = _triage(peds, present, pos, earlier, fill_gaps, table.label)
         notes += fill_notes
         kept = np.flatnonzero(keep)
-        units_note = speed_note(pos[kept], self.cfg.data, self.cfg.model.input_scale) if units is None else ""  # before the jumps: pixels jump too
+        # before the jumps: pixels jump too
+        units_note = speed_note(pos[kept], self.cfg.data, self.cfg.model.input_scale) if units is None else ""
         notes += [units_note] if units_note else []
         if fps is None and not units_note and table.frame_name not in TIME_ALIASES:  # units explain a crawl first
             notes += [n for n in [frame_rate_note(pos[kept], self.cfg.data, step)] if n]
